@@ -1,0 +1,274 @@
+"""The `tmpc` command line: the only module that reads files, prints and exits.
+
+`tmpc SPEC -o OUT` compiles; `tmpc check|fmt|graph|verify|simulate|export|lsp ...` are the
+other jobs. Every handler returns an exit status (LANGUAGE.md): 0 ok/realizable, 1 errors in
+the spec, 2 a bad command line, 3 unrealizable, 4 a time or memory limit, 70 internal error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Callable, Sequence
+
+from tmpdsl import __version__
+from tmpdsl.source import Diagnostic, Source, render_json, render_pretty
+
+EXIT_OK = 0
+EXIT_SPEC_ERROR = 1
+EXIT_USAGE = 2
+EXIT_UNREALIZABLE = 3
+EXIT_LIMIT = 4
+EXIT_INTERNAL = 70
+
+SUBCOMMANDS = ("check", "fmt", "graph", "verify", "simulate", "export", "lsp")
+
+
+# ---------------------------------------------------------------- helpers shared by handlers
+
+
+def write_atomically(path: str | Path, text: str | bytes) -> None:
+    """Write via a temporary file in the same directory and rename: a failure leaves the
+    old file untouched."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    data = text.encode("utf-8") if isinstance(text, str) else text
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        if target.exists():
+            os.chmod(tmp, target.stat().st_mode & 0o777)
+        else:
+            os.chmod(tmp, 0o644)
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def read_source(path: str) -> Source | None:
+    """Read a spec; on failure print a one-line error and return None."""
+    try:
+        return Source.from_file(path)
+    except FileNotFoundError:
+        print(f"{path}: error: no such file", file=sys.stderr)
+    except IsADirectoryError:
+        print(f"{path}: error: is a directory, not a spec file", file=sys.stderr)
+    except UnicodeDecodeError as e:
+        print(f"{path}: error: not UTF-8 text ({e.reason} at byte {e.start})", file=sys.stderr)
+    except OSError as e:
+        print(f"{path}: error: cannot read: {e.strerror}", file=sys.stderr)
+    return None
+
+
+def print_diagnostics(diags: Sequence[Diagnostic], source: Source, fmt: str = "text") -> None:
+    render = render_json if fmt == "json" else render_pretty
+    stream = sys.stdout if fmt == "json" else sys.stderr
+    for d in diags:
+        print(render(d, source), file=stream)
+    if fmt != "json":
+        errors = sum(1 for d in diags if d.severity == "error")
+        if errors > 1:
+            print(f"{errors} errors", file=sys.stderr)
+
+
+def parse_overrides(items: Sequence[str] | None) -> list[tuple[str, str]]:
+    """`-D NAME=VALUE` strings as (name, text) pairs; the checker validates them."""
+    pairs = []
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise argparse.ArgumentTypeError(f"-D expects NAME=VALUE, got {item!r}")
+        pairs.append((name.strip(), value.strip()))
+    return pairs
+
+
+# ---------------------------------------------------------------- handlers
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from tmpdsl.driver import check_source
+
+    source = read_source(args.spec)
+    if source is None:
+        return EXIT_SPEC_ERROR
+    result = check_source(source, parse_overrides(args.define))
+    print_diagnostics(result.diagnostics, source, args.format)
+    return EXIT_SPEC_ERROR if result.model is None else EXIT_OK
+
+
+def cmd_fmt(args: argparse.Namespace) -> int:
+    from tmpdsl.driver import format_source
+
+    source = read_source(args.spec)
+    if source is None:
+        return EXIT_SPEC_ERROR
+    formatted, diags = format_source(source)
+    if formatted is None:
+        print_diagnostics(diags, source)
+        return EXIT_SPEC_ERROR
+    if args.check:
+        if formatted != source.text:
+            print(f"{args.spec}: would reformat", file=sys.stderr)
+            return 1
+        return EXIT_OK
+    if args.write:
+        if formatted != source.text:
+            write_atomically(args.spec, formatted)
+        return EXIT_OK
+    sys.stdout.write(formatted)
+    return EXIT_OK
+
+
+def cmd_graph(args: argparse.Namespace) -> int:
+    print("tmpc graph: the placement graph generator is not available yet", file=sys.stderr)
+    return EXIT_SPEC_ERROR
+
+
+def cmd_compile(args: argparse.Namespace) -> int:
+    print("tmpc: compilation is not available yet (the synthesizer has not landed); "
+          "use `tmpc check` for syntax and semantic checks", file=sys.stderr)
+    return EXIT_SPEC_ERROR
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    print("tmpc verify: not available yet", file=sys.stderr)
+    return EXIT_SPEC_ERROR
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    print("tmpc simulate: not available yet", file=sys.stderr)
+    return EXIT_SPEC_ERROR
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    print("tmpc export: not available yet", file=sys.stderr)
+    return EXIT_SPEC_ERROR
+
+
+def cmd_lsp(args: argparse.Namespace) -> int:
+    print("tmpc lsp: not available yet", file=sys.stderr)
+    return EXIT_SPEC_ERROR
+
+
+# ---------------------------------------------------------------- argument parsers
+
+
+def _add_spec_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("spec", metavar="SPEC", help="a .tmp specification")
+    p.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
+                   help="override a param (repeatable)")
+
+
+def _add_graph_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cache-dir", metavar="DIR", help="placement-graph cache directory")
+    p.add_argument("--no-cache", action="store_true", help="always rebuild the placement graph")
+
+
+def _add_synth_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--engine", choices=("auto", "cegis", "exact"), default="auto",
+                   help="synthesis engine (default: auto)")
+    p.add_argument("--no-generalize", action="store_true",
+                   help="CEGIS: do not generalize counterexamples by relative pose")
+    p.add_argument("--timeout", type=float, metavar="S", help="give up after S seconds (exit 4)")
+
+
+def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    version = f"tmpc {__version__}"
+    main = argparse.ArgumentParser(
+        prog="tmpc",
+        description="Compile a .tmp task-and-motion game spec into a verified controller. "
+        f"Other commands: {', '.join(SUBCOMMANDS)} (tmpc COMMAND --help).",
+    )
+    main.add_argument("--version", action="version", version=version)
+    _add_spec_options(main)
+    main.add_argument("-o", "--output", metavar="OUT", help="write the controller module here")
+    _add_synth_options(main)
+    _add_graph_options(main)
+    main.add_argument("--quiet", action="store_true", help="no progress display")
+    main.set_defaults(handler=cmd_compile)
+
+    subs: dict[str, argparse.ArgumentParser] = {}
+
+    def sub(name: str, handler: Callable[[argparse.Namespace], int], help_: str
+            ) -> argparse.ArgumentParser:
+        p = argparse.ArgumentParser(prog=f"tmpc {name}", description=help_)
+        p.add_argument("--version", action="version", version=version)
+        p.set_defaults(handler=handler)
+        subs[name] = p
+        return p
+
+    p = sub("check", cmd_check, "Parse and check a spec (fast; no synthesis).")
+    _add_spec_options(p)
+    p.add_argument("--format", choices=("text", "json"), default="text",
+                   help="diagnostics as text (default) or one JSON record per line")
+
+    p = sub("fmt", cmd_fmt, "Print a spec in canonical form.")
+    p.add_argument("spec", metavar="SPEC")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--write", action="store_true", help="rewrite the file in place")
+    g.add_argument("--check", action="store_true", help="exit 1 if the file would change")
+
+    p = sub("graph", cmd_graph, "Build the placement graph; write JSON and/or a plot.")
+    _add_spec_options(p)
+    _add_graph_options(p)
+    p.add_argument("--json", metavar="OUT", help="write nodes and edges as JSON")
+    p.add_argument("--plot", metavar="PNG", help="draw the workspace and graph")
+
+    p = sub("verify", cmd_verify, "Check a controller module against a spec's game.")
+    _add_spec_options(p)
+    p.add_argument("controller", metavar="CONTROLLER")
+    _add_graph_options(p)
+
+    p = sub("simulate", cmd_simulate, "Play a controller against an environment.")
+    _add_spec_options(p)
+    p.add_argument("controller", metavar="CONTROLLER")
+    p.add_argument("--env", choices=("random", "adversarial"), default="random")
+    p.add_argument("--steps", type=int, default=50)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--render", metavar="OUT", help="draw the play (.png) or animate it (.gif)")
+    _add_graph_options(p)
+
+    p = sub("export", cmd_export, "Export the lowered game for a GR(1) tool.")
+    _add_spec_options(p)
+    p.add_argument("--to", choices=("slugs", "omega"), required=True)
+    p.add_argument("-o", "--output", metavar="FILE", required=True)
+    _add_graph_options(p)
+
+    sub("lsp", cmd_lsp, "Run the language server over stdio.")
+    return main, subs
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    main_parser, subs = build_parsers()
+    if argv and argv[0] in subs:
+        args = subs[argv[0]].parse_args(argv[1:])
+    else:
+        args = main_parser.parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except KeyboardInterrupt:
+        print("tmpc: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # noqa: BLE001 - the one place a fault becomes a report
+        where = ""
+        tb = e.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        if tb is not None:
+            where = f" at {Path(tb.tb_frame.f_code.co_filename).name}:{tb.tb_lineno}"
+        print(f"internal error: {type(e).__name__}: {e}{where} (tmpc {__version__}), "
+              "please report", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,159 @@
+"""Source text, spans and diagnostics: the values every stage reports problems with.
+
+Spans are 1-based, `end_col` exclusive, on a single `Source`. Diagnostics are plain
+values collected in a `Diagnostics` sink; renderers (`render_pretty`, `render_json`)
+turn them into text for the CLI and the language server alike.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator, Literal
+
+Severity = Literal["error", "warning", "note"]
+
+
+@dataclass(frozen=True, slots=True)
+class Span:
+    """A region of one source file: 1-based line and column; end column exclusive."""
+
+    line: int
+    col: int
+    end_line: int
+    end_col: int
+
+    @staticmethod
+    def point(line: int, col: int) -> "Span":
+        return Span(line, col, line, col + 1)
+
+    def merge(self, other: "Span") -> "Span":
+        start = min((self.line, self.col), (other.line, other.col))
+        end = max((self.end_line, self.end_col), (other.end_line, other.end_col))
+        return Span(start[0], start[1], end[0], end[1])
+
+
+# A span for things that come from no source text (command-line overrides, defaults).
+NO_SPAN = Span(0, 0, 0, 0)
+
+
+@dataclass(frozen=True, slots=True)
+class Source:
+    """The text of a spec and the name it is reported under."""
+
+    text: str
+    path: str = "<input>"
+
+    @staticmethod
+    def from_file(path: str | Path) -> "Source":
+        p = Path(path)
+        return Source(p.read_text(encoding="utf-8"), str(path))
+
+    @property
+    def directory(self) -> Path:
+        return Path(self.path).resolve().parent if self.path != "<input>" else Path.cwd()
+
+    def line_text(self, line: int) -> str:
+        lines = self.text.splitlines()
+        if 1 <= line <= len(lines):
+            return lines[line - 1]
+        return ""
+
+    def offset(self, line: int, col: int) -> int:
+        """Character offset of a 1-based (line, col)."""
+        pos = 0
+        for _ in range(line - 1):
+            nl = self.text.find("\n", pos)
+            if nl < 0:
+                return len(self.text)
+            pos = nl + 1
+        return pos + col - 1
+
+
+@dataclass(frozen=True, slots=True)
+class Diagnostic:
+    """One problem found in a spec, with a stable code (see `tmpdsl.errors`)."""
+
+    severity: Severity
+    code: str
+    message: str
+    span: Span
+    notes: tuple[str, ...] = ()
+
+
+@dataclass
+class Diagnostics:
+    """A sink that stages append to; stages never print."""
+
+    items: list[Diagnostic] = field(default_factory=list)
+
+    def error(self, code: str, message: str, span: Span, *notes: str) -> None:
+        self.items.append(Diagnostic("error", code, message, span, tuple(notes)))
+
+    def warning(self, code: str, message: str, span: Span, *notes: str) -> None:
+        self.items.append(Diagnostic("warning", code, message, span, tuple(notes)))
+
+    def extend(self, diags: Iterable[Diagnostic]) -> None:
+        self.items.extend(diags)
+
+    @property
+    def has_errors(self) -> bool:
+        return any(d.severity == "error" for d in self.items)
+
+    def sorted(self) -> list[Diagnostic]:
+        """Errors in source order; ties keep the order they were found in."""
+        indexed = list(enumerate(self.items))
+        indexed.sort(key=lambda p: (p[1].span.line, p[1].span.col, p[0]))
+        return [d for _, d in indexed]
+
+    def __iter__(self) -> Iterator[Diagnostic]:
+        return iter(self.items)
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+
+class CompileError(Exception):
+    """Raised by a stage that cannot go on; carries the diagnostics gathered so far."""
+
+    def __init__(self, diagnostics: Iterable[Diagnostic]):
+        self.diagnostics = list(diagnostics)
+        first = self.diagnostics[0].message if self.diagnostics else "compilation failed"
+        super().__init__(first)
+
+
+def render_pretty(diag: Diagnostic, source: Source) -> str:
+    """`file:line:col: error: message`, the source line, and a caret under the span."""
+    span = diag.span
+    if span.line <= 0:
+        head = f"{source.path}: {diag.severity}: {diag.message}"
+        return "\n".join([head, *(f"  note: {n}" for n in diag.notes)])
+    head = f"{source.path}:{span.line}:{span.col}: {diag.severity}: {diag.message}"
+    text = source.line_text(span.line).rstrip("\n")
+    end_col = span.end_col if span.end_line == span.line else len(text) + 1
+    width = max(1, min(end_col, len(text) + 1) - span.col)
+    gutter = f"{span.line:>4} | "
+    prefix = "".join("\t" if ch == "\t" else " " for ch in text[: span.col - 1])
+    caret = " " * (len(gutter) - 2) + "| " + prefix + "^" + "~" * (width - 1)
+    lines = [head, gutter + text, caret]
+    lines.extend(f"  note: {n}" for n in diag.notes)
+    return "\n".join(lines)
+
+
+def render_json(diag: Diagnostic, source: Source) -> str:
+    """One machine-readable record per diagnostic (a line of JSON), for editors."""
+    span = diag.span
+    record = {
+        "file": source.path,
+        "line": span.line,
+        "col": span.col,
+        "end_line": span.end_line,
+        "end_col": span.end_col,
+        "severity": diag.severity,
+        "code": diag.code,
+        "message": diag.message,
+    }
+    if diag.notes:
+        record["notes"] = list(diag.notes)
+    return json.dumps(record, sort_keys=False)
