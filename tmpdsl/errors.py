@@ -44,5 +44,6 @@ ROADMAP_ERROR = "E0407"       # a roadmap that cannot be built as asked
 # Realizability and limits
 UNREALIZABLE = "E0501"
 LIMIT = "E0502"
+UNSUPPORTED = "E0503"          # a construct the game lowering does not support yet
 
 INTERNAL = "E0700"

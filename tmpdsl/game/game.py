@@ -1,0 +1,196 @@
+"""The lowered game G = (Σ, θ, Γe, Γr, δ, ϕ) of a spec: finite, structured, engine-neutral.
+
+Made by `tmpdsl.game.lower.lower(spec, graph)`; read by both synthesis engines, the code
+generator, `verify`, `simulate` and `export`. The reference meaning of every piece is
+`tmpdsl.game.semantics` (a slow, obviously-correct interpreter); engines must agree with it.
+
+A state Σ is a tuple of small ints, one per `Component`: the robot's place, its variables,
+each agent member's cell column/row and variables, and the outline automaton's state.
+`Component.labels[i]` is the spec-level value of index `i` (a place name, False/True, an
+int, an enum value), so a state converts to the flat mapping of LANGUAGE.md.
+
+Expressions are `tmpdsl.model.Expr` trees *grounded* for the game: action parameters are
+substituted, agent templates instantiated (`SelfVar`/`SelfCell` replaced by
+`AgentVar`/`AgentCell` with the member's index), so every reference names a component.
+Geometric atoms (`Distance`, `InRegion`, `Adjacent`, `Length`) are interpreted through the
+`Geometry` tables.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Literal
+
+from tmpdsl import model
+from tmpdsl.source import NO_SPAN, Span
+
+Owner = Literal["robot", "agent", "outline"]
+State = tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Component:
+    """One state variable: values are the indices 0..size-1."""
+
+    name: str  # "at", "holding", "chef[0].col", "chef[0].row", "door.open", "outline"
+    labels: tuple[object, ...]
+    owner: Owner
+    member: str | None = None  # the agent member owning it ("chef[0]"), for agent components
+
+    @property
+    def size(self) -> int:
+        return len(self.labels)
+
+    @cached_property
+    def index_of(self) -> dict[object, int]:
+        return {v: i for i, v in enumerate(self.labels)}
+
+
+@dataclass(frozen=True)
+class RobotMove:
+    """One grounded robot action instance, an element of Γr(s) where its guard holds."""
+
+    action: str
+    args: tuple[tuple[str, object], ...]  # (parameter, spec-level value)
+    guard: model.Expr
+    effects: tuple[tuple[int, model.Expr], ...]  # (component index, new spec-level value)
+    target_place: int | None  # `at := p`: the node moved to (None: the robot stays)
+    span: Span = field(default=NO_SPAN, compare=False)
+
+    @property
+    def label(self) -> str:
+        if not self.args:
+            return self.action
+        return f"{self.action}({', '.join(str(v) for _, v in self.args)})"
+
+
+@dataclass(frozen=True)
+class AgentAction:
+    """One grounded action of one agent member."""
+
+    action: str
+    args: tuple[tuple[str, object], ...]
+    guard: model.Expr
+    effects: tuple[tuple[int, model.Expr], ...]
+
+    @property
+    def label(self) -> str:
+        if not self.args:
+            return self.action
+        return f"{self.action}({', '.join(str(v) for _, v in self.args)})"
+
+
+@dataclass(frozen=True)
+class AgentMember:
+    """An environment player: moves on a region grid and/or picks one enabled action."""
+
+    name: str  # "chef[0]" or "door"
+    agent: str
+    index: int | None
+    col: int | None  # component indices of its cell (None if it does not move)
+    row: int | None
+    step: int  # cells per round along each axis
+    region: str | None
+    vars: tuple[int, ...]  # component indices of its variables
+    actions: tuple[AgentAction, ...]
+
+
+@dataclass(frozen=True)
+class Outline:
+    """A deterministic automaton over robot moves: `delta[(q, move index)] = q'`.
+
+    A move absent from `delta` at q is not allowed by the outline there. Every state
+    kept can still reach a word of the outline's language (prefix closure)."""
+
+    name: str
+    component: int
+    delta: dict[tuple[int, int], int]
+    span: Span = field(default=NO_SPAN, compare=False)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Positions the geometric atoms read: places (graph nodes) and agents' cells."""
+
+    place_xy: tuple[tuple[float, float], ...]
+    place_names: tuple[str, ...]
+    adjacency: frozenset[tuple[int, int]]  # both directions
+    edge_length: dict[tuple[int, int], float]  # both directions
+    regions: dict[str, model.Rect]
+    region_cells: dict[str, tuple[int, int]]  # region -> (columns, rows)
+    member_region: dict[str, str]  # agent member -> region it moves in
+
+    def cell_xy(self, region: str, col: int, row: int) -> tuple[float, float]:
+        rect = self.regions[region]
+        cols, rows = self.region_cells[region]
+        return (rect.x0 + (col + 0.5) * rect.width / cols, rect.y0 + (row + 0.5) * rect.height / rows)
+
+
+@dataclass(frozen=True)
+class Game:
+    spec_name: str
+    components: tuple[Component, ...]
+    robot_moves: tuple[RobotMove, ...]
+    members: tuple[AgentMember, ...]
+    outline: Outline | None
+    init_robot: tuple[tuple[int, int], ...]  # (component, index) fixed in every initial state
+    init_members: tuple[tuple[int, tuple[int, ...]], ...]  # (component, allowed indices)
+    initially: model.Expr  # conjunction of `assume initially` bodies
+    env_invariant: model.Expr  # conjunction of `assume always` bodies (env moves keep it)
+    safety: model.Expr  # conjunction of `require` bodies
+    goal: model.Expr  # the `eventually` body
+    goal_name: str
+    geometry: Geometry
+    requires: tuple[model.Require, ...] = ()
+    assumes: tuple[model.Assume, ...] = ()
+    goal_span: Span = field(default=NO_SPAN, compare=False)
+
+    @cached_property
+    def component_index(self) -> dict[str, int]:
+        return {c.name: i for i, c in enumerate(self.components)}
+
+    @property
+    def at(self) -> int:
+        return self.component_index["at"]
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(c.size for c in self.components)
+
+    @property
+    def state_count(self) -> int:
+        return math.prod(self.shape)
+
+    def state_mapping(self, state: State) -> dict[str, object]:
+        """The flat spec-level mapping of LANGUAGE.md: "at", robot vars, "chef[0]": (col, row),
+        "door.open", and "outline" when there is one."""
+        out: dict[str, object] = {}
+        for comp, value in zip(self.components, state):
+            out[comp.name] = comp.labels[value]
+        for m in self.members:
+            if m.col is not None and m.row is not None:
+                out[m.name] = (out.pop(self.components[m.col].name), out.pop(self.components[m.row].name))
+        return out
+
+    def state_from_mapping(self, mapping: dict[str, object]) -> State:
+        """Inverse of `state_mapping`; raises KeyError/ValueError on a bad mapping."""
+        flat = dict(mapping)
+        for m in self.members:
+            if m.col is not None and m.row is not None:
+                col, row = flat.pop(m.name)  # type: ignore[misc]
+                flat[self.components[m.col].name] = col
+                flat[self.components[m.row].name] = row
+        values = []
+        for comp in self.components:
+            if comp.name not in flat:
+                if comp.owner == "outline":
+                    values.append(0)
+                    continue
+                raise KeyError(comp.name)
+            label = flat[comp.name]
+            if label not in comp.index_of:
+                raise ValueError(f"{comp.name} = {label!r} is outside its domain")
+            values.append(comp.index_of[label])
+        return tuple(values)
