@@ -136,9 +136,44 @@ def compile_outline(outline: model.Outline, moves: Sequence[RobotMove]
             if q2 in live and q not in live:
                 live.add(q)
                 changed = True
-    renumber = {old: new for new, old in enumerate(sorted(live))}
-    if 0 not in renumber:  # the outline's language is empty: no move is ever allowed
+    if 0 not in live:  # the outline's language is empty: no move is ever allowed
         return {}, 1
-    delta = {(renumber[q], m): renumber[q2] for (q, m), q2 in sorted(raw.items())
-             if q in live and q2 in live}
-    return delta, len(renumber)
+    kept = {(q, m): q2 for (q, m), q2 in raw.items() if q in live and q2 in live}
+    return _minimize(kept, sorted(live))
+
+
+def _minimize(delta: dict[tuple[int, int], int], states: list[int]
+              ) -> tuple[dict[tuple[int, int], int], int]:
+    """Merge states that allow the same moves to equivalent states (Moore's partition
+    refinement; every kept state is accepting for prefix closure), numbered in BFS order
+    from the initial state 0. A smaller automaton is a smaller game."""
+    out: dict[int, list[tuple[int, int]]] = {q: [] for q in states}
+    for (q, m), q2 in sorted(delta.items()):
+        out[q].append((m, q2))
+    block = {q: 0 for q in states}
+    while True:
+        signature = {q: (block[q], tuple((m, block[q2]) for m, q2 in out[q])) for q in states}
+        ids: dict[object, int] = {}
+        new_block = {q: ids.setdefault(signature[q], len(ids)) for q in states}
+        if len(ids) == len(set(block.values())):
+            break
+        block = new_block
+    order: dict[int, int] = {}
+    queue = deque([block[0]])
+    order[block[0]] = 0
+    representative = {}
+    for q in states:
+        representative.setdefault(block[q], q)
+    while queue:
+        b = queue.popleft()
+        for _, q2 in out[representative[b]]:
+            if block[q2] not in order:
+                order[block[q2]] = len(order)
+                queue.append(block[q2])
+    minimal = {}
+    for b, q in representative.items():
+        if b not in order:
+            continue
+        for m, q2 in out[q]:
+            minimal[(order[b], m)] = order[block[q2]]
+    return dict(sorted(minimal.items())), len(order)
