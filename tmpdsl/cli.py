@@ -154,8 +154,16 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_lsp(args: argparse.Namespace) -> int:
-    print("tmpc lsp: not available yet", file=sys.stderr)
-    return EXIT_SPEC_ERROR
+    import importlib.util
+
+    if importlib.util.find_spec("pygls") is None:
+        print("tmpc lsp: the language server needs pygls 2.x: pip install 'tmpc[lsp]'",
+              file=sys.stderr)
+        return EXIT_USAGE
+    from tmpdsl.lsp import serve  # imports pygls (~0.5 s): only this command pays for it
+
+    serve()
+    return EXIT_OK
 
 
 # ---------------------------------------------------------------- argument parsers
