@@ -1,0 +1,496 @@
+"""Placement-graph generation: a checked `model.Spec` -> `PlacementGraph` (paper, Fig. 2).
+
+`build_placement_graph(spec, cache_dir=..., use_cache=...)` is the stage's entry point. It
+builds the robot's body (a disc, or a URDF's links), checks every named place, builds the
+roadmap the spec asks for, adds the explicit `link`s, and raises `CompileError` with
+diagnostics at the spec's lines when something cannot be done.
+
+Roadmaps (LANGUAGE.md):
+- `roadmap prm K seed S [connect M]`: OMPL's PRM over SE(2) (x the URDF's actuated joints,
+  with their limits). The named places are its first milestones, in declaration order; then
+  K sampled configurations p0 ... p(K-1), in sampling order; each new milestone is joined to
+  up to M nearest earlier ones by a collision-free motion. OMPL's RNG is seeded with S + 1
+  (OMPL rejects 0), so the same spec, seed and tmpc version give the same graph.
+- `roadmap grid H [connect 4|8]`: a node at the centre of every H x H cell (whole cells from
+  the bounds' bottom-left corner) whose pose is collision-free, in row-major order from the
+  bottom-left; an edge to each 4- or 8-neighbour when the straight motion is collision-free
+  (a diagonal that clips an obstacle's corner is not an edge). A named place must sit on a
+  cell centre and names that node; the others are p0, p1, ... in the same order.
+- `roadmap none`: the named places and the links only.
+
+Every edge's path is a straight line in configuration space from a to b (linearly
+interpolate its waypoints; theta is unwrapped so that it turns the short way), and its
+`length` is the base's planar path length in metres (`planar_length`). Named places put a
+URDF robot's joints at `RobotModel.home` (0 clipped to the limits); `facing` is the base's
+heading (0 when omitted).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+from pathlib import Path
+from typing import Protocol
+
+from tmpdsl import errors, model
+from tmpdsl.motion.graph import Config, Edge, Node, PlacementGraph, planar_length
+from tmpdsl.source import CompileError, Diagnostic, Span
+
+MAX_SAMPLE_FAILURES = 20000  # consecutive invalid samples before the free space counts as empty
+ON_GRID_TOLERANCE = 1e-6
+
+
+# ---------------------------------------------------------------- bodies
+
+
+class Body(Protocol):
+    """What the roadmap builders need from a robot body."""
+
+    joint_names: tuple[str, ...]
+    home: tuple[float, ...]
+
+    def base_bounds(self) -> model.Rect: ...
+    def joint_bounds(self) -> tuple[tuple[float, float], ...]: ...
+    def blocker(self, config: Config) -> str | None: ...
+    def motion_blocker(self, a: Config, b: Config) -> str | None: ...
+
+
+class DiscMotion:
+    """A disc: exact planar checks (`world.DiscChecker`); theta does not matter."""
+
+    joint_names: tuple[str, ...] = ()
+    home: tuple[float, ...] = ()
+
+    def __init__(self, workspace: model.Workspace, radius: float):
+        from tmpdsl.motion.world import DiscChecker
+
+        self.radius = radius
+        self.checker = DiscChecker(workspace, radius)
+
+    def base_bounds(self) -> model.Rect:
+        return self.checker.inner
+
+    def joint_bounds(self) -> tuple[tuple[float, float], ...]:
+        return ()
+
+    def blocker(self, config: Config) -> str | None:
+        return self.checker.blocker(config[0], config[1])
+
+    def valid(self, config: Config) -> bool:
+        return self.checker.valid(config[0], config[1])
+
+    def motion_blocker(self, a: Config, b: Config) -> str | None:
+        return self.checker.motion_blocker(a[0], a[1], b[0], b[1])
+
+    def motion_valid(self, a: Config, b: Config) -> bool:
+        return self.checker.motion_valid(a[0], a[1], b[0], b[1])
+
+
+class UrdfMotion:
+    """A URDF robot: FCL checks of every link, certified motions (`world.UrdfChecker`)."""
+
+    def __init__(self, workspace: model.Workspace, robot):  # robot: urdf.RobotModel
+        from tmpdsl.motion.world import CollisionWorld, UrdfChecker
+
+        self.robot = robot
+        self.joint_names = robot.joint_names
+        self.home = robot.home
+        self.bounds = workspace.bounds
+        self.checker = UrdfChecker(CollisionWorld(workspace), robot)
+
+    def base_bounds(self) -> model.Rect:
+        return self.bounds
+
+    def joint_bounds(self) -> tuple[tuple[float, float], ...]:
+        return tuple(zip(self.robot.lower, self.robot.upper))
+
+    def blocker(self, config: Config) -> str | None:
+        hit = self.checker.blocker(config)
+        if hit is None:
+            return None
+        link, what = hit
+        return f"{what} (link {link})"
+
+    def valid(self, config: Config) -> bool:
+        return self.checker.blocker(config) is None
+
+    def motion_valid(self, a: Config, b: Config) -> bool:
+        return self.checker.motion_valid(a, b)
+
+    def motion_blocker(self, a: Config, b: Config) -> str | None:
+        if self.checker.motion_valid(a, b):
+            return None
+        for config in straight_path(a, b, 400):
+            hit = self.blocker(config)
+            if hit is not None:
+                return hit
+        return "an obstacle (within 1 mm of it)"
+
+
+def make_body(spec: model.Spec) -> DiscMotion | UrdfMotion:
+    """The robot's body, or CompileError(URDF_ERROR / ROADMAP_ERROR) at the `body` line."""
+    body = spec.robot.body
+    if isinstance(body, model.DiscBody):
+        disc = DiscMotion(spec.workspace, body.radius)
+        inner = disc.base_bounds()
+        if inner.x0 > inner.x1 or inner.y0 > inner.y1:
+            _fail(errors.ROADMAP_ERROR, f"a disc of radius {_num(body.radius)} does not fit "
+                  "inside the workspace bounds", body.span)
+        return disc
+    from tmpdsl.motion.urdf import UrdfError, load_robot
+
+    try:
+        robot = load_robot(body.path)
+    except UrdfError as e:
+        _fail(errors.URDF_ERROR, str(e), body.span)
+    return UrdfMotion(spec.workspace, robot)
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def _fail(code: str, message: str, span: Span, *notes: str) -> None:
+    raise CompileError([Diagnostic("error", code, message, span, tuple(notes))])
+
+
+def _num(v: float) -> str:
+    return f"{v:g}"
+
+
+def straight_path(a: Config, b: Config, samples: int) -> list[Config]:
+    """`samples + 1` evenly spaced configurations from a to b (theta the short way)."""
+    end = unwrap(a, b)
+    return [tuple(x + (y - x) * i / samples for x, y in zip(a, end)) for i in range(samples + 1)]
+
+
+def unwrap(a: Config, b: Config) -> Config:
+    """b with its heading moved by a multiple of 2 pi to within pi of a's."""
+    from tmpdsl.motion.world import angle_diff
+
+    return (b[0], b[1], a[2] + angle_diff(a[2], b[2]), *b[3:])
+
+
+def make_edge(a: int, b: int, poses: list[Config]) -> Edge:
+    lo, hi = min(a, b), max(a, b)
+    path = (poses[lo], unwrap(poses[lo], poses[hi]))
+    return Edge(lo, hi, planar_length(path), path)
+
+
+def place_pose(place: model.Place, body: Body) -> Config:
+    theta = math.radians(place.facing) if place.facing is not None else 0.0
+    theta = math.atan2(math.sin(theta), math.cos(theta))
+    return (place.x, place.y, theta, *body.home)
+
+
+def _check_places(spec: model.Spec, body: Body) -> list[Config]:
+    poses, diags = [], []
+    seen: dict[Config, str] = {}
+    for place in spec.robot.places:
+        pose = place_pose(place, body)
+        hit = body.blocker(pose)
+        if hit is not None:
+            what = "leaves the workspace bounds" if hit == "bounds" else f"collides with {hit}"
+            diags.append(Diagnostic("error", errors.IN_COLLISION,
+                                    f"place {place.name!r} is in collision: the robot there "
+                                    f"{what}", place.span))
+        elif pose in seen:
+            diags.append(Diagnostic("error", errors.ROADMAP_ERROR,
+                                    f"place {place.name!r} has the same pose as place "
+                                    f"{seen[pose]!r}; a node has one name", place.span))
+        seen.setdefault(pose, place.name)
+        poses.append(pose)
+    if diags:
+        raise CompileError(diags)
+    return poses
+
+
+def _add_links(spec: model.Spec, body: Body, index: dict[str, int], poses: list[Config],
+               edges: dict[tuple[int, int], Edge]) -> None:
+    diags = []
+    for link in spec.robot.links:
+        if link.a not in index or link.b not in index:
+            missing = link.a if link.a not in index else link.b
+            diags.append(Diagnostic("error", errors.ROADMAP_ERROR,
+                                    f"link names {missing!r}, which is not a place", link.span))
+            continue
+        a, b = index[link.a], index[link.b]
+        if a == b:
+            diags.append(Diagnostic("error", errors.ROADMAP_ERROR,
+                                    f"link joins place {link.a!r} to itself", link.span))
+            continue
+        key = (min(a, b), max(a, b))
+        if key in edges:
+            continue
+        hit = body.motion_blocker(poses[a], poses[b])
+        if hit is not None:
+            what = "leaves the workspace bounds" if hit == "bounds" else f"collides with {hit}"
+            diags.append(Diagnostic("error", errors.IN_COLLISION,
+                                    f"link {link.a} -- {link.b} is in collision: the straight "
+                                    f"motion {what}", link.span))
+            continue
+        edges[key] = make_edge(a, b, poses)
+    if diags:
+        raise CompileError(diags)
+
+
+# ---------------------------------------------------------------- roadmaps
+
+
+def _grid(spec: model.Spec, body: Body, rm: model.GridRoadmap, place_poses: list[Config]
+          ) -> tuple[list[Node], dict[tuple[int, int], Edge]]:
+    b = spec.workspace.bounds
+    h = rm.size
+    if h <= 0:
+        _fail(errors.ROADMAP_ERROR, "the grid cell size must be positive", rm.span)
+    cols = math.floor(b.width / h + 1e-9)
+    rows = math.floor(b.height / h + 1e-9)
+    if cols == 0 or rows == 0:
+        _fail(errors.ROADMAP_ERROR, f"no {_num(h)} x {_num(h)} cell fits in the workspace "
+              "bounds", rm.span)
+    named_at: dict[tuple[int, int], int] = {}
+    diags = []
+    for i, place in enumerate(spec.robot.places):
+        c, r = (place.x - b.x0) / h - 0.5, (place.y - b.y0) / h - 0.5
+        ci, ri = round(c), round(r)
+        tol = ON_GRID_TOLERANCE * max(1.0, 1.0 / h)
+        if not (abs(c - ci) <= tol and abs(r - ri) <= tol and 0 <= ci < cols and 0 <= ri < rows):
+            diags.append(Diagnostic(
+                "error", errors.NOT_ON_GRID,
+                f"place {place.name!r} is not on a cell centre of the {_num(h)} m grid",
+                place.span, f"the nearest centre is ({_num(b.x0 + (min(max(ci, 0), cols - 1) + 0.5) * h)}, "
+                f"{_num(b.y0 + (min(max(ri, 0), rows - 1) + 0.5) * h)})"))
+        elif (ci, ri) in named_at:
+            other = spec.robot.places[named_at[(ci, ri)]].name
+            diags.append(Diagnostic("error", errors.ROADMAP_ERROR,
+                                    f"place {place.name!r} names the same grid node as place "
+                                    f"{other!r}", place.span))
+        else:
+            named_at[(ci, ri)] = i
+    if diags:
+        raise CompileError(diags)
+
+    nodes: list[Node] = []
+    cell_node: dict[tuple[int, int], int] = {}
+    unnamed = 0
+    for r in range(rows):
+        for c in range(cols):
+            if (c, r) in named_at:
+                i = named_at[(c, r)]
+                nodes.append(Node(spec.robot.places[i].name, place_poses[i], True))
+            else:
+                pose = (b.x0 + (c + 0.5) * h, b.y0 + (r + 0.5) * h, 0.0, *body.home)
+                if body.blocker(pose) is not None:
+                    continue
+                nodes.append(Node(f"p{unnamed}", pose, False))
+                unnamed += 1
+            cell_node[(c, r)] = len(nodes) - 1
+    steps = ((1, 0), (0, 1)) if rm.connect == 4 else ((1, 0), (0, 1), (1, 1), (-1, 1))
+    poses = [n.pose for n in nodes]
+    edges: dict[tuple[int, int], Edge] = {}
+    for (c, r), a in cell_node.items():
+        for dc, dr in steps:
+            other = cell_node.get((c + dc, r + dr))
+            if other is not None and body.motion_blocker(poses[a], poses[other]) is None:
+                edges[(min(a, other), max(a, other))] = make_edge(a, other, poses)
+    return nodes, edges
+
+
+def _ompl_seed(seed: int) -> int:
+    return seed % (2**32 - 1) + 1
+
+
+def _prm(spec: model.Spec, body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap,
+         place_poses: list[Config]) -> tuple[list[Node], dict[tuple[int, int], Edge]]:
+    """Grow OMPL's PRM to exactly len(places) + K milestones; return plain data only.
+
+    Every OMPL object lives in this function's frame (and dies with it): an OMPL object kept
+    alive past the work, in a cycle through a Python callback, is what makes nanobind print a
+    leak report at interpreter exit.
+    """
+    if rm.count < 0:
+        _fail(errors.ROADMAP_ERROR, "the number of PRM samples must not be negative", rm.span)
+    if rm.connect < 1:
+        _fail(errors.ROADMAP_ERROR, "a PRM must connect each node to at least 1 neighbour",
+              rm.span)
+    samples, edge_pairs, exhausted = _grow_prm(body, rm, place_poses)
+    gc.collect()
+    if exhausted:
+        _fail(errors.ROADMAP_ERROR, f"found only {len(samples) - len(place_poses)} of "
+              f"{rm.count} collision-free configurations: the free space is (nearly) empty",
+              rm.span)
+    nodes = [Node(p.name, pose, True) for p, pose in zip(spec.robot.places, place_poses)]
+    nodes += [Node(f"p{k}", pose, False) for k, pose in enumerate(samples[len(place_poses):])]
+    poses = [n.pose for n in nodes]
+    edges = {(a, b): make_edge(a, b, poses) for a, b in sorted(edge_pairs)}
+    return nodes, edges
+
+
+def _grow_prm(body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap, place_poses: list[Config]
+              ) -> tuple[list[Config], set[tuple[int, int]], bool]:
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    quiet_ompl()
+    ou.setLogLevel(ou.LOG_NONE)  # re-seeding after an earlier build logs a (harmless) error
+    ou.RNG.setSeed(_ompl_seed(rm.seed))
+    ou.setLogLevel(ou.LOG_WARN)
+
+    dof = len(body.joint_names)
+    inner = body.base_bounds()
+    se2 = ob.SE2StateSpace()
+    xy = ob.RealVectorBounds(2)
+    xy.setLow(0, inner.x0)
+    xy.setHigh(0, inner.x1)
+    xy.setLow(1, inner.y0)
+    xy.setHigh(1, inner.y1)
+    se2.setBounds(xy)
+    if dof == 0:
+        space = se2
+        # A disc's heading does not matter: neighbours are the nearest in the plane.
+        space.setSubspaceWeight(1, 0.0)
+    else:
+        joints = ob.RealVectorStateSpace(dof)
+        jb = ob.RealVectorBounds(dof)
+        for i, (lo, hi) in enumerate(body.joint_bounds()):
+            jb.setLow(i, lo)
+            jb.setHigh(i, hi)
+        joints.setBounds(jb)
+        space = ob.CompoundStateSpace()
+        space.addSubspace(se2, 1.0)
+        space.addSubspace(joints, 1.0)
+    width = 3 + dof
+
+    def read(state) -> Config:
+        return tuple(space.getValueAddressAtIndex(state, i) for i in range(width))
+
+    def write(state, config: Config) -> None:
+        base = state if dof == 0 else state[0]
+        base.setXY(config[0], config[1])
+        base.setYaw(config[2])
+        if dof:
+            arm = state[1]
+            for i in range(dof):
+                arm[i] = config[3 + i]
+
+    valid = body.valid
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda state: valid(read(state)))
+
+    class Motions(ob.MotionValidator):  # no `self.si`: that cycle leaks at exit
+        def checkMotion(self, a, b) -> bool:  # type: ignore[override]
+            return body.motion_valid(read(a), read(b))
+
+    samples: list[Config] = []
+    pending = list(place_poses)
+    state_box = {"exhausted": False}
+    target = len(place_poses) + rm.count
+
+    class Sampler(ob.ValidStateSampler):
+        """The named places first, in order; then uniform samples that are valid."""
+
+        def __init__(self, info):
+            super().__init__(info)
+            self.uniform = space.allocDefaultStateSampler()
+
+        def sample(self, state) -> bool:  # type: ignore[override]
+            if pending:
+                config = pending.pop(0)
+                write(state, config)
+                samples.append(read(state))
+                return True
+            for _ in range(MAX_SAMPLE_FAILURES):
+                self.uniform.sampleUniform(state)
+                config = read(state)
+                if valid(config):
+                    samples.append(config)
+                    return True
+            state_box["exhausted"] = True
+            return False
+
+        def sampleNear(self, state, near, distance) -> bool:  # type: ignore[override]
+            return False  # PRM's growth never asks for it
+
+    si.setMotionValidator(Motions(si))
+    si.setValidStateSamplerAllocator(lambda info: Sampler(info))
+    si.setup()
+    prm = og.PRM(si)
+    prm.setMaxNearestNeighbors(rm.connect)
+    prm.setProblemDefinition(ob.ProblemDefinition(si))  # PRM's setup needs one
+    prm.setup()
+    done = ob.PlannerTerminationCondition(
+        lambda: prm.milestoneCount() >= target or state_box["exhausted"])
+    prm.growRoadmapPtc(done)
+
+    data = ob.PlannerData(si)
+    prm.getPlannerData(data)
+    index = {config: i for i, config in enumerate(samples)}
+    vertex = [index[read(data.getVertex(v).getState())] for v in range(data.numVertices())]
+    pairs = set()
+    for v in range(data.numVertices()):
+        for w in data.getEdges(v):
+            a, b = vertex[v], vertex[w]
+            if a != b:
+                pairs.add((min(a, b), max(a, b)))
+    # Only plain Python data leaves this frame; OMPL's objects die with it.
+    return list(samples), pairs, state_box["exhausted"]
+
+
+_quieted = False
+
+
+def quiet_ompl() -> None:
+    """OMPL logs Info (to stdout) and Debug by default: keep only warnings and errors."""
+    global _quieted
+    if not _quieted:
+        from ompl import util as ou
+
+        ou.setLogLevel(ou.LOG_WARN)
+        _quieted = True
+
+
+# ---------------------------------------------------------------- the stage
+
+
+def build_graph_uncached(spec: model.Spec) -> PlacementGraph:
+    """Build the placement graph from scratch (no cache)."""
+    body = make_body(spec)
+    place_poses = _check_places(spec, body)
+    rm = spec.robot.roadmap
+    if isinstance(rm, model.PrmRoadmap):
+        nodes, edges = _prm(spec, body, rm, place_poses)
+    elif isinstance(rm, model.GridRoadmap):
+        nodes, edges = _grid(spec, body, rm, place_poses)
+    else:
+        nodes = [Node(p.name, pose, True) for p, pose in zip(spec.robot.places, place_poses)]
+        edges = {}
+    poses = [n.pose for n in nodes]
+    index = {n.name: i for i, n in enumerate(nodes)}
+    _add_links(spec, body, index, poses, edges)
+    return PlacementGraph(tuple(nodes), tuple(edges[k] for k in sorted(edges)),
+                          tuple(body.joint_names))
+
+
+def build_placement_graph(spec: model.Spec, *, cache_dir: Path | None = None,
+                          use_cache: bool = True) -> PlacementGraph:
+    """The spec's placement graph, from the cache when an entry for exactly this input exists.
+
+    `cache_dir` None means the user's cache directory (`cache.default_cache_dir()`). Raises
+    `CompileError` with diagnostics positioned in the spec.
+    """
+    from tmpdsl.motion import cache
+
+    if not use_cache:
+        return build_graph_uncached(spec)
+    try:
+        key = cache.graph_key(spec)
+    except cache.KeyError_ as e:
+        _fail(errors.URDF_ERROR, str(e), spec.robot.body.span)
+    directory = cache.default_cache_dir() if cache_dir is None else Path(cache_dir)
+    hit = cache.load(directory, key)
+    if hit is not None:
+        return hit
+    graph = build_graph_uncached(spec)
+    cache.store(directory, key, graph)
+    return graph
+

@@ -1,0 +1,314 @@
+"""The collision world: a checked model's workspace -> FCL objects, plus an exact disc fast path.
+
+Static obstacles become python-fcl boxes in a `DynamicAABBTreeCollisionManager`; the
+workspace bounds become four walls around it, so "inside the bounds" is an ordinary collision
+test. A 2-D obstacle (no `height`) is a box much taller than any robot; `height H` makes it a
+box from the floor to H. A disc body is a vertical cylinder and ignores heights: the disc is a
+planar shape, so every obstacle blocks it.
+
+`DiscChecker` answers the disc's questions analytically (point-rectangle and
+segment-rectangle distances in the plane). It is exact, so a straight motion it accepts never
+brings the disc closer than its radius to any obstacle; the tests cross-check it against FCL.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+
+from tmpdsl import model
+from tmpdsl.motion.urdf import RobotModel
+
+# A 2-D obstacle's extent in z (metres): taller than any robot, centred well above the floor.
+TALL_Z0 = -10.0
+TALL_Z1 = 100.0
+WALL = 1.0  # thickness of the walls that stand for the workspace bounds
+_EYE = np.eye(3)
+
+
+@dataclass(frozen=True, slots=True)
+class Box3:
+    """An axis-aligned box: the obstacle's name (or `bounds` for a wall) and its extent."""
+
+    name: str
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+
+    @property
+    def rect(self) -> model.Rect:
+        return model.Rect(self.lo[0], self.lo[1], self.hi[0], self.hi[1])
+
+
+def world_boxes(workspace: model.Workspace) -> tuple[Box3, ...]:
+    """Every solid box of the workspace: its obstacles in declaration order, then the walls."""
+    boxes = []
+    for ob in workspace.obstacles:
+        z0, z1 = (0.0, ob.height) if ob.height is not None else (TALL_Z0, TALL_Z1)
+        r = ob.rect
+        boxes.append(Box3(ob.name, (r.x0, r.y0, z0), (r.x1, r.y1, z1)))
+    b = workspace.bounds
+    x0, y0, x1, y1 = b.x0 - WALL, b.y0 - WALL, b.x1 + WALL, b.y1 + WALL
+    for lo, hi in (
+        ((x0, y0), (b.x0, y1)),  # west
+        ((b.x1, y0), (x1, y1)),  # east
+        ((x0, y0), (x1, b.y0)),  # south
+        ((x0, b.y1), (x1, y1)),  # north
+    ):
+        boxes.append(Box3("bounds", (lo[0], lo[1], TALL_Z0), (hi[0], hi[1], TALL_Z1)))
+    return tuple(boxes)
+
+
+def fcl_box(box: Box3) -> fcl.CollisionObject:
+    size = [h - l for l, h in zip(box.lo, box.hi)]
+    centre = np.array([(l + h) / 2 for l, h in zip(box.lo, box.hi)])
+    return fcl.CollisionObject(fcl.Box(*size), fcl.Transform(centre))
+
+
+class CollisionWorld:
+    """The static obstacles and walls as FCL objects in a broadphase manager."""
+
+    def __init__(self, workspace: model.Workspace):
+        self.boxes = world_boxes(workspace)
+        self.objects = [fcl_box(b) for b in self.boxes]
+        self.manager = fcl.DynamicAABBTreeCollisionManager()
+        self.manager.registerObjects(self.objects)
+        self.manager.setup()
+        self._signed = fcl.DistanceRequest(enable_signed_distance=True)
+
+    def collides(self, obj: fcl.CollisionObject) -> bool:
+        data = fcl.CollisionData()
+        self.manager.collide(obj, data, fcl.defaultCollisionCallback)
+        return bool(data.result.is_collision)
+
+    def distance(self, obj: fcl.CollisionObject) -> float:
+        """Distance from `obj` to the nearest box (<= 0 when touching or penetrating)."""
+        data = fcl.DistanceData(request=self._signed)
+        self.manager.distance(obj, data, fcl.defaultDistanceCallback)
+        return float(data.result.min_distance)
+
+    def disc(self, x: float, y: float, radius: float) -> fcl.CollisionObject:
+        """A disc body at (x, y) as a cylinder spanning every obstacle's height."""
+        cyl = fcl.Cylinder(radius, 4 * (TALL_Z1 - TALL_Z0))
+        return fcl.CollisionObject(cyl, fcl.Transform(_EYE, np.array([x, y, 0.0])))
+
+    def disc_collides(self, x: float, y: float, radius: float) -> bool:
+        return self.collides(self.disc(x, y, radius))
+
+    def disc_distance(self, x: float, y: float, radius: float) -> float:
+        return self.distance(self.disc(x, y, radius))
+
+
+# ---------------------------------------------------------------- the exact planar fast path
+
+
+def point_rect_distance(x: float, y: float, r: model.Rect) -> float:
+    dx = max(r.x0 - x, 0.0, x - r.x1)
+    dy = max(r.y0 - y, 0.0, y - r.y1)
+    return math.hypot(dx, dy)
+
+
+def _point_segment_distance(px: float, py: float, ax: float, ay: float, bx: float,
+                            by: float) -> float:
+    vx, vy = bx - ax, by - ay
+    denom = vx * vx + vy * vy
+    t = 0.0 if denom == 0.0 else max(0.0, min(1.0, ((px - ax) * vx + (py - ay) * vy) / denom))
+    return math.hypot(ax + t * vx - px, ay + t * vy - py)
+
+
+def _segment_crosses_rect(ax: float, ay: float, bx: float, by: float, r: model.Rect) -> bool:
+    """Liang-Barsky clipping: does the closed segment meet the closed rectangle?"""
+    t0, t1 = 0.0, 1.0
+    dx, dy = bx - ax, by - ay
+    for p, q in ((-dx, ax - r.x0), (dx, r.x1 - ax), (-dy, ay - r.y0), (dy, r.y1 - ay)):
+        if p == 0.0:
+            if q < 0.0:
+                return False
+        else:
+            t = q / p
+            if p < 0.0:
+                t0 = max(t0, t)
+            else:
+                t1 = min(t1, t)
+            if t0 > t1:
+                return False
+    return True
+
+
+def segment_rect_distance(ax: float, ay: float, bx: float, by: float, r: model.Rect) -> float:
+    """Exact distance between the segment a-b and the rectangle r (0 when they meet)."""
+    if _segment_crosses_rect(ax, ay, bx, by, r):
+        return 0.0
+    best = min(point_rect_distance(ax, ay, r), point_rect_distance(bx, by, r))
+    for cx, cy in ((r.x0, r.y0), (r.x1, r.y0), (r.x0, r.y1), (r.x1, r.y1)):
+        best = min(best, _point_segment_distance(cx, cy, ax, ay, bx, by))
+    return best
+
+
+class DiscChecker:
+    """Exact validity of a disc of radius `radius` and of its straight motions.
+
+    A pose is valid when the disc lies inside the bounds and at distance >= radius from
+    every obstacle (touching is allowed, overlapping is not); a straight motion is valid
+    when the disc swept along it is.
+    """
+
+    def __init__(self, workspace: model.Workspace, radius: float):
+        self.radius = radius
+        b = workspace.bounds
+        self.inner = model.Rect(b.x0 + radius, b.y0 + radius, b.x1 - radius, b.y1 - radius)
+        self.rects = tuple(ob.rect for ob in workspace.obstacles)
+        self.names = tuple(ob.name for ob in workspace.obstacles)
+
+    def _inside(self, x: float, y: float) -> bool:
+        i = self.inner
+        return i.x0 <= x <= i.x1 and i.y0 <= y <= i.y1
+
+    def blocker(self, x: float, y: float) -> str | None:
+        """The name of what the disc at (x, y) hits (`bounds` for the walls), or None."""
+        if not self._inside(x, y):
+            return "bounds"
+        r = self.radius
+        for name, rect in zip(self.names, self.rects):
+            if point_rect_distance(x, y, rect) < r:
+                return name
+        return None
+
+    def valid(self, x: float, y: float) -> bool:
+        return self.blocker(x, y) is None
+
+    def motion_blocker(self, ax: float, ay: float, bx: float, by: float) -> str | None:
+        """What the disc hits moving straight from a to b, or None."""
+        if not (self._inside(ax, ay) and self._inside(bx, by)):
+            return "bounds"  # the inner rectangle is convex: both ends inside is enough
+        r = self.radius
+        for name, rect in zip(self.names, self.rects):
+            # Cheap rejection: the segment's bounding box is farther than r from the rect.
+            if (min(ax, bx) - r >= rect.x1 or max(ax, bx) + r <= rect.x0
+                    or min(ay, by) - r >= rect.y1 or max(ay, by) + r <= rect.y0):
+                continue
+            if segment_rect_distance(ax, ay, bx, by, rect) < r:
+                return name
+        return None
+
+    def motion_valid(self, ax: float, ay: float, bx: float, by: float) -> bool:
+        return self.motion_blocker(ax, ay, bx, by) is None
+
+
+# ---------------------------------------------------------------- URDF bodies
+
+
+def angle_diff(a: float, b: float) -> float:
+    """The signed shortest rotation from angle a to angle b, in (-pi, pi]."""
+    d = math.fmod(b - a, 2 * math.pi)
+    if d > math.pi:
+        d -= 2 * math.pi
+    elif d <= -math.pi:
+        d += 2 * math.pi
+    return d
+
+
+class UrdfChecker:
+    """Validity of a URDF robot's configurations and of its straight motions in C-space.
+
+    A configuration is valid when no link's collision geometry meets an obstacle or a wall
+    (FCL). A motion `a -> b` (linear in every coordinate, theta the short way round) is
+    certified rather than sampled: if a geometry's clearances at two configurations add up to
+    more than the farthest any of its points can move between them (`RobotModel.reach`),
+    it cannot touch anything in between; otherwise the piece is halved, down to motions of
+    `tolerance` metres, below which it is rejected. Clearances start from cheap bounding-sphere
+    bounds (vectorised over configurations) and fall back to exact FCL distances.
+    """
+
+    def __init__(self, world: CollisionWorld, robot: RobotModel, tolerance: float = 1e-3):
+        self.world = world
+        self.robot = robot
+        self.tolerance = tolerance
+        self.objects = [fcl.CollisionObject(g.shape) for g in robot.geometries]
+        self.centres = np.stack([g.centre for g in robot.geometries])  # (G, 3)
+        self.radii = np.array([g.radius for g in robot.geometries])
+        boxes = world.boxes
+        self.lo = np.array([b.lo for b in boxes])
+        self.hi = np.array([b.hi for b in boxes])
+        self.margin = 1e-5  # FCL's GJK distances are good to about 1e-7 m
+
+    # -- primitives
+
+    def _place(self, k: int, transform: np.ndarray) -> fcl.CollisionObject:
+        obj = self.objects[k]
+        obj.setRotation(transform[:3, :3])
+        obj.setTranslation(transform[:3, 3])
+        return obj
+
+    def sphere_bounds(self, transforms: np.ndarray) -> np.ndarray:
+        """Lower bounds (N, G) on each geometry's clearance: its bounding sphere's."""
+        centres = np.einsum("ngij,gj->ngi", transforms[..., :3, :3], self.centres)
+        centres += transforms[..., :3, 3]
+        gap = np.maximum(self.lo[None, None] - centres[:, :, None],
+                         centres[:, :, None] - self.hi[None, None])
+        dist = np.linalg.norm(np.maximum(gap, 0.0), axis=-1).min(axis=-1)
+        return dist - self.radii[None]
+
+    def blocker(self, config: tuple[float, ...]) -> tuple[str, str] | None:
+        """(link, obstacle) of a collision at `config`, or None when it is valid."""
+        transforms = self.robot.forward(np.asarray(config))[0]
+        bounds = self.sphere_bounds(transforms[None])[0]
+        for k in np.flatnonzero(bounds <= 0.0):
+            obj = self._place(int(k), transforms[k])
+            if self.world.collides(obj):
+                return self.robot.geometries[k].link, self._what(obj)
+        return None
+
+    def _what(self, obj: fcl.CollisionObject) -> str:
+        for box, other in zip(self.world.boxes, self.world.objects):
+            if fcl.collide(obj, other, fcl.CollisionRequest(), fcl.CollisionResult()):
+                return box.name
+        return "an obstacle"
+
+    def valid(self, config: tuple[float, ...]) -> bool:
+        return self.blocker(config) is None
+
+    def clearances(self, configs: np.ndarray, need: np.ndarray) -> np.ndarray:
+        """Clearance lower bounds (N, G), exact (FCL) where the sphere bound is below `need`
+        (G,); a value <= 0 means the geometry collides."""
+        transforms = self.robot.forward(configs)
+        result = self.sphere_bounds(transforms)
+        for n, k in zip(*np.nonzero(result < need[None])):
+            result[n, k] = self.world.distance(self._place(int(k), transforms[n, k]))
+        return result
+
+    # -- motions
+
+    def motion_valid(self, a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+        qa = np.asarray(a, dtype=float)
+        step = np.asarray(b, dtype=float) - qa
+        step[2] = angle_diff(a[2], b[2])
+        sweep = self.robot.reach @ np.abs(step)  # (G,): the farthest each geometry moves
+        need = sweep + self.margin
+        ends = self.clearances(np.stack([qa, qa + step]), need)
+        if np.any(ends <= 0.0):
+            return False
+        pending = [(0.0, 1.0, ends[0], ends[1])]
+        limit = self.tolerance / max(float(sweep.max()), 1e-12)
+        while pending:
+            todo = []
+            for s0, s1, c0, c1 in pending:
+                if np.all(c0 + c1 > sweep * (s1 - s0) + self.margin):
+                    continue
+                if s1 - s0 < limit:
+                    return False  # within a millimetre of something: not certified
+                todo.append((s0, s1, c0, c1))
+            if not todo:
+                return True
+            mids = np.array([(s0 + s1) / 2 for s0, s1, _, _ in todo])
+            clear = self.clearances(qa[None] + mids[:, None] * step[None],
+                                    np.maximum(need * (mids[0] - todo[0][0]), self.margin))
+            if np.any(clear <= 0.0):
+                return False
+            pending = []
+            for (s0, s1, c0, c1), sm, cm in zip(todo, mids, clear):
+                pending.append((s0, sm, c0, cm))
+                pending.append((sm, s1, cm, c1))
+        return True
