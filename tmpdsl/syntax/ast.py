@@ -452,6 +452,19 @@ Decl = Union[
 
 
 @dataclass(frozen=True, slots=True)
+class Comment:
+    """A `# ...` comment (text from `#` to the end of the line, without the newline).
+
+    Not part of the meaning: kept on `Spec.comments` only so `tmpc fmt` can print it back.
+    """
+
+    text: str
+    span: Span = _span()
+
+
+@dataclass(frozen=True, slots=True)
 class Spec:
     decls: tuple[Decl, ...]
     span: Span = _span()
+    # Every comment of the source, in order; never compared (a comment changes no meaning).
+    comments: tuple[Comment, ...] = field(default=(), compare=False, repr=False)

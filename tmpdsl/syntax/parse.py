@@ -1,0 +1,632 @@
+"""Parse .tmp text into the AST: `parse(Source) -> (ast.Spec | None, [Diagnostic])`.
+
+Lark's LALR parser (grammar/tmp.lark, basic lexer) is fed token by token through a layout
+pass that decides which new lines end statements; a Transformer then builds
+`tmpdsl.syntax.ast` nodes, each with its Span. Syntax errors become Diagnostics worded for
+spec authors (see `tmpdsl.syntax.messages`); `parse` never raises. After an error the
+declaration holding it is skipped and parsing resumes at the next declaration, so one run
+reports the independent errors of several declarations.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lark import Lark, Token, Transformer, Tree, v_args
+from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
+
+from tmpdsl import errors
+from tmpdsl.resources import data_dir
+from tmpdsl.source import NO_SPAN, Diagnostic, Source, Span
+from tmpdsl.syntax import ast
+from tmpdsl.syntax.messages import describe_unexpected
+
+MAX_ERRORS = 20
+
+# ---------------------------------------------------------------- building the parser
+
+
+def grammar_text() -> str:
+    return (data_dir("grammar") / "tmp.lark").read_text(encoding="utf-8")
+
+
+def _cache_file(text: str) -> str | bool:
+    """A cache file in the user's cache directory, or False when that is not writable.
+
+    Lark checks the grammar's hash stored inside the file; the hash in the name keeps
+    checkouts with different grammars from overwriting each other's cache.
+    """
+    import lark
+
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    directory = Path(base) / "tmpc"
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    if not os.access(directory, os.W_OK):
+        return False
+    digest = hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+    return str(directory / f"grammar-{digest}-lark{lark.__version__}.cache")
+
+
+def build_parser(*, strict: bool = False, cache: bool = True) -> Lark:
+    """The LALR parser of grammar/tmp.lark (strict=True turns any conflict into an error)."""
+    text = grammar_text()
+    return Lark(
+        text,
+        parser="lalr",
+        lexer="basic",
+        propagate_positions=True,
+        maybe_placeholders=True,
+        strict=strict,
+        cache=_cache_file(text) if cache and not strict else False,
+    )
+
+
+@functools.lru_cache(maxsize=1)
+def _parser() -> Lark:
+    return build_parser()
+
+
+# ---------------------------------------------------------------- layout: which new lines end statements
+
+# Tokens that can begin a statement: a new line before any other token continues the line.
+STATEMENT_STARTS = frozenset({
+    "PARAM", "TYPE", "WORKSPACE", "ROBOT", "AGENT", "OUTLINE", "GOAL", "REQUIRE", "ASSUME",
+    "BOUNDS", "REGION", "OBSTACLE", "BODY", "ROADMAP", "PLACE", "LINK", "START", "VAR",
+    "ACTION", "MOVES", "PRE", "EFF", "NAME", "AT",
+})
+# Tokens after which a new line continues the statement (binary operators, commas, openers).
+CONTINUES_AFTER = frozenset({
+    "IMPLIES", "OR", "AND", "NOT", "EQEQ", "NOTEQ", "LESS", "LESSEQ", "MORE", "MOREEQ", "IN",
+    "PLUS", "MINUS", "STAR", "SLASH", "COMMA", "DOTDOT", "DOT", "DASHDASH", "ASSIGN",
+    "PLUSEQ", "MINUSEQ", "EQUAL", "COLON", "PIPE", "LBRACE", "LPAR", "LSQB",
+})
+# In an outline `*` and `+` are postfix repetitions, so they can end a line.
+_OUTLINE_POSTFIX = frozenset({"STAR", "PLUS"})
+SEPARATORS = frozenset({"_NL", "_SEMI"})
+_CELLS_SIZE = re.compile(r"x([0-9]+)")
+
+
+class LayoutError(Exception):
+    """A problem found while grouping tokens (a malformed number)."""
+
+    def __init__(self, diagnostic: Diagnostic, offset: int):
+        super().__init__(diagnostic.message)
+        self.diagnostic = diagnostic
+        self.offset = offset
+
+
+def token_span(tok: Token) -> Span:
+    return Span(tok.line or 0, tok.column or 0, tok.end_line or 0, tok.end_column or 0)
+
+
+class _Pushback:
+    """A token iterator with a one-token pushback, for the layout pass's lookahead."""
+
+    def __init__(self, tokens: Iterator[Token]):
+        self._tokens = tokens
+        self._back: list[Token] = []
+
+    def next(self) -> Token | None:
+        if self._back:
+            return self._back.pop()
+        return next(self._tokens, None)
+
+    def push(self, tok: Token) -> None:
+        self._back.append(tok)
+
+
+def _split_number(tok: Token, stream: _Pushback, prev: Token | None) -> list[Token]:
+    """Tokens for a NUMBER: itself, or `4`, `x`, `4` for `cells 4x4`; `2abc` is an error."""
+    follower = stream.next()
+    if follower is None:
+        return [tok]
+    glued = follower.start_pos == tok.end_pos and str(follower)[:1].isalpha()
+    if not glued:
+        stream.push(follower)
+        return [tok]
+    size = _CELLS_SIZE.fullmatch(str(follower))
+    if prev is not None and prev.type == "CELLS" and size:
+        if not size.group(1):
+            stream.push(follower)
+            return [tok]
+        x_tok = Token("NAME", "x", follower.start_pos, follower.line, follower.column,
+                      follower.line, follower.column + 1, follower.start_pos + 1)
+        rows = Token("NUMBER", size.group(1), follower.start_pos + 1, follower.line,
+                     follower.column + 1, follower.end_line, follower.end_column,
+                     follower.end_pos)
+        return [tok, x_tok, rows]
+    text = str(tok) + str(follower)
+    span = Span(tok.line or 0, tok.column or 0, follower.end_line or 0, follower.end_column or 0)
+    raise LayoutError(
+        Diagnostic("error", errors.BAD_NUMBER, f"malformed number '{text}'", span),
+        tok.start_pos or 0,
+    )
+
+
+def layout(tokens: Iterator[Token]) -> Iterator[Token]:
+    """Drop the new lines that do not end a statement and merge runs of separators.
+
+    A new line is a statement end only outside ( ) and [ ], after a token that can end an
+    expression, and before a token that can start a statement (or the end of the file).
+    """
+    stream = _Pushback(tokens)
+    depth = 0
+    prev: Token | None = None
+    pending: Token | None = None
+    in_outline = False
+    while (tok := stream.next()) is not None:
+        kind = tok.type
+        if kind == "_NL":
+            if depth > 0 or prev is None or prev.type in SEPARATORS:
+                continue
+            if prev.type in CONTINUES_AFTER and not (in_outline and prev.type in _OUTLINE_POSTFIX):
+                continue
+            pending = pending or tok
+            continue
+        if pending is not None:
+            if kind in STATEMENT_STARTS:
+                yield pending
+                prev = pending
+                in_outline = False
+            pending = None
+        if kind == "_SEMI":
+            if prev is None or prev.type in SEPARATORS or prev.type == "LBRACE":
+                continue
+            if depth == 0:
+                in_outline = False
+        elif kind in ("LPAR", "LSQB"):
+            depth += 1
+        elif kind in ("RPAR", "RSQB"):
+            depth = max(0, depth - 1)
+        elif kind == "OUTLINE":
+            in_outline = True
+        elif kind == "NUMBER":
+            *first, tok = _split_number(tok, stream, prev)
+            yield from first
+        yield tok
+        prev = tok
+
+
+# ---------------------------------------------------------------- comments
+
+
+def scan_comments(text: str) -> tuple[ast.Comment, ...]:
+    """Every `# ...` comment outside strings, with its span (strings never span lines)."""
+    found: list[ast.Comment] = []
+    for lineno, line in enumerate(text.split("\n"), start=1):
+        if "#" not in line:
+            continue
+        in_string = False
+        i = 0
+        while i < len(line):
+            ch = line[i]
+            if in_string:
+                if ch == "\\":
+                    i += 2
+                    continue
+                if ch == '"':
+                    in_string = False
+            elif ch == '"':
+                in_string = True
+            elif ch == "#":
+                body = line[i:].rstrip()
+                found.append(ast.Comment(body, Span(lineno, i + 1, lineno, i + 1 + len(body))))
+                break
+            i += 1
+    return tuple(found)
+
+
+# ---------------------------------------------------------------- tree -> AST
+
+
+def _meta_span(meta: Any) -> Span:
+    if getattr(meta, "empty", True):
+        return NO_SPAN
+    return Span(meta.line, meta.column, meta.end_line, meta.end_column)
+
+
+def _number(text: str) -> int | float:
+    if text.isdigit():
+        return int(text)
+    return float(text)
+
+
+def _unquote(tok: Token) -> str:
+    body = str(tok)[1:-1]
+    return re.sub(r"\\(.)", lambda m: {"n": "\n", "t": "\t"}.get(m.group(1), m.group(1)), body)
+
+
+@dataclass
+class _EffStart:
+    first: ast.Assign
+    span: Span
+
+
+@v_args(meta=True)
+class _Builder(Transformer):  # type: ignore[type-arg]
+    """Lark parse tree -> `ast` nodes. Problems the grammar cannot express go to `problems`."""
+
+    def __init__(self) -> None:
+        super().__init__(visit_tokens=False)
+        self.problems: list[Diagnostic] = []
+
+    def _problem(self, message: str, span: Span) -> None:
+        self.problems.append(Diagnostic("error", errors.SYNTAX, message, span))
+
+    # -- top level
+    def start(self, meta: Any, decls: list[Any]) -> ast.Spec:
+        return ast.Spec(tuple(decls), _meta_span(meta))
+
+    def name(self, meta: Any, ch: list[Token]) -> ast.Name:
+        return ast.Name(str(ch[0]), token_span(ch[0]))
+
+    def param_decl(self, meta: Any, ch: list[Any]) -> ast.ParamDecl:
+        return ast.ParamDecl(ch[0], ch[1], _meta_span(meta))
+
+    def type_decl(self, meta: Any, ch: list[Any]) -> ast.TypeDecl:
+        return ast.TypeDecl(ch[0], ch[1], _meta_span(meta))
+
+    # -- workspace
+    def workspace(self, meta: Any, ch: list[Any]) -> ast.Workspace:
+        return ast.Workspace(tuple(ch), _meta_span(meta))
+
+    def bounds(self, meta: Any, ch: list[Any]) -> ast.Bounds:
+        return ast.Bounds(ch[0], _meta_span(meta))
+
+    def region(self, meta: Any, ch: list[Any]) -> ast.RegionDecl:
+        return ast.RegionDecl(ch[0], ch[1], ch[2], _meta_span(meta))
+
+    def cells(self, meta: Any, ch: list[Any]) -> tuple[ast.Expr, ast.Expr]:
+        cols, cross, rows = ch
+        if str(cross) != "x":
+            self._problem(
+                f"expected 'x' between the column and row counts, found name '{cross}'",
+                token_span(cross),
+            )
+        return (cols, rows)
+
+    def obstacle(self, meta: Any, ch: list[Any]) -> ast.ObstacleDecl:
+        return ast.ObstacleDecl(ch[0], ch[1], ch[2], _meta_span(meta))
+
+    def rect(self, meta: Any, ch: list[Any]) -> ast.Rect:
+        return ast.Rect(ch[0], ch[1], _meta_span(meta))
+
+    def point(self, meta: Any, ch: list[Any]) -> ast.Point:
+        return ast.Point(ch[0], ch[1], _meta_span(meta))
+
+    # -- robot
+    def robot(self, meta: Any, ch: list[Any]) -> ast.RobotDecl:
+        return ast.RobotDecl(ch[0], tuple(ch[1:]), _meta_span(meta))
+
+    def body_disc(self, meta: Any, ch: list[Any]) -> ast.BodyDisc:
+        return ast.BodyDisc(ch[0], _meta_span(meta))
+
+    def body_urdf(self, meta: Any, ch: list[Token]) -> ast.BodyUrdf:
+        return ast.BodyUrdf(_unquote(ch[0]), _meta_span(meta))
+
+    def roadmap_prm(self, meta: Any, ch: list[Any]) -> ast.RoadmapPrm:
+        return ast.RoadmapPrm(ch[0], ch[1], ch[2], _meta_span(meta))
+
+    def roadmap_grid(self, meta: Any, ch: list[Any]) -> ast.RoadmapGrid:
+        return ast.RoadmapGrid(ch[0], ch[1], _meta_span(meta))
+
+    def roadmap_none(self, meta: Any, ch: list[Any]) -> ast.RoadmapNone:
+        return ast.RoadmapNone(_meta_span(meta))
+
+    def connect(self, meta: Any, ch: list[Any]) -> ast.Expr:
+        return ch[0]  # type: ignore[no-any-return]
+
+    def place(self, meta: Any, ch: list[Any]) -> ast.PlaceDecl:
+        return ast.PlaceDecl(ch[0], ch[1], ch[2], _meta_span(meta))
+
+    def link(self, meta: Any, ch: list[Any]) -> ast.LinkDecl:
+        return ast.LinkDecl(ch[0], ch[1], _meta_span(meta))
+
+    def start_place(self, meta: Any, ch: list[Any]) -> ast.StartPlace:
+        return ast.StartPlace(ch[0], _meta_span(meta))
+
+    def var_decl(self, meta: Any, ch: list[Any]) -> ast.VarDecl:
+        return ast.VarDecl(ch[0], ch[1], ch[2], _meta_span(meta))
+
+    def action(self, meta: Any, ch: list[Any]) -> ast.ActionDecl:
+        name, params, *items = ch
+        body: list[ast.ActionItem] = []
+        effect: list[ast.Assign] = []
+        effect_span: Span | None = None
+
+        def close() -> None:
+            nonlocal effect, effect_span
+            if effect_span is not None:
+                body.append(ast.Eff(tuple(effect), effect_span.merge(effect[-1].span)))
+            effect, effect_span = [], None
+
+        for item in items:
+            if isinstance(item, ast.Pre):
+                close()
+                body.append(item)
+            elif isinstance(item, _EffStart):
+                close()
+                effect, effect_span = [item.first], item.span
+            elif effect_span is None:
+                self._problem("an assignment in an action needs 'eff' before it", item.span)
+            else:
+                effect.append(item)
+        close()
+        return ast.ActionDecl(name, params or (), tuple(body), _meta_span(meta))
+
+    def params(self, meta: Any, ch: list[Any]) -> tuple[ast.ActionParam, ...]:
+        return tuple(c for c in ch if c is not None)
+
+    def action_param(self, meta: Any, ch: list[Any]) -> ast.ActionParam:
+        return ast.ActionParam(ch[0], ch[1], _meta_span(meta))
+
+    def pre(self, meta: Any, ch: list[Any]) -> ast.Pre:
+        return ast.Pre(ch[0], _meta_span(meta))
+
+    def eff(self, meta: Any, ch: list[Any]) -> _EffStart:
+        return _EffStart(ch[0], _meta_span(meta))
+
+    def assign(self, meta: Any, ch: list[Any]) -> ast.Assign:
+        return ast.Assign(ch[0], ch[1], ch[2], _meta_span(meta))
+
+    def assign_op(self, meta: Any, ch: list[Token]) -> str:
+        return str(ch[0])
+
+    # -- types
+    def bool_type(self, meta: Any, ch: list[Any]) -> ast.BoolType:
+        return ast.BoolType(_meta_span(meta))
+
+    def range_type(self, meta: Any, ch: list[Any]) -> ast.RangeType:
+        return ast.RangeType(ch[0], ch[1], _meta_span(meta))
+
+    def enum_type(self, meta: Any, ch: list[Any]) -> ast.EnumType:
+        return ast.EnumType(tuple(ch), _meta_span(meta))
+
+    def named_type(self, meta: Any, ch: list[Any]) -> ast.NamedType:
+        return ast.NamedType(ch[0], _meta_span(meta))
+
+    def place_type(self, meta: Any, ch: list[Any]) -> ast.NamedType:
+        span = _meta_span(meta)
+        return ast.NamedType(ast.Name("place", span), span)
+
+    # -- agents
+    def agent(self, meta: Any, ch: list[Any]) -> ast.AgentDecl:
+        return ast.AgentDecl(ch[0], ch[1], tuple(ch[2:]), _meta_span(meta))
+
+    def moves(self, meta: Any, ch: list[Any]) -> ast.Moves:
+        return ast.Moves(ch[0], ch[1], _meta_span(meta))
+
+    def start_in(self, meta: Any, ch: list[Any]) -> ast.StartIn:
+        return ast.StartIn(ch[0], _meta_span(meta))
+
+    def start_at(self, meta: Any, ch: list[Any]) -> ast.StartAt:
+        return ast.StartAt(ch[0], ch[1], _meta_span(meta))
+
+    # -- task
+    def outline(self, meta: Any, ch: list[Any]) -> ast.OutlineDecl:
+        return ast.OutlineDecl(ch[0], ch[1], _meta_span(meta))
+
+    def oalt(self, meta: Any, ch: list[Any]) -> ast.OAlt:
+        return ast.OAlt(tuple(ch), _meta_span(meta))
+
+    def oseq(self, meta: Any, ch: list[Any]) -> ast.OSeq:
+        return ast.OSeq(tuple(ch), _meta_span(meta))
+
+    def orepeat(self, meta: Any, ch: list[Any]) -> ast.ORepeat:
+        return ast.ORepeat(ch[0], ch[1], _meta_span(meta))
+
+    def repeat_op(self, meta: Any, ch: list[Token]) -> str:
+        return str(ch[0])
+
+    def oaction_bare(self, meta: Any, ch: list[Any]) -> ast.OAction:
+        return ast.OAction(ch[0], None, _meta_span(meta))
+
+    def oaction_args(self, meta: Any, ch: list[Any]) -> ast.OAction:
+        return ast.OAction(ch[0], tuple(c for c in ch[1:] if c is not None), _meta_span(meta))
+
+    def unknown(self, meta: Any, ch: list[Token]) -> ast.Unknown:
+        return ast.Unknown(str(ch[0]), _meta_span(meta))
+
+    def goal_eventually(self, meta: Any, ch: list[Any]) -> ast.GoalDecl:
+        return ast.GoalDecl(ch[0], "eventually", ch[1], _meta_span(meta))
+
+    def goal_recurrence(self, meta: Any, ch: list[Any]) -> ast.GoalDecl:
+        return ast.GoalDecl(ch[0], "always eventually", ch[1], _meta_span(meta))
+
+    def require(self, meta: Any, ch: list[Any]) -> ast.RequireDecl:
+        return ast.RequireDecl(ch[0], ch[1], _meta_span(meta))
+
+    def assume_initially(self, meta: Any, ch: list[Any]) -> ast.AssumeDecl:
+        return ast.AssumeDecl(ch[0], "initially", ch[1], _meta_span(meta))
+
+    def assume_always(self, meta: Any, ch: list[Any]) -> ast.AssumeDecl:
+        return ast.AssumeDecl(ch[0], "always", ch[1], _meta_span(meta))
+
+    # -- expressions
+    def binary(self, meta: Any, ch: list[Any]) -> ast.Binary:
+        left, op, right = ch
+        return ast.Binary(str(op), left, right, _meta_span(meta))  # type: ignore[arg-type]
+
+    comp_op = add_op = mul_op = assign_op
+
+    def unary(self, meta: Any, ch: list[Any]) -> ast.Unary:
+        return ast.Unary("not", ch[1], _meta_span(meta))
+
+    def neg(self, meta: Any, ch: list[Any]) -> ast.Expr:
+        operand = ch[1]
+        span = _meta_span(meta)
+        # `-2` is one literal; `-(2)` and `- -2` stay a unary minus (so printing is exact).
+        if (
+            isinstance(operand, ast.Number)
+            and not operand.text.startswith("-")
+            and (operand.span.end_line, operand.span.end_col) == (span.end_line, span.end_col)
+        ):
+            return ast.Number(-operand.value, "-" + operand.text, span)
+        return ast.Unary("-", operand, span)
+
+    def in_region(self, meta: Any, ch: list[Any]) -> ast.InRegion:
+        return ast.InRegion(ch[0], ch[1], _meta_span(meta))
+
+    def attr(self, meta: Any, ch: list[Any]) -> ast.Attr:
+        return ast.Attr(ch[0], str(ch[1]), _meta_span(meta), token_span(ch[1]))
+
+    def index(self, meta: Any, ch: list[Any]) -> ast.Index:
+        return ast.Index(ch[0], ch[1], _meta_span(meta))
+
+    def call(self, meta: Any, ch: list[Any]) -> ast.Call:
+        func = ch[0]
+        args = tuple(c for c in ch[1:] if c is not None)
+        return ast.Call(str(func), args, _meta_span(meta), token_span(func))
+
+    def at_name(self, meta: Any, ch: list[Any]) -> ast.Name:
+        return ast.Name("at", _meta_span(meta))
+
+    def number(self, meta: Any, ch: list[Token]) -> ast.Number:
+        text = str(ch[0])
+        return ast.Number(_number(text), text, token_span(ch[0]))
+
+    def true(self, meta: Any, ch: list[Any]) -> ast.Bool:
+        return ast.Bool(True, _meta_span(meta))
+
+    def false(self, meta: Any, ch: list[Any]) -> ast.Bool:
+        return ast.Bool(False, _meta_span(meta))
+
+
+# ---------------------------------------------------------------- driving the parser
+
+
+class _Failure(Exception):
+    def __init__(self, diagnostic: Diagnostic, offset: int):
+        super().__init__(diagnostic.message)
+        self.diagnostic = diagnostic
+        self.offset = offset
+
+
+def _parse_tree(parser: Lark, text: str, source: Source) -> Tree:  # type: ignore[type-arg]
+    """Feed the laid-out tokens to the LALR parser; a syntax error raises `_Failure`."""
+    interactive = parser.parse_interactive()
+    prev: Token | None = None
+    open_braces: list[Token] = []
+    tokens = layout(parser.lex(text))
+    try:
+        for tok in tokens:
+            try:
+                interactive.feed_token(tok)
+            except UnexpectedToken as e:
+                diag = describe_unexpected(tok, _accepts(interactive, e), prev, open_braces)
+                raise _Failure(diag, tok.start_pos or 0) from None
+            if tok.type == "LBRACE":
+                open_braces.append(tok)
+            elif tok.type == "RBRACE" and open_braces:
+                open_braces.pop()
+            prev = tok
+        try:
+            return interactive.feed_eof(prev)
+        except UnexpectedToken as e:
+            end = Token("$END", "", len(text))
+            diag = describe_unexpected(end, _accepts(interactive, e), prev, open_braces)
+            raise _Failure(diag, len(text)) from None
+    except UnexpectedCharacters as e:
+        raise _Failure(_bad_character(e, text), e.pos_in_stream) from None
+    except LayoutError as e:
+        raise _Failure(e.diagnostic, e.offset) from None
+
+
+def _accepts(interactive: Any, e: UnexpectedToken) -> set[str]:
+    try:
+        accepts = set(interactive.accepts())
+    except UnexpectedInput:
+        accepts = set()
+    return accepts or set(e.expected)
+
+
+def _bad_character(e: UnexpectedCharacters, text: str) -> Diagnostic:
+    ch = text[e.pos_in_stream] if e.pos_in_stream < len(text) else ""
+    span = Span.point(e.line, e.column)
+    if ch == '"':
+        line_end = text.find("\n", e.pos_in_stream)
+        line_end = len(text) if line_end < 0 else line_end
+        span = Span(e.line, e.column, e.line, e.column + line_end - e.pos_in_stream)
+        return Diagnostic("error", errors.BAD_STRING, "unterminated string", span,
+                          ("a string ends with '\"' on the same line",))
+    shown = ch if ch.isprintable() else repr(ch)[1:-1]
+    return Diagnostic("error", errors.SYNTAX, f"unexpected character '{shown}'", span)
+
+
+_DECL_START = re.compile(
+    r"^[ \t]*(param|type|workspace|robot|agent|outline|goal|require|assume)\b", re.MULTILINE
+)
+
+
+def _blank_declaration(text: str, offset: int) -> str | None:
+    """The text with the declaration holding `offset` blanked out (newlines kept), or None.
+
+    Declarations are found by their keyword at the start of a line, which holds even when the
+    error is a missing '}' (the next declaration's keyword is where the parser stopped).
+    """
+    starts = [m.start(1) for m in _DECL_START.finditer(text)]
+    before = [s for s in starts if s < offset]
+    begin = before[-1] if before else 0
+    if offset in starts:
+        end = offset
+    else:
+        after = [s for s in starts if s > offset]
+        end = after[0] if after else len(text)
+    if end <= begin:
+        return None
+    blanked = re.sub(r"[^\n]", " ", text[begin:end])
+    return text[:begin] + blanked + text[end:]
+
+
+def parse(source: Source) -> tuple[ast.Spec | None, list[Diagnostic]]:
+    """Parse a spec. Returns the AST (None when there are syntax errors) and the diagnostics."""
+    parser = _parser()
+    text = source.text
+    diagnostics: list[Diagnostic] = []
+    last_offset = -1
+    tree: Tree | None = None  # type: ignore[type-arg]
+    while len(diagnostics) < MAX_ERRORS:
+        try:
+            tree = _parse_tree(parser, text, source)
+            break
+        except _Failure as failure:
+            if failure.offset <= last_offset:
+                break
+            diagnostics.append(failure.diagnostic)
+            last_offset = failure.offset
+            blanked = _blank_declaration(text, failure.offset)
+            if blanked is None:
+                break
+            text = blanked
+        except RecursionError:
+            diagnostics.append(_too_deep())
+            break
+    if tree is None:
+        return None, diagnostics
+    builder = _Builder()
+    try:
+        spec = builder.transform(tree)
+    except VisitError as e:
+        if isinstance(e.orig_exc, RecursionError):
+            return None, diagnostics + [_too_deep()]
+        raise
+    except RecursionError:
+        return None, diagnostics + [_too_deep()]
+    diagnostics.extend(builder.problems)
+    if diagnostics:
+        return None, sorted(diagnostics, key=lambda d: (d.span.line, d.span.col))
+    return ast.Spec(spec.decls, spec.span, scan_comments(source.text)), []
+
+
+def _too_deep() -> Diagnostic:
+    return Diagnostic("error", errors.SYNTAX, "expression nested too deeply", Span.point(1, 1))
