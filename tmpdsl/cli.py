@@ -128,8 +128,45 @@ def cmd_fmt(args: argparse.Namespace) -> int:
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
-    print("tmpc graph: the placement graph generator is not available yet", file=sys.stderr)
-    return EXIT_SPEC_ERROR
+    from tmpdsl.driver import check_source
+    from tmpdsl.source import CompileError
+
+    source = read_source(args.spec)
+    if source is None:
+        return EXIT_SPEC_ERROR
+    result = check_source(source, parse_overrides(args.define))
+    print_diagnostics(result.diagnostics, source)
+    if result.model is None:
+        return EXIT_SPEC_ERROR
+    from tmpdsl.motion.roadmap import build_placement_graph
+
+    try:
+        graph = build_placement_graph(
+            result.model, cache_dir=Path(args.cache_dir) if args.cache_dir else None,
+            use_cache=not args.no_cache)
+    except CompileError as e:
+        print_diagnostics(e.diagnostics, source)
+        return EXIT_SPEC_ERROR
+    outputs: list[tuple[str, Callable[[], str | bytes]]] = []
+    if args.json and args.json != "-":
+        outputs.append((args.json, graph.to_json))
+    if args.plot:
+        from tmpdsl.motion.plot import plot_graph
+
+        outputs.append((args.plot, lambda: plot_graph(result.model, graph)))
+    for path, render in outputs:
+        try:
+            write_atomically(path, render())
+        except OSError as e:
+            print(f"{path}: error: cannot write: {e.strerror}", file=sys.stderr)
+            return EXIT_SPEC_ERROR
+    if args.json == "-":
+        sys.stdout.write(graph.to_json())
+    else:
+        named = sum(1 for n in graph.nodes if n.named)
+        print(f"{args.spec}: placement graph of {len(graph.nodes)} nodes ({named} named) and "
+              f"{len(graph.edges)} edges")
+    return EXIT_OK
 
 
 def cmd_compile(args: argparse.Namespace) -> int:
@@ -227,7 +264,7 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     p = sub("graph", cmd_graph, "Build the placement graph; write JSON and/or a plot.")
     _add_spec_options(p)
     _add_graph_options(p)
-    p.add_argument("--json", metavar="OUT", help="write nodes and edges as JSON")
+    p.add_argument("--json", metavar="OUT", help="write nodes and edges as JSON ('-': stdout)")
     p.add_argument("--plot", metavar="PNG", help="draw the workspace and graph")
 
     p = sub("verify", cmd_verify, "Check a controller module against a spec's game.")

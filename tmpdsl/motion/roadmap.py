@@ -7,9 +7,10 @@ diagnostics at the spec's lines when something cannot be done.
 
 Roadmaps (LANGUAGE.md):
 - `roadmap prm K seed S [connect M]`: OMPL's PRM over SE(2) (x the URDF's actuated joints,
-  with their limits). The named places are its first milestones, in declaration order; then
-  K sampled configurations p0 ... p(K-1), in sampling order; each new milestone is joined to
-  up to M nearest earlier ones by a collision-free motion. OMPL's RNG is seeded with S + 1
+  with their limits). OMPL samples K collision-free configurations p0 ... p(K-1), then adds
+  the named places (in declaration order) as milestones; each new milestone is joined to up
+  to M nearest earlier ones by a collision-free motion. Nodes are listed named places first
+  (declaration order), then p0 ... p(K-1) in sampling order. OMPL's RNG is seeded with S + 1
   (OMPL rejects 0), so the same spec, seed and tmpc version give the same graph.
 - `roadmap grid H [connect 4|8]`: a node at the centre of every H x H cell (whole cells from
   the bounds' bottom-left corner) whose pose is collision-free, in row-major order from the
@@ -301,7 +302,7 @@ def _ompl_seed(seed: int) -> int:
 
 def _prm(spec: model.Spec, body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap,
          place_poses: list[Config]) -> tuple[list[Node], dict[tuple[int, int], Edge]]:
-    """Grow OMPL's PRM to exactly len(places) + K milestones; return plain data only.
+    """Grow OMPL's PRM to exactly K + len(places) milestones; return plain data only.
 
     Every OMPL object lives in this function's frame (and dies with it): an OMPL object kept
     alive past the work, in a cycle through a Python callback, is what makes nanobind print a
@@ -315,13 +316,18 @@ def _prm(spec: model.Spec, body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap,
     samples, edge_pairs, exhausted = _grow_prm(body, rm, place_poses)
     gc.collect()
     if exhausted:
-        _fail(errors.ROADMAP_ERROR, f"found only {len(samples) - len(place_poses)} of "
-              f"{rm.count} collision-free configurations: the free space is (nearly) empty",
-              rm.span)
-    nodes = [Node(p.name, pose, True) for p, pose in zip(spec.robot.places, place_poses)]
-    nodes += [Node(f"p{k}", pose, False) for k, pose in enumerate(samples[len(place_poses):])]
+        _fail(errors.ROADMAP_ERROR, f"found only {min(len(samples), rm.count)} of {rm.count} "
+              "collision-free configurations: the free space is (nearly) empty", rm.span)
+    # OMPL's milestones are p0 ... p(K-1), then the places; the graph lists the places first.
+    k, named = rm.count, len(place_poses)
+    order = list(range(k, k + named)) + list(range(k))
+    position = {milestone: i for i, milestone in enumerate(order)}
+    nodes = [Node(p.name, samples[k + i], True) for i, p in enumerate(spec.robot.places)]
+    nodes += [Node(f"p{i}", samples[i], False) for i in range(k)]
     poses = [n.pose for n in nodes]
-    edges = {(a, b): make_edge(a, b, poses) for a, b in sorted(edge_pairs)}
+    pairs = {(min(position[a], position[b]), max(position[a], position[b]))
+             for a, b in edge_pairs}
+    edges = {(a, b): make_edge(a, b, poses) for a, b in sorted(pairs)}
     return nodes, edges
 
 
@@ -387,16 +393,16 @@ def _grow_prm(body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap, place_poses: 
     target = len(place_poses) + rm.count
 
     class Sampler(ob.ValidStateSampler):
-        """The named places first, in order; then uniform samples that are valid."""
+        """K uniform samples that are valid, then the named places in declaration order
+        (last, so that each joins its nearest sampled neighbours, not just earlier places)."""
 
         def __init__(self, info):
             super().__init__(info)
             self.uniform = space.allocDefaultStateSampler()
 
         def sample(self, state) -> bool:  # type: ignore[override]
-            if pending:
-                config = pending.pop(0)
-                write(state, config)
+            if len(samples) >= rm.count and pending:
+                write(state, pending.pop(0))
                 samples.append(read(state))
                 return True
             for _ in range(MAX_SAMPLE_FAILURES):
