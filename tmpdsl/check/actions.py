@@ -96,14 +96,24 @@ def check_var(state: CheckState, decl: ast.VarDecl) -> model.Var | None:
                           decl.name.span)
         return None
     init = decl.init
+    if domain is None:
+        return None  # what the initial value must be is unknown
     value: bool | int | float | str | None
-    if isinstance(init, ast.Bool):
+    if isinstance(domain, model.EnumT) and isinstance(init, ast.Name):
+        if init.ident not in domain.values:
+            state.diags.error(errors.TYPE_MISMATCH,
+                              f"variable '{name}' is {type_name(domain)}; its initial value "
+                              f"must be one of {', '.join(domain.values)}"
+                              f"{did_you_mean(init.ident, domain.values)}", init.span)
+            return None
+        value = init.ident
+    elif isinstance(init, ast.Bool):
         value = init.value
     elif isinstance(init, ast.Name) and init.ident in state.enum_of_value:
         value = init.ident
     else:
         value = const(state).value(init)
-    if domain is None or value is None:
+    if value is None:
         return None
     match domain:
         case model.BoolT():

@@ -55,9 +55,9 @@ def _moves(state: CheckState, info: AgentInfo, moves: ast.Moves) -> None:
                           f"`moves in {region.name}` needs region '{region.name}' to have a grid "
                           f"(`cells C x R`)", moves.region.span)
         region = None
+    info.moves_region = region
     if region is not None and step is not None:
         info.moves = model.Moves(region.name, step, moves.span)
-        info.moves_region = region
 
 
 def _start(state: CheckState, info: AgentInfo, start: ast.StartIn | ast.StartAt) -> None:
@@ -86,7 +86,7 @@ def _start(state: CheckState, info: AgentInfo, start: ast.StartIn | ast.StartAt)
                                      (row, rows, start.row, "row")):
         if not 0 <= value < limit:
             state.diags.error(errors.OUT_OF_BOUNDS,
-                              f"{axis} {value} is outside region '{grid.name}''s grid "
+                              f"{axis} {value} is outside the grid of region '{grid.name}' "
                               f"({axis}s 0 .. {limit - 1})", expr.span)
             return
     info.start = model.StartAt(col, row, start.span)

@@ -483,6 +483,11 @@ class Lowerer:
             if not shadowed and sym is not None:
                 if sym.kind == "robot":
                     return model.RobotPos(expr.span)
+                if sym.kind == "obstacle":
+                    self.diags.error(errors.WRONG_KIND,
+                                     f"'{expr.ident}' is an obstacle; declare a region to "
+                                     "measure or test positions against", expr.span)
+                    return None
                 if sym.kind == "region":
                     if allow_region:
                         return model.RegionArea(expr.ident, expr.span)

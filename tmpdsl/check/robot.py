@@ -55,7 +55,8 @@ def check_body(state: CheckState, body: ast.BodyDisc | ast.BodyUrdf) -> model.Bo
     path = (state.source.directory / body.path).resolve()
     if not path.is_file():
         state.diags.error(errors.URDF_ERROR,
-                          f"URDF file '{body.path}' not found (looked for {path})",
+                          f"URDF file '{body.path}' not found (a path is relative to the spec's "
+                          "directory)",
                           string_span(state, body.span))
         return None
     return model.UrdfBody(str(path), body.span)

@@ -72,9 +72,9 @@ class OutlineChecker:
             elif prior.type != param.type:
                 state.diags.error(
                     errors.OUTLINE_ERROR,
-                    f"?{arg.name} is a {type_name(param.type)} here ('{param.name}' of "
-                    f"'{action}') but a {type_name(prior.type)} at line {prior.span.line}; "
-                    f"one unknown takes one value", arg.span)
+                    f"?{arg.name} is used as {type_name(param.type)} here ('{param.name}' of "
+                    f"'{action}') but as {type_name(prior.type)} at line {prior.span.line}; "
+                    "one unknown takes one value", arg.span)
             return model.UnknownArg(arg.name, arg.span)
         if isinstance(arg, ast.Name) and arg.ident == WILDCARD:
             return None
