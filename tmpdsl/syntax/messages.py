@@ -125,6 +125,11 @@ def _after(prev: Token) -> Span:
     return Span(line, col, line, col + 1)
 
 
+def _wants_a_name(tok: Token, accepts: set[str]) -> bool:
+    """A keyword where a name (not an expression) belongs: worth saying it is reserved."""
+    return tok.type in KEYWORDS and "NAME" in accepts and "NUMBER" not in accepts
+
+
 def _is_separator(tok: Token | None) -> bool:
     return tok is None or tok.type in ("_NL", "_SEMI", "LBRACE")
 
@@ -153,6 +158,8 @@ def describe_unexpected(
         return Diagnostic("error", code, f"expected {what}, found {token_phrase(tok)}",
                           found_span)
 
+    if tok.type == "RBRACE" and not open_braces:
+        return Diagnostic("error", code, "unexpected '}': no block is open here", found_span)
     if tok.type == "EQUAL" and "EQEQ" in accepts:
         return Diagnostic("error", code, "unexpected '=': use '==' to compare", found_span)
     if tok.type == "EQUAL" and "ASSIGN" in accepts:
@@ -172,12 +179,16 @@ def describe_unexpected(
             return Diagnostic("error", errors.SYNTAX,
                               f"expected ';' or a new line after {after}", _after(prev),
                               (f"found {token_phrase(tok)}",))
+        if ends_here and tok.type not in ("$END", "_NL"):
+            # The statement was complete; the next line starts with a token no statement
+            # can start with.
+            return Diagnostic("error", code, f"unexpected {token_phrase(tok)}", found_span)
         if on_later_line:
             message = f"expected {expected} after {after}"
             if at_end:
                 message = f"unexpected end of file, {message}"
             return Diagnostic("error", code, message, _after(prev))
-        if tok.type in KEYWORDS and "NAME" in accepts:
+        if _wants_a_name(tok, accepts):
             notes = (f"'{tok}' is a reserved word",)
         return Diagnostic("error", code,
                           f"expected {expected} after {after}, found {token_phrase(tok)}",
@@ -185,7 +196,7 @@ def describe_unexpected(
     if at_end:
         return Diagnostic("error", code, f"unexpected end of file, expected {expected}",
                           found_span)
-    if tok.type in KEYWORDS and "NAME" in accepts:
+    if _wants_a_name(tok, accepts):
         notes = (f"'{tok}' is a reserved word",)
     return Diagnostic("error", code, f"unexpected {token_phrase(tok)}, expected {expected}",
                       found_span, notes)
