@@ -51,9 +51,11 @@ def _moves(state: CheckState, info: AgentInfo, moves: ast.Moves) -> None:
                           moves.step.span)
         step = None
     if region is not None and region.cells is None:
-        state.diags.error(errors.BAD_CELLS,
-                          f"`moves in {region.name}` needs region '{region.name}' to have a grid "
-                          f"(`cells C x R`)", moves.region.span)
+        decl = state.symbols[region.name].decl
+        if isinstance(decl, ast.RegionDecl) and decl.cells is None:  # else reported at `cells`
+            state.diags.error(errors.BAD_CELLS,
+                              f"`moves in {region.name}` needs region '{region.name}' to have a "
+                              "grid (`cells C x R`)", moves.region.span)
         region = None
     info.moves_region = region
     if region is not None and step is not None:

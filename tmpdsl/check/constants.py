@@ -182,10 +182,10 @@ def fold_params(state: CheckState) -> None:
     for name, text in state.overrides:
         sym = state.symbols.get(name)
         if sym is None or sym.kind != "param":
-            what = "no param" if sym is None else f"{a_kind(sym.kind)}, not a param"
+            what = (f"the spec has no param '{name}'" if sym is None
+                    else f"'{name}' is {a_kind(sym.kind)}, not a param")
             hint = did_you_mean(name, params) if sym is None else ""
-            state.diags.error(errors.BAD_OVERRIDE,
-                              f"-D {name}={text}: '{name}' is {what}{hint}", NO_SPAN)
+            state.diags.error(errors.BAD_OVERRIDE, f"-D {name}={text}: {what}{hint}", NO_SPAN)
             continue
         value = parse_override_value(text)
         if value is None:
