@@ -15,9 +15,11 @@ Mesh files are found relative to the URDF, as `file://` URIs, or as
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import fcl
@@ -54,10 +56,12 @@ class MovingJoint:
     dof: int  # index into the actuated joints it follows
     multiplier: float
     bias: float
+    cross: Matrix  # the axis's cross-product matrix K (Rodrigues: I + sin K + (1 - cos) K^2)
+    cross2: Matrix  # K @ K
 
 
 @dataclass(frozen=True)
-class RobotModel:
+class RobotModel:  # not slotted: cached_property needs a __dict__
     path: str
     name: str
     joint_names: tuple[str, ...]  # the actuated joints, in URDF declaration order
@@ -89,9 +93,15 @@ class RobotModel:
             value = q[:, 3 + j.dof] * j.multiplier + j.bias
             frames.append(frames[j.parent] @ j.offset @ _motion(j, value))
         stacked = np.stack(frames, axis=1)  # (N, F, 4, 4)
-        anchors = np.array([g.anchor for g in self.geometries], dtype=int)
-        offsets = np.stack([g.offset for g in self.geometries])  # (G, 4, 4)
-        return stacked[:, anchors] @ offsets[None]
+        return stacked[:, self.anchors] @ self.offsets[None]
+
+    @cached_property
+    def anchors(self) -> Matrix:
+        return np.array([g.anchor for g in self.geometries], dtype=int)
+
+    @cached_property
+    def offsets(self) -> Matrix:
+        return np.stack([g.offset for g in self.geometries])  # (G, 4, 4)
 
 
 def _motion(j: MovingJoint, value: Matrix) -> Matrix:
@@ -102,11 +112,12 @@ def _motion(j: MovingJoint, value: Matrix) -> Matrix:
         m[:, 0, 0] = m[:, 1, 1] = m[:, 2, 2] = 1.0
         m[:, :3, 3] = value[:, None] * j.axis[None]
         return m
-    x, y, z = j.axis
-    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     s, c = np.sin(value)[:, None, None], np.cos(value)[:, None, None]
-    m[:, :3, :3] = np.eye(3)[None] + s * k[None] + (1.0 - c) * (k @ k)[None]
+    m[:, :3, :3] = _EYE3 + s * j.cross + (1.0 - c) * j.cross2
     return m
+
+
+_EYE3 = np.eye(3)
 
 
 def _origin(o: Matrix | None) -> Matrix:
@@ -121,13 +132,23 @@ def _package_roots(urdf_dir: Path) -> list[Path]:
     for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
         if entry:
             roots.append(Path(entry))
-    try:  # the optional extra `pip install '.[pr2]'`
-        import example_robot_data  # type: ignore[import-not-found]
-
-        roots.append(Path(example_robot_data.getModelPath("pr2_description/robots/pr2.urdf")))
-    except Exception:  # noqa: BLE001 - absent or broken optional package: just not a root
-        pass
+    roots.extend(_example_robot_data_roots())
     return roots
+
+
+@functools.lru_cache(maxsize=1)
+def _example_robot_data_roots() -> tuple[Path, ...]:
+    """Where the optional `example-robot-data` wheel keeps its `package://` packages."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    try:
+        files = distribution("example-robot-data").files or []
+    except PackageNotFoundError:
+        return ()
+    for f in files:
+        if str(f).replace("\\", "/").endswith("share/example-robot-data/package.xml"):
+            return (Path(str(distribution("example-robot-data").locate_file(f))).parent.parent,)
+    return ()
 
 
 def resolve_resource(uri: str, urdf_dir: Path) -> Path | None:
@@ -319,8 +340,11 @@ def load_robot(path: str) -> RobotModel:
             axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=float)
             if np.linalg.norm(axis) == 0:
                 raise UrdfError(f"{file.name}: joint {j.name!r} has a zero axis")
-            moving.append(MovingJoint(j.name, frame, offset, axis / np.linalg.norm(axis),
-                                      j.type == "prismatic", dof_of[master], mult, bias))
+            x, y, z = axis / np.linalg.norm(axis)
+            cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+            moving.append(MovingJoint(j.name, frame, offset, np.array([x, y, z]),
+                                      j.type == "prismatic", dof_of[master], mult, bias,
+                                      cross, cross @ cross))
             stack.append((j.child, len(moving), np.eye(4)))
 
     home = tuple(min(max(0.0, lo), hi) for lo, hi in zip(lower, upper))

@@ -233,6 +233,8 @@ class UrdfChecker:
         self.lo = np.array([b.lo for b in boxes])
         self.hi = np.array([b.hi for b in boxes])
         self.margin = 1e-5  # FCL's GJK distances are good to about 1e-7 m
+        self._signed = fcl.DistanceRequest(enable_signed_distance=True)
+        self._collide = fcl.CollisionRequest()
 
     # -- primitives
 
@@ -243,29 +245,24 @@ class UrdfChecker:
         return obj
 
     def sphere_bounds(self, transforms: np.ndarray) -> np.ndarray:
-        """Lower bounds (N, G) on each geometry's clearance: its bounding sphere's."""
+        """Lower bounds (N, G, B) on the distance from each geometry to each box: the
+        distance from its bounding sphere. This is the broadphase, vectorised over
+        configurations; FCL's narrowphase runs only where these bounds are not enough."""
         centres = np.einsum("ngij,gj->ngi", transforms[..., :3, :3], self.centres)
         centres += transforms[..., :3, 3]
         gap = np.maximum(self.lo[None, None] - centres[:, :, None],
                          centres[:, :, None] - self.hi[None, None])
-        dist = np.linalg.norm(np.maximum(gap, 0.0), axis=-1).min(axis=-1)
-        return dist - self.radii[None]
+        return np.linalg.norm(np.maximum(gap, 0.0), axis=-1) - self.radii[None, :, None]
 
     def blocker(self, config: tuple[float, ...]) -> tuple[str, str] | None:
         """(link, obstacle) of a collision at `config`, or None when it is valid."""
         transforms = self.robot.forward(np.asarray(config))[0]
         bounds = self.sphere_bounds(transforms[None])[0]
-        for k in np.flatnonzero(bounds <= 0.0):
+        for k, b in zip(*np.nonzero(bounds <= 0.0)):
             obj = self._place(int(k), transforms[k])
-            if self.world.collides(obj):
-                return self.robot.geometries[k].link, self._what(obj)
+            if fcl.collide(obj, self.world.objects[b], self._collide, fcl.CollisionResult()):
+                return self.robot.geometries[k].link, self.world.boxes[b].name
         return None
-
-    def _what(self, obj: fcl.CollisionObject) -> str:
-        for box, other in zip(self.world.boxes, self.world.objects):
-            if fcl.collide(obj, other, fcl.CollisionRequest(), fcl.CollisionResult()):
-                return box.name
-        return "an obstacle"
 
     def valid(self, config: tuple[float, ...]) -> bool:
         return self.blocker(config) is None
@@ -274,9 +271,20 @@ class UrdfChecker:
         """Clearance lower bounds (N, G), exact (FCL) where the sphere bound is below `need`
         (G,); a value <= 0 means the geometry collides."""
         transforms = self.robot.forward(configs)
-        result = self.sphere_bounds(transforms)
+        per_box = self.sphere_bounds(transforms)
+        result = per_box.min(axis=-1)
+        objects = self.world.objects
         for n, k in zip(*np.nonzero(result < need[None])):
-            result[n, k] = self.world.distance(self._place(int(k), transforms[n, k]))
+            threshold = float(need[k])
+            obj = self._place(int(k), transforms[n, k])
+            best = math.inf
+            for b, bound in enumerate(per_box[n, k].tolist()):
+                if bound >= threshold:
+                    best = min(best, bound)
+                else:
+                    best = min(best, fcl.distance(obj, objects[b], self._signed,
+                                                  fcl.DistanceResult()))
+            result[n, k] = best
         return result
 
     # -- motions
@@ -286,7 +294,9 @@ class UrdfChecker:
         step = np.asarray(b, dtype=float) - qa
         step[2] = angle_diff(a[2], b[2])
         sweep = self.robot.reach @ np.abs(step)  # (G,): the farthest each geometry moves
-        need = sweep + self.margin
+        # Exact distances only where a sphere bound is below a quarter of the sweep: measured
+        # fastest (tighter endpoints mean fewer halvings; more FCL calls cost more).
+        need = sweep * 0.25 + self.margin
         ends = self.clearances(np.stack([qa, qa + step]), need)
         if np.any(ends <= 0.0):
             return False
