@@ -622,7 +622,7 @@ def context_at(text: str, line: int, col: int) -> Context:
     lines = text.split("\n")
     before = "\n".join(lines[: line - 1] + [lines[line - 1][: col - 1] if line <= len(lines)
                                              else ""])
-    m = re.search(r"[A-Za-z_][A-Za-z0-9_]*$", before)
+    m = re.search(r"[A-Za-z_][A-Za-z0-9_]*\Z", before)
     prefix = m.group(0) if m else ""
     head = before[: len(before) - len(prefix)]
     stack: list[tuple[str, str | None]] = []  # (block kind, its name)
@@ -645,7 +645,7 @@ def context_at(text: str, line: int, col: int) -> Context:
     block = stack[-1][0] if stack else "top"
     agent = next((name for kind, name in stack if kind == "agent"), None)
     action = next((name for kind, name in reversed(stack) if kind == "action"), None)
-    dot = re.search(r"([A-Za-z_][A-Za-z0-9_]*)\s*(\[[^\]]*\])?\s*\.\s*$", head)
+    dot = re.search(r"([A-Za-z_][A-Za-z0-9_]*)\s*(\[[^\]]*\])?\s*\.[ \t]*\Z", head)
     after_dot = dot.group(1) if dot and not head.endswith("..") else None
     return Context(block, agent, action, tuple(statement), prefix, after_dot,  # type: ignore[arg-type]
                    head.endswith("?"))
