@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import math
+
 from tmpdsl import errors, model
 from tmpdsl.check.constants import const
 from tmpdsl.check.geometry import fmt
@@ -62,16 +64,28 @@ def _moves(state: CheckState, info: AgentInfo, moves: ast.Moves) -> None:
         info.moves = model.Moves(region.name, step, moves.span)
 
 
+def _centres_inside(grid: model.Region, rect: model.Rect) -> bool:
+    """Whether a cell centre of `grid` lies in `rect` (without visiting every cell)."""
+    assert grid.cells is not None
+    for lo, hi, origin, extent, n in ((rect.x0, rect.x1, grid.rect.x0, grid.rect.width,
+                                       grid.cells[0]),
+                                      (rect.y0, rect.y1, grid.rect.y0, grid.rect.height,
+                                       grid.cells[1])):
+        size = extent / n
+        first = max(0, math.ceil((lo - origin) / size - 0.5 - 1e-9))
+        last = min(n - 1, math.floor((hi - origin) / size - 0.5 + 1e-9))
+        if first > last:
+            return False
+    return True
+
+
 def _start(state: CheckState, info: AgentInfo, start: ast.StartIn | ast.StartAt) -> None:
     grid = info.moves_region
     if isinstance(start, ast.StartIn):
         region = _region(state, start.region)
         if region is None or grid is None or grid.cells is None:
             return
-        cols, rows = grid.cells
-        inside = any(region.rect.contains(*grid.cell_centre(c, r))
-                     for c in range(cols) for r in range(rows))
-        if not inside:
+        if not _centres_inside(grid, region.rect):
             state.diags.error(errors.OUT_OF_BOUNDS,
                               f"no cell centre of region '{grid.name}' (where '{info.name}' "
                               f"moves) lies in region '{region.name}'", start.region.span)

@@ -28,6 +28,7 @@ LOGIC_OPS = frozenset({"and", "or", "implies"})
 COMPARE_OPS = frozenset({"==", "!=", "<", "<=", ">", ">="})
 ARITH_OPS = frozenset({"+", "-", "*", "/"})
 FUNCTIONS = ("distance", "adjacent", "length", *CONST_FUNCS)
+MAX_EXPANSION = 100_000  # conjuncts one unindexed-array condition may expand to
 BAD = model.Const(False, model.BOOL)  # stands in for an expression that did not check
 
 
@@ -145,6 +146,12 @@ class Lowerer:
         if not arrays:
             return self._atom_inner(expr, scope)
         counts = [self.state.agents[a].count or 0 for a in arrays]
+        if math.prod(counts) > MAX_EXPANSION:
+            self.diags.error(errors.LIMIT,
+                             f"this condition stands for {math.prod(counts)} combinations of "
+                             f"agents ({', '.join(arrays)}); at most {MAX_EXPANSION} are "
+                             "expanded", expr.span)
+            return BAD, None
         parts = [self._atom_inner(expr, scope.bind(arrays, combo))
                  for combo in itertools.product(*(range(c) for c in counts))]
         if not parts:
