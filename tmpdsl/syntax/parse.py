@@ -139,11 +139,10 @@ def _split_number(tok: Token, stream: _Pushback, prev: Token | None) -> list[Tok
         if not size.group(1):
             stream.push(follower)
             return [tok]
-        x_tok = Token("NAME", "x", follower.start_pos, follower.line, follower.column,
-                      follower.line, follower.column + 1, follower.start_pos + 1)
-        rows = Token("NUMBER", size.group(1), follower.start_pos + 1, follower.line,
-                     follower.column + 1, follower.end_line, follower.end_column,
-                     follower.end_pos)
+        start, line, col = follower.start_pos or 0, follower.line or 0, follower.column or 0
+        x_tok = Token("NAME", "x", start, line, col, line, col + 1, start + 1)
+        rows = Token("NUMBER", size.group(1), start + 1, line, col + 1,
+                     follower.end_line, follower.end_column, follower.end_pos)
         return [tok, x_tok, rows]
     text = str(tok) + str(follower)
     span = Span(tok.line or 0, tok.column or 0, follower.end_line or 0, follower.end_column or 0)
@@ -537,7 +536,7 @@ def _parse_tree(parser: Lark, text: str, source: Source) -> Tree:  # type: ignor
             diag = describe_unexpected(end, _accepts(interactive, e), prev, open_braces)
             raise _Failure(diag, len(text)) from None
     except UnexpectedCharacters as e:
-        raise _Failure(_bad_character(e, text), e.pos_in_stream) from None
+        raise _Failure(_bad_character(e, text), e.pos_in_stream or 0) from None
     except LayoutError as e:
         raise _Failure(e.diagnostic, e.offset) from None
 
@@ -551,12 +550,13 @@ def _accepts(interactive: Any, e: UnexpectedToken) -> set[str]:
 
 
 def _bad_character(e: UnexpectedCharacters, text: str) -> Diagnostic:
-    ch = text[e.pos_in_stream] if e.pos_in_stream < len(text) else ""
+    pos = e.pos_in_stream or 0
+    ch = text[pos] if pos < len(text) else ""
     span = Span.point(e.line, e.column)
     if ch == '"':
-        line_end = text.find("\n", e.pos_in_stream)
+        line_end = text.find("\n", pos)
         line_end = len(text) if line_end < 0 else line_end
-        span = Span(e.line, e.column, e.line, e.column + line_end - e.pos_in_stream)
+        span = Span(e.line, e.column, e.line, e.column + len(text[pos:line_end].rstrip()))
         return Diagnostic("error", errors.BAD_STRING, "unterminated string", span,
                           ("a string ends with '\"' on the same line",))
     shown = ch if ch.isprintable() else repr(ch)[1:-1]

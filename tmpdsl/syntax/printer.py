@@ -398,8 +398,8 @@ class _Printer:
                     clauses.append(("    " + _assign(assign), assign.span))
 
         def clause(entry: object, inner: str, following: int) -> None:
-            text, clause_span = entry  # type: ignore[misc]
-            self.statement(text, clause_span, inner, following)
+            assert isinstance(entry, tuple)
+            self.statement(entry[0], entry[1], inner, following)
 
         self.block(_action_header(action), span, indent, clauses, clause, next_line)
 
