@@ -17,7 +17,7 @@ HEAVY = ("numpy", "z3", "ompl", "fcl", "trimesh", "yourdfpy", "jinja2", "matplot
 
 def tmpc(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True,
-                          text=True, cwd=ROOT, timeout=60)
+                          text=True, cwd=ROOT, timeout=60, check=False)
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=lambda p: p.stem)
@@ -81,7 +81,7 @@ def test_check_path_does_not_import_heavy_dependencies() -> None:
             f"heavy = sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r})\n"
             "print(rc, heavy)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                       timeout=60)
+                       timeout=60, check=False)
     assert r.stdout.strip() == "0 []", r.stderr
 
 
@@ -89,5 +89,5 @@ def test_importing_the_checker_is_light() -> None:
     code = (f"import sys, tmpdsl.check\n"
             f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r}))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                       timeout=60)
+                       timeout=60, check=False)
     assert r.stdout.strip() == "[]", r.stderr

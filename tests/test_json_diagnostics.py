@@ -21,7 +21,7 @@ CODES = {v for k, v in vars(errors).items() if k.isupper() and isinstance(v, str
 
 def records(*args: str) -> tuple[int, list[dict]]:
     r = subprocess.run([sys.executable, "-m", "tmpdsl", "check", "--format", "json", *args],
-                       capture_output=True, text=True, cwd=ROOT, timeout=60)
+                       capture_output=True, text=True, cwd=ROOT, timeout=60, check=False)
     assert r.stderr == ""
     return r.returncode, [json.loads(line) for line in r.stdout.splitlines()]
 
