@@ -7,11 +7,17 @@ or exits: that is `tmpdsl.cli`'s job.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Callable
 
 from tmpdsl import model
 from tmpdsl.source import Diagnostic, Source
 from tmpdsl.syntax import ast
+
+if TYPE_CHECKING:
+    from tmpdsl.game.game import Game
+    from tmpdsl.motion.graph import PlacementGraph
+    from tmpdsl.synth.policy import Policy
 
 
 @dataclass(frozen=True)
@@ -47,3 +53,111 @@ def format_source(source: Source) -> tuple[str | None, tuple[Diagnostic, ...]]:
     if tree is None:
         return None, tuple(diags)
     return format_spec(tree), tuple(diags)
+
+
+# ---------------------------------------------------------------- the whole compile
+
+
+@dataclass(frozen=True)
+class CompileOptions:
+    """What `tmpc SPEC -o OUT` was asked to do (everything but file names)."""
+
+    overrides: tuple[tuple[str, str], ...] = ()
+    engine: str = "auto"  # "auto" | "cegis" | "exact"
+    generalize: bool = True
+    timeout: float | None = None  # seconds, for synthesis
+    cache_dir: str | None = None
+    use_cache: bool = True
+    # progress(stage, detail): "check", "graph", "lower", "synth", "emit"; detail is a
+    # short text (an engine's round) or "" when a stage starts.
+    progress: Callable[[str, str], None] | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class CompileResult:
+    """The compile's answer. `status`: "realizable" (with `controller` text), "spec_error"
+    (see `diagnostics`), "unrealizable" (see `explanation`) or "limit" (see `message`).
+    `timings` are seconds per stage, in pipeline order."""
+
+    status: str
+    diagnostics: tuple[Diagnostic, ...] = ()
+    controller: str | None = None
+    explanation: tuple[str, ...] = ()
+    message: str = ""
+    timings: tuple[tuple[str, float], ...] = ()
+    stats: dict[str, object] = field(default_factory=dict)
+    model: model.Spec | None = None
+    graph: "PlacementGraph | None" = None
+    game: "Game | None" = None
+    policy: "Policy | None" = None
+    decided_by: str | None = None
+
+
+def compile_spec(source: Source, options: CompileOptions | None = None) -> CompileResult:
+    """check -> placement graph -> lower -> synthesize -> emit, stopping at the first stage
+    that fails. Never prints; stage timings and sizes are in the result."""
+    import time
+    from pathlib import Path
+
+    from tmpdsl.emit import emit
+    from tmpdsl.game.lower import lower
+    from tmpdsl.motion.roadmap import build_placement_graph
+    from tmpdsl.source import CompileError
+    from tmpdsl.synth import synthesize
+
+    opts = options or CompileOptions()
+    timings: list[tuple[str, float]] = []
+
+    def stage(name: str) -> float:
+        if opts.progress is not None:
+            opts.progress(name, "")
+        return time.monotonic()
+
+    t = stage("check")
+    checked = check_source(source, list(opts.overrides))
+    timings.append(("check", time.monotonic() - t))
+    diags = checked.diagnostics
+    if checked.model is None:
+        return CompileResult("spec_error", diags, timings=tuple(timings))
+    spec = checked.model
+
+    t = stage("graph")
+    try:
+        graph = build_placement_graph(spec, cache_dir=Path(opts.cache_dir) if opts.cache_dir else None,
+                                      use_cache=opts.use_cache)
+    except CompileError as e:
+        timings.append(("graph", time.monotonic() - t))
+        return CompileResult("spec_error", diags + tuple(e.diagnostics), timings=tuple(timings),
+                             model=spec)
+    timings.append(("graph", time.monotonic() - t))
+
+    t = stage("lower")
+    try:
+        game = lower(spec, graph)
+    except CompileError as e:
+        timings.append(("lower", time.monotonic() - t))
+        return CompileResult("spec_error", diags + tuple(e.diagnostics), timings=tuple(timings),
+                             model=spec, graph=graph)
+    timings.append(("lower", time.monotonic() - t))
+
+    t = stage("synth")
+
+    def engine_progress(engine: str, what: str, step: int, total: int | None) -> None:
+        if opts.progress is not None:
+            opts.progress("synth", f"{engine} {what} {step}" + (f"/{total}" if total else ""))
+
+    outcome = synthesize(game, engine=opts.engine, generalize=opts.generalize,  # type: ignore[arg-type]
+                         timeout=opts.timeout, progress=engine_progress)
+    timings.append(("synth", time.monotonic() - t))
+    base = CompileResult("limit", diags, timings=tuple(timings), stats=dict(outcome.stats),
+                         model=spec, graph=graph, game=game, decided_by=outcome.decided_by)
+    if outcome.status == "unrealizable":
+        return replace(base, status="unrealizable", explanation=outcome.explanation)
+    if outcome.status == "limit" or outcome.policy is None:
+        return replace(base, message=outcome.message)
+
+    t = stage("emit")
+    text = emit(game, outcome.policy, graph, spec)
+    timings.append(("emit", time.monotonic() - t))
+    return replace(base, status="realizable", controller=text, policy=outcome.policy,
+                   timings=tuple(timings))

@@ -1,0 +1,174 @@
+"""Synthesis front door: a Game -> a SynthOutcome (realizable with a Policy, unrealizable with
+an explanation, or a limit), by the engine asked for or by whichever decides first.
+
+Engines: `exact` (`tmpdsl.synth.exact`, complete: its answer, either way, is a decision) and
+`cegis` (`tmpdsl.synth.cegis`, the paper's counterexample-guided search: "realizable" is a
+decision, "gave_up" is not, and CEGIS never reports unrealizable). `auto` runs the exact
+engine first when the game is small enough for it to answer in well under a second or two,
+and otherwise CEGIS first with the exact engine as the fallback (see `AUTO_EXACT_STATES`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Literal
+
+from tmpdsl.game.game import Game
+from tmpdsl.synth.policy import Policy
+
+Status = Literal["realizable", "unrealizable", "limit"]
+EngineChoice = Literal["auto", "cegis", "exact"]
+# progress(engine, stage, step, total): engines report their rounds through this.
+Progress = Callable[[str, str, int, "int | None"], None]
+
+# Below this many states the exact engine's vectorized fixpoint answers in a fraction of a
+# second and always decides, so `auto` asks it first; above, CEGIS (whose cost grows with
+# the policy, not the state space) goes first.
+AUTO_EXACT_STATES = 2_000_000
+
+
+@dataclass(frozen=True)
+class SynthOutcome:
+    status: Status
+    policy: Policy | None
+    decided_by: str | None  # "exact" / "cegis"; None for a limit
+    stats: dict[str, object] = field(default_factory=dict)
+    explanation: tuple[str, ...] = ()  # why unrealizable, in the spec's names
+    message: str = ""  # what limit was hit
+
+
+class _Deadline:
+    def __init__(self, timeout: float | None):
+        self.at = None if timeout is None else time.monotonic() + timeout
+
+    def remaining(self) -> float | None:
+        return None if self.at is None else self.at - time.monotonic()
+
+    def passed(self) -> bool:
+        return self.at is not None and time.monotonic() >= self.at
+
+
+def _engine_progress(progress: Progress | None, engine: str) -> Callable[[str, int, int | None], None] | None:
+    if progress is None:
+        return None
+
+    def report(stage: str, step: int, total: int | None) -> None:
+        progress(engine, stage, step, total)
+
+    return report
+
+
+def _run_exact(game: Game, deadline: _Deadline, progress: Progress | None,
+               stats: dict[str, object]) -> SynthOutcome:
+    from tmpdsl.synth import exact
+
+    t0 = time.monotonic()
+    try:
+        result = exact.solve(game, deadline=deadline.at, progress=_engine_progress(progress, "exact"))
+    except exact.LimitExceeded as e:
+        stats["exact_s"] = time.monotonic() - t0
+        return SynthOutcome("limit", None, None, stats, (), f"exact engine: {e}")
+    stats["exact_s"] = time.monotonic() - t0
+    stats["exact"] = dict(result.stats)
+    stats["iterations"] = result.iterations
+    stats["winning"] = result.winning_count
+    if result.realizable:
+        if result.policy is None:
+            return SynthOutcome("limit", None, None, stats, (),
+                                "exact engine: the game is realizable but no policy was extracted")
+        return SynthOutcome("realizable", result.policy, "exact", stats)
+    return SynthOutcome("unrealizable", None, "exact", stats, _explanation(game, result))
+
+
+def _explanation(game: Game, result: object) -> tuple[str, ...]:
+    from tmpdsl.synth import exact
+
+    explain = getattr(exact, "explain", None)
+    if explain is None:
+        losing = getattr(result, "losing_initial", None)
+        if losing is None:
+            return ()
+        return (f"the environment wins from the initial state {describe_state(game, losing)}",)
+    return tuple(explain(game, result))
+
+
+def describe_state(game: Game, state: tuple[int, ...]) -> str:
+    """A state in the spec's names: `at = dock, holding = false, chef = (1, 0)`."""
+    parts = []
+    for name, value in game.state_mapping(state).items():
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, tuple):
+            text = "(" + ", ".join(str(v) for v in value) + ")"
+        else:
+            text = str(value)
+        parts.append(f"{name} = {text}")
+    return ", ".join(parts)
+
+
+def _run_cegis(game: Game, generalize: bool, budget: float | None, progress: Progress | None,
+               stats: dict[str, object]) -> SynthOutcome | None:
+    """CEGIS's decision, or None when it gave up within its budget."""
+    from tmpdsl.synth import cegis
+
+    t0 = time.monotonic()
+    at = None if budget is None else time.monotonic() + budget
+    result = cegis.synthesize(game, generalize=generalize, deadline=at,
+                              progress=_engine_progress(progress, "cegis"))
+    stats["cegis_s"] = time.monotonic() - t0
+    stats["cegis"] = dict(getattr(result, "stats", {}) or {})
+    if "iterations" in stats["cegis"]:  # type: ignore[operator]
+        stats["iterations"] = stats["cegis"]["iterations"]  # type: ignore[index]
+    if result.status == "realizable" and result.policy is not None:
+        return SynthOutcome("realizable", result.policy, "cegis", stats)
+    stats["cegis_gave_up"] = getattr(result, "reason", "gave up")
+    return None
+
+
+def _exact_fits(game: Game) -> bool:
+    from tmpdsl.synth import exact
+
+    return exact.estimate_bytes(game) <= int(0.8 * exact._available_memory())
+
+
+def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = True,
+               timeout: float | None = None, progress: Progress | None = None) -> SynthOutcome:
+    """Decide the game and, when it is realizable, return a winning policy.
+
+    `timeout` (seconds) bounds the whole call: past it the outcome is "limit". CEGIS's
+    "gave up" is never turned into "unrealizable": only the exact engine says that."""
+    deadline = _Deadline(timeout)
+    stats: dict[str, object] = {"states": game.state_count}
+    t0 = time.monotonic()
+
+    def done(outcome: SynthOutcome) -> SynthOutcome:
+        outcome.stats["synth_s"] = time.monotonic() - t0
+        return outcome
+
+    if engine == "exact":
+        return done(_run_exact(game, deadline, progress, stats))
+    if engine == "cegis":
+        outcome = _run_cegis(game, generalize, deadline.remaining(), progress, stats)
+        if outcome is not None:
+            return done(outcome)
+        return done(SynthOutcome(
+            "limit", None, None, stats, (),
+            f"CEGIS gave up ({stats.get('cegis_gave_up')}); it cannot prove a spec "
+            "unrealizable: try --engine exact"))
+
+    # auto
+    stats["auto"] = "exact first" if game.state_count <= AUTO_EXACT_STATES else "cegis first"
+    if game.state_count <= AUTO_EXACT_STATES and _exact_fits(game):
+        return done(_run_exact(game, deadline, progress, stats))
+    remaining = deadline.remaining()
+    outcome = _run_cegis(game, generalize, remaining, progress, stats)
+    if outcome is not None:
+        return done(outcome)
+    if deadline.passed():
+        return done(SynthOutcome("limit", None, None, stats, (),
+                                 "time limit reached (CEGIS gave up; no time left for the exact engine)"))
+    return done(_run_exact(game, deadline, progress, stats))
+
+
+__all__ = ["synthesize", "SynthOutcome", "describe_state", "AUTO_EXACT_STATES"]
