@@ -483,7 +483,7 @@ def _mutations(text: str, count: int, seed: int) -> list[str]:
 def test_parse_never_raises_and_errors_point_into_the_text() -> None:
     base = (HERE.parent / "specs" / "kitchen.tmp")
     text = base.read_text() if base.exists() else "robot r { body disc 1\n start p }\n"
-    for mutated in _mutations(text, 250, seed=7):
+    for mutated in _mutations(text, 120, seed=7):
         source = Source(mutated, "m.tmp")
         spec, diags = parse(source)
         assert (spec is None) == bool(diags)

@@ -505,10 +505,14 @@ class _Builder(Transformer):  # type: ignore[type-arg]
 
 
 class _Failure(Exception):
-    def __init__(self, diagnostic: Diagnostic, offset: int):
+    """A syntax error at `offset`; `statement_start` is set when the error lies in a
+    statement inside a block, so recovery can skip just that statement."""
+
+    def __init__(self, diagnostic: Diagnostic, offset: int, statement_start: int | None = None):
         super().__init__(diagnostic.message)
         self.diagnostic = diagnostic
         self.offset = offset
+        self.statement_start = statement_start
 
 
 def _parse_tree(parser: Lark, text: str, source: Source) -> Tree:  # type: ignore[type-arg]
@@ -516,6 +520,7 @@ def _parse_tree(parser: Lark, text: str, source: Source) -> Tree:  # type: ignor
     interactive = parser.parse_interactive()
     prev: Token | None = None
     open_braces: list[Token] = []
+    statement_start = 0  # where the statement being read began (after `;`, a new line, `{`)
     tokens = layout(parser.lex(text))
     try:
         for tok in tokens:
@@ -523,11 +528,15 @@ def _parse_tree(parser: Lark, text: str, source: Source) -> Tree:  # type: ignor
                 interactive.feed_token(tok)
             except UnexpectedToken as e:
                 diag = describe_unexpected(tok, _accepts(interactive, e), prev, open_braces)
-                raise _Failure(diag, tok.start_pos or 0) from None
+                inside = bool(open_braces) and tok.type not in _NO_STATEMENT_RECOVERY
+                raise _Failure(diag, tok.start_pos or 0,
+                               statement_start if inside else None) from None
             if tok.type == "LBRACE":
                 open_braces.append(tok)
             elif tok.type == "RBRACE" and open_braces:
                 open_braces.pop()
+            if tok.type in ("_NL", "_SEMI", "LBRACE", "RBRACE"):
+                statement_start = tok.end_pos or 0
             prev = tok
         try:
             return interactive.feed_eof(prev)
@@ -539,6 +548,13 @@ def _parse_tree(parser: Lark, text: str, source: Source) -> Tree:  # type: ignor
         raise _Failure(_bad_character(e, text), e.pos_in_stream or 0) from None
     except LayoutError as e:
         raise _Failure(e.diagnostic, e.offset) from None
+
+
+# Where a block was probably left open: skip the whole declaration instead of a statement.
+_NO_STATEMENT_RECOVERY = frozenset({
+    "RBRACE", "PARAM", "TYPE", "WORKSPACE", "ROBOT", "AGENT", "OUTLINE", "GOAL", "REQUIRE",
+    "ASSUME",
+})
 
 
 def _accepts(interactive: Any, e: UnexpectedToken) -> set[str]:
@@ -588,6 +604,46 @@ def _blank_declaration(text: str, offset: int) -> str | None:
     return text[:begin] + blanked + text[end:]
 
 
+def _statement_end(text: str, start: int, offset: int) -> int | None:
+    """Where the statement that began at `start` and holds `offset` ends: the first `;`, new
+    line or unmatched `}` past `offset` outside brackets; None if the brackets never close."""
+    depth = braces = 0
+    i = start
+    while i < len(text):
+        ch = text[i]
+        if ch == '"':
+            close = text.find('"', i + 1)
+            i = close if close >= 0 else len(text)
+        elif ch == "#":
+            i = text.find("\n", i)
+            if i < 0:
+                return len(text) if depth == braces == 0 else None
+            continue
+        elif ch in "([":
+            depth += 1
+        elif ch in ")]":
+            depth -= 1
+        elif ch == "{":
+            braces += 1
+        elif ch == "}":
+            if braces == 0:
+                return i if i >= offset and depth == 0 else None
+            braces -= 1
+        elif ch in ";\n" and depth <= 0 and braces == 0 and i >= offset:
+            return i
+        i += 1
+    return len(text) if depth == braces == 0 else None
+
+
+def _blank_statement(text: str, start: int, offset: int) -> str | None:
+    """The text with the statement holding `offset` blanked out, or None when its end is
+    unclear (then the whole declaration is skipped)."""
+    end = _statement_end(text, start, offset)
+    if end is None or not text[start:end].strip():
+        return None
+    return text[:start] + re.sub(r"[^\n]", " ", text[start:end]) + text[end:]
+
+
 def parse(source: Source) -> tuple[ast.Spec | None, list[Diagnostic]]:
     """Parse a spec. Returns the AST (None when there are syntax errors) and the diagnostics."""
     parser = _parser()
@@ -604,7 +660,11 @@ def parse(source: Source) -> tuple[ast.Spec | None, list[Diagnostic]]:
                 break
             diagnostics.append(failure.diagnostic)
             last_offset = failure.offset
-            blanked = _blank_declaration(text, failure.offset)
+            blanked = None
+            if failure.statement_start is not None:
+                blanked = _blank_statement(text, failure.statement_start, failure.offset)
+            if blanked is None:
+                blanked = _blank_declaration(text, failure.offset)
             if blanked is None:
                 break
             text = blanked
