@@ -498,3 +498,110 @@ async def test_diagnostics_arrive_within_100ms_of_a_change(client: LanguageClien
     print(f"change -> diagnostics on {Path(uri).name}: median {median * 1000:.1f} ms, "
           f"max {max(latencies) * 1000:.1f} ms")
     assert median < 0.100
+
+
+# ---------------------------------------------------------------- on specs/kitchen.tmp
+
+
+@pytest.fixture
+def kitchen() -> str:
+    return KITCHEN.read_text(encoding="utf-8")
+
+
+KITCHEN_URI = KITCHEN.as_uri()
+
+
+async def kitchen_hover(client: LanguageClient, text: str, needle: str, nth: int = 0) -> str:
+    hover = await client.text_document_hover_async(types.HoverParams(
+        text_document=types.TextDocumentIdentifier(uri=KITCHEN_URI),
+        position=position(text, needle, nth, offset=1)))
+    assert hover is not None, needle
+    return hover.contents.value
+
+
+async def test_kitchen_diagnostics_point_at_the_mistake_and_clear(client: LanguageClient,
+                                                                  kitchen: str):
+    assert (await open_doc(client, KITCHEN_URI, kitchen)).diagnostics == ()
+    broken = kitchen.replace("eventually holding", "eventually hold1ng").replace(
+        "moves in foodprep", "moves in foodprop")
+    params = await change_doc(client, KITCHEN_URI, 2, broken)
+    assert as_tuples(params.diagnostics) == expected_diagnostics(broken, str(KITCHEN))
+    assert sorted((d.range.start.line, d.range.start.character) for d in params.diagnostics) == \
+        sorted((r.start.line, r.start.character) for r in (span_range(broken, "hold1ng"),
+                                                           span_range(broken, "foodprop")))
+    assert (await change_doc(client, KITCHEN_URI, 3, kitchen)).diagnostics == ()
+
+
+async def test_kitchen_hover(client: LanguageClient, kitchen: str):
+    await open_doc(client, KITCHEN_URI, kitchen)
+    holding = await kitchen_hover(client, kitchen, "holding", nth=kitchen.count("holding") - 1)
+    assert "var holding: bool = false" in holding and "Type: bool; initially `false`" in holding
+    step = await kitchen_hover(client, kitchen, "chef_step", nth=1)  # `step chef_step`
+    assert "param chef_step = ceil(N / 10)" in step and "value: `1`" in step
+    foodprep = await kitchen_hover(client, kitchen, "foodprep step")
+    assert "Type: region (3, 1) .. (7, 5); 10 x 10 cells" in foodprep
+    sink = await kitchen_hover(client, kitchen, "sink and")
+    assert "place sink = (9.2, 1.4) facing -90" in sink and "facing -90°" in sink
+    chef = await kitchen_hover(client, kitchen, "chef)")
+    assert "agent chef[2]" in chef and "chef[0], chef[1]" in chef
+    assert "constant function" in await kitchen_hover(client, kitchen, "ceil(")
+    assert "(keyword)" in await kitchen_hover(client, kitchen, "require")
+
+
+async def test_kitchen_definition(client: LanguageClient, kitchen: str):
+    await open_doc(client, KITCHEN_URI, kitchen)
+    for use, nth, decl, name in [
+        ("N / 10", 0, "N = 10", "N"), ("foodprep step", 0, "foodprep   =", "foodprep"),
+        ("to)", 0, "to:", "to"), ("sink and", 0, "sink =", "sink"),
+        ("chef)", 0, "chef[2]", "chef"), ("pr2,", 0, "pr2 {", "pr2"),
+        ("holding", 1, "holding:", "holding"), ("chef_step", 1, "chef_step =", "chef_step"),
+    ]:
+        locations = await client.text_document_definition_async(types.DefinitionParams(
+            text_document=types.TextDocumentIdentifier(uri=KITCHEN_URI),
+            position=position(kitchen, use, nth, offset=1)))
+        start = position(kitchen, decl)
+        assert [loc.range for loc in locations] == [types.Range(
+            start, types.Position(start.line, start.character + len(name)))], use
+
+
+async def test_kitchen_symbols(client: LanguageClient, kitchen: str):
+    await open_doc(client, KITCHEN_URI, kitchen)
+    symbols = await client.text_document_document_symbol_async(types.DocumentSymbolParams(
+        text_document=types.TextDocumentIdentifier(uri=KITCHEN_URI)))
+
+    def tree(syms) -> list:
+        return [(s.name, tree(s.children)) if s.children else s.name for s in syms]
+
+    assert tree(symbols) == [
+        "N", "chef_step",
+        ("workspace", ["charge", "foodprep", "dishwasher", "countertop", "storage", "washer"]),
+        ("pr2", ["dock", "sink", "holding", ("move", ["to"]), "pick", "wait"]),
+        "chef", "served", "clear", "apart",
+    ]
+    for s in symbols:  # every name's range lies inside its declaration's
+        assert (s.range.start.line, s.range.start.character) <= (
+            s.selection_range.start.line, s.selection_range.start.character)
+        assert s.range.end.line >= s.selection_range.end.line
+
+
+async def test_kitchen_completion(client: LanguageClient, kitchen: str):
+    typing = kitchen.replace("require clear:", "goal other: eventually \nrequire clear:")
+    await open_doc(client, KITCHEN_URI, kitchen)
+    await change_doc(client, KITCHEN_URI, 2, typing)  # does not parse yet
+    items = await complete(client, KITCHEN_URI, position(typing, "eventually \n", offset=11))
+    assert {"holding", "pr2", "chef", "sink", "dock", "foodprep", "N", "at", "not",
+            "distance", "true"} <= set(items)
+    assert "to" not in items and "param" not in items
+    assert items["holding"].kind == types.CompletionItemKind.Variable
+    assert items["foodprep"].detail.startswith("region foodprep = rect (3, 1) .. (7, 5)")
+
+    in_action = kitchen.replace("action wait            { }", "action wait            { h }")
+    await change_doc(client, KITCHEN_URI, 3, in_action)
+    items = await complete(client, KITCHEN_URI, position(in_action, "{ h }", offset=3))
+    assert {"pre", "eff", "holding"} <= set(items)
+    assert "moves" not in items
+
+    dotted = kitchen.replace(">= 1.0", ">= chef[0].")
+    await change_doc(client, KITCHEN_URI, 4, dotted)
+    items = await complete(client, KITCHEN_URI, position(dotted, "chef[0].", offset=8))
+    assert set(items) == {"col", "row"}

@@ -69,6 +69,11 @@ BUILTIN_FUNCTIONS = {
                          "True when a roadmap edge joins `at` and `p`."),
     "length": _builtin("length", "length(p: place): real",
                        "The length in metres of the roadmap edge from `at` to `p`."),
+    **{name: _builtin(name, f"{name}(x): int", f"{doc} (a constant function, evaluated at "
+                      "compile time: where an integer is needed, e.g. `ceil(N / 10)`).")
+       for name, doc in (("ceil", "The least integer not below x"),
+                         ("floor", "The greatest integer not above x"),
+                         ("round", "x rounded to the nearest integer"))},
 }
 
 # What each keyword means, for hover; completion offers them by context (`keywords_at`).
@@ -688,7 +693,7 @@ FOLLOWING_KEYWORDS: dict[str, tuple[str, ...]] = {
 }
 
 EXPRESSION_KEYWORDS = ("and", "or", "not", "implies", "in", "true", "false", "at",
-                       "distance", "adjacent", "length")
+                       *BUILTIN_FUNCTIONS)
 
 # Statements whose words after the first are expressions (where names make sense).
 _WITH_EXPRESSIONS = {"param", "region", "obstacle", "bounds", "body", "roadmap", "place",

@@ -45,6 +45,7 @@ function scopesOf(tokens, text) {
 
 const SPEC = `# a comment with keywords: robot goal
 param N = 20  # trailing
+param chef_step = ceil(N / 10)
 type Mode = {idle, busy}
 workspace {
   bounds (0, 0) .. (10, 6)
@@ -93,7 +94,7 @@ test("declarations name what they declare", async () => {
 
 test("uses of names are plain variables, not declarations", async () => {
   const tokens = tokenize(await loadGrammar(), SPEC);
-  assert.deepEqual(scopesOf(tokens, "N").slice(1), ["variable.other.tmp", "variable.other.tmp"]);
+  assert.deepEqual(scopesOf(tokens, "N").slice(1), Array(3).fill("variable.other.tmp"));
   assert.deepEqual(scopesOf(tokens, "dock"), ["variable.other.tmp", "variable.other.tmp"]);
   assert.deepEqual(scopesOf(tokens, "holding"), ["variable.other.tmp"]);
   assert.deepEqual(scopesOf(tokens, "chef").slice(1), ["variable.other.tmp", "variable.other.tmp"]);
@@ -112,6 +113,7 @@ test("keywords, operators, literals and comments", async () => {
   assert.deepEqual(scopesOf(tokens, "?")[1], "keyword.operator.outline.tmp");
   assert.deepEqual(scopesOf(tokens, "adjacent"), ["support.function.builtin.tmp"]);
   assert.deepEqual(scopesOf(tokens, "distance"), ["support.function.builtin.tmp"]);
+  assert.deepEqual(scopesOf(tokens, "ceil"), ["support.function.builtin.tmp"]);
   assert.deepEqual(scopesOf(tokens, "at"), ["variable.language.at.tmp"]);
   assert.deepEqual(scopesOf(tokens, ":="), ["keyword.operator.assignment.compound.tmp"]);
   assert.deepEqual(scopesOf(tokens, "-="), Array(2).fill("keyword.operator.assignment.compound.tmp"));
