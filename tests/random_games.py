@@ -66,13 +66,14 @@ def _graph(rng: random.Random, names: list[str]) -> tuple[PlacementGraph, list[t
     return PlacementGraph(nodes, tuple(edges)), xy
 
 
-def _build(rng: random.Random, name: str) -> tuple[m.Spec, PlacementGraph]:
+def _build(rng: random.Random, name: str, max_grid: int = 3,
+           max_step: int = 2) -> tuple[m.Spec, PlacementGraph]:
     n_places = rng.randint(3, 6)
     names = ["dock", "sink"] + [f"p{i}" for i in range(n_places - 2)]
     graph, xy = _graph(rng, names)
 
     # Region where the chefs move.
-    cols, rows = rng.randint(1, 3), rng.randint(1, 3)
+    cols, rows = rng.randint(1, max_grid), rng.randint(1, max_grid)
     x0, y0 = rng.randint(1, 6) / 2.0, rng.randint(0, 4) / 2.0
     prep = m.Region("prep", m.Rect(x0, y0, x0 + rng.randint(2, 6) / 2.0, y0 + rng.randint(2, 4) / 2.0),
                     (cols, rows))
@@ -83,7 +84,7 @@ def _build(rng: random.Random, name: str) -> tuple[m.Spec, PlacementGraph]:
     chef_positions: list[m.AgentPos] = []
     agents: list[m.Agent] = []
     if n_chefs:
-        step = rng.choice([1, 1, 2])
+        step = rng.choice([1, 1, 2]) if max_step == 2 else rng.randint(1, max_step)
         start_kind = rng.random()
         if start_kind < 0.5:
             start: m.StartIn | m.StartAt | None = m.StartIn("prep")
@@ -197,23 +198,26 @@ def _build(rng: random.Random, name: str) -> tuple[m.Spec, PlacementGraph]:
     return spec, graph
 
 
-def random_spec(seed: int, *, max_states: int = 2500) -> tuple[m.Spec, PlacementGraph]:
+def random_spec(seed: int, *, max_states: int = 2500, max_grid: int = 3,
+                max_step: int = 2) -> tuple[m.Spec, PlacementGraph]:
     """A random small spec and its placement graph, deterministic in `seed`, whose lowered
-    game has at most `max_states` states."""
+    game has at most `max_states` states; the chefs' grid has at most `max_grid` columns and
+    rows, their step is at most `max_step` (larger values exercise wide windows)."""
     for attempt in range(1000):
         rng = random.Random(seed * 1000 + attempt)
-        spec, graph = _build(rng, f"random{seed}")
+        spec, graph = _build(rng, f"random{seed}", max_grid, max_step)
         if lower(spec, graph).state_count <= max_states:
             return spec, graph
     raise RuntimeError(f"no game of at most {max_states} states for seed {seed}")
 
 
-def random_game(seed: int, *, max_states: int = 2500) -> Game:
-    """The lowered game of `random_spec(seed)`."""
-    return lower(*random_spec(seed, max_states=max_states))
+def random_game(seed: int, *, max_states: int = 2500, max_grid: int = 3, max_step: int = 2) -> Game:
+    """The lowered game of `random_spec(seed, ...)`."""
+    return lower(*random_spec(seed, max_states=max_states, max_grid=max_grid, max_step=max_step))
 
 
-def random_games(count: int, seed: int = 0, *, max_states: int = 2500) -> Iterator[tuple[int, Game]]:
+def random_games(count: int, seed: int = 0, *, max_states: int = 2500, max_grid: int = 3,
+                 max_step: int = 2) -> Iterator[tuple[int, Game]]:
     """(seed, game) for seeds `seed`, `seed + 1`, ..., `count` games in all."""
     for s in range(seed, seed + count):
-        yield s, random_game(s, max_states=max_states)
+        yield s, random_game(s, max_states=max_states, max_grid=max_grid, max_step=max_step)
