@@ -1,0 +1,567 @@
+"""The exact engine: a complete, vectorized solver of the game (`--engine exact`).
+
+`solve(game)` computes the robot's attractor to safe goal states over the whole state space
+with numpy boolean arrays, exploiting the game's structure:
+
+- the state array is laid out as (R, C): R = the robot's components, the outline and the
+  agents' variables ("rows"); C = the agents' grid cells. A round's environment answer moves
+  each member's cell within a (2·step+1)² box clipped to its grid, so the universal
+  quantifier over cell moves is a separable min-filter (erosion) along each cell axis of a
+  row, computed in place with shifted views (a doubling scheme for wide windows);
+- agents' actions are a finite product of per-member choices (an enabled action, or none
+  when no action is enabled), each mapping a row to a row;
+- a robot move maps each row to one row (a gather of whole rows, the common case), or, when
+  its effects read agent cells, to a row per cell (a 2-D gather); guards are masks that may
+  read any component (`tmpdsl.game.vectorize`).
+
+Attractor: W₀ = safe ∧ goal; W_{k+1} = W_k ∪ (safe ∧ ∃ enabled m ∀ env answers: succ ∈ W_k),
+where an answer that breaks `assume always` is impossible (E = erode(W ∨ ¬invariant)).
+Only rows whose successor rows changed in the last round are recomputed. The round in which
+a state entered W is its rank (uint16). Results agree exactly with
+`tmpdsl.game.semantics.solve_explicit` (tests cross-check winning sets and ranks).
+
+Policy extraction (`tmpdsl.synth.extract`) and explanations of unrealizable specs
+(`explain`) build on the ranks.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from tmpdsl.game.game import Game, State
+from tmpdsl.game.vectorize import Vectorizer
+from tmpdsl.synth.policy import Policy
+
+INF = np.uint16(0xFFFF)  # rank of a state outside the winning region
+Progress = Callable[[str, int, int | None], None]
+
+
+class LimitExceeded(Exception):
+    """The deadline passed or the memory needed exceeds the budget (CLI exit status 4)."""
+
+    def __init__(self, kind: str, message: str):
+        super().__init__(message)
+        self.kind = kind  # "time" or "memory"
+
+
+# ---------------------------------------------------------------- layout
+
+
+@dataclass
+class Layout:
+    """The engine's axis order: rows R (robot components, outline, agent variables), then
+    cells C (each moving member's col, row)."""
+
+    game: Game
+    r_comps: tuple[int, ...]
+    c_comps: tuple[int, ...]
+
+    @classmethod
+    def of(cls, game: Game) -> "Layout":
+        cells = set()
+        for mem in game.members:
+            if mem.col is not None and mem.row is not None:
+                cells.update((mem.col, mem.row))
+        robot = [i for i, c in enumerate(game.components) if c.owner != "agent"]
+        agent_vars = [i for i, c in enumerate(game.components) if c.owner == "agent" and i not in cells]
+        c_comps = [i for i in range(len(game.components)) if i in cells]
+        return cls(game, tuple(robot + agent_vars), tuple(c_comps))
+
+    @property
+    def perm(self) -> tuple[int, ...]:
+        return self.r_comps + self.c_comps
+
+    @property
+    def axis_of(self) -> list[int]:
+        out = [0] * len(self.perm)
+        for axis, comp in enumerate(self.perm):
+            out[comp] = axis
+        return out
+
+    @property
+    def shape_r(self) -> tuple[int, ...]:
+        return tuple(self.game.components[c].size for c in self.r_comps)
+
+    @property
+    def shape_c(self) -> tuple[int, ...]:
+        return tuple(self.game.components[c].size for c in self.c_comps)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.shape_r + self.shape_c
+
+    @property
+    def n_rows(self) -> int:
+        return math.prod(self.shape_r)
+
+    @property
+    def n_cells(self) -> int:
+        return math.prod(self.shape_c)
+
+    @property
+    def robot_comps(self) -> tuple[int, ...]:
+        """Robot and outline components (the prefix of R)."""
+        return tuple(c for c in self.r_comps if self.game.components[c].owner != "agent")
+
+    @property
+    def n_agent_rows(self) -> int:
+        """Rows per robot part (the agent-variable combinations)."""
+        return self.n_rows // math.prod(self.game.components[c].size for c in self.robot_comps)
+
+    def to_game_order(self, arr2: np.ndarray) -> np.ndarray:
+        """A (rows, cells) array as a view with one axis per component in game order."""
+        return arr2.reshape(self.shape).transpose(self.axis_of)
+
+    def flat_of(self, state: State) -> tuple[int, int]:
+        """(row, cell) of a game state."""
+        r = int(np.ravel_multi_index([state[c] for c in self.r_comps], self.shape_r)) if self.r_comps else 0
+        c = int(np.ravel_multi_index([state[c] for c in self.c_comps], self.shape_c)) if self.c_comps else 0
+        return r, c
+
+    def state_of(self, row: int, cell: int) -> State:
+        out = [0] * len(self.perm)
+        for comp, v in zip(self.r_comps, np.unravel_index(row, self.shape_r) if self.r_comps else ()):
+            out[comp] = int(v)
+        for comp, v in zip(self.c_comps, np.unravel_index(cell, self.shape_c) if self.c_comps else ()):
+            out[comp] = int(v)
+        return tuple(out)
+
+
+# ---------------------------------------------------------------- min/max filters
+
+
+def _sl(ndim: int, axis: int, start: int | None, stop: int | None) -> tuple[slice, ...]:
+    idx = [slice(None)] * ndim
+    idx[axis] = slice(start, stop)
+    return tuple(idx)
+
+
+def window_filter(a: np.ndarray, axis: int, s: int, op: np.ufunc, identity: object) -> np.ndarray:
+    """out[i] = op over a[j] for |j - i| <= s along `axis`, clipped at the edges (a new
+    array). `op` is np.logical_and (erosion of bools) or np.maximum (dilation of ranks)."""
+    n = a.shape[axis]
+    nd = a.ndim
+    if s <= 0 or n == 1:
+        return a.copy()
+    if s >= n - 1:  # the window always covers the whole axis
+        red = op.reduce(a, axis=axis, keepdims=True)
+        return np.broadcast_to(red, a.shape).copy()
+    if s <= 2:
+        out = a.copy()
+        for d in range(1, s + 1):
+            lo, hi = out[_sl(nd, axis, None, -d)], out[_sl(nd, axis, d, None)]
+            op(lo, a[_sl(nd, axis, d, None)], out=lo)
+            op(hi, a[_sl(nd, axis, None, -d)], out=hi)
+        return out
+    # Doubling: g_L[j] = op a_pad[j .. j+L-1]; out[i] = g_L[i] op g_L[i + w - L].
+    w = 2 * s + 1
+    shape = list(a.shape)
+    shape[axis] = n + 2 * s
+    g = np.full(shape, identity, dtype=a.dtype)
+    g[_sl(nd, axis, s, s + n)] = a
+    m = n + 2 * s
+    length = 1
+    while 2 * length <= w:
+        lo = g[_sl(nd, axis, 0, m - length)]
+        op(lo, g[_sl(nd, axis, length, m)], out=lo)
+        m -= length
+        length *= 2
+    out = g[_sl(nd, axis, 0, n)].copy()
+    op(out, g[_sl(nd, axis, w - length, w - length + n)], out=out)
+    return out
+
+
+# ---------------------------------------------------------------- the transition structure
+
+
+@dataclass
+class _Alt:
+    """One environment action choice for one robot move: where it is possible (`chen`,
+    None = everywhere) and the successor row (`tgt_r`, per row) or per state (`tgt`)."""
+
+    chen: np.ndarray | None
+    tgt_r: np.ndarray | None
+    tgt: np.ndarray | None
+
+
+@dataclass
+class _Move:
+    index: int
+    en: np.ndarray  # broadcastable bool: enabled (guard, effects in range, edge, outline)
+    en_rows: np.ndarray  # (n_rows,) bool: rows where the move may be enabled
+    alts: list[_Alt]
+
+
+class Structure:
+    """The game's transition structure in the engine's layout (shared by solve, extraction
+    and verification)."""
+
+    def __init__(self, game: Game, layout: Layout):
+        self.game = game
+        self.layout = layout
+        self.vec = Vectorizer(game, layout.axis_of)
+        vec = self.vec
+        self.nr_axes = len(layout.r_comps)
+        self.nc_axes = len(layout.c_comps)
+        shape_r = layout.shape_r
+        strides = [math.prod(shape_r[j + 1:]) for j in range(len(shape_r))]
+        self.r_stride = {comp: strides[j] for j, comp in enumerate(layout.r_comps)}
+        self.cell_axes: list[tuple[int, int]] = []  # (axis within C, step)
+        for mem in game.members:
+            if mem.col is not None and mem.row is not None:
+                for comp in (mem.col, mem.row):
+                    self.cell_axes.append((layout.c_comps.index(comp), mem.step))
+
+        # Agent choices: per member the options (mask or None, writes).
+        member_options: list[list[tuple[np.ndarray | None, dict[int, np.ndarray]]]] = []
+        for mem in game.members:
+            if not mem.actions:
+                member_options.append([(None, {})])
+                continue
+            opts: list[tuple[np.ndarray | None, dict[int, np.ndarray]]] = []
+            any_enabled: np.ndarray | None = None
+            for act in mem.actions:
+                mask = vec.boolean(act.guard)
+                writes: dict[int, np.ndarray] = {}
+                for comp, expr in act.effects:
+                    idx, ok = vec.effect(comp, expr)
+                    mask = mask & ok
+                    writes[comp] = idx
+                any_enabled = mask if any_enabled is None else (any_enabled | mask)
+                if mask.any():
+                    opts.append((mask, writes))
+            assert any_enabled is not None
+            none_mask = ~any_enabled
+            if none_mask.any():
+                opts.append((none_mask, {}))
+            member_options.append(opts)
+        combos: list[tuple[np.ndarray | None, dict[int, np.ndarray]]] = []
+        for choice in itertools.product(*member_options):
+            chen: np.ndarray | None = None
+            writes = {}
+            for mask, w in choice:
+                if mask is not None:
+                    chen = mask if chen is None else (chen & mask)
+                writes.update(w)
+            if chen is not None and not chen.any():
+                continue
+            combos.append((chen, writes))
+        self.combos = combos
+
+        outline = game.outline
+        self.moves: list[_Move] = []
+        at = game.at
+        for mi, mv in enumerate(game.robot_moves):
+            en = vec.boolean(mv.guard)
+            writes = {}
+            if mv.target_place is not None:
+                here = np.arange(game.components[at].size)
+                edge_ok = (here == mv.target_place) | vec._adj[here, mv.target_place]
+                en = en & vec.along(at, edge_ok)
+            for comp, expr in mv.effects:
+                idx, ok = vec.effect(comp, expr)
+                en = en & ok
+                writes[comp] = idx
+            if outline is not None:
+                q = outline.component
+                size = game.components[q].size
+                allowed = np.array([(qq, mi) in outline.delta for qq in range(size)])
+                nxt = np.array([outline.delta.get((qq, mi), 0) for qq in range(size)], dtype=np.int64)
+                en = en & vec.along(q, allowed)
+                writes[q] = vec.along(q, nxt)
+            if not en.any():
+                continue
+            red = en
+            for ax in range(self.nr_axes, self.nr_axes + self.nc_axes):
+                if red.shape[ax] > 1:
+                    red = red.any(axis=ax, keepdims=True)
+            en_rows = np.broadcast_to(red.reshape(red.shape[: self.nr_axes]), shape_r).reshape(-1)
+            alts = []
+            for chen, cw in combos:
+                allw = dict(writes)
+                allw.update(cw)
+                alts.append(self._alt(chen, allw))
+            self.moves.append(_Move(mi, en, en_rows.copy(), alts))
+
+    def _alt(self, chen: np.ndarray | None, writes: dict[int, np.ndarray]) -> _Alt:
+        layout = self.layout
+        tgt: np.ndarray = np.zeros((1,) * (self.nr_axes + self.nc_axes), dtype=np.int64)
+        for comp in layout.r_comps:
+            val = writes.get(comp)
+            if val is None:
+                val = self.vec.index(comp)
+            tgt = tgt + val * self.r_stride[comp]
+        for comp in writes:
+            if comp in layout.c_comps:
+                raise ValueError("an effect writes an agent's cell")
+        if all(tgt.shape[ax] == 1 for ax in range(self.nr_axes, self.nr_axes + self.nc_axes)):
+            sub = tgt[(slice(None),) * self.nr_axes + (0,) * self.nc_axes]
+            tgt_r = np.broadcast_to(sub, layout.shape_r).reshape(-1).copy()
+            return _Alt(chen, tgt_r, None)
+        return _Alt(chen, None, tgt)
+
+    # ------------------------------------------------------------ row access
+
+    def rows_of(self, arr: np.ndarray, rows: np.ndarray, multi: tuple[np.ndarray, ...]) -> np.ndarray:
+        """A broadcastable array restricted to `rows`: shape (len(rows), *C part of arr)."""
+        zeros = np.zeros(len(rows), dtype=np.intp)
+        idx = tuple(multi[j] if arr.shape[j] > 1 else zeros for j in range(self.nr_axes))
+        return arr[idx]
+
+    def full_rows(self, arr: np.ndarray, rows: np.ndarray, multi: tuple[np.ndarray, ...]) -> np.ndarray:
+        """Like rows_of, broadcast and reshaped to (len(rows), n_cells) (a new array)."""
+        sub = self.rows_of(arr, rows, multi)
+        return np.broadcast_to(sub, (len(rows),) + self.layout.shape_c).reshape(len(rows), -1).copy()
+
+    def multi(self, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+        if self.nr_axes == 0:
+            return ()
+        return tuple(np.asarray(x, dtype=np.intp) for x in np.unravel_index(rows, self.layout.shape_r))
+
+    def gather(self, table2: np.ndarray, alt: _Alt, rows: np.ndarray,
+               multi: tuple[np.ndarray, ...]) -> np.ndarray:
+        """table2 (n_rows, n_cells) read at the successor row of `alt` for each state of
+        `rows`: shape (len(rows), n_cells), a new array."""
+        if alt.tgt_r is not None:
+            return table2[alt.tgt_r[rows]]
+        shape_c = self.layout.shape_c
+        t = self.rows_of(alt.tgt, rows, multi)  # (len, *C part)
+        cidx = []
+        for j, size in enumerate(shape_c):
+            shp = [1] * (1 + len(shape_c))
+            shp[1 + j] = size
+            cidx.append(np.arange(size).reshape(shp))
+        nd = table2.reshape((table2.shape[0],) + shape_c)
+        return nd[(t,) + tuple(cidx)].reshape(len(rows), -1)
+
+    def erode_rows(self, block: np.ndarray) -> np.ndarray:
+        """block (k, n_cells) bool -> ∀ cell moves (k, n_cells)."""
+        out = block.reshape((block.shape[0],) + self.layout.shape_c)
+        for ax, step in self.cell_axes:
+            out = window_filter(out, 1 + ax, step, np.logical_and, True)
+        return out.reshape(block.shape[0], -1)
+
+    def dilate_rows(self, block: np.ndarray) -> np.ndarray:
+        """block (k, n_cells) of ranks -> max over cell moves."""
+        out = block.reshape((block.shape[0],) + self.layout.shape_c)
+        for ax, step in self.cell_axes:
+            out = window_filter(out, 1 + ax, step, np.maximum, 0)
+        return out.reshape(block.shape[0], -1)
+
+
+# ---------------------------------------------------------------- results
+
+
+@dataclass
+class ExactResult:
+    realizable: bool
+    policy: Policy | None
+    winning_count: int
+    initial_count: int
+    losing_initial: State | None
+    iterations: int
+    stats: dict[str, object]
+    layout: Layout = field(repr=False)
+    rank2: np.ndarray = field(repr=False)  # (rows, cells) uint16, INF outside W
+    structure: Structure | None = field(default=None, repr=False)
+
+    def rank(self, state: State) -> int | None:
+        """The rank of a state (0 = safe goal), None outside the winning region."""
+        r, c = self.layout.flat_of(state)
+        v = int(self.rank2[r, c])
+        return None if v == int(INF) else v
+
+    def rank_array(self) -> np.ndarray:
+        """Ranks with one axis per component in game order (a view; INF = 65535 outside W)."""
+        return self.layout.to_game_order(self.rank2)
+
+    def winning(self) -> np.ndarray:
+        """The winning region as a bool array in game order (a new array)."""
+        return self.rank_array() != INF
+
+
+def _available_memory() -> int:
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 8 << 30
+
+
+def estimate_bytes(game: Game) -> int:
+    """Peak memory of `solve` (arrays of the state space plus working chunks)."""
+    states = game.state_count
+    return 9 * states + (64 << 20)
+
+
+def _chunk_rows(n_cells: int, target: int = 1 << 23) -> int:
+    return max(1, target // max(n_cells, 1))
+
+
+def _initial_mask_rows(st: Structure) -> tuple[np.ndarray, np.ndarray]:
+    """(rows that hold initial states, a broadcastable mask of the initial states)."""
+    game, vec = st.game, st.vec
+    fixed = dict(game.init_robot)
+    allowed = dict(game.init_members)
+    mask = vec.boolean(game.initially) & vec.boolean(game.env_invariant)
+    for i, comp in enumerate(game.components):
+        ok = np.zeros(comp.size, dtype=bool)
+        if i in fixed:
+            ok[fixed[i]] = True
+        elif i in allowed:
+            ok[list(allowed[i])] = True
+        else:
+            ok[0] = True
+        mask = mask & vec.along(i, ok)
+    red = mask
+    for ax in range(st.nr_axes, st.nr_axes + st.nc_axes):
+        if red.shape[ax] > 1:
+            red = red.any(axis=ax, keepdims=True)
+    rows = np.flatnonzero(np.broadcast_to(red.reshape(red.shape[: st.nr_axes]), st.layout.shape_r).reshape(-1))
+    return rows, mask
+
+
+def solve(game: Game, *, deadline: float | None = None, progress: Progress | None = None,
+          memory_budget: int | None = None, extract: bool = True) -> ExactResult:
+    """Solve the game exactly. `deadline` is a `time.monotonic()` value; past it (or when
+    the arrays would not fit `memory_budget` bytes, default 80% of the available memory)
+    LimitExceeded is raised. With `extract`, a compact verified policy is built when the
+    spec is realizable."""
+    t_start = time.monotonic()
+    stats: dict[str, object] = {"states": game.state_count}
+    budget = memory_budget if memory_budget is not None else int(0.8 * _available_memory())
+    need = estimate_bytes(game)
+    stats["estimated_bytes"] = need
+    if need > budget:
+        raise LimitExceeded("memory", f"the exact engine needs about {need / 2**30:.1f} GiB for "
+                            f"{game.state_count:,} states; the budget is {budget / 2**30:.1f} GiB")
+
+    def check_time() -> None:
+        if deadline is not None and time.monotonic() > deadline:
+            raise LimitExceeded("time", "the exact engine ran past its deadline")
+
+    layout = Layout.of(game)
+    st = Structure(game, layout)
+    vec = st.vec
+    n_rows, n_cells = layout.n_rows, layout.n_cells
+    chunk = _chunk_rows(n_cells)
+    all_rows = np.arange(n_rows)
+
+    safe_b = vec.boolean(game.safety)
+    goal_b = vec.boolean(game.goal)
+    inv_b = vec.boolean(game.env_invariant)
+    safe2 = np.empty((n_rows, n_cells), dtype=bool)
+    W2 = np.empty((n_rows, n_cells), dtype=bool)
+    E2 = np.empty((n_rows, n_cells), dtype=bool)
+    for lo in range(0, n_rows, chunk):
+        rows = all_rows[lo:lo + chunk]
+        mu = st.multi(rows)
+        safe2[rows] = st.full_rows(safe_b, rows, mu)
+        W2[rows] = safe2[rows] & st.full_rows(goal_b, rows, mu)
+        E2[rows] = st.erode_rows(W2[rows] | ~st.full_rows(inv_b, rows, mu))
+    rank2 = np.full((n_rows, n_cells), INF, dtype=np.uint16)
+    rank2[W2] = 0
+    open_rows = (safe2 & ~W2).any(axis=1)
+    cand2 = np.zeros((n_rows, n_cells), dtype=bool)
+    dirty = np.ones(n_rows, dtype=bool)
+    stats["setup_s"] = time.monotonic() - t_start
+    check_time()
+
+    t_solve = time.monotonic()
+    k = 0
+    while True:
+        check_time()
+        k += 1
+        if k >= int(INF):
+            raise LimitExceeded("memory", "more than 65534 rounds: ranks do not fit 16 bits")
+        touched = np.zeros(n_rows, dtype=bool)
+        for mv in st.moves:
+            base = mv.en_rows & open_rows
+            if all(a.tgt_r is not None for a in mv.alts):
+                hit = np.zeros(n_rows, dtype=bool)
+                for a in mv.alts:
+                    hit |= dirty[a.tgt_r]  # type: ignore[index]
+                base &= hit
+            rows_all = np.flatnonzero(base)
+            for lo in range(0, len(rows_all), chunk):
+                rows = rows_all[lo:lo + chunk]
+                mu = st.multi(rows)
+                q = st.full_rows(mv.en, rows, mu)
+                for a in mv.alts:
+                    g = st.gather(E2, a, rows, mu)
+                    if a.chen is not None:
+                        g |= ~st.full_rows(a.chen, rows, mu)
+                    q &= g
+                cand2[rows] |= q
+                touched[rows] = True
+        trows = np.flatnonzero(touched)
+        new = cand2[trows] & safe2[trows] & ~W2[trows]
+        cand2[trows] = False
+        changed_mask = new.any(axis=1)
+        changed = trows[changed_mask]
+        if len(changed) == 0:
+            break
+        new = new[changed_mask]
+        W2[changed] |= new
+        block = rank2[changed]
+        block[new] = k
+        rank2[changed] = block
+        dirty[:] = False
+        dirty[changed] = True
+        for lo in range(0, len(changed), chunk):
+            rows = changed[lo:lo + chunk]
+            mu = st.multi(rows)
+            E2[rows] = st.erode_rows(W2[rows] | ~st.full_rows(inv_b, rows, mu))
+        open_rows[changed] = (safe2[changed] & ~W2[changed]).any(axis=1)
+        if progress is not None:
+            progress("solve", k, None)
+    iterations = k - 1
+    del cand2, E2
+    stats["solve_s"] = time.monotonic() - t_solve
+    stats["iterations"] = iterations
+    winning_count = int(np.count_nonzero(W2))
+
+    # Initial states.
+    init_rows, init_b = _initial_mask_rows(st)
+    initial_count = 0
+    losing: State | None = None
+    for lo in range(0, len(init_rows), chunk):
+        rows = init_rows[lo:lo + chunk]
+        mu = st.multi(rows)
+        init2 = st.full_rows(init_b, rows, mu)
+        initial_count += int(np.count_nonzero(init2))
+        bad = init2 & ~W2[rows]
+        if bad.any():
+            rr, cc = np.nonzero(bad)
+            for r, c in zip(rr, cc):
+                s = layout.state_of(int(rows[r]), int(c))
+                if losing is None or s < losing:
+                    losing = s
+    del W2, safe2
+    realizable = losing is None
+    stats["winning"] = winning_count
+    stats["initial"] = initial_count
+    result = ExactResult(realizable, None, winning_count, initial_count, losing, iterations,
+                         stats, layout, rank2, st)
+    if realizable and extract:
+        from tmpdsl.synth.extract import extract_policy
+
+        t_ex = time.monotonic()
+        result.policy = extract_policy(game, result, deadline=deadline, progress=progress)
+        stats["extract_s"] = time.monotonic() - t_ex
+    stats["total_s"] = time.monotonic() - t_start
+    return result
+
+
+__all__ = ["solve", "ExactResult", "LimitExceeded", "Layout", "Structure", "window_filter",
+           "estimate_bytes", "INF"]

@@ -1,0 +1,477 @@
+"""Policy extraction for the exact engine: ranks -> a compact, verified `Policy`.
+
+For every winning non-goal state s the *good* moves are the enabled moves all of whose
+environment answers land in states of strictly smaller rank (the attractor's strategy; an
+answer breaking `assume always` is impossible). They are computed with the same structure
+as the solver, by a max-filter (dilation) of the rank array over the agents' cell moves.
+
+The decide tree is a `Switch` on the robot's components (place, variables, outline state);
+each case is a small tree over the agents' components, learned greedily ID3-style over the
+per-state sets of good moves: a leaf is a move good for every state reaching it; candidate
+tests are zones of a member's cells (`InCells`: the cells where a move is bad whatever the
+other members do, or bad for some of them), thresholds on a cell axis (`Le`) and agent
+variable values (`Eq`); the test chosen maximises the states covered by the best move on
+each side. Where an explicit `Table` is smaller than the tree, the table is used. The
+region tree is learned the same way and is exactly the winning region W.
+
+Before returning, the policy is checked exhaustively and vectorized (`evaluate_many`, an
+evaluator of policy trees written independently of the learner): in every winning non-goal
+state the decision is a good move, and the region tree holds exactly on W. Since every
+successor of a good move has a smaller rank and lies in W, W is closed under the policy and
+every play from W reaches a safe goal state within rank(s) rounds.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+
+from tmpdsl.game.game import Game
+from tmpdsl.synth import policy as P
+
+if TYPE_CHECKING:
+    from tmpdsl.synth.exact import ExactResult, Structure
+
+
+class PolicyCheckError(AssertionError):
+    """The extracted policy failed its exhaustive check (a bug: never returned silently)."""
+
+
+# ---------------------------------------------------------------- vectorized evaluation
+
+
+def _test_mask(test: P.Test, vals: list[np.ndarray], sel: np.ndarray) -> np.ndarray:
+    match test:
+        case P.Eq(component=c, value=v):
+            return vals[c][sel] == v
+        case P.Le(component=c, value=v):
+            return vals[c][sel] <= v
+        case P.RelLe(component=c, base=b, offset=off, bound=k):
+            return vals[c][sel] - np.asarray(off)[vals[b][sel]] <= k
+        case P.InCells(col=c, row=r, cells=cells):
+            if not cells:
+                return np.zeros(len(sel), dtype=bool)
+            cols = vals[c][sel].astype(np.int64)
+            rows = vals[r][sel].astype(np.int64)
+            width = max(int(rows.max(initial=0)), max(rr for _, rr in cells)) + 1
+            keys = np.array(sorted(cc * width + rr for cc, rr in cells), dtype=np.int64)
+            return np.isin(cols * width + rows, keys)
+    raise TypeError(test)
+
+
+def evaluate_many(tree: P.Tree, vals: list[np.ndarray]) -> np.ndarray:
+    """`policy.evaluate` on many states at once: `vals[c]` holds component c of each state
+    (equal-length 1-D int arrays). Returns the leaf values (int64)."""
+    n = len(vals[0]) if vals else 1
+    out = np.zeros(n, dtype=np.int64)
+    stack: list[tuple[P.Tree, np.ndarray]] = [(tree, np.arange(n))]
+    while stack:
+        node, sel = stack.pop()
+        if len(sel) == 0:
+            continue
+        match node:
+            case P.Leaf(value=v):
+                out[sel] = v
+            case P.Branch(test=t, yes=y, no=no):
+                m = _test_mask(t, vals, sel)
+                stack.append((y, sel[m]))
+                stack.append((no, sel[~m]))
+            case P.Switch(components=comps, cases=cases, default=d):
+                rest = np.ones(len(sel), dtype=bool)
+                for key, sub in cases:
+                    m = np.ones(len(sel), dtype=bool)
+                    for c, v in zip(comps, key):
+                        m &= vals[c][sel] == v
+                    stack.append((sub, sel[m]))
+                    rest &= ~m
+                stack.append((d, sel[rest]))
+            case P.Table(components=comps, entries=entries, default=d):
+                res = np.full(len(sel), d, dtype=np.int64)
+                if entries:
+                    sizes = [int(max(int(vals[c][sel].max(initial=0)),
+                                     max(k[j] for k, _ in entries)) + 1) for j, c in enumerate(comps)]
+                    code = np.zeros(len(sel), dtype=np.int64)
+                    for j, c in enumerate(comps):
+                        code = code * sizes[j] + vals[c][sel]
+                    ekeys = np.zeros(len(entries), dtype=np.int64)
+                    for j in range(len(comps)):
+                        ekeys = ekeys * sizes[j] + np.array([k[j] for k, _ in entries], dtype=np.int64)
+                    evals = np.array([v for _, v in entries], dtype=np.int64)
+                    order = np.argsort(ekeys)
+                    ekeys, evals = ekeys[order], evals[order]
+                    pos = np.clip(np.searchsorted(ekeys, code), 0, len(ekeys) - 1)
+                    hit = ekeys[pos] == code
+                    res[hit] = evals[pos[hit]]
+                out[sel] = res
+            case _:
+                raise TypeError(node)
+    return out
+
+
+# ---------------------------------------------------------------- the learner
+
+
+@dataclass
+class _Member:
+    """An agent member's axes in a case tensor, flattened to one local index."""
+
+    var_comps: tuple[int, ...]
+    var_vals: tuple[np.ndarray, ...]  # per var: value index at each local index
+    col: int | None
+    row: int | None
+    col_vals: np.ndarray | None
+    row_vals: np.ndarray | None
+    rows_size: int
+
+    @property
+    def comps(self) -> tuple[int, ...]:
+        cells = (self.col, self.row) if self.col is not None else ()
+        return self.var_comps + cells  # type: ignore[operator]
+
+    def cell_ids(self) -> np.ndarray | None:
+        if self.col_vals is None or self.row_vals is None:
+            return None
+        return self.col_vals * self.rows_size + self.row_vals
+
+
+class _Learner:
+    def __init__(self, goods: np.ndarray, members: list[_Member], labels: list[int],
+                 node_budget: int = 4000):
+        self.goods = goods  # (K, L_0, ..., L_{k-1}) bool
+        self.members = members
+        self.labels = labels
+        self.nodes = 0
+        self.node_budget = node_budget
+
+    def build(self) -> P.Tree | None:
+        idx = [np.arange(n) for n in self.goods.shape[1:]]
+        old = sys.getrecursionlimit()
+        sys.setrecursionlimit(max(old, 20000))
+        try:
+            return self._build(idx)
+        except _TooBig:
+            return None
+        finally:
+            sys.setrecursionlimit(old)
+
+    def _build(self, idx: list[np.ndarray]) -> P.Tree:
+        self.nodes += 1
+        if self.nodes > self.node_budget:
+            raise _TooBig()
+        K = self.goods.shape[0]
+        sub = self.goods[np.ix_(np.arange(K), *idx)] if idx else self.goods
+        rel = sub.any(axis=0)
+        total = int(np.count_nonzero(rel))
+        cov = sub.reshape(K, -1).sum(axis=1)
+        best = int(np.argmax(cov))
+        if total == 0 or int(cov[best]) == total:
+            return P.Leaf(self.labels[best])
+        choice = None  # (score, member, mask over local positions, test)
+        for i, mem in enumerate(self.members):
+            local = idx[i]
+            if len(local) <= 1:
+                continue
+            others = tuple(a for a in range(1, sub.ndim) if a != i + 1)
+            cnt = sub.sum(axis=others, dtype=np.int64) if others else sub.astype(np.int64)
+            reli = rel.sum(axis=tuple(a - 1 for a in others), dtype=np.int64) if others else rel.astype(np.int64)
+            masks: list[np.ndarray] = []
+            tests: list[P.Test] = []
+            cells = mem.cell_ids()
+            if cells is not None:
+                assert mem.col is not None and mem.row is not None
+                assert mem.col_vals is not None and mem.row_vals is not None
+                cid = cells[local]
+                ucell, inv = np.unique(cid, return_inverse=True)
+                inv = inv.reshape(-1)
+                if len(ucell) > 1:
+                    cnt_cell = np.zeros((K, len(ucell)), dtype=np.int64)
+                    for j in range(K):
+                        cnt_cell[j] = np.bincount(inv, weights=cnt[j], minlength=len(ucell))
+                    rel_cell = np.bincount(inv, weights=reli, minlength=len(ucell)).astype(np.int64)
+                    seen: set[bytes] = set()
+                    for j in range(K):
+                        for zone in ((rel_cell > 0) & (cnt_cell[j] == 0), cnt_cell[j] < rel_cell):
+                            key = zone.tobytes()
+                            if key in seen or not zone.any() or zone.all():
+                                continue
+                            seen.add(key)
+                            m = zone[inv]
+                            zc = ucell[zone]
+                            cellset = frozenset((int(c // mem.rows_size), int(c % mem.rows_size)) for c in zc)
+                            masks.append(m)
+                            tests.append(P.InCells(mem.col, mem.row, cellset))
+                    for comp, vals in ((mem.col, mem.col_vals), (mem.row, mem.row_vals)):
+                        lv = vals[local]
+                        for v in np.unique(lv)[:-1]:
+                            masks.append(lv <= v)
+                            tests.append(P.Le(comp, int(v)))
+            for comp, vals in zip(mem.var_comps, mem.var_vals):
+                lv = vals[local]
+                uv = np.unique(lv)
+                if len(uv) > 1:
+                    for v in uv:
+                        masks.append(lv == v)
+                        tests.append(P.Eq(comp, int(v)))
+            if not masks:
+                continue
+            mk = np.array(masks, dtype=np.int64)  # (ncand, l_i)
+            yes = cnt @ mk.T  # (K, ncand)
+            tot = cnt.sum(axis=1)
+            no = tot[:, None] - yes
+            relyes = mk @ reli
+            valid = (relyes > 0) & (relyes < total)
+            if not valid.any():
+                continue
+            score = yes.max(axis=0) + no.max(axis=0)
+            score = np.where(valid, score, -1)
+            c = int(np.argmax(score))
+            if choice is None or score[c] > choice[0]:
+                choice = (int(score[c]), i, masks[c].astype(bool), tests[c])
+        if choice is None:  # cannot happen: distinct states differ in some coordinate
+            raise _TooBig()
+        _, i, mask, test = choice
+        yes_idx = list(idx)
+        no_idx = list(idx)
+        yes_idx[i] = idx[i][mask]
+        no_idx[i] = idx[i][~mask]
+        return P.Branch(test, self._build(yes_idx), self._build(no_idx))
+
+
+class _TooBig(Exception):
+    pass
+
+
+# ---------------------------------------------------------------- per-case data
+
+
+class _Case:
+    """One robot part (a value of every robot/outline component): its block of rows and the
+    member-grouped view of its agent tensor."""
+
+    def __init__(self, st: "Structure", rho: int):
+        layout = st.layout
+        self.st = st
+        game = st.game
+        n_av = layout.n_agent_rows
+        self.rows = rho * n_av + np.arange(n_av)
+        robot_comps = layout.robot_comps
+        robot_shape = tuple(game.components[c].size for c in robot_comps)
+        self.key = tuple(int(v) for v in np.unravel_index(rho, robot_shape)) if robot_comps else ()
+        av_comps = layout.r_comps[len(robot_comps):]
+        self.tensor_comps = av_comps + layout.c_comps
+        self.tensor_shape = tuple(game.components[c].size for c in self.tensor_comps)
+        # Member grouping of the tensor axes.
+        axis = {c: j for j, c in enumerate(self.tensor_comps)}
+        order: list[int] = []
+        self.members: list[_Member] = []
+        for mem in game.members:
+            comps = list(mem.vars) + ([mem.col, mem.row] if mem.col is not None else [])
+            comps = [c for c in comps if c is not None]
+            if not comps:
+                continue
+            sizes = [game.components[c].size for c in comps]
+            if math.prod(sizes) <= 1:
+                order.extend(axis[c] for c in comps)
+                continue
+            order.extend(axis[c] for c in comps)
+            local = np.unravel_index(np.arange(math.prod(sizes)), sizes)
+            nv = len(mem.vars)
+            var_vals = tuple(np.asarray(local[j]) for j in range(nv))
+            col_vals = np.asarray(local[nv]) if mem.col is not None else None
+            row_vals = np.asarray(local[nv + 1]) if mem.col is not None else None
+            rows_size = game.components[mem.row].size if mem.row is not None else 1
+            self.members.append(_Member(tuple(mem.vars), var_vals, mem.col, mem.row, col_vals,
+                                        row_vals, rows_size))
+        self.order = order
+        self.grouped_shape = tuple(
+            math.prod(game.components[c].size for c in m.comps) for m in self.members)
+
+    def grouped(self, block: np.ndarray) -> np.ndarray:
+        """(n_agent_rows, n_cells) -> (L_0, ..., L_k) member-grouped."""
+        t = block.reshape(self.tensor_shape).transpose(self.order)
+        return t.reshape(self.grouped_shape) if self.grouped_shape else t.reshape(())
+
+    def values(self) -> list[np.ndarray]:
+        """Every component's value at each state of the block (row-major over the block)."""
+        game = self.st.game
+        n = len(self.rows) * self.st.layout.n_cells
+        vals: list[np.ndarray] = [np.zeros(1, dtype=np.int64)] * len(game.components)
+        robot_comps = self.st.layout.robot_comps
+        for c, v in zip(robot_comps, self.key):
+            vals[c] = np.full(n, v, dtype=np.int64)
+        if self.tensor_comps:
+            local = np.unravel_index(np.arange(n), self.tensor_shape)
+            for c, arr in zip(self.tensor_comps, local):
+                vals[c] = np.asarray(arr, dtype=np.int64)
+        for c in range(len(game.components)):
+            if len(vals[c]) != n:
+                vals[c] = np.zeros(n, dtype=np.int64)
+        return vals
+
+    def table(self, goods: np.ndarray, labels: list[int]) -> P.Table:
+        """An explicit Table: the default label is the one good most often; entries for the
+        states it does not cover (their first good label)."""
+        K = goods.shape[0]
+        flat = goods.reshape(K, -1)
+        cov = flat.sum(axis=1)
+        default = int(np.argmax(cov))
+        need = flat.any(axis=0) & ~flat[default]
+        first = np.argmax(flat, axis=0)
+        comps = tuple(c for m in self.members for c in m.comps)
+        sizes = [self.st.game.components[c].size for c in comps]
+        entries = []
+        for pos in np.flatnonzero(need):
+            key = tuple(int(v) for v in np.unravel_index(pos, self.grouped_shape_full(sizes)))
+            entries.append((key, labels[int(first[pos])]))
+        return P.Table(comps, tuple(sorted(entries)), labels[default])
+
+    def grouped_shape_full(self, sizes: list[int]) -> tuple[int, ...]:
+        return tuple(sizes)
+
+
+def _goods_for_case(st: "Structure", case: _Case, rank2: np.ndarray, D2: np.ndarray
+                    ) -> tuple[np.ndarray, list[int]]:
+    """(K, n_agent_rows, n_cells) good-move masks of the case and their move indices."""
+    from tmpdsl.synth.exact import INF
+
+    rows_block = case.rows
+    rk = rank2[rows_block]
+    relevant = (rk >= 1) & (rk != INF)
+    goods = []
+    labels = []
+    if not relevant.any():
+        return np.zeros((0,) + rk.shape, dtype=bool), []
+    for mv in st.moves:
+        sel = np.flatnonzero(mv.en_rows[rows_block])
+        if len(sel) == 0:
+            continue
+        rows = rows_block[sel]
+        mu = st.multi(rows)
+        worst = np.zeros((len(rows), st.layout.n_cells), dtype=np.uint16)
+        for a in mv.alts:
+            g = st.gather(D2, a, rows, mu)
+            if a.chen is not None:
+                g = np.where(st.full_rows(a.chen, rows, mu), g, 0).astype(np.uint16)
+            np.maximum(worst, g, out=worst)
+        ok = st.full_rows(mv.en, rows, mu) & (worst < rk[sel]) & relevant[sel]
+        if not ok.any():
+            continue
+        full = np.zeros(rk.shape, dtype=bool)
+        full[sel] = ok
+        goods.append(full)
+        labels.append(mv.index)
+    if not goods:
+        return np.zeros((0,) + rk.shape, dtype=bool), []
+    return np.array(goods), labels
+
+
+def _learn(case: _Case, goods2: np.ndarray, labels: list[int]) -> P.Tree:
+    """A tree (or Table) over the case's agent components choosing a good label for every
+    state where some label is good."""
+    K = goods2.shape[0]
+    grouped = np.array([case.grouped(goods2[j]) for j in range(K)])
+    if not case.members:
+        cov = grouped.reshape(K, -1).sum(axis=1)
+        return P.Leaf(labels[int(np.argmax(cov))])
+    learner = _Learner(grouped, case.members, labels)
+    tree = learner.build()
+    table = case.table(grouped, labels)
+    if tree is None or P.tree_size(table) < P.tree_size(tree):
+        return table
+    return tree
+
+
+def extract_policy(game: Game, result: "ExactResult", *, deadline: float | None = None,
+                   progress: Callable[[str, int, int | None], None] | None = None) -> P.Policy:
+    """A compact policy winning from every state of W (see the module docstring); raises
+    PolicyCheckError if its exhaustive check fails."""
+    from tmpdsl.synth.exact import INF, LimitExceeded
+
+    st = result.structure
+    assert st is not None
+    layout = st.layout
+    rank2 = result.rank2
+    n_rows, n_cells = layout.n_rows, layout.n_cells
+    t0 = time.monotonic()
+    # D2: the worst (largest) rank over the cell moves; invariant-breaking answers count 0.
+    inv_b = st.vec.boolean(game.env_invariant)
+    D2 = np.empty((n_rows, n_cells), dtype=np.uint16)
+    chunk = max(1, (1 << 22) // max(n_cells, 1))
+    for lo in range(0, n_rows, chunk):
+        rows = np.arange(lo, min(n_rows, lo + chunk))
+        mu = st.multi(rows)
+        block = np.where(st.full_rows(inv_b, rows, mu), rank2[rows], 0).astype(np.uint16)
+        D2[rows] = st.dilate_rows(block)
+    robot_comps = layout.robot_comps
+    n_cases = n_rows // layout.n_agent_rows
+    decide_cases: list[tuple[tuple[int, ...], P.Tree]] = []
+    region_cases: list[tuple[tuple[int, ...], P.Tree]] = []
+    checked = 0
+    for rho in range(n_cases):
+        if deadline is not None and time.monotonic() > deadline:
+            raise LimitExceeded("time", "the exact engine ran past its deadline (policy extraction)")
+        case = _Case(st, rho)
+        rk = rank2[case.rows]
+        win = rk != INF
+        if not win.any():
+            continue
+        goods2, labels = _goods_for_case(st, case, rank2, D2)
+        if labels:
+            decide_cases.append((case.key, _learn(case, goods2, labels)))
+        if win.all():
+            region_cases.append((case.key, P.Leaf(1)))
+        else:
+            region_goods = np.array([~win, win])
+            region_cases.append((case.key, _learn(case, region_goods, [0, 1])))
+        if progress is not None:
+            progress("extract", rho + 1, n_cases)
+    decide = _switch(robot_comps, decide_cases, P.Leaf(0))
+    region = _switch(robot_comps, region_cases, P.Leaf(0))
+    t_learn = time.monotonic() - t0
+
+    # The exhaustive check, case by case, with the independent tree evaluator.
+    t1 = time.monotonic()
+    for rho in range(n_cases):
+        case = _Case(st, rho)
+        rk = rank2[case.rows].reshape(-1)
+        win = rk != INF
+        vals = case.values()
+        inside = evaluate_many(region, vals)
+        if not np.array_equal(inside.astype(bool), win):
+            raise PolicyCheckError(f"region tree differs from W in robot case {case.key}")
+        relevant = win & (rk >= 1)
+        if not relevant.any():
+            continue
+        goods2, labels = _goods_for_case(st, case, rank2, D2)
+        chosen = evaluate_many(decide, vals)
+        ok = np.zeros(len(rk), dtype=bool)
+        for j, mi in enumerate(labels):
+            ok |= (chosen == mi) & goods2[j].reshape(-1)
+        if not ok[relevant].all():
+            bad = int(np.flatnonzero(relevant & ~ok)[0])
+            raise PolicyCheckError(f"decide tree picks a move that does not decrease the rank "
+                                   f"in robot case {case.key} (state #{bad})")
+        checked += int(np.count_nonzero(relevant))
+    stats = {
+        "learn_s": t_learn,
+        "check_s": time.monotonic() - t1,
+        "decide_size": P.tree_size(decide),
+        "region_size_nodes": P.tree_size(region),
+        "checked_states": checked,
+    }
+    return P.Policy(decide, region, "exact", result.winning_count, stats)
+
+
+def _switch(comps: tuple[int, ...], cases: list[tuple[tuple[int, ...], P.Tree]],
+            default: P.Tree) -> P.Tree:
+    if not comps:
+        return cases[0][1] if cases else default
+    return P.Switch(comps, tuple(sorted(cases, key=lambda kv: kv[0])), default)
+
+
+__all__ = ["extract_policy", "evaluate_many", "PolicyCheckError"]
