@@ -12,10 +12,15 @@ import os
 import sys
 import tempfile
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from tmpdsl import __version__
 from tmpdsl.source import Diagnostic, Source, render_json, render_pretty
+
+if TYPE_CHECKING:
+    import types
+
+    from tmpdsl.driver import CompileOptions, CompileResult
 
 EXIT_OK = 0
 EXIT_SPEC_ERROR = 1
@@ -169,20 +174,218 @@ def cmd_graph(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+class _ProgressDisplay:
+    """A rich status line on stderr for runs that last over a second (TTY only)."""
+
+    DELAY = 1.0
+
+    def __init__(self, enabled: bool, label: str):
+        import threading
+
+        self.enabled = enabled and sys.stderr.isatty()
+        self.label = label
+        self.text = ""
+        self._status: object | None = None
+        self._lock = threading.Lock()
+        self._timer = threading.Timer(self.DELAY, self._start) if self.enabled else None
+
+    def __enter__(self) -> "_ProgressDisplay":
+        if self._timer is not None:
+            self._timer.daemon = True
+            self._timer.start()
+        return self
+
+    def _start(self) -> None:
+        from rich.console import Console
+
+        with self._lock:
+            if self._timer is None:
+                return
+            status = Console(stderr=True).status(f"{self.label}: {self.text}")
+            status.start()
+            self._status = status
+
+    def update(self, stage: str, detail: str) -> None:
+        self.text = f"{stage} {detail}".strip()
+        with self._lock:
+            if self._status is not None:
+                self._status.update(f"{self.label}: {self.text}")  # type: ignore[attr-defined]
+
+    def __exit__(self, *exc: object) -> None:
+        with self._lock:
+            if self._timer is not None:
+                self._timer.cancel()
+                self._timer = None
+            if self._status is not None:
+                self._status.stop()  # type: ignore[attr-defined]
+                self._status = None
+
+
+def _compile_options(args: argparse.Namespace, until: str = "emit",
+                     progress: Callable[[str, str], None] | None = None) -> "CompileOptions":
+    from tmpdsl.driver import CompileOptions
+
+    return CompileOptions(
+        overrides=tuple(parse_overrides(args.define)),
+        engine=getattr(args, "engine", "auto"),
+        generalize=not getattr(args, "no_generalize", False),
+        timeout=getattr(args, "timeout", None),
+        cache_dir=args.cache_dir,
+        use_cache=not args.no_cache,
+        until=until,
+        progress=progress,
+    )
+
+
+def _summary(args: argparse.Namespace, result: "CompileResult") -> str:
+    stats = result.stats
+    parts = [f"{stats.get('states', 0):,} states"]
+    if "iterations" in stats:
+        parts.append(f"{stats['iterations']} iterations")
+    if result.policy is not None:
+        parts.append(f"winning region {result.policy.region_size:,}")
+    times = ", ".join(f"{name} {seconds:.2f}s" for name, seconds in result.timings)
+    engine = f" by {result.decided_by}" if result.decided_by else ""
+    return f"{args.spec}: {result.status}{engine}: {', '.join(parts)}; {times}"
+
+
+def _front_end(args: argparse.Namespace) -> "tuple[Source, CompileResult] | int":
+    """Check, build the graph and lower (for verify and simulate): the result, or an exit
+    status after printing the diagnostics."""
+    from tmpdsl.driver import compile_spec
+
+    source = read_source(args.spec)
+    if source is None:
+        return EXIT_SPEC_ERROR
+    result = compile_spec(source, _compile_options(args, until="lower"))
+    print_diagnostics(result.diagnostics, source)
+    if result.game is None:
+        return EXIT_SPEC_ERROR
+    return source, result
+
+
+def _load_controller_module(path: str) -> "types.ModuleType | None":
+    from tmpdsl.verify import ControllerLoadError, load_controller
+
+    try:
+        return load_controller(path)
+    except ControllerLoadError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return None
+
+
 def cmd_compile(args: argparse.Namespace) -> int:
-    print("tmpc: compilation is not available yet (the synthesizer has not landed); "
-          "use `tmpc check` for syntax and semantic checks", file=sys.stderr)
-    return EXIT_SPEC_ERROR
+    from tmpdsl.driver import compile_spec
+
+    source = read_source(args.spec)
+    if source is None:
+        return EXIT_SPEC_ERROR
+    with _ProgressDisplay(not args.quiet, f"tmpc {args.spec}") as display:
+        result = compile_spec(source, _compile_options(args, progress=display.update))
+    print_diagnostics(result.diagnostics, source)
+    if result.status == "spec_error":
+        return EXIT_SPEC_ERROR
+    if not args.quiet:
+        print(_summary(args, result), file=sys.stderr)
+    if result.status == "unrealizable":
+        print(f"{args.spec}: error: the spec is unrealizable: no policy wins every play",
+              file=sys.stderr)
+        for line in result.explanation:
+            print(f"  {line}", file=sys.stderr)
+        return EXIT_UNREALIZABLE
+    if result.status == "limit":
+        print(f"{args.spec}: error: {result.message}", file=sys.stderr)
+        return EXIT_LIMIT
+    assert result.controller is not None
+    if not args.output or args.output == "-":
+        sys.stdout.write(result.controller)
+        return EXIT_OK
+    try:
+        write_atomically(args.output, result.controller)
+    except OSError as e:
+        print(f"{args.output}: error: cannot write: {e.strerror}", file=sys.stderr)
+        return EXIT_SPEC_ERROR
+    return EXIT_OK
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
-    print("tmpc verify: not available yet", file=sys.stderr)
-    return EXIT_SPEC_ERROR
+    from tmpdsl.verify import DEFAULT_MAX_STATES, describe_play, verify_controller
+
+    front = _front_end(args)
+    if isinstance(front, int):
+        return front
+    source, result = front
+    assert result.game is not None and result.model is not None
+    module = _load_controller_module(args.controller)
+    if module is None:
+        return EXIT_SPEC_ERROR
+    digest = getattr(module, "SPEC_SHA256", None)
+    if isinstance(digest, str) and digest != result.model.source_sha256:
+        print(f"{args.controller}: note: generated from a different source text than "
+              f"{args.spec} (SPEC_SHA256 differs); checking it against {args.spec}",
+              file=sys.stderr)
+    verdict = verify_controller(result.game, module,
+                                max_states=getattr(args, "max_states", None) or DEFAULT_MAX_STATES)
+    where = f"{args.controller} against {args.spec}"
+    if verdict.status == "verified":
+        print(f"{where}: verified: every play from each of the {verdict.initial:,} initial "
+              f"states stays safe and reaches the goal ({verdict.states:,} closed-loop states, "
+              f"exhaustive, {verdict.seconds:.2f}s)")
+        return EXIT_OK
+    if verdict.status == "limit":
+        print(f"{where}: error: {verdict.message}", file=sys.stderr)
+        return EXIT_LIMIT
+    print(f"{where}: FAILED: {verdict.message}")
+    print("first losing play (state -> the controller's action):")
+    for line in describe_play(result.game, verdict.play):
+        print(line)
+    return EXIT_UNREALIZABLE
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    print("tmpc simulate: not available yet", file=sys.stderr)
-    return EXIT_SPEC_ERROR
+    from tmpdsl.simulate import describe_trace, simulate
+
+    if args.steps < 0:
+        print("tmpc simulate: error: --steps must be at least 0", file=sys.stderr)
+        return EXIT_USAGE
+    if args.render and Path(args.render).suffix.lower() not in (".png", ".gif"):
+        print(f"tmpc simulate: error: --render takes a .png or .gif file, not {args.render!r}",
+              file=sys.stderr)
+        return EXIT_USAGE
+    front = _front_end(args)
+    if isinstance(front, int):
+        return front
+    source, result = front
+    assert result.game is not None and result.model is not None and result.graph is not None
+    module = _load_controller_module(args.controller)
+    if module is None:
+        return EXIT_SPEC_ERROR
+    rank = None
+    if args.env == "adversarial":
+        from tmpdsl.simulate import hostile_ranks
+        from tmpdsl.synth.exact import LimitExceeded
+
+        try:
+            rank = hostile_ranks(result.game)
+        except LimitExceeded as e:
+            print(f"{args.spec}: error: the adversarial environment needs the exact engine: {e}",
+                  file=sys.stderr)
+            return EXIT_LIMIT
+    trace = simulate(result.game, module, env=args.env, steps=args.steps, seed=args.seed,
+                     rank=rank)
+    for line in describe_trace(result.game, trace):
+        print(line)
+    if args.render:
+        from tmpdsl.render import render_trace
+
+        data = render_trace(result.model, result.graph, result.game, trace,
+                            Path(args.render).suffix)
+        try:
+            write_atomically(args.render, data)
+        except OSError as e:
+            print(f"{args.render}: error: cannot write: {e.strerror}", file=sys.stderr)
+            return EXIT_SPEC_ERROR
+    return EXIT_OK if trace.outcome in ("goal", "steps", "no_env_move") else EXIT_UNREALIZABLE
 
 
 def cmd_export(args: argparse.Namespace) -> int:

@@ -68,6 +68,7 @@ class CompileOptions:
     timeout: float | None = None  # seconds, for synthesis
     cache_dir: str | None = None
     use_cache: bool = True
+    until: str = "emit"  # stop after this stage: "check" | "graph" | "lower" | "emit"
     # progress(stage, detail): "check", "graph", "lower", "synth", "emit"; detail is a
     # short text (an engine's round) or "" when a stage starts.
     progress: Callable[[str, str], None] | None = field(default=None, compare=False)
@@ -76,7 +77,8 @@ class CompileOptions:
 @dataclass(frozen=True)
 class CompileResult:
     """The compile's answer. `status`: "realizable" (with `controller` text), "spec_error"
-    (see `diagnostics`), "unrealizable" (see `explanation`) or "limit" (see `message`).
+    (see `diagnostics`), "unrealizable" (see `explanation`), "limit" (see `message`), or
+    "stopped" when `options.until` ended the pipeline early (with what was made so far).
     `timings` are seconds per stage, in pipeline order."""
 
     status: str
@@ -120,6 +122,8 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
     if checked.model is None:
         return CompileResult("spec_error", diags, timings=tuple(timings))
     spec = checked.model
+    if opts.until == "check":
+        return CompileResult("stopped", diags, timings=tuple(timings), model=spec)
 
     t = stage("graph")
     try:
@@ -130,6 +134,8 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
         return CompileResult("spec_error", diags + tuple(e.diagnostics), timings=tuple(timings),
                              model=spec)
     timings.append(("graph", time.monotonic() - t))
+    if opts.until == "graph":
+        return CompileResult("stopped", diags, timings=tuple(timings), model=spec, graph=graph)
 
     t = stage("lower")
     try:
@@ -139,6 +145,9 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
         return CompileResult("spec_error", diags + tuple(e.diagnostics), timings=tuple(timings),
                              model=spec, graph=graph)
     timings.append(("lower", time.monotonic() - t))
+    if opts.until == "lower":
+        return CompileResult("stopped", diags, timings=tuple(timings), model=spec, graph=graph,
+                             game=game)
 
     t = stage("synth")
 

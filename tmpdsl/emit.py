@@ -30,7 +30,7 @@ from tmpdsl.resources import data_dir
 from tmpdsl.synth import policy as pol
 
 WIDTH = 88  # ruff format's default line length
-READABLE_TREE_SIZE = 48  # trees up to this many nodes are written as nested if/else
+READABLE_TREE_SIZE = 160  # trees up to this many nodes are written as nested if/match code
 SMALL_TABLE = 24  # tables up to this many entries are written as dict literals
 CHUNK = 72  # characters per line of an encoded table string
 
