@@ -195,6 +195,23 @@ def _mesh_shape(path: Path, scale: Matrix, where: str) -> tuple[Matrix, Matrix]:
     return vertices, faces
 
 
+CYLINDER_SIDES = 32
+
+
+def _hull(points: Matrix) -> tuple[Matrix, Matrix]:
+    """(vertices, triangles) of the convex hull of `points`."""
+    import trimesh
+
+    hull = trimesh.Trimesh(points, process=False).convex_hull
+    return np.asarray(hull.vertices, dtype=float), np.asarray(hull.faces)
+
+
+def _convex(vertices: Matrix, faces: Matrix) -> fcl.Convex:
+    faces = np.asarray(faces, dtype=np.int32)
+    flat = np.hstack([np.full((len(faces), 1), 3, dtype=np.int32), faces]).ravel()
+    return fcl.Convex(np.asarray(vertices, dtype=float), len(faces), flat)
+
+
 def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
               ) -> tuple[fcl.CollisionGeometry, Matrix, float]:
     g = collision.geometry
@@ -209,7 +226,14 @@ def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
         r, length = float(g.cylinder.radius), float(g.cylinder.length)
         if r <= 0 or length <= 0:
             raise UrdfError(f"{where}: cylinder radius and length must be positive")
-        return fcl.Cylinder(r, length), np.zeros(3), math.hypot(r, length / 2)
+        # FCL's cylinder distances are off by up to ~0.7 mm (GJK on a curved support);
+        # a circumscribed prism is exact in FCL and contains the cylinder, so it errs safe.
+        outer = r / math.cos(math.pi / CYLINDER_SIDES)
+        angles = 2 * math.pi * np.arange(CYLINDER_SIDES) / CYLINDER_SIDES
+        ring = np.column_stack([outer * np.cos(angles), outer * np.sin(angles)])
+        vertices = np.vstack([np.column_stack([ring, np.full(len(ring), -length / 2)]),
+                              np.column_stack([ring, np.full(len(ring), length / 2)])])
+        return _convex(*_hull(vertices)), np.zeros(3), math.hypot(outer, length / 2)
     if g.sphere is not None:
         r = float(g.sphere.radius)
         if r <= 0:
@@ -223,8 +247,7 @@ def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
         scale = np.ones(3) if g.mesh.scale is None else np.broadcast_to(
             np.asarray(g.mesh.scale, dtype=float), (3,))
         vertices, faces = _mesh_shape(found, scale, where)
-        flat = np.hstack([np.full((len(faces), 1), 3, dtype=np.int32), faces]).ravel()
-        shape = fcl.Convex(vertices, len(faces), flat)
+        shape = _convex(vertices, faces)
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         centre = (lo + hi) / 2
         return shape, centre, float(np.linalg.norm(vertices - centre, axis=1).max())
