@@ -1,0 +1,932 @@
+"""Export a lowered `Game` to the input formats of established GR(1) synthesizers.
+
+Two targets, one meaning (the reference semantics, `tmpdsl.game.semantics`):
+
+- `export_omega(game)`: a standalone Python module that builds the game with `omega`
+  (the GR(1) solver that `tulip` uses, over `dd.cudd` BDDs), solves it and prints
+  `realizable` / `unrealizable` (exit status 0 / 3, as `tmpc`).
+- `export_slugs(game)`: the game in *structured slugs* (`[INPUT]`, `[OUTPUT]`, ...).
+
+Both are renderings of one formula IR made here from the game: every component is a
+bounded integer (its index, 0..size-1; a place is the index of its graph node), and every
+expression of the game is *tabulated* exactly over the components it reads (a geometric
+atom such as `distance(pr2, chef[0]) >= 1.0` becomes, per place, the set of chef cells at
+that distance, written as a decision diagram of value ranges). Nothing is approximated:
+each table entry is the reference interpreter's own verdict (`semantics.eval_expr`).
+
+How the concurrent reach game is written as a GR(1) game (env: the agents' components;
+sys: the robot's components, the outline's state, a `won` latch, and one "shadow" per agent
+variable that a robot action may write):
+
+- **Moore, sys moves together with env** (omega: `moore=True`, `plus_one=True`): from the
+  current state both choose; the robot's next half (`at'`, its variables', the outline's
+  state') depends on the current state only; the agents' next cells and variables on the
+  current state too, and the `assume always` invariant is checked on the resulting state,
+  so an environment move that breaks it is no move at all (with none left, the robot wins,
+  as in the reference).
+- **Reach once**: `won` latches "a state satisfying goal and every requirement was
+  reached". The system goal is `[]<> (won \\/ (goal /\\ safe))`; while it does not hold,
+  the current state must satisfy every requirement (else the robot has no move: lost) and
+  the robot must take an enabled move (guard, roadmap edge, outline, effects in range).
+- **Initial states**: the robot's start is fixed (sys init); env init is the agents'
+  starts with `assume initially` and `assume always`, and realizability requires every
+  such state to be winning (`qinit = \\A \\E`).
+
+Structured slugs is Mealy (the system sees the inputs' next values before choosing its
+outputs'), so the slugs file makes the robot *commit* its next half one round ahead in
+output variables `nx_*`: the move committed in state s is chosen from s alone, the agents
+then move, and the new state is (agents', committed half). This is exactly the concurrent
+game above, written for a Mealy tool.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Sequence, Union
+
+import numpy as np
+
+from tmpdsl import model
+from tmpdsl.game import semantics as sem
+from tmpdsl.game.game import Game
+
+
+class ExportError(Exception):
+    """The game cannot be written in the target format (e.g. a table too large)."""
+
+
+# The largest table (product of the domain sizes an expression reads) tabulated exactly.
+MAX_TABLE = 4_000_000
+
+
+# ---------------------------------------------------------------- the formula IR
+
+
+@dataclass(frozen=True)
+class VarRef:
+    name: str
+    primed: bool = False
+
+
+@dataclass(frozen=True)
+class Const:
+    value: bool
+
+
+TRUE = Const(True)
+FALSE = Const(False)
+
+
+@dataclass(frozen=True)
+class Eq:
+    var: VarRef
+    value: int
+
+
+@dataclass(frozen=True)
+class Range:
+    """lo <= var <= hi."""
+
+    var: VarRef
+    lo: int
+    hi: int
+
+
+@dataclass(frozen=True)
+class Shift:
+    """target = source + k."""
+
+    target: VarRef
+    source: VarRef
+    k: int
+
+
+@dataclass(frozen=True)
+class And:
+    items: tuple["Formula", ...]
+
+
+@dataclass(frozen=True)
+class Or:
+    items: tuple["Formula", ...]
+
+
+@dataclass(frozen=True)
+class Not:
+    item: "Formula"
+
+
+Formula = Union[Const, Eq, Range, Shift, And, Or, Not]
+
+
+def and_(*items: Formula) -> Formula:
+    out: list[Formula] = []
+    seen: set[Formula] = set()
+    for f in items:
+        parts = f.items if isinstance(f, And) else (f,)
+        for p in parts:
+            if p == FALSE:
+                return FALSE
+            if p == TRUE or p in seen:
+                continue
+            seen.add(p)
+            out.append(p)
+    if not out:
+        return TRUE
+    return out[0] if len(out) == 1 else And(tuple(out))
+
+
+def or_(*items: Formula) -> Formula:
+    out: list[Formula] = []
+    seen: set[Formula] = set()
+    for f in items:
+        parts = f.items if isinstance(f, Or) else (f,)
+        for p in parts:
+            if p == TRUE:
+                return TRUE
+            if p == FALSE or p in seen:
+                continue
+            seen.add(p)
+            out.append(p)
+    if not out:
+        return FALSE
+    return out[0] if len(out) == 1 else Or(tuple(out))
+
+
+def not_(f: Formula) -> Formula:
+    if isinstance(f, Const):
+        return FALSE if f.value else TRUE
+    if isinstance(f, Not):
+        return f.item
+    return Not(f)
+
+
+def in_set(var: VarRef, values: Sequence[int], size: int) -> Formula:
+    """var ∈ values (a subset of 0..size-1), as a disjunction of ranges."""
+    vals = sorted(set(values))
+    if len(vals) == size:
+        return TRUE
+    ranges: list[Formula] = []
+    start = prev = vals[0]
+    for v in vals[1:] + [None]:  # type: ignore[list-item]
+        if v is not None and v == prev + 1:
+            prev = v
+            continue
+        if start == prev:
+            ranges.append(Eq(var, start))
+        elif start == 0 and prev == size - 1:
+            ranges.append(TRUE)
+        else:
+            ranges.append(Range(var, start, prev))
+        if v is not None:
+            start = prev = v
+    return or_(*ranges)
+
+
+# ---------------------------------------------------------------- tabulation
+
+
+# A slot is what a table dimension reads: a variable of the exported game, or a constant.
+Slot = Union[VarRef, int]
+
+
+@dataclass
+class _Tabulator:
+    """Tabulates functions of game components into formulas, with memoization."""
+
+    game: Game
+    sizes: tuple[int, ...]
+    cache: dict[tuple, Formula] = field(default_factory=dict)
+
+    def table(self, fn: Callable[[list[int]], int], comps: Sequence[int],
+              view: Callable[[int], Slot]) -> tuple[np.ndarray, list[VarRef], list[int]]:
+        """fn evaluated over every assignment of the variable slots among `comps`
+        (constant slots fixed): an int array with one dimension per variable slot."""
+        slots = [view(c) for c in comps]
+        var_pos = [i for i, s in enumerate(slots) if isinstance(s, VarRef)]
+        dims = [self.sizes[comps[i]] for i in var_pos]
+        total = math.prod(dims)
+        if total > MAX_TABLE:
+            names = ", ".join(self.game.components[comps[i]].name for i in var_pos)
+            raise ExportError(f"an expression over {names} needs a table of {total} entries "
+                              f"(more than {MAX_TABLE})")
+        state = [0] * len(self.sizes)
+        for i, s in enumerate(slots):
+            if not isinstance(s, VarRef):
+                state[comps[i]] = s
+        out = np.empty(total, dtype=np.int64)
+        var_comps = [comps[i] for i in var_pos]
+        for k, values in enumerate(itertools.product(*(range(d) for d in dims))):
+            for c, v in zip(var_comps, values):
+                state[c] = v
+            out[k] = fn(state)
+        refs = [slots[i] for i in var_pos]
+        return out.reshape(dims) if dims else out.reshape(()), refs, dims  # type: ignore[return-value]
+
+    def predicate(self, key: object, fn: Callable[[list[int]], bool], comps: Sequence[int],
+                  view: Callable[[int], Slot], view_key: object) -> Formula:
+        ck = ("pred", key, view_key)
+        if ck not in self.cache:
+            arr, refs, dims = self.table(lambda s: 1 if fn(s) else 0, comps, view)
+            self.cache[ck] = _diagram(arr, refs, dims, lambda v: TRUE if v else FALSE, None)
+        return self.cache[ck]
+
+    def assign(self, key: object, target: VarRef, target_size: int,
+               fn: Callable[[list[int]], int], comps: Sequence[int],
+               view: Callable[[int], Slot], view_key: object) -> Formula:
+        """target = fn(state), FALSE where fn gives -1 (a value outside the domain)."""
+        ck = ("assign", key, target, view_key)
+        if ck not in self.cache:
+            arr, refs, dims = self.table(fn, comps, view)
+            self.cache[ck] = _diagram(arr, refs, dims,
+                                      lambda v: FALSE if v < 0 else Eq(target, int(v)),
+                                      (target, target_size))
+        return self.cache[ck]
+
+
+def _diagram(arr: np.ndarray, refs: list[VarRef], dims: list[int],
+             leaf: Callable[[int], Formula], shift_target: tuple[VarRef, int] | None) -> Formula:
+    """An exact formula for a table: split on the first dimension, grouping the values
+    with equal sub-tables; a 1-D tail of the form `i -> i + k` (in range) becomes a Shift."""
+    memo: dict[tuple[int, bytes], Formula] = {}
+
+    def go(a: np.ndarray, depth: int) -> Formula:
+        lo, hi = int(a.min()), int(a.max())
+        if lo == hi:
+            return leaf(lo)
+        key = (depth, a.tobytes())
+        if key in memo:
+            return memo[key]
+        if shift_target is not None and a.ndim == 1:
+            f = _as_shift(a, refs[depth], shift_target)
+            if f is not None:
+                memo[key] = f
+                return f
+        groups: dict[bytes, list[int]] = {}
+        for v in range(a.shape[0]):
+            groups.setdefault(a[v].tobytes(), []).append(v)
+        parts = []
+        for vals in groups.values():
+            sub = go(a[vals[0]], depth + 1)
+            if sub == FALSE:
+                continue
+            parts.append(and_(in_set(refs[depth], vals, dims[depth]), sub))
+        memo[key] = or_(*parts)
+        return memo[key]
+
+    if arr.ndim == 0:
+        return leaf(int(arr))
+    return go(arr, 0)
+
+
+def _as_shift(a: np.ndarray, source: VarRef, target: tuple[VarRef, int]) -> Formula | None:
+    tref, tsize = target
+    n = a.shape[0]
+    if n < 3:
+        return None
+    idx = np.arange(n)
+    valid = a >= 0
+    if not valid.any():
+        return None
+    k = int(a[valid][0] - idx[valid][0])
+    want = idx + k
+    want = np.where((want >= 0) & (want < tsize), want, -1)
+    if not np.array_equal(a, want):
+        return None
+    return and_(Shift(tref, source, k), Range(tref, 0, tsize - 1))
+
+
+# ---------------------------------------------------------------- supports
+
+
+def _member_name(agent: str, index: int | None) -> str:
+    return agent if index is None else f"{agent}[{index}]"
+
+
+def support(game: Game, expr: object) -> set[int]:
+    """The component indices an expression reads."""
+    ci = game.component_index
+    out: set[int] = set()
+
+    def visit(node: object) -> None:
+        match node:
+            case model.At() | model.RobotPos() | model.Adjacent() | model.Length():
+                out.add(game.at)
+            case model.RobotVar(name=n):
+                out.add(ci[n])
+            case model.AgentVar(agent=a, index=i, name=n):
+                out.add(ci[f"{_member_name(a, i)}.{n}"])
+            case model.AgentCell(agent=a, index=i, axis=ax):
+                out.add(ci[f"{_member_name(a, i)}.{ax}"])
+            case model.AgentPos(agent=a, index=i):
+                name = _member_name(a, i)
+                if f"{name}.col" in ci:
+                    out.add(ci[f"{name}.col"])
+                    out.add(ci[f"{name}.row"])
+        if hasattr(node, "__dataclass_fields__"):
+            for f in node.__dataclass_fields__:
+                if f not in ("span", "type"):
+                    visit(getattr(node, f))
+
+    visit(expr)
+    return out
+
+
+# ---------------------------------------------------------------- the GR(1) game
+
+
+@dataclass(frozen=True)
+class Var:
+    name: str
+    size: int  # values 0..size-1
+    owner: str  # "env" | "sys"
+    comment: str = ""
+
+
+@dataclass(frozen=True)
+class GR1:
+    """A GR(1) game over bounded integers: realizable iff for every env-initial state the
+    system wins `[]<> goal` (no environment liveness), under the stated semantics."""
+
+    name: str
+    vars: tuple[Var, ...]
+    env_init: Formula
+    sys_init: Formula
+    env_trans: Formula
+    sys_trans: Formula
+    goal: Formula
+    moore: bool  # True: the system's next values may not depend on the env's next values
+
+
+_RESERVED = {"X", "F", "G", "U", "W", "TRUE", "FALSE", "next", "won", "true", "false",
+             "E", "A", "ite", "exists", "forall"}
+
+
+def _names(game: Game) -> list[str]:
+    used: set[str] = set()
+    out = []
+    for comp in game.components:
+        base = re.sub(r"[^A-Za-z0-9_]+", "_", comp.name).strip("_") or "v"
+        if base[0].isdigit():
+            base = "v" + base
+        name = base
+        k = 1
+        while name in used or name in _RESERVED or name.startswith(("nx_", "sh_")):
+            name = f"{base}_{k}"
+            k += 1
+        used.add(name)
+        out.append(name)
+    return out
+
+
+class _Builder:
+    """The pieces common to both encodings."""
+
+    def __init__(self, game: Game):
+        self.game = game
+        self.sizes = game.shape
+        self.names = _names(game)
+        self.tab = _Tabulator(game, self.sizes)
+        comps = game.components
+        self.env_comps = [i for i, c in enumerate(comps) if c.owner == "agent"]
+        self.sys_comps = [i for i, c in enumerate(comps) if c.owner != "agent"]
+        # Agent components some robot move writes: the robot's write travels in a shadow.
+        shadowed = sorted({c for mv in game.robot_moves for c, _ in mv.effects
+                           if comps[c].owner == "agent"})
+        self.shadow = {c: f"sh_{self.names[c]}" for c in shadowed}
+        for c in shadowed:
+            assert self.shadow[c] not in self.names
+
+    # -------- views: where a component's value comes from in a formula
+
+    def cur(self, c: int) -> Slot:
+        return VarRef(self.names[c])
+
+    def nxt(self, c: int) -> Slot:
+        return VarRef(self.names[c], True)
+
+    # -------- predicates and effects
+
+    def expr_pred(self, expr: model.Expr, view: Callable[[int], Slot], vkey: object) -> Formula:
+        """An exact formula for a Boolean expression: connectives kept, atoms tabulated."""
+        match expr:
+            case model.Const(value=v) if isinstance(v, bool):
+                return TRUE if v else FALSE
+            case model.Not(operand=e):
+                return not_(self.expr_pred(e, view, vkey))
+            case model.BoolOp(op="and", left=l, right=r):
+                return and_(self.expr_pred(l, view, vkey), self.expr_pred(r, view, vkey))
+            case model.BoolOp(op="or", left=l, right=r):
+                return or_(self.expr_pred(l, view, vkey), self.expr_pred(r, view, vkey))
+            case model.BoolOp(op="implies", left=l, right=r):
+                return or_(not_(self.expr_pred(l, view, vkey)), self.expr_pred(r, view, vkey))
+        game = self.game
+        comps = sorted(support(game, expr))
+        return self.tab.predicate(("expr", expr), lambda s: sem.holds(game, expr, tuple(s)),
+                                  comps, view, vkey)
+
+    def effect(self, comp: int, value: model.Expr, target: VarRef, target_size: int,
+               view: Callable[[int], Slot], vkey: object) -> Formula:
+        """target = the index of `value` (read through `view`); FALSE where out of range."""
+        game = self.game
+
+        def fn(s: list[int]) -> int:
+            idx = sem._value_index(game, comp, sem.eval_expr(game, value, tuple(s)))
+            return -1 if idx is None else idx
+
+        comps = sorted(support(game, value))
+        return self.tab.assign(("eff", comp, value), target, target_size, fn, comps, view, vkey)
+
+    def enabled_effects(self, effects: Iterable[tuple[int, model.Expr]],
+                        view: Callable[[int], Slot], vkey: object) -> Formula:
+        """Every effect lands in its component's domain (a state predicate)."""
+        game = self.game
+        parts = []
+        for comp, value in effects:
+            def fn(s: list[int], comp: int = comp, value: model.Expr = value) -> bool:
+                return sem._value_index(game, comp, sem.eval_expr(game, value, tuple(s))) is not None
+            parts.append(self.tab.predicate(("inrange", comp, value), fn,
+                                            sorted(support(game, value)), view, vkey))
+        return and_(*parts)
+
+    def robot_moves(self, view: Callable[[int], Slot], vkey: object,
+                    target: Callable[[int], VarRef], shadow_target: Callable[[int], VarRef]
+                    ) -> Formula:
+        """The disjunction over robot moves of (enabled in the viewed state, and the robot's
+        next half, written into `target(c)` / `shadow_target(c)`, is its effect)."""
+        game = self.game
+        at = game.at
+        parts = []
+        for mi, mv in enumerate(game.robot_moves):
+            conj: list[Formula] = [self.expr_pred(mv.guard, view, vkey)]
+            if mv.target_place is not None:
+                tp = mv.target_place
+                conj.append(self.tab.predicate(
+                    ("edge", tp),
+                    lambda s, tp=tp: s[at] == tp or (s[at], tp) in game.geometry.adjacency,
+                    [at], view, vkey))
+            written = dict(mv.effects)
+            for c in self.sys_comps:
+                if game.outline is not None and c == game.outline.component:
+                    delta = game.outline.delta
+                    conj.append(self.tab.assign(
+                        ("outline", mi), target(c), self.sizes[c],
+                        lambda s, mi=mi, c=c: delta.get((s[c], mi), -1), [c], view, vkey))
+                elif c in written:
+                    conj.append(self.effect(c, written[c], target(c), self.sizes[c], view, vkey))
+                else:
+                    conj.append(self.copy(target(c), view(c), self.sizes[c]))
+            for c, sh in self.shadow.items():
+                if c in written:
+                    conj.append(self.effect(c, written[c], shadow_target(c), self.sizes[c] + 1,
+                                            view, vkey))
+                else:
+                    conj.append(Eq(shadow_target(c), self.sizes[c]))  # no write
+            parts.append(and_(*conj))
+        return or_(*parts)
+
+    @staticmethod
+    def copy(target: VarRef, source: Slot, size: int) -> Formula:
+        if isinstance(source, VarRef):
+            return and_(Shift(target, source, 0), Range(target, 0, size - 1))
+        return Eq(target, source)
+
+    def env_moves(self, view: Callable[[int], Slot], vkey: object,
+                  robot_next: Callable[[int], Slot], shadow_next: Callable[[int], Slot],
+                  next_view: Callable[[int], Slot], nkey: object) -> Formula:
+        """Every member's move (cell and action) from the viewed state into the primed
+        agent components, and the `assume always` invariant on the next state (agents'
+        primed components, the robot's next half from `robot_next`)."""
+        game = self.game
+        parts: list[Formula] = []
+        for c in self.env_comps:
+            parts.append(Range(VarRef(self.names[c], True), 0, self.sizes[c] - 1))
+        for member in game.members:
+            if member.col is not None and member.row is not None:
+                for c in (member.col, member.row):
+                    parts.append(self._cell_step(c, member.step, view))
+            owned = list(member.vars)
+            if not owned:
+                continue
+
+            def default(c: int) -> Formula:
+                tgt = VarRef(self.names[c], True)
+                keep = self.copy(tgt, view(c), self.sizes[c])
+                if c not in self.shadow:
+                    return keep
+                sh = shadow_next(c)
+                return or_(and_(Eq(sh, self.sizes[c]), keep),
+                           and_(Range(sh, 0, self.sizes[c] - 1), self.copy(tgt, sh, self.sizes[c])))
+
+            options = []
+            enabled = []
+            for a in member.actions:
+                en = and_(self.expr_pred(a.guard, view, vkey),
+                          self.enabled_effects(a.effects, view, vkey))
+                enabled.append(en)
+                written = dict(a.effects)
+                conj = [en]
+                for c in owned:
+                    if c in written:
+                        conj.append(self.effect(c, written[c], VarRef(self.names[c], True),
+                                                self.sizes[c], view, vkey))
+                    else:
+                        conj.append(default(c))
+                options.append(and_(*conj))
+            options.append(and_(not_(or_(*enabled)), *[default(c) for c in owned]))
+            parts.append(or_(*options))
+
+        def inv_view(c: int) -> Slot:
+            return next_view(c) if c in self.env_comps else robot_next(c)
+
+        parts.append(self.expr_pred(game.env_invariant, inv_view, nkey))
+        return and_(*parts)
+
+    def _cell_step(self, c: int, step: int, view: Callable[[int], Slot]) -> Formula:
+        """|c' - c| <= step, c' in the grid."""
+        n = self.sizes[c]
+        tgt = VarRef(self.names[c], True)
+        src = view(c)
+        if not isinstance(src, VarRef):
+            return Range(tgt, max(0, src - step), min(n - 1, src + step))
+        key = ("cellstep", c, step, src)
+        if key not in self.tab.cache:
+            groups: dict[tuple[int, int], list[int]] = {}
+            for v in range(n):
+                groups.setdefault((max(0, v - step), min(n - 1, v + step)), []).append(v)
+            self.tab.cache[key] = or_(*[and_(in_set(src, vals, n), Range(tgt, lo, hi)
+                                             if (lo, hi) != (0, n - 1) else TRUE)
+                                        for (lo, hi), vals in groups.items()])
+        return self.tab.cache[key]
+
+    def env_init(self) -> Formula:
+        """The agents' initial cells and variables, `assume initially` and `assume always`,
+        with the robot's fixed start substituted."""
+        game = self.game
+        fixed = dict(game.init_robot)
+        allowed = dict(game.init_members)
+        parts: list[Formula] = []
+        for c in self.env_comps:
+            ref = VarRef(self.names[c])
+            parts.append(in_set(ref, allowed.get(c, (0,)), self.sizes[c])
+                         if c in allowed else Eq(ref, 0))
+            if c in allowed:
+                parts.append(Range(ref, 0, self.sizes[c] - 1))
+
+        def view(c: int) -> Slot:
+            if c in self.env_comps:
+                return VarRef(self.names[c])
+            return fixed.get(c, 0)
+
+        parts.append(self.expr_pred(game.initially, view, "init"))
+        parts.append(self.expr_pred(game.env_invariant, view, "init"))
+        return and_(*parts)
+
+    def robot_start(self) -> dict[int, int]:
+        fixed = dict(self.game.init_robot)
+        return {c: fixed.get(c, 0) for c in self.sys_comps}
+
+    def base_vars(self) -> list[Var]:
+        out = []
+        for c in self.env_comps + self.sys_comps:
+            comp = self.game.components[c]
+            labels = ", ".join(f"{i}={comp.labels[i]}" for i in range(min(comp.size, 12)))
+            if comp.size > 12:
+                labels += ", ..."
+            out.append(Var(self.names[c], comp.size, "env" if c in self.env_comps else "sys",
+                           f"{comp.name}: {labels}"))
+        for c, sh in self.shadow.items():
+            out.append(Var(sh, self.sizes[c] + 1, "sys",
+                           f"the robot's write to {self.game.components[c].name} "
+                           f"({self.sizes[c]} = none)"))
+        return out
+
+
+def to_gr1_moore(game: Game) -> GR1:
+    """The game as a Moore GR(1) game (omega: moore, plus_one, qinit = \\A \\E)."""
+    b = _Builder(game)
+    won = VarRef("won")
+    won_n = VarRef("won", True)
+    safe = b.expr_pred(game.safety, b.cur, "cur")
+    goal_reached = or_(Eq(won, 1), and_(b.expr_pred(game.goal, b.cur, "cur"), safe))
+    sys_dom = [Range(VarRef(b.names[c], True), 0, b.sizes[c] - 1) for c in b.sys_comps]
+    sys_dom += [Range(VarRef(sh, True), 0, b.sizes[c]) for c, sh in b.shadow.items()]
+    moves = b.robot_moves(b.cur, "cur", lambda c: VarRef(b.names[c], True),
+                          lambda c: VarRef(b.shadow[c], True))
+    sys_trans = and_(*sys_dom, or_(and_(goal_reached, Eq(won_n, 1)),
+                                   and_(not_(goal_reached), safe, Eq(won_n, 0), moves)))
+    env_trans = b.env_moves(b.cur, "cur", b.nxt, lambda c: VarRef(b.shadow[c], True),
+                            b.nxt, "nxt")
+    start = b.robot_start()
+    sys_init = and_(*[Eq(VarRef(b.names[c]), v) for c, v in start.items()],
+                    *[Eq(VarRef(sh), b.sizes[c]) for c, sh in b.shadow.items()], Eq(won, 0))
+    vars_ = b.base_vars() + [Var("won", 2, "sys", "1: a goal state satisfying every requirement "
+                                                  "was reached")]
+    return GR1(game.spec_name, tuple(vars_), b.env_init(), sys_init, env_trans, sys_trans,
+               goal_reached, moore=True)
+
+
+def to_gr1_mealy(game: Game) -> GR1:
+    """The game as a Mealy GR(1) game (slugs' semantics: the system sees the inputs' next
+    values), with the robot's next half committed one round ahead in `nx_*` outputs."""
+    b = _Builder(game)
+    committed = {c: f"nx_{b.names[c]}" for c in b.sys_comps}
+    committed.update({c: f"nx_{sh}" for c, sh in b.shadow.items()})
+    sh_commit = {c: f"nx_{sh}" for c, sh in b.shadow.items()}
+    won = VarRef("won")
+    won_n = VarRef("won", True)
+
+    def commit(view: Callable[[int], Slot], vkey: object, primed: bool) -> Formula:
+        return b.robot_moves(view, vkey, lambda c: VarRef(committed[c], primed),
+                             lambda c: VarRef(sh_commit[c], primed))
+
+    # The state at the next step, and at the first step.
+    safe_n = b.expr_pred(game.safety, b.nxt, "nxt")
+    goal_n = b.expr_pred(game.goal, b.nxt, "nxt")
+    doms: list[Formula] = []
+    for c in b.sys_comps:
+        doms.append(Range(VarRef(b.names[c], True), 0, b.sizes[c] - 1))
+        doms.append(Range(VarRef(committed[c], True), 0, b.sizes[c] - 1))
+    for c, sh in b.shadow.items():
+        doms.append(Range(VarRef(sh, True), 0, b.sizes[c]))
+        doms.append(Range(VarRef(sh_commit[c], True), 0, b.sizes[c]))
+    take = [and_(Shift(VarRef(b.names[c], True), VarRef(committed[c]), 0)) for c in b.sys_comps]
+    take += [Shift(VarRef(sh, True), VarRef(sh_commit[c]), 0) for c, sh in b.shadow.items()]
+    reached_n = and_(goal_n, safe_n)
+    playing = and_(*take,
+                   or_(and_(reached_n, Eq(won_n, 1)),
+                       and_(not_(reached_n), Eq(won_n, 0), safe_n, commit(b.nxt, "nxt", True))))
+    sys_trans = and_(*doms, or_(and_(Eq(won, 1), Eq(won_n, 1)), and_(Eq(won, 0), playing)))
+
+    start = b.robot_start()
+
+    def init_view(c: int) -> Slot:
+        return VarRef(b.names[c]) if c in b.env_comps else start.get(c, 0)
+
+    safe_0 = b.expr_pred(game.safety, init_view, "init")
+    reached_0 = and_(b.expr_pred(game.goal, init_view, "init"), safe_0)
+    init_doms = [Range(VarRef(committed[c]), 0, b.sizes[c] - 1) for c in b.sys_comps]
+    init_doms += [Range(VarRef(sh_commit[c]), 0, b.sizes[c]) for c in b.shadow]
+    sys_init = and_(*[Eq(VarRef(b.names[c]), v) for c, v in start.items()],
+                    *[Eq(VarRef(sh), b.sizes[c]) for c, sh in b.shadow.items()], *init_doms,
+                    or_(and_(reached_0, Eq(won, 1)),
+                        and_(not_(reached_0), Eq(won, 0), safe_0,
+                             commit(init_view, "init", False))))
+
+    def robot_next(c: int) -> Slot:
+        return VarRef(committed[c])
+
+    env_trans = b.env_moves(b.cur, "cur", robot_next, lambda c: VarRef(sh_commit[c]),
+                            b.nxt, "nxt-committed")
+    vars_ = b.base_vars()
+    for c in b.sys_comps:
+        vars_.append(Var(committed[c], b.sizes[c], "sys",
+                         f"the robot's committed next value of {game.components[c].name}"))
+    for c, sh in b.shadow.items():
+        vars_.append(Var(sh_commit[c], b.sizes[c] + 1, "sys", f"committed next {sh}"))
+    vars_.append(Var("won", 2, "sys", "1: a goal state satisfying every requirement was reached"))
+    return GR1(game.spec_name, tuple(vars_), b.env_init(), sys_init, env_trans, sys_trans,
+               Eq(won, 1), moore=False)
+
+
+# ---------------------------------------------------------------- rendering
+
+
+def _dag(roots: Sequence[Formula]) -> tuple[list[tuple], list[int]]:
+    """Hash-consed nodes in dependency order: ("leaf", formula) | ("and"|"or", ids) |
+    ("not", id) | ("const", bool)."""
+    ids: dict[Formula, int] = {}
+    nodes: list[tuple] = []
+
+    def visit(f: Formula) -> int:
+        if f in ids:
+            return ids[f]
+        stack = [(f, False)]
+        while stack:
+            g, ready = stack.pop()
+            if g in ids:
+                continue
+            if isinstance(g, (And, Or)):
+                if not ready:
+                    stack.append((g, True))
+                    stack.extend((h, False) for h in reversed(g.items) if h not in ids)
+                    continue
+                node = ("and" if isinstance(g, And) else "or", [ids[h] for h in g.items])
+            elif isinstance(g, Not):
+                if not ready:
+                    stack.append((g, True))
+                    if g.item not in ids:
+                        stack.append((g.item, False))
+                    continue
+                node = ("not", ids[g.item])
+            elif isinstance(g, Const):
+                node = ("const", g.value)
+            else:
+                node = ("leaf", g)
+            ids[g] = len(nodes)
+            nodes.append(node)
+        return ids[f]
+
+    return nodes, [visit(r) for r in roots]
+
+
+def _ref(v: VarRef) -> str:
+    return v.name + ("'" if v.primed else "")
+
+
+def _omega_leaf(f: Formula) -> str:
+    match f:
+        case Eq(var=v, value=k):
+            return f"{_ref(v)} = {k}"
+        case Range(var=v, lo=lo, hi=hi):
+            return f"({lo} <= {_ref(v)}) /\\ ({_ref(v)} <= {hi})"
+        case Shift(target=t, source=s, k=k):
+            if k == 0:
+                return f"{_ref(t)} = {_ref(s)}"
+            if k > 0:
+                return f"{_ref(t)} = {_ref(s)} + {k}"
+            return f"{_ref(t)} + {-k} = {_ref(s)}"
+    raise AssertionError(f)
+
+
+_OMEGA_MODULE = '''\
+"""The game `{name}` exported by tmpc {version} for omega (GR(1), BDDs from dd.cudd).
+
+Run `python {file}`: prints `realizable` or `unrealizable` (exit status 0 or 3) and the
+times to build and to solve. Semantics (match tmpc's reference semantics):
+moore=True, plus_one=True (both players choose from the current state; the environment's
+next values may depend on the system's), qinit = \\\\A \\\\E, one system goal
+`[]<> GOAL`, no environment liveness (`<>[] FALSE`).
+
+Variables are bounded integers (indices into each component's domain):
+{comments}
+"""
+
+import contextlib
+import io
+import sys
+import time
+
+from omega.games import gr1
+from omega.symbolic import temporal as trl
+
+VARIABLES = {variables!r}
+ENV = {env!r}
+SYS = {sys_!r}
+
+# Formulas as a hash-consed DAG, in dependency order: ("leaf", "TLA+ text"),
+# ("and", [node ids]), ("or", [node ids]), ("not", node id), ("const", bool).
+NODES = [
+{nodes}]
+ENV_INIT, SYS_INIT, ENV_ACTION, SYS_ACTION, GOAL = {roots!r}
+
+
+def build():
+    aut = trl.Automaton()
+    aut.declare_variables(**{{k: (0, max(1, v - 1)) for k, v in VARIABLES.items()}})
+    aut.varlist.update(env=ENV, sys=SYS)
+    bdds = []
+    for node in NODES:
+        kind = node[0]
+        if kind == "leaf":
+            u = aut.add_expr(node[1])
+        elif kind == "and":
+            u = aut.true
+            for i in node[1]:
+                u &= bdds[i]
+        elif kind == "or":
+            u = aut.false
+            for i in node[1]:
+                u |= bdds[i]
+        elif kind == "not":
+            u = ~bdds[node[1]]
+        else:
+            u = aut.true if node[1] else aut.false
+        bdds.append(u)
+    aut.init["env"] = bdds[ENV_INIT]
+    aut.init["sys"] = bdds[SYS_INIT]
+    aut.action["env"] = bdds[ENV_ACTION]
+    aut.action["sys"] = bdds[SYS_ACTION]
+    aut.win["[]<>"] = [bdds[GOAL]]
+    aut.win["<>[]"] = [aut.false]
+    aut.moore = True
+    aut.plus_one = True
+    aut.qinit = "\\\\A \\\\E"
+    return aut
+
+
+def solve():
+    """(realizable, seconds to build, seconds to solve)"""
+    t0 = time.perf_counter()
+    aut = build()
+    t1 = time.perf_counter()
+    z, _, _ = gr1.solve_streett_game(aut)
+    with contextlib.redirect_stdout(io.StringIO()):  # omega prints why, when unrealizable
+        ok = bool(gr1.is_realizable(z, aut))
+    return ok, t1 - t0, time.perf_counter() - t1
+
+
+def winning_set():
+    """(automaton, the BDD of the states from which the system wins)"""
+    aut = build()
+    z, _, _ = gr1.solve_streett_game(aut)
+    return aut, z
+
+
+if __name__ == "__main__":
+    ok, t_build, t_solve = solve()
+    print("realizable" if ok else "unrealizable")
+    print(f"build {{t_build:.3f}} s, solve {{t_solve:.3f}} s", file=sys.stderr)
+    sys.exit(0 if ok else 3)
+'''
+
+
+def export_omega(game: Game, file_name: str = "game_omega.py") -> str:
+    """A standalone Python module (needs `omega` and `dd`) that builds the game with omega,
+    solves it and prints its realizability."""
+    from tmpdsl import __version__
+
+    g = to_gr1_moore(game)
+    nodes, roots = _dag([g.env_init, g.sys_init, g.env_trans, g.sys_trans, g.goal])
+    lines = []
+    for node in nodes:
+        if node[0] == "leaf":
+            lines.append(f"    ('leaf', {_omega_leaf(node[1])!r}),\n")
+        else:
+            lines.append(f"    {(node[0], node[1])!r},\n")
+    comments = "\n".join(f"- {v.name} ({v.owner}, 0..{v.size - 1}): {v.comment}" for v in g.vars)
+    return _OMEGA_MODULE.format(
+        name=game.spec_name, version=__version__, file=file_name,
+        comments=comments.replace("\\", "\\\\").replace('"""', "'''"),
+        variables={v.name: v.size for v in g.vars},
+        env=[v.name for v in g.vars if v.owner == "env"],
+        sys_=[v.name for v in g.vars if v.owner == "sys"],
+        nodes="".join(lines), roots=tuple(roots))
+
+
+def _slugs(f: Formula, memo: dict[Formula, str]) -> str:
+    if f in memo:
+        return memo[f]
+    match f:
+        case Const(value=v):
+            s = "TRUE" if v else "FALSE"
+        case Eq(var=v, value=k):
+            s = f"{_ref(v)} = {k}"
+        case Range(var=v, lo=lo, hi=hi):
+            s = f"({_ref(v)} >= {lo} & {_ref(v)} <= {hi})" if lo > 0 else f"{_ref(v)} <= {hi}"
+        case Shift(target=t, source=src, k=k):
+            if k == 0:
+                s = f"{_ref(t)} = {_ref(src)}"
+            elif k > 0:
+                s = f"{_ref(t)} = {_ref(src)} + {k}"
+            else:
+                s = f"{_ref(t)} + {-k} = {_ref(src)}"
+        case And(items=items):
+            s = "(" + " & ".join(_slugs(i, memo) for i in items) + ")"
+        case Or(items=items):
+            s = "(" + " | ".join(_slugs(i, memo) for i in items) + ")"
+        case Not(item=i):
+            s = "!(" + _slugs(i, memo) + ")"
+        case _:
+            raise AssertionError(f)
+    memo[f] = s
+    return s
+
+
+def export_slugs(game: Game) -> str:
+    """The game in structured slugs. Each section's lines are conjoined by slugs; a
+    top-level conjunction is written one conjunct per line."""
+    g = to_gr1_mealy(game)
+    memo: dict[Formula, str] = {}
+    out = [f"# The game `{game.spec_name}` exported by tmpc (structured slugs, GR(1)).",
+           "# Mealy semantics (slugs' own); the robot commits its next move one round ahead",
+           "# in the nx_* outputs, which makes this the concurrent game of tmpc. Variables:"]
+    out += [f"#   {v.name} ({'input' if v.owner == 'env' else 'output'}, 0...{v.size - 1}): "
+            f"{v.comment}" for v in g.vars]
+
+    def section(title: str, f: Formula | None) -> None:
+        out.append("")
+        out.append(title)
+        if f is None:
+            return
+        items = f.items if isinstance(f, And) else (f,)
+        for item in items:
+            out.append(_slugs(item, memo))
+
+    def declare(owner: str) -> list[str]:
+        return [f"{v.name}:0...{max(1, v.size - 1)}" for v in g.vars if v.owner == owner]
+
+    out += ["", "[INPUT]"] + declare("env")
+    out += ["", "[OUTPUT]"] + declare("sys")
+    section("[ENV_INIT]", g.env_init)
+    section("[SYS_INIT]", g.sys_init)
+    section("[ENV_TRANS]", g.env_trans)
+    section("[SYS_TRANS]", g.sys_trans)
+    section("[SYS_LIVENESS]", g.goal)
+    return "\n".join(out) + "\n"
+
+
+__all__ = ["ExportError", "export_omega", "export_slugs", "to_gr1_moore", "to_gr1_mealy", "GR1"]
