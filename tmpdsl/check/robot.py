@@ -127,6 +127,22 @@ def place_ref(state: CheckState, name: ast.Name) -> str | None:
     return name.ident
 
 
+def _distinct_places(state: CheckState) -> None:
+    """Two names for one configuration would make one roadmap node twice (on a grid, one
+    cell is one node whatever the heading)."""
+    grid = isinstance(state.roadmap, model.GridRoadmap)
+    seen: dict[tuple, model.Place] = {}
+    for place in state.places.values():
+        key = (round(place.x, 9), round(place.y, 9)) + (() if grid else (place.facing,))
+        first = seen.setdefault(key, place)
+        if first is not place:
+            state.diags.error(errors.ROADMAP_ERROR,
+                              f"places '{first.name}' and '{place.name}' are the same "
+                              f"{'grid node' if grid else 'configuration'} "
+                              f"({fmt(place.x)}, {fmt(place.y)}); give one name to one place",
+                              state.symbols[place.name].span)
+
+
 def check_robot(state: CheckState) -> None:
     decl = state.robot_decl
     if decl is None:
@@ -166,6 +182,7 @@ def check_robot(state: CheckState) -> None:
                                       item.span)
                 else:
                     state.links.append(model.Link(a, b, item.span))
+    _distinct_places(state)
     start = one_of(state, starts, "a start place (`start PLACE`)", owner, decl.name.span)
     if start is not None:
         state.start = place_ref(state, start.place)
