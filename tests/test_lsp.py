@@ -142,19 +142,26 @@ async def change_doc(client: LanguageClient, uri: str, version: int, text: str):
 
 
 def expected_diagnostics(text: str, path: str) -> list[tuple]:
-    """What `tmpc check` reports, as (code, message, 0-based range) — ASCII text only."""
+    """What `tmpc check` reports, as (code, message and notes, 0-based UTF-16 range); a
+    column past the end of its line stands for the line's end."""
+    lines = text.split("\n")
+
+    def utf16(line: int, col: int) -> int:
+        prefix = lines[line - 1][: col - 1]
+        return len(prefix.encode("utf-16-le")) // 2
+
     out = []
     for d in check_source(Source(text, path)).diagnostics:
         s = d.span
-        out.append((d.code, d.message,
-                    (s.line - 1, s.col - 1, s.end_line - 1, s.end_col - 1)))
+        where = ((s.line - 1, utf16(s.line, s.col), s.end_line - 1, utf16(s.end_line, s.end_col))
+                 if s.line > 0 else (0, 0, 0, 0))
+        out.append((d.code, "\n".join([d.message, *(f"note: {n}" for n in d.notes)]), where))
     return sorted(out)
 
 
 def as_tuples(diags) -> list[tuple]:
-    return sorted((d.code, d.message.split("\nnote: ")[0],
-                   (d.range.start.line, d.range.start.character,
-                    d.range.end.line, d.range.end.character)) for d in diags)
+    return sorted((d.code, d.message, (d.range.start.line, d.range.start.character,
+                                       d.range.end.line, d.range.end.character)) for d in diags)
 
 
 # ---------------------------------------------------------------- diagnostics
@@ -193,6 +200,17 @@ async def test_a_syntax_error_is_reported_where_the_parser_stops(client: Languag
 
     cleared = await change_doc(client, DEMO_URI, 2, DEMO)
     assert cleared.diagnostics == ()
+
+
+async def test_every_golden_error_spec_gets_the_diagnostics_tmpc_check_reports(
+        client: LanguageClient):
+    specs = sorted((ROOT / "tests").glob("*_errors/*.tmp"))
+    assert len(specs) >= 20
+    for spec in specs:
+        text = spec.read_text(encoding="utf-8")
+        params = await open_doc(client, spec.as_uri(), text)
+        assert params.diagnostics, spec.name
+        assert as_tuples(params.diagnostics) == expected_diagnostics(text, str(spec)), spec.name
 
 
 async def test_incremental_changes_are_applied_and_checked(client: LanguageClient):

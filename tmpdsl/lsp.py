@@ -24,7 +24,14 @@ from pygls.workspace import TextDocument
 from tmpdsl import __version__, errors
 from tmpdsl.driver import CheckResult, check_source, format_source
 from tmpdsl.lsp_index import (
-    KEYWORDS, SpecIndex, Symbol, build_index, context_at, describe, keywords_at, wants_names,
+    KEYWORDS,
+    SpecIndex,
+    Symbol,
+    build_index,
+    context_at,
+    describe,
+    keywords_at,
+    wants_names,
 )
 from tmpdsl.source import Diagnostic, Source, Span
 
@@ -177,11 +184,22 @@ def _path_of(uri: str) -> str:
 
 
 def _range(span: Span, doc: TextDocument) -> types.Range:
-    """A 1-based, code-point Span as an LSP range in the client's encoding."""
+    """A 1-based, code-point Span as an LSP range in the client's encoding. A position past
+    the end of its line (an error "after the last token") is clamped to the line's end."""
     if span.line <= 0:
         return types.Range(types.Position(0, 0), types.Position(0, 0))
-    server = types.Range(types.Position(span.line - 1, max(0, span.col - 1)),
-                         types.Position(max(0, span.end_line - 1), max(0, span.end_col - 1)))
+    lines = doc.lines
+
+    def server_position(line: int, col: int) -> types.Position:
+        if not lines:
+            return types.Position(0, 0)
+        row = min(max(line, 1), len(lines)) - 1
+        text = lines[row].rstrip("\r\n")
+        character = len(text) if line > len(lines) else min(max(col - 1, 0), len(text))
+        return types.Position(row, character)
+
+    server = types.Range(server_position(span.line, span.col),
+                         server_position(span.end_line, span.end_col))
     return doc.range_to_client_units(server)  # type: ignore[arg-type]
 
 

@@ -12,8 +12,9 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Iterator, Literal
+from typing import Literal
 
 from tmpdsl import model
 from tmpdsl.source import NO_SPAN, Source, Span
@@ -36,7 +37,7 @@ class Symbol:
     decl_span: Span
     detail: str  # the declaration as written (its head, for blocks)
     owner: str | None = None  # the robot, agent or action that declares it
-    children: tuple["Symbol", ...] = ()
+    children: tuple[Symbol, ...] = ()
     doc: str = ""  # for builtins: what the name means
 
 
@@ -288,38 +289,11 @@ class _Indexer:
                                   children=self.enum_values(decl.values, decl.name.ident))
                 top.append(self.declare(g, sym))
             elif isinstance(decl, ast.Workspace):
-                members = []
-                for item in decl.items:
-                    if isinstance(item, ast.RegionDecl):
-                        members.append(self.declare(g, self.symbol(item.name, "region", item)))
-                    elif isinstance(item, ast.ObstacleDecl):
-                        members.append(self.declare(g, self.symbol(item.name, "obstacle", item)))
-                top.append(Symbol("workspace", "workspace", _first_word(decl.span), decl.span,
-                                  "workspace", children=tuple(members)))
+                top.append(self.workspace(decl))
             elif isinstance(decl, ast.RobotDecl):
-                robot = decl.name.ident
-                members = []
-                for item in decl.items:
-                    if isinstance(item, ast.PlaceDecl):
-                        members.append(self.declare(g, self.symbol(item.name, "place", item,
-                                                                   owner=robot)))
-                    elif isinstance(item, ast.VarDecl):
-                        members.append(self.var(item, g, robot))
-                    elif isinstance(item, ast.ActionDecl):
-                        members.append(self.action(item, g, robot))
-                top.append(self.declare(g, self.symbol(decl.name, "robot", decl,
-                                                       children=tuple(members))))
+                top.append(self.robot_decl(decl))
             elif isinstance(decl, ast.AgentDecl):
-                agent = decl.name.ident
-                scope = self.agent_scopes.setdefault(agent, {})
-                members = []
-                for item in decl.items:
-                    if isinstance(item, ast.VarDecl):
-                        members.append(self.var(item, scope, agent))
-                    elif isinstance(item, ast.ActionDecl):
-                        members.append(self.action(item, scope, agent))
-                top.append(self.declare(g, self.symbol(decl.name, "agent", decl,
-                                                       children=tuple(members))))
+                top.append(self.agent_decl(decl))
             elif isinstance(decl, ast.OutlineDecl):
                 top.append(self.declare(g, self.symbol(decl.name, "outline", decl,
                                                        children=self.unknowns(decl))))
@@ -328,6 +302,39 @@ class _Indexer:
                                     "require" if isinstance(decl, ast.RequireDecl) else "assume")
                 top.append(self.declare(g, self.symbol(decl.name, kind, decl)))
         return top
+
+    def workspace(self, decl: ast.Workspace) -> Symbol:
+        members = []
+        for item in decl.items:
+            if isinstance(item, (ast.RegionDecl, ast.ObstacleDecl)):
+                kind: SymbolKind = "region" if isinstance(item, ast.RegionDecl) else "obstacle"
+                members.append(self.declare(self.global_scope, self.symbol(item.name, kind, item)))
+        return Symbol("workspace", "workspace", _first_word(decl.span), decl.span, "workspace",
+                      children=tuple(members))
+
+    def robot_decl(self, decl: ast.RobotDecl) -> Symbol:
+        g, robot = self.global_scope, decl.name.ident
+        members = []
+        for item in decl.items:
+            if isinstance(item, ast.PlaceDecl):
+                members.append(self.declare(g, self.symbol(item.name, "place", item, owner=robot)))
+            elif isinstance(item, ast.VarDecl):
+                members.append(self.var(item, g, robot))
+            elif isinstance(item, ast.ActionDecl):
+                members.append(self.action(item, g, robot))
+        return self.declare(g, self.symbol(decl.name, "robot", decl, children=tuple(members)))
+
+    def agent_decl(self, decl: ast.AgentDecl) -> Symbol:
+        agent = decl.name.ident
+        scope = self.agent_scopes.setdefault(agent, {})
+        members = []
+        for item in decl.items:
+            if isinstance(item, ast.VarDecl):
+                members.append(self.var(item, scope, agent))
+            elif isinstance(item, ast.ActionDecl):
+                members.append(self.action(item, scope, agent))
+        return self.declare(self.global_scope,
+                            self.symbol(decl.name, "agent", decl, children=tuple(members)))
 
     def unknowns(self, decl: ast.OutlineDecl) -> tuple[Symbol, ...]:
         """`?x` in an outline: its first occurrence declares it, the others refer to it."""
@@ -402,26 +409,20 @@ class _Indexer:
                     self.name(child, agent, action, ("place",))
         elif isinstance(node, ast.OAction):
             self.name(node.name, agent, action, ("action",))
-            for arg in node.args or ():
-                self.visit(arg, agent, action)
+            for oarg in node.args or ():
+                self.visit(oarg, agent, action)
         elif isinstance(node, ast.Unknown):
             pass  # indexed with its outline
-        elif isinstance(node, ast.RobotDecl):
-            self.name(node.name, None, None)
-            for item in node.items:
-                self.visit(item, None, None)
         elif isinstance(node, ast.AgentDecl):
             self.name(node.name, None, None)
             if node.count is not None:
                 self.visit(node.count, None, None)
-            for item in node.items:
-                self.visit(item, node.name.ident, None)
+            for agent_item in node.items:
+                self.visit(agent_item, node.name.ident, None)
         elif isinstance(node, ast.ActionDecl):
             self.name(node.name, agent, None)
-            for p in node.params:
-                self.visit(p, agent, node.name.ident)
-            for item in node.body:
-                self.visit(item, agent, node.name.ident)
+            for child in (*node.params, *node.body):
+                self.visit(child, agent, node.name.ident)
         else:
             for child in _children(node):
                 self.visit(child, agent, action)
@@ -566,9 +567,9 @@ def _facts(sym: Symbol, checked: model.Spec | None) -> str:
         members = ", ".join(name for name, _ in agent.members)
         return f"Members: {members}"
     if sym.kind == "action param":
-        for action in _all_actions(checked):
-            if action.name == sym.owner:
-                p = next((p for p in action.params if p.name == sym.name), None)
+        for owner in _all_actions(checked):
+            if owner.name == sym.owner:
+                p = next((p for p in owner.params if p.name == sym.name), None)
                 if p is not None:
                     return f"Type: {type_text(p.type)}"
         return ""
@@ -585,7 +586,7 @@ def _facts(sym: Symbol, checked: model.Spec | None) -> str:
 
 
 def _all_actions(checked: model.Spec, owner: str | None = None) -> list[model.Action]:
-    actions = []
+    actions: list[model.Action] = []
     if owner is None or owner == checked.robot.name:
         actions.extend(checked.robot.actions)
     for agent in checked.agents:
@@ -636,7 +637,7 @@ def context_at(text: str, line: int, col: int) -> Context:
         if tok.startswith("#"):
             continue
         if tok == "{":
-            stack.append(_block_of(statement, stack))
+            stack.append(_block_of(statement))
             statement = []
         elif tok == "}":
             if stack:
@@ -656,15 +657,13 @@ def context_at(text: str, line: int, col: int) -> Context:
                    head.endswith("?"))
 
 
-def _block_of(statement: list[str], stack: list[tuple[str, str | None]]) -> tuple[str, str | None]:
+def _block_of(statement: list[str]) -> tuple[str, str | None]:
+    """The block a `{` opens, from the statement before it: `robot pr2 {`, `action move(…) {`;
+    any other brace is an enum's `{a, b}`."""
     words = [w for w in statement if IDENT.fullmatch(w)]
-    first = words[0] if words else ""
-    name = words[1] if len(words) > 1 else None
-    if first in ("workspace", "robot", "agent", "action"):
-        return first, name
-    if stack and stack[-1][0] == "enum":
-        return "enum", None
-    return "enum", None  # `type T = {a, b}` or an inline `{a, b}` in a var's type
+    if words and words[0] in ("workspace", "robot", "agent", "action"):
+        return words[0], words[1] if len(words) > 1 else None
+    return "enum", None
 
 
 STATEMENT_KEYWORDS: dict[str, tuple[str, ...]] = {
