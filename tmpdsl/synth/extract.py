@@ -82,14 +82,26 @@ def evaluate_many(tree: P.Tree, vals: list[np.ndarray]) -> np.ndarray:
                 stack.append((y, sel[m]))
                 stack.append((no, sel[~m]))
             case P.Switch(components=comps, cases=cases, default=d):
-                rest = np.ones(len(sel), dtype=bool)
+                code = np.zeros(len(sel), dtype=np.int64)
+                sizes = []
+                for j, c in enumerate(comps):
+                    size = int(max(int(vals[c][sel].max(initial=0)),
+                                   max((k[j] for k, _ in cases), default=0)) + 1)
+                    sizes.append(size)
+                    code = code * size + vals[c][sel]
+                lookup: dict[int, P.Tree] = {}
                 for key, sub in cases:
-                    m = np.ones(len(sel), dtype=bool)
-                    for c, v in zip(comps, key):
-                        m &= vals[c][sel] == v
-                    stack.append((sub, sel[m]))
-                    rest &= ~m
-                stack.append((d, sel[rest]))
+                    kc = 0
+                    for j, v in enumerate(key):
+                        kc = kc * sizes[j] + int(v)
+                    lookup.setdefault(kc, sub)
+                order = np.argsort(code, kind="stable")
+                sorted_codes = code[order]
+                starts = np.flatnonzero(np.r_[True, sorted_codes[1:] != sorted_codes[:-1]])
+                ends = np.r_[starts[1:], len(order)]
+                for a, b in zip(starts, ends):
+                    sub = lookup.get(int(sorted_codes[a]), d)
+                    stack.append((sub, sel[order[a:b]]))
             case P.Table(components=comps, entries=entries, default=d):
                 res = np.full(len(sel), d, dtype=np.int64)
                 if entries:
@@ -313,25 +325,25 @@ class _Case:
                 vals[c] = np.zeros(n, dtype=np.int64)
         return vals
 
+    def table_size(self, goods: np.ndarray) -> int:
+        """tree_size of `table(goods, ...)` without building it."""
+        flat = goods.reshape(goods.shape[0], -1)
+        default = int(np.argmax(flat.sum(axis=1)))
+        return 1 + int(np.count_nonzero(flat.any(axis=0) & ~flat[default]))
+
     def table(self, goods: np.ndarray, labels: list[int]) -> P.Table:
         """An explicit Table: the default label is the one good most often; entries for the
         states it does not cover (their first good label)."""
         K = goods.shape[0]
         flat = goods.reshape(K, -1)
-        cov = flat.sum(axis=1)
-        default = int(np.argmax(cov))
-        need = flat.any(axis=0) & ~flat[default]
-        first = np.argmax(flat, axis=0)
+        default = int(np.argmax(flat.sum(axis=1)))
+        need = np.flatnonzero(flat.any(axis=0) & ~flat[default])
+        first = np.argmax(flat[:, need], axis=0)
         comps = tuple(c for m in self.members for c in m.comps)
         sizes = [self.st.game.components[c].size for c in comps]
-        entries = []
-        for pos in np.flatnonzero(need):
-            key = tuple(int(v) for v in np.unravel_index(pos, self.grouped_shape_full(sizes)))
-            entries.append((key, labels[int(first[pos])]))
+        keys = np.stack(np.unravel_index(need, sizes), axis=1) if len(need) else np.zeros((0, len(comps)), int)
+        entries = tuple((tuple(int(v) for v in key), labels[int(j)]) for key, j in zip(keys, first))
         return P.Table(comps, tuple(sorted(entries)), labels[default])
-
-    def grouped_shape_full(self, sizes: list[int]) -> tuple[int, ...]:
-        return tuple(sizes)
 
 
 def _goods_for_case(st: "Structure", case: _Case, rank2: np.ndarray, D2: np.ndarray
@@ -380,9 +392,8 @@ def _learn(case: _Case, goods2: np.ndarray, labels: list[int]) -> P.Tree:
         return P.Leaf(labels[int(np.argmax(cov))])
     learner = _Learner(grouped, case.members, labels)
     tree = learner.build()
-    table = case.table(grouped, labels)
-    if tree is None or P.tree_size(table) < P.tree_size(tree):
-        return table
+    if tree is None or case.table_size(grouped) < P.tree_size(tree):
+        return case.table(grouped, labels)
     return tree
 
 
