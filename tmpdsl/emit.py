@@ -529,10 +529,34 @@ def _test_code(t: pol.Test, ctx: _TreeContext) -> tuple[str, str]:
     raise TypeError(t)
 
 
+def simplify(tree: pol.Tree) -> pol.Tree:
+    """The same function with fewer nodes: branches with equal arms collapse, switch cases
+    equal to the default are dropped (what is printed is what is evaluated)."""
+    match tree:
+        case pol.Branch(test=t, yes=y, no=n):
+            y, n = simplify(y), simplify(n)
+            return y if y == n else pol.Branch(t, y, n)
+        case pol.Switch(components=comps, cases=cases, default=d):
+            d = simplify(d)
+            kept = tuple((k, s) for k, s in ((k, simplify(s)) for k, s in cases) if s != d)
+            return pol.Switch(comps, kept, d) if kept else d
+    return tree
+
+
+_NEGATED = {"==": "!=", "<=": ">", " in ": " not in "}
+
+
+def _negate(cond: str) -> str:
+    for op, neg in _NEGATED.items():
+        if op in cond and cond.count(op) == 1:
+            return cond.replace(op, neg)
+    return f"not ({cond})"
+
+
 def _leaf(value: int, ctx: _TreeContext) -> tuple[str, str]:
     if ctx.is_region:
         return ("return True", "") if value else ("return False", "")
-    return f"return {value}", "move " + ctx.game.robot_moves[value].label
+    return f"return {value}", "play " + ctx.game.robot_moves[value].label
 
 
 def _key_code(comps: Sequence[int], ctx: _TreeContext) -> str:
@@ -546,6 +570,10 @@ def _render_tree(tree: pol.Tree, indent: int, ctx: _TreeContext, out: list[CodeL
         case pol.Leaf(value=v):
             code, comment = _leaf(v, ctx)
             out.append(_line(pad, code, comment))
+        case pol.Branch(test=t, yes=pol.Leaf(value=a), no=pol.Leaf(value=b)) if ctx.is_region:
+            cond, desc = _test_code(t, ctx)
+            out.append(_line(pad, f"return {cond if a else _negate(cond)}",
+                             ("test " if a else "test not ") + desc))
         case pol.Branch(test=t, yes=y, no=n):
             keyword_ = "if"
             while True:
@@ -563,10 +591,12 @@ def _render_tree(tree: pol.Tree, indent: int, ctx: _TreeContext, out: list[CodeL
             subject = (f"s[{ctx.const[comps[0]]}]" if len(comps) == 1
                        else "(" + ", ".join(f"s[{ctx.const[c]}]" for c in comps) + ")")
             out.append(_line(pad, f"match {subject}:", "switch on " + names))
-            for key, sub in cases:
-                pattern = str(key[0]) if len(key) == 1 else "(" + ", ".join(map(str, key)) + ")"
-                desc = ", ".join(_label(ctx.game, c, v) for c, v in zip(comps, key))
-                out.append(_line(pad + 4, f"case {pattern}:", "case " + desc))
+            for keys, sub in _group_cases(cases, pad + 4):
+                patterns = [str(k[0]) if len(k) == 1 else "(" + ", ".join(map(str, k)) + ")"
+                            for k in keys]
+                desc = " | ".join(", ".join(_label(ctx.game, c, v) for c, v in zip(comps, k))
+                                  for k in keys)
+                out.append(_line(pad + 4, f"case {' | '.join(patterns)}:", "case " + desc))
                 _render_tree(sub, pad + 8, ctx, out)
             out.append(CodeLine(pad + 4, "case _:"))
             _render_tree(d, pad + 8, ctx, out)
@@ -582,9 +612,37 @@ def _render_tree(tree: pol.Tree, indent: int, ctx: _TreeContext, out: list[CodeL
             raise TypeError(tree)
 
 
+def _group_cases(cases: Sequence[tuple[tuple[int, ...], pol.Tree]], indent: int
+                 ) -> list[tuple[list[tuple[int, ...]], pol.Tree]]:
+    """Cases with equal subtrees share one `case a | b | c:` (as many keys as fit on a
+    line), in the order of their first key."""
+    groups: dict[pol.Tree, list[tuple[int, ...]]] = {}
+    for key, sub in cases:
+        groups.setdefault(sub, []).append(key)
+    out: list[tuple[list[tuple[int, ...]], pol.Tree]] = []
+    for sub, keys in groups.items():
+        line: list[tuple[int, ...]] = []
+        width = indent + len("case :")
+        for key in keys:
+            text = len(", ".join(map(str, key))) + (2 if len(key) > 1 else 0) + 3
+            if line and width + text > WIDTH:
+                out.append((line, sub))
+                line, width = [], indent + len("case :")
+            line.append(key)
+            width += text
+        out.append((line, sub))
+    out.sort(key=lambda group: group[0][0])
+    return out
+
+
+COMMENT_LIMIT = 100  # longer spec-level descriptions are cut
+
+
 def _line(indent: int, code: str, comment: str = "") -> CodeLine:
     if not comment:
         return CodeLine(indent, code)
+    if len(comment) > COMMENT_LIMIT:
+        comment = comment[: COMMENT_LIMIT - 3] + "..."
     fits = indent + len(code) + 4 + len(py_comment(comment)) <= WIDTH
     return CodeLine(indent, code, comment, comment_above=not fits)
 
@@ -707,6 +765,7 @@ def tree_view(tree: pol.Tree, game: Game, const: Sequence[str], *, region: bool,
               readable_size: int = READABLE_TREE_SIZE) -> TreeView:
     function = "_in_region" if region else "_decide"
     prefix = "REGION" if region else "DECIDE"
+    tree = simplify(tree)
     if pol.tree_size(tree) <= readable_size and _tree_depth(tree) <= 10:
         ctx = _TreeContext(game, const, prefix, region)
         lines: list[CodeLine] = []

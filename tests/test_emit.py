@@ -1,0 +1,347 @@
+"""The code generator: literal/identifier/comment filters, the view model, and emitted
+controllers that decide exactly like their policy and track the robot like the semantics.
+
+Policies come from the reference solver (`semantics.solve_explicit`, an explicit Table) and
+from hand-built trees exercising every node and test kind, so these tests do not depend on
+which engine made a policy.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import itertools
+import math
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tests.game_fixtures import corridor_spec, line_graph
+from tests.random_games import random_spec
+from tmpdsl import emit
+from tmpdsl.game import semantics
+from tmpdsl.game.game import Game
+from tmpdsl.game.lower import lower
+from tmpdsl.motion.graph import PlacementGraph
+from tmpdsl.synth import policy as P
+
+ROOT = Path(__file__).resolve().parent.parent
+CORRIDOR_PLACES = [("dock", 0.5, 0.5), ("mid", 2.5, 0.5), ("sink", 4.5, 0.5)]
+
+
+# ---------------------------------------------------------------- helpers shared by tests
+
+
+def explicit_policy(game: Game) -> P.Policy:
+    """A winning policy from the reference solver: a Table choosing, in every winning
+    non-goal state, the first enabled move whose successors all have a smaller rank."""
+    rank = semantics.solve_explicit(game)
+    decide = []
+    for s, r in sorted(rank.items()):
+        if r == 0:
+            continue
+        for m in semantics.enabled_moves(game, s):
+            if all(rank.get(t, math.inf) < r for t in semantics.successors(game, s, m)):
+                decide.append((s, m))
+                break
+    comps = tuple(range(len(game.components)))
+    return P.Policy(P.Table(comps, tuple(decide), 0),
+                    P.Table(comps, tuple((s, 1) for s in sorted(rank)), 0), "exact", len(rank))
+
+
+def corridor(**kw: object) -> tuple[Game, PlacementGraph, object]:
+    spec = corridor_spec(**kw)  # type: ignore[arg-type]
+    graph = line_graph(CORRIDOR_PLACES)
+    return lower(spec, graph), graph, spec
+
+
+def load_module(path: Path) -> types.ModuleType:
+    name = f"emitted_{path.stem}_{abs(hash(str(path)))}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def write_controller(tmp_path: Path, text: str, name: str = "controller") -> types.ModuleType:
+    path = tmp_path / f"{name}.py"
+    path.write_text(text)
+    return load_module(path)
+
+
+def assert_matches_policy(game: Game, policy: P.Policy, module: types.ModuleType) -> int:
+    """decide() agrees with the policy on every state; step() tracks like robot_step."""
+    robot = [c.name for c in game.components if c.owner in ("robot", "outline")]
+    checked = 0
+    for s in semantics.all_states(game):
+        mapping = game.state_mapping(s)
+        want = policy.decide_state(game, s)
+        if want is None:
+            with pytest.raises(module.OutsideWinningRegion) as info:
+                module.Controller.decide(mapping)
+            assert info.value.state == mapping
+            continue
+        action = module.Controller.decide(mapping)
+        if semantics.is_goal(game, s):
+            assert action is None
+            continue
+        move = game.robot_moves[want]
+        assert (action.name, tuple(action.args.items())) == (move.action, move.args)
+        if semantics.robot_step(game, s, want) is None:
+            continue  # arbitrary trees may pick disabled moves; effects are then meaningless
+        ctl = module.Controller({k: mapping[k] for k in robot})
+        stepped = ctl.step({k: v for k, v in mapping.items() if k not in robot})
+        assert stepped == action
+        half = game.state_mapping(tuple(semantics.robot_step(game, s, want)))  # type: ignore[arg-type]
+        assert ctl.state == {k: half[k] for k in robot}
+        checked += 1
+    return checked
+
+
+# ---------------------------------------------------------------- filters
+
+
+literals = st.recursive(
+    st.none() | st.booleans() | st.integers(-10**12, 10**12)
+    | st.floats(allow_nan=False, allow_infinity=False) | st.text(max_size=30),
+    lambda inner: st.lists(inner, max_size=5).map(tuple) | st.lists(inner, max_size=5)
+    | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=25,
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(literals, st.integers(0, 40))
+def test_literal_round_trips(value: object, lead: int) -> None:
+    text = emit.py_literal(value, 0, lead)
+    assert ast.literal_eval(text) == value
+    assert text.isascii()
+
+
+def test_literal_strings_as_ruff_writes_them() -> None:
+    assert emit.py_literal("a") == '"a"'
+    assert emit.py_literal('say "hi"') == "'say \"hi\"'"
+    assert emit.py_literal("it's") == '"it\'s"'
+    assert emit.py_literal("\x1b\n\u202e\U0001f600") == '"\\x1b\\n\\u202e\\U0001f600"'
+    assert emit.py_literal(1e16) == "1e16"
+    assert emit.py_literal(float("inf")) == 'float("inf")'
+    assert emit.py_literal((1,)) == "(1,)"
+    assert emit.py_literal({"a": 1}, explode=True) == '{\n    "a": 1,\n}'
+    long = tuple(float(i) + 0.5 for i in range(30))
+    exploded = emit.py_literal(long, 0, 10)
+    assert exploded.startswith("(\n    0.5,\n") and exploded.endswith(",\n)")
+
+
+def test_literals_are_stable_under_ruff_format(tmp_path: Path) -> None:
+    ruff = pytest.importorskip("ruff")  # noqa: F841 - only the executable is used
+    values = [
+        ("k" * 70, (1.25, 2.5, -3.75, 4.0, 5.5)),
+        {"a": [(0.1, 0.2, 0.3)] * 6, "b": "x" * 100},
+        tuple(range(40)),
+        ('q"uote', "it's", "\t", "é"),
+    ]
+    lines = [f"X{i} = {emit.py_literal(v, 0, 5, 0, explode=True)}" for i, v in enumerate(values)]
+    path = tmp_path / "lits.py"
+    path.write_text("\n".join(lines) + "\n")
+    done = subprocess.run([sys.executable, "-m", "ruff", "format", "--isolated", "--check",
+                           str(path)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_identifier_filter_refuses_unsafe_names() -> None:
+    assert emit.py_identifier("I_AT") == "I_AT"
+    for bad in ("import os", "a-b", "1x", "class", "match", "x\n", ""):
+        with pytest.raises(ValueError):
+            emit.py_identifier(bad)
+
+
+def test_mangle_makes_distinct_safe_identifiers() -> None:
+    names = ["chef[0].col", "chef_0.col", "chef[0]_col", "door.open", "", "é", "x" * 80,
+             "__import__('os')", "class"]
+    out = emit.mangle(names, "I_")
+    assert len(set(out)) == len(out)
+    for ident in out:
+        assert emit.py_identifier(ident) == ident
+        assert len(ident) <= 26
+
+
+def test_comment_filter_cannot_break_out_of_a_comment() -> None:
+    text = emit.py_comment("a\nb\r# noqa\u2028\u202e\x0c")
+    assert "\n" not in text and "\r" not in text and "#" not in text
+    assert text.isascii() and text.isprintable()
+
+
+# ---------------------------------------------------------------- controllers
+
+
+def test_table_policy_controller_matches_policy_and_semantics(tmp_path: Path) -> None:
+    game, graph, spec = corridor(energy=6)
+    policy = explicit_policy(game)
+    for size in (0, 10_000):  # encoded tables, readable code
+        module = write_controller(tmp_path, emit.emit(game, policy, graph, spec,  # type: ignore[arg-type]
+                                                      readable_size=size), f"c{size}")
+        assert assert_matches_policy(game, policy, module) > 20
+
+
+def _hand_tree(game: Game) -> tuple[P.Tree, P.Tree]:
+    """Trees using every node kind and test kind on the corridor game."""
+    at, holding, energy = (game.component_index[n] for n in ("at", "holding", "energy"))
+    col, row = game.component_index["chef.col"], game.component_index["chef.row"]
+    wait = next(i for i, m in enumerate(game.robot_moves) if m.action == "wait")
+    pick = next(i for i, m in enumerate(game.robot_moves) if m.action == "pick")
+    to_mid = next(i for i, m in enumerate(game.robot_moves) if m.label == "move(mid)")
+    to_sink = next(i for i, m in enumerate(game.robot_moves) if m.label == "move(sink)")
+    decide = P.Switch(
+        (at,),
+        (((0,), P.Branch(P.InCells(col, row, frozenset({(0, 0), (2, 0)})), P.Leaf(to_mid),
+                         P.Leaf(wait))),
+         ((1,), P.Branch(P.RelLe(col, at, (0, 1, 2), 0), P.Leaf(wait),
+                         P.Branch(P.Le(energy, 3), P.Leaf(wait), P.Leaf(to_sink)))),
+         ((2,), P.Table((holding, col), (((0, 0), pick), ((0, 1), pick), ((1, 2), wait)), wait))),
+        P.Leaf(wait),
+    )
+    region = P.Branch(P.Eq(holding, 1), P.Leaf(1),
+                      P.Branch(P.Le(energy, 1), P.Leaf(0),
+                               P.Switch((at, col), (((0, 1), P.Leaf(0)),), P.Leaf(1))))
+    return decide, region
+
+
+def test_every_tree_node_and_test_kind_matches_the_policy(tmp_path: Path) -> None:
+    game, graph, spec = corridor(energy=6)
+    decide, region = _hand_tree(game)
+    policy = P.Policy(decide, region, "cegis", 10)
+    for size in (0, 10_000):
+        text = emit.emit(game, policy, graph, spec, readable_size=size)  # type: ignore[arg-type]
+        assert ("_DECIDE_TREE = _Tree(" in text) == (size == 0)
+        module = write_controller(tmp_path, text, f"h{size}")
+        assert_matches_policy(game, policy, module)
+
+
+def test_readable_policy_is_nested_code_with_spec_comments(tmp_path: Path) -> None:
+    game, graph, spec = corridor(energy=6)
+    decide, region = _hand_tree(game)
+    text = emit.emit(game, P.Policy(decide, region, "cegis", 10), graph, spec)  # type: ignore[arg-type]
+    body = text[text.index("def _decide"):text.index("def _goal")]
+    assert "match s[I_AT]:  # switch on at" in body
+    assert "case 0:  # case dock" in body
+    assert "(s[I_CHEF_COL], s[I_CHEF_ROW]) in _DECIDE_CELLS_0" in body
+    assert "# play move(mid)" in body
+    assert "if s[I_HOLDING] == 1:  # test holding == true" in body
+
+
+def test_random_games_controllers_match_their_policies(tmp_path: Path) -> None:
+    checked = 0
+    for seed in range(12):
+        spec, graph = random_spec(seed, max_states=600)
+        game = lower(spec, graph)
+        policy = explicit_policy(game)
+        if not any(policy.in_region(s) for s in semantics.initial_states(game)):
+            continue
+        for size in (0, 10_000):
+            module = write_controller(tmp_path, emit.emit(game, policy, graph, spec,
+                                                          readable_size=size), f"r{seed}_{size}")
+            checked += assert_matches_policy(game, policy, module)
+    assert checked > 100
+
+
+def test_module_surface(tmp_path: Path) -> None:
+    game, graph, spec = corridor(energy=6)
+    module = write_controller(tmp_path, emit.emit(game, explicit_policy(game), graph, spec))  # type: ignore[arg-type]
+    assert module.SPEC_NAME == "corridor"
+    assert module.SPEC_SHA256 == "0" * 64
+    assert module.GENERATOR.startswith("tmpc ")
+    assert module.PLACES == {"dock": (0.5, 0.5, 0.0), "mid": (2.5, 0.5, 0.0), "sink": (4.5, 0.5, 0.0)}
+    assert module.EDGES[("dock", "mid")] == ((0.5, 0.5, 0.0), (2.5, 0.5, 0.0))
+    assert module.EDGES[("mid", "dock")] == ((2.5, 0.5, 0.0), (0.5, 0.5, 0.0))
+    ctl = module.Controller()
+    assert ctl.state == {"at": "dock", "holding": False, "energy": 6}
+    action = ctl.step({"chef": (2, 0)})
+    assert action.name == "move" and action.args == {"to": "mid"}
+    assert action.path == module.EDGES[("dock", "mid")]
+    assert ctl.state == {"at": "mid", "holding": False, "energy": 4}
+    with pytest.raises(module.InvalidState):
+        ctl.step({"chef": (9, 9)})
+    with pytest.raises(module.InvalidState):
+        ctl.step({"chef": (0, 0), "at": "sink"})  # robot names are not observations
+    with pytest.raises(module.InvalidState):
+        ctl.step({"cook": (0, 0)})
+    with pytest.raises(module.InvalidState):
+        module.Controller({"energy": True})
+    starved = module.Controller({"energy": 1})  # too little energy to ever reach the sink
+    with pytest.raises(module.OutsideWinningRegion) as info:
+        starved.step({"chef": (0, 0)})
+    assert info.value.state == {"at": "dock", "holding": False, "energy": 1, "chef": (0, 0)}
+    header = Path(module.__file__).read_text().splitlines()[:20]
+    assert any(line.startswith("# Goal: served: eventually holding") for line in header)
+    assert any("# Requirement: clear: always distance(r, chef) >= 1.0" in line for line in header)
+    assert any("# Agent: chef moves in prep step 1" in line for line in header)
+    assert any("# Proof: exact engine" in line for line in header)
+
+
+def test_goal_state_returns_none(tmp_path: Path) -> None:
+    game, graph, spec = corridor()
+    module = write_controller(tmp_path, emit.emit(game, explicit_policy(game), graph, spec))  # type: ignore[arg-type]
+    ctl = module.Controller({"at": "sink", "holding": True})
+    assert ctl.step({"chef": (0, 0)}) is None
+    assert ctl.state["holding"] is True
+
+
+def test_emission_is_byte_identical_across_processes(tmp_path: Path) -> None:
+    script = (
+        "import sys; sys.path.insert(0, {root!r})\n"
+        "from tests.test_emit import corridor, explicit_policy\n"
+        "from tmpdsl import emit\n"
+        "game, graph, spec = corridor(energy=6)\n"
+        "sys.stdout.write(emit.emit(game, explicit_policy(game), graph, spec))\n"
+    ).format(root=str(ROOT))
+    outs = set()
+    for seed in ("0", "1", "12345"):
+        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                              env={"PYTHONHASHSEED": seed, "PATH": "/usr/bin:/bin"}, cwd=ROOT)
+        assert done.returncode == 0, done.stderr
+        outs.add(done.stdout)
+    assert len(outs) == 1
+
+
+def test_large_tables_are_encoded_compactly() -> None:
+    game, graph, spec = corridor(cols=6, rows=5, energy=30)
+    policy = explicit_policy(game)
+    text = emit.emit(game, policy, graph, spec)  # type: ignore[arg-type]
+    entries = len(policy.decide.entries) + len(policy.region.entries)  # type: ignore[union-attr]
+    assert entries > 2000
+    small_game, _, small_spec = corridor(energy=6)
+    small = emit.emit(small_game, explicit_policy(small_game), graph, small_spec)  # type: ignore[arg-type]
+    # Runs of keys, not one line per entry.
+    assert len(text.splitlines()) - len(small.splitlines()) < entries / 20
+
+
+def test_encode_runs_merges_consecutive_keys() -> None:
+    entries = [((0, 0), 5), ((0, 1), 5), ((0, 2), 7), ((2, 1), 5)]
+    assert emit.encode_runs(entries, (3, 3)) == "0 2 5 0 1 7 4 1 5"
+
+
+def test_chunks_never_rejoin_on_one_line() -> None:
+    for n in range(0, 300, 7):
+        pieces = emit.chunk("9" * n)
+        assert "".join(pieces) == "9" * n
+        if len(pieces) > 1:
+            assert n + 7 > emit.WIDTH
+
+
+@pytest.mark.parametrize("tree", [
+    P.Leaf(1),
+    P.Branch(P.Eq(0, 1), P.Leaf(2), P.Leaf(2)),
+    P.Switch((0,), (((0,), P.Leaf(1)), ((1,), P.Leaf(4))), P.Leaf(4)),
+])
+def test_simplify_keeps_the_function(tree: P.Tree) -> None:
+    simple = emit.simplify(tree)
+    for s in itertools.product(range(3), range(2), range(2)):
+        assert P.evaluate(simple, s) == P.evaluate(tree, s)
+    assert P.tree_size(simple) <= P.tree_size(tree)
