@@ -18,8 +18,6 @@ from pytest_lsp import ClientServerConfig, LanguageClient, client_capabilities
 from tmpdsl.driver import check_source, format_source
 from tmpdsl.source import Source
 
-pytestmark = pytest.mark.asyncio
-
 ROOT = Path(__file__).resolve().parent.parent
 KITCHEN = ROOT / "specs" / "kitchen.tmp"
 
@@ -167,12 +165,14 @@ def as_tuples(diags) -> list[tuple]:
 # ---------------------------------------------------------------- diagnostics
 
 
+@pytest.mark.asyncio
 async def test_a_clean_spec_has_no_diagnostics(client: LanguageClient):
     params = await open_doc(client, DEMO_URI, DEMO)
     assert params.diagnostics == ()
     assert params.version == 1
 
 
+@pytest.mark.asyncio
 async def test_semantic_errors_match_tmpc_check_and_clear_once_fixed(client: LanguageClient):
     broken = DEMO.replace("eventually holding", "eventually carrying").replace(
         "energy > emin", "energy > true")
@@ -190,6 +190,7 @@ async def test_semantic_errors_match_tmpc_check_and_clear_once_fixed(client: Lan
     assert fixed.diagnostics == ()
 
 
+@pytest.mark.asyncio
 async def test_a_syntax_error_is_reported_where_the_parser_stops(client: LanguageClient):
     broken = DEMO.replace("param emin = 10", "param emin = = 10")
     params = await open_doc(client, DEMO_URI, broken)
@@ -202,6 +203,7 @@ async def test_a_syntax_error_is_reported_where_the_parser_stops(client: Languag
     assert cleared.diagnostics == ()
 
 
+@pytest.mark.asyncio
 async def test_every_golden_error_spec_gets_the_diagnostics_tmpc_check_reports(
         client: LanguageClient):
     specs = sorted((ROOT / "tests").glob("*_errors/*.tmp"))
@@ -213,6 +215,7 @@ async def test_every_golden_error_spec_gets_the_diagnostics_tmpc_check_reports(
         assert as_tuples(params.diagnostics) == expected_diagnostics(text, str(spec)), spec.name
 
 
+@pytest.mark.asyncio
 async def test_incremental_changes_are_applied_and_checked(client: LanguageClient):
     await open_doc(client, DEMO_URI, DEMO)
     published = client.protocol.wait_for_notification_async(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)
@@ -226,6 +229,7 @@ async def test_incremental_changes_are_applied_and_checked(client: LanguageClien
         where.start.line, where.start.character + len("hold")))
 
 
+@pytest.mark.asyncio
 async def test_diagnostics_on_save_and_close(client: LanguageClient):
     broken = DEMO.replace("start dock", "start kitchen")
     await open_doc(client, DEMO_URI, broken)
@@ -242,6 +246,7 @@ async def test_diagnostics_on_save_and_close(client: LanguageClient):
     assert closed.diagnostics == ()
 
 
+@pytest.mark.asyncio
 async def test_positions_follow_the_clients_encoding(any_client: LanguageClient):
     """`😀` is 1 code point, 2 UTF-16 units and 4 UTF-8 bytes: a diagnostic after it on the
     same line must land where `tmpc check` puts it, counted in the client's units."""
@@ -264,6 +269,7 @@ async def test_positions_follow_the_clients_encoding(any_client: LanguageClient)
     assert got.message.startswith(expected.message)
 
 
+@pytest.mark.asyncio
 async def test_diagnostics_are_debounced_to_the_last_change(client: LanguageClient):
     """A burst of changes yields one check, of the newest text."""
     await open_doc(client, DEMO_URI, DEMO)
@@ -292,6 +298,7 @@ async def hover_at(client: LanguageClient, text: str, needle: str, nth: int = 0,
         position=position(text, needle, nth, offset)))
 
 
+@pytest.mark.asyncio
 async def test_hover_shows_declaration_and_type(client: LanguageClient):
     await open_doc(client, DEMO_URI, DEMO)
     hover = await hover_at(client, DEMO, "energy >")
@@ -315,6 +322,7 @@ async def test_hover_shows_declaration_and_type(client: LanguageClient):
     assert "Mode = {idle, busy}" in enum.contents.value
 
 
+@pytest.mark.asyncio
 async def test_hover_explains_keywords_and_builtins(client: LanguageClient):
     await open_doc(client, DEMO_URI, DEMO)
     eventually = await hover_at(client, DEMO, "eventually")
@@ -333,6 +341,7 @@ async def definition_at(client: LanguageClient, text: str, needle: str, nth: int
         position=position(text, needle, nth, offset=1)))
 
 
+@pytest.mark.asyncio
 async def test_go_to_definition(client: LanguageClient):
     await open_doc(client, DEMO_URI, DEMO)
     cases = [  # (a use, which occurrence) -> (the declaration's text, the declared name)
@@ -356,6 +365,7 @@ async def test_go_to_definition(client: LanguageClient):
     assert await definition_at(client, DEMO, "distance") == []  # a builtin
 
 
+@pytest.mark.asyncio
 async def test_navigation_works_despite_semantic_errors(client: LanguageClient):
     broken = DEMO.replace("energy > emin", "energy > true")
     params = await open_doc(client, DEMO_URI, broken)
@@ -366,6 +376,7 @@ async def test_navigation_works_despite_semantic_errors(client: LanguageClient):
     assert "var energy: 0..100 = 100" in hover.contents.value
 
 
+@pytest.mark.asyncio
 async def test_while_the_text_does_not_parse_unchanged_names_still_resolve(
         client: LanguageClient):
     await open_doc(client, DEMO_URI, DEMO)
@@ -379,6 +390,7 @@ async def test_while_the_text_does_not_parse_unchanged_names_still_resolve(
     assert "served" in [s.name for s in symbols]
 
 
+@pytest.mark.asyncio
 async def test_references(client: LanguageClient):
     await open_doc(client, DEMO_URI, DEMO)
     refs = await client.text_document_references_async(types.ReferenceParams(
@@ -389,6 +401,7 @@ async def test_references(client: LanguageClient):
         (p.line, p.character) for p in (position(DEMO, "holding", n) for n in range(4)))
 
 
+@pytest.mark.asyncio
 async def test_document_symbols(client: LanguageClient):
     await open_doc(client, DEMO_URI, DEMO)
     symbols = await client.text_document_document_symbol_async(types.DocumentSymbolParams(
@@ -430,6 +443,7 @@ async def complete(client: LanguageClient, uri: str, pos: types.Position) -> dic
     return {item.label: item for item in items}
 
 
+@pytest.mark.asyncio
 async def test_completion_offers_keywords_by_block(client: LanguageClient):
     text = DEMO.replace("  start dock\n", "  start dock\n  \n").replace(
         "goal served", "\ngoal served")
@@ -444,6 +458,7 @@ async def test_completion_offers_keywords_by_block(client: LanguageClient):
     assert top["goal"].kind == types.CompletionItemKind.Keyword
 
 
+@pytest.mark.asyncio
 async def test_completion_offers_names_in_scope(client: LanguageClient):
     text = DEMO.replace("eff at := to;", "eff at := to; ene")
     await open_then_type(client, text)
@@ -458,6 +473,7 @@ async def test_completion_offers_names_in_scope(client: LanguageClient):
     assert "to" not in in_goal  # an action parameter is local to its action
 
 
+@pytest.mark.asyncio
 async def test_completion_after_a_dot_lists_agent_fields(client: LanguageClient):
     text = DEMO.replace("and door.open", "and door.")
     await open_then_type(client, text)
@@ -465,6 +481,7 @@ async def test_completion_after_a_dot_lists_agent_fields(client: LanguageClient)
     assert set(items) == {"open", "col", "row"}
 
 
+@pytest.mark.asyncio
 async def test_completion_inside_an_agent_sees_its_own_variables(client: LanguageClient):
     text = DEMO.replace("eff open := not open", "eff open := not o")
     await open_doc(client, DEMO_URI, text)
@@ -475,6 +492,7 @@ async def test_completion_inside_an_agent_sees_its_own_variables(client: Languag
 # ---------------------------------------------------------------- formatting
 
 
+@pytest.mark.asyncio
 async def test_formatting_is_tmpc_fmt(client: LanguageClient):
     messy = DEMO.replace("param N = 4", "param   N=4").replace("goal served: eventually holding",
                                                            "goal served :eventually   holding")
@@ -490,6 +508,7 @@ async def test_formatting_is_tmpc_fmt(client: LanguageClient):
     assert edits[0].range.end == types.Position(messy.count("\n"), 0)
 
 
+@pytest.mark.asyncio
 async def test_formatting_a_spec_with_a_syntax_error_changes_nothing(client: LanguageClient):
     broken = DEMO.replace("param N = 4", "param N = = 4")
     await open_doc(client, DEMO_URI, broken)
@@ -502,6 +521,7 @@ async def test_formatting_a_spec_with_a_syntax_error_changes_nothing(client: Lan
 # ---------------------------------------------------------------- responsiveness
 
 
+@pytest.mark.asyncio
 async def test_diagnostics_arrive_within_100ms_of_a_change(client: LanguageClient):
     text = KITCHEN.read_text(encoding="utf-8") if KITCHEN.exists() else DEMO
     uri = KITCHEN.as_uri()
@@ -537,6 +557,7 @@ async def kitchen_hover(client: LanguageClient, text: str, needle: str, nth: int
     return hover.contents.value
 
 
+@pytest.mark.asyncio
 async def test_kitchen_diagnostics_point_at_the_mistake_and_clear(client: LanguageClient,
                                                                   kitchen: str):
     assert (await open_doc(client, KITCHEN_URI, kitchen)).diagnostics == ()
@@ -550,6 +571,7 @@ async def test_kitchen_diagnostics_point_at_the_mistake_and_clear(client: Langua
     assert (await change_doc(client, KITCHEN_URI, 3, kitchen)).diagnostics == ()
 
 
+@pytest.mark.asyncio
 async def test_kitchen_hover(client: LanguageClient, kitchen: str):
     await open_doc(client, KITCHEN_URI, kitchen)
     holding = await kitchen_hover(client, kitchen, "holding", nth=kitchen.count("holding") - 1)
@@ -566,6 +588,7 @@ async def test_kitchen_hover(client: LanguageClient, kitchen: str):
     assert "(keyword)" in await kitchen_hover(client, kitchen, "require")
 
 
+@pytest.mark.asyncio
 async def test_kitchen_definition(client: LanguageClient, kitchen: str):
     await open_doc(client, KITCHEN_URI, kitchen)
     for use, nth, decl, name in [
@@ -582,6 +605,7 @@ async def test_kitchen_definition(client: LanguageClient, kitchen: str):
             start, types.Position(start.line, start.character + len(name)))], use
 
 
+@pytest.mark.asyncio
 async def test_kitchen_symbols(client: LanguageClient, kitchen: str):
     await open_doc(client, KITCHEN_URI, kitchen)
     symbols = await client.text_document_document_symbol_async(types.DocumentSymbolParams(
@@ -602,6 +626,7 @@ async def test_kitchen_symbols(client: LanguageClient, kitchen: str):
         assert s.range.end.line >= s.selection_range.end.line
 
 
+@pytest.mark.asyncio
 async def test_kitchen_completion(client: LanguageClient, kitchen: str):
     typing = kitchen.replace("require clear:", "goal other: eventually \nrequire clear:")
     await open_doc(client, KITCHEN_URI, kitchen)
@@ -623,3 +648,64 @@ async def test_kitchen_completion(client: LanguageClient, kitchen: str):
     await change_doc(client, KITCHEN_URI, 4, dotted)
     items = await complete(client, KITCHEN_URI, position(dotted, "chef[0].", offset=8))
     assert set(items) == {"col", "row"}
+
+
+# ---------------------------------------------------------------- the VS Code extension's files
+# (`npm test` in editors/vscode runs the grammar through the real TextMate engine; these
+# checks need no Node and run everywhere.)
+
+VSCODE = ROOT / "editors" / "vscode"
+
+
+def _grammar_rules(node) -> list[dict]:
+    """Every rule of a TextMate grammar, depth first."""
+    rules = []
+    if isinstance(node, dict):
+        if any(k in node for k in ("match", "begin", "include")):
+            rules.append(node)
+        for value in node.values():
+            rules.extend(_grammar_rules(value))
+    elif isinstance(node, list):
+        for value in node:
+            rules.extend(_grammar_rules(value))
+    return rules
+
+
+def test_the_extension_manifest_points_at_files_that_exist():
+    import json
+
+    manifest = json.loads((VSCODE / "package.json").read_text(encoding="utf-8"))
+    (language,) = manifest["contributes"]["languages"]
+    assert language["extensions"] == [".tmp"]
+    config = json.loads((VSCODE / language["configuration"]).read_text(encoding="utf-8"))
+    assert config["comments"] == {"lineComment": "#"}
+    assert ["{", "}"] in config["brackets"] and ["(", ")"] in config["brackets"]
+    (grammar,) = manifest["contributes"]["grammars"]
+    tm = json.loads((VSCODE / grammar["path"]).read_text(encoding="utf-8"))
+    assert tm["scopeName"] == grammar["scopeName"] == "source.tmp"
+    assert (VSCODE / manifest["main"]).is_file()
+
+
+def test_the_textmate_grammar_is_well_formed_and_covers_every_keyword():
+    import json
+    import re
+
+    tm = json.loads((VSCODE / "syntaxes" / "tmp.tmLanguage.json").read_text(encoding="utf-8"))
+    rules = _grammar_rules(tm)
+    for rule in rules:
+        for key in ("match", "begin", "end"):
+            if key in rule:
+                re.compile(rule[key])  # the patterns use only syntax Python shares with Oniguruma
+        if rule.get("include", "").startswith("#"):
+            assert rule["include"][1:] in tm["repository"], rule["include"]
+
+    lark = (ROOT / "grammar" / "tmp.lark").read_text(encoding="utf-8")
+    keywords = sorted(set(re.findall(r'"([a-z]+)"', lark)))
+    assert len(keywords) > 40
+    word_rules = [re.compile(r["match"]) for r in _grammar_rules(tm["repository"]["keyword"])]
+    missing = [k for k in keywords if not any(p.fullmatch(k) for p in word_rules)]
+    assert missing == [], f"keywords the highlighter does not know: {missing}"
+    # ... and hover can explain each of them.
+    from tmpdsl.lsp_index import KEYWORDS
+
+    assert [k for k in keywords if k not in KEYWORDS] == []
