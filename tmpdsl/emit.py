@@ -575,17 +575,24 @@ def _render_tree(tree: pol.Tree, indent: int, ctx: _TreeContext, out: list[CodeL
             out.append(_line(pad, f"return {cond if a else _negate(cond)}",
                              ("test " if a else "test not ") + desc))
         case pol.Branch(test=t, yes=y, no=n):
-            keyword_ = "if"
+            # An if/elif chain; consecutive arms with the same body share one condition.
+            arms: list[tuple[list[tuple[str, str]], pol.Tree]] = []
             while True:
-                cond, desc = _test_code(t, ctx)
-                out.append(_line(pad, f"{keyword_} {cond}:", "test " + desc))
-                _render_tree(y, pad + 4, ctx, out)
-                if isinstance(n, pol.Branch):
-                    keyword_, t, y, n = "elif", n.test, n.yes, n.no
-                    continue
-                out.append(CodeLine(pad, "else:"))
-                _render_tree(n, pad + 4, ctx, out)
-                break
+                test = _test_code(t, ctx)
+                if arms and arms[-1][1] == y:
+                    arms[-1][0].append(test)
+                else:
+                    arms.append(([test], y))
+                if not isinstance(n, pol.Branch):
+                    break
+                t, y, n = n.test, n.yes, n.no
+            for k, (tests, body) in enumerate(arms):
+                cond = " or ".join(c for c, _ in tests)
+                desc = " or ".join(d for _, d in tests)
+                out.append(_line(pad, f"{'if' if k == 0 else 'elif'} {cond}:", "test " + desc))
+                _render_tree(body, pad + 4, ctx, out)
+            out.append(CodeLine(pad, "else:"))
+            _render_tree(n, pad + 4, ctx, out)
         case pol.Switch(components=comps, cases=cases, default=d):
             names = ", ".join(ctx.game.components[c].name for c in comps)
             subject = (f"s[{ctx.const[comps[0]]}]" if len(comps) == 1
