@@ -565,3 +565,105 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
 
 __all__ = ["solve", "ExactResult", "LimitExceeded", "Layout", "Structure", "window_filter",
            "estimate_bytes", "INF"]
+
+
+# ---------------------------------------------------------------- explanations
+
+
+def _fmt_value(v: object) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, tuple):
+        return "(" + ", ".join(str(x) for x in v) + ")"
+    return str(v)
+
+
+def describe_state(game: Game, state: State) -> str:
+    """A state in the spec's names: `at=dock, holding=false, chef[0]=(3, 4)`."""
+    return ", ".join(f"{k}={_fmt_value(v)}" for k, v in game.state_mapping(state).items()
+                     if k != "outline")
+
+
+def _env_answer(game: Game, before: State, after: State) -> str:
+    a, b = game.state_mapping(before), game.state_mapping(after)
+    parts = []
+    for mem in game.members:
+        for key in [mem.name] + [game.components[c].name for c in mem.vars]:
+            if key in b and a.get(key) != b[key]:
+                parts.append(f"{key} -> {_fmt_value(b[key])}")
+            elif key == mem.name and key in b:
+                parts.append(f"{key} stays at {_fmt_value(b[key])}")
+    return ", ".join(parts) if parts else "the environment does nothing"
+
+
+def _broken(game: Game, state: State) -> list[str]:
+    from tmpdsl.game import semantics as sem
+
+    names = []
+    for req in game.requires:
+        try:
+            if not sem.holds(game, req.body, state):
+                names.append(req.name)
+        except sem.EvalError:
+            continue
+    if not names and not sem.is_safe(game, state):
+        names.append("a requirement")
+    return names
+
+
+def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6) -> list[str]:
+    """Why the spec is unrealizable: from `result.losing_initial`, a few rounds of the
+    environment's winning strategy (whatever the robot does, an answer that keeps it outside
+    the winning region or breaks a requirement), in the spec's names. [] if realizable."""
+    from tmpdsl.game import semantics as sem
+
+    state = result.losing_initial
+    if state is None:
+        return []
+    lines = [f"from the initial state {describe_state(game, state)} the environment can prevent "
+             f"'{game.goal_name}' whatever the robot does:"]
+    visited: set[State] = set()
+    for rnd in range(1, rounds + 1):
+        broken = _broken(game, state)
+        if broken:
+            lines.append(f"  round {rnd}: {describe_state(game, state)} breaks "
+                         + ", ".join(f"'{n}'" for n in broken))
+            return lines
+        moves = sem.enabled_moves(game, state)
+        if not moves:
+            lines.append(f"  round {rnd}: in {describe_state(game, state)} no robot action is "
+                         f"enabled and '{game.goal_name}' does not hold")
+            return lines
+        lines.append(f"  round {rnd}: in {describe_state(game, state)}")
+        answers: list[tuple[int, State, bool, bool]] = []
+        for mi in moves:
+            succ = sem.successors(game, state, mi)
+            losing = [t for t in succ if result.rank(t) is None]
+            if not losing:  # cannot happen outside W; kept as a guard for the reader
+                continue
+            unsafe = [t for t in losing if not sem.is_safe(game, t)]
+            answers.append((mi, (unsafe or losing)[0], bool(unsafe), len(losing) == len(succ)))
+        for mi, t, unsafe, always in answers[:max_moves]:
+            label = game.robot_moves[mi].label
+            env = "whatever the environment does" if always and not unsafe else _env_answer(game, state, t)
+            tail = (" and " + ", ".join(f"'{n}'" for n in _broken(game, t)) + " is broken"
+                    if unsafe else f"; from {describe_state(game, t)} the robot still cannot win")
+            lines.append(f"    if the robot does {label}: {env}{tail}")
+        if len(answers) > max_moves:
+            lines.append(f"    (and likewise for the other {len(answers) - max_moves} robot actions)")
+        survive = [(mi, t) for mi, t, unsafe, _ in answers if not unsafe]
+        if not survive:
+            lines.append("  every robot action is answered by a violation")
+            return lines
+        visited.add(state)
+        fresh = [(mi, t) for mi, t in survive if t not in visited]
+        if not fresh:
+            lines.append("  the environment can repeat these answers forever")
+            return lines
+        mi, state = fresh[0]
+        lines.append(f"  the play goes on after {game.robot_moves[mi].label}")
+    lines.append(f"  ... and so on: the environment keeps the robot from '{game.goal_name}' forever")
+    return lines
+
+
+__all__ += ["explain", "describe_state"]
