@@ -25,6 +25,7 @@ from tmpdsl.motion.urdf import RobotModel
 # A 2-D obstacle's extent in z (metres): taller than any robot, centred well above the floor.
 TALL_Z0 = -10.0
 TALL_Z1 = 100.0
+TOUCH = 1e-9  # metres of overlap still counted as touching (floating-point slack)
 WALL = 1.0  # thickness of the walls that stand for the workspace bounds
 _EYE = np.eye(3)
 
@@ -151,8 +152,9 @@ class DiscChecker:
     """Exact validity of a disc of radius `radius` and of its straight motions.
 
     A pose is valid when the disc lies inside the bounds and at distance >= radius from
-    every obstacle (touching is allowed, overlapping is not); a straight motion is valid
-    when the disc swept along it is.
+    every obstacle (touching is allowed, overlapping is not, with `TOUCH` = 1 nm of slack
+    for rounding: 5.7 - 5.4 < 0.3 in floating point); a straight motion is valid when the
+    disc swept along it is.
     """
 
     def __init__(self, workspace: model.Workspace, radius: float):
@@ -164,13 +166,13 @@ class DiscChecker:
 
     def _inside(self, x: float, y: float) -> bool:
         i = self.inner
-        return i.x0 <= x <= i.x1 and i.y0 <= y <= i.y1
+        return (i.x0 - TOUCH <= x <= i.x1 + TOUCH) and (i.y0 - TOUCH <= y <= i.y1 + TOUCH)
 
     def blocker(self, x: float, y: float) -> str | None:
         """The name of what the disc at (x, y) hits (`bounds` for the walls), or None."""
         if not self._inside(x, y):
             return "bounds"
-        r = self.radius
+        r = self.radius - TOUCH
         for name, rect in zip(self.names, self.rects):
             if point_rect_distance(x, y, rect) < r:
                 return name
@@ -183,7 +185,7 @@ class DiscChecker:
         """What the disc hits moving straight from a to b, or None."""
         if not (self._inside(ax, ay) and self._inside(bx, by)):
             return "bounds"  # the inner rectangle is convex: both ends inside is enough
-        r = self.radius
+        r = self.radius - TOUCH
         for name, rect in zip(self.names, self.rects):
             # Cheap rejection: the segment's bounding box is farther than r from the rect.
             if (min(ax, bx) - r >= rect.x1 or max(ax, bx) + r <= rect.x0
