@@ -135,6 +135,12 @@ def check_place_geometry(state: CheckState, place: model.Place, decl: ast.PlaceD
             return
     if isinstance(state.body, model.DiscBody):
         r = state.body.radius
+        if not (b.contains(place.x - r, place.y - r, EPS) and b.contains(place.x + r, place.y + r,
+                                                                          EPS)):
+            state.diags.error(errors.OUT_OF_BOUNDS,
+                              f"place '{place.name}' at {where}: the robot's disc (radius "
+                              f"{fmt(r)}) does not fit inside the bounds", span)
+            return
         for obs in state.obstacles.values():
             dx = max(obs.rect.x0 - place.x, 0.0, place.x - obs.rect.x1)
             dy = max(obs.rect.y0 - place.y, 0.0, place.y - obs.rect.y1)
