@@ -1,0 +1,800 @@
+"""The symbolic form of a `Game` (Game -> Z3 terms and exact numpy tables of its atoms).
+
+Two evaluators of the game's grounded expressions live here, both following the reference
+semantics (`tmpdsl.game.semantics`) rule for rule:
+
+- `NpEval` evaluates an expression with some components given as numpy index grids, so an
+  atom is *tabulated* over the few components it reads (e.g. `distance(pr2, chef[0]) >= 1`
+  with the robot at place q, over chef[0]'s N x N cells) in one vectorised pass. The CEGIS
+  generalizer and the relaxed ranking use it directly.
+- `Encoder` turns expressions into Z3 terms over `StateVars` (the robot's place one-hot,
+  other components bounded Ints or Bools). Everything that reads the robot's place is split
+  by place (`at_q and E[at := q]`), so geometry becomes constants; an atom that then reads
+  a single agent member (or any small set of components) is tabulated with `NpEval` and
+  encoded as a union of per-row column intervals. Remaining arithmetic is linear over Ints
+  (a real constant added to an Int, such as `energy - length(to)`, is folded exactly with the
+  semantics' EPS rule), so no nonlinear or real arithmetic reaches the solver.
+
+Unsupported shapes (a product of two variables, a distance between two agents on a huge
+grid) raise `Unsupported`, which the engines report instead of guessing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+import z3
+
+from tmpdsl import model
+from tmpdsl.game.game import AgentMember, Game, State
+from tmpdsl.game.semantics import EPS
+
+TABLE_CAP = 400_000  # largest product of component sizes an atom may be tabulated over
+
+
+class Unsupported(Exception):
+    """A construct the symbolic encoding cannot express exactly."""
+
+
+def member_name(agent: str, index: int | None) -> str:
+    return agent if index is None else f"{agent}[{index}]"
+
+
+# ---------------------------------------------------------------- supports
+
+
+class Supports:
+    """Which components an expression reads (geometry included: `distance(pr2, x)` reads
+    `at`, an agent's position reads its cell)."""
+
+    def __init__(self, game: Game):
+        self.game = game
+        self.ci = game.component_index
+        self._cache: dict[int, tuple[object, frozenset[int]]] = {}
+
+    def __call__(self, expr: object) -> frozenset[int]:
+        hit = self._cache.get(id(expr))
+        if hit is not None and hit[0] is expr:
+            return hit[1]
+        out = frozenset(self._walk(expr))
+        self._cache[id(expr)] = (expr, out)
+        return out
+
+    def _pos(self, pos: object) -> set[int]:
+        g = self.game
+        if isinstance(pos, model.RobotPos):
+            return {g.at}
+        if isinstance(pos, model.AgentPos):
+            name = member_name(pos.agent, pos.index)
+            return {self.ci[f"{name}.col"], self.ci[f"{name}.row"]}
+        if isinstance(pos, model.PlacePos):
+            return set(self(pos.place))
+        return set()
+
+    def _walk(self, e: object) -> set[int]:
+        g = self.game
+        match e:
+            case model.Const() | model.PlaceLit():
+                return set()
+            case model.At():
+                return {g.at}
+            case model.RobotVar(name=n):
+                return {self.ci[n]}
+            case model.AgentVar(agent=a, index=i, name=n):
+                return {self.ci[f"{member_name(a, i)}.{n}"]}
+            case model.AgentCell(agent=a, index=i, axis=ax):
+                return {self.ci[f"{member_name(a, i)}.{ax}"]}
+            case model.Not(operand=x) | model.Neg(operand=x) | model.Ceil(operand=x):
+                return set(self(x))
+            case model.BoolOp(left=l, right=r) | model.Compare(left=l, right=r) | model.Arith(left=l, right=r):
+                return set(self(l)) | set(self(r))
+            case model.InRegion(subject=s):
+                return self._pos(s)
+            case model.Distance(a=a, b=b):
+                return self._pos(a) | self._pos(b)
+            case model.Adjacent(place=p) | model.Length(place=p):
+                return {g.at} | set(self(p))
+        raise Unsupported(f"cannot analyse {type(e).__name__}")
+
+
+# ---------------------------------------------------------------- numpy evaluation
+
+
+def _is_float(v: object) -> bool:
+    if isinstance(v, float):
+        return True
+    return isinstance(v, np.ndarray) and v.dtype.kind == "f"
+
+
+def np_compare(op: str, a: object, b: object) -> object:
+    """`semantics.compare`, elementwise."""
+    if _is_float(a) or _is_float(b):
+        fa = np.asarray(a, dtype=float)
+        fb = np.asarray(b, dtype=float)
+        if op == "==":
+            return np.abs(fa - fb) <= EPS
+        if op == "!=":
+            return np.abs(fa - fb) > EPS
+        if op == "<":
+            return fa < fb - EPS
+        if op == "<=":
+            return fa <= fb + EPS
+        if op == ">":
+            return fa > fb + EPS
+        return fa >= fb - EPS
+    a = np.asarray(a)
+    b = np.asarray(b)
+    return {"==": np.equal, "!=": np.not_equal, "<": np.less, "<=": np.less_equal,
+            ">": np.greater, ">=": np.greater_equal}[op](a, b)
+
+
+class NpEval:
+    """Vectorised `semantics.eval_expr`: `vals[c]` is component c's value index, an int or an
+    integer numpy array (all arrays broadcast together). `at` must be an int."""
+
+    def __init__(self, game: Game):
+        self.game = game
+        geo = game.geometry
+        n = len(geo.place_names)
+        self.place_index = {name: i for i, name in enumerate(geo.place_names)}
+        self.adj = np.zeros((n, n), dtype=bool)
+        for a, b in geo.adjacency:
+            self.adj[a, b] = True
+        self.length = np.full((n, n), math.inf)
+        for (a, b), length in geo.edge_length.items():
+            self.length[a, b] = length
+        self.labels: list[np.ndarray] = []
+        for comp in game.components:
+            if comp.labels and isinstance(comp.labels[0], str):
+                arr = np.empty(len(comp.labels), dtype=object)
+                arr[:] = list(comp.labels)
+            else:
+                arr = np.array(comp.labels)
+            self.labels.append(arr)
+        self.ci = game.component_index
+
+    def value(self, comp: int, vals: Sequence[object]) -> object:
+        v = self.labels[comp][vals[comp]]
+        if isinstance(v, np.generic):
+            return v.item()
+        return v
+
+    def _place_of(self, name: object) -> object:
+        if isinstance(name, np.ndarray):
+            return np.vectorize(self.place_index.__getitem__, otypes=[int])(name)
+        return self.place_index[str(name)]
+
+    def _rect(self, pos: object, vals: Sequence[object]) -> tuple[object, object, object, object]:
+        geo = self.game.geometry
+        if isinstance(pos, model.RobotPos):
+            x, y = geo.place_xy[vals[self.game.at]]  # type: ignore[index]
+            return (x, y, x, y)
+        if isinstance(pos, model.AgentPos):
+            name = member_name(pos.agent, pos.index)
+            if name not in geo.member_region:
+                raise Unsupported(f"{name} has no position")
+            region = geo.member_region[name]
+            rect = geo.regions[region]
+            cols, rows = geo.region_cells[region]
+            col = np.asarray(self.value(self.ci[f"{name}.col"], vals))
+            row = np.asarray(self.value(self.ci[f"{name}.row"], vals))
+            x = rect.x0 + (col + 0.5) * rect.width / cols
+            y = rect.y0 + (row + 0.5) * rect.height / rows
+            return (x, y, x, y)
+        if isinstance(pos, model.PlacePos):
+            idx = self._place_of(self.eval(pos.place, vals))
+            xy = np.array(geo.place_xy, dtype=float)
+            x, y = xy[idx, 0], xy[idx, 1]
+            return (x, y, x, y)
+        if isinstance(pos, model.RegionArea):
+            r = geo.regions[pos.name]
+            return (r.x0, r.y0, r.x1, r.y1)
+        raise Unsupported(f"position {pos!r}")
+
+    def eval(self, e: object, vals: Sequence[object]) -> object:
+        g = self.game
+        match e:
+            case model.Const(value=v):
+                return v
+            case model.PlaceLit(name=n):
+                return n
+            case model.At():
+                return g.geometry.place_names[vals[g.at]]  # type: ignore[index]
+            case model.RobotVar(name=n):
+                return self.value(self.ci[n], vals)
+            case model.AgentVar(agent=a, index=i, name=n):
+                return self.value(self.ci[f"{member_name(a, i)}.{n}"], vals)
+            case model.AgentCell(agent=a, index=i, axis=ax):
+                return self.value(self.ci[f"{member_name(a, i)}.{ax}"], vals)
+            case model.Not(operand=x):
+                return np.logical_not(self.eval(x, vals))
+            case model.BoolOp(op=op, left=l, right=r):
+                a = self.eval(l, vals)
+                b = self.eval(r, vals)
+                if op == "and":
+                    return np.logical_and(a, b)
+                if op == "or":
+                    return np.logical_or(a, b)
+                return np.logical_or(np.logical_not(a), b)
+            case model.Compare(op=op, left=l, right=r):
+                return np_compare(op, self.eval(l, vals), self.eval(r, vals))
+            case model.Arith(op=op, left=l, right=r):
+                a = self.eval(l, vals)
+                b = self.eval(r, vals)
+                if op == "+":
+                    return np.add(a, b)
+                if op == "-":
+                    return np.subtract(a, b)
+                if op == "*":
+                    return np.multiply(a, b)
+                return np.true_divide(a, b)
+            case model.Neg(operand=x):
+                return np.negative(self.eval(x, vals))
+            case model.Ceil(operand=x):
+                v = self.eval(x, vals)
+                if _is_float(v):
+                    fv = np.asarray(v, dtype=float)
+                    with np.errstate(invalid="ignore"):
+                        out = np.where(np.isinf(fv), fv, np.ceil(fv - EPS))
+                    return out if isinstance(v, np.ndarray) else float(out)
+                return v
+            case model.InRegion(subject=s, region=reg):
+                x0, y0, _, _ = self._rect(s, vals)
+                rect = g.geometry.regions[reg]
+                eps = 1e-9
+                return np.logical_and(
+                    np.logical_and(rect.x0 - eps <= np.asarray(x0), np.asarray(x0) <= rect.x1 + eps),
+                    np.logical_and(rect.y0 - eps <= np.asarray(y0), np.asarray(y0) <= rect.y1 + eps))
+            case model.Distance(a=pa, b=pb):
+                a = self._rect(pa, vals)
+                b = self._rect(pb, vals)
+                dx = np.maximum(np.maximum(np.subtract(b[0], a[2]), np.subtract(a[0], b[2])), 0.0)
+                dy = np.maximum(np.maximum(np.subtract(b[1], a[3]), np.subtract(a[1], b[3])), 0.0)
+                d = np.hypot(dx, dy)
+                return d if isinstance(d, np.ndarray) and d.ndim else float(d)
+            case model.Adjacent(place=p):
+                target = self._place_of(self.eval(p, vals))
+                out = self.adj[vals[g.at], target]
+                return out if isinstance(out, np.ndarray) and out.ndim else bool(out)
+            case model.Length(place=p):
+                target = self._place_of(self.eval(p, vals))
+                here = vals[g.at]
+                out = np.where(np.equal(here, target), 0.0, self.length[here, target])
+                return out if out.ndim else float(out)
+        raise Unsupported(f"cannot evaluate {type(e).__name__}")
+
+    def value_index(self, comp: int, value: object) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorised `semantics._value_index`: (index, valid) arrays."""
+        labels = self.game.components[comp].labels
+        v = np.asarray(value)
+        if isinstance(labels[0], bool):
+            if v.dtype != bool:
+                return np.zeros(v.shape, dtype=int), np.zeros(v.shape, dtype=bool)
+            return v.astype(int), np.ones(v.shape, dtype=bool)
+        if isinstance(labels[0], str):
+            index = {lab: i for i, lab in enumerate(labels)}
+            flat = [index.get(x, -1) for x in v.reshape(-1)]
+            idx = np.array(flat, dtype=int).reshape(v.shape)
+            return np.maximum(idx, 0), idx >= 0
+        if v.dtype == bool:
+            return np.zeros(v.shape, dtype=int), np.zeros(v.shape, dtype=bool)
+        lo, hi = labels[0], labels[-1]
+        if v.dtype.kind == "f":
+            with np.errstate(invalid="ignore"):
+                ok = np.isfinite(v) & (np.floor(v) == v)
+            iv = np.where(ok, v, lo).astype(np.int64)
+        else:
+            ok = np.ones(v.shape, dtype=bool)
+            iv = v.astype(np.int64)
+        ok = ok & (iv >= lo) & (iv <= hi)
+        return np.where(ok, iv - lo, 0), ok
+
+
+# ---------------------------------------------------------------- members' local spaces
+
+
+def member_components(member: AgentMember) -> tuple[int, ...]:
+    """The components of one member, in the axis order of its local tables:
+    variables first, then row, then column (so a table row is a column interval)."""
+    comps = list(member.vars)
+    if member.col is not None and member.row is not None:
+        comps += [member.row, member.col]
+    return tuple(comps)
+
+
+def grids(game: Game, comps: Sequence[int]) -> list[np.ndarray]:
+    shape = tuple(game.components[c].size for c in comps)
+    return list(np.indices(shape)) if comps else []
+
+
+def tabulate(ev: NpEval, expr: model.Expr, base: Sequence[int], comps: Sequence[int]) -> np.ndarray:
+    """The truth table of `expr` over `comps` (axes in that order), other components as in
+    `base`."""
+    vals: list[object] = list(base)
+    shape = tuple(ev.game.components[c].size for c in comps)
+    for c, gr in zip(comps, grids(ev.game, comps)):
+        vals[c] = gr
+    out = np.asarray(ev.eval(expr, vals), dtype=bool)
+    return np.broadcast_to(out, shape).copy()
+
+
+# ---------------------------------------------------------------- Z3 state variables
+
+
+def _intervals(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs of True in a 1-D bool array, as (first, last) index pairs."""
+    out = []
+    start = None
+    for i, v in enumerate(mask.tolist()):
+        if v and start is None:
+            start = i
+        elif not v and start is not None:
+            out.append((start, i - 1))
+            start = None
+    if start is not None:
+        out.append((start, len(mask) - 1))
+    return out
+
+
+@dataclass
+class Lin:
+    """An integer Z3 term plus a real constant (`energy - length(to)` with the place fixed)."""
+
+    term: z3.ArithRef
+    const: float
+
+
+@dataclass
+class EnumRef:
+    comp: int
+    term: z3.ArithRef  # the value index
+
+
+class StateVars:
+    """One copy of the state: `at` one-hot, Bools for boolean components, bounded Ints
+    (spec-level values for integer ranges and cells, indices for enums and the outline)."""
+
+    def __init__(self, game: Game, tag: str):
+        self.game = game
+        self.tag = tag
+        self.at = [z3.Bool(f"{tag}.at.{n}") for n in game.geometry.place_names]
+        self.var: dict[int, z3.ExprRef] = {}
+        self.kind: dict[int, str] = {}
+        for i, comp in enumerate(game.components):
+            if i == game.at:
+                continue
+            labels = comp.labels
+            if labels and isinstance(labels[0], bool):
+                self.var[i] = z3.Bool(f"{tag}.{comp.name}")
+                self.kind[i] = "bool"
+            elif labels and isinstance(labels[0], int):
+                self.var[i] = z3.Int(f"{tag}.{comp.name}")
+                self.kind[i] = "int"
+            else:
+                self.var[i] = z3.Int(f"{tag}.{comp.name}")
+                self.kind[i] = "enum"
+        self._lits: dict[tuple[int, int], z3.BoolRef] = {}
+
+    def domain(self) -> list[z3.BoolRef]:
+        out: list[z3.BoolRef] = [z3.PbEq([(a, 1) for a in self.at], 1)]
+        for i, kind in self.kind.items():
+            if kind == "bool":
+                continue
+            lo, hi = self.value_bounds(i)
+            out.append(z3.And(self.var[i] >= lo, self.var[i] <= hi))
+        return out
+
+    def value_bounds(self, comp: int) -> tuple[int, int]:
+        labels = self.game.components[comp].labels
+        if self.kind[comp] == "int":
+            return int(labels[0]), int(labels[-1])  # type: ignore[call-overload]
+        return 0, len(labels) - 1
+
+    def value_of(self, comp: int, idx: int) -> int:
+        """The Z3-level value of index idx."""
+        if self.kind[comp] == "int":
+            return int(self.game.components[comp].labels[idx])  # type: ignore[call-overload]
+        return idx
+
+    def lit(self, comp: int, idx: int) -> z3.BoolRef:
+        """`state[comp] == idx` as a Boolean."""
+        if comp == self.game.at:
+            return self.at[idx]
+        key = (comp, idx)
+        hit = self._lits.get(key)
+        if hit is None:
+            v = self.var[comp]
+            if self.kind[comp] == "bool":
+                hit = v if idx == 1 else z3.Not(v)  # type: ignore[assignment]
+            else:
+                hit = v == self.value_of(comp, idx)  # type: ignore[assignment]
+            self._lits[key] = hit  # type: ignore[assignment]
+        return hit  # type: ignore[return-value]
+
+    def in_values(self, comp: int, idxs: Iterable[int]) -> z3.BoolRef | bool:
+        """`state[comp]` is one of the indices `idxs` (as intervals of values)."""
+        size = self.game.components[comp].size
+        mask = np.zeros(size, dtype=bool)
+        mask[list(idxs)] = True
+        if mask.all():
+            return True
+        if not mask.any():
+            return False
+        if comp == self.game.at:
+            return z3.Or([self.at[i] for i in np.flatnonzero(mask)])
+        if self.kind[comp] == "bool":
+            return self.lit(comp, int(np.flatnonzero(mask)[0]))
+        v = self.var[comp]
+        terms = []
+        for a, b in _intervals(mask):
+            lo, hi = self.value_of(comp, a), self.value_of(comp, b)
+            terms.append(v == lo if lo == hi else z3.And(v >= lo, v <= hi))
+        return z3.Or(terms) if len(terms) > 1 else terms[0]
+
+    def equals(self, state: State, comps: Iterable[int]) -> list[z3.BoolRef]:
+        return [self.lit(c, state[c]) for c in comps]
+
+    def decode(self, m: z3.ModelRef) -> State:
+        out = []
+        for i, comp in enumerate(self.game.components):
+            if i == self.game.at:
+                hits = [k for k, a in enumerate(self.at) if z3.is_true(m.eval(a, model_completion=True))]
+                out.append(hits[0] if hits else 0)
+            elif self.kind[i] == "bool":
+                out.append(1 if z3.is_true(m.eval(self.var[i], model_completion=True)) else 0)
+            else:
+                val = m.eval(self.var[i], model_completion=True).as_long()  # type: ignore[attr-defined]
+                if self.kind[i] == "int":
+                    out.append(comp.index_of[val])
+                else:
+                    out.append(val)
+        return tuple(out)
+
+
+# ---------------------------------------------------------------- the encoder
+
+
+def _bool(x: object) -> z3.BoolRef:
+    if isinstance(x, (bool, np.bool_)):
+        return z3.BoolVal(bool(x))
+    return x  # type: ignore[return-value]
+
+
+def And(items: Sequence[object]) -> object:
+    out = []
+    for x in items:
+        if isinstance(x, (bool, np.bool_)):
+            if not x:
+                return False
+            continue
+        out.append(x)
+    if not out:
+        return True
+    return out[0] if len(out) == 1 else z3.And(out)
+
+
+def Or(items: Sequence[object]) -> object:
+    out = []
+    for x in items:
+        if isinstance(x, (bool, np.bool_)):
+            if x:
+                return True
+            continue
+        out.append(x)
+    if not out:
+        return False
+    return out[0] if len(out) == 1 else z3.Or(out)
+
+
+def Not(x: object) -> object:
+    if isinstance(x, (bool, np.bool_)):
+        return not x
+    return z3.Not(x)  # type: ignore[arg-type]
+
+
+class Encoder:
+    """Z3 terms for a game's expressions over `StateVars`, place-split and tabulated.
+
+    Tables become fresh Boolean literals defined once in `solver` (`d == formula`) and reused
+    wherever the same table appears again on the same state copy."""
+
+    def __init__(self, game: Game, solver: z3.Solver):
+        self.game = game
+        self.solver = solver
+        self.ev = NpEval(game)
+        self.support = Supports(game)
+        self.robot_comps = tuple(i for i, c in enumerate(game.components) if c.owner != "agent")
+        self._tables: dict[tuple[object, ...], object] = {}
+        self.table_count = 0
+        self.member_of: dict[int, int] = {}
+        for k, mem in enumerate(game.members):
+            for c in member_components(mem):
+                self.member_of[c] = k
+
+    # -- tables
+
+    def table(self, sv: StateVars, comps: Sequence[int], arr: np.ndarray) -> object:
+        """`arr[state[comps]]` as a formula over sv (a cached, defined literal)."""
+        arr = np.asarray(arr, dtype=bool)
+        if arr.all():
+            return True
+        if not arr.any():
+            return False
+        key = (sv.tag, tuple(comps), arr.shape, arr.tobytes())
+        hit = self._tables.get(key)
+        if hit is not None:
+            return hit
+        negate = arr.sum() * 2 > arr.size
+        body = self._table(sv, list(comps), ~arr if negate else arr)
+        if negate:
+            body = Not(body)
+        if isinstance(body, (bool, np.bool_)):
+            out: object = bool(body)
+        else:
+            lit = z3.Bool(f"{sv.tag}.tab{self.table_count}")
+            self.table_count += 1
+            self.solver.add(lit == body)
+            out = lit
+        self._tables[key] = out
+        return out
+
+    def _table(self, sv: StateVars, comps: list[int], arr: np.ndarray) -> object:
+        if arr.all():
+            return True
+        if not arr.any():
+            return False
+        if len(comps) == 1:
+            return sv.in_values(comps[0], np.flatnonzero(arr).tolist())
+        groups: dict[bytes, tuple[np.ndarray, list[int]]] = {}
+        for v in range(arr.shape[0]):
+            sl = arr[v]
+            if not sl.any():
+                continue
+            key = sl.tobytes()
+            if key in groups:
+                groups[key][1].append(v)
+            else:
+                groups[key] = (sl, [v])
+        terms = []
+        for sl, vs in groups.values():
+            cond = sv.in_values(comps[0], vs)
+            sub = self._table(sv, comps[1:], sl)
+            terms.append(And([cond, sub]))
+        return Or(terms)
+
+    # -- expressions
+
+    def bool_expr(self, e: model.Expr, sv: StateVars, place: int | None, places: Sequence[int]) -> object:
+        """A Boolean expression; when it reads `at` and `place` is None it is split over
+        `places` (the robot's place is outside `places` in no state this is used on)."""
+        sup = self.support(e)
+        if place is None and self.game.at in sup:
+            return Or([And([sv.at[q], self.bool_expr(e, sv, q, places)]) for q in places])
+        return self._bool(e, sv, place)
+
+    def num_expr(self, e: model.Expr, sv: StateVars, place: int | None, places: Sequence[int],
+                 default: object = 0) -> object:
+        """A numeric/Boolean value; split over `places` into an if-chain when it reads `at`."""
+        sup = self.support(e)
+        if place is None and self.game.at in sup:
+            out: object = default
+            for q in reversed(list(places)):
+                v = self._val(e, sv, q)
+                out = z3.If(sv.at[q], self._z3(v), self._z3(out))
+            return out
+        return self._val(e, sv, place)
+
+    def _z3(self, v: object) -> z3.ExprRef:
+        if isinstance(v, (bool, np.bool_)):
+            return z3.BoolVal(bool(v))
+        if isinstance(v, (int, np.integer)):
+            return z3.IntVal(int(v))
+        if isinstance(v, Lin):
+            if float(v.const).is_integer():
+                return v.term + int(v.const)
+            raise Unsupported("a non-integral real value where a state value is expected")
+        if isinstance(v, EnumRef):
+            return v.term
+        if isinstance(v, z3.ExprRef):
+            return v
+        raise Unsupported(f"value {v!r} in an if-chain")
+
+    def _base(self, place: int | None) -> list[int]:
+        base = [0] * len(self.game.components)
+        if place is not None:
+            base[self.game.at] = place
+        return base
+
+    def _bool(self, e: model.Expr, sv: StateVars, place: int | None) -> object:
+        sup = self.support(e) - {self.game.at}
+        if self.game.at in self.support(e) and place is None:
+            raise Unsupported("place-dependent expression without a place")
+        if not sup:
+            return bool(self.ev.eval(e, self._base(place)))
+        match e:
+            case model.Not(operand=x):
+                return Not(self._bool(x, sv, place))
+            case model.BoolOp(op=op, left=l, right=r):
+                a = self._bool(l, sv, place)
+                b = self._bool(r, sv, place)
+                if op == "and":
+                    return And([a, b])
+                if op == "or":
+                    return Or([a, b])
+                return Or([Not(a), b])
+            case model.RobotVar() | model.AgentVar():
+                v = self._val(e, sv, place)
+                if isinstance(v, z3.BoolRef):
+                    return v
+        # An atom: tabulate it over its components when they belong to one member or
+        # when geometry is involved; otherwise encode its arithmetic.
+        comps = sorted(sup)
+        members = {self.member_of.get(c, -1) for c in comps}
+        geometric = self._geometric(e)
+        if (len(members) == 1 and -1 not in members) or geometric:
+            size = math.prod(self.game.components[c].size for c in comps)
+            if size > TABLE_CAP:
+                raise Unsupported(f"an atom over {size} value combinations")
+            comps = self._axis_order(comps)
+            arr = tabulate(self.ev, e, self._base(place), comps)
+            return self.table(sv, comps, arr)
+        if isinstance(e, model.Compare):
+            return self._compare(e.op, self._val(e.left, sv, place), self._val(e.right, sv, place))
+        raise Unsupported(f"cannot encode {type(e).__name__}")
+
+    def _axis_order(self, comps: list[int]) -> list[int]:
+        """Robot components first, then each member's in its local order (vars, row, col)."""
+        out = [c for c in comps if c not in self.member_of]
+        for mem in self.game.members:
+            out += [c for c in member_components(mem) if c in comps]
+        return out
+
+    def _geometric(self, e: object) -> bool:
+        match e:
+            case model.Distance() | model.InRegion() | model.Length() | model.Adjacent():
+                return True
+            case model.Not(operand=x) | model.Neg(operand=x) | model.Ceil(operand=x):
+                return self._geometric(x)
+            case model.BoolOp(left=l, right=r) | model.Compare(left=l, right=r) | model.Arith(left=l, right=r):
+                return self._geometric(l) or self._geometric(r)
+        return False
+
+    def _val(self, e: model.Expr, sv: StateVars, place: int | None) -> object:
+        """Python constant, Z3 Bool, Z3 Int, Lin or EnumRef."""
+        sup = self.support(e) - {self.game.at}
+        if not sup:
+            v = self.ev.eval(e, self._base(place))
+            if isinstance(v, np.generic):
+                v = v.item()
+            return v
+        ci = self.game.component_index
+        match e:
+            case model.RobotVar(name=n):
+                return self._var(ci[n], sv)
+            case model.AgentVar(agent=a, index=i, name=n):
+                return self._var(ci[f"{member_name(a, i)}.{n}"], sv)
+            case model.AgentCell(agent=a, index=i, axis=ax):
+                return self._var(ci[f"{member_name(a, i)}.{ax}"], sv)
+            case model.Arith(op=op, left=l, right=r):
+                return self._arith(op, self._val(l, sv, place), self._val(r, sv, place))
+            case model.Neg(operand=x):
+                return self._arith("-", 0, self._val(x, sv, place))
+            case model.Ceil(operand=x):
+                v = self._val(x, sv, place)
+                if isinstance(v, Lin):
+                    if math.isinf(v.const):
+                        raise Unsupported("an infinite value added to a variable")
+                    return v.term + math.ceil(v.const - EPS)
+                return v
+            case model.Not() | model.BoolOp() | model.Compare() | model.InRegion():
+                return self._bool(e, sv, place)
+        raise Unsupported(f"cannot encode the value of {type(e).__name__} symbolically")
+
+    def _var(self, comp: int, sv: StateVars) -> object:
+        kind = sv.kind[comp]
+        if kind == "enum":
+            return EnumRef(comp, sv.var[comp])  # type: ignore[arg-type]
+        return sv.var[comp]
+
+    @staticmethod
+    def _lin(v: object) -> Lin | None:
+        if isinstance(v, Lin):
+            return v
+        if isinstance(v, z3.ArithRef):
+            return Lin(v, 0)  # type: ignore[arg-type]
+        return None
+
+    @staticmethod
+    def _mk(term: z3.ArithRef, const: object) -> object:
+        if isinstance(const, float):
+            return Lin(term, const)
+        return term + const if const else term  # type: ignore[operator]
+
+    def _arith(self, op: str, a: object, b: object) -> object:
+        def is_num(x: object) -> bool:
+            return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+        la, lb = self._lin(a), self._lin(b)
+        if op in "+-":
+            sign = 1 if op == "+" else -1
+            if la is not None and lb is not None:
+                return self._mk(la.term + sign * lb.term, la.const + sign * lb.const)
+            if la is not None and is_num(b):
+                return self._mk(la.term, la.const + sign * b)  # type: ignore[operator]
+            if lb is not None and is_num(a):
+                return self._mk(sign * lb.term, a + sign * lb.const)  # type: ignore[operator]
+        if op == "*":
+            if la is not None and isinstance(b, int) and not isinstance(b, bool):
+                return self._mk(la.term * b, la.const * b)
+            if lb is not None and isinstance(a, int) and not isinstance(a, bool):
+                return self._mk(lb.term * a, lb.const * a)
+        raise Unsupported(f"nonlinear or real arithmetic `{op}` on state variables")
+
+    def _compare(self, op: str, a: object, b: object) -> object:
+        if isinstance(a, EnumRef) or isinstance(b, EnumRef):
+            if isinstance(a, EnumRef) and isinstance(b, EnumRef):
+                eq = a.term == b.term
+            else:
+                ref, const = (a, b) if isinstance(a, EnumRef) else (b, a)
+                labels = self.game.components[ref.comp].labels  # type: ignore[union-attr]
+                eq = ref.term == labels.index(const) if const in labels else z3.BoolVal(False)  # type: ignore[union-attr]
+            if op == "==":
+                return eq
+            if op == "!=":
+                return z3.Not(eq)
+            raise Unsupported("ordering comparison of enum values")
+        if isinstance(a, (z3.BoolRef, bool)) and isinstance(b, (z3.BoolRef, bool)):
+            if op == "==":
+                return _bool(a) == _bool(b)
+            if op == "!=":
+                return _bool(a) != _bool(b)
+            raise Unsupported("ordering comparison of Booleans")
+        la, lb = self._lin(a), self._lin(b)
+        if la is None and lb is None:
+            raise Unsupported("comparison of non-numeric values")
+        # t op k with t an integer term and k a real constant, under the EPS rule for reals.
+        if la is not None and lb is not None:
+            t = la.term - lb.term
+            k = lb.const - la.const
+            real = isinstance(la.const, float) or isinstance(lb.const, float)
+        elif la is not None:
+            t, k = la.term, (b - la.const)  # type: ignore[operator]
+            real = isinstance(b, float) or isinstance(la.const, float)
+        else:
+            assert lb is not None
+            t, k = lb.term, (a - lb.const)  # type: ignore[operator]
+            real = isinstance(a, float) or isinstance(lb.const, float)
+            op = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}[op]
+        if not real:
+            k = int(k)
+            return {"==": t == k, "!=": t != k, "<": t < k, "<=": t <= k, ">": t > k, ">=": t >= k}[op]
+        if math.isinf(k):
+            big = k > 0
+            return {"==": False, "!=": True, "<": big, "<=": big, ">": not big, ">=": not big}[op]
+        lo = math.ceil(k - EPS)   # t >= k - EPS
+        hi = math.floor(k + EPS)  # t <= k + EPS
+        if op == ">=":
+            return t >= lo
+        if op == "<=":
+            return t <= hi
+        if op == ">":
+            return t >= math.floor(k + EPS) + 1
+        if op == "<":
+            return t <= math.ceil(k - EPS) - 1
+        inside = z3.And(t >= lo, t <= hi) if lo <= hi else z3.BoolVal(False)
+        return inside if op == "==" else z3.Not(inside)
+
+    # -- tables of member sets
+
+    def member_set(self, sv: StateVars, member: int, arr: np.ndarray) -> object:
+        """The member's local state lies in `arr` (axes `member_components`)."""
+        return self.table(sv, member_components(self.game.members[member]), arr)
+
+
+__all__ = [
+    "Unsupported", "Supports", "NpEval", "StateVars", "Encoder", "Lin", "EnumRef",
+    "member_components", "tabulate", "grids", "np_compare", "And", "Or", "Not", "TABLE_CAP",
+]
