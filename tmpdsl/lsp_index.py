@@ -231,11 +231,14 @@ class _Indexer:
 
     def head(self, span: Span) -> str:
         """A declaration as written, up to its block's `{`, on one line."""
-        text = self.text_of(span)
-        text = re.sub(r"#[^\n]*", "", text)
-        brace = text.find("{")
-        if brace >= 0 and not re.match(r"\s*(type|var)\b", text):
-            text = text[:brace]
+        text = re.sub(r"#[^\n]*", "", self.text_of(span))
+        if re.match(r"\s*(workspace|robot|agent|action)\b", text):
+            depth = 0  # the block's `{` is the first outside the parameters' parentheses
+            for i, ch in enumerate(text):
+                depth += {"(": 1, ")": -1}.get(ch, 0)
+                if ch == "{" and depth == 0:
+                    text = text[:i]
+                    break
         text = " ".join(text.split())
         return text if len(text) <= 120 else text[:117] + "..."
 
@@ -253,12 +256,16 @@ class _Indexer:
         scope.setdefault(sym.name, sym)  # the first declaration wins, as in the checker
         return sym
 
-    def enum_values(self, t: ast.TypeExpr | ast.EnumType, owner: str) -> tuple[Symbol, ...]:
+    def enum_values(self, t: ast.TypeExpr | ast.EnumType, owner: str,
+                    type_name: str | None = None) -> tuple[Symbol, ...]:
+        """The values of `{a, b}`: spec-wide names, typed `a: Mode` (a named type) or
+        `a: {a, b}` (inline in `owner`'s declaration)."""
         if not isinstance(t, ast.EnumType):
             return ()
+        shown = type_name or "{" + ", ".join(v.ident for v in t.values) + "}"
         return tuple(
             self.declare(self.global_scope,
-                         self.symbol(v, "enum value", v, owner=owner, detail=f"{v.ident}: {owner}"))
+                         self.symbol(v, "enum value", v, owner=owner, detail=f"{v.ident}: {shown}"))
             for v in t.values
         )
 
@@ -286,7 +293,8 @@ class _Indexer:
                 top.append(self.declare(g, self.symbol(decl.name, "param", decl)))
             elif isinstance(decl, ast.TypeDecl):
                 sym = self.symbol(decl.name, "type", decl,
-                                  children=self.enum_values(decl.values, decl.name.ident))
+                                  children=self.enum_values(decl.values, decl.name.ident,
+                                                            decl.name.ident))
                 top.append(self.declare(g, sym))
             elif isinstance(decl, ast.Workspace):
                 top.append(self.workspace(decl))
