@@ -261,9 +261,22 @@ def _parse(path: str):
     """(file, yourdfpy Robot) of a URDF path, or UrdfError."""
     import yourdfpy
 
+    import xml.etree.ElementTree as ET
+
     file = resolve_urdf_path(path)
     if not file.is_file():
         raise UrdfError(f"URDF file {str(file)!r} not found")
+    try:  # strictly first: yourdfpy's lxml parser silently "recovers" from broken XML
+        root = ET.parse(file).getroot()
+    except ET.ParseError as e:
+        line, col = e.position
+        raise UrdfError(f"{file.name}:{line}:{col + 1}: malformed URDF: "
+                        f"{str(e).split(':')[0]}") from None
+    except OSError as e:
+        raise UrdfError(f"cannot read URDF file {str(file)!r}: {e.strerror}") from None
+    if root.tag != "robot":
+        raise UrdfError(f"{file.name}: malformed URDF: the root element is <{root.tag}>, "
+                        "not <robot>")
     try:
         parsed = yourdfpy.URDF.load(
             str(file), build_scene_graph=False, load_meshes=False,
@@ -370,6 +383,9 @@ def load_robot(path: str) -> RobotModel:
                                       cross, cross @ cross))
             stack.append((j.child, len(moving), np.eye(4)))
 
+    if not geometries:
+        raise UrdfError(f"{file.name}: no link has <collision> geometry, so nothing can "
+                        "collide")
     home = tuple(min(max(0.0, lo), hi) for lo, hi in zip(lower, upper))
     reach = _reach(moving, geometries, len(actuated), lower, upper)
     return RobotModel(str(file), robot.name or file.stem, tuple(j.name for j in actuated),
