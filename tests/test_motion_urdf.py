@@ -13,7 +13,7 @@ import pytest
 from tmpdsl import errors
 from tmpdsl.driver import check_source
 from tmpdsl.motion.roadmap import build_graph_uncached, build_placement_graph
-from tmpdsl.motion.urdf import UrdfError, load_robot, resolve_resource, urdf_dependencies
+from tmpdsl.motion.urdf import load_robot, resolve_resource, urdf_dependencies
 from tmpdsl.source import CompileError, Source
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"

@@ -259,9 +259,9 @@ def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
 
 def _parse(path: str):
     """(file, yourdfpy Robot) of a URDF path, or UrdfError."""
-    import yourdfpy
-
     import xml.etree.ElementTree as ET
+
+    import yourdfpy
 
     file = resolve_urdf_path(path)
     if not file.is_file():
