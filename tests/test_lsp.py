@@ -20,6 +20,7 @@ from tmpdsl.source import Source
 
 ROOT = Path(__file__).resolve().parent.parent
 KITCHEN = ROOT / "specs" / "kitchen.tmp"
+KITCHEN_URI = KITCHEN.as_uri()
 
 SERVER = ClientServerConfig(
     server_command=[sys.executable, "-m", "tmpdsl", "lsp"],
@@ -271,21 +272,31 @@ async def test_positions_follow_the_clients_encoding(any_client: LanguageClient)
 
 @pytest.mark.asyncio
 async def test_diagnostics_are_debounced_to_the_last_change(client: LanguageClient):
-    """A burst of changes yields one check, of the newest text."""
+    """A burst of changes is checked at most at its start and once after its end, and the
+    last publication is of the newest text."""
     await open_doc(client, DEMO_URI, DEMO)
     seen: list[types.PublishDiagnosticsParams] = []
-    client.protocol.wait_for_notification(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS, seen.append)
-    last = client.protocol.wait_for_notification_async(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)
-    for version in range(2, 7):
+
+    def record(params: types.PublishDiagnosticsParams) -> None:
+        seen.append(params)
+        client.protocol.wait_for_notification(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS, record)
+
+    client.protocol.wait_for_notification(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS, record)
+    for version in range(2, 12):
         client.text_document_did_change(types.DidChangeTextDocumentParams(
             text_document=types.VersionedTextDocumentIdentifier(uri=DEMO_URI, version=version),
             content_changes=[types.TextDocumentContentChangeWholeDocument(
                 text=DEMO.replace("start dock", f"start dock{version}"))]))
-    params = await asyncio.wait_for(last, 10)
+    deadline = time.monotonic() + 10
+    while not (seen and seen[-1].version == 11) and time.monotonic() < deadline:
+        await asyncio.sleep(0.01)
     await asyncio.sleep(0.2)  # any further (stale) publication would arrive by now
-    assert params.version == 6
-    assert [d.message.startswith("unknown place 'dock6'") for d in params.diagnostics] == [True]
-    assert client.diagnostics[DEMO_URI] == params.diagnostics
+    versions = [p.version for p in seen]
+    assert versions[-1] == 11 and versions == sorted(versions)
+    assert len(versions) <= 3, versions  # ten changes, folded
+    (last,) = seen[-1].diagnostics
+    assert last.message.startswith("unknown place 'dock11'")
+    assert client.diagnostics[DEMO_URI] == seen[-1].diagnostics
 
 
 # ---------------------------------------------------------------- navigation
@@ -523,18 +534,32 @@ async def test_formatting_a_spec_with_a_syntax_error_changes_nothing(client: Lan
 
 @pytest.mark.asyncio
 async def test_diagnostics_arrive_within_100ms_of_a_change(client: LanguageClient):
-    text = KITCHEN.read_text(encoding="utf-8") if KITCHEN.exists() else DEMO
-    uri = KITCHEN.as_uri()
-    await open_doc(client, uri, text)
+    """Typing on kitchen.tmp at a brisk 10 keys a second: a character added to the goal's
+    name (an unknown name) and removed again (clean), each answered by its diagnostics."""
+    text = KITCHEN.read_text(encoding="utf-8")
+    await open_doc(client, KITCHEN_URI, text)
+    goal = next(i for i, line in enumerate(text.split("\n")) if line.startswith("goal"))
+    end = len(text.split("\n")[goal])
     latencies = []
-    for version in range(2, 22):
-        edited = text + f"# edit {version}\n"
+    for version in range(2, 32):
+        typed = version % 2 == 0
+        change = types.TextDocumentContentChangePartial(
+            range=types.Range(types.Position(goal, end), types.Position(goal, end + (not typed))),
+            text="x" if typed else "")
+        published = client.protocol.wait_for_notification_async(
+            types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)
         start = time.perf_counter()
-        await change_doc(client, uri, version, edited)
+        client.text_document_did_change(types.DidChangeTextDocumentParams(
+            text_document=types.VersionedTextDocumentIdentifier(uri=KITCHEN_URI, version=version),
+            content_changes=[change]))
+        params = await asyncio.wait_for(published, 10)
         latencies.append(time.perf_counter() - start)
+        assert params.version == version
+        assert [d.code for d in params.diagnostics] == (["E0201"] if typed else [])
+        await asyncio.sleep(0.1)
     median = statistics.median(latencies)
-    print(f"change -> diagnostics on {Path(uri).name}: median {median * 1000:.1f} ms, "
-          f"max {max(latencies) * 1000:.1f} ms")
+    print(f"change -> diagnostics on kitchen.tmp: median {median * 1000:.1f} ms, "
+          f"max {max(latencies) * 1000:.1f} ms over {len(latencies)} changes")
     assert median < 0.100
 
 
@@ -545,8 +570,6 @@ async def test_diagnostics_arrive_within_100ms_of_a_change(client: LanguageClien
 def kitchen() -> str:
     return KITCHEN.read_text(encoding="utf-8")
 
-
-KITCHEN_URI = KITCHEN.as_uri()
 
 
 async def kitchen_hover(client: LanguageClient, text: str, needle: str, nth: int = 0) -> str:

@@ -35,8 +35,10 @@ from tmpdsl.lsp_index import (
 )
 from tmpdsl.source import Diagnostic, Source, Span
 
-# Long enough to fold a burst of keystrokes into one check, short enough that diagnostics
-# arrive well within 100 ms of the last change.
+# A change that comes alone is checked at once; changes that follow a check within this
+# time are folded into one check this long after the last of them. Long enough to fold a
+# burst of edits (a paste, an editor's multi-cursor change), short enough that diagnostics
+# arrive well within 100 ms of a change.
 DEBOUNCE_SECONDS = 0.025
 
 _SEVERITY = {
@@ -116,6 +118,7 @@ class TmpLanguageServer(LanguageServer):
         self.analyses: dict[str, Analysis] = {}
         self.last_parsed: dict[str, Analysis] = {}  # the newest analysis with a tree
         self.pending: dict[str, asyncio.TimerHandle] = {}
+        self.last_check: dict[str, float] = {}  # event-loop time of each document's last check
 
     # -- analysis
 
@@ -157,10 +160,16 @@ class TmpLanguageServer(LanguageServer):
         diagnostics = [_diagnostic(d, doc) for d in analysis.result.diagnostics]
         self.text_document_publish_diagnostics(types.PublishDiagnosticsParams(
             uri=uri, version=analysis.version, diagnostics=diagnostics))
+        self.last_check[uri] = asyncio.get_running_loop().time()
 
     def publish_soon(self, uri: str) -> None:
-        self.cancel(uri)
+        """Debounce: check now if nothing was checked lately, else after a quiet spell."""
         loop = asyncio.get_running_loop()
+        quiet = loop.time() - self.last_check.get(uri, float("-inf")) >= DEBOUNCE_SECONDS
+        if quiet and uri not in self.pending:
+            self.publish(uri)
+            return
+        self.cancel(uri)
         self.pending[uri] = loop.call_later(DEBOUNCE_SECONDS, self.publish, uri)
 
     def cancel(self, uri: str) -> None:
@@ -172,6 +181,7 @@ class TmpLanguageServer(LanguageServer):
         self.cancel(uri)
         self.analyses.pop(uri, None)
         self.last_parsed.pop(uri, None)
+        self.last_check.pop(uri, None)
         self.text_document_publish_diagnostics(types.PublishDiagnosticsParams(uri=uri,
                                                                               diagnostics=[]))
 
