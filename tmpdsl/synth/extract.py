@@ -54,13 +54,15 @@ def _test_mask(test: P.Test, vals: list[np.ndarray], sel: np.ndarray) -> np.ndar
         case P.RelLe(component=c, base=b, offset=off, bound=k):
             return vals[c][sel] - np.asarray(off)[vals[b][sel]] <= k
         case P.InCells(col=c, row=r, cells=cells):
+            cols = vals[c][sel]
+            rows = vals[r][sel]
             if not cells:
                 return np.zeros(len(sel), dtype=bool)
-            cols = vals[c][sel].astype(np.int64)
-            rows = vals[r][sel].astype(np.int64)
             width = max(int(rows.max(initial=0)), max(rr for _, rr in cells)) + 1
-            keys = np.array(sorted(cc * width + rr for cc, rr in cells), dtype=np.int64)
-            return np.isin(cols * width + rows, keys)
+            height = max(int(cols.max(initial=0)), max(cc for cc, _ in cells)) + 1
+            table = np.zeros(width * height, dtype=bool)
+            table[[cc * width + rr for cc, rr in cells]] = True
+            return table[cols.astype(np.int64) * width + rows]
     raise TypeError(test)
 
 
@@ -176,7 +178,8 @@ class _Learner:
         if self.nodes > self.node_budget:
             raise _TooBig()
         K = self.goods.shape[0]
-        sub = self.goods[np.ix_(np.arange(K), *idx)] if idx else self.goods
+        full = all(len(ix) == n for ix, n in zip(idx, self.goods.shape[1:]))
+        sub = self.goods if full else self.goods[np.ix_(np.arange(K), *idx)]
         rel = sub.any(axis=0)
         total = int(np.count_nonzero(rel))
         cov = sub.reshape(K, -1).sum(axis=1)
@@ -192,7 +195,7 @@ class _Learner:
             cnt = sub.sum(axis=others, dtype=np.int64) if others else sub.astype(np.int64)
             reli = rel.sum(axis=tuple(a - 1 for a in others), dtype=np.int64) if others else rel.astype(np.int64)
             masks: list[np.ndarray] = []
-            tests: list[P.Test] = []
+            tests: list[object] = []  # P.Test, or ("cells", col, row, rows_size, cell ids)
             cells = mem.cell_ids()
             if cells is not None:
                 assert mem.col is not None and mem.row is not None
@@ -214,9 +217,8 @@ class _Learner:
                             seen.add(key)
                             m = zone[inv]
                             zc = ucell[zone]
-                            cellset = frozenset((int(c // mem.rows_size), int(c % mem.rows_size)) for c in zc)
                             masks.append(m)
-                            tests.append(P.InCells(mem.col, mem.row, cellset))
+                            tests.append(("cells", mem.col, mem.row, mem.rows_size, zc))
                     for comp, vals in ((mem.col, mem.col_vals), (mem.row, mem.row_vals)):
                         lv = vals[local]
                         for v in np.unique(lv)[:-1]:
@@ -247,6 +249,9 @@ class _Learner:
         if choice is None:  # cannot happen: distinct states differ in some coordinate
             raise _TooBig()
         _, i, mask, test = choice
+        if isinstance(test, tuple):  # built only for the chosen candidate
+            _, col, row, rows_size, zc = test
+            test = P.InCells(col, row, frozenset((int(c // rows_size), int(c % rows_size)) for c in zc))
         yes_idx = list(idx)
         no_idx = list(idx)
         yes_idx[i] = idx[i][mask]
@@ -308,22 +313,33 @@ class _Case:
         t = block.reshape(self.tensor_shape).transpose(self.order)
         return t.reshape(self.grouped_shape) if self.grouped_shape else t.reshape(())
 
-    def values(self) -> list[np.ndarray]:
-        """Every component's value at each state of the block (row-major over the block)."""
-        game = self.st.game
+    def agent_values(self) -> list[np.ndarray]:
+        """The agent components' values at each state of a block (the same for every case)."""
         n = len(self.rows) * self.st.layout.n_cells
-        vals: list[np.ndarray] = [np.zeros(1, dtype=np.int64)] * len(game.components)
-        robot_comps = self.st.layout.robot_comps
-        for c, v in zip(robot_comps, self.key):
-            vals[c] = np.full(n, v, dtype=np.int64)
+        vals: list[np.ndarray] = [np.broadcast_to(np.int64(0), (n,))] * len(self.st.game.components)
         if self.tensor_comps:
             local = np.unravel_index(np.arange(n), self.tensor_shape)
             for c, arr in zip(self.tensor_comps, local):
-                vals[c] = np.asarray(arr, dtype=np.int64)
-        for c in range(len(game.components)):
-            if len(vals[c]) != n:
-                vals[c] = np.zeros(n, dtype=np.int64)
+                vals[c] = np.asarray(arr, dtype=np.int32)
         return vals
+
+    def with_robot(self, agent_vals: list[np.ndarray]) -> list[np.ndarray]:
+        """`agent_vals` with this case's (constant) robot components filled in."""
+        vals = list(agent_vals)
+        n = len(vals[0])
+        for c, v in zip(self.st.layout.robot_comps, self.key):
+            vals[c] = np.broadcast_to(np.int64(v), (n,))
+        return vals
+
+    def state(self, pos: int) -> tuple[int, ...]:
+        """The game state at flat position `pos` of the case block."""
+        out = [0] * len(self.st.game.components)
+        for c, v in zip(self.st.layout.robot_comps, self.key):
+            out[c] = v
+        if self.tensor_comps:
+            for c, v in zip(self.tensor_comps, np.unravel_index(pos, self.tensor_shape)):
+                out[c] = int(v)
+        return tuple(out)
 
     def table_size(self, goods: np.ndarray) -> int:
         """tree_size of `table(goods, ...)` without building it."""
@@ -422,7 +438,10 @@ def extract_policy(game: Game, result: "ExactResult", *, deadline: float | None 
     n_cases = n_rows // layout.n_agent_rows
     decide_cases: list[tuple[tuple[int, ...], P.Tree]] = []
     region_cases: list[tuple[tuple[int, ...], P.Tree]] = []
+    samples: list[tuple[tuple[int, ...], int | None, bool]] = []  # (state, decision, in W)
     checked = 0
+    t_check = 0.0
+    agent_vals: list[np.ndarray] | None = None
     for rho in range(n_cases):
         if deadline is not None and time.monotonic() > deadline:
             raise LimitExceeded("time", "the exact engine ran past its deadline (policy extraction)")
@@ -432,45 +451,54 @@ def extract_policy(game: Game, result: "ExactResult", *, deadline: float | None 
         if not win.any():
             continue
         goods2, labels = _goods_for_case(st, case, rank2, D2)
-        if labels:
-            decide_cases.append((case.key, _learn(case, goods2, labels)))
-        if win.all():
-            region_cases.append((case.key, P.Leaf(1)))
-        else:
-            region_goods = np.array([~win, win])
-            region_cases.append((case.key, _learn(case, region_goods, [0, 1])))
+        decide_sub = _learn(case, goods2, labels) if labels else None
+        region_sub = P.Leaf(1) if win.all() else _learn(case, np.array([~win, win]), [0, 1])
+        if decide_sub is not None:
+            decide_cases.append((case.key, decide_sub))
+        region_cases.append((case.key, region_sub))
+
+        # The exhaustive check of this case, with the independent tree evaluator.
+        tc = time.monotonic()
+        if agent_vals is None:
+            agent_vals = case.agent_values()
+        vals = case.with_robot(agent_vals)
+        flat_rank = rk.reshape(-1)
+        flat_win = win.reshape(-1)
+        inside = evaluate_many(region_sub, vals).astype(bool)
+        if not np.array_equal(inside, flat_win):
+            raise PolicyCheckError(f"region tree differs from W in robot case {case.key}")
+        relevant = flat_win & (flat_rank >= 1)
+        chosen = None
+        if relevant.any():
+            assert decide_sub is not None
+            chosen = evaluate_many(decide_sub, vals)
+            ok = np.zeros(len(flat_rank), dtype=bool)
+            for j, mi in enumerate(labels):
+                ok |= (chosen == mi) & goods2[j].reshape(-1)
+            if not ok[relevant].all():
+                bad = int(np.flatnonzero(relevant & ~ok)[0])
+                raise PolicyCheckError(f"decide tree picks a move that does not decrease the "
+                                       f"rank in robot case {case.key} (state #{bad})")
+            checked += int(np.count_nonzero(relevant))
+            pos = int(np.flatnonzero(relevant)[0])
+            samples.append((case.state(pos), int(chosen[pos]), True))
+        outside = np.flatnonzero(~flat_win)
+        if len(outside):
+            samples.append((case.state(int(outside[0])), None, False))
+        t_check += time.monotonic() - tc
         if progress is not None:
             progress("extract", rho + 1, n_cases)
     decide = _switch(robot_comps, decide_cases, P.Leaf(0))
     region = _switch(robot_comps, region_cases, P.Leaf(0))
-    t_learn = time.monotonic() - t0
-
-    # The exhaustive check, case by case, with the independent tree evaluator.
-    t1 = time.monotonic()
-    for rho in range(n_cases):
-        case = _Case(st, rho)
-        rk = rank2[case.rows].reshape(-1)
-        win = rk != INF
-        vals = case.values()
-        inside = evaluate_many(region, vals)
-        if not np.array_equal(inside.astype(bool), win):
-            raise PolicyCheckError(f"region tree differs from W in robot case {case.key}")
-        relevant = win & (rk >= 1)
-        if not relevant.any():
-            continue
-        goods2, labels = _goods_for_case(st, case, rank2, D2)
-        chosen = evaluate_many(decide, vals)
-        ok = np.zeros(len(rk), dtype=bool)
-        for j, mi in enumerate(labels):
-            ok |= (chosen == mi) & goods2[j].reshape(-1)
-        if not ok[relevant].all():
-            bad = int(np.flatnonzero(relevant & ~ok)[0])
-            raise PolicyCheckError(f"decide tree picks a move that does not decrease the rank "
-                                   f"in robot case {case.key} (state #{bad})")
-        checked += int(np.count_nonzero(relevant))
+    # The Switch dispatches each robot case to the subtree checked above (reference evaluator).
+    for state, move, in_w in samples:
+        if P.evaluate(region, state) != int(in_w):
+            raise PolicyCheckError(f"region switch misroutes state {state}")
+        if move is not None and P.evaluate(decide, state) != move:
+            raise PolicyCheckError(f"decide switch misroutes state {state}")
     stats = {
-        "learn_s": t_learn,
-        "check_s": time.monotonic() - t1,
+        "learn_s": time.monotonic() - t0 - t_check,
+        "check_s": t_check,
         "decide_size": P.tree_size(decide),
         "region_size_nodes": P.tree_size(region),
         "checked_states": checked,
