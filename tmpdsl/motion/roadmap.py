@@ -28,7 +28,7 @@ heading (0 when omitted).
 
 from __future__ import annotations
 
-import gc
+import functools
 import math
 from pathlib import Path
 from typing import Protocol
@@ -314,7 +314,6 @@ def _prm(spec: model.Spec, body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap,
         _fail(errors.ROADMAP_ERROR, "a PRM must connect each node to at least 1 neighbour",
               rm.span)
     samples, edge_pairs, exhausted = _grow_prm(body, rm, place_poses)
-    gc.collect()
     if exhausted:
         _fail(errors.ROADMAP_ERROR, f"found only {min(len(samples), rm.count)} of {rm.count} "
               "collision-free configurations: the free space is (nearly) empty", rm.span)
@@ -382,54 +381,24 @@ def _grow_prm(body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap, place_poses: 
     valid = body.valid
     si = ob.SpaceInformation(space)
     si.setStateValidityChecker(lambda state: valid(read(state)))
-
-    class Motions(ob.MotionValidator):  # no `self.si`: that cycle leaks at exit
-        def checkMotion(self, a, b) -> bool:  # type: ignore[override]
-            return body.motion_valid(read(a), read(b))
-
-    samples: list[Config] = []
-    pending = list(place_poses)
-    state_box = {"exhausted": False}
-    target = len(place_poses) + rm.count
-
-    class Sampler(ob.ValidStateSampler):
-        """K uniform samples that are valid, then the named places in declaration order
-        (last, so that each joins its nearest sampled neighbours, not just earlier places)."""
-
-        def __init__(self, info):
-            super().__init__(info)
-            self.uniform = space.allocDefaultStateSampler()
-
-        def sample(self, state) -> bool:  # type: ignore[override]
-            if len(samples) >= rm.count and pending:
-                write(state, pending.pop(0))
-                samples.append(read(state))
-                return True
-            for _ in range(MAX_SAMPLE_FAILURES):
-                self.uniform.sampleUniform(state)
-                config = read(state)
-                if valid(config):
-                    samples.append(config)
-                    return True
-            state_box["exhausted"] = True
-            return False
-
-        def sampleNear(self, state, near, distance) -> bool:  # type: ignore[override]
-            return False  # PRM's growth never asks for it
-
-    si.setMotionValidator(Motions(si))
-    si.setValidStateSamplerAllocator(lambda info: Sampler(info))
+    motions_class, sampler_class = _ompl_classes()
+    plan = _SamplingPlan(rm.count, list(place_poses), valid, read, write)
+    si.setMotionValidator(motions_class(si, lambda a, b: body.motion_valid(read(a), read(b))))
+    si.setValidStateSamplerAllocator(
+        lambda info: sampler_class(info, plan, space.allocDefaultStateSampler()))
     si.setup()
     prm = og.PRM(si)
     prm.setMaxNearestNeighbors(rm.connect)
     prm.setProblemDefinition(ob.ProblemDefinition(si))  # PRM's setup needs one
     prm.setup()
+    target = len(place_poses) + rm.count
     done = ob.PlannerTerminationCondition(
-        lambda: prm.milestoneCount() >= target or state_box["exhausted"])
+        lambda: prm.milestoneCount() >= target or plan.exhausted)
     prm.growRoadmapPtc(done)
 
     data = ob.PlannerData(si)
     prm.getPlannerData(data)
+    samples = plan.samples
     index = {config: i for i, config in enumerate(samples)}
     vertex = [index[read(data.getVertex(v).getState())] for v in range(data.numVertices())]
     pairs = set()
@@ -439,7 +408,66 @@ def _grow_prm(body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap, place_poses: 
             if a != b:
                 pairs.add((min(a, b), max(a, b)))
     # Only plain Python data leaves this frame; OMPL's objects die with it.
-    return list(samples), pairs, state_box["exhausted"]
+    return list(samples), pairs, plan.exhausted
+
+
+class _SamplingPlan:
+    """Which milestones PRM gets, in order: `count` uniform valid samples, then the places
+    (last, so that each joins its nearest sampled neighbours, not just earlier places).
+    Plain Python: it holds no OMPL object, so nothing here can close a cycle through C++."""
+
+    def __init__(self, count: int, places: list[Config], valid, read, write):
+        self.count = count
+        self.pending = places
+        self.valid = valid
+        self.read = read
+        self.write = write
+        self.samples: list[Config] = []
+        self.exhausted = False
+
+    def draw(self, uniform, state) -> bool:
+        if len(self.samples) >= self.count and self.pending:
+            self.write(state, self.pending.pop(0))
+            self.samples.append(self.read(state))
+            return True
+        for _ in range(MAX_SAMPLE_FAILURES):
+            uniform.sampleUniform(state)
+            config = self.read(state)
+            if self.valid(config):
+                self.samples.append(config)
+                return True
+        self.exhausted = True
+        return False
+
+
+@functools.lru_cache(maxsize=1)
+def _ompl_classes():
+    """OMPL subclasses, made once (classes made per call sit in reference cycles that only
+    a full garbage collection frees). Instances keep no SpaceInformation: a Python object
+    that C++ owns and that points back at its owner is what nanobind reports as a leak."""
+    from ompl import base as ob
+
+    class Motions(ob.MotionValidator):
+        def __init__(self, si, check):
+            super().__init__(si)
+            self.check = check
+
+        def checkMotion(self, a, b) -> bool:  # type: ignore[override]
+            return self.check(a, b)
+
+    class Sampler(ob.ValidStateSampler):
+        def __init__(self, si, plan: _SamplingPlan, uniform):
+            super().__init__(si)
+            self.plan = plan
+            self.uniform = uniform
+
+        def sample(self, state) -> bool:  # type: ignore[override]
+            return self.plan.draw(self.uniform, state)
+
+        def sampleNear(self, state, near, distance) -> bool:  # type: ignore[override]
+            return False  # PRM's growth never asks for it
+
+    return Motions, Sampler
 
 
 _quieted = False

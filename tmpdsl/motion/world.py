@@ -25,6 +25,9 @@ from tmpdsl.motion.urdf import RobotModel
 # A 2-D obstacle's extent in z (metres): taller than any robot, centred well above the floor.
 TALL_Z0 = -10.0
 TALL_Z1 = 100.0
+FIRST_PIECE = 0.5  # metres of sweep per piece in a motion's first round of checks
+MAX_FIRST_PIECES = 32
+FAN = 4  # an uncertified piece is cut into FAN parts per round
 TOUCH = 1e-9  # metres of overlap still counted as touching (floating-point slack)
 WALL = 1.0  # thickness of the walls that stand for the workspace bounds
 _EYE = np.eye(3)
@@ -298,31 +301,37 @@ class UrdfChecker:
         step = np.asarray(b, dtype=float) - qa
         step[2] = angle_diff(a[2], b[2])
         sweep = self.robot.reach @ np.abs(step)  # (G,): the farthest each geometry moves
-        # Exact distances only where a sphere bound is below a quarter of the sweep: measured
-        # fastest (tighter endpoints mean fewer halvings; more FCL calls cost more).
-        need = sweep * 0.25 + self.margin
-        ends = self.clearances(np.stack([qa, qa + step]), need)
-        if np.any(ends <= 0.0):
+        # Python-level rounds cost far more than configurations within a round, so the
+        # motion is cut into pieces of about FIRST_PIECE metres at once, and every piece
+        # that is not certified into FAN parts per round.
+        pieces = int(min(MAX_FIRST_PIECES, max(1, math.ceil(sweep.max() / FIRST_PIECE))))
+        s = np.linspace(0.0, 1.0, pieces + 1)
+        need = sweep / pieces * 0.25 + self.margin
+        clear = self.clearances(qa[None] + s[:, None] * step[None], need)
+        if np.any(clear <= 0.0):
             return False
-        pending = [(0.0, 1.0, ends[0], ends[1])]
+        pending = [(s[i], s[i + 1], clear[i], clear[i + 1]) for i in range(pieces)]
         limit = self.tolerance / max(float(sweep.max()), 1e-12)
         while pending:
-            todo = []
-            for s0, s1, c0, c1 in pending:
-                if np.all(c0 + c1 > sweep * (s1 - s0) + self.margin):
-                    continue
-                if s1 - s0 < limit:
-                    return False  # within a millimetre of something: not certified
-                todo.append((s0, s1, c0, c1))
+            todo = [p for p in pending if not np.all(p[2] + p[3] > sweep * (p[1] - p[0])
+                                                     + self.margin)]
             if not todo:
                 return True
-            mids = np.array([(s0 + s1) / 2 for s0, s1, _, _ in todo])
-            clear = self.clearances(qa[None] + mids[:, None] * step[None],
-                                    np.maximum(need * (mids[0] - todo[0][0]), self.margin))
+            width = todo[0][1] - todo[0][0]  # every piece of a round has the same width
+            if width < limit:
+                return False  # within a millimetre of something: not certified
+            inner = np.array([s0 + (s1 - s0) * j / FAN for s0, s1, _, _ in todo
+                              for j in range(1, FAN)])
+            clear = self.clearances(qa[None] + inner[:, None] * step[None],
+                                    sweep * (width / FAN) * 0.25 + self.margin)
             if np.any(clear <= 0.0):
                 return False
             pending = []
-            for (s0, s1, c0, c1), sm, cm in zip(todo, mids, clear):
-                pending.append((s0, sm, c0, cm))
-                pending.append((sm, s1, cm, c1))
+            for i, (s0, s1, c0, c1) in enumerate(todo):
+                ends = [(s0, c0)]
+                ends += [(inner[i * (FAN - 1) + j], clear[i * (FAN - 1) + j])
+                         for j in range(FAN - 1)]
+                ends.append((s1, c1))
+                pending += [(ends[j][0], ends[j + 1][0], ends[j][1], ends[j + 1][1])
+                            for j in range(FAN)]
         return True
