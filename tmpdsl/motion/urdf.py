@@ -56,8 +56,13 @@ class MovingJoint:
     dof: int  # index into the actuated joints it follows
     multiplier: float
     bias: float
-    cross: Matrix  # the axis's cross-product matrix K (Rodrigues: I + sin K + (1 - cos) K^2)
-    cross2: Matrix  # K @ K
+    # offset @ motion(q), expanded so that FK needs no matrix product per joint:
+    # revolute (Rodrigues, K the axis's cross-product matrix):
+    #   offset @ [[I + sin(q) K + (1 - cos(q)) K^2, 0], [0, 1]] = A + sin(q) B + (1 - cos(q)) C
+    # prismatic: offset @ [[I, q axis], [0, 1]] = A + q B.
+    a: Matrix
+    b: Matrix
+    c: Matrix
 
 
 @dataclass(frozen=True)
@@ -91,7 +96,7 @@ class RobotModel:  # not slotted: cached_property needs a __dict__
         frames = [base]
         for j in self.moving:
             value = q[:, 3 + j.dof] * j.multiplier + j.bias
-            frames.append(frames[j.parent] @ j.offset @ _motion(j, value))
+            frames.append(frames[j.parent] @ _local(j, value))
         stacked = np.stack(frames, axis=1)  # (N, F, 4, 4)
         return stacked[:, self.anchors] @ self.offsets[None]
 
@@ -104,20 +109,25 @@ class RobotModel:  # not slotted: cached_property needs a __dict__
         return np.stack([g.offset for g in self.geometries])  # (G, 4, 4)
 
 
-def _motion(j: MovingJoint, value: Matrix) -> Matrix:
-    n = value.shape[0]
-    m = np.zeros((n, 4, 4))
-    m[:, 3, 3] = 1.0
+def _local(j: MovingJoint, value: Matrix) -> Matrix:
+    """offset @ motion(value) for N values: (N, 4, 4)."""
+    v = value[:, None, None]
     if j.prismatic:
-        m[:, 0, 0] = m[:, 1, 1] = m[:, 2, 2] = 1.0
-        m[:, :3, 3] = value[:, None] * j.axis[None]
-        return m
-    s, c = np.sin(value)[:, None, None], np.cos(value)[:, None, None]
-    m[:, :3, :3] = _EYE3 + s * j.cross + (1.0 - c) * j.cross2
-    return m
+        return j.a + v * j.b
+    return j.a + np.sin(v) * j.b + (1.0 - np.cos(v)) * j.c
 
 
-_EYE3 = np.eye(3)
+def _expanded(offset: Matrix, axis: Matrix, prismatic: bool) -> tuple[Matrix, Matrix, Matrix]:
+    rot = offset[:3, :3]
+    b, c = np.zeros((4, 4)), np.zeros((4, 4))
+    if prismatic:
+        b[:3, 3] = rot @ axis
+        return offset.copy(), b, c
+    x, y, z = axis
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    b[:3, :3] = rot @ k
+    c[:3, :3] = rot @ k @ k
+    return offset.copy(), b, c
 
 
 def _origin(o: Matrix | None) -> Matrix:
@@ -376,11 +386,10 @@ def load_robot(path: str) -> RobotModel:
             axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=float)
             if np.linalg.norm(axis) == 0:
                 raise UrdfError(f"{file.name}: joint {j.name!r} has a zero axis")
-            x, y, z = axis / np.linalg.norm(axis)
-            cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-            moving.append(MovingJoint(j.name, frame, offset, np.array([x, y, z]),
-                                      j.type == "prismatic", dof_of[master], mult, bias,
-                                      cross, cross @ cross))
+            unit = axis / np.linalg.norm(axis)
+            prismatic = j.type == "prismatic"
+            moving.append(MovingJoint(j.name, frame, offset, unit, prismatic, dof_of[master],
+                                      mult, bias, *_expanded(offset, unit, prismatic)))
             stack.append((j.child, len(moving), np.eye(4)))
 
     if not geometries:

@@ -301,37 +301,35 @@ class UrdfChecker:
         step = np.asarray(b, dtype=float) - qa
         step[2] = angle_diff(a[2], b[2])
         sweep = self.robot.reach @ np.abs(step)  # (G,): the farthest each geometry moves
+        geoms = len(sweep)
         # Python-level rounds cost far more than configurations within a round, so the
         # motion is cut into pieces of about FIRST_PIECE metres at once, and every piece
         # that is not certified into FAN parts per round.
         pieces = int(min(MAX_FIRST_PIECES, max(1, math.ceil(sweep.max() / FIRST_PIECE))))
         s = np.linspace(0.0, 1.0, pieces + 1)
-        need = sweep / pieces * 0.25 + self.margin
-        clear = self.clearances(qa[None] + s[:, None] * step[None], need)
+        width = 1.0 / pieces
+        clear = self.clearances(qa[None] + s[:, None] * step[None],
+                                sweep * width * 0.25 + self.margin)
         if np.any(clear <= 0.0):
             return False
-        pending = [(s[i], s[i + 1], clear[i], clear[i + 1]) for i in range(pieces)]
+        start, lo, hi = s[:-1], clear[:-1], clear[1:]  # each piece: its start, end clearances
         limit = self.tolerance / max(float(sweep.max()), 1e-12)
-        while pending:
-            todo = [p for p in pending if not np.all(p[2] + p[3] > sweep * (p[1] - p[0])
-                                                     + self.margin)]
-            if not todo:
+        fan = np.arange(1, FAN)
+        while True:
+            certified = np.all(lo + hi > sweep * width + self.margin, axis=1)
+            if certified.all():
                 return True
-            width = todo[0][1] - todo[0][0]  # every piece of a round has the same width
             if width < limit:
                 return False  # within a millimetre of something: not certified
-            inner = np.array([s0 + (s1 - s0) * j / FAN for s0, s1, _, _ in todo
-                              for j in range(1, FAN)])
+            start, lo, hi = start[~certified], lo[~certified], hi[~certified]
+            width /= FAN
+            inner = (start[:, None] + width * fan[None]).ravel()
             clear = self.clearances(qa[None] + inner[:, None] * step[None],
-                                    sweep * (width / FAN) * 0.25 + self.margin)
+                                    sweep * width * 0.25 + self.margin)
             if np.any(clear <= 0.0):
                 return False
-            pending = []
-            for i, (s0, s1, c0, c1) in enumerate(todo):
-                ends = [(s0, c0)]
-                ends += [(inner[i * (FAN - 1) + j], clear[i * (FAN - 1) + j])
-                         for j in range(FAN - 1)]
-                ends.append((s1, c1))
-                pending += [(ends[j][0], ends[j + 1][0], ends[j][1], ends[j + 1][1])
-                            for j in range(FAN)]
-        return True
+            every = np.concatenate([lo[:, None], clear.reshape(len(start), FAN - 1, geoms),
+                                    hi[:, None]], axis=1)  # (P, FAN + 1, G)
+            start = (start[:, None] + width * np.arange(FAN)[None]).ravel()
+            lo = every[:, :-1].reshape(-1, geoms)
+            hi = every[:, 1:].reshape(-1, geoms)
