@@ -149,7 +149,7 @@ def check_var(state: CheckState, decl: ast.VarDecl) -> model.Var | None:
     return model.Var(name, domain, value, decl.span)  # type: ignore[arg-type]
 
 
-def check_signature(state: CheckState, decl: ast.ActionDecl
+def check_signature(state: CheckState, decl: ast.ActionDecl, agent: AgentInfo | None = None
                     ) -> tuple[model.ParamSpec, ...] | None:
     specs: list[model.ParamSpec] = []
     ok = True
@@ -161,6 +161,11 @@ def check_signature(state: CheckState, decl: ast.ActionDecl
             state.diags.error(errors.DUPLICATE_NAME,
                               f"action '{decl.name.ident}' has two parameters named '{ident}'",
                               p.name.span)
+            ok = False
+        elif agent is not None and ident in agent.var_decls:
+            state.diags.error(errors.DUPLICATE_NAME,
+                              f"parameter '{ident}' would hide variable '{ident}' of agent "
+                              f"'{agent.name}'; choose another name", p.name.span)
             ok = False
         elif sym is not None or ident == "at":
             what = "`at`" if sym is None else f"{sym.kind} '{ident}'"
@@ -353,7 +358,7 @@ def declare_variables(state: CheckState) -> None:
             if var is not None:
                 info.vars[name] = var
         for name, adecl in info.action_decls.items():
-            params = check_signature(state, adecl)
+            params = check_signature(state, adecl, info)
             if params is not None:
                 info.action_params[name] = params
 
