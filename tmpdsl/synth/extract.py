@@ -141,6 +141,7 @@ class _Member:
     col_vals: np.ndarray | None
     row_vals: np.ndarray | None
     rows_size: int
+    ordered: tuple[bool, ...] = ()  # per var: integer-valued (Le thresholds make sense)
 
     @property
     def comps(self) -> tuple[int, ...]:
@@ -224,13 +225,14 @@ class _Learner:
                         for v in np.unique(lv)[:-1]:
                             masks.append(lv <= v)
                             tests.append(P.Le(comp, int(v)))
-            for comp, vals in zip(mem.var_comps, mem.var_vals):
+            for k, (comp, vals) in enumerate(zip(mem.var_comps, mem.var_vals)):
                 lv = vals[local]
                 uv = np.unique(lv)
                 if len(uv) > 1:
-                    for v in uv:
-                        masks.append(lv == v)
-                        tests.append(P.Eq(comp, int(v)))
+                    ordered = k < len(mem.ordered) and mem.ordered[k]
+                    for v in (uv[:-1] if ordered else uv):
+                        masks.append(lv <= v if ordered else lv == v)
+                        tests.append(P.Le(comp, int(v)) if ordered else P.Eq(comp, int(v)))
             if not masks:
                 continue
             mk = np.array(masks, dtype=np.int64)  # (ncand, l_i)
@@ -266,55 +268,83 @@ class _TooBig(Exception):
 # ---------------------------------------------------------------- per-case data
 
 
-class _Case:
-    """One robot part (a value of every robot/outline component): its block of rows and the
-    member-grouped view of its agent tensor."""
+def switch_and_free(st: "Structure") -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(components the Switch keys on, robot components left to the per-case trees).
+    Integer robot variables with more than two values (energy, counters) are tree features
+    with `Le` thresholds; the place, bools, enums and the outline state are Switch keys."""
+    game = st.game
+    keys, free = [], []
+    for c in st.layout.robot_comps:
+        comp = game.components[c]
+        labels = comp.labels
+        is_int = all(isinstance(v, int) and not isinstance(v, bool) for v in labels)
+        if comp.owner == "robot" and c != game.at and is_int and comp.size > 2:
+            free.append(c)
+        else:
+            keys.append(c)
+    return tuple(keys), tuple(free)
 
-    def __init__(self, st: "Structure", rho: int):
+
+class _Case:
+    """One Switch case (a value of every key component): its rows, and the member-grouped
+    view of its tensor over the free robot variables, agent variables and cells."""
+
+    def __init__(self, st: "Structure", key_comps: tuple[int, ...], free_robot: tuple[int, ...],
+                 key: tuple[int, ...]):
         layout = st.layout
         self.st = st
         game = st.game
-        n_av = layout.n_agent_rows
-        self.rows = rho * n_av + np.arange(n_av)
-        robot_comps = layout.robot_comps
-        robot_shape = tuple(game.components[c].size for c in robot_comps)
-        self.key = tuple(int(v) for v in np.unravel_index(rho, robot_shape)) if robot_comps else ()
-        av_comps = layout.r_comps[len(robot_comps):]
-        self.tensor_comps = av_comps + layout.c_comps
+        self.key_comps = key_comps
+        self.key = key
+        fixed = dict(zip(key_comps, key))
+        grids = [np.array([fixed[c]]) if c in fixed else np.arange(game.components[c].size)
+                 for c in layout.r_comps]
+        mesh = np.meshgrid(*grids, indexing="ij")
+        self.rows = (np.ravel_multi_index(tuple(mesh), layout.shape_r).reshape(-1)
+                     if layout.r_comps else np.zeros(1, dtype=np.intp))
+        free_r = tuple(c for c in layout.r_comps if c not in fixed)
+        self.tensor_comps = free_r + layout.c_comps
         self.tensor_shape = tuple(game.components[c].size for c in self.tensor_comps)
-        # Member grouping of the tensor axes.
+        # Member grouping of the tensor axes: the robot's free variables, then each member.
         axis = {c: j for j, c in enumerate(self.tensor_comps)}
+        groups: list[tuple[list[int], int | None, int | None]] = []
+        if free_robot:
+            groups.append((list(free_robot), None, None))
+        for mem in game.members:
+            groups.append((list(mem.vars), mem.col, mem.row))
         order: list[int] = []
         self.members: list[_Member] = []
-        for mem in game.members:
-            comps = list(mem.vars) + ([mem.col, mem.row] if mem.col is not None else [])
-            comps = [c for c in comps if c is not None]
+        for var_comps, col, row in groups:
+            comps = var_comps + ([col, row] if col is not None and row is not None else [])
             if not comps:
                 continue
+            order.extend(axis[c] for c in comps)
             sizes = [game.components[c].size for c in comps]
             if math.prod(sizes) <= 1:
-                order.extend(axis[c] for c in comps)
                 continue
-            order.extend(axis[c] for c in comps)
             local = np.unravel_index(np.arange(math.prod(sizes)), sizes)
-            nv = len(mem.vars)
+            nv = len(var_comps)
             var_vals = tuple(np.asarray(local[j]) for j in range(nv))
-            col_vals = np.asarray(local[nv]) if mem.col is not None else None
-            row_vals = np.asarray(local[nv + 1]) if mem.col is not None else None
-            rows_size = game.components[mem.row].size if mem.row is not None else 1
-            self.members.append(_Member(tuple(mem.vars), var_vals, mem.col, mem.row, col_vals,
-                                        row_vals, rows_size))
+            has_cells = col is not None and row is not None
+            col_vals = np.asarray(local[nv]) if has_cells else None
+            row_vals = np.asarray(local[nv + 1]) if has_cells else None
+            rows_size = game.components[row].size if has_cells else 1
+            ordered = tuple(all(isinstance(v, int) and not isinstance(v, bool)
+                                for v in game.components[c].labels) for c in var_comps)
+            self.members.append(_Member(tuple(var_comps), var_vals, col if has_cells else None,
+                                        row if has_cells else None, col_vals, row_vals, rows_size,
+                                        ordered))
         self.order = order
         self.grouped_shape = tuple(
             math.prod(game.components[c].size for c in m.comps) for m in self.members)
 
     def grouped(self, block: np.ndarray) -> np.ndarray:
-        """(n_agent_rows, n_cells) -> (L_0, ..., L_k) member-grouped."""
+        """(len(rows), n_cells) -> (L_0, ..., L_k) member-grouped."""
         t = block.reshape(self.tensor_shape).transpose(self.order)
         return t.reshape(self.grouped_shape) if self.grouped_shape else t.reshape(())
 
     def agent_values(self) -> list[np.ndarray]:
-        """The agent components' values at each state of a block (the same for every case)."""
+        """The free components' values at each state of a case (the same for every case)."""
         n = len(self.rows) * self.st.layout.n_cells
         vals: list[np.ndarray] = [np.broadcast_to(np.int64(0), (n,))] * len(self.st.game.components)
         if self.tensor_comps:
@@ -327,14 +357,14 @@ class _Case:
         """`agent_vals` with this case's (constant) robot components filled in."""
         vals = list(agent_vals)
         n = len(vals[0])
-        for c, v in zip(self.st.layout.robot_comps, self.key):
+        for c, v in zip(self.key_comps, self.key):
             vals[c] = np.broadcast_to(np.int64(v), (n,))
         return vals
 
     def state(self, pos: int) -> tuple[int, ...]:
         """The game state at flat position `pos` of the case block."""
         out = [0] * len(self.st.game.components)
-        for c, v in zip(self.st.layout.robot_comps, self.key):
+        for c, v in zip(self.key_comps, self.key):
             out[c] = v
         if self.tensor_comps:
             for c, v in zip(self.tensor_comps, np.unravel_index(pos, self.tensor_shape)):
@@ -434,8 +464,9 @@ def extract_policy(game: Game, result: "ExactResult", *, deadline: float | None 
         mu = st.multi(rows)
         block = np.where(st.full_rows(inv_b, rows, mu), rank2[rows], 0).astype(np.uint16)
         D2[rows] = st.dilate_rows(block)
-    robot_comps = layout.robot_comps
-    n_cases = n_rows // layout.n_agent_rows
+    key_comps, free_robot = switch_and_free(st)
+    key_sizes = tuple(game.components[c].size for c in key_comps)
+    n_cases = math.prod(key_sizes)
     decide_cases: list[tuple[tuple[int, ...], P.Tree]] = []
     region_cases: list[tuple[tuple[int, ...], P.Tree]] = []
     samples: list[tuple[tuple[int, ...], int | None, bool]] = []  # (state, decision, in W)
@@ -445,7 +476,8 @@ def extract_policy(game: Game, result: "ExactResult", *, deadline: float | None 
     for rho in range(n_cases):
         if deadline is not None and time.monotonic() > deadline:
             raise LimitExceeded("time", "the exact engine ran past its deadline (policy extraction)")
-        case = _Case(st, rho)
+        key = tuple(int(v) for v in np.unravel_index(rho, key_sizes)) if key_comps else ()
+        case = _Case(st, key_comps, free_robot, key)
         rk = rank2[case.rows]
         win = rk != INF
         if not win.any():
@@ -488,8 +520,8 @@ def extract_policy(game: Game, result: "ExactResult", *, deadline: float | None 
         t_check += time.monotonic() - tc
         if progress is not None:
             progress("extract", rho + 1, n_cases)
-    decide = _switch(robot_comps, decide_cases, P.Leaf(0))
-    region = _switch(robot_comps, region_cases, P.Leaf(0))
+    decide = _switch(key_comps, decide_cases, P.Leaf(0))
+    region = _switch(key_comps, region_cases, P.Leaf(0))
     # The Switch dispatches each robot case to the subtree checked above (reference evaluator).
     for state, move, in_w in samples:
         if P.evaluate(region, state) != int(in_w):
