@@ -12,10 +12,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Literal
+from typing import TYPE_CHECKING, Callable, Literal
 
 from tmpdsl.game.game import Game
 from tmpdsl.synth.policy import Policy
+
+if TYPE_CHECKING:
+    from tmpdsl.synth import exact
 
 Status = Literal["realizable", "unrealizable", "limit"]
 EngineChoice = Literal["auto", "cegis", "exact"]
@@ -81,16 +84,10 @@ def _run_exact(game: Game, deadline: _Deadline, progress: Progress | None,
     return SynthOutcome("unrealizable", None, "exact", stats, _explanation(game, result))
 
 
-def _explanation(game: Game, result: object) -> tuple[str, ...]:
+def _explanation(game: Game, result: "exact.ExactResult") -> tuple[str, ...]:
     from tmpdsl.synth import exact
 
-    explain = getattr(exact, "explain", None)
-    if explain is None:
-        losing = getattr(result, "losing_initial", None)
-        if losing is None:
-            return ()
-        return (f"the environment wins from the initial state {describe_state(game, losing)}",)
-    return tuple(explain(game, result))
+    return tuple(exact.explain(game, result))
 
 
 def describe_state(game: Game, state: tuple[int, ...]) -> str:
@@ -112,17 +109,23 @@ def _run_cegis(game: Game, generalize: bool, budget: float | None, progress: Pro
     """CEGIS's decision, or None when it gave up within its budget."""
     from tmpdsl.synth import cegis
 
+    def report(info: dict[str, object]) -> None:
+        if progress is not None:
+            case, cases = info.get("case"), info.get("cases")
+            progress("cegis", f"case {case}/{cases}, iterations",
+                     int(info.get("iterations", 0)), None)  # type: ignore[call-overload]
+
     t0 = time.monotonic()
     at = None if budget is None else time.monotonic() + budget
     result = cegis.synthesize(game, generalize=generalize, deadline=at,
-                              progress=_engine_progress(progress, "cegis"))
+                              progress=report if progress is not None else None)
     stats["cegis_s"] = time.monotonic() - t0
-    stats["cegis"] = dict(getattr(result, "stats", {}) or {})
-    if "iterations" in stats["cegis"]:  # type: ignore[operator]
-        stats["iterations"] = stats["cegis"]["iterations"]  # type: ignore[index]
+    stats["cegis"] = dict(result.stats)
+    stats["iterations"] = result.iterations
+    stats["counterexamples"] = result.counterexamples
     if result.status == "realizable" and result.policy is not None:
         return SynthOutcome("realizable", result.policy, "cegis", stats)
-    stats["cegis_gave_up"] = getattr(result, "reason", "gave up")
+    stats["cegis_gave_up"] = result.reason
     return None
 
 
