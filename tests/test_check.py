@@ -354,3 +354,25 @@ def test_passes_are_data_and_can_stop_early() -> None:
     state = run_passes(tree, source, [], PASSES[:2])
     assert state.params == {"N": 10, "chef_step": 1}
     assert state.robot_actions == [] and not state.diags.has_errors
+
+
+def test_array_expansion_is_bounded() -> None:
+    text = spec(goal="distance(chef, crowd) > 1").replace("agent chef[2]", "agent chef[400]") \
+        .replace("agent door {", "agent crowd[400] {\n  moves in foodprep step 1\n}\nagent door {")
+    source = Source(text, "t.tmp")
+    tree, _ = parse(source)
+    assert tree is not None
+    m, diags = check(tree, source, [])
+    assert m is None
+    (d,) = diags
+    assert d.code == errors.LIMIT
+    assert d.message.startswith("this condition stands for 160000 combinations of agents")
+
+
+def test_diagnostics_are_sorted_and_unique() -> None:
+    # one bad atom under an unindexed array is checked once per member but reported once
+    found = errors_of(spec(goal="distance(chef, holding) > 1 and chef.col == sink"))
+    assert found == [
+        "a position is needed here (the robot, an agent, a place or a region), but this is bool",
+        "cannot compare int with place",
+    ]
