@@ -343,6 +343,7 @@ def test_grid_place_must_be_on_a_cell_centre():
     (diag,) = diagnostics_of(moved(spec, sink=(3.2, 2.5)))
     assert diag.code == errors.NOT_ON_GRID
     assert "'sink'" in diag.message
+    assert diag.notes == ("the nearest centre is (3.5, 2.5)",)
     assert diag.span == spec.robot.place("sink").span
 
 

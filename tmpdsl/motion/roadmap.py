@@ -255,16 +255,17 @@ def _grid(spec: model.Spec, body: Body, rm: model.GridRoadmap, place_poses: list
         ci, ri = round(c), round(r)
         tol = ON_GRID_TOLERANCE * max(1.0, 1.0 / h)
         if not (abs(c - ci) <= tol and abs(r - ri) <= tol and 0 <= ci < cols and 0 <= ri < rows):
+            near_x = b.x0 + (min(max(ci, 0), cols - 1) + 0.5) * h
+            near_y = b.y0 + (min(max(ri, 0), rows - 1) + 0.5) * h
             diags.append(Diagnostic(
                 "error", errors.NOT_ON_GRID,
                 f"place {place.name!r} is not on a cell centre of the {_num(h)} m grid",
-                place.span, f"the nearest centre is ({_num(b.x0 + (min(max(ci, 0), cols - 1) + 0.5) * h)}, "
-                f"{_num(b.y0 + (min(max(ri, 0), rows - 1) + 0.5) * h)})"))
+                place.span, (f"the nearest centre is ({_num(near_x)}, {_num(near_y)})",)))
         elif (ci, ri) in named_at:
-            other = spec.robot.places[named_at[(ci, ri)]].name
+            first = spec.robot.places[named_at[(ci, ri)]].name
             diags.append(Diagnostic("error", errors.ROADMAP_ERROR,
                                     f"place {place.name!r} names the same grid node as place "
-                                    f"{other!r}", place.span))
+                                    f"{first!r}", place.span))
         else:
             named_at[(ci, ri)] = i
     if diags:
@@ -290,9 +291,9 @@ def _grid(spec: model.Spec, body: Body, rm: model.GridRoadmap, place_poses: list
     edges: dict[tuple[int, int], Edge] = {}
     for (c, r), a in cell_node.items():
         for dc, dr in steps:
-            other = cell_node.get((c + dc, r + dr))
-            if other is not None and body.motion_blocker(poses[a], poses[other]) is None:
-                edges[(min(a, other), max(a, other))] = make_edge(a, other, poses)
+            n = cell_node.get((c + dc, r + dr))
+            if n is not None and body.motion_blocker(poses[a], poses[n]) is None:
+                edges[(min(a, n), max(a, n))] = make_edge(a, n, poses)
     return nodes, edges
 
 

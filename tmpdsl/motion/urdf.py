@@ -195,7 +195,7 @@ def _mesh_shape(path: Path, scale: Matrix, where: str) -> tuple[Matrix, Matrix]:
 
     try:
         loaded = trimesh.load(str(path), force="mesh")
-        hull = loaded.convex_hull
+        hull = loaded.convex_hull  # type: ignore[attr-defined]  # force="mesh": a Trimesh
     except Exception as e:  # noqa: BLE001 - trimesh raises many kinds; all mean "unusable"
         raise UrdfError(f"{where}: cannot read mesh {path.name}: {e}") from None
     vertices = np.asarray(hull.vertices, dtype=float) * scale[None]
