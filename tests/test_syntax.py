@@ -13,6 +13,7 @@ from tmpdsl import errors
 from tmpdsl.source import NO_SPAN, Source, Span, render_pretty
 from tmpdsl.syntax import ast
 from tmpdsl.syntax.parse import _cache_file, build_parser, parse
+from tmpdsl.syntax.printer import format_spec
 
 HERE = Path(__file__).resolve().parent
 ERROR_DIR = HERE / "syntax_errors"
@@ -495,9 +496,12 @@ def test_parse_never_raises_and_errors_point_into_the_text() -> None:
             render_pretty(d, source)
 
 
-def test_deep_nesting_is_an_error_not_a_crash() -> None:
-    spec, diags = parse(Source("param a = " + "-" * 3000 + "1\n", "t.tmp"))
-    assert spec is not None or diags
+def test_long_operator_chains_parse_and_print() -> None:
+    text = "param a = " + " + ".join(f"x{i}" for i in range(3000)) + "\n"
+    spec = tree(text)
+    assert format_spec(spec) == text
+    minus = tree("param a = " + "- " * 3000 + "x\n")
+    assert format_spec(minus).count("-") == 3000
 
 
 # ---------------------------------------------------------------- golden syntax errors

@@ -4,8 +4,8 @@ Lark's LALR parser (grammar/tmp.lark, basic lexer) is fed token by token through
 pass that decides which new lines end statements; a Transformer then builds
 `tmpdsl.syntax.ast` nodes, each with its Span. Syntax errors become Diagnostics worded for
 spec authors (see `tmpdsl.syntax.messages`); `parse` never raises. After an error the
-declaration holding it is skipped and parsing resumes at the next declaration, so one run
-reports the independent errors of several declarations.
+statement holding it (inside a block) or else its whole declaration is blanked out and the
+text parsed again, so one run reports several independent errors, positions unchanged.
 """
 
 from __future__ import annotations
@@ -19,8 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lark import Lark, Token, Transformer, Tree, v_args
+from lark import Lark, Token, Tree, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
+from lark.visitors import Transformer_NonRecursive
 
 from tmpdsl import errors
 from tmpdsl.resources import data_dir
@@ -252,7 +253,7 @@ class _EffStart:
 
 
 @v_args(meta=True)
-class _Builder(Transformer):  # type: ignore[type-arg]
+class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
     """Lark parse tree -> `ast` nodes. Problems the grammar cannot express go to `problems`."""
 
     def __init__(self) -> None:
@@ -648,6 +649,8 @@ def parse(source: Source) -> tuple[ast.Spec | None, list[Diagnostic]]:
     """Parse a spec. Returns the AST (None when there are syntax errors) and the diagnostics."""
     parser = _parser()
     text = source.text
+    if text.startswith("\ufeff"):  # a byte-order mark: blank it, keeping every column
+        text = " " + text[1:]
     diagnostics: list[Diagnostic] = []
     last_offset = -1
     tree: Tree | None = None  # type: ignore[type-arg]

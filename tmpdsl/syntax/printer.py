@@ -16,7 +16,9 @@ idempotent on its own output.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import NoReturn
 
 from tmpdsl.source import Span
@@ -92,11 +94,12 @@ def _expr(e: ast.Expr) -> str:
     if isinstance(e, ast.Unary):
         if e.op == "not":
             return "not " + format_expr(e.operand, _NOT)
-        operand = format_expr(e.operand, _UNARY)
+        operand = _expr(e.operand)
         # `-(2)` keeps a unary minus on a literal apart from the literal `-2`; `-(-x)`
         # keeps two minus signs from reading as `--`.
-        if isinstance(e.operand, ast.Number) or operand.startswith("-"):
-            operand = f"({_expr(e.operand)})"
+        if (_precedence(e.operand) < _UNARY or isinstance(e.operand, ast.Number)
+                or operand.startswith("-")):
+            operand = f"({operand})"
         return "-" + operand
     if isinstance(e, ast.InRegion):
         return f"{format_expr(e.subject, _SUM)} in {e.region.ident}"
@@ -414,8 +417,27 @@ def _line_of(item: object) -> int:
     return _span_of(item).line
 
 
+@contextmanager
+def _room_for_deep_expressions() -> Iterator[None]:
+    """Long operator chains (`a1 + a2 + ... + a2000`) nest as deep as they are long."""
+    old = sys.getrecursionlimit()
+    # From 3.11 Python-to-Python calls use no C stack, so a high limit is safe.
+    wanted = 50_000 if sys.version_info >= (3, 11) else 8_000
+    if old < wanted:
+        sys.setrecursionlimit(wanted)
+    try:
+        yield
+    finally:
+        sys.setrecursionlimit(old)
+
+
 def format_spec(tree: ast.Spec) -> str:
     """The canonical text of a spec, comments included (see the module docstring)."""
+    with _room_for_deep_expressions():
+        return _format_spec(tree)
+
+
+def _format_spec(tree: ast.Spec) -> str:
     printer = _Printer(tree.comments)
     decls = tree.decls
     for i, decl in enumerate(decls):
