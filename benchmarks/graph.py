@@ -22,9 +22,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tmpdsl.driver import check_source  # noqa: E402
-from tmpdsl.motion.roadmap import build_graph_uncached, build_placement_graph  # noqa: E402
-from tmpdsl.source import Source  # noqa: E402
+from tmpdsl.driver import check_source
+from tmpdsl.motion.roadmap import build_graph_uncached, build_placement_graph
+from tmpdsl.source import Source
 
 SPECS = ROOT / "specs"
 

@@ -144,3 +144,18 @@ def test_command_line_is_quiet_and_cached(tmp_path, disc_spec):
     assert second.returncode == 0 and second.stderr == ""
     assert (tmp_path / "g.json").read_text(encoding="utf-8") == text
     assert len(list((tmp_path / "c" / "graphs").glob("*.json"))) == 1
+
+
+def test_check_and_the_graph_ir_do_not_load_ompl_fcl_or_matplotlib(disc_spec):
+    code = ("import sys\n"
+            "from tmpdsl.cli import main\n"
+            "import tmpdsl.motion, tmpdsl.motion.graph\n"
+            f"assert main(['check', {str(disc_spec)!r}]) == 0\n"
+            "heavy = [m for m in ('ompl', 'fcl', 'matplotlib', 'yourdfpy', 'trimesh')\n"
+            "         if m in sys.modules]\n"
+            "assert not heavy, heavy\n"
+            "from tmpdsl.motion import build_placement_graph, plot_graph\n"
+            "assert callable(build_placement_graph) and callable(plot_graph)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, timeout=120, check=False)
+    assert out.returncode == 0, out.stderr

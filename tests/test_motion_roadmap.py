@@ -465,7 +465,7 @@ def test_no_ompl_logging_and_no_leak_report_at_exit(tmp_path):
             "build_graph_uncached(spec)\n"
             "build_graph_uncached(spec)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=ROOT, timeout=120)
+                         cwd=ROOT, timeout=120, check=False)
     assert out.returncode == 0, out.stderr
     assert out.stdout == ""
     assert out.stderr == ""
