@@ -197,6 +197,7 @@ class _Move:
     en: np.ndarray  # broadcastable bool: enabled (guard, effects in range, edge, outline)
     en_rows: np.ndarray  # (n_rows,) bool: rows where the move may be enabled
     alts: list[_Alt]
+    en_cells: bool = True  # whether enabledness depends on the cells (else per row)
 
 
 class Structure:
@@ -288,7 +289,8 @@ class Structure:
                 allw = dict(writes)
                 allw.update(cw)
                 alts.append(self._alt(chen, allw))
-            self.moves.append(_Move(mi, en, en_rows.copy(), alts))
+            en_cells = any(en.shape[ax] > 1 for ax in range(self.nr_axes, self.nr_axes + self.nc_axes))
+            self.moves.append(_Move(mi, en, en_rows.copy(), alts, en_cells))
 
     def _alt(self, chen: np.ndarray | None, writes: dict[int, np.ndarray]) -> _Alt:
         layout = self.layout
@@ -408,12 +410,21 @@ def _chunk_rows(n_cells: int, target: int = 1 << 23) -> int:
     return max(1, target // max(n_cells, 1))
 
 
-def _initial_mask_rows(st: Structure) -> tuple[np.ndarray, np.ndarray]:
+@dataclass
+class _RowMask:
+    """A broadcastable mask and a cells-only mask, conjoined when rows are read."""
+
+    mask: np.ndarray
+    cells: np.ndarray
+
+
+def _initial_mask_rows(st: Structure) -> tuple[np.ndarray, _RowMask]:
     """(rows that hold initial states, a broadcastable mask of the initial states)."""
     game, vec = st.game, st.vec
     fixed = dict(game.init_robot)
     allowed = dict(game.init_members)
-    mask = vec.boolean(game.initially) & vec.boolean(game.env_invariant)
+    r_mask = np.ones((1,) * (st.nr_axes + st.nc_axes), dtype=bool)
+    c_mask = np.ones((1,) * (st.nr_axes + st.nc_axes), dtype=bool)
     for i, comp in enumerate(game.components):
         ok = np.zeros(comp.size, dtype=bool)
         if i in fixed:
@@ -422,13 +433,26 @@ def _initial_mask_rows(st: Structure) -> tuple[np.ndarray, np.ndarray]:
             ok[list(allowed[i])] = True
         else:
             ok[0] = True
-        mask = mask & vec.along(i, ok)
-    red = mask
-    for ax in range(st.nr_axes, st.nr_axes + st.nc_axes):
-        if red.shape[ax] > 1:
-            red = red.any(axis=ax, keepdims=True)
-    rows = np.flatnonzero(np.broadcast_to(red.reshape(red.shape[: st.nr_axes]), st.layout.shape_r).reshape(-1))
+        if i in st.layout.c_comps:
+            c_mask = c_mask & vec.along(i, ok)
+        else:
+            r_mask = r_mask & vec.along(i, ok)
+    rows = np.flatnonzero(np.broadcast_to(r_mask.reshape(r_mask.shape[: st.nr_axes]),
+                                          st.layout.shape_r).reshape(-1))
+    mask = vec.boolean(game.initially) & vec.boolean(game.env_invariant)
+    # Restricted to the initial rows (the R part is checked by the row choice) and cells.
+    mask = _RowMask(mask, c_mask)
     return rows, mask
+
+
+def _runs(idx: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs [a, b) of consecutive values in a sorted index array."""
+    if len(idx) == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(idx) != 1)
+    starts = np.r_[idx[0], idx[breaks + 1]]
+    ends = np.r_[idx[breaks] + 1, idx[-1] + 1]
+    return [(int(a), int(b)) for a, b in zip(starts, ends)]
 
 
 def solve(game: Game, *, deadline: float | None = None, progress: Progress | None = None,
@@ -496,33 +520,46 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
             for lo in range(0, len(rows_all), chunk):
                 rows = rows_all[lo:lo + chunk]
                 mu = st.multi(rows)
-                q = st.full_rows(mv.en, rows, mu)
+                q: np.ndarray | None = None
+                if not mv.en_cells:  # within its rows the move is enabled everywhere
+                    pass
+                else:
+                    q = st.full_rows(mv.en, rows, mu)
                 for a in mv.alts:
                     g = st.gather(E2, a, rows, mu)
                     if a.chen is not None:
                         g |= ~st.full_rows(a.chen, rows, mu)
-                    q &= g
+                    if q is None:
+                        q = g
+                    else:
+                        q &= g
+                if q is None:  # no environment choice at all (cannot happen: one alt always)
+                    continue
                 cand2[rows] |= q
                 touched[rows] = True
-        trows = np.flatnonzero(touched)
-        new = cand2[trows] & safe2[trows] & ~W2[trows]
-        cand2[trows] = False
-        changed_mask = new.any(axis=1)
-        changed = trows[changed_mask]
-        if len(changed) == 0:
+        changed_list = []
+        for a, b in _runs(np.flatnonzero(touched)):
+            for lo in range(a, b, chunk):
+                hi = min(b, lo + chunk)
+                c = cand2[lo:hi]
+                np.logical_and(c, safe2[lo:hi], out=c)
+                np.greater(c, W2[lo:hi], out=c)  # c & ~W
+                rows_new = np.flatnonzero(c.any(axis=1))
+                if len(rows_new):
+                    np.logical_or(W2[lo:hi], c, out=W2[lo:hi])
+                    rank2[lo:hi][c] = k
+                    changed_list.append(rows_new + lo)
+                c[...] = False
+        if not changed_list:
             break
-        new = new[changed_mask]
-        W2[changed] |= new
-        block = rank2[changed]
-        block[new] = k
-        rank2[changed] = block
+        changed = np.concatenate(changed_list)
         dirty[:] = False
         dirty[changed] = True
         for lo in range(0, len(changed), chunk):
             rows = changed[lo:lo + chunk]
             mu = st.multi(rows)
             E2[rows] = st.erode_rows(W2[rows] | ~st.full_rows(inv_b, rows, mu))
-        open_rows[changed] = (safe2[changed] & ~W2[changed]).any(axis=1)
+            open_rows[rows] = (safe2[rows] > W2[rows]).any(axis=1)
         if progress is not None:
             progress("solve", k, None)
     iterations = k - 1
@@ -538,7 +575,7 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
     for lo in range(0, len(init_rows), chunk):
         rows = init_rows[lo:lo + chunk]
         mu = st.multi(rows)
-        init2 = st.full_rows(init_b, rows, mu)
+        init2 = st.full_rows(init_b.mask, rows, mu) & st.full_rows(init_b.cells, rows, mu)
         initial_count += int(np.count_nonzero(init2))
         bad = init2 & ~W2[rows]
         if bad.any():
