@@ -190,3 +190,12 @@ def test_not_a_robot_and_no_collision_geometry(tmp_path):
     assert "root element is <robt>" in error_of(tmp_path, "<robt name='x'/>")
     message = error_of(tmp_path, "<robot name='x'><link name='a'/></robot>")
     assert "no link has <collision>" in message
+
+
+def test_example_robot_data_meshes_suggest_the_extra(tmp_path, monkeypatch):
+    from tmpdsl.motion import urdf as urdf_module
+
+    monkeypatch.setattr(urdf_module, "_example_robot_data_roots", lambda: ())
+    uri = "package://example-robot-data/robots/pr2_description/meshes/base_v0/base.stl"
+    message = error_of(tmp_path, urdf(geometry=f'<mesh filename="{uri}"/>'))
+    assert "pip install 'tmpc[pr2]'" in message

@@ -161,6 +161,12 @@ def _example_robot_data_roots() -> tuple[Path, ...]:
     return ()
 
 
+def _install_hint(uri: str) -> str:
+    if uri.startswith("package://example-robot-data/"):
+        return " (it ships in the optional extra: pip install 'tmpc[pr2]')"
+    return ""
+
+
 def resolve_resource(uri: str, urdf_dir: Path) -> Path | None:
     """Where a mesh URI points, or None when no such file exists."""
     if uri.startswith("file://"):
@@ -252,7 +258,8 @@ def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
     if g.mesh is not None:
         found = resolve_resource(g.mesh.filename, urdf_dir)
         if found is None:
-            raise UrdfError(f"{where}: mesh file {g.mesh.filename!r} not found")
+            raise UrdfError(f"{where}: mesh file {g.mesh.filename!r} not found"
+                            + _install_hint(g.mesh.filename))
         files.append(str(found))
         scale = np.ones(3) if g.mesh.scale is None else np.broadcast_to(
             np.asarray(g.mesh.scale, dtype=float), (3,))
@@ -309,7 +316,8 @@ def urdf_dependencies(path: str) -> tuple[str, ...]:
                 found = resolve_resource(mesh.filename, file.resolve().parent)
                 if found is None:
                     raise UrdfError(f"{file.name}: link {link.name!r} collision {k}: mesh file "
-                                    f"{mesh.filename!r} not found")
+                                    f"{mesh.filename!r} not found"
+                                    + _install_hint(mesh.filename))
                 files.append(str(found))
     return tuple(files)
 
