@@ -376,3 +376,15 @@ def test_diagnostics_are_sorted_and_unique() -> None:
         "a position is needed here (the robot, an agent, a place or a region), but this is bool",
         "cannot compare int with place",
     ]
+
+
+def test_constant_effect_outside_the_range_is_a_warning() -> None:
+    source = Source(spec("action over { eff energy := 12 }"), "t.tmp")
+    tree, _ = parse(source)
+    assert tree is not None
+    m, diags = check(tree, source, [])
+    assert m is not None  # a warning does not stop the model
+    (d,) = diags
+    assert d.severity == "warning" and d.code == errors.BAD_RANGE
+    assert d.message == ("'energy' := 12 is outside its range 0..10, so action 'over' is never "
+                         "enabled")

@@ -5,6 +5,8 @@ assigned to an integer becomes `Ceil`).
 
 from __future__ import annotations
 
+import math
+
 from tmpdsl import errors, model
 from tmpdsl.check.constants import const
 from tmpdsl.check.exprs import Lowerer, Scope, is_number, type_name
@@ -331,6 +333,13 @@ def _effect(state: CheckState, lower: Lowerer, assign: ast.Assign, scope: Scope,
             return None
         if isinstance(vt, model.RealT):
             value = model.Ceil(value, assign.value.span)
+        if isinstance(value, model.Const) and tt.lo is not None and tt.hi is not None:
+            number = value.value
+            if isinstance(number, (int, float)) and not tt.lo <= math.ceil(number) <= tt.hi:
+                d.warning(errors.BAD_RANGE,
+                          f"{_target_text(target)} := {math.ceil(number)} is outside its range "
+                          f"{tt.lo}..{tt.hi}, so {scope.where} is never enabled",
+                          assign.value.span)
     elif not (type(tt) is type(vt) and (not isinstance(tt, model.EnumT) or tt == vt)):
         d.error(errors.TYPE_MISMATCH,
                 f"{_target_text(target)} is {type_name(tt)}, but this is {type_name(vt)}",
