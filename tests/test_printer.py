@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import random
 from pathlib import Path
 
 import pytest
@@ -280,3 +281,29 @@ def test_hand_built_spec_without_positions() -> None:
     assert out == ("param N = 4\n\nrobot r {\n  start p\n}\n\ngoal g: eventually x\n\n"
                    "agent door { }\n")
     assert parsed(out) == spec
+
+
+def _sprinkle_comments(text: str, rng: random.Random) -> str:
+    out, k = [], 0
+    for line in text.split("\n"):
+        r = rng.random()
+        if r < 0.15:
+            out.append(" " * rng.randint(0, 4) + f"# own {k}")
+            k += 1
+        if r > 0.8 and "#" not in line and line.strip():
+            line += f"  # trailing {k}"
+            k += 1
+        out.append(line)
+    return "\n".join(out)
+
+
+def test_comments_anywhere_survive_in_order_and_formatting_is_idempotent() -> None:
+    rng = random.Random(1)
+    texts = [EVERY_CONSTRUCT] + [p.read_text(encoding="utf-8") for p in SPECS]
+    for _ in range(120):
+        spec = parsed(_sprinkle_comments(rng.choice(texts), rng))  # comments never break a spec
+        out = format_spec(spec)
+        again = parsed(out)
+        assert again == spec
+        assert [c.text for c in again.comments] == [c.text for c in spec.comments]
+        assert format_spec(again) == out
