@@ -33,6 +33,7 @@ WIDTH = 88  # ruff format's default line length
 READABLE_TREE_SIZE = 160  # trees up to this many nodes are written as nested if/match code
 SMALL_TABLE = 24  # tables up to this many entries are written as dict literals
 CHUNK = 72  # characters per line of an encoded table string
+LITERAL_EDGES = 40  # roadmaps with more edges are stored as an encoded string
 
 
 # ---------------------------------------------------------------- filters
@@ -823,7 +824,8 @@ class ControllerView:
     region_size: int
     state_count: int
     places: tuple[tuple[str, tuple[float, ...]], ...]
-    edges: tuple[tuple[str, str, float, tuple[tuple[float, ...], ...]], ...]
+    edges: tuple[tuple[str, str, float, tuple[tuple[float, ...], ...]], ...]  # if few
+    edge_data: tuple[str, ...]  # the edges encoded (when there are many)
     regions: tuple[tuple[str, tuple[float, float, float, float], tuple[int, int]], ...]
     components: tuple[ComponentView, ...]
     robot_components: tuple[int, ...]
@@ -899,6 +901,11 @@ def build_view(game: Game, policy: pol.Policy, graph: PlacementGraph, spec: mode
         for i, m in enumerate(game.robot_moves)
     )
 
+    edges = tuple(
+        (graph.nodes[e.a].name, graph.nodes[e.b].name, float(e.length),
+         tuple(tuple(float(v) for v in c) for c in e.path))
+        for e in sorted(graph.edges, key=lambda e: (e.a, e.b))
+    )
     goal_out = _Lines(indent=4)
     goal_wrap = "{}" if compiler.kind(game.goal) == "bool" else "bool({})"
     compiler.assign("goal", game.goal, goal_out, wrap=goal_wrap)
@@ -936,11 +943,8 @@ def build_view(game: Game, policy: pol.Policy, graph: PlacementGraph, spec: mode
         region_size=policy.region_size,
         state_count=game.state_count,
         places=tuple((n.name, tuple(float(v) for v in n.pose)) for n in graph.nodes),
-        edges=tuple(
-            (graph.nodes[e.a].name, graph.nodes[e.b].name, float(e.length),
-             tuple(tuple(float(v) for v in c) for c in e.path))
-            for e in sorted(graph.edges, key=lambda e: (e.a, e.b))
-        ),
+        edges=edges if len(edges) <= LITERAL_EDGES else (),
+        edge_data=chunk(encode_edges(graph)) if len(edges) > LITERAL_EDGES else (),
         regions=tuple(
             (name, (r.x0, r.y0, r.x1, r.y1), game.geometry.region_cells.get(name, (1, 1)))
             for name, r in sorted(game.geometry.regions.items())
@@ -963,6 +967,18 @@ def build_view(game: Game, policy: pol.Policy, graph: PlacementGraph, spec: mode
         move_table=tuple((m.action, m.args, m.target) for m in moves),
         initial=_initial_robot(game),
     )
+
+
+def encode_edges(graph: PlacementGraph) -> str:
+    """Roadmap edges as `;`-separated records `a b length k dof v1 v2 ...` (node indices,
+    the k configurations of the motion, `dof` numbers each; floats as `repr` writes them,
+    so they read back exactly)."""
+    records = []
+    for e in sorted(graph.edges, key=lambda e: (e.a, e.b)):
+        dof = len(e.path[0]) if e.path else 0
+        values = " ".join(_py_float(float(v)) for c in e.path for v in c)
+        records.append(f"{e.a} {e.b} {_py_float(float(e.length))} {len(e.path)} {dof} {values}".rstrip())
+    return ";".join(records)
 
 
 def _initial_robot(game: Game) -> tuple[int, ...]:
