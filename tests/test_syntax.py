@@ -1,4 +1,8 @@
-"""The parser: grammar health, the AST of every construct, spans, layout, syntax errors."""
+"""The parser: grammar health, the AST of every construct, spans, layout, syntax errors.
+
+Golden syntax errors live in tests/syntax_errors/ (NAME.tmp + NAME.err, the exact
+`render_pretty` output); regenerate with `UPDATE_GOLDENS=1 pytest tests/test_syntax.py`.
+"""
 
 from __future__ import annotations
 
@@ -521,7 +525,7 @@ def test_syntax_error_golden(path: Path) -> None:
     assert spec is None, "a syntax-error case must not parse"
     rendered = "\n".join(render_pretty(d, source) for d in diags) + "\n"
     golden = path.with_suffix(".err")
-    if os.environ.get("UPDATE_GOLDENS") == "1":
+    if os.environ.get("UPDATE_GOLDENS"):
         golden.write_text(rendered, encoding="utf-8")
     assert golden.exists(), f"missing {golden.name}: run with UPDATE_GOLDENS=1"
     assert rendered == golden.read_text(encoding="utf-8")
