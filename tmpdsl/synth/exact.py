@@ -462,6 +462,7 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
     LimitExceeded is raised. With `extract`, a compact verified policy is built when the
     spec is realizable."""
     t_start = time.monotonic()
+    cpu_start = time.process_time()
     stats: dict[str, object] = {"states": game.state_count}
     budget = memory_budget if memory_budget is not None else int(0.8 * _available_memory())
     need = estimate_bytes(game)
@@ -487,15 +488,22 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
     safe2 = np.empty((n_rows, n_cells), dtype=bool)
     W2 = np.empty((n_rows, n_cells), dtype=bool)
     E2 = np.empty((n_rows, n_cells), dtype=bool)
+    rank2 = np.empty((n_rows, n_cells), dtype=np.uint16)
+    open_rows = np.zeros(n_rows, dtype=bool)
     for lo in range(0, n_rows, chunk):
-        rows = all_rows[lo:lo + chunk]
+        hi = min(n_rows, lo + chunk)
+        rows = all_rows[lo:hi]
         mu = st.multi(rows)
-        safe2[rows] = st.full_rows(safe_b, rows, mu)
-        W2[rows] = safe2[rows] & st.full_rows(goal_b, rows, mu)
-        E2[rows] = st.erode_rows(W2[rows] | ~st.full_rows(inv_b, rows, mu))
-    rank2 = np.full((n_rows, n_cells), INF, dtype=np.uint16)
-    rank2[W2] = 0
-    open_rows = (safe2 & ~W2).any(axis=1)
+        safe2[lo:hi] = st.full_rows(safe_b, rows, mu)
+        np.logical_and(safe2[lo:hi], st.full_rows(goal_b, rows, mu), out=W2[lo:hi])
+        g = W2[lo:hi] | ~st.full_rows(inv_b, rows, mu)
+        if g.any():
+            E2[lo:hi] = st.erode_rows(g)
+        else:  # nothing to erode: no state of these rows is won yet
+            E2[lo:hi] = False
+        rank2[lo:hi] = INF
+        np.copyto(rank2[lo:hi], 0, where=W2[lo:hi])
+        open_rows[lo:hi] = (safe2[lo:hi] > W2[lo:hi]).any(axis=1)
     cand2 = np.zeros((n_rows, n_cells), dtype=bool)
     dirty = np.ones(n_rows, dtype=bool)
     stats["setup_s"] = time.monotonic() - t_start
@@ -597,6 +605,7 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
         result.policy = extract_policy(game, result, deadline=deadline, progress=progress)
         stats["extract_s"] = time.monotonic() - t_ex
     stats["total_s"] = time.monotonic() - t_start
+    stats["cpu_s"] = time.process_time() - cpu_start
     return result
 
 
