@@ -164,6 +164,10 @@ def describe_unexpected(
         return Diagnostic("error", code, "unexpected '=': use '==' to compare", found_span)
     if tok.type == "EQUAL" and "ASSIGN" in accepts:
         return Diagnostic("error", code, "unexpected '=': use ':=' to assign", found_span)
+    if tok.type == "ASSIGN" and "EQEQ" in accepts:
+        return Diagnostic("error", code, "unexpected ':=': use '==' to compare", found_span)
+    if tok.type == "PIPE" and "OR" in accepts:
+        return Diagnostic("error", code, "unexpected '|': write 'or'", found_span)
 
     if tok.type in COMPARISONS and prev is not None and "_NL" in accepts:
         return Diagnostic("error", code, f"unexpected {token_phrase(tok)}: comparisons do not "
@@ -174,6 +178,10 @@ def describe_unexpected(
         after = f"'{prev!s}'" if prev.type != "STRING" else str(prev)
         ends_here = "_NL" in accepts or "_SEMI" in accepts
         on_later_line = at_end or tok.type == "_NL" or (tok.line or 0) > (prev.end_line or 0)
+        if ends_here and not on_later_line and {"COMMA", "PIPE"} <= accepts:
+            return Diagnostic("error", errors.SYNTAX,
+                              f"expected ',' (then), '|' (or) or the end of the outline after "
+                              f"{after}", _after(prev), (f"found {token_phrase(tok)}",))
         if ends_here and not on_later_line:
             # Two statements on one line, or a statement that goes on too long.
             return Diagnostic("error", errors.SYNTAX,

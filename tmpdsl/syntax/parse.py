@@ -577,7 +577,17 @@ def _bad_character(e: UnexpectedCharacters, text: str) -> Diagnostic:
         return Diagnostic("error", errors.BAD_STRING, "unterminated string", span,
                           ("a string ends with '\"' on the same line",))
     shown = ch if ch.isprintable() else repr(ch)[1:-1]
-    return Diagnostic("error", errors.SYNTAX, f"unexpected character '{shown}'", span)
+    hint = _CHARACTER_HINTS.get(text[pos:pos + 2]) or _CHARACTER_HINTS.get(ch)
+    quoted = f'"{shown}"' if shown == "'" else f"'{shown}'"
+    return Diagnostic("error", errors.SYNTAX, f"unexpected character {quoted}", span,
+                      (hint,) if hint else ())
+
+
+# What an author used to other languages probably meant.
+_CHARACTER_HINTS = {
+    "&&": "write 'and'", "&": "write 'and'", "!": "write 'not' (or '!=' to compare)",
+    "'": 'strings are written "..."', "%": "there is no '%' operator",
+}
 
 
 _DECL_START = re.compile(
