@@ -257,7 +257,12 @@ def _front_end(args: argparse.Namespace) -> "tuple[Source, CompileResult] | int"
     source = read_source(args.spec)
     if source is None:
         return EXIT_SPEC_ERROR
-    result = compile_spec(source, _compile_options(args, until="lower"))
+    try:
+        options = _compile_options(args, until="lower")
+    except argparse.ArgumentTypeError as e:
+        print(f"tmpc: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    result = compile_spec(source, options)
     print_diagnostics(result.diagnostics, source)
     if result.game is None:
         return EXIT_SPEC_ERROR
@@ -275,13 +280,20 @@ def _load_controller_module(path: str) -> "types.ModuleType | None":
 
 
 def cmd_compile(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from tmpdsl.driver import compile_spec
 
     source = read_source(args.spec)
     if source is None:
         return EXIT_SPEC_ERROR
+    try:
+        options = _compile_options(args)
+    except argparse.ArgumentTypeError as e:
+        print(f"tmpc: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
     with _ProgressDisplay(not args.quiet, f"tmpc {args.spec}") as display:
-        result = compile_spec(source, _compile_options(args, progress=display.update))
+        result = compile_spec(source, replace(options, progress=display.update))
     print_diagnostics(result.diagnostics, source)
     if result.status == "spec_error":
         return EXIT_SPEC_ERROR
