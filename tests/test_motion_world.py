@@ -231,3 +231,35 @@ def _posed(g, transform):
     obj.setRotation(transform[:3, :3])
     obj.setTranslation(transform[:3, 3])
     return obj
+
+
+def _checker_with(obstacles, name="arm3"):
+    robot = load_robot(str(SPECS / "robots" / f"{name}.urdf"))
+    return UrdfChecker(CollisionWorld(workspace(obstacles)), robot), robot
+
+
+def test_certified_motion_rejects_a_sweep_through_a_thin_pole():
+    """The arm (reaching 0.8 m from the mast at 0.85 m high) swings from pointing west to
+    pointing east through north; a 2 cm pole north of the robot is hit only mid-swing."""
+    checker, robot = _checker_with([((2.9, 3.68, 2.92, 3.7), None)])
+    west = (3.0, 3.0, 0.0, 2.5, 0.0, 0.0)
+    east = (3.0, 3.0, 0.0, 0.0, 0.0, 0.0)
+    assert checker.valid(west) and checker.valid(east)
+    # Yaw from 2.5 to 0 passes pi/2 (north), where the forearm crosses the pole.
+    north = (3.0, 3.0, 0.0, math.pi / 2, 0.0, 0.0)
+    assert not checker.valid(north)
+    assert not checker.motion_valid(west, east)
+    # Without the pole, the same swing is certified.
+    free, _ = _checker_with([((8.0, 5.0, 8.5, 5.5), None)])
+    assert free.motion_valid(west, east)
+
+
+def test_certified_motion_rejects_driving_through_a_thin_wall():
+    checker, _ = _checker_with([((4.99, 0.0, 5.01, 6.0), 0.2)])  # 2 cm wall, 20 cm high
+    a = (3.5, 3.0, 0.0, 0.0, 0.0, 0.0)
+    b = (6.5, 3.0, 0.0, 0.0, 0.0, 0.0)
+    assert checker.valid(a) and checker.valid(b)
+    assert not checker.motion_valid(a, b)
+    # A wall only 1 cm from the base's path, parallel to it, leaves the motion valid.
+    side, _ = _checker_with([((2.0, 3.26, 8.0, 3.27), 0.2)])
+    assert side.motion_valid(a, b)
