@@ -52,11 +52,13 @@ def one_run(spec_path: str, n: int) -> dict[str, object]:
 
     game, graph, t_graph, t_lower = _game(spec_path, n)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     res = exact.solve(game)
     total = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     out: dict[str, object] = {
         "N": n, "states": game.state_count, "places": len(graph.nodes), "edges": len(graph.edges),
-        "graph_s": t_graph, "lower_s": t_lower, "total_s": total,
+        "graph_s": t_graph, "lower_s": t_lower, "total_s": total, "cpu_s": cpu,
         "setup_s": res.stats.get("setup_s"), "solve_s": res.stats.get("solve_s"),
         "extract_s": res.stats.get("extract_s"), "iterations": res.iterations,
         "realizable": res.realizable, "winning": res.winning_count,
@@ -118,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise SystemExit(f"N={n} failed:\n{proc.stderr}")
             runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
         med = {k: statistics.median([r[k] for r in runs]) for k in
-               ("graph_s", "total_s", "solve_s", "extract_s", "peak_rss_mib")
+               ("graph_s", "total_s", "cpu_s", "solve_s", "extract_s", "peak_rss_mib")
                if all(isinstance(r.get(k), (int, float)) for r in runs)}
         row = dict(runs[0])
         row.update({f"median_{k}": v for k, v in med.items()})
@@ -131,16 +133,17 @@ def main(argv: list[str] | None = None) -> int:
             slow = True
 
     print()
-    print("| N | states | rounds | realizable | graph s | solve s | extract+check s | total s | peak MiB | decide/region nodes |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| N | states | rounds | realizable | graph s | solve s | extract+check s | total s | cpu s | peak MiB | decide/region nodes |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if "skipped" in r:
-            print(f"| {r['N']} | {r['states']:,} | skipped: {r['skipped']} |||||||")
+            print(f"| {r['N']} | {r['states']:,} | skipped: {r['skipped']} ||||||||")
             continue
         ex = r.get("median_extract_s")
         print(f"| {r['N']} | {r['states']:,} | {r['iterations']} | {r['realizable']} | "
               f"{r['median_graph_s']:.2f} | {r['median_solve_s']:.2f} | "
               f"{ex if ex is None else format(ex, '.2f')} | {r['median_total_s']:.2f} | "
+              f"{r['median_cpu_s']:.2f} | "
               f"{r['median_peak_rss_mib']:.0f} | {r.get('decide_size', '-')}/{r.get('region_size', '-')} |")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")

@@ -168,25 +168,36 @@ class _Learner:
         old = sys.getrecursionlimit()
         sys.setrecursionlimit(max(old, 20000))
         try:
-            return self._build(idx)
+            return self._build(np.arange(self.goods.shape[0]), idx)
         except _TooBig:
             return None
         finally:
             sys.setrecursionlimit(old)
 
-    def _build(self, idx: list[np.ndarray]) -> P.Tree:
+    def _build(self, lab: np.ndarray, idx: list[np.ndarray]) -> P.Tree:
         self.nodes += 1
         if self.nodes > self.node_budget:
             raise _TooBig()
-        K = self.goods.shape[0]
-        full = all(len(ix) == n for ix, n in zip(idx, self.goods.shape[1:]))
-        sub = self.goods if full else self.goods[np.ix_(np.arange(K), *idx)]
-        rel = sub.any(axis=0)
-        total = int(np.count_nonzero(rel))
+        K = len(lab)
+        full = len(lab) == self.goods.shape[0] and all(
+            len(ix) == n for ix, n in zip(idx, self.goods.shape[1:]))
+        sub = self.goods if full else self.goods[np.ix_(lab, *idx)]
         cov = sub.reshape(K, -1).sum(axis=1)
         best = int(np.argmax(cov))
-        if total == 0 or int(cov[best]) == total:
-            return P.Leaf(self.labels[best])
+        if int(cov[best]) == 0:
+            return P.Leaf(self.labels[int(lab[best])])
+        live = np.flatnonzero(cov > 0)
+        if len(live) < K:  # labels good nowhere in this node play no part below it
+            sub = sub[live]
+            cov = cov[live]
+            best = int(np.argmax(cov))
+            lab = lab[live]
+        labels = [self.labels[int(j)] for j in lab]
+        K = len(labels)
+        rel = sub.any(axis=0)
+        total = int(np.count_nonzero(rel))
+        if int(cov[best]) == total:
+            return P.Leaf(labels[best])
         choice = None  # (score, member, mask over local positions, test)
         for i, mem in enumerate(self.members):
             local = idx[i]
@@ -258,7 +269,7 @@ class _Learner:
         no_idx = list(idx)
         yes_idx[i] = idx[i][mask]
         no_idx[i] = idx[i][~mask]
-        return P.Branch(test, self._build(yes_idx), self._build(no_idx))
+        return P.Branch(test, self._build(lab, yes_idx), self._build(lab, no_idx))
 
 
 class _TooBig(Exception):
