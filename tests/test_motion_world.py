@@ -241,7 +241,7 @@ def _checker_with(obstacles, name="arm3"):
 def test_certified_motion_rejects_a_sweep_through_a_thin_pole():
     """The arm (reaching 0.8 m from the mast at 0.85 m high) swings from pointing west to
     pointing east through north; a 2 cm pole north of the robot is hit only mid-swing."""
-    checker, robot = _checker_with([((2.9, 3.68, 2.92, 3.7), None)])
+    checker, _ = _checker_with([((2.9, 3.68, 2.92, 3.7), None)])
     west = (3.0, 3.0, 0.0, 2.5, 0.0, 0.0)
     east = (3.0, 3.0, 0.0, 0.0, 0.0, 0.0)
     assert checker.valid(west) and checker.valid(east)
