@@ -12,6 +12,8 @@ import random
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tmpdsl import errors
 from tmpdsl.source import NO_SPAN, Source, Span, render_pretty
@@ -498,6 +500,24 @@ def test_parse_never_raises_and_errors_point_into_the_text() -> None:
             assert not any("__ANON" in d.message or "$END" in d.message or "_NL" in d.message
                            for d in diags)
             render_pretty(d, source)
+
+
+_PIECES = st.sampled_from([
+    "robot", "agent", "goal", "param", "action", "eff", "pre", "start", "in", "at", "x",
+    "eventually", "always", "{", "}", "(", ")", "[", "]", ",", ";", ":", "=", ":=", "==", "..",
+    "--", "-", "+", "*", "?", "|", ".", "\n", " ", "#c\n", '"s"', '"', "1", "2.5", "1e-2",
+    "@", "\t", "\r\n", "\ufeff",
+])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_PIECES, max_size=40).map("".join))
+def test_parse_never_raises_on_any_token_soup(text: str) -> None:
+    source = Source(text, "soup.tmp")
+    spec, diags = parse(source)
+    assert (spec is None) == any(d.severity == "error" for d in diags)
+    for d in diags:
+        render_pretty(d, source)
 
 
 def test_long_operator_chains_parse_and_print() -> None:
