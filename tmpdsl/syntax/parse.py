@@ -516,7 +516,7 @@ class _Failure(Exception):
         self.statement_start = statement_start
 
 
-def _parse_tree(parser: Lark, text: str, source: Source) -> Tree:  # type: ignore[type-arg]
+def _parse_tree(parser: Lark, text: str) -> Tree:  # type: ignore[type-arg]
     """Feed the laid-out tokens to the LALR parser; a syntax error raises `_Failure`."""
     interactive = parser.parse_interactive()
     prev: Token | None = None
@@ -666,7 +666,7 @@ def parse(source: Source) -> tuple[ast.Spec | None, list[Diagnostic]]:
     tree: Tree | None = None  # type: ignore[type-arg]
     while len(diagnostics) < MAX_ERRORS:
         try:
-            tree = _parse_tree(parser, text, source)
+            tree = _parse_tree(parser, text)
             break
         except _Failure as failure:
             if failure.offset <= last_offset:
@@ -681,25 +681,15 @@ def parse(source: Source) -> tuple[ast.Spec | None, list[Diagnostic]]:
             if blanked is None:
                 break
             text = blanked
-        except RecursionError:
-            diagnostics.append(_too_deep())
-            break
     if tree is None:
         return None, diagnostics
     builder = _Builder()
     try:
         spec = builder.transform(tree)
-    except VisitError as e:
-        if isinstance(e.orig_exc, RecursionError):
-            return None, diagnostics + [_too_deep()]
-        raise
-    except RecursionError:
-        return None, diagnostics + [_too_deep()]
+    except VisitError as e:  # a bug in a builder method: report it as itself
+        raise e.orig_exc from None
     diagnostics.extend(builder.problems)
     if diagnostics:
         return None, sorted(diagnostics, key=lambda d: (d.span.line, d.span.col))
     return ast.Spec(spec.decls, spec.span, scan_comments(source.text)), []
 
-
-def _too_deep() -> Diagnostic:
-    return Diagnostic("error", errors.SYNTAX, "expression nested too deeply", Span.point(1, 1))
