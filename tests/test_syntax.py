@@ -358,6 +358,18 @@ def test_a_new_line_before_a_non_starting_token_continues_the_statement() -> Non
     assert isinstance(decl, ast.RobotDecl) and decl.items == (ast.StartPlace(N("p")),)
 
 
+def test_a_keyword_that_needs_an_operand_continues_the_line() -> None:
+    spec = tree("goal g: eventually\n  holding\nrobot r {\n  body disc\n    0.3\n}\n")
+    assert spec.decls == (
+        ast.GoalDecl(N("g"), "eventually", N("holding")),
+        ast.RobotDecl(N("r"), (ast.BodyDisc(num(0.3)),)),
+    )
+    # ... but `at` and `none` end expressions and statements.
+    assert len(robot_items("roadmap none\nstart p")) == 2
+    (act,) = robot_items("action a {\n  pre at\n  eff at := p\n}")
+    assert isinstance(act, ast.ActionDecl) and len(act.body) == 2
+
+
 def test_windows_line_endings() -> None:
     spec = tree("param a = 1\r\nrobot r {\r\n  start p\r\n}\r\n")
     assert len(spec.decls) == 2

@@ -27,7 +27,7 @@ from tmpdsl import errors
 from tmpdsl.resources import data_dir
 from tmpdsl.source import NO_SPAN, Diagnostic, Source, Span
 from tmpdsl.syntax import ast
-from tmpdsl.syntax.messages import describe_unexpected
+from tmpdsl.syntax.messages import KEYWORDS, describe_unexpected
 
 MAX_ERRORS = 20
 
@@ -91,6 +91,8 @@ CONTINUES_AFTER = frozenset({
     "PLUS", "MINUS", "STAR", "SLASH", "COMMA", "DOTDOT", "DOT", "DASHDASH", "ASSIGN",
     "PLUSEQ", "MINUSEQ", "EQUAL", "COLON", "PIPE", "LBRACE", "LPAR", "LSQB",
 })
+# So does every keyword that needs something after it (`eventually`, `disc`, `step`, ...).
+CONTINUES_AFTER |= KEYWORDS - {"AT", "TRUE", "FALSE", "NONE"}
 # In an outline `*` and `+` are postfix repetitions, so they can end a line.
 _OUTLINE_POSTFIX = frozenset({"STAR", "PLUS"})
 SEPARATORS = frozenset({"_NL", "_SEMI"})
@@ -156,8 +158,9 @@ def _split_number(tok: Token, stream: _Pushback, prev: Token | None) -> list[Tok
 def layout(tokens: Iterator[Token]) -> Iterator[Token]:
     """Drop the new lines that do not end a statement and merge runs of separators.
 
-    A new line is a statement end only outside ( ) and [ ], after a token that can end an
-    expression, and before a token that can start a statement (or the end of the file).
+    A new line is a statement end only outside ( ) and [ ], after a token that can end a
+    statement (not an operator, a comma or a keyword that needs an operand), and before a
+    token that can start one.
     """
     stream = _Pushback(tokens)
     depth = 0
@@ -315,7 +318,7 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
         return ast.BodyUrdf(_unquote(ch[0]), _meta_span(meta))
 
     def roadmap_prm(self, meta: Any, ch: list[Any]) -> ast.RoadmapPrm:
-        return ast.RoadmapPrm(ch[0], ch[1], ch[2], _meta_span(meta))
+        return ast.RoadmapPrm(ch[0], ch[1], ch[2], _meta_span(meta), range=ch[3])
 
     def roadmap_grid(self, meta: Any, ch: list[Any]) -> ast.RoadmapGrid:
         return ast.RoadmapGrid(ch[0], ch[1], _meta_span(meta))
@@ -324,6 +327,9 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
         return ast.RoadmapNone(_meta_span(meta))
 
     def connect(self, meta: Any, ch: list[Any]) -> ast.Expr:
+        return ch[0]  # type: ignore[no-any-return]
+
+    def reach(self, meta: Any, ch: list[Any]) -> ast.Expr:
         return ch[0]  # type: ignore[no-any-return]
 
     def place(self, meta: Any, ch: list[Any]) -> ast.PlaceDecl:
