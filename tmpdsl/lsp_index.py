@@ -99,14 +99,17 @@ KEYWORDS: dict[str, str] = {
     "body": "`body disc R` or `body urdf \"file\"` — the collision shape.",
     "disc": "`disc R` — a disc of radius R metres.",
     "urdf": "`urdf \"file\"` — a URDF robot model, path relative to the spec.",
-    "roadmap": "`roadmap prm K seed S [connect M]`, `roadmap grid H [connect 4|8]` or "
+    "roadmap": "`roadmap prm K seed S [connect M] [range R]`, `roadmap grid H [connect 4|8]` or "
                "`roadmap none` — how the placement graph is made.",
-    "prm": "`prm K seed S [connect M]` — K sampled configurations, each joined to up to M "
+    "prm": "`prm K seed S [connect M] [range R]` — K sampled configurations, each joined to "
+           "up to M "
            "(default 8) nearest neighbours.",
     "grid": "`grid H [connect 4|8]` — a node at the centre of every free H×H cell.",
     "none": "`roadmap none` — the graph is exactly the named places and the links.",
     "seed": "`seed S` — the roadmap sampler's seed: same spec and seed, same graph.",
     "connect": "`connect M` — how many neighbours each roadmap node is joined to.",
+    "range": "`range R` (extension) — no PRM edge longer than R metres: the robot's reach "
+             "per round.",
     "link": "`link a -- b` — an explicit roadmap edge, checked for collisions.",
     "place": "`place NAME = (x, y) [facing DEG]` — a named placement (a roadmap node); also "
              "the type of places.",
@@ -689,7 +692,7 @@ FOLLOWING_KEYWORDS: dict[str, tuple[str, ...]] = {
     "region": ("rect", "cells", "x"),
     "obstacle": ("box", "height"),
     "body": ("disc", "urdf"),
-    "roadmap": ("prm", "grid", "none", "seed", "connect"),
+    "roadmap": ("prm", "grid", "none", "seed", "connect", "range"),
     "place": ("facing",),
     "start": ("in", "at"),
     "moves": ("in", "step"),

@@ -395,6 +395,7 @@ class PrmRoadmap:
     seed: int
     connect: int  # default 8
     span: Span = _span()
+    max_length: float | None = None  # `range R`: no edge longer than R metres (None: any)
 
 
 @dataclass(frozen=True, slots=True)

@@ -79,9 +79,17 @@ def check_roadmap(state: CheckState, rm: ast.RoadmapPrm | ast.RoadmapGrid | ast.
             seed = _positive_int(state, rm.seed, "the seed", 0)
             connect = 8 if rm.connect is None else _positive_int(
                 state, rm.connect, "the number of neighbours", 1)
+            reach = None if rm.range is None else const(state).real(rm.range)
+            if reach is not None and reach <= 0:
+                state.diags.error(errors.ROADMAP_ERROR,
+                                  f"a roadmap's range must be positive, not {reach:g}",
+                                  rm.range.span)  # type: ignore[union-attr]
+                return None
             if count is None or seed is None or connect is None:
                 return None
-            return model.PrmRoadmap(count, seed, connect, rm.span)
+            if rm.range is not None and reach is None:
+                return None
+            return model.PrmRoadmap(count, seed, connect, rm.span, max_length=reach)
         case ast.RoadmapGrid():
             size = const(state).real(rm.size)
             connect = 8 if rm.connect is None else const(state).integer(rm.connect, "connect")

@@ -75,7 +75,7 @@ def key_inputs(spec: model.Spec) -> dict[str, object]:
         body_key = {"urdf": [[Path(f).name, _file_digest(f)] for f in files]}
     rm = robot.roadmap
     if isinstance(rm, model.PrmRoadmap):
-        roadmap: object = ["prm", rm.count, rm.seed, rm.connect]
+        roadmap: object = ["prm", rm.count, rm.seed, rm.connect, rm.max_length]
     elif isinstance(rm, model.GridRoadmap):
         roadmap = ["grid", rm.size, rm.connect]
     else:

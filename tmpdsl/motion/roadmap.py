@@ -328,6 +328,9 @@ def _prm(spec: model.Spec, body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap,
     pairs = {(min(position[a], position[b]), max(position[a], position[b]))
              for a, b in edge_pairs}
     edges = {(a, b): make_edge(a, b, poses) for a, b in sorted(pairs)}
+    if rm.max_length is not None:
+        # `range R`: the robot covers at most R metres a round, so longer motions are no move.
+        edges = {k: e for k, e in edges.items() if e.length <= rm.max_length + 1e-9}
     return nodes, edges
 
 

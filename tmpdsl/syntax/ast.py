@@ -264,6 +264,7 @@ class RoadmapPrm:
     seed: Expr
     connect: Expr | None
     span: Span = _span()
+    range: Expr | None = None  # extension: `range R`, no edge longer than R metres
 
 
 @dataclass(frozen=True, slots=True)

@@ -92,7 +92,7 @@ CONTINUES_AFTER = frozenset({
     "PLUSEQ", "MINUSEQ", "EQUAL", "COLON", "PIPE", "LBRACE", "LPAR", "LSQB",
 })
 # So does every keyword that needs something after it (`eventually`, `disc`, `step`, ...).
-CONTINUES_AFTER |= KEYWORDS - {"AT", "TRUE", "FALSE", "NONE"}
+CONTINUES_AFTER |= KEYWORDS - {"AT", "TRUE", "FALSE", "NONE", "BOOL", "PLACE"}
 # In an outline `*` and `+` are postfix repetitions, so they can end a line.
 _OUTLINE_POSTFIX = frozenset({"STAR", "PLUS"})
 SEPARATORS = frozenset({"_NL", "_SEMI"})

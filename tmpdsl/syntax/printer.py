@@ -210,7 +210,8 @@ def _line(item: object) -> str:
         return f"body urdf {_quote(item.path)}"
     if isinstance(item, ast.RoadmapPrm):
         text = f"roadmap prm {format_expr(item.count)} seed {format_expr(item.seed)}"
-        return text + _connect(item.connect)
+        text += _connect(item.connect)
+        return text + (f" range {format_expr(item.range)}" if item.range is not None else "")
     if isinstance(item, ast.RoadmapGrid):
         return f"roadmap grid {format_expr(item.size)}" + _connect(item.connect)
     if isinstance(item, ast.RoadmapNone):
