@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from tmpdsl import errors
 from tmpdsl.source import NO_SPAN, Source, Span, render_pretty
 from tmpdsl.syntax import ast
-from tmpdsl.syntax.parse import _cache_file, build_parser, parse
+from tmpdsl.syntax.parse import CONTINUES_AFTER, _cache_file, build_parser, parse
 from tmpdsl.syntax.printer import format_spec
 
 HERE = Path(__file__).resolve().parent
@@ -364,10 +364,20 @@ def test_a_keyword_that_needs_an_operand_continues_the_line() -> None:
         ast.GoalDecl(N("g"), "eventually", N("holding")),
         ast.RobotDecl(N("r"), (ast.BodyDisc(num(0.3)),)),
     )
-    # ... but `at` and `none` end expressions and statements.
+    # ... but `at`, `true`, `false`, `none`, `bool` and `place` can end a statement.
     assert len(robot_items("roadmap none\nstart p")) == 2
+    assert len(robot_items("var a: bool\nvar b: place\nvar c: bool = true\nvar d: bool = false"
+                           "\nvar e: place = at\nstart p")) == 6
     (act,) = robot_items("action a {\n  pre at\n  eff at := p\n}")
     assert isinstance(act, ast.ActionDecl) and len(act.body) == 2
+
+
+def test_the_layout_never_joins_a_line_after_a_token_that_can_end_a_statement() -> None:
+    # Operators (`*_op` rules) are left out: only outlines end on one, handled apart.
+    can_end = {r.expansion[-1].name for r in build_parser(cache=False).rules
+               if r.expansion and r.expansion[-1].is_term and not r.origin.name.endswith("_op")}
+    assert {"BOOL", "NONE", "RPAR"} <= can_end
+    assert can_end & CONTINUES_AFTER == set()
 
 
 def test_windows_line_endings() -> None:
