@@ -15,7 +15,9 @@ from tmpdsl.syntax.parse import parse
 from tmpdsl.syntax.printer import format_expr, format_regex, format_spec
 
 HERE = Path(__file__).resolve().parent
-SPECS = sorted((HERE.parent / "specs").glob("**/*.tmp"))
+# Every spec that must parse: the repository's specs and the checker's broken-but-parsable ones.
+SPECS = sorted((HERE.parent / "specs").glob("**/*.tmp")) + sorted(
+    (HERE / "semantic_errors").glob("*.tmp"))
 
 EVERY_CONSTRUCT = """\
 # Every construct of LANGUAGE.md, plus the extensions.

@@ -23,7 +23,9 @@ from tmpdsl.syntax.printer import format_spec
 
 HERE = Path(__file__).resolve().parent
 ERROR_DIR = HERE / "syntax_errors"
-SPECS = sorted((HERE.parent / "specs").glob("**/*.tmp"))
+# Every spec that must parse: the repository's specs and the checker's broken-but-parsable ones.
+SPECS = sorted((HERE.parent / "specs").glob("**/*.tmp")) + sorted(
+    (HERE / "semantic_errors").glob("*.tmp"))
 
 
 def tree(text: str) -> ast.Spec:
