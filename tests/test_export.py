@@ -379,3 +379,42 @@ def test_huge_table_is_an_export_error(monkeypatch):
     monkeypatch.setattr(ex, "MAX_TABLE", 2)
     with pytest.raises(ExportError, match="table"):
         export_omega(_corridor())
+
+
+# ---------------------------------------------------------------- the command line
+
+
+def test_cli_export_kitchen_agrees_with_the_exact_engine(tmp_path):
+    """`tmpc export` on a parsed spec: omega's verdict equals tmpc's exact engine's."""
+    pytest.importorskip("omega")
+    from pathlib import Path
+
+    from tmpdsl.cli import main
+    from tmpdsl.driver import CompileOptions, compile_spec
+    from tmpdsl.source import Source
+    from tmpdsl.synth import exact
+
+    spec = Path(__file__).resolve().parent.parent / "specs" / "kitchen.tmp"
+    out = tmp_path / "kitchen_omega.py"
+    assert main(["export", str(spec), "-D", "N=3", "--to", "omega", "-o", str(out),
+                 "--cache-dir", str(tmp_path / "cache")]) == 0
+    r = subprocess.run([sys.executable, str(out)], capture_output=True, text=True, timeout=300)
+    game = compile_spec(Source.from_file(str(spec)), CompileOptions(
+        overrides=(("N", "3"),), until="lower", cache_dir=str(tmp_path / "cache"))).game
+    want = exact.solve(game).realizable
+    assert r.returncode == (0 if want else 3), r.stderr
+    slugs = tmp_path / "kitchen.slugs"
+    assert main(["export", str(spec), "-D", "N=3", "--to", "slugs", "-o", str(slugs),
+                 "--cache-dir", str(tmp_path / "cache")]) == 0
+    parsed = parse_slugs(slugs.read_text())
+    assert {"chef_0_col", "chef_1_row"} <= {k for k, v in parsed["decls"].items()
+                                            if v[0] == "INPUT"}
+
+
+def test_cli_export_reports_a_bad_spec(tmp_path, capsys):
+    from tmpdsl.cli import main
+
+    bad = tmp_path / "bad.tmp"
+    bad.write_text("robot r {\n")
+    assert main(["export", str(bad), "--to", "slugs", "-o", str(tmp_path / "x.slugs")]) == 1
+    assert not (tmp_path / "x.slugs").exists()

@@ -401,8 +401,32 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    print("tmpc export: not available yet", file=sys.stderr)
-    return EXIT_SPEC_ERROR
+    from tmpdsl.export import ExportError, export_omega, export_slugs
+
+    front = _front_end(args)
+    if isinstance(front, int):
+        return front
+    _, result = front
+    assert result.game is not None
+    try:
+        if args.to == "omega":
+            text = export_omega(result.game, Path(args.output).name)
+        else:
+            text = export_slugs(result.game)
+    except ExportError as e:
+        print(f"{args.spec}: error: cannot export to {args.to}: {e}", file=sys.stderr)
+        return EXIT_SPEC_ERROR
+    if args.output == "-":
+        sys.stdout.write(text)
+        return EXIT_OK
+    try:
+        write_atomically(args.output, text)
+    except OSError as e:
+        print(f"{args.output}: error: cannot write: {e.strerror}", file=sys.stderr)
+        return EXIT_SPEC_ERROR
+    print(f"{args.spec}: wrote the game ({result.game.state_count:,} states) for {args.to} "
+          f"to {args.output}", file=sys.stderr)
+    return EXIT_OK
 
 
 def cmd_lsp(args: argparse.Namespace) -> int:
