@@ -58,8 +58,12 @@ from tmpdsl.game.symbolic import (
 from tmpdsl.synth import policy as pol
 from tmpdsl.synth.rank import Part, Ranking, distance_to_goal
 
-ENUM_BUDGET = 20_000  # trees built per enumeration before the greedy induction takes over
+ENUM_BUDGET = 3_000  # trees built per enumeration before the greedy induction takes over
 ENUM_MAX_SIZE = 15
+ENUM_MAX_POINTS = 12  # beyond these, the greedy induction builds the tree directly
+ENUM_MAX_TESTS = 32
+LOSING_CAP = 4_000  # products in an exact losing set before falling back to one per state
+CONSISTENCY_ROUNDS = 3  # solver-free counterexample rounds before inducing from the sets
 
 
 @dataclass
@@ -80,6 +84,7 @@ class Cube:
 
     part: Part
     sets: tuple[np.ndarray | None, ...]
+    point: State | None = None  # set when the cube is the single state `point`
 
 
 class _GiveUp(Exception):
@@ -111,6 +116,78 @@ def _dilate(arr: np.ndarray, step: int, axes: tuple[int, ...]) -> np.ndarray:
     return out
 
 
+def _intersect(a: list[np.ndarray | None], b: list[np.ndarray | None] | tuple[np.ndarray | None, ...]
+               ) -> list[np.ndarray | None] | None:
+    out: list[np.ndarray | None] = []
+    for x, y in zip(a, b):
+        if x is None:
+            out.append(y)
+        elif y is None:
+            out.append(x)
+        else:
+            z = x & y
+            if not z.any():
+                return None
+            out.append(z)
+    return out
+
+
+def _compact(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarray | None]]:
+    """The same union of products with fewer products: merge products that agree on every
+    member but one, drop duplicates and (for short lists) products inside another."""
+    if not pieces:
+        return pieces
+    n = len(pieces[0])
+
+    def key_without(p: list[np.ndarray | None], k: int) -> tuple[object, ...]:
+        return tuple(("*",) if j == k else (None if a is None else a.tobytes()) for j, a in enumerate(p))
+
+    uniq: dict[tuple[object, ...], list[np.ndarray | None]] = {}
+    for p in pieces:
+        uniq.setdefault(key_without(p, -1), p)
+    pieces = list(uniq.values())
+    changed = True
+    while changed and len(pieces) > 1:
+        changed = False
+        for k in range(n):
+            groups: dict[tuple[object, ...], list[list[np.ndarray | None]]] = {}
+            for p in pieces:
+                groups.setdefault(key_without(p, k), []).append(p)
+            if len(groups) == len(pieces):
+                continue
+            merged_list = []
+            for g in groups.values():
+                if len(g) == 1:
+                    merged_list.append(g[0])
+                    continue
+                merged = list(g[0])
+                if any(p[k] is None for p in g):
+                    merged[k] = None
+                else:
+                    union = np.logical_or.reduce([p[k] for p in g])  # type: ignore[misc]
+                    merged[k] = None if union.all() else union
+                merged_list.append(merged)
+            pieces = merged_list
+            changed = True
+    if len(pieces) <= 48:
+        pieces = [p for i, p in enumerate(pieces)
+                  if not any(j != i and _subset(p, q) and (not _subset(q, p) or j < i)
+                             for j, q in enumerate(pieces))]
+    return pieces
+
+
+def _subset(a: list[np.ndarray | None], b: list[np.ndarray | None]) -> bool:
+    for x, y in zip(a, b):
+        if y is None:
+            continue
+        if x is None:
+            if not y.all():
+                return False
+        elif (x & ~y).any():
+            return False
+    return True
+
+
 # ---------------------------------------------------------------- the synthesizer
 
 
@@ -133,6 +210,12 @@ class _Cegis:
         self.times = {"rank": 0.0, "encode": 0.0, "generate": 0.0, "verify": 0.0, "generalize": 0.0,
                       "final_check": 0.0, "policy": 0.0}
         self.greedy_cases = 0
+        self.missed = 0  # counterexamples outside the exact generalization (should stay 0)
+        self.complete: dict[tuple[Part, int], bool] = {}
+        self._safe_cache: dict[Part, list[np.ndarray] | None] = {}
+        self.inner = 0  # counterexamples found by the generator's own consistency check
+        self.induced_cases = 0  # candidates induced from the generalized sets
+        self.test_index: dict[Part, dict[tuple[int, bytes], int]] = {}
 
     # -- helpers on states
 
@@ -148,6 +231,8 @@ class _Cegis:
         return arr
 
     def in_cube(self, cube: Cube, state: State) -> bool:
+        if cube.point is not None:
+            return state == cube.point
         if self.rank.part(state) != cube.part:
             return False
         return all(s is None or bool(s[self.local(state, k)]) for k, s in enumerate(cube.sets))
@@ -176,6 +261,7 @@ class _Cegis:
         self.cases = [p for p in self.parts if p not in self.rank.goal_sure and self.rank.decreasing(p)]
         self.dead = [p for p in self.parts if p not in self.rank.goal_sure and not self.rank.decreasing(p)]
         self.options = {p: [m for m, _ in self.rank.decreasing(p)] for p in self.cases}
+        self.successor = {(p, m): p2 for p in self.cases for m, p2 in self.rank.decreasing(p)}
         self.factored = self._factored()
         t = time.perf_counter()
         self._encode()
@@ -351,8 +437,6 @@ class _Cegis:
         self.main = z3.Bool("main")
         self.dis = z3.Bool("dis")
         self.out_T = z3.Bool("out.t")
-        self.tail = z3.Bool("tail.0")
-        self.tails = 0
         stepped = [z3.Implies(mv, self.en[m]) for m, mv in self.mv.items()] + [_z(x) for x in trans + env]
         s.add(z3.Implies(z3.Not(self.dis), z3.And(stepped) if stepped else z3.BoolVal(True)))
         disabled = Or([z3.And(mv, z3.Not(self.en[m])) for m, mv in self.mv.items()])
@@ -360,7 +444,11 @@ class _Cegis:
                           z3.And(z3.Not(self.dis), z3.Or(self.out_T, lvl_T >= lvl_S)))
         s.add(z3.Implies(self.main, z3.And(self.safe_S, z3.Not(self.goal_S), violation)))
         dead_terms = [z3.And(_z(robot_eq(T, p)), z3.Not(self.goal_T)) for p in self.dead]
-        s.add(z3.Implies(self.out_T, z3.Or([z3.Not(self.safe_T)] + dead_terms + [self.tail])))
+        # A part's removed states are defined on the successor copy once the part is settled
+        # (`finalize`); successors always belong to settled parts.
+        self.rem_T = {p: z3.Bool(f"rem.t.{i}") for i, p in enumerate(self.cases)}
+        rem_terms = [z3.And(_z(robot_eq(T, p)), lit) for p, lit in self.rem_T.items()]
+        s.add(z3.Implies(self.out_T, z3.Or([z3.Not(self.safe_T)] + dead_terms + rem_terms)))
         self.case_lit = {p: self._define_lit(f"case.{i}", robot_eq(S, p)) for i, p in enumerate(self.cases)}
 
     def _define_lit(self, name: str, formula: object) -> z3.BoolRef:
@@ -378,10 +466,11 @@ class _Cegis:
     def add_removal(self, cube: Cube) -> None:
         self.removed.setdefault(cube.part, []).append(cube)
         self.solver.add(z3.Implies(self.main, _z(Not(self.cube_formula(self.S, cube)))))
-        self.tails += 1
-        nxt = z3.Bool(f"tail.{self.tails}")
-        self.solver.add(z3.Implies(self.tail, z3.Or(_z(self.cube_formula(self.T, cube)), nxt)))
-        self.tail = nxt
+
+    def finalize(self, part: Part) -> None:
+        """The part's inv is final: define its removed states on the successor copy."""
+        cubes = [_z(self.cube_formula(self.T, c)) for c in self.removed.get(part, [])]
+        self.solver.add(z3.Implies(self.rem_T[part], z3.Or(cubes) if cubes else z3.BoolVal(False)))
 
     def check(self, assumptions: list[object]) -> z3.ModelRef | None:
         self._check_time()
@@ -439,22 +528,25 @@ class _Cegis:
             "wrong_sets": sum(len(v) for v in getattr(self, "wrong", {}).values()),
             "z3_checks": self.z3_checks,
             "greedy_cases": self.greedy_cases,
+            "missed_by_generalization": self.missed,
+            "generator_counterexamples": self.inner,
+            "induced_candidates": self.induced_cases,
             "generalize": self.generalize,
             "factored": getattr(self, "factored", None),
             "tables": getattr(getattr(self, "enc", None), "table_count", 0),
         }
 
     def solve_case(self, part: Part) -> None:
-        points: list[State] = []
-        wrong_at: dict[State, set[int]] = {}
+        self.points: list[State] = []
+        self.wrong_at: dict[State, set[int]] = {}
+        self.is_removed: dict[State, bool] = {}
         options = self.options[part]
         self.wrong[part] = []
         self.tests[part] = []
-        base = [self.solver_main_assumptions(), self.case_lit[part]]
+        base = [self.main, self.case_lit[part]]
         while True:
             t = time.perf_counter()
-            active = [p for p in points if not any(self.in_cube(c, p) for c in self.removed.get(part, []))]
-            tree = self.generate(part, active, wrong_at, options)
+            tree = self.generate_consistent(part, options)
             self.times["generate"] += time.perf_counter() - t
             self.candidates += 1
             lit = z3.Bool(f"pol.{self.candidates}")
@@ -463,8 +555,9 @@ class _Cegis:
             self.pol_lit[part] = lit
             self.trees[part] = tree
             self.iterations += 1
-            m = self.check(base + [lit, z3.Not(self.tail)])
+            m = self.check(base + [lit])
             if m is None:
+                self.finalize(part)
                 return
             self.counterexamples += 1
             t = time.perf_counter()
@@ -472,14 +565,85 @@ class _Cegis:
             move = next(mi for mi, v in self.mv.items() if z3.is_true(m.eval(v, model_completion=True)))
             assert self.rank.part(s) == part, "counterexample outside its case"
             assert self._eval_tree(tree, part, s) == move, "policy encoding disagrees with the tree"
-            if s in wrong_at and move in wrong_at[s]:
-                raise AssertionError("the verifier repeated a known-wrong choice")
-            points.append(s)
+            if s in self.wrong_at:
+                raise AssertionError("the verifier returned a known counterexample again")
+            self.points.append(s)
+            self.wrong_at[s] = self.wrong_moves(part, s)
+            self.is_removed[s] = any(self.in_cube(c, s) for c in self.removed.get(part, []))
             self.learn(part, s, move, m)
             self.times["generalize"] += time.perf_counter() - t
 
-    def solver_main_assumptions(self) -> z3.BoolRef:
-        return self.main
+    def generate_consistent(self, part: Part, options: list[int]) -> tuple:
+        """Enumerate a candidate on the counterexample states; while it picks a move on a
+        known wrong set (outside the removed states), add such a state and enumerate again.
+        After a few rounds, induce a tree from the generalized sets themselves."""
+        for _ in range(CONSISTENCY_ROUNDS):
+            self._check_time()
+            active = [p for p in self.points if not self.is_removed[p]]
+            tree = self.generate(part, active, self.wrong_at, options)
+            if not self.generalize:
+                return tree
+            v = self.find_violation(tree, part)
+            if v is None:
+                return tree
+            assert v not in self.wrong_at
+            self.inner += 1
+            self.points.append(v)
+            self.wrong_at[v] = self.wrong_moves(part, v)
+            self.is_removed[v] = False
+            self.remove_if_losing(part, v)
+        induced = self.induce(part, options)
+        if induced is not None:
+            self.induced_cases += 1
+            return induced
+        return tree
+
+    def induce(self, part: Part, options: list[int]) -> tuple | None:
+        """A tree that avoids every known wrong set: split the agents' space on the member
+        sets of the wrong sets until one move is known right on each piece."""
+        safe = self.safe_product(part)
+        if safe is None:
+            return None
+        n = len(self.members)
+        removed = [list(c.sets) for c in self.removed.get(part, [])]
+        pieces = {o: [list(c.sets) for c, m in self.wrong[part] if m == o] for o in options}
+        tests = self.tests[part]
+
+        def test_index(k: int, arr: np.ndarray) -> int:
+            j = self.add_test(part, k, arr)
+            assert j is not None
+            return j
+
+        def build(region: list[np.ndarray | None], opts: list[int], depth: int) -> tuple:
+            if depth > 200 or any(_subset(region, r) for r in removed) or not opts:
+                return ("leaf", (opts or options)[0])
+            best = None
+            for o in opts:
+                over = [p for p in pieces[o] if _intersect(region, p) is not None]
+                if not over:
+                    return ("leaf", o)
+                if best is None or len(over) < len(best[1]):
+                    best = (o, over)
+            assert best is not None
+            o, over = best
+            for piece in over:
+                if _subset(region, piece):
+                    return build(region, [x for x in opts if x != o], depth + 1)
+            piece = over[0]
+            for k in range(n):
+                pk = piece[k]
+                if pk is None:
+                    continue
+                rk = region[k] if region[k] is not None else np.ones(pk.shape, dtype=bool)
+                if (rk & ~pk).any():
+                    yes = list(region)
+                    no = list(region)
+                    yes[k], no[k] = rk & pk, rk & ~pk
+                    j = test_index(k, pk)
+                    return ("br", j, build(yes, opts, depth + 1), build(no, opts, depth + 1))
+            raise AssertionError("a region not inside a piece it overlaps")
+
+        return build(list(safe), list(options), 0)
 
     def _eval_tree(self, tree: tuple, part: Part, s: State) -> int:
         tests = self.tests[part]
@@ -500,16 +664,246 @@ class _Cegis:
     def learn(self, part: Part, s: State, move: int, m: z3.ModelRef) -> None:
         """Record that `move` is wrong at s (from the verifier's model), find out which other
         candidate moves are wrong there too, and shrink inv if all are."""
-        if move not in self.wrong_moves(part, s):
+        known = self.wrong_at[s]
+        if self.generalize and self.factored:
+            for o in self.options[part]:
+                self.complete_wrong(part, o)
+            if move not in known:
+                self.missed += 1
+        if move not in known:
             self.add_wrong(part, s, move, m)
-        known = self.wrong_moves(part, s)
         for other in self.options[part]:
-            if other in known:
+            if other not in known and not self.complete.get((part, other), False):
+                self.add_wrong(part, s, other, None)
+        self.remove_if_losing(part, s)
+
+    def remove_if_losing(self, part: Part, s: State) -> None:
+        if all(o in self.wrong_at[s] for o in self.options[part]):
+            for cube in self.losing_pieces(part, s):
+                self.add_removal(cube)
+                for p in self.points:
+                    if not self.is_removed[p] and self.in_cube(cube, p):
+                        self.is_removed[p] = True
+
+    # -- exact generalization (agents moving independently)
+
+    def safe_product(self, part: Part) -> list[np.ndarray] | None:
+        """The safe states of `part` as a product of member sets, or None when a
+        requirement conjunct reads several members."""
+        hit = self._safe_cache.get(part)
+        if hit is not None or part in self._safe_cache:
+            return hit
+        base = self.part_state(part)
+        sets = [np.ones(self.member_shape(k), dtype=bool) for k in range(len(self.members))]
+        out: list[np.ndarray] | None = sets
+        for c in _conjuncts(self.game.safety):
+            inv = self.members_of(c)
+            if not inv:
+                if not sem.holds(self.game, c, base):
+                    sets = [np.zeros(self.member_shape(k), dtype=bool) for k in range(len(self.members))]
+                    out = sets
+                    break
+            elif len(inv) == 1:
+                sets[inv[0]] &= tabulate(self.ev, c, base, self.mcomps[inv[0]])
+            else:
+                out = None
+                break
+        self._safe_cache[part] = out
+        return out
+
+    def bad_pieces(self, tpart: Part) -> list[list[np.ndarray | None]] | None:
+        """¬inv at robot part tpart as a union of products of member sets (None if it is not
+        one)."""
+        base = self.part_state(tpart)
+        pieces: list[list[np.ndarray | None]] = []
+        conj = _conjuncts(self.game.safety)
+        if tpart in self.dead:
+            conj = conj + _conjuncts(self.game.goal)
+        for c in conj:
+            inv = self.members_of(c)
+            if not inv:
+                if not sem.holds(self.game, c, base):
+                    return [[None] * len(self.members)]
+            elif len(inv) == 1:
+                arr = ~tabulate(self.ev, c, base, self.mcomps[inv[0]])
+                if arr.any():
+                    sets: list[np.ndarray | None] = [None] * len(self.members)
+                    sets[inv[0]] = arr
+                    pieces.append(sets)
+            else:
+                return None
+        pieces += [list(c.sets) for c in self.removed.get(tpart, [])]
+        return pieces
+
+    def complete_wrong(self, part: Part, move: int) -> None:
+        """Every state of `part` where `move` is wrong, as a union of products: the
+        one-round preimage of ¬inv at the move's successor part, plus where it is disabled."""
+        key = (part, move)
+        if key in self.complete:
+            return
+        t = time.perf_counter()
+        exact = True
+        tpart = self.successor[key]
+        pieces = self.bad_pieces(tpart)
+        cubes: list[Cube] = []
+        if pieces is None:
+            exact = False
+        else:
+            tbase = self.part_state(tpart)
+            base = self.part_state(part)
+            valid = [self.valid_set(k, tbase) for k in range(len(self.members))]
+            for piece in pieces:
+                sets: list[np.ndarray | None] = []
+                for k in range(len(self.members)):
+                    tk, vk = piece[k], valid[k]
+                    if tk is None and vk is None:
+                        sets.append(None)
+                        continue
+                    goal = np.ones(self.member_shape(k), dtype=bool) if tk is None else tk.copy()
+                    if vk is not None:
+                        goal &= vk
+                    pre = self.preimage(k, goal, base)
+                    sets.append(None if pre.all() else pre)
+                if all(x is None or x.any() for x in sets):
+                    cubes.append(Cube(part, tuple(sets)))
+        base = self.part_state(part)
+        for c in _conjuncts(self.game.robot_moves[move].guard):
+            inv = self.members_of(c)
+            if len(inv) == 1:
+                arr = ~tabulate(self.ev, c, base, self.mcomps[inv[0]])
+                if arr.any():
+                    sets = [None] * len(self.members)
+                    sets[inv[0]] = arr
+                    cubes.append(Cube(part, tuple(sets)))
+            elif len(inv) > 1:
+                exact = False
+        for sets in _compact([list(c.sets) for c in cubes]):
+            self.add_piece(part, Cube(part, tuple(sets)), move)
+        self.complete[key] = exact
+        self.times["generalize"] += 0.0 * (time.perf_counter() - t)
+
+    @staticmethod
+    def _key(sets: tuple[np.ndarray | None, ...] | list[np.ndarray | None]) -> tuple[object, ...]:
+        return tuple(None if a is None else a.tobytes() for a in sets)
+
+    def _dedupe(self, cubes: list[Cube]) -> list[Cube]:
+        seen = set()
+        out = []
+        for c in cubes:
+            k = self._key(c.sets)
+            if k not in seen:
+                seen.add(k)
+                out.append(c)
+        return out
+
+    def add_piece(self, part: Part, cube: Cube, move: int) -> None:
+        self.wrong[part].append((cube, move))
+        for p in self.points:
+            if move not in self.wrong_at[p] and self.in_cube(cube, p):
+                self.wrong_at[p].add(move)
+        for k, arr in enumerate(cube.sets):
+            self.add_test(part, k, arr)
+
+    def losing_pieces(self, part: Part, s: State) -> list[Cube]:
+        """States of `part` (as products) where every candidate move is wrong: all of them
+        when every move's wrong set is complete, else one product around s."""
+        options = self.options[part]
+        if not self.generalize or not all(self.complete.get((part, o), False) for o in options):
+            return [self.removal_cube(part, s)]
+        n = len(self.members)
+        safe = self.safe_product(part)
+        acc: list[list[np.ndarray | None]] = [list(safe) if safe is not None else [None] * n]
+        for o in options:
+            pieces = [c.sets for c, m in self.wrong[part] if m == o]
+            new: list[list[np.ndarray | None]] = []
+            seen: set[tuple[object, ...]] = set()
+            for a in acc:
+                for b in pieces:
+                    c = _intersect(a, b)
+                    if c is None:
+                        continue
+                    key = self._key(c)
+                    if key not in seen:
+                        seen.add(key)
+                        new.append(c)
+            new = _compact(new)
+            if len(new) > LOSING_CAP:
+                return [self.removal_cube(part, s)]
+            acc = new
+        cubes = [Cube(part, tuple(c)) for c in acc]
+        assert any(self.in_cube(c, s) for c in cubes), "the losing state is in no losing product"
+        return cubes
+
+    def find_violation(self, tree: tuple, part: Part) -> State | None:
+        """A state of inv where the tree picks a move known to be wrong there (no solver
+        needed: the wrong sets are products, the tree's tests are member sets)."""
+        safe = self.safe_product(part)
+        if safe is None:
+            return None
+        tests = self.tests[part]
+        removed = self.removed.get(part, [])
+        n = len(self.members)
+        for cube, move in self.wrong[part]:
+            start = _intersect(list(safe), list(cube.sets))
+            if start is None:
                 continue
-            self.add_wrong(part, s, other, None)
-            known = self.wrong_moves(part, s)
-        if all(o in known for o in self.options[part]):
-            self.add_removal(self.removal_cube(part, s))
+            stack = [(tree, start)]
+            while stack:
+                node, sets = stack.pop()
+                if node[0] == "leaf":
+                    if node[1] != move:
+                        continue
+                    full = [np.ones(self.member_shape(k), dtype=bool) if sets[k] is None else sets[k]
+                            for k in range(n)]
+                    hit = self.sample(part, full, removed)
+                    if hit is not None:
+                        return hit
+                    continue
+                k, arr = tests[node[1]]
+                cur = np.ones(self.member_shape(k), dtype=bool) if sets[k] is None else sets[k]
+                yes, no = cur & arr, cur & ~arr
+                if yes.any():
+                    stack.append((node[2], sets[:k] + [yes] + sets[k + 1:]))
+                if no.any():
+                    stack.append((node[3], sets[:k] + [no] + sets[k + 1:]))
+        return None
+
+    def sample(self, part: Part, sets: list[np.ndarray], cubes: list[Cube]) -> State | None:
+        """A state of the product `sets` (robot part `part`) in none of `cubes`."""
+        n = len(self.members)
+
+        def rec(k: int, alive: tuple[int, ...], chosen: list[int]) -> list[int] | None:
+            if k == n:
+                return chosen if not alive else None
+            allowed = sets[k].reshape(-1)
+            idx = np.flatnonzero(allowed)
+            if idx.size == 0:
+                return None
+            if not alive:
+                return rec(k + 1, (), chosen + [int(idx[0])])
+            rows = []
+            for ci in alive:
+                arr = cubes[ci].sets[k]
+                rows.append(np.ones(idx.size, dtype=bool) if arr is None else arr.reshape(-1)[idx])
+            mat = np.array(rows)
+            keys, first = np.unique(mat, axis=1, return_index=True)
+            order = np.argsort(keys.sum(axis=0), kind="stable")
+            for col in order:
+                still = tuple(ci for ci, b in zip(alive, keys[:, col]) if b)
+                got = rec(k + 1, still, chosen + [int(idx[first[col]])])
+                if got is not None:
+                    return got
+            return None
+
+        got = rec(0, tuple(range(len(cubes))), [])
+        if got is None:
+            return None
+        state = list(self.part_state(part))
+        for k, flat in enumerate(got):
+            local = np.unravel_index(flat, self.member_shape(k))
+            for c, v in zip(self.mcomps[k], local):
+                state[c] = int(v)
+        return tuple(state)
 
     def add_wrong(self, part: Part, s: State, move: int, m: z3.ModelRef | None) -> None:
         """Add a wrong-set for `move` containing s if move is wrong at s (checking with Z3 when
@@ -518,7 +912,7 @@ class _Cegis:
             cube = self.disabled_cube(part, s, move)
         else:
             if m is None:
-                m = self.check([self.main, z3.Not(self.tail), self.mv[move]]
+                m = self.check([self.main, self.mv[move]]
                                + self.S.equals(s, range(len(s))))
                 if m is None:
                     return
@@ -526,20 +920,26 @@ class _Cegis:
             cube = self.witness_cube(part, s, move, t_state)
         assert self.in_cube(cube, s)
         self.wrong[part].append((cube, move))
+        for p in self.points:
+            if move not in self.wrong_at[p] and self.in_cube(cube, p):
+                self.wrong_at[p].add(move)
         for k, arr in enumerate(cube.sets):
             self.add_test(part, k, arr)
 
-    def add_test(self, part: Part, k: int, arr: np.ndarray | None) -> None:
+    def add_test(self, part: Part, k: int, arr: np.ndarray | None) -> int | None:
+        """Record a member-set test for this case (once); its index."""
         if arr is None or arr.all() or not arr.any():
-            return
-        tests = self.tests[part]
-        for k2, a2 in tests:
-            if k2 == k and np.array_equal(a2, arr):
-                return
-        tests.append((k, arr))
+            return None
+        index = self.test_index.setdefault(part, {})
+        key = (k, arr.tobytes())
+        hit = index.get(key)
+        if hit is None:
+            hit = index[key] = len(self.tests[part])
+            self.tests[part].append((k, arr))
+        return hit
 
     def point_cube(self, part: Part, s: State) -> Cube:
-        return Cube(part, tuple(self.point_set(s, k) for k in range(len(self.members))))
+        return Cube(part, tuple(self.point_set(s, k) for k in range(len(self.members))), s)
 
     def _reason_sets(self, e: model.Expr, state: State) -> list[np.ndarray | None] | None:
         """Member sets, each containing state's member, on which the false formula e stays
@@ -656,8 +1056,6 @@ class _Cegis:
                  options: list[int]) -> tuple:
         """The smallest tree (by bottom-up enumeration with observational equivalence)
         that avoids the known-wrong moves at every counterexample of this case."""
-        for p in points:
-            wrong_at[p] = self.wrong_moves(part, p)
         if not points:
             return ("leaf", options[0])
         tests = self.tests[part]
@@ -683,6 +1081,8 @@ class _Cegis:
                 return ("leaf", o)
         built = 0
         size = 1
+        if n > ENUM_MAX_POINTS or len(tests) > ENUM_MAX_TESTS:
+            built = ENUM_BUDGET  # too many counterexamples to enumerate: induce the tree
         while size + 2 <= ENUM_MAX_SIZE and built < ENUM_BUDGET:
             size += 2
             layer: list[tuple[tuple[int, ...], tuple]] = []
@@ -745,7 +1145,7 @@ class _Cegis:
         lits = [self.pol_lit[p] for p in self.cases]
         in_cases = Or(list(self.case_lit.values()))
         if self.cases:
-            m = self.check([self.main, z3.Not(self.tail), in_cases] + lits)
+            m = self.check([self.main, in_cases] + lits)
             if m is not None:
                 raise AssertionError(f"final check failed at {self.S.decode(m)}")
         # Every initial state in inv.
