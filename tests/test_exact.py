@@ -35,7 +35,8 @@ def _check_against_reference(game) -> exact.ExactResult:
     losing = [s for s in init if s not in ref]
     assert res.realizable == (not losing)
     assert res.initial_count == len(init)
-    assert res.losing_initial == (min(losing) if losing else None)
+    safe_losing = [s for s in losing if sem.is_safe(game, s)]
+    assert res.losing_initial == (min(safe_losing or losing) if losing else None)
     if res.realizable:
         _check_policy(game, res, ref)
     else:

@@ -367,7 +367,7 @@ class ExactResult:
     policy: Policy | None
     winning_count: int
     initial_count: int
-    losing_initial: State | None
+    losing_initial: State | None  # the least safe losing initial state (else the least one)
     iterations: int
     stats: dict[str, object]
     layout: Layout = field(repr=False)
@@ -580,6 +580,7 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
     init_rows, init_b = _initial_mask_rows(st)
     initial_count = 0
     losing: State | None = None
+    losing_key: tuple[bool, State] = (True, ())
     for lo in range(0, len(init_rows), chunk):
         rows = init_rows[lo:lo + chunk]
         mu = st.multi(rows)
@@ -587,11 +588,15 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
         initial_count += int(np.count_nonzero(init2))
         bad = init2 & ~W2[rows]
         if bad.any():
-            rr, cc = np.nonzero(bad)
+            # Prefer a safe losing state: its explanation shows how the environment wins.
+            safe_bad = bad & safe2[rows]
+            pick = safe_bad if safe_bad.any() else bad
+            rr, cc = np.nonzero(pick)
             for r, c in zip(rr, cc):
                 s = layout.state_of(int(rows[r]), int(c))
-                if losing is None or s < losing:
-                    losing = s
+                key = (not bool(safe_bad.any()), s)
+                if losing is None or key < losing_key:
+                    losing, losing_key = s, key
     del W2, safe2
     realizable = losing is None
     stats["winning"] = winning_count

@@ -154,21 +154,50 @@ class _Member:
         return self.col_vals * self.rows_size + self.row_vals
 
 
+def _dedupe(goods: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Merge identical slices along each member axis: (pattern tensor, per axis the pattern
+    of each local index). Chefs far from everything relevant collapse to few patterns."""
+    G = goods
+    invs = []
+    for ax in range(1, goods.ndim):
+        moved = np.moveaxis(G, ax, 0)
+        flat = np.packbits(np.ascontiguousarray(moved).reshape(moved.shape[0], -1), axis=1)
+        if flat.shape[1] == 0:
+            first = np.zeros(1, dtype=np.intp)
+            inv = np.zeros(moved.shape[0], dtype=np.intp)
+        else:
+            rows = np.ascontiguousarray(flat).view(np.dtype((np.void, flat.shape[1]))).reshape(-1)
+            _, first, inv = np.unique(rows, return_index=True, return_inverse=True)
+        G = np.take(G, first, axis=ax)
+        invs.append(np.asarray(inv).reshape(-1))
+    return G, invs
+
+
+def _wsum(arr: np.ndarray, ws: list[np.ndarray], keep: int | None) -> np.ndarray:
+    """Sum of arr (K, a_0, ..., a_{m-1}) over the member axes weighted by ws, except `keep`."""
+    t = arr.astype(np.float64)
+    for i in reversed(range(len(ws))):
+        if i != keep:
+            t = np.tensordot(t, ws[i], axes=([i + 1], [0]))
+    return np.rint(t).astype(np.int64)
+
+
 class _Learner:
     def __init__(self, goods: np.ndarray, members: list[_Member], labels: list[int],
                  node_budget: int = 4000):
-        self.goods = goods  # (K, L_0, ..., L_{k-1}) bool
+        self.shape = goods.shape  # (K, L_0, ..., L_{k-1})
+        self.patterns, self.invs = _dedupe(goods)
         self.members = members
         self.labels = labels
         self.nodes = 0
         self.node_budget = node_budget
 
     def build(self) -> P.Tree | None:
-        idx = [np.arange(n) for n in self.goods.shape[1:]]
+        idx = [np.arange(n) for n in self.shape[1:]]
         old = sys.getrecursionlimit()
         sys.setrecursionlimit(max(old, 20000))
         try:
-            return self._build(np.arange(self.goods.shape[0]), idx)
+            return self._build(np.arange(self.shape[0]), idx)
         except _TooBig:
             return None
         finally:
@@ -178,11 +207,21 @@ class _Learner:
         self.nodes += 1
         if self.nodes > self.node_budget:
             raise _TooBig()
+        # The node's states as weighted patterns: member i's local indices idx[i] fall on
+        # patterns pat[i] (lpos[i]: position of each local index among the active ones).
+        acts, ws, lpos = [], [], []
+        for i, ix in enumerate(idx):
+            p = self.invs[i][ix]
+            count = np.bincount(p, minlength=self.patterns.shape[i + 1])
+            act = np.flatnonzero(count)
+            posmap = np.full(len(count), -1, dtype=np.intp)
+            posmap[act] = np.arange(len(act))
+            acts.append(act)
+            ws.append(count[act].astype(np.float64))
+            lpos.append(posmap[p])
+        sub = self.patterns[np.ix_(lab, *acts)]
         K = len(lab)
-        full = len(lab) == self.goods.shape[0] and all(
-            len(ix) == n for ix, n in zip(idx, self.goods.shape[1:]))
-        sub = self.goods if full else self.goods[np.ix_(lab, *idx)]
-        cov = sub.reshape(K, -1).sum(axis=1)
+        cov = _wsum(sub, ws, None)
         best = int(np.argmax(cov))
         if int(cov[best]) == 0:
             return P.Leaf(self.labels[int(lab[best])])
@@ -194,8 +233,8 @@ class _Learner:
             lab = lab[live]
         labels = [self.labels[int(j)] for j in lab]
         K = len(labels)
-        rel = sub.any(axis=0)
-        total = int(np.count_nonzero(rel))
+        rel = sub.any(axis=0)[None]
+        total = int(_wsum(rel, ws, None)[0])
         if int(cov[best]) == total:
             return P.Leaf(labels[best])
         choice = None  # (score, member, mask over local positions, test)
@@ -203,9 +242,8 @@ class _Learner:
             local = idx[i]
             if len(local) <= 1:
                 continue
-            others = tuple(a for a in range(1, sub.ndim) if a != i + 1)
-            cnt = sub.sum(axis=others, dtype=np.int64) if others else sub.astype(np.int64)
-            reli = rel.sum(axis=tuple(a - 1 for a in others), dtype=np.int64) if others else rel.astype(np.int64)
+            cnt = _wsum(sub, ws, i)[:, lpos[i]]  # (K, l_i): per local index of member i
+            reli = _wsum(rel, ws, i)[0][lpos[i]]
             masks: list[np.ndarray] = []
             tests: list[object] = []  # P.Test, or ("cells", col, row, rows_size, cell ids)
             cells = mem.cell_ids()
