@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from tmpdsl.driver import CompileOptions, compile_spec
+from tmpdsl.game import semantics
 from tmpdsl.source import Source
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -128,3 +129,41 @@ def test_unrealizable_is_only_said_by_the_exact_engine(engine: str) -> None:
     result = compile_spec(Source.from_file(PURSUIT), CompileOptions(engine=engine))
     assert result.status == "unrealizable" and result.decided_by == "exact"
     assert result.explanation and result.explanation[0].startswith("from the initial state")
+
+
+def test_cegis_never_says_unrealizable(tmp_path: Path) -> None:
+    done = _tmpc(PURSUIT, "--engine", "cegis", "-o", tmp_path / "c.py", cwd=tmp_path)
+    assert done.returncode == 4, done.stderr
+    assert "CEGIS gave up" in done.stderr and "--engine exact" in done.stderr
+    assert not (tmp_path / "c.py").exists()
+
+
+@pytest.mark.parametrize("spec, status", [(DOOR, "realizable"), (PURSUIT, "unrealizable")])
+def test_auto_races_the_engines_on_large_games(monkeypatch: pytest.MonkeyPatch, spec: Path,
+                                               status: str) -> None:
+    import tmpdsl.synth as synth
+
+    monkeypatch.setattr(synth, "AUTO_EXACT_STATES", 0)  # treat every game as large
+    game = compile_spec(Source.from_file(spec), CompileOptions(until="lower")).game
+    assert game is not None
+    progress: list[tuple[object, ...]] = []
+    outcome = synth.synthesize(game, progress=lambda *a: progress.append(a))
+    assert outcome.stats["auto"].startswith("race")  # type: ignore[union-attr]
+    assert outcome.status == status
+    assert outcome.decided_by in ("exact", "cegis")
+    if status == "unrealizable":
+        assert outcome.decided_by == "exact" and outcome.explanation
+    else:
+        assert outcome.policy is not None
+        assert all(outcome.policy.in_region(s) for s in semantics.initial_states(game))
+    assert progress and {p[0] for p in progress} <= {"exact", "cegis"}
+
+
+def test_auto_race_respects_the_timeout(monkeypatch: pytest.MonkeyPatch) -> None:
+    import tmpdsl.synth as synth
+
+    monkeypatch.setattr(synth, "AUTO_EXACT_STATES", 0)
+    game = compile_spec(Source.from_file(DOOR), CompileOptions(until="lower")).game
+    assert game is not None
+    outcome = synth.synthesize(game, timeout=0.05)
+    assert outcome.status == "limit" and "time limit" in outcome.message
