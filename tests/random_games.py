@@ -66,8 +66,8 @@ def _graph(rng: random.Random, names: list[str]) -> tuple[PlacementGraph, list[t
     return PlacementGraph(nodes, tuple(edges)), xy
 
 
-def _build(rng: random.Random, name: str, max_grid: int = 3,
-           max_step: int = 2) -> tuple[m.Spec, PlacementGraph]:
+def _build(rng: random.Random, name: str, max_grid: int = 3, max_step: int = 2,
+           xr: random.Random | None = None) -> tuple[m.Spec, PlacementGraph]:
     n_places = rng.randint(3, 6)
     names = ["dock", "sink"] + [f"p{i}" for i in range(n_places - 2)]
     graph, xy = _graph(rng, names)
@@ -99,14 +99,27 @@ def _build(rng: random.Random, name: str, max_grid: int = 3,
 
     has_door = rng.random() < 0.3
     door_open = m.AgentVar("door", None, "open", BOOL)
+    # Extras (only with `xr`): the robot shuts the door (a robot effect on an agent var);
+    # the door reads the robot's state in a guard and resets a robot var; a robot var is
+    # set from a chef's cell (an effect reading agent components).
+    x_shut = xr is not None and has_door and xr.random() < 0.6
+    x_mark = xr is not None and bool(chef_positions) and xr.random() < 0.6
+    x_door_reads = xr is not None and has_door and xr.random() < 0.5
+    mark_t = m.IntT(0, cols - 1)
+    mark = m.RobotVar("mark", mark_t)
     if has_door:
         self_open = m.SelfVar("open", BOOL)
+        open_pre: m.Expr = m.Not(self_open)
+        if x_door_reads:
+            open_pre = _and(open_pre, m.Not(m.Compare("==", m.At(), m.PlaceLit("dock"))))
         door_actions = [
-            m.Action("open", (), m.Not(self_open), (m.Effect(self_open, m.Const(True, BOOL)),)),
+            m.Action("open", (), open_pre, (m.Effect(self_open, m.Const(True, BOOL)),)),
             m.Action("close", (), self_open, (m.Effect(self_open, m.Const(False, BOOL)),)),
         ]
         if rng.random() < 0.5:
             door_actions.append(m.Action("hold", (), m.TRUE, ()))
+        if x_door_reads and x_mark:
+            door_actions.append(m.Action("reset", (), self_open, (m.Effect(mark, m.Const(0, m.INT)),)))
         agents.append(m.Agent("door", None, None, None, None,
                               (m.Var("open", BOOL, rng.random() < 0.5),), tuple(door_actions)))
 
@@ -136,6 +149,16 @@ def _build(rng: random.Random, name: str, max_grid: int = 3,
     ]
     if rng.random() < 0.6:
         actions.append(m.Action("wait", (), m.TRUE, ()))
+    if x_shut:
+        actions.append(m.Action("shut", (), m.Compare("==", m.At(), m.PlaceLit("dock")),
+                                (m.Effect(door_open, m.Const(False, BOOL)),)))
+    if x_mark:
+        robot_vars.append(m.Var("mark", mark_t, 0))
+        cell = m.AgentCell(chef_positions[0].agent, chef_positions[0].index, "col")
+        actions.append(m.Action("look", (), m.TRUE, (m.Effect(mark, cell),)))
+        if xr is not None and xr.random() < 0.5:
+            actions[1] = m.Action("pick", (), _and(actions[1].pre, m.Compare("==", mark, m.Const(0, m.INT))),
+                                  actions[1].effects)
     if energy_cap is not None and rng.random() < 0.6:
         et = m.IntT(0, energy_cap)
         actions.append(m.Action("charge", (), m.Compare("==", m.At(), m.PlaceLit("dock")),
@@ -199,25 +222,31 @@ def _build(rng: random.Random, name: str, max_grid: int = 3,
 
 
 def random_spec(seed: int, *, max_states: int = 2500, max_grid: int = 3,
-                max_step: int = 2) -> tuple[m.Spec, PlacementGraph]:
+                max_step: int = 2, extras: bool = False) -> tuple[m.Spec, PlacementGraph]:
     """A random small spec and its placement graph, deterministic in `seed`, whose lowered
     game has at most `max_states` states; the chefs' grid has at most `max_grid` columns and
-    rows, their step is at most `max_step` (larger values exercise wide windows)."""
+    rows, their step is at most `max_step` (larger values exercise wide windows). With
+    `extras`, also effects across owners (the robot shuts the door, the door resets a robot
+    var), a door guard reading the robot's place, and a robot var set from a chef's cell."""
     for attempt in range(1000):
         rng = random.Random(seed * 1000 + attempt)
-        spec, graph = _build(rng, f"random{seed}", max_grid, max_step)
+        xr = random.Random(seed * 7919 + attempt) if extras else None
+        spec, graph = _build(rng, f"random{seed}", max_grid, max_step, xr)
         if lower(spec, graph).state_count <= max_states:
             return spec, graph
     raise RuntimeError(f"no game of at most {max_states} states for seed {seed}")
 
 
-def random_game(seed: int, *, max_states: int = 2500, max_grid: int = 3, max_step: int = 2) -> Game:
+def random_game(seed: int, *, max_states: int = 2500, max_grid: int = 3, max_step: int = 2,
+                extras: bool = False) -> Game:
     """The lowered game of `random_spec(seed, ...)`."""
-    return lower(*random_spec(seed, max_states=max_states, max_grid=max_grid, max_step=max_step))
+    return lower(*random_spec(seed, max_states=max_states, max_grid=max_grid, max_step=max_step,
+                              extras=extras))
 
 
 def random_games(count: int, seed: int = 0, *, max_states: int = 2500, max_grid: int = 3,
-                 max_step: int = 2) -> Iterator[tuple[int, Game]]:
+                 max_step: int = 2, extras: bool = False) -> Iterator[tuple[int, Game]]:
     """(seed, game) for seeds `seed`, `seed + 1`, ..., `count` games in all."""
     for s in range(seed, seed + count):
-        yield s, random_game(s, max_states=max_states, max_grid=max_grid, max_step=max_step)
+        yield s, random_game(s, max_states=max_states, max_grid=max_grid, max_step=max_step,
+                             extras=extras)

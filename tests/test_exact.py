@@ -73,6 +73,17 @@ def test_agrees_on_wider_grids_and_longer_steps():
         _check_against_reference(game)
 
 
+def test_agrees_on_effects_across_owners_and_cell_reading_effects():
+    # The robot shuts the door, the door reads the robot's place and resets a robot var, a
+    # robot var is set from a chef's cell (a per-state gather instead of a row gather).
+    seen = set()
+    for _, game in random_games(40, seed=2000, extras=True):
+        seen.update(mv.action for mv in game.robot_moves)
+        seen.update(a.action for mem in game.members for a in mem.actions)
+        _check_against_reference(game)
+    assert {"shut", "look", "reset"} <= seen
+
+
 def test_random_games_cover_the_features():
     kinds = {"agents": set(), "outline": False, "actions": False, "energy": False}
     for _, game in random_games(120):
