@@ -353,9 +353,14 @@ class EnumRef:
     term: z3.ArithRef  # the value index
 
 
+ONE_HOT_MAX = 256  # agents' components with at most this many values are one-hot
+
+
 class StateVars:
-    """One copy of the state: `at` one-hot, Bools for boolean components, bounded Ints
-    (spec-level values for integer ranges and cells, indices for enums and the outline)."""
+    """One copy of the state: `at` one-hot, Bools for boolean components, the agents' other
+    components (cells, enums, small ranges) one-hot too, so that the agents' part of every
+    query is propositional; the robot's other components bounded Ints (spec-level values for
+    integer ranges, indices for enums and the outline)."""
 
     def __init__(self, game: Game, tag: str):
         self.game = game
@@ -363,10 +368,22 @@ class StateVars:
         self.at = [z3.Bool(f"{tag}.at.{n}") for n in game.geometry.place_names]
         self.var: dict[int, z3.ExprRef] = {}
         self.kind: dict[int, str] = {}
+        self.oh: dict[int, list[z3.BoolRef]] = {}
+        self.base_kind: dict[int, str] = {}
         for i, comp in enumerate(game.components):
             if i == game.at:
                 continue
             labels = comp.labels
+            if (comp.owner == "agent" and labels and not isinstance(labels[0], bool)
+                    and len(labels) <= ONE_HOT_MAX):
+                self.oh[i] = [z3.Bool(f"{tag}.{comp.name}={v}") for v in labels]
+                self.base_kind[i] = "int" if isinstance(labels[0], int) else "enum"
+                self.kind[i] = self.base_kind[i]
+                vals = [int(v) if isinstance(v, int) else k for k, v in enumerate(labels)]  # type: ignore[arg-type]
+                if self.kind[i] == "enum":
+                    vals = list(range(len(labels)))
+                self.var[i] = z3.Sum([z3.If(b, v, 0) for b, v in zip(self.oh[i], vals)])
+                continue
             if labels and isinstance(labels[0], bool):
                 self.var[i] = z3.Bool(f"{tag}.{comp.name}")
                 self.kind[i] = "bool"
@@ -380,8 +397,10 @@ class StateVars:
 
     def domain(self) -> list[z3.BoolRef]:
         out: list[z3.BoolRef] = [z3.PbEq([(a, 1) for a in self.at], 1)]
+        for i, lits in self.oh.items():
+            out.append(z3.PbEq([(a, 1) for a in lits], 1))
         for i, kind in self.kind.items():
-            if kind == "bool":
+            if kind == "bool" or i in self.oh:
                 continue
             lo, hi = self.value_bounds(i)
             out.append(z3.And(self.var[i] >= lo, self.var[i] <= hi))
@@ -403,6 +422,8 @@ class StateVars:
         """`state[comp] == idx` as a Boolean."""
         if comp == self.game.at:
             return self.at[idx]
+        if comp in self.oh:
+            return self.oh[comp][idx]
         key = (comp, idx)
         hit = self._lits.get(key)
         if hit is None:
@@ -425,6 +446,10 @@ class StateVars:
             return False
         if comp == self.game.at:
             return z3.Or([self.at[i] for i in np.flatnonzero(mask)])
+        if comp in self.oh:
+            lits = self.oh[comp]
+            idx = np.flatnonzero(mask).tolist()
+            return z3.Or([lits[i] for i in idx]) if len(idx) > 1 else lits[idx[0]]
         if self.kind[comp] == "bool":
             return self.lit(comp, int(np.flatnonzero(mask)[0]))
         v = self.var[comp]
@@ -434,6 +459,12 @@ class StateVars:
             terms.append(v == lo if lo == hi else z3.And(v >= lo, v <= hi))
         return z3.Or(terms) if len(terms) > 1 else terms[0]
 
+    def same(self, other: "StateVars", comp: int) -> z3.BoolRef:
+        """This copy's component equals the other's."""
+        if comp in self.oh:
+            return z3.And([a == b for a, b in zip(self.oh[comp], other.oh[comp])])
+        return self.var[comp] == other.var[comp]
+
     def equals(self, state: State, comps: Iterable[int]) -> list[z3.BoolRef]:
         return [self.lit(c, state[c]) for c in comps]
 
@@ -442,6 +473,9 @@ class StateVars:
         for i, comp in enumerate(self.game.components):
             if i == self.game.at:
                 hits = [k for k, a in enumerate(self.at) if z3.is_true(m.eval(a, model_completion=True))]
+                out.append(hits[0] if hits else 0)
+            elif i in self.oh:
+                hits = [k for k, a in enumerate(self.oh[i]) if z3.is_true(m.eval(a, model_completion=True))]
                 out.append(hits[0] if hits else 0)
             elif self.kind[i] == "bool":
                 out.append(1 if z3.is_true(m.eval(self.var[i], model_completion=True)) else 0)

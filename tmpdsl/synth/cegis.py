@@ -138,6 +138,12 @@ def _compact(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarray | No
     if not pieces:
         return pieces
     n = len(pieces[0])
+    if n == 1:
+        if any(p[0] is None for p in pieces):
+            return [[None]]
+        return [[np.logical_or.reduce([p[0] for p in pieces])]]  # type: ignore[misc]
+    if n == 2:
+        return _canonical_pair(pieces)
 
     def key_without(p: list[np.ndarray | None], k: int) -> tuple[object, ...]:
         return tuple(("*",) if j == k else (None if a is None else a.tobytes()) for j, a in enumerate(p))
@@ -174,6 +180,53 @@ def _compact(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarray | No
                   if not any(j != i and _subset(p, q) and (not _subset(q, p) or j < i)
                              for j, q in enumerate(pieces))]
     return pieces
+
+
+def _canonical_pair(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarray | None]]:
+    """A union of products over two members in canonical form: group the first (or the
+    second, whichever gives fewer products) member's states by the set of the other
+    member's states they pair with."""
+    shapes = []
+    for k in range(2):
+        shape = next((p[k].shape for p in pieces if p[k] is not None), None)
+        shapes.append(shape)
+    best: list[list[np.ndarray | None]] | None = None
+    for k in (0, 1):
+        o = 1 - k
+        if shapes[k] is None or shapes[o] is None:
+            # One member is unrestricted in every product: a single product suffices.
+            other = [p[o] for p in pieces]
+            mine = [p[k] for p in pieces]
+            if shapes[k] is None:
+                if any(x is None for x in other):
+                    out_o = None
+                else:
+                    out_o = np.logical_or.reduce(other)  # type: ignore[arg-type]
+                res = [None, None]
+                res[o] = out_o
+                return [res]
+            continue
+        a = np.array([np.ones(int(np.prod(shapes[k])), dtype=np.float32) if p[k] is None
+                      else p[k].reshape(-1).astype(np.float32) for p in pieces])
+        b = np.array([np.ones(int(np.prod(shapes[o])), dtype=np.float32) if p[o] is None
+                      else p[o].reshape(-1).astype(np.float32) for p in pieces])
+        slices = (a.T @ b) > 0.5  # member-k state x member-o state
+        keys, inverse = np.unique(slices, axis=0, return_inverse=True)
+        out: list[list[np.ndarray | None]] = []
+        inverse = inverse.reshape(-1)
+        for g in range(keys.shape[0]):
+            row = keys[g]
+            if not row.any():
+                continue
+            mask = (inverse == g).reshape(shapes[k])
+            res2: list[np.ndarray | None] = [None, None]
+            res2[k] = None if mask.all() else mask
+            res2[o] = None if row.all() else row.reshape(shapes[o])
+            out.append(res2)
+        if best is None or len(out) < len(best):
+            best = out
+    assert best is not None
+    return best
 
 
 def _subset(a: list[np.ndarray | None], b: list[np.ndarray | None]) -> bool:
@@ -380,8 +433,10 @@ class _Cegis:
         for k, mem in enumerate(self.members):
             if mem.col is not None and mem.row is not None:
                 for c in (mem.col, mem.row):
-                    env.append(T.var[c] >= S.var[c] - mem.step)
-                    env.append(T.var[c] <= S.var[c] + mem.step)
+                    size = g.components[c].size
+                    for v in range(size):
+                        near = range(max(0, v - mem.step), min(size - 1, v + mem.step) + 1)
+                        env.append(z3.Implies(S.lit(c, v), _z(T.in_values(c, near))))
             if mem.actions:
                 act = z3.Int(f"act.{mem.name}")
                 env.append(z3.And(act >= -1, act < len(mem.actions)))
@@ -407,6 +462,9 @@ class _Cegis:
                 env.append(z3.Implies(act == -1, z3.And([z3.Not(v) for v in valids])))
         for k, mem in enumerate(self.members):
             for comp in mem.vars:
+                if not writers.get(comp):
+                    env.append(T.same(S, comp))
+                    continue
                 val: z3.ExprRef = S.var[comp]
                 for chosen, v in writers.get(comp, []):
                     val = z3.If(chosen, v, val)
