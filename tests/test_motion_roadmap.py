@@ -450,7 +450,7 @@ robot r {{
     low = build_graph_uncached(spec_of(base.format(h=0.5, body='urdf "robots/arm3.urdf"')))
     assert low.nodes[0].name == "dock"
     (diag,) = diagnostics_of(base.format(h=1.5, body='urdf "robots/arm3.urdf"'))
-    assert diag.code == errors.IN_COLLISION and "crate (link" in diag.message
+    assert diag.code == errors.IN_COLLISION and "obstacle 'crate' (link '" in diag.message
     build_graph_uncached(spec_of(base.format(h=1.5, body="disc 0.3")))  # the disc fits
 
 

@@ -110,7 +110,7 @@ class UrdfMotion:
         if hit is None:
             return None
         link, what = hit
-        return f"{what} (link {link})"
+        return f"{what} (link {link!r})"
 
     def valid(self, config: Config) -> bool:
         return self.checker.blocker(config) is None
@@ -125,7 +125,7 @@ class UrdfMotion:
             hit = self.blocker(config)
             if hit is not None:
                 return hit
-        return "an obstacle (within 1 mm of it)"
+        return "an obstacle (it passes within 1 mm of it)"
 
 
 def make_body(spec: model.Spec) -> DiscMotion | UrdfMotion:
@@ -156,6 +156,18 @@ def _fail(code: str, message: str, span: Span, *notes: str) -> None:
 
 def _num(v: float) -> str:
     return f"{v:g}"
+
+
+def _what_it_hits(hit: str) -> str:
+    """A body's blocker as a phrase: an obstacle's name, or `bounds` for the walls (a
+    keyword, so no obstacle has that name), then for URDF bodies " (link 'NAME')"."""
+    name, sep, link = hit.partition(" (")
+    suffix = sep + link
+    if name == "bounds":
+        return "leaves the workspace bounds" + suffix
+    if hit.startswith("an obstacle "):
+        return "collides with " + hit
+    return f"collides with obstacle {name!r}{suffix}"
 
 
 def straight_path(a: Config, b: Config, samples: int) -> list[Config]:
@@ -190,10 +202,9 @@ def _check_places(spec: model.Spec, body: Body) -> list[Config]:
         pose = place_pose(place, body)
         hit = body.blocker(pose)
         if hit is not None:
-            what = "leaves the workspace bounds" if hit == "bounds" else f"collides with {hit}"
             diags.append(Diagnostic("error", errors.IN_COLLISION,
                                     f"place {place.name!r} is in collision: the robot there "
-                                    f"{what}", place.span))
+                                    f"{_what_it_hits(hit)}", place.span))
         elif pose in seen:
             diags.append(Diagnostic("error", errors.ROADMAP_ERROR,
                                     f"place {place.name!r} has the same pose as place "
@@ -224,10 +235,9 @@ def _add_links(spec: model.Spec, body: Body, index: dict[str, int], poses: list[
             continue
         hit = body.motion_blocker(poses[a], poses[b])
         if hit is not None:
-            what = "leaves the workspace bounds" if hit == "bounds" else f"collides with {hit}"
             diags.append(Diagnostic("error", errors.IN_COLLISION,
                                     f"link {link.a} -- {link.b} is in collision: the straight "
-                                    f"motion {what}", link.span))
+                                    f"motion {_what_it_hits(hit)}", link.span))
             continue
         edges[key] = make_edge(a, b, poses)
     if diags:
