@@ -23,7 +23,7 @@ KITCHEN = ROOT / "specs" / "kitchen.tmp"
 
 def _tmpc(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "tmpdsl", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd)
+                          text=True, cwd=cwd, check=False)
 
 
 def test_realizable_spec_writes_the_controller(tmp_path: Path) -> None:
@@ -141,7 +141,7 @@ def test_cegis_never_says_unrealizable(tmp_path: Path) -> None:
 @pytest.mark.parametrize("spec, status", [(DOOR, "realizable"), (PURSUIT, "unrealizable")])
 def test_auto_races_the_engines_on_large_games(monkeypatch: pytest.MonkeyPatch, spec: Path,
                                                status: str) -> None:
-    import tmpdsl.synth as synth
+    from tmpdsl import synth
 
     monkeypatch.setattr(synth, "AUTO_EXACT_STATES", 0)  # treat every game as large
     game = compile_spec(Source.from_file(spec), CompileOptions(until="lower")).game
@@ -160,7 +160,7 @@ def test_auto_races_the_engines_on_large_games(monkeypatch: pytest.MonkeyPatch, 
 
 
 def test_auto_race_respects_the_timeout(monkeypatch: pytest.MonkeyPatch) -> None:
-    import tmpdsl.synth as synth
+    from tmpdsl import synth
 
     monkeypatch.setattr(synth, "AUTO_EXACT_STATES", 0)
     game = compile_spec(Source.from_file(DOOR), CompileOptions(until="lower")).game

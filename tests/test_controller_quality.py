@@ -55,14 +55,14 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     assert (True, False) in kinds or (True, True) in kinds  # outlines covered
     out_door = out / "door.py"
     done = subprocess.run([sys.executable, "-m", "tmpdsl", str(ROOT / "specs" / "door.tmp"), "-o",
-                           str(out_door), "--quiet"], capture_output=True, text=True)
+                           str(out_door), "--quiet"], capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
     files.append(out_door)
     return files
 
 
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    return subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=cwd)
 
 
 def test_ruff_check(corpus: list[Path]) -> None:

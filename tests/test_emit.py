@@ -151,7 +151,7 @@ def test_literals_are_stable_under_ruff_format(tmp_path: Path) -> None:
     path = tmp_path / "lits.py"
     path.write_text("\n".join(lines) + "\n")
     done = subprocess.run([sys.executable, "-m", "ruff", "format", "--isolated", "--check",
-                           str(path)], capture_output=True, text=True)
+                           str(path)], capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stdout + done.stderr
 
 
@@ -295,15 +295,15 @@ def test_goal_state_returns_none(tmp_path: Path) -> None:
 
 def test_emission_is_byte_identical_across_processes(tmp_path: Path) -> None:
     script = (
-        "import sys; sys.path.insert(0, {root!r})\n"
+        f"import sys; sys.path.insert(0, {str(ROOT)!r})\n"
         "from tests.test_emit import corridor, explicit_policy\n"
         "from tmpdsl import emit\n"
         "game, graph, spec = corridor(energy=6)\n"
         "sys.stdout.write(emit.emit(game, explicit_policy(game), graph, spec))\n"
-    ).format(root=str(ROOT))
+    )
     outs = set()
     for seed in ("0", "1", "12345"):
-        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=False,
                               env={"PYTHONHASHSEED": seed, "PATH": "/usr/bin:/bin"}, cwd=ROOT)
         assert done.returncode == 0, done.stderr
         outs.add(done.stdout)

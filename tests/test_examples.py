@@ -17,7 +17,7 @@ EXAMPLES = ROOT / "examples"
 
 def _compile(spec: str, out: Path, *extra: str) -> None:
     done = subprocess.run([sys.executable, "-m", "tmpdsl", str(ROOT / "specs" / spec), "-o", str(out),
-                           "--quiet", *extra], capture_output=True, text=True, cwd=ROOT)
+                           "--quiet", *extra], capture_output=True, text=True, check=False, cwd=ROOT)
     assert done.returncode == 0, done.stderr
 
 
@@ -26,7 +26,7 @@ def _loop(controller: Path, *args: str) -> subprocess.CompletedProcess[str]:
     # standard library, so the example must run where tmpc is not importable.
     env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "PYTHONNOUSERSITE": "1"}
     return subprocess.run([sys.executable, "-I", str(EXAMPLES / "embed_loop.py"), str(controller),
-                           *args], capture_output=True, text=True, cwd=controller.parent, env=env)
+                           *args], capture_output=True, text=True, check=False, cwd=controller.parent, env=env)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -78,7 +78,7 @@ def test_embed_loop_stops_outside_the_winning_region(tmp_path: Path,
     spec.write_text(GUARDED)
     controller = tmp_path / "guarded_controller.py"
     done = subprocess.run([sys.executable, "-m", "tmpdsl", str(spec), "-o", str(controller),
-                           "--quiet", "--no-cache"], capture_output=True, text=True, cwd=ROOT)
+                           "--quiet", "--no-cache"], capture_output=True, text=True, check=False, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     loaded = importlib.util.spec_from_file_location("embed_loop", EXAMPLES / "embed_loop.py")
     assert loaded is not None and loaded.loader is not None

@@ -158,7 +158,7 @@ def test_hostile_module_passes_ruff_and_mypy(tmp_path: Path) -> None:
     for cmd in (["ruff", "check", "--isolated", str(path)],
                 ["ruff", "format", "--isolated", "--check", str(path)],
                 ["mypy", "--strict", "--no-incremental", str(path)]):
-        done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
+        done = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=tmp_path)
         assert done.returncode == 0, (cmd, done.stdout, done.stderr)
 
 
@@ -190,7 +190,7 @@ def test_hostile_spec_file_through_the_compiler(tmp_path: Path) -> None:
     spec.write_text(HOSTILE_SOURCE)
     out = tmp_path / "c.py"
     done = subprocess.run([sys.executable, "-m", "tmpdsl", str(spec), "-o", str(out), "--no-cache"],
-                          capture_output=True, text=True, cwd=tmp_path)
+                          capture_output=True, text=True, check=False, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     text = out.read_text()
     assert "PWNED" not in text and "noqa" not in text.split("\n# Spec: ")[0]

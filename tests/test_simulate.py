@@ -91,15 +91,16 @@ def test_render_png_and_gif(setup) -> None:  # type: ignore[no-untyped-def]
     assert render_png(spec, graph, game, trace) == png  # no timestamps
     gif = render_gif(spec, graph, game, trace)
     assert gif.startswith(b"GIF8")
-    from PIL import Image
     import io
+
+    from PIL import Image
 
     with Image.open(io.BytesIO(gif)) as im:
         assert im.n_frames == len(trace.rounds)
 
 
 def _tmpc(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True, text=True, check=False,
                           cwd=cwd)
 
 

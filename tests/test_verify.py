@@ -73,7 +73,7 @@ def test_a_decision_that_loops_is_caught(corridor_controller: tuple[object, str]
     game, text = corridor_controller
     wait = next(i for i, m in enumerate(game.robot_moves) if m.action == "wait")  # type: ignore[attr-defined]
     mutated = re.sub(r"(def _decide\(s: State\) -> int:\n    \"\"\".*?\"\"\"\n)",
-                     lambda mt: mt.group(1) + f"    return {wait}\n", text, count=1, flags=re.S)
+                     lambda mt: mt.group(1) + f"    return {wait}\n", text, count=1, flags=re.DOTALL)
     assert mutated != text
     verdict = _verify(game, mutated, tmp_path, "loop")
     assert verdict.failure == "loop"
@@ -144,7 +144,7 @@ def test_a_limit_is_a_limit(corridor_controller: tuple[object, str], tmp_path: P
 
 
 def _tmpc(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True, text=True, check=False,
                           cwd=cwd)
 
 
@@ -158,7 +158,7 @@ def test_cli_verify_exit_statuses(tmp_path: Path) -> None:
     assert "verified" in ok.stdout
     text = out.read_text()
     broken = re.sub(r"(def _decide\(s: State\) -> int:\n    \"\"\".*?\"\"\"\n)",
-                    lambda mt: mt.group(1) + "    return len(_MOVES) - 1\n", text, count=1, flags=re.S)
+                    lambda mt: mt.group(1) + "    return len(_MOVES) - 1\n", text, count=1, flags=re.DOTALL)
     bad = tmp_path / "broken.py"
     bad.write_text(broken)
     failed = _tmpc("verify", door, str(bad), cwd=tmp_path)

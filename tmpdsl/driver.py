@@ -7,8 +7,9 @@ or exits: that is `tmpdsl.cli`'s job.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 from tmpdsl import model
 from tmpdsl.source import Diagnostic, Source
@@ -89,9 +90,9 @@ class CompileResult:
     timings: tuple[tuple[str, float], ...] = ()
     stats: dict[str, object] = field(default_factory=dict)
     model: model.Spec | None = None
-    graph: "PlacementGraph | None" = None
-    game: "Game | None" = None
-    policy: "Policy | None" = None
+    graph: PlacementGraph | None = None
+    game: Game | None = None
+    policy: Policy | None = None
     decided_by: str | None = None
 
 

@@ -18,8 +18,8 @@ import hashlib
 import keyword
 import math
 import re
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import jinja2
 
@@ -116,7 +116,8 @@ def py_literal(value: object, indent: int = 0, lead: int = 0, trail: int = 0,
     if not value:  # an empty collection never needs exploding
         return flat
     assert isinstance(value, (tuple, list, dict))
-    opener, closer = {tuple: "()", list: "[]", dict: "{}"}[type(value)]
+    brackets = {tuple: "()", list: "[]", dict: "{}"}[type(value)]
+    opener, closer = brackets[0], brackets[1]
     inner = indent + 4
     pad = " " * inner
     lines = [opener]
@@ -571,7 +572,8 @@ def _render_tree(tree: pol.Tree, indent: int, ctx: _TreeContext, out: list[CodeL
         case pol.Leaf(value=v):
             code, comment = _leaf(v, ctx)
             out.append(_line(pad, code, comment))
-        case pol.Branch(test=t, yes=pol.Leaf(value=a), no=pol.Leaf(value=b)) if ctx.is_region:
+        case pol.Branch(test=t, yes=pol.Leaf(value=a), no=pol.Leaf()) if ctx.is_region:
+            # yes and no differ (simplified), so the region is the test or its negation
             cond, desc = _test_code(t, ctx)
             out.append(_line(pad, f"return {cond if a else _negate(cond)}",
                              ("test " if a else "test not ") + desc))
@@ -926,7 +928,7 @@ def build_view(game: Game, policy: pol.Policy, graph: PlacementGraph, spec: mode
     region = tree_view(policy.region, game, const, region=True, readable_size=readable_size)
     uses_runs = any(t.runs for t in decide.tables + region.tables)
 
-    outline = ()
+    outline: tuple[tuple[tuple[int, int], int], ...] = ()
     if game.outline is not None:
         outline = tuple(sorted(game.outline.delta.items()))
 

@@ -120,7 +120,7 @@ def render_png(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace
             ax.plot([p[0] for p in pts], [p[1] for p in pts], ":",
                     color=AGENT_COLOURS[j % len(AGENT_COLOURS)], lw=1.0, zorder=6)
     ax.set_title(_title(spec, trace), fontsize=9)
-    handles, labels = ax.get_legend_handles_labels()
+    handles, _ = ax.get_legend_handles_labels()
     if handles:
         ax.legend(fontsize=7, loc="upper right")
     buf = io.BytesIO()
@@ -182,4 +182,4 @@ def render_trace(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Tra
     raise ValueError(f"cannot render to {suffix!r}: use .png or .gif")
 
 
-__all__ = ["render_png", "render_gif", "render_trace"]
+__all__ = ["render_gif", "render_png", "render_trace"]

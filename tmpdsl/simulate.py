@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import random
 import types
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Literal
 
 from tmpdsl.game import semantics
 from tmpdsl.game.game import Game, State
@@ -131,4 +132,4 @@ def describe_trace(game: Game, trace: Trace) -> list[str]:
     return lines
 
 
-__all__ = ["simulate", "describe_trace", "hostile_ranks", "Trace", "Round"]
+__all__ = ["Round", "Trace", "describe_trace", "hostile_ranks", "simulate"]

@@ -19,9 +19,10 @@ import importlib.util
 import sys
 import time
 import types
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Literal
+from typing import Literal
 
 from tmpdsl.game import semantics
 from tmpdsl.game.game import Game, State
@@ -74,7 +75,7 @@ def load_controller(path: str | Path) -> types.ModuleType:
     sys.modules[name] = module
     try:
         spec.loader.exec_module(module)
-    except Exception as e:  # noqa: BLE001 - any failure to import is the file's problem
+    except Exception as e:
         sys.modules.pop(name, None)
         raise ControllerLoadError(f"{path}: cannot import: {type(e).__name__}: {e}") from e
     controller = getattr(module, "Controller", None)
@@ -181,30 +182,32 @@ def verify_controller(game: Game, module: types.ModuleType, *, max_states: int =
         return Verdict(status, len(colour), len(initial), failure, message, play,  # type: ignore[arg-type]
                        time.monotonic() - t0, {"step_checked": checker.check_step})
 
+    # The DFS stack holds (state, successors still to visit); the stack is the play so far.
+    stack: list[tuple[State, list[State]]] = []
+
+    def play_so_far() -> tuple[Step, ...]:
+        return tuple(Step(s, chosen.get(s)) for s, _ in stack)
+
+    def enter(state: State) -> Verdict | None:
+        colour[state] = GREY
+        if not semantics.is_safe(game, state):
+            return result("failed", "unsafe", "a requirement is violated",
+                          play_so_far() + (Step(state, None),))
+        if semantics.is_goal(game, state):
+            chosen[state] = None
+            stack.append((state, []))
+            return None
+        move, failure, message = checker.choose(state)
+        chosen[state] = move
+        if failure is not None:
+            return result("failed", failure, message, play_so_far() + (Step(state, move),))
+        assert move is not None
+        stack.append((state, semantics.successors(game, state, move)))
+        return None
+
     for root in initial:
         if colour.get(root, WHITE) == BLACK:
             continue
-        # The DFS stack holds (state, iterator over its successors); the stack is the play.
-        stack: list[tuple[State, list[State]]] = []
-
-        def enter(state: State) -> Verdict | None:
-            colour[state] = GREY
-            path = tuple(Step(s, chosen.get(s)) for s, _ in stack)
-            if not semantics.is_safe(game, state):
-                return result("failed", "unsafe", "a requirement is violated",
-                              path + (Step(state, None),))
-            if semantics.is_goal(game, state):
-                chosen[state] = None
-                stack.append((state, []))
-                return None
-            move, failure, message = checker.choose(state)
-            chosen[state] = move
-            if failure is not None:
-                return result("failed", failure, message, path + (Step(state, move),))
-            assert move is not None
-            stack.append((state, semantics.successors(game, state, move)))
-            return None
-
         bad = enter(root)
         if bad is not None:
             return bad
@@ -219,12 +222,11 @@ def verify_controller(game: Game, module: types.ModuleType, *, max_states: int =
             if c == BLACK:
                 continue
             if c == GREY:
-                path = tuple(Step(s, chosen.get(s)) for s, _ in stack)
                 return result("failed", "loop", "the play can go round a cycle and never reach the goal",
-                              path + (Step(nxt, chosen.get(nxt)),))
+                              play_so_far() + (Step(nxt, chosen.get(nxt)),))
             if len(colour) >= max_states:
-                return result("limit", None, f"the closed loop has more than {max_states:,} states "
-                              "(raise --max-states)")
+                return result("limit", None, f"the closed loop has more than {max_states:,} states, the "
+                              "exhaustive check's budget")
             if deadline is not None and time.monotonic() > deadline:
                 return result("limit", None, "the time limit was reached")
             if progress is not None and len(colour) % 1000 == 0:
@@ -248,5 +250,12 @@ def describe_play(game: Game, play: tuple[Step, ...]) -> list[str]:
     return lines
 
 
-__all__ = ["verify_controller", "load_controller", "describe_play", "Verdict", "Step",
-           "ControllerLoadError", "DEFAULT_MAX_STATES"]
+__all__ = [
+    "DEFAULT_MAX_STATES",
+    "ControllerLoadError",
+    "Step",
+    "Verdict",
+    "describe_play",
+    "load_controller",
+    "verify_controller",
+]

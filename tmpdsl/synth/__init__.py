@@ -11,8 +11,9 @@ and otherwise CEGIS first with the exact engine as the fallback (see `AUTO_EXACT
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from tmpdsl.game.game import Game
 from tmpdsl.synth.policy import Policy
@@ -86,7 +87,7 @@ def _run_exact(game: Game, deadline: _Deadline, progress: Progress | None,
     return SynthOutcome("unrealizable", None, "exact", stats, _explanation(game, result))
 
 
-def _explanation(game: Game, result: "exact.ExactResult") -> tuple[str, ...]:
+def _explanation(game: Game, result: exact.ExactResult) -> tuple[str, ...]:
     from tmpdsl.synth import exact
 
     return tuple(exact.explain(game, result))
@@ -187,7 +188,7 @@ class EngineFailure(RuntimeError):
 
 
 def _child(engine: str, game: Game, generalize: bool, remaining: float | None,
-           conn: "Connection") -> None:
+           conn: Connection) -> None:
     """Run one engine in a spawned process; send progress and the decision over `conn`."""
     deadline = None if remaining is None else time.monotonic() + remaining
 
@@ -234,7 +235,7 @@ def _race(game: Game, generalize: bool, deadline: _Deadline, progress: Progress 
     from multiprocessing.connection import wait
 
     ctx = mp.get_context("spawn")
-    procs: dict[str, tuple[object, "Connection"]] = {}
+    procs: dict[str, tuple[object, Connection]] = {}
     t0 = time.monotonic()
     try:
         for engine in ("exact", "cegis"):
@@ -252,10 +253,11 @@ def _race(game: Game, generalize: bool, deadline: _Deadline, progress: Progress 
                 return SynthOutcome("limit", None, None, stats, (),
                                     "time limit reached before either engine decided")
             ready = wait([conn for _, conn in procs.values()], timeout=remaining)
-            for conn in ready:
-                engine = next(e for e, (_, c) in procs.items() if c is conn)
+            for ready_conn in ready:
+                engine = next(e for e, (_, c) in procs.items() if c is ready_conn)
+                conn = procs[engine][1]
                 try:
-                    message = conn.recv()  # type: ignore[union-attr]
+                    message: tuple[Any, ...] = conn.recv()
                 except EOFError:
                     failures.append(f"the {engine} engine's process ended without an answer "
                                     "(out of memory?)")
@@ -298,7 +300,7 @@ def _race(game: Game, generalize: bool, deadline: _Deadline, progress: Progress 
             _stop(entry)
 
 
-def _stop(entry: tuple[object, "Connection"]) -> None:
+def _stop(entry: tuple[object, Connection]) -> None:
     proc, conn = entry
     conn.close()
     if proc.is_alive():  # type: ignore[attr-defined]
@@ -306,4 +308,4 @@ def _stop(entry: tuple[object, "Connection"]) -> None:
     proc.join(timeout=5)  # type: ignore[attr-defined]
 
 
-__all__ = ["synthesize", "SynthOutcome", "describe_state", "AUTO_EXACT_STATES", "EngineFailure"]
+__all__ = ["AUTO_EXACT_STATES", "EngineFailure", "SynthOutcome", "describe_state", "synthesize"]
