@@ -27,7 +27,7 @@ from tmpdsl.motion.graph import Edge, Node, PlacementGraph
 FORMAT = 1
 
 
-class KeyError_(Exception):
+class CacheKeyError(Exception):
     """The key cannot be computed (an unreadable URDF or mesh)."""
 
 
@@ -55,7 +55,7 @@ def _file_digest(path: str) -> str:
     try:
         return hashlib.sha256(Path(path).read_bytes()).hexdigest()
     except OSError as e:
-        raise KeyError_(f"cannot read {path}: {e.strerror}") from None
+        raise CacheKeyError(f"cannot read {path}: {e.strerror}") from None
 
 
 def key_inputs(spec: model.Spec) -> dict[str, object]:
@@ -71,7 +71,7 @@ def key_inputs(spec: model.Spec) -> dict[str, object]:
         try:
             files = urdf_dependencies(body.path)
         except UrdfError as e:
-            raise KeyError_(str(e)) from None
+            raise CacheKeyError(str(e)) from None
         body_key = {"urdf": [[Path(f).name, _file_digest(f)] for f in files]}
     rm = robot.roadmap
     if isinstance(rm, model.PrmRoadmap):

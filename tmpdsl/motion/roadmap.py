@@ -31,7 +31,7 @@ from __future__ import annotations
 import functools
 import math
 from pathlib import Path
-from typing import Protocol
+from typing import NoReturn, Protocol
 
 from tmpdsl import errors, model
 from tmpdsl.motion.graph import Config, Edge, Node, PlacementGraph, planar_length
@@ -150,7 +150,7 @@ def make_body(spec: model.Spec) -> DiscMotion | UrdfMotion:
 # ---------------------------------------------------------------- helpers
 
 
-def _fail(code: str, message: str, span: Span, *notes: str) -> None:
+def _fail(code: str, message: str, span: Span, *notes: str) -> NoReturn:
     raise CompileError([Diagnostic("error", code, message, span, tuple(notes))])
 
 
@@ -532,7 +532,7 @@ def build_placement_graph(spec: model.Spec, *, cache_dir: Path | None = None,
         return build_graph_uncached(spec)
     try:
         key = cache.graph_key(spec)
-    except cache.KeyError_ as e:
+    except cache.CacheKeyError as e:
         _fail(errors.URDF_ERROR, str(e), spec.robot.body.span)
     directory = cache.default_cache_dir() if cache_dir is None else Path(cache_dir)
     hit = cache.load(directory, key)
