@@ -284,3 +284,66 @@ def test_unused_agent_without_position_is_fine():
     res = _check_against_reference(game)
     # The door toggles every round, so the robot can wait at the sink for it to open.
     assert res.realizable
+
+
+# ---------------------------------------------------------------- checking any policy
+
+
+def test_check_policy_accepts_exact_policies_and_rejects_broken_ones():
+    game = _two_routes(step=1)
+    res = exact.solve(game)
+    verdict = exact.check_policy(game, res.policy)
+    assert verdict.ok and verdict.covers_initial and verdict.region_count == res.winning_count
+    # Always going north loses when the chef guards the north route.
+    labels = [mv.label for mv in game.robot_moves]
+    north = P.Switch((0, 1), (((0, 0), P.Leaf(labels.index("move(north)"))),), res.policy.decide)
+    broken = P.Policy(north, res.policy.region, "exact", res.winning_count)
+    verdict = exact.check_policy(game, broken)
+    assert not verdict.ok and verdict.counterexample is not None
+    assert "move(north)" in verdict.reason
+    # A region that misses the initial states is reported as such.
+    empty = P.Policy(res.policy.decide, P.Leaf(0), "exact", 0)
+    verdict = exact.check_policy(game, empty)
+    assert not verdict.ok and not verdict.covers_initial and "outside the region" in verdict.reason
+
+
+def test_check_policy_agrees_with_the_reference_on_random_policies():
+    # Random decide tables against an explicit check of the same policy.
+    import random
+
+    for seed, game in random_games(25, seed=700):
+        res = exact.solve(game)
+        rng = random.Random(seed)
+        states = list(sem.all_states(game))
+        ref = sem.solve_explicit(game)
+        table = {}
+        for s in states:
+            moves = sem.enabled_moves(game, s)
+            if moves and rng.random() < 0.3:
+                table[s] = rng.choice(moves)
+            elif s in ref and ref[s] >= 1:
+                table[s] = res.policy.decide_state(game, s) if res.policy else (moves or [0])[0]
+            else:
+                table[s] = moves[0] if moves else 0
+        comps = tuple(range(len(game.components)))
+        decide = P.Table(comps, tuple(sorted(table.items())), 0)
+        region = P.Table(comps, tuple(sorted((s, 1) for s in ref)), 0)
+        policy = P.Policy(decide, region, "exact", len(ref))
+        verdict = exact.check_policy(game, policy)
+        # Explicit: the policy's own attractor within the region.
+        won = {s for s in states if s in ref and ref[s] == 0}
+        changed = True
+        while changed:
+            changed = False
+            for s in ref:
+                if s in won:
+                    continue
+                mv = table[s]
+                if mv in sem.enabled_moves(game, s) and all(
+                        t in won for t in sem.successors(game, s, mv)):
+                    won.add(s)
+                    changed = True
+        init = sem.initial_states(game)
+        expect = all(s in won for s in ref) and all(s in ref for s in init)
+        assert verdict.ok == expect, seed
+        assert verdict.won_count == len(won)

@@ -445,6 +445,83 @@ def _initial_mask_rows(st: Structure) -> tuple[np.ndarray, _RowMask]:
     return rows, mask
 
 
+def _attractor(st: Structure, safe2: np.ndarray, W2: np.ndarray, rank2: np.ndarray,
+               E2: np.ndarray, open_rows: np.ndarray, inv_b: np.ndarray, chunk: int,
+               check_time: Callable[[], None], progress: Progress | None,
+               chosen2: np.ndarray | None = None, move_rows: dict[int, np.ndarray] | None = None
+               ) -> int:
+    """The attractor fixpoint, in place on W2/rank2/E2/open_rows; returns the last round + 1.
+    With `chosen2` (the move a policy plays in each state, -1 for none) only that move is
+    considered in each state: the states from which the policy itself wins."""
+    n_rows, n_cells = W2.shape
+    cand2 = np.zeros((n_rows, n_cells), dtype=bool)
+    dirty = np.ones(n_rows, dtype=bool)
+    k = 0
+    while True:
+        check_time()
+        k += 1
+        if k >= int(INF):
+            raise LimitExceeded("memory", "more than 65534 rounds: ranks do not fit 16 bits")
+        touched = np.zeros(n_rows, dtype=bool)
+        for mv in st.moves:
+            base = mv.en_rows & open_rows
+            if move_rows is not None:
+                base &= move_rows.get(mv.index, np.zeros(n_rows, dtype=bool))
+            if all(a.tgt_r is not None for a in mv.alts):
+                hit = np.zeros(n_rows, dtype=bool)
+                for a in mv.alts:
+                    hit |= dirty[a.tgt_r]  # type: ignore[index]
+                base &= hit
+            rows_all = np.flatnonzero(base)
+            for lo in range(0, len(rows_all), chunk):
+                rows = rows_all[lo:lo + chunk]
+                mu = st.multi(rows)
+                q: np.ndarray | None = None
+                if mv.en_cells:  # else: within its rows the move is enabled everywhere
+                    q = st.full_rows(mv.en, rows, mu)
+                if chosen2 is not None:
+                    pick = chosen2[rows] == mv.index
+                    q = pick if q is None else (q & pick)
+                for a in mv.alts:
+                    g = st.gather(E2, a, rows, mu)
+                    if a.chen is not None:
+                        g |= ~st.full_rows(a.chen, rows, mu)
+                    if q is None:
+                        q = g
+                    else:
+                        q &= g
+                if q is None:  # no environment choice at all (cannot happen: one alt always)
+                    continue
+                cand2[rows] |= q
+                touched[rows] = True
+        changed_list = []
+        for a, b in _runs(np.flatnonzero(touched)):
+            for lo in range(a, b, chunk):
+                hi = min(b, lo + chunk)
+                c = cand2[lo:hi]
+                np.logical_and(c, safe2[lo:hi], out=c)
+                np.greater(c, W2[lo:hi], out=c)  # c & ~W
+                rows_new = np.flatnonzero(c.any(axis=1))
+                if len(rows_new):
+                    np.logical_or(W2[lo:hi], c, out=W2[lo:hi])
+                    rank2[lo:hi][c] = k
+                    changed_list.append(rows_new + lo)
+                c[...] = False
+        if not changed_list:
+            break
+        changed = np.concatenate(changed_list)
+        dirty[:] = False
+        dirty[changed] = True
+        for lo in range(0, len(changed), chunk):
+            rows = changed[lo:lo + chunk]
+            mu = st.multi(rows)
+            E2[rows] = st.erode_rows(W2[rows] | ~st.full_rows(inv_b, rows, mu))
+            open_rows[rows] = (safe2[rows] > W2[rows]).any(axis=1)
+        if progress is not None:
+            progress("solve", k, None)
+    return k
+
+
 def _runs(idx: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs [a, b) of consecutive values in a sorted index array."""
     if len(idx) == 0:
@@ -504,74 +581,13 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
         rank2[lo:hi] = INF
         np.copyto(rank2[lo:hi], 0, where=W2[lo:hi])
         open_rows[lo:hi] = (safe2[lo:hi] > W2[lo:hi]).any(axis=1)
-    cand2 = np.zeros((n_rows, n_cells), dtype=bool)
-    dirty = np.ones(n_rows, dtype=bool)
     stats["setup_s"] = time.monotonic() - t_start
     check_time()
 
     t_solve = time.monotonic()
-    k = 0
-    while True:
-        check_time()
-        k += 1
-        if k >= int(INF):
-            raise LimitExceeded("memory", "more than 65534 rounds: ranks do not fit 16 bits")
-        touched = np.zeros(n_rows, dtype=bool)
-        for mv in st.moves:
-            base = mv.en_rows & open_rows
-            if all(a.tgt_r is not None for a in mv.alts):
-                hit = np.zeros(n_rows, dtype=bool)
-                for a in mv.alts:
-                    hit |= dirty[a.tgt_r]  # type: ignore[index]
-                base &= hit
-            rows_all = np.flatnonzero(base)
-            for lo in range(0, len(rows_all), chunk):
-                rows = rows_all[lo:lo + chunk]
-                mu = st.multi(rows)
-                q: np.ndarray | None = None
-                if not mv.en_cells:  # within its rows the move is enabled everywhere
-                    pass
-                else:
-                    q = st.full_rows(mv.en, rows, mu)
-                for a in mv.alts:
-                    g = st.gather(E2, a, rows, mu)
-                    if a.chen is not None:
-                        g |= ~st.full_rows(a.chen, rows, mu)
-                    if q is None:
-                        q = g
-                    else:
-                        q &= g
-                if q is None:  # no environment choice at all (cannot happen: one alt always)
-                    continue
-                cand2[rows] |= q
-                touched[rows] = True
-        changed_list = []
-        for a, b in _runs(np.flatnonzero(touched)):
-            for lo in range(a, b, chunk):
-                hi = min(b, lo + chunk)
-                c = cand2[lo:hi]
-                np.logical_and(c, safe2[lo:hi], out=c)
-                np.greater(c, W2[lo:hi], out=c)  # c & ~W
-                rows_new = np.flatnonzero(c.any(axis=1))
-                if len(rows_new):
-                    np.logical_or(W2[lo:hi], c, out=W2[lo:hi])
-                    rank2[lo:hi][c] = k
-                    changed_list.append(rows_new + lo)
-                c[...] = False
-        if not changed_list:
-            break
-        changed = np.concatenate(changed_list)
-        dirty[:] = False
-        dirty[changed] = True
-        for lo in range(0, len(changed), chunk):
-            rows = changed[lo:lo + chunk]
-            mu = st.multi(rows)
-            E2[rows] = st.erode_rows(W2[rows] | ~st.full_rows(inv_b, rows, mu))
-            open_rows[rows] = (safe2[rows] > W2[rows]).any(axis=1)
-        if progress is not None:
-            progress("solve", k, None)
+    k = _attractor(st, safe2, W2, rank2, E2, open_rows, inv_b, chunk, check_time, progress)
     iterations = k - 1
-    del cand2, E2
+    del E2
     stats["solve_s"] = time.monotonic() - t_solve
     stats["iterations"] = iterations
     winning_count = int(np.count_nonzero(W2))
@@ -718,3 +734,156 @@ def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6
 
 
 __all__ += ["explain", "describe_state"]
+
+
+# ---------------------------------------------------------------- checking any policy
+
+
+@dataclass
+class PolicyCheck:
+    """The verdict of `check_policy`: `ok` when every state of the policy's region wins by
+    playing the policy (so the region is closed under it), and every initial state is in the
+    region. Otherwise a least counterexample state and the reason, in spec names."""
+
+    ok: bool
+    region_count: int
+    won_count: int  # region states (and safe goal states) from which the policy wins
+    covers_initial: bool
+    counterexample: State | None
+    reason: str
+    max_rounds: int
+    stats: dict[str, object]
+
+
+def _state_values(st: Structure, rows: np.ndarray) -> list[np.ndarray]:
+    """Each component's value at every state of `rows` (row-major: rows × cells)."""
+    layout = st.layout
+    n_cells = layout.n_cells
+    vals: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * len(layout.perm)
+    n = len(rows) * n_cells
+    if layout.r_comps:
+        r_multi = np.unravel_index(rows, layout.shape_r)
+        for comp, v in zip(layout.r_comps, r_multi):
+            vals[comp] = np.repeat(np.asarray(v, dtype=np.int32), n_cells)
+    if layout.c_comps:
+        c_multi = np.unravel_index(np.arange(n_cells), layout.shape_c)
+        for comp, v in zip(layout.c_comps, c_multi):
+            vals[comp] = np.tile(np.asarray(v, dtype=np.int32), len(rows))
+    for comp in range(len(vals)):
+        if len(vals[comp]) != n:
+            vals[comp] = np.zeros(n, dtype=np.int32)
+    return vals
+
+
+def check_policy(game: Game, policy: Policy, *, deadline: float | None = None,
+                 memory_budget: int | None = None) -> PolicyCheck:
+    """Verify any policy (from either engine) exhaustively and vectorized: the policy's own
+    attractor (only its chosen move in each state) must contain its whole region, and the
+    region must contain every initial state. Used to cross-check CEGIS at scale."""
+    from tmpdsl.game import semantics as sem
+    from tmpdsl.synth.extract import evaluate_many
+
+    t0 = time.monotonic()
+    budget = memory_budget if memory_budget is not None else int(0.8 * _available_memory())
+    need = estimate_bytes(game) + 3 * game.state_count
+    if need > budget:
+        raise LimitExceeded("memory", f"checking the policy needs about {need / 2**30:.1f} GiB; "
+                            f"the budget is {budget / 2**30:.1f} GiB")
+
+    def check_time() -> None:
+        if deadline is not None and time.monotonic() > deadline:
+            raise LimitExceeded("time", "the policy check ran past its deadline")
+
+    layout = Layout.of(game)
+    st = Structure(game, layout)
+    vec = st.vec
+    n_rows, n_cells = layout.n_rows, layout.n_cells
+    chunk = _chunk_rows(n_cells)
+    all_rows = np.arange(n_rows)
+    safe_b = vec.boolean(game.safety)
+    goal_b = vec.boolean(game.goal)
+    inv_b = vec.boolean(game.env_invariant)
+    region2 = np.empty((n_rows, n_cells), dtype=bool)
+    chosen2 = np.full((n_rows, n_cells), -1, dtype=np.int16 if len(game.robot_moves) < 32000 else np.int32)
+    allowed2 = np.empty((n_rows, n_cells), dtype=bool)  # safe and in the region
+    W2 = np.empty((n_rows, n_cells), dtype=bool)
+    E2 = np.empty((n_rows, n_cells), dtype=bool)
+    rank2 = np.empty((n_rows, n_cells), dtype=np.uint16)
+    open_rows = np.zeros(n_rows, dtype=bool)
+    n_moves = len(game.robot_moves)
+    counts = np.zeros((n_rows, n_moves), dtype=np.int64)
+    small = max(1, min(chunk, (1 << 21) // max(n_cells, 1)))
+    for lo in range(0, n_rows, small):
+        check_time()
+        hi = min(n_rows, lo + small)
+        rows = all_rows[lo:hi]
+        mu = st.multi(rows)
+        vals = _state_values(st, rows)
+        region2[lo:hi] = evaluate_many(policy.region, vals).reshape(hi - lo, n_cells) != 0
+        dec = evaluate_many(policy.decide, vals).reshape(hi - lo, n_cells)
+        dec = np.where(region2[lo:hi] & (dec >= 0) & (dec < n_moves), dec, -1)
+        chosen2[lo:hi] = dec
+        local = np.repeat(np.arange(hi - lo), n_cells)[dec.reshape(-1) >= 0]
+        picks = dec.reshape(-1)[dec.reshape(-1) >= 0]
+        counts[lo:hi] = np.bincount(local * n_moves + picks, minlength=(hi - lo) * n_moves
+                                    ).reshape(hi - lo, n_moves)
+        safe = st.full_rows(safe_b, rows, mu)
+        np.logical_and(safe, region2[lo:hi], out=allowed2[lo:hi])
+        np.logical_and(safe, st.full_rows(goal_b, rows, mu), out=W2[lo:hi])
+        g = W2[lo:hi] | ~st.full_rows(inv_b, rows, mu)
+        E2[lo:hi] = st.erode_rows(g) if g.any() else False
+        rank2[lo:hi] = INF
+        np.copyto(rank2[lo:hi], 0, where=W2[lo:hi])
+        open_rows[lo:hi] = (allowed2[lo:hi] > W2[lo:hi]).any(axis=1)
+    move_rows = {m: counts[:, m] > 0 for m in range(n_moves) if counts[:, m].any()}
+    del counts
+    k = _attractor(st, allowed2, W2, rank2, E2, open_rows, inv_b, chunk, check_time, None,
+                   chosen2, move_rows)
+    region_count = int(np.count_nonzero(region2))
+    unproven = region2 & ~W2
+    won_count = int(np.count_nonzero(region2 & W2))
+    counterexample: State | None = None
+    reason = ""
+    if unproven.any():
+        rr, cc = np.nonzero(unproven)
+        cands = sorted(layout.state_of(int(r), int(c)) for r, c in zip(rr[:4096], cc[:4096]))
+        counterexample = cands[0]
+        s = counterexample
+        mv = chosen2[layout.flat_of(s)]
+        name = describe_state(game, s)
+        if not sem.is_safe(game, s):
+            reason = f"{name} is in the region but breaks a requirement"
+        elif mv < 0:
+            reason = f"{name} is in the region but the policy picks no valid move"
+        elif int(mv) not in sem.enabled_moves(game, s):
+            reason = f"in {name} the policy picks {game.robot_moves[int(mv)].label}, which is not enabled"
+        else:
+            bad = [t for t in sem.successors(game, s, int(mv))
+                   if rank2[layout.flat_of(t)] == INF]
+            if bad:
+                reason = (f"in {name} the policy plays {game.robot_moves[int(mv)].label} and the "
+                          f"environment can answer with {describe_state(game, bad[0])}, from which "
+                          f"the policy does not win (outside its region, or it never reaches "
+                          f"'{game.goal_name}')")
+            else:
+                reason = f"from {name} the policy does not reach '{game.goal_name}'"
+    init_rows, init_b = _initial_mask_rows(st)
+    covers = True
+    for lo in range(0, len(init_rows), chunk):
+        rows = init_rows[lo:lo + chunk]
+        mu = st.multi(rows)
+        init2 = st.full_rows(init_b.mask, rows, mu) & st.full_rows(init_b.cells, rows, mu)
+        missing = init2 & ~region2[rows]
+        if missing.any():
+            covers = False
+            if counterexample is None:
+                r, c = np.argwhere(missing)[0]
+                counterexample = layout.state_of(int(rows[r]), int(c))
+                reason = f"the initial state {describe_state(game, counterexample)} is outside the region"
+            break
+    ok = counterexample is None
+    return PolicyCheck(ok, region_count, won_count, covers, counterexample, reason, k - 1,
+                       {"seconds": time.monotonic() - t0, "states": game.state_count})
+
+
+__all__ += ["check_policy", "PolicyCheck"]
