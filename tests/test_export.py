@@ -418,3 +418,34 @@ def test_cli_export_reports_a_bad_spec(tmp_path, capsys):
     bad.write_text("robot r {\n")
     assert main(["export", str(bad), "--to", "slugs", "-o", str(tmp_path / "x.slugs")]) == 1
     assert not (tmp_path / "x.slugs").exists()
+
+
+@pytest.mark.slow
+def test_tulip_verdicts_equal_reference(tmp_path):
+    """tulip (in its own environment, see docs/benchmark.md) on the exported game: skipped
+    when it is not installed."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("bench_kitchen", root / "benchmarks" / "kitchen.py")
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    tp = bench.tulip_python()
+    if tp is None:
+        pytest.skip("tulip is not installed")
+    games = [random_game(s, max_states=400) for s in (0, 1, 27, 30)]
+    games.append(_corridor(clearance=1.5, step=1))
+    verdicts = set()
+    for k, game in enumerate(games):
+        path = tmp_path / f"g{k}.json"
+        path.write_text(json.dumps(bench.tulip_spec(game)))
+        r = subprocess.run([tp, str(root / "benchmarks" / "kitchen.py"), "--child", "tulip",
+                            str(path)], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+        got = json.loads(r.stdout.strip().splitlines()[-1])["verdict"] == "realizable"
+        assert got == _realizable(game), k
+        verdicts.add(got)
+    assert verdicts == {True, False}
