@@ -222,8 +222,8 @@ class UrdfChecker:
     (FCL). A motion `a -> b` (linear in every coordinate, theta the short way round) is
     certified rather than sampled: if a geometry's clearances at two configurations add up to
     more than the farthest any of its points can move between them (`RobotModel.reach`),
-    it cannot touch anything in between; otherwise the piece is halved, down to motions of
-    `tolerance` metres, below which it is rejected. Clearances start from cheap bounding-sphere
+    it cannot touch anything in between; otherwise the piece is cut into FAN parts, down to
+    pieces of `tolerance` metres of motion, below which it is rejected. Clearances start from cheap bounding-sphere
     bounds (vectorised over configurations) and fall back to exact FCL distances.
     """
 
@@ -237,9 +237,11 @@ class UrdfChecker:
         boxes = world.boxes
         self.lo = np.array([b.lo for b in boxes])
         self.hi = np.array([b.hi for b in boxes])
-        # FCL's distances between boxes, spheres and convex meshes are exact to ~1e-12 m in
-        # unsigned mode (signed mode errs by up to 0.3 mm for spheres); a penetration is -1.
-        self.margin = 1e-6
+        # FCL's unsigned distances between boxes and spheres are exact; between convex hulls
+        # and boxes GJK was seen to overestimate by up to 4e-5 m (PR2 meshes); signed mode
+        # errs by up to 0.3 mm for spheres, so it is not used (a penetration reads -1).
+        # Every certificate keeps this margin on top of the sweep.
+        self.margin = 1e-4
         self._unsigned = fcl.DistanceRequest()
         self._collide = fcl.CollisionRequest()
 
