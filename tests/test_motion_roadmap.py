@@ -469,3 +469,25 @@ def test_no_ompl_logging_and_no_leak_report_at_exit(tmp_path):
     assert out.returncode == 0, out.stderr
     assert out.stdout == ""
     assert out.stderr == ""
+
+
+def test_prm_joins_each_milestone_to_its_connect_nearest_earlier_ones():
+    """The PRM's exact semantics for a disc (planar metric): in insertion order (p0 ... then
+    the places), a milestone's edges to earlier milestones are exactly those of its M
+    nearest earlier milestones whose straight motion is collision-free."""
+    from tmpdsl.motion.world import DiscChecker
+
+    spec = spec_of(robot("disc 0.3", "prm 45 seed 6 connect 5", DISC_PLACES))
+    g = build_graph_uncached(spec)
+    checker = DiscChecker(spec.workspace, 0.3)
+    named = sum(1 for n in g.nodes if n.named)
+    order = list(range(named, len(g.nodes))) + list(range(named))  # insertion order
+    pairs = {(e.a, e.b) for e in g.edges}
+    for rank, m in enumerate(order):
+        earlier = order[:rank]
+        x, y = g.nodes[m].pose[:2]
+        nearest = sorted(earlier, key=lambda j: math.dist((x, y), g.nodes[j].pose[:2]))[:5]
+        expected = {j for j in nearest
+                    if checker.motion_valid(x, y, *g.nodes[j].pose[:2])}
+        actual = {j for j in earlier if (min(j, m), max(j, m)) in pairs}
+        assert actual == expected, (g.nodes[m].name, actual, expected)
