@@ -160,21 +160,27 @@ def window_filter(a: np.ndarray, axis: int, s: int, op: np.ufunc, identity: obje
             op(lo, a[_sl(nd, axis, d, None)], out=lo)
             op(hi, a[_sl(nd, axis, None, -d)], out=hi)
         return out
-    # Doubling: g_L[j] = op a_pad[j .. j+L-1]; out[i] = g_L[i] op g_L[i + w - L].
-    w = 2 * s + 1
-    shape = list(a.shape)
-    shape[axis] = n + 2 * s
-    g = np.full(shape, identity, dtype=a.dtype)
-    g[_sl(nd, axis, s, s + n)] = a
-    m = n + 2 * s
+    # Doubling without padding: F[j] = op a[j .. min(j + s, n - 1)] (windows of s + 1,
+    # clipped at the end), built from power-of-two windows; then
+    # out[i] = F[max(0, i - s)] op F[min(i, n - 1 - s)], which covers exactly
+    # [max(0, i - s), min(n - 1, i + s)] (both halves lie inside it and overlap or touch).
+    F = a.copy()
     length = 1
-    while 2 * length <= w:
-        lo = g[_sl(nd, axis, 0, m - length)]
-        op(lo, g[_sl(nd, axis, length, m)], out=lo)
-        m -= length
+    while 2 * length <= s + 1:
+        lo = F[_sl(nd, axis, 0, n - length)]
+        op(lo, F[_sl(nd, axis, length, n)], out=lo)
         length *= 2
-    out = g[_sl(nd, axis, 0, n)].copy()
-    op(out, g[_sl(nd, axis, w - length, w - length + n)], out=out)
+    d = s + 1 - length
+    if d:
+        lo = F[_sl(nd, axis, 0, n - d)]
+        op(lo, F[_sl(nd, axis, d, n)], out=lo)
+    out = np.empty_like(a)
+    out[_sl(nd, axis, 0, n - s)] = F[_sl(nd, axis, 0, n - s)]
+    out[_sl(nd, axis, n - s, n)] = F[_sl(nd, axis, n - 1 - s, n - s)]
+    head = out[_sl(nd, axis, s, n)]
+    op(head, F[_sl(nd, axis, 0, n - s)], out=head)
+    tail = out[_sl(nd, axis, 0, s)]
+    op(tail, F[_sl(nd, axis, 0, 1)], out=tail)
     return out
 
 
