@@ -278,13 +278,14 @@ class UrdfChecker:
 
     def clearances(self, configs: np.ndarray, need: np.ndarray) -> np.ndarray:
         """Clearance lower bounds (N, G), exact (FCL) where the sphere bound is below `need`
-        (G,); a value <= 0 means the geometry collides."""
+        ((G,) or (N, G)); a value <= 0 means the geometry collides."""
         transforms = self.robot.forward(configs)
         per_box = self.sphere_bounds(transforms)
         result = per_box.min(axis=-1)
+        need = np.broadcast_to(need, result.shape)
         objects = self.world.objects
-        for n, k in zip(*np.nonzero(result < need[None])):
-            threshold = float(need[k])
+        for n, k in zip(*np.nonzero(result < need)):
+            threshold = float(need[n, k])
             obj = self._place(int(k), transforms[n, k])
             best = math.inf
             for b, bound in enumerate(per_box[n, k].tolist()):
@@ -299,39 +300,63 @@ class UrdfChecker:
     # -- motions
 
     def motion_valid(self, a: tuple[float, ...], b: tuple[float, ...]) -> bool:
-        qa = np.asarray(a, dtype=float)
-        step = np.asarray(b, dtype=float) - qa
-        step[2] = angle_diff(a[2], b[2])
-        sweep = self.robot.reach @ np.abs(step)  # (G,): the farthest each geometry moves
-        geoms = len(sweep)
-        # Python-level rounds cost far more than configurations within a round, so the
-        # motion is cut into pieces of about FIRST_PIECE metres at once, and every piece
-        # that is not certified into FAN parts per round.
-        pieces = int(min(MAX_FIRST_PIECES, max(1, math.ceil(sweep.max() / FIRST_PIECE))))
-        s = np.linspace(0.0, 1.0, pieces + 1)
+        return bool(self.motions_valid([(a, b)])[0])
+
+    def motions_valid(self, motions: list[tuple[tuple[float, ...], tuple[float, ...]]]
+                      ) -> np.ndarray:
+        """`motion_valid` of several motions at once (the same answers, fewer rounds).
+
+        Python-level rounds cost far more than configurations within a round, so each motion
+        is cut into pieces of about FIRST_PIECE metres of sweep at once, every piece that is
+        not certified into FAN parts per round, and all motions share each round.
+        """
+        qa = np.array([m[0] for m in motions], dtype=float)
+        step = np.array([m[1] for m in motions], dtype=float) - qa
+        step[:, 2] = np.vectorize(angle_diff)(qa[:, 2], qa[:, 2] + step[:, 2])
+        sweep = np.abs(step) @ self.robot.reach.T  # (M, G): how far each geometry moves
+        longest = np.maximum(sweep.max(axis=1), 1e-12)
+        limit = self.tolerance / longest  # pieces narrower than this are not certified
+        ok = np.ones(len(motions), dtype=bool)
+        pieces = np.clip(np.ceil(longest / FIRST_PIECE), 1, MAX_FIRST_PIECES).astype(int)
+
+        # The first round: every motion's piece ends.
+        owner = np.repeat(np.arange(len(motions)), pieces + 1)
+        s = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in pieces])
         width = 1.0 / pieces
-        clear = self.clearances(qa[None] + s[:, None] * step[None],
-                                sweep * width * 0.25 + self.margin)
-        if np.any(clear <= 0.0):
-            return False
-        start, lo, hi = s[:-1], clear[:-1], clear[1:]  # each piece: its start, end clearances
-        limit = self.tolerance / max(float(sweep.max()), 1e-12)
+        clear = self.clearances(qa[owner] + s[:, None] * step[owner],
+                                sweep[owner] * width[owner, None] * 0.25 + self.margin)
+        ok[owner[np.any(clear <= 0.0, axis=1)]] = False
+        last = np.cumsum(pieces + 1) - 1
+        first = np.ones(len(s), dtype=bool)
+        first[last] = False  # a piece starts at every end but each motion's last
+        p_owner, p_start = owner[first], s[first]
+        p_width = width[p_owner]
+        p_lo, p_hi = clear[first], clear[np.flatnonzero(first) + 1]
         fan = np.arange(1, FAN)
         while True:
-            certified = np.all(lo + hi > sweep * width + self.margin, axis=1)
-            if certified.all():
-                return True
-            if width < limit:
-                return False  # within a millimetre of something: not certified
-            start, lo, hi = start[~certified], lo[~certified], hi[~certified]
-            width /= FAN
-            inner = (start[:, None] + width * fan[None]).ravel()
-            clear = self.clearances(qa[None] + inner[:, None] * step[None],
-                                    sweep * width * 0.25 + self.margin)
-            if np.any(clear <= 0.0):
-                return False
-            every = np.concatenate([lo[:, None], clear.reshape(len(start), FAN - 1, geoms),
-                                    hi[:, None]], axis=1)  # (P, FAN + 1, G)
-            start = (start[:, None] + width * np.arange(FAN)[None]).ravel()
-            lo = every[:, :-1].reshape(-1, geoms)
-            hi = every[:, 1:].reshape(-1, geoms)
+            certified = np.all(p_lo + p_hi > sweep[p_owner] * p_width[:, None] + self.margin,
+                               axis=1)
+            open_ = ok[p_owner] & ~certified
+            if not open_.any():
+                return ok
+            narrow = open_ & (p_width < limit[p_owner])
+            ok[p_owner[narrow]] = False  # within a millimetre of something
+            open_ &= ok[p_owner]
+            if not open_.any():
+                return ok
+            p_owner, p_start, p_width = p_owner[open_], p_start[open_], p_width[open_] / FAN
+            p_lo, p_hi = p_lo[open_], p_hi[open_]
+            inner = (p_start[:, None] + p_width[:, None] * fan[None]).ravel()
+            inner_owner = np.repeat(p_owner, FAN - 1)
+            clear = self.clearances(
+                qa[inner_owner] + inner[:, None] * step[inner_owner],
+                sweep[inner_owner] * np.repeat(p_width, FAN - 1)[:, None] * 0.25 + self.margin)
+            ok[inner_owner[np.any(clear <= 0.0, axis=1)]] = False
+            geoms = clear.shape[1]
+            every = np.concatenate([p_lo[:, None], clear.reshape(len(p_start), FAN - 1, geoms),
+                                    p_hi[:, None]], axis=1)  # (P, FAN + 1, G)
+            p_start = (p_start[:, None] + p_width[:, None] * np.arange(FAN)[None]).ravel()
+            p_owner = np.repeat(p_owner, FAN)
+            p_width = np.repeat(p_width, FAN)
+            p_lo = every[:, :-1].reshape(-1, geoms)
+            p_hi = every[:, 1:].reshape(-1, geoms)
