@@ -167,3 +167,27 @@ def test_auto_race_respects_the_timeout(monkeypatch: pytest.MonkeyPatch) -> None
     assert game is not None
     outcome = synth.synthesize(game, timeout=0.05)
     assert outcome.status == "limit" and "time limit" in outcome.message
+
+
+def test_progress_display_only_on_a_terminal_after_a_delay(monkeypatch: pytest.MonkeyPatch) -> None:
+    import time
+
+    from tmpdsl import cli
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
+    with cli._ProgressDisplay(True, "tmpc x") as quiet:
+        quiet.update("synth", "exact solve 3")
+        assert quiet._timer is None and quiet._status is None
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    monkeypatch.setattr(cli._ProgressDisplay, "DELAY", 0.05)
+    with cli._ProgressDisplay(True, "tmpc x") as fast:
+        fast.update("check", "")  # a run that ends before the delay shows nothing
+    assert fast._status is None
+    with cli._ProgressDisplay(True, "tmpc x") as slow:
+        time.sleep(0.3)
+        slow.update("synth", "cegis case 1/2, iterations 4")
+        assert slow._status is not None
+    assert slow._status is None  # stopped on exit
+    with cli._ProgressDisplay(False, "tmpc x") as off:  # --quiet
+        time.sleep(0.1)
+        assert off._status is None
