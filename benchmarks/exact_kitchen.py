@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(args.runs):
             env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
             proc = subprocess.run([sys.executable, __file__, "--spec", args.spec, "--one", str(n)],
-                                  capture_output=True, text=True, env=env)
+                                  check=False, capture_output=True, text=True, env=env)
             if proc.returncode != 0:
                 raise SystemExit(f"N={n} failed:\n{proc.stderr}")
             runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))

@@ -25,9 +25,10 @@ second per game).
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
-from typing import Iterator
+from collections.abc import Iterator
 
 from tmpdsl import model as m
 from tmpdsl.game.game import Game
@@ -52,7 +53,7 @@ def _graph(rng: random.Random, names: list[str]) -> tuple[PlacementGraph, list[t
     pairs: set[tuple[int, int]] = set()
     order = list(range(len(names)))
     rng.shuffle(order)
-    for a, b in zip(order, order[1:]):
+    for a, b in itertools.pairwise(order):
         if rng.random() < 0.9:
             pairs.add((min(a, b), max(a, b)))
     for a in range(len(names)):
@@ -196,7 +197,7 @@ def _build(rng: random.Random, name: str, max_grid: int = 3, max_step: int = 2,
 
     outlines = []
     if rng.random() < 0.25:
-        walk = m.OAction("move", None)
+        walk: m.Regex = m.OAction("move", None)
         if "wait" in [a.name for a in actions]:
             walk = m.OAlt((walk, m.OAction("wait", None)))
         if rng.random() < 0.5:

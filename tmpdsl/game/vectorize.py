@@ -20,8 +20,8 @@ The meaning is exactly `tmpdsl.game.semantics.eval_expr`, state by state:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -184,34 +184,34 @@ class Vectorizer:
             case model.Not(operand=e):
                 return Val(np.logical_not(self._truth(self.value(e))), "bool")
             case model.BoolOp(op=op, left=l, right=r):
-                a = self._truth(self.value(l))
-                b = self._truth(self.value(r))
+                lt = self._truth(self.value(l))
+                rt = self._truth(self.value(r))
                 if op == "and":
-                    return Val(a & b, "bool")
+                    return Val(lt & rt, "bool")
                 if op == "or":
-                    return Val(a | b, "bool")
-                return Val(~a | b, "bool")
+                    return Val(lt | rt, "bool")
+                return Val(~lt | rt, "bool")
             case model.Compare(op=op, left=l, right=r):
                 return Val(self._compare(op, self.value(l), self.value(r)), "bool")
             case model.Arith(op=op, left=l, right=r):
-                a = self._num(self.value(l))
-                b = self._num(self.value(r))
+                ln = self._num(self.value(l))
+                rn = self._num(self.value(r))
                 with np.errstate(all="ignore"):
                     if op == "+":
-                        out = a + b
+                        out = ln + rn
                     elif op == "-":
-                        out = a - b
+                        out = ln - rn
                     elif op == "*":
-                        out = a * b
+                        out = ln * rn
                     else:
-                        out = np.true_divide(a, b)
+                        out = np.true_divide(ln, rn)
                 return Val(out, "num")
             case model.Neg(operand=e):
                 return Val(-self._num(self.value(e)), "num")
             case model.Ceil(operand=e):
-                v = self._num(self.value(e)).astype(np.float64)
+                fv = self._num(self.value(e)).astype(np.float64)
                 with np.errstate(all="ignore"):
-                    out = np.ceil(v - EPS)
+                    out = np.ceil(fv - EPS)
                 if np.all(np.isfinite(out)):
                     return Val(out.astype(np.int64), "num")
                 return Val(out, "num")
@@ -384,4 +384,4 @@ def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     return f(dx, dy).astype(np.float64).reshape(shape)
 
 
-__all__ = ["Vectorizer", "Val", "game_expressions"]
+__all__ = ["Val", "Vectorizer", "game_expressions"]

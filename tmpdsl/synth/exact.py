@@ -28,10 +28,9 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -64,8 +63,8 @@ class Layout:
     c_comps: tuple[int, ...]
 
     @classmethod
-    def of(cls, game: Game) -> "Layout":
-        cells = set()
+    def of(cls, game: Game) -> Layout:
+        cells: set[int] = set()
         for mem in game.members:
             if mem.col is not None and mem.row is not None:
                 cells.update((mem.col, mem.row))
@@ -253,9 +252,9 @@ class Structure:
         for choice in itertools.product(*member_options):
             chen: np.ndarray | None = None
             writes = {}
-            for mask, w in choice:
-                if mask is not None:
-                    chen = mask if chen is None else (chen & mask)
+            for opt_mask, w in choice:
+                if opt_mask is not None:
+                    chen = opt_mask if chen is None else (chen & opt_mask)
                 writes.update(w)
             if chen is not None and not chen.any():
                 continue
@@ -288,7 +287,7 @@ class Structure:
             red = en
             for ax in range(self.nr_axes, self.nr_axes + self.nc_axes):
                 if red.shape[ax] > 1:
-                    red = red.any(axis=ax, keepdims=True)
+                    red = np.asarray(red.any(axis=ax, keepdims=True))
             en_rows = np.broadcast_to(red.reshape(red.shape[: self.nr_axes]), shape_r).reshape(-1)
             alts = []
             for chen, cw in combos:
@@ -340,6 +339,7 @@ class Structure:
         if alt.tgt_r is not None:
             return table2[alt.tgt_r[rows]]
         shape_c = self.layout.shape_c
+        assert alt.tgt is not None
         t = self.rows_of(alt.tgt, rows, multi)  # (len, *C part)
         cidx = []
         for j, size in enumerate(shape_c):
@@ -501,9 +501,9 @@ def _attractor(st: Structure, safe2: np.ndarray, W2: np.ndarray, rank2: np.ndarr
                 cand2[rows] |= q
                 touched[rows] = True
         changed_list = []
-        for a, b in _runs(np.flatnonzero(touched)):
-            for lo in range(a, b, chunk):
-                hi = min(b, lo + chunk)
+        for run_lo, run_hi in _runs(np.flatnonzero(touched)):
+            for lo in range(run_lo, run_hi, chunk):
+                hi = min(run_hi, lo + chunk)
                 c = cand2[lo:hi]
                 np.logical_and(c, safe2[lo:hi], out=c)
                 np.greater(c, W2[lo:hi], out=c)  # c & ~W
@@ -636,8 +636,16 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
     return result
 
 
-__all__ = ["solve", "ExactResult", "LimitExceeded", "Layout", "Structure", "window_filter",
-           "estimate_bytes", "INF"]
+__all__ = [
+    "INF",
+    "ExactResult",
+    "Layout",
+    "LimitExceeded",
+    "Structure",
+    "estimate_bytes",
+    "solve",
+    "window_filter",
+]
 
 
 # ---------------------------------------------------------------- explanations
@@ -693,8 +701,8 @@ def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6
     state = result.losing_initial
     if state is None:
         return []
-    lines = [f"from the initial state {describe_state(game, state)} the environment can prevent "
-             f"'{game.goal_name}' whatever the robot does:"]
+    lines = [(f"from the initial state {describe_state(game, state)} the environment can prevent "
+             f"'{game.goal_name}' whatever the robot does:")]
     visited: set[State] = set()
     for rnd in range(1, rounds + 1):
         broken = _broken(game, state)
@@ -716,15 +724,15 @@ def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6
                 continue
             unsafe = [t for t in losing if not sem.is_safe(game, t)]
             answers.append((mi, (unsafe or losing)[0], bool(unsafe), len(losing) == len(succ)))
-        for mi, t, unsafe, always in answers[:max_moves]:
+        for mi, t, is_unsafe, always in answers[:max_moves]:
             label = game.robot_moves[mi].label
-            env = "whatever the environment does" if always and not unsafe else _env_answer(game, state, t)
+            env = "whatever the environment does" if always and not is_unsafe else _env_answer(game, state, t)
             tail = (" and " + ", ".join(f"'{n}'" for n in _broken(game, t)) + " is broken"
-                    if unsafe else f"; from {describe_state(game, t)} the robot still cannot win")
+                    if is_unsafe else f"; from {describe_state(game, t)} the robot still cannot win")
             lines.append(f"    if the robot does {label}: {env}{tail}")
         if len(answers) > max_moves:
             lines.append(f"    (and likewise for the other {len(answers) - max_moves} robot actions)")
-        survive = [(mi, t) for mi, t, unsafe, _ in answers if not unsafe]
+        survive = [(mi, t) for mi, t, lost_now, _ in answers if not lost_now]
         if not survive:
             lines.append("  every robot action is answered by a violation")
             return lines
@@ -739,7 +747,7 @@ def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6
     return lines
 
 
-__all__ += ["explain", "describe_state"]
+__all__ += ["describe_state", "explain"]
 
 
 # ---------------------------------------------------------------- checking any policy
@@ -892,4 +900,4 @@ def check_policy(game: Game, policy: Policy, *, deadline: float | None = None,
                        {"seconds": time.monotonic() - t0, "states": game.state_count})
 
 
-__all__ += ["check_policy", "PolicyCheck"]
+__all__ += ["PolicyCheck", "check_policy"]

@@ -26,8 +26,9 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -299,10 +300,14 @@ class _Learner:
                 choice = (int(score[c]), i, masks[c].astype(bool), tests[c])
         if choice is None:  # cannot happen: distinct states differ in some coordinate
             raise _TooBig()
-        _, i, mask, test = choice
-        if isinstance(test, tuple):  # built only for the chosen candidate
-            _, col, row, rows_size, zc = test
-            test = P.InCells(col, row, frozenset((int(c // rows_size), int(c % rows_size)) for c in zc))
+        _, i, mask, cand = choice
+        if isinstance(cand, tuple):  # built only for the chosen candidate
+            _, col, row, rows_size, zc = cand
+            test: P.Test = P.InCells(col, row, frozenset(
+                (int(c // rows_size), int(c % rows_size)) for c in zc))
+        else:
+            assert isinstance(cand, (P.Eq, P.Le, P.RelLe, P.InCells))
+            test = cand
         yes_idx = list(idx)
         no_idx = list(idx)
         yes_idx[i] = idx[i][mask]
@@ -317,7 +322,7 @@ class _TooBig(Exception):
 # ---------------------------------------------------------------- per-case data
 
 
-def switch_and_free(st: "Structure") -> tuple[tuple[int, ...], tuple[int, ...]]:
+def switch_and_free(st: Structure) -> tuple[tuple[int, ...], tuple[int, ...]]:
     """(components the Switch keys on, robot components left to the per-case trees).
     Integer robot variables with more than two values (energy, counters) are tree features
     with `Le` thresholds; the place, bools, enums and the outline state are Switch keys."""
@@ -338,7 +343,7 @@ class _Case:
     """One Switch case (a value of every key component): its rows, and the member-grouped
     view of its tensor over the free robot variables, agent variables and cells."""
 
-    def __init__(self, st: "Structure", key_comps: tuple[int, ...], free_robot: tuple[int, ...],
+    def __init__(self, st: Structure, key_comps: tuple[int, ...], free_robot: tuple[int, ...],
                  key: tuple[int, ...]):
         layout = st.layout
         self.st = st
@@ -377,7 +382,7 @@ class _Case:
             has_cells = col is not None and row is not None
             col_vals = np.asarray(local[nv]) if has_cells else None
             row_vals = np.asarray(local[nv + 1]) if has_cells else None
-            rows_size = game.components[row].size if has_cells else 1
+            rows_size = game.components[row].size if row is not None and has_cells else 1
             ordered = tuple(all(isinstance(v, int) and not isinstance(v, bool)
                                 for v in game.components[c].labels) for c in var_comps)
             self.members.append(_Member(tuple(var_comps), var_vals, col if has_cells else None,
@@ -416,8 +421,8 @@ class _Case:
         for c, v in zip(self.key_comps, self.key):
             out[c] = v
         if self.tensor_comps:
-            for c, v in zip(self.tensor_comps, np.unravel_index(pos, self.tensor_shape)):
-                out[c] = int(v)
+            for c, tv in zip(self.tensor_comps, np.unravel_index(pos, self.tensor_shape)):
+                out[c] = int(tv)
         return tuple(out)
 
     def table_size(self, goods: np.ndarray) -> int:
@@ -441,7 +446,7 @@ class _Case:
         return P.Table(comps, tuple(sorted(entries)), labels[default])
 
 
-def _goods_for_case(st: "Structure", case: _Case, rank2: np.ndarray, D2: np.ndarray
+def _goods_for_case(st: Structure, case: _Case, rank2: np.ndarray, D2: np.ndarray
                     ) -> tuple[np.ndarray, list[int]]:
     """(K, n_agent_rows, n_cells) good-move masks of the case and their move indices."""
     from tmpdsl.synth.exact import INF
@@ -492,7 +497,7 @@ def _learn(case: _Case, goods2: np.ndarray, labels: list[int]) -> P.Tree:
     return tree
 
 
-def extract_policy(game: Game, result: "ExactResult", *, deadline: float | None = None,
+def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = None,
                    progress: Callable[[str, int, int | None], None] | None = None) -> P.Policy:
     """A compact policy winning from every state of W (see the module docstring); raises
     PolicyCheckError if its exhaustive check fails."""
@@ -577,7 +582,7 @@ def extract_policy(game: Game, result: "ExactResult", *, deadline: float | None 
             raise PolicyCheckError(f"region switch misroutes state {state}")
         if move is not None and P.evaluate(decide, state) != move:
             raise PolicyCheckError(f"decide switch misroutes state {state}")
-    stats = {
+    stats: dict[str, object] = {
         "learn_s": time.monotonic() - t0 - t_check,
         "check_s": t_check,
         "decide_size": P.tree_size(decide),
@@ -594,4 +599,4 @@ def _switch(comps: tuple[int, ...], cases: list[tuple[tuple[int, ...], P.Tree]],
     return P.Switch(comps, tuple(sorted(cases, key=lambda kv: kv[0])), default)
 
 
-__all__ = ["extract_policy", "evaluate_many", "PolicyCheckError"]
+__all__ = ["PolicyCheckError", "evaluate_many", "extract_policy"]
