@@ -491,3 +491,13 @@ def test_prm_joins_each_milestone_to_its_connect_nearest_earlier_ones():
                     if checker.motion_valid(x, y, *g.nodes[j].pose[:2])}
         actual = {j for j in earlier if (min(j, m), max(j, m)) in pairs}
         assert actual == expected, (g.nodes[m].name, actual, expected)
+
+
+def test_batched_motion_checks_give_the_one_at_a_time_graph(monkeypatch):
+    from tmpdsl.motion import roadmap
+
+    spec = spec_of(robot('urdf "robots/arm3.urdf"', "prm 25 seed 3 connect 6", DISC_PLACES))
+    batched = build_graph_uncached(spec)
+    monkeypatch.setattr(roadmap._MotionOracle, "check",
+                        lambda self, a, b: self.body.motion_valid(a, b))
+    assert build_graph_uncached(spec) == batched

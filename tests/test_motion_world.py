@@ -263,3 +263,20 @@ def test_certified_motion_rejects_driving_through_a_thin_wall():
     # A wall only 1 cm from the base's path, parallel to it, leaves the motion valid.
     side, _ = _checker_with([((2.0, 3.26, 8.0, 3.27), 0.2)])
     assert side.motion_valid(a, b)
+
+
+def test_motions_valid_answers_as_motion_valid_does():
+    rng = random.Random(8)
+    checker, robot = _checker_with([((4.0, 2.0, 4.3, 4.0), 0.9), ((6.0, 1.0, 6.1, 5.0), None),
+                                    ((2.0, 4.5, 3.0, 4.6), 1.2)])
+    nrng = np.random.default_rng(8)
+    configs = [tuple(float(v) for v in (nrng.uniform(0.5, 9.5), nrng.uniform(0.5, 5.5),
+                                        nrng.uniform(-3, 3), *nrng.uniform(robot.lower,
+                                                                           robot.upper)))
+               for _ in range(60)]
+    configs = [c for c in configs if checker.valid(c)]
+    motions = [(rng.choice(configs), rng.choice(configs)) for _ in range(40)]
+    together = checker.motions_valid(motions)
+    alone = [checker.motion_valid(a, b) for a, b in motions]
+    assert list(together) == alone
+    assert 5 < sum(alone) < 35  # both kinds occur

@@ -118,6 +118,9 @@ class UrdfMotion:
     def motion_valid(self, a: Config, b: Config) -> bool:
         return self.checker.motion_valid(a, b)
 
+    def motions_valid(self, motions: list[tuple[Config, Config]]) -> list[bool]:
+        return [bool(v) for v in self.checker.motions_valid(motions)]
+
     def motion_blocker(self, a: Config, b: Config) -> str | None:
         if self.checker.motion_valid(a, b):
             return None
@@ -397,7 +400,11 @@ def _grow_prm(body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap, place_poses: 
     si.setStateValidityChecker(lambda state: valid(read(state)))
     motions_class, sampler_class = _ompl_classes()
     plan = _SamplingPlan(rm.count, list(place_poses), valid, read, write)
-    si.setMotionValidator(motions_class(si, lambda a, b: body.motion_valid(read(a), read(b))))
+    if isinstance(body, UrdfMotion):
+        oracle = _MotionOracle(body, plan, rm.connect)
+        si.setMotionValidator(motions_class(si, lambda a, b: oracle.check(read(a), read(b))))
+    else:
+        si.setMotionValidator(motions_class(si, lambda a, b: body.motion_valid(read(a), read(b))))
     si.setValidStateSamplerAllocator(
         lambda info: sampler_class(info, plan, space.allocDefaultStateSampler()))
     si.setup()
@@ -452,6 +459,50 @@ class _SamplingPlan:
                 return True
         self.exhausted = True
         return False
+
+
+class _MotionOracle:
+    """Batches the PRM's motion checks for URDF bodies, whose checker is much faster per
+    motion in batches (`UrdfChecker.motions_valid`) while OMPL's PRM asks one at a time.
+
+    When the first motion of a new milestone is asked, the oracle predicts the others PRM
+    is about to ask (the `connect` nearest earlier milestones in OMPL's metric: planar
+    distance + 0.5 x heading difference + joint-space distance) and certifies them all in one
+    batch. A wrong prediction costs only time: any motion not in the batch is checked on its
+    own, so the answers, and the graph, are exactly those of one-at-a-time checks.
+    """
+
+    def __init__(self, body: UrdfMotion, plan: _SamplingPlan, connect: int):
+        self.body = body
+        self.plan = plan
+        self.connect = connect
+        self.answers: dict[tuple[Config, Config], bool] = {}
+        self.batched_for: Config | None = None
+
+    def check(self, a: Config, b: Config) -> bool:
+        key = (a, b)
+        if key in self.answers:
+            return self.answers.pop(key)
+        samples = self.plan.samples
+        new = samples[-1] if samples else None
+        if new is None or new not in key or self.batched_for == new:
+            return self.body.motion_valid(a, b)
+        self.batched_for = new
+        earlier = samples[:-1]
+        nearest = sorted(earlier, key=lambda c: _ompl_distance(new, c))[: self.connect]
+        batch = [(c, new) if b == new else (new, c) for c in nearest]
+        if key not in batch:
+            batch.append(key)
+        self.answers = dict(zip(batch, self.body.motions_valid(batch)))
+        return self.answers.pop(key)
+
+
+def _ompl_distance(p: Config, q: Config) -> float:
+    """OMPL's distance in SE(2) x R^k with unit subspace weights (SO(2) weighs 0.5)."""
+    from tmpdsl.motion.world import angle_diff
+
+    return (math.dist(p[:2], q[:2]) + 0.5 * abs(angle_diff(p[2], q[2]))
+            + math.dist(p[3:], q[3:]))
 
 
 @functools.lru_cache(maxsize=1)

@@ -40,8 +40,9 @@ class Geometry:
     anchor: int
     offset: Matrix  # 4x4: anchor frame -> geometry frame
     shape: fcl.CollisionGeometry
-    centre: Matrix  # bounding-sphere centre in the geometry frame (3,)
+    centre: Matrix  # bounding-sphere and bounding-box centre in the geometry frame (3,)
     radius: float  # bounding-sphere radius
+    half: Matrix  # bounding-box half extents along the geometry frame's axes (3,)
 
 
 @dataclass(frozen=True)
@@ -229,7 +230,7 @@ def _convex(vertices: Matrix, faces: Matrix) -> fcl.Convex:
 
 
 def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
-              ) -> tuple[fcl.CollisionGeometry, Matrix, float]:
+              ) -> tuple[fcl.CollisionGeometry, Matrix, float, Matrix]:
     g = collision.geometry
     if g is None:
         raise UrdfError(f"{where}: <collision> without <geometry>")
@@ -237,7 +238,7 @@ def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
         size = np.asarray(g.box.size, dtype=float)
         if size.shape != (3,) or np.any(size <= 0):
             raise UrdfError(f"{where}: box size must be three positive numbers")
-        return fcl.Box(*size), np.zeros(3), float(np.linalg.norm(size) / 2)
+        return fcl.Box(*size), np.zeros(3), float(np.linalg.norm(size) / 2), size / 2
     if g.cylinder is not None:
         r, length = float(g.cylinder.radius), float(g.cylinder.length)
         if r <= 0 or length <= 0:
@@ -249,12 +250,13 @@ def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
         ring = np.column_stack([outer * np.cos(angles), outer * np.sin(angles)])
         vertices = np.vstack([np.column_stack([ring, np.full(len(ring), -length / 2)]),
                               np.column_stack([ring, np.full(len(ring), length / 2)])])
-        return _convex(*_hull(vertices)), np.zeros(3), math.hypot(outer, length / 2)
+        return (_convex(*_hull(vertices)), np.zeros(3), math.hypot(outer, length / 2),
+                np.array([outer, outer, length / 2]))
     if g.sphere is not None:
         r = float(g.sphere.radius)
         if r <= 0:
             raise UrdfError(f"{where}: sphere radius must be positive")
-        return fcl.Sphere(r), np.zeros(3), r
+        return fcl.Sphere(r), np.zeros(3), r, np.full(3, r)
     if g.mesh is not None:
         found = resolve_resource(g.mesh.filename, urdf_dir)
         if found is None:
@@ -267,7 +269,8 @@ def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
         shape = _convex(vertices, faces)
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         centre = (lo + hi) / 2
-        return shape, centre, float(np.linalg.norm(vertices - centre, axis=1).max())
+        return (shape, centre, float(np.linalg.norm(vertices - centre, axis=1).max()),
+                (hi - lo) / 2)
     raise UrdfError(f"{where}: <geometry> must hold a box, cylinder, sphere or mesh")
 
 
@@ -372,9 +375,9 @@ def load_robot(path: str) -> RobotModel:
         link_name, frame, fixed = stack.pop()
         for k, col in enumerate(links[link_name].collisions):
             where = f"{file.name}: link {link_name!r} collision {k}"
-            shape, centre, radius = _geometry(col, urdf_dir, where, files)
+            shape, centre, radius, half = _geometry(col, urdf_dir, where, files)
             geometries.append(Geometry(link_name, frame, fixed @ _origin(col.origin), shape,
-                                       centre, radius))
+                                       centre, radius, half))
         for j in reversed(children.get(link_name, [])):
             offset = fixed @ _origin(j.origin)
             if j.type == "fixed":

@@ -234,6 +234,7 @@ class UrdfChecker:
         self.objects = [fcl.CollisionObject(g.shape) for g in robot.geometries]
         self.centres = np.stack([g.centre for g in robot.geometries])  # (G, 3)
         self.radii = np.array([g.radius for g in robot.geometries])
+        self.halves = np.stack([g.half for g in robot.geometries])  # (G, 3)
         boxes = world.boxes
         self.lo = np.array([b.lo for b in boxes])
         self.hi = np.array([b.hi for b in boxes])
@@ -254,14 +255,18 @@ class UrdfChecker:
         return obj
 
     def sphere_bounds(self, transforms: np.ndarray) -> np.ndarray:
-        """Lower bounds (N, G, B) on the distance from each geometry to each box: the
-        distance from its bounding sphere. This is the broadphase, vectorised over
+        """Lower bounds (N, G, B) on the distance from each geometry to each box: the larger
+        of the distances from its bounding sphere and from its world-aligned bounding box
+        (both contain the geometry). This is the broadphase, vectorised over
         configurations; FCL's narrowphase runs only where these bounds are not enough."""
-        centres = np.einsum("ngij,gj->ngi", transforms[..., :3, :3], self.centres)
-        centres += transforms[..., :3, 3]
-        gap = np.maximum(self.lo[None, None] - centres[:, :, None],
-                         centres[:, :, None] - self.hi[None, None])
-        return np.linalg.norm(np.maximum(gap, 0.0), axis=-1) - self.radii[None, :, None]
+        rot = transforms[..., :3, :3]
+        centres = np.einsum("ngij,gj->ngi", rot, self.centres) + transforms[..., :3, 3]
+        extent = np.einsum("ngij,gj->ngi", np.abs(rot), self.halves)  # world AABB half sizes
+        c = centres[:, :, None]
+        gap = np.maximum(self.lo[None, None] - c, c - self.hi[None, None])  # (N, G, B, 3)
+        sphere = np.linalg.norm(np.maximum(gap, 0.0), axis=-1) - self.radii[None, :, None]
+        boxed = np.linalg.norm(np.maximum(gap - extent[:, :, None], 0.0), axis=-1)
+        return np.maximum(sphere, boxed)
 
     def blocker(self, config: tuple[float, ...]) -> tuple[str, str] | None:
         """(link, obstacle) of a collision at `config`, or None when it is valid."""
