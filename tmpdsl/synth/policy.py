@@ -140,7 +140,7 @@ def tree_size(tree: Tree) -> int:
     raise TypeError(tree)
 
 
-Engine = Literal["cegis", "exact"]
+Engine = Literal["cegis", "exact", "ranked"]
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,429 @@
+"""Ranked backward induction over per-agent products: a Game -> a winning Policy, or "gave up".
+
+The paper's synthesizer accepts only policies that bring the robot strictly closer to the goal
+every round (its well-founded `round` from a DistanceToGoal ranking). Over the robot's own
+part of the state (place, robot variables, outline state) those rank-decreasing moves form a
+DAG, so the set of states from which such a policy wins can be built in one backward pass in
+increasing rank, with no fixpoint iteration. This engine does that pass symbolically in the
+agents: every set it keeps is a union of *products* A_1 x ... x A_k of per-member cell sets,
+each labelled with the move that wins there. That works because, when requirements and
+assumptions relate the robot to one agent at a time (the kitchen: `distance(pr2, chef) >= d`
+is one conjunct per chef), everything the pass needs is per member:
+- the safe cells S_i(r) of member i when the robot part is r;
+- the environment's move: member i steps anywhere in a (2 step + 1)^2 box, independently of
+  the others, so "every successor lies in A_1 x ... x A_k" is exactly E_1(A_1) x ... x E_k(A_k)
+  with E_i the erosion of A_i by member i's box (clipped at the grid's edges).
+Then, for a robot part r and a rank-decreasing move m to r',
+    W(r) ⊇ S(r) ∩ (E(P) for each product P of W(r'))
+and the policy at r plays the move of the first product its observation falls in. Products
+are never merged across moves, so the result is an *under*-approximation of the ranked
+winning region (erosion does not distribute over unions): the engine is sound, fast (its cost
+grows with N², the cells of one agent, not with N^(2k)), and incomplete. Like CEGIS it never
+calls a game unrealizable; `tmpdsl.synth.synthesize` falls back to the exact engine.
+
+An `assume always` on one agent at a time restricts its successors to the cells it allows
+(eroding A ∪ ¬allowed). Games it does not handle (agents with variables or actions, a
+requirement or assumption relating two agents, robot moves whose guard or effect reads an
+agent) make it give up at once.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from tmpdsl import model
+from tmpdsl.game.game import Game
+from tmpdsl.game.vectorize import Vectorizer
+from tmpdsl.synth import policy as pol
+from tmpdsl.synth.exact import window_filter
+
+# Products kept per robot part; beyond it the smallest are dropped (still sound).
+MAX_PRODUCTS = 24
+# Weight of a robot move that does not change the robot's place, in the distance to the goal.
+STAY_WEIGHT = 1e-3
+
+
+@dataclass(frozen=True)
+class RankedResult:
+    status: Literal["realizable", "gave_up"]
+    policy: pol.Policy | None
+    reason: str = ""
+    stats: dict[str, object] = field(default_factory=dict)
+
+
+class _GiveUp(Exception):
+    pass
+
+
+def _conjuncts(expr: model.Expr) -> list[model.Expr]:
+    if isinstance(expr, model.BoolOp) and expr.op == "and":
+        return _conjuncts(expr.left) + _conjuncts(expr.right)
+    if isinstance(expr, model.Const) and expr.value is True:
+        return []
+    return [expr]
+
+
+@dataclass
+class _Layout:
+    game: Game
+    vec: Vectorizer
+    robot: list[int]  # robot-part components, in game order
+    robot_shape: tuple[int, ...]
+    cells: list[tuple[int, int]]  # per member: (col component, row component)
+
+    def reads(self, arr: np.ndarray) -> set[int]:
+        """The components an evaluated array depends on (its non-unit axes)."""
+        return {c for c in range(len(self.game.components))
+                if arr.shape[self.vec.axis_of[c]] > 1} if arr.ndim else set()
+
+    def robot_table(self, arr: np.ndarray) -> np.ndarray:
+        """An array that reads only robot components, as a flat table over robot parts."""
+        full = np.broadcast_to(arr, self.game.shape)
+        index = tuple(slice(None) if c in self.robot else 0 for c in range(len(self.game.components)))
+        return np.ascontiguousarray(full[index]).reshape(-1)
+
+    def member_table(self, arr: np.ndarray, member: int) -> np.ndarray:
+        """An array reading robot components and one member's cell: (robot parts, cols, rows)."""
+        col, row = self.cells[member]
+        full = np.broadcast_to(arr, self.game.shape)
+        keep = set(self.robot) | {col, row}
+        index = tuple(slice(None) if c in keep else 0 for c in range(len(self.game.components)))
+        sub = full[index]
+        # axes now follow component order restricted to `keep`
+        order = [c for c in range(len(self.game.components)) if c in keep]
+        perm = [order.index(c) for c in self.robot] + [order.index(col), order.index(row)]
+        sub = np.transpose(sub, perm)
+        n_robot = int(np.prod(self.robot_shape)) if self.robot_shape else 1
+        return np.ascontiguousarray(sub).reshape(n_robot, sub.shape[-2], sub.shape[-1])
+
+
+def _layout(game: Game) -> _Layout:
+    for m in game.members:
+        if m.vars or m.actions:
+            raise _GiveUp(f"agent {m.name} has variables or actions")
+        if m.col is None or m.row is None:
+            raise _GiveUp(f"agent {m.name} does not move on a grid")
+    robot = [i for i, c in enumerate(game.components) if c.owner in ("robot", "outline")]
+    cells = [(m.col, m.row) for m in game.members]  # type: ignore[misc]
+    return _Layout(game, Vectorizer(game), robot,
+                   tuple(game.components[c].size for c in robot), cells)
+
+
+def _per_member(lay: _Layout, expr: model.Expr, what: str) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Split a conjunction into a robot-only table and one (robot parts, cols, rows) table per
+    member; a conjunct relating two members makes the engine give up."""
+    n_robot = int(np.prod(lay.robot_shape))
+    robot_ok = np.ones(n_robot, dtype=bool)
+    members = [np.ones((n_robot, lay.game.components[c].size, lay.game.components[r].size),
+                       dtype=bool) for c, r in lay.cells]
+    member_of = {}
+    for k, (c, r) in enumerate(lay.cells):
+        member_of[c] = member_of[r] = k
+    for conj in _conjuncts(expr):
+        arr = lay.vec.boolean(conj)
+        touched = {member_of[c] for c in lay.reads(arr) if c in member_of}
+        if len(touched) > 1:
+            raise _GiveUp(f"{what} relates two agents")
+        if not touched:
+            robot_ok &= lay.robot_table(arr)
+        else:
+            k = touched.pop()
+            members[k] &= lay.member_table(arr, k)
+    return robot_ok, members
+
+
+def _robot_transitions(lay: _Layout) -> np.ndarray:
+    """next[m, r]: the robot part after move m from robot part r, or -1 if not enabled."""
+    game, vec = lay.game, lay.vec
+    n_robot = int(np.prod(lay.robot_shape))
+    agent_comps = {c for pair in lay.cells for c in pair}
+    idx = np.arange(n_robot)
+    coords = np.unravel_index(idx, lay.robot_shape)
+    nxt = np.full((len(game.robot_moves), n_robot), -1, dtype=np.int64)
+    at_pos = lay.robot.index(game.at)
+    for mi, move in enumerate(game.robot_moves):
+        guard = vec.boolean(move.guard)
+        if lay.reads(guard) & agent_comps:
+            raise _GiveUp(f"the guard of {move.label} reads an agent")
+        ok = lay.robot_table(guard).copy()
+        new = [c.copy() for c in coords]
+        for comp, value in move.effects:
+            target, valid = vec.effect(comp, value)
+            if (lay.reads(target) | lay.reads(valid)) & agent_comps:
+                raise _GiveUp(f"an effect of {move.label} reads an agent")
+            ok &= lay.robot_table(valid)
+            new[lay.robot.index(comp)] = lay.robot_table(target)
+        here = coords[at_pos]
+        if move.target_place is not None:
+            edge = np.array([(h, move.target_place) in game.geometry.adjacency
+                             or h == move.target_place for h in range(game.components[game.at].size)])
+            ok &= edge[here]
+        if game.outline is not None:
+            q_pos = lay.robot.index(game.outline.component)
+            q = coords[q_pos]
+            allowed = np.array([(s, mi) in game.outline.delta
+                                for s in range(game.components[game.outline.component].size)])
+            ok &= allowed[q]
+            target_q = np.array([game.outline.delta.get((s, mi), 0)
+                                 for s in range(game.components[game.outline.component].size)])
+            new[q_pos] = target_q[q]
+        flat = np.ravel_multi_index(tuple(np.asarray(a, dtype=np.int64) for a in new), lay.robot_shape)
+        nxt[mi] = np.where(ok, flat, -1)
+    return nxt
+
+
+def _distance_to_goal(lay: _Layout, nxt: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """DistanceToGoal over robot parts: shortest path to a goal part in the robot's own
+    transition graph (agents ignored), moves weighted by their roadmap length."""
+    game = lay.game
+    n_robot = nxt.shape[1]
+    at_pos = lay.robot.index(game.at)
+    place = np.unravel_index(np.arange(n_robot), lay.robot_shape)[at_pos]
+    preds: list[list[tuple[int, float]]] = [[] for _ in range(n_robot)]
+    for mi in range(nxt.shape[0]):
+        for r in np.nonzero(nxt[mi] >= 0)[0].tolist():
+            r2 = int(nxt[mi, r])
+            a, b = int(place[r]), int(place[r2])
+            w = game.geometry.edge_length.get((a, b), 0.0) if a != b else 0.0
+            preds[r2].append((r, max(w, STAY_WEIGHT)))
+    dist = np.full(n_robot, math.inf)
+    heap = [(0.0, int(r)) for r in np.nonzero(goal)[0]]
+    for _, r in heap:
+        dist[r] = 0.0
+    heapq.heapify(heap)
+    while heap:
+        d, r = heapq.heappop(heap)
+        if d > dist[r]:
+            continue
+        for p, w in preds[r]:
+            if d + w < dist[p] - 1e-12:
+                dist[p] = d + w
+                heapq.heappush(heap, (d + w, p))
+    return dist
+
+
+def _erode(sets: np.ndarray, step: int, allowed: np.ndarray) -> np.ndarray:
+    """Cells all of whose possible successors (a step box clipped at the grid, within the
+    cells the `assume always` invariant allows) lie in the set; over a stack of sets
+    (products, cols, rows)."""
+    out = window_filter(sets | ~allowed[None], 1, step, np.logical_and, True)
+    return window_filter(out, 2, step, np.logical_and, True)
+
+
+def _prune(products: list[tuple[int, tuple[np.ndarray, ...]]]) -> list[tuple[int, tuple[np.ndarray, ...]]]:
+    """Drop empty, duplicate and dominated products; keep the MAX_PRODUCTS largest."""
+    sized = []
+    for move, sets in products:
+        counts = [int(s.sum()) for s in sets]
+        if counts and min(counts) == 0:
+            continue
+        sized.append((sum(math.log(c) for c in counts), move, sets))
+    sized.sort(key=lambda t: -t[0])
+    kept: list[tuple[float, int, tuple[np.ndarray, ...]]] = []
+    for size, move, sets in sized:
+        if any(all(not np.any(s & ~k) for s, k in zip(sets, ksets)) for _, _, ksets in kept):
+            continue  # inside a product already kept
+        kept.append((size, move, sets))
+        if len(kept) >= MAX_PRODUCTS:
+            break
+    return [(move, sets) for _, move, sets in kept]
+
+
+def _covered(initial: list[np.ndarray], products: list[tuple[int, tuple[np.ndarray, ...]]]) -> bool:
+    """Is the product of the initial cell sets inside the union of the products?"""
+    if not products:
+        return not all(s.any() for s in initial)
+    if not initial:
+        return True
+    if len(initial) == 1:
+        union = np.zeros_like(initial[0])
+        for _, (a,) in products:
+            union |= a
+        return not np.any(initial[0] & ~union)
+    first = initial[0].reshape(-1)
+    rest = initial[1:]
+    for cell in np.nonzero(first)[0].tolist():
+        sub = [(m, sets[1:]) for m, sets in products if sets[0].reshape(-1)[cell]]
+        if not _covered(rest, sub):
+            return False
+    return True
+
+
+def _cell_test(col: int, row: int, cells: np.ndarray, yes: pol.Tree, no: pol.Tree) -> pol.Tree:
+    """`if member in cells then yes else no`, naming the smaller of the set and its complement."""
+    inside = np.argwhere(cells)
+    outside = np.argwhere(~cells)
+    if len(outside) == 0:
+        return yes
+    if len(inside) == 0:
+        return no
+    if len(outside) < len(inside):
+        return pol.Branch(pol.InCells(col, row, frozenset(map(tuple, outside.tolist()))), no, yes)
+    return pol.Branch(pol.InCells(col, row, frozenset(map(tuple, inside.tolist()))), yes, no)
+
+
+def _chain(lay: _Layout, products: list[tuple[int, tuple[np.ndarray, ...]]],
+           leaf: pol.Tree, fallback: pol.Tree, value_of: dict[int, pol.Tree] | None) -> pol.Tree:
+    tree = fallback
+    for move, sets in reversed(products):
+        win: pol.Tree = leaf if value_of is None else value_of[move]
+        inner = win
+        for k in reversed(range(len(sets))):
+            col, row = lay.cells[k]
+            inner = _cell_test(col, row, sets[k], inner, tree)
+        tree = inner
+    return tree
+
+
+def synthesize(game: Game, *, deadline: float | None = None) -> RankedResult:
+    t0 = time.monotonic()
+    try:
+        return _synthesize(game, deadline, t0)
+    except _GiveUp as e:
+        return RankedResult("gave_up", None, str(e), {"ranked_s": time.monotonic() - t0})
+
+
+def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
+    lay = _layout(game)
+    n_robot = int(np.prod(lay.robot_shape))
+    goal_robot, goal_members = _per_member(lay, game.goal, "the goal")
+    if any(not g.all() for g in goal_members):
+        raise _GiveUp("the goal reads an agent")
+    safe_robot, safe_members = _per_member(lay, game.safety, "a requirement")
+    inv_robot, inv_members = _per_member(lay, game.env_invariant, "an `assume always`")
+    if not inv_robot.all() or any((t != t[:1]).any() for t in inv_members):
+        raise _GiveUp("an `assume always` is not a constraint on one agent's cell at a time")
+    allowed_cells = [t[0] for t in inv_members]
+    nxt = _robot_transitions(lay)
+    goal = goal_robot & safe_robot
+    rank = _distance_to_goal(lay, nxt, goal)
+
+    # The initial robot part and the agents' initial cells.
+    start = dict(game.init_robot)
+    r0 = int(np.ravel_multi_index(tuple(start.get(c, 0) for c in lay.robot), lay.robot_shape))
+    if not math.isfinite(rank[r0]):
+        raise _GiveUp("no goal is reachable from the start, even with the agents ignored")
+    init_robot, init_members = _per_member(lay, game.initially, "an `initially` assumption")
+    if not init_robot[r0]:
+        raise _GiveUp("the `initially` assumptions exclude every initial state")
+    allowed = dict(game.init_members)
+    initial = []
+    for k, (col, row) in enumerate(lay.cells):
+        cells = init_members[k][r0].copy()
+        mask_c = np.zeros(cells.shape[0], dtype=bool)
+        mask_c[list(allowed.get(col, range(cells.shape[0])))] = True
+        mask_r = np.zeros(cells.shape[1], dtype=bool)
+        mask_r[list(allowed.get(row, range(cells.shape[1])))] = True
+        initial.append(cells & mask_c[:, None] & mask_r[None, :] & allowed_cells[k])
+
+    # Robot parts reachable from the start by rank-decreasing moves, in increasing rank.
+    decreasing = (nxt >= 0) & (rank[np.maximum(nxt, 0)] < rank[None, :] - 1e-12)
+    reachable = {r0}
+    todo = [r0]
+    while todo:
+        r = todo.pop()
+        if goal[r]:
+            continue
+        for mi in np.nonzero(decreasing[:, r])[0].tolist():
+            r2 = int(nxt[mi, r])
+            if r2 not in reachable:
+                reachable.add(r2)
+                todo.append(r2)
+    order = sorted(reachable, key=lambda r: (rank[r], r))
+
+    steps = [m.step for m in game.members]
+    products: dict[int, list[tuple[int, tuple[np.ndarray, ...]]]] = {}
+    eroded: dict[int, list[tuple[np.ndarray, ...]]] = {}
+    for r in order:
+        if deadline is not None and time.monotonic() > deadline:
+            raise _GiveUp("time limit")
+        if not safe_robot[r]:
+            products[r] = []
+        elif goal[r]:
+            products[r] = [(-1, tuple(s[r] for s in safe_members))]
+        else:
+            found = []
+            for mi in np.nonzero(decreasing[:, r])[0].tolist():
+                r2 = int(nxt[mi, r])
+                for sets in eroded.get(r2, ()):
+                    found.append((mi, tuple(s[r] & e for s, e in zip(safe_members, sets))))
+            products[r] = _prune(found)
+        if products[r] and not goal[r] and steps:
+            stacks = [np.stack([sets[k] for _, sets in products[r]]) for k in range(len(steps))]
+            er = [_erode(stack, steps[k], allowed_cells[k]) for k, stack in enumerate(stacks)]
+            eroded[r] = [tuple(er[k][j] for k in range(len(steps))) for j in range(len(products[r]))]
+        elif products[r]:
+            eroded[r] = [tuple(_erode(s[None], steps[k], allowed_cells[k])[0]
+                               for k, s in enumerate(sets))
+                         for _, sets in products[r]]
+
+    if not _covered(initial, products[r0]):
+        raise _GiveUp("some initial states lie outside the ranked winning region it found")
+
+    # Keep only the robot parts the policy can actually visit.
+    visited = {r0}
+    todo = [r0]
+    while todo:
+        r = todo.pop()
+        for move, _ in products[r]:
+            if move >= 0:
+                r2 = int(nxt[move, r])
+                if r2 not in visited:
+                    visited.add(r2)
+                    todo.append(r2)
+
+    keys = []
+    decide_cases = []
+    region_cases = []
+    region_size = 0
+    coords = np.unravel_index(np.arange(n_robot), lay.robot_shape)
+    goal_move = next((i for i, m in enumerate(game.robot_moves)), 0)
+    for r in sorted(visited):
+        key = tuple(int(coords[j][r]) for j in range(len(lay.robot)))
+        prods = products[r]
+        if goal[r] or not prods:
+            # Won here (or never entered: no initial state); any move keeps it well-defined.
+            decide = pol.Leaf(goal_move)
+        else:
+            decide = _chain(lay, prods, pol.Leaf(0), pol.Leaf(prods[-1][0]),
+                            {m: pol.Leaf(m) for m, _ in prods})
+        region = _chain(lay, prods, pol.Leaf(1), pol.Leaf(0), None)
+        keys.append(key)
+        decide_cases.append((key, decide))
+        region_cases.append((key, region))
+        region_size += _union_size(prods)
+    decide_tree = pol.Switch(tuple(lay.robot), tuple(decide_cases), pol.Leaf(goal_move))
+    region_tree = pol.Switch(tuple(lay.robot), tuple(region_cases), pol.Leaf(0))
+    stats: dict[str, object] = {
+        "ranked_s": time.monotonic() - t0,
+        "robot_parts": len(order),
+        "policy_parts": len(visited),
+        "products": sum(len(products[r]) for r in visited),
+    }
+    policy = pol.Policy(decide_tree, region_tree, "ranked", region_size, stats)  # type: ignore[arg-type]
+    return RankedResult("realizable", policy, "", stats)
+
+
+def _union_size(products: list[tuple[int, tuple[np.ndarray, ...]]]) -> int:
+    """States in a union of products (exact by inclusion over the first member's cells)."""
+    if not products:
+        return 0
+    if not products[0][1]:
+        return 1
+    if len(products[0][1]) == 1:
+        union = np.zeros_like(products[0][1][0])
+        for _, (a,) in products:
+            union |= a
+        return int(union.sum())
+    total = 0
+    first = np.stack([sets[0].reshape(-1) for _, sets in products])
+    for cell in np.nonzero(first.any(axis=0))[0].tolist():
+        sub = [(m, sets[1:]) for (m, sets), inside in zip(products, first[:, cell]) if inside]
+        total += _union_size(sub)
+    return total
