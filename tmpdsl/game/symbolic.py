@@ -403,7 +403,8 @@ class StateVars:
             if kind == "bool" or i in self.oh:
                 continue
             lo, hi = self.value_bounds(i)
-            out.append(z3.And(self.var[i] >= lo, self.var[i] <= hi))
+            out.append(self.var[i] >= lo)  # separate bounds: Z3's finite-domain solver reads them
+            out.append(self.var[i] <= hi)
         return out
 
     def value_bounds(self, comp: int) -> tuple[int, int]:

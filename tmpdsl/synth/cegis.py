@@ -58,6 +58,7 @@ from tmpdsl.game.symbolic import (
 from tmpdsl.synth import policy as pol
 from tmpdsl.synth.rank import Part, Ranking, distance_to_goal
 
+SOLVER_LOGIC = "QF_FD"  # finite domains: Z3 bit-blasts to its SAT core (bounded Ints only)
 ENUM_BUDGET = 3_000  # trees built per enumeration before the greedy induction takes over
 ENUM_MAX_SIZE = 15
 ENUM_MAX_POINTS = 12  # beyond these, the greedy induction builds the tree directly
@@ -89,6 +90,11 @@ class Cube:
 
 class _GiveUp(Exception):
     pass
+
+
+class _Recheck(Exception):
+    """A case settled without its own query failed the final check: run again verifying
+    every case with Z3."""
 
 
 def _conjuncts(e: model.Expr) -> list[model.Expr]:
@@ -211,14 +217,18 @@ def _canonical_pair(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarr
         b = np.array([np.ones(int(np.prod(shapes[o])), dtype=np.float32) if p[o] is None
                       else p[o].reshape(-1).astype(np.float32) for p in pieces])
         slices = (a.T @ b) > 0.5  # member-k state x member-o state
-        keys, inverse = np.unique(slices, axis=0, return_inverse=True)
+        packed = np.packbits(slices, axis=1)
+        groups: dict[bytes, list[int]] = {}
+        for i, row_bytes in enumerate(map(bytes, packed)):
+            groups.setdefault(row_bytes, []).append(i)
         out: list[list[np.ndarray | None]] = []
-        inverse = inverse.reshape(-1)
-        for g in range(keys.shape[0]):
-            row = keys[g]
+        for members_k in groups.values():
+            row = slices[members_k[0]]
             if not row.any():
                 continue
-            mask = (inverse == g).reshape(shapes[k])
+            flat = np.zeros(slices.shape[0], dtype=bool)
+            flat[members_k] = True
+            mask = flat.reshape(shapes[k])
             res2: list[np.ndarray | None] = [None, None]
             res2[k] = None if mask.all() else mask
             res2[o] = None if row.all() else row.reshape(shapes[o])
@@ -268,6 +278,9 @@ class _Cegis:
         self._safe_cache: dict[Part, list[np.ndarray] | None] = {}
         self.inner = 0  # counterexamples found by the generator's own consistency check
         self.induced_cases = 0  # candidates induced from the generalized sets
+        self.accepted = 0  # case candidates settled by the exact generalization, not by Z3
+        self.lazy = False  # settle cases by the generalization alone (then one global check)
+        self.logic = SOLVER_LOGIC
         self.test_index: dict[Part, dict[tuple[int, bytes], int]] = {}
 
     # -- helpers on states
@@ -343,7 +356,7 @@ class _Cegis:
         g = self.game
         z3.set_param("smt.random_seed", 0)
         z3.set_param("sat.random_seed", 0)
-        s = self.solver = z3.Solver()
+        s = self.solver = z3.SolverFor(self.logic) if self.logic else z3.Solver()
         enc = self.enc = Encoder(g, s)
         S = self.S = StateVars(g, "s")
         T = self.T = StateVars(g, "t")
@@ -439,7 +452,8 @@ class _Cegis:
                         env.append(z3.Implies(S.lit(c, v), _z(T.in_values(c, near))))
             if mem.actions:
                 act = z3.Int(f"act.{mem.name}")
-                env.append(z3.And(act >= -1, act < len(mem.actions)))
+                s.add(act >= -1)
+                s.add(act <= len(mem.actions) - 1)
                 valids = []
                 for a, action in enumerate(mem.actions):
                     ok: list[object] = [enc.bool_expr(action.guard, S, None, places)]
@@ -490,6 +504,8 @@ class _Cegis:
 
         lvl_S, lvl_T = z3.Int("lvl.s"), z3.Int("lvl.t")
         s.add(lvl_S == level_term(S), lvl_T == level_term(T))
+        for lv in (lvl_S, lvl_T):
+            s.add(lv >= 0, lv <= top)
 
         # Formula 1, negated, under the literal `main`.
         self.main = z3.Bool("main")
@@ -539,6 +555,8 @@ class _Cegis:
         if res == z3.sat:
             return self.solver.model()
         if res == z3.unknown:
+            if self.logic:
+                raise _Recheck(f"the {self.logic} solver answered unknown")
             raise _GiveUp(f"Z3 answered unknown ({self.solver.reason_unknown()})")
         return None
 
@@ -589,6 +607,7 @@ class _Cegis:
             "missed_by_generalization": self.missed,
             "generator_counterexamples": self.inner,
             "induced_candidates": self.induced_cases,
+            "settled_by_generalization": self.accepted,
             "generalize": self.generalize,
             "factored": getattr(self, "factored", None),
             "tables": getattr(getattr(self, "enc", None), "table_count", 0),
@@ -612,6 +631,12 @@ class _Cegis:
                                                        _z(self.tree_formula(tree, self.tests[part])))))
             self.pol_lit[part] = lit
             self.trees[part] = tree
+            if self.points and self.settled_by_generalization(part, tree):
+                # Consistent with the exact wrong sets of every candidate move: Formula 1
+                # holds on this case; the final check verifies it with Z3.
+                self.accepted += 1
+                self.finalize(part)
+                return
             self.iterations += 1
             m = self.check(base + [lit])
             if m is None:
@@ -630,6 +655,13 @@ class _Cegis:
             self.is_removed[s] = any(self.in_cube(c, s) for c in self.removed.get(part, []))
             self.learn(part, s, move, m)
             self.times["generalize"] += time.perf_counter() - t
+
+    def settled_by_generalization(self, part: Part, tree: tuple) -> bool:
+        if not (self.lazy and self.generalize and self.factored):
+            return False
+        if not all(self.complete.get((part, o), False) for o in self.options[part]):
+            return False
+        return self.safe_product(part) is not None and self.find_violation(tree, part) is None
 
     def generate_consistent(self, part: Part, options: list[int]) -> tuple:
         """Enumerate a candidate on the counterexample states; while it picks a move on a
@@ -1205,6 +1237,8 @@ class _Cegis:
         if self.cases:
             m = self.check([self.main, in_cases] + lits)
             if m is not None:
+                if self.lazy and self.accepted:
+                    raise _Recheck(f"final check failed at {self.S.decode(m)}")
                 raise AssertionError(f"final check failed at {self.S.decode(m)}")
         # Every initial state in inv.
         init: list[object] = []
@@ -1404,7 +1438,15 @@ def synthesize(game: Game, *, generalize: bool = True, deadline: float | None = 
     engine = _Cegis(game, generalize, deadline, progress)
     start = time.perf_counter()
     try:
-        result = engine.run()
+        try:
+            result = engine.run()
+        except _Recheck as e:
+            # Run again, verifying every case with Z3, with Z3's general solver.
+            engine = _Cegis(game, generalize, deadline, progress)
+            engine.lazy = False
+            engine.logic = ""
+            result = engine.run()
+            result.stats["rechecked"] = str(e)
     except _GiveUp as e:
         result = CegisResult("gave_up", str(e), None, engine.iterations, engine.candidates,
                              engine.counterexamples, engine.stats())
