@@ -55,10 +55,9 @@ def test_usage_errors_exit_2() -> None:
     assert tmpc("check", "specs/kitchen.tmp", "--format", "xml").returncode == 2
 
 
-@pytest.mark.xfail(strict=True, reason="cli.parse_overrides raises ArgumentTypeError outside "
-                   "argparse, so `-D foo` exits 70 (reported to the lead)")
 def test_malformed_define_is_a_usage_error() -> None:
-    assert tmpc("check", "specs/kitchen.tmp", "-D", "foo").returncode == 2
+    r = tmpc("check", "specs/kitchen.tmp", "-D", "foo")
+    assert r.returncode == 2 and "NAME=VALUE" in r.stderr
 
 
 def test_syntax_error_exits_1(tmp_path: Path) -> None:

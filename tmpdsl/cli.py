@@ -445,9 +445,15 @@ def cmd_lsp(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------- argument parsers
 
 
+def _define(text: str) -> str:
+    """argparse type of `-D`: a malformed override is a usage error (exit 2)."""
+    parse_overrides([text])
+    return text
+
+
 def _add_spec_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("spec", metavar="SPEC", help="a .tmp specification")
-    p.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE",
+    p.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE", type=_define,
                    help="override a param (repeatable)")
 
 
@@ -457,7 +463,7 @@ def _add_graph_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_synth_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--engine", choices=("auto", "cegis", "exact"), default="auto",
+    p.add_argument("--engine", choices=("auto", "ranked", "cegis", "exact"), default="auto",
                    help="synthesis engine (default: auto)")
     p.add_argument("--no-generalize", action="store_true",
                    help="CEGIS: do not generalize counterexamples by relative pose")

@@ -3,9 +3,12 @@ an explanation, or a limit), by the engine asked for or by whichever decides fir
 
 Engines: `exact` (`tmpdsl.synth.exact`, complete: its answer, either way, is a decision) and
 `cegis` (`tmpdsl.synth.cegis`, the paper's counterexample-guided search: "realizable" is a
-decision, "gave_up" is not, and CEGIS never reports unrealizable). `auto` runs the exact
-engine first when the game is small enough for it to answer in well under a second or two,
-and otherwise CEGIS first with the exact engine as the fallback (see `AUTO_EXACT_STATES`).
+decision, "gave_up" is not, and CEGIS never reports unrealizable), and `ranked`
+(`tmpdsl.synth.ranked`, one backward pass over the DistanceToGoal DAG with per-agent product
+sets: sound and incomplete like CEGIS). `auto` tries the ranked engine first (a fraction of a
+second where the game has its shape), then the exact engine when the game is small enough
+for it to answer in well under a second or two, and otherwise CEGIS and the exact engine
+(see `AUTO_EXACT_STATES`).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ if TYPE_CHECKING:
     from tmpdsl.synth import exact
 
 Status = Literal["realizable", "unrealizable", "limit"]
-EngineChoice = Literal["auto", "cegis", "exact"]
+EngineChoice = Literal["auto", "ranked", "cegis", "exact"]
 # progress(engine, stage, step, total): engines report their rounds through this.
 Progress = Callable[[str, str, int, "int | None"], None]
 
@@ -132,6 +135,20 @@ def _run_cegis(game: Game, generalize: bool, budget: float | None, progress: Pro
     return None
 
 
+def _run_ranked(game: Game, deadline: _Deadline, stats: dict[str, object]) -> SynthOutcome | None:
+    """The ranked engine's decision, or None when it gave up."""
+    from tmpdsl.synth import ranked
+
+    t0 = time.monotonic()
+    result = ranked.synthesize(game, deadline=deadline.at)
+    stats["ranked_s"] = time.monotonic() - t0
+    stats["ranked"] = dict(result.stats)
+    if result.status == "realizable" and result.policy is not None:
+        return SynthOutcome("realizable", result.policy, "ranked", stats)
+    stats["ranked_gave_up"] = result.reason
+    return None
+
+
 def _exact_fits(game: Game) -> bool:
     from tmpdsl.synth import exact
 
@@ -163,7 +180,22 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
             f"CEGIS gave up ({stats.get('cegis_gave_up')}); it cannot prove a spec "
             "unrealizable: try --engine exact"))
 
-    # auto
+    if engine == "ranked":
+        outcome = _run_ranked(game, deadline, stats)
+        if outcome is not None:
+            return done(outcome)
+        return done(SynthOutcome(
+            "limit", None, None, stats, (),
+            f"the ranked engine gave up ({stats.get('ranked_gave_up')}); it cannot prove a "
+            "spec unrealizable: try --engine exact"))
+
+    # auto: the ranked engine first. It is one backward pass, sound, and answers in well
+    # under a second wherever the game has its shape (per-agent requirements, moving agents);
+    # when it gives up, the engines below decide.
+    outcome = _run_ranked(game, deadline, stats)
+    if outcome is not None:
+        stats["auto"] = "ranked"
+        return done(outcome)
     if game.state_count <= AUTO_EXACT_STATES and _exact_fits(game):
         stats["auto"] = "exact (small game)"
         return done(_run_exact(game, deadline, progress, stats))
