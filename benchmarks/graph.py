@@ -6,7 +6,8 @@ Cases: the disc kitchen (specs/kitchen.tmp, prm 80, connect 8; and connect 5, ab
 edges), the 3-joint mobile arm, the paper-sized 10-DOF arm (specs/paper_arm.tmp) and, when
 example-robot-data is installed, the real PR2 (specs/pr2_kitchen.tmp). Graph time is the
 stage alone (body + collision world + roadmap), after parsing and checking, without the
-cache; a cache hit is timed separately. Not a test: numbers depend on the machine.
+cache; a cache hit is timed separately. `cpu s` is the median process CPU time, which
+stays meaningful on a busy machine. Not a test: numbers depend on the machine.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def main() -> int:
     args = parser.parse_args()
     wanted = args.only.split(",") if args.only else None
     print(f"{'case':36} {'nodes':>5} {'edges':>5} {'median s':>9} {'min s':>7} "
-          f"{'cache hit s':>11}")
+          f"{'cpu s':>7} {'cache hit s':>11}")
     for name, source in cases():
         if wanted and not any(name.startswith(w) for w in wanted):
             continue
@@ -67,11 +68,12 @@ def main() -> int:
             return 1
         spec = result.model
         graph = build_graph_uncached(spec)  # warm-up: imports, first-use costs
-        times = []
+        times, cpu = [], []
         for _ in range(args.runs):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             again = build_graph_uncached(spec)
             times.append(time.perf_counter() - start)
+            cpu.append(time.process_time() - start_cpu)
             assert again == graph, "the graph changed between runs"
         with tempfile.TemporaryDirectory() as cache_dir:
             build_placement_graph(spec, cache_dir=Path(cache_dir))
@@ -82,7 +84,7 @@ def main() -> int:
                 hits.append(time.perf_counter() - start)
         print(f"{name:36} {len(graph.nodes):5d} {len(graph.edges):5d} "
               f"{statistics.median(times):9.3f} {min(times):7.3f} "
-              f"{statistics.median(hits):11.4f}", flush=True)
+              f"{statistics.median(cpu):7.3f} {statistics.median(hits):11.4f}", flush=True)
     return 0
 
 
