@@ -167,7 +167,6 @@ def test_mimic_joints_follow_their_master(tmp_path):
 
 
 def test_pr2_from_example_robot_data():
-    pytest.importorskip("cmeel", reason="example-robot-data (pip install 'tmpc[pr2]')")
     from importlib.metadata import PackageNotFoundError, distribution
 
     try:
