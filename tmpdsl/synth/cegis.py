@@ -212,22 +212,31 @@ def _canonical_pair(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarr
                 res[o] = out_o
                 return [res]
             continue
-        a = np.array([np.ones(int(np.prod(shapes[k])), dtype=np.float32) if p[k] is None
-                      else p[k].reshape(-1).astype(np.float32) for p in pieces])
-        b = np.array([np.ones(int(np.prod(shapes[o])), dtype=np.float32) if p[o] is None
-                      else p[o].reshape(-1).astype(np.float32) for p in pieces])
-        slices = (a.T @ b) > 0.5  # member-k state x member-o state
-        packed = np.packbits(slices, axis=1)
-        groups: dict[bytes, list[int]] = {}
-        for i, row_bytes in enumerate(map(bytes, packed)):
-            groups.setdefault(row_bytes, []).append(i)
-        out: list[list[np.ndarray | None]] = []
-        for members_k in groups.values():
-            row = slices[members_k[0]]
-            if not row.any():
+        a = np.array([np.ones(int(np.prod(shapes[k])), dtype=bool) if p[k] is None
+                      else p[k].reshape(-1) for p in pieces])
+        b = np.array([np.ones(int(np.prod(shapes[o])), dtype=bool) if p[o] is None
+                      else p[o].reshape(-1) for p in pieces])
+        # Member-k states grouped by the products containing them, then by the member-o
+        # states they pair with.
+        signatures = np.packbits(a, axis=0).T
+        by_sig: dict[bytes, list[int]] = {}
+        for i, row_bytes in enumerate(map(bytes, signatures)):
+            by_sig.setdefault(row_bytes, []).append(i)
+        by_slice: dict[bytes, tuple[np.ndarray, list[int]]] = {}
+        for states in by_sig.values():
+            inside = np.flatnonzero(a[:, states[0]])
+            if inside.size == 0:
                 continue
-            flat = np.zeros(slices.shape[0], dtype=bool)
-            flat[members_k] = True
+            row = np.logical_or.reduce(b[inside], axis=0)
+            key = row.tobytes()
+            if key in by_slice:
+                by_slice[key][1].extend(states)
+            else:
+                by_slice[key] = (row, list(states))
+        out: list[list[np.ndarray | None]] = []
+        for row, states in by_slice.values():
+            flat = np.zeros(a.shape[1], dtype=bool)
+            flat[states] = True
             mask = flat.reshape(shapes[k])
             res2: list[np.ndarray | None] = [None, None]
             res2[k] = None if mask.all() else mask
