@@ -45,14 +45,17 @@ ON_GRID_TOLERANCE = 1e-6
 
 
 class Body(Protocol):
-    """What the roadmap builders need from a robot body."""
+    """What the roadmap builders need from a robot body. A blocker is what a pose or motion
+    hits: an obstacle's name or `bounds`, then " (link 'NAME')" for URDF bodies."""
 
     joint_names: tuple[str, ...]
     home: tuple[float, ...]
 
-    def base_bounds(self) -> model.Rect: ...
+    def base_bounds(self) -> model.Rect: ...  # where the base's (x, y) is sampled
     def joint_bounds(self) -> tuple[tuple[float, float], ...]: ...
+    def valid(self, config: Config) -> bool: ...
     def blocker(self, config: Config) -> str | None: ...
+    def motion_valid(self, a: Config, b: Config) -> bool: ...
     def motion_blocker(self, a: Config, b: Config) -> str | None: ...
 
 
@@ -131,7 +134,7 @@ class UrdfMotion:
         return "an obstacle (it passes within 1 mm of it)"
 
 
-def make_body(spec: model.Spec) -> DiscMotion | UrdfMotion:
+def make_body(spec: model.Spec) -> Body:
     """The robot's body, or CompileError(URDF_ERROR / ROADMAP_ERROR) at the `body` line."""
     body = spec.robot.body
     if isinstance(body, model.DiscBody):
@@ -314,7 +317,7 @@ def _ompl_seed(seed: int) -> int:
     return seed % (2**32 - 1) + 1
 
 
-def _prm(spec: model.Spec, body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap,
+def _prm(spec: model.Spec, body: Body, rm: model.PrmRoadmap,
          place_poses: list[Config]) -> tuple[list[Node], dict[tuple[int, int], Edge]]:
     """Grow OMPL's PRM to exactly K + len(places) milestones; return plain data only.
 
@@ -347,7 +350,7 @@ def _prm(spec: model.Spec, body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap,
     return nodes, edges
 
 
-def _grow_prm(body: DiscMotion | UrdfMotion, rm: model.PrmRoadmap, place_poses: list[Config]
+def _grow_prm(body: Body, rm: model.PrmRoadmap, place_poses: list[Config]
               ) -> tuple[list[Config], set[tuple[int, int]], bool]:
     from ompl import base as ob
     from ompl import geometric as og
