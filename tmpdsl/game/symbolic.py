@@ -324,6 +324,23 @@ def tabulate(ev: NpEval, expr: model.Expr, base: Sequence[int], comps: Sequence[
 # ---------------------------------------------------------------- Z3 state variables
 
 
+def fast_or(items: Sequence[z3.BoolRef]) -> z3.BoolRef:
+    """`z3.Or` without the Python API's per-argument coercion (all items are Booleans)."""
+    if len(items) == 1:
+        return items[0]
+    ctx = items[0].ctx
+    arr = (z3.Ast * len(items))(*[x.as_ast() for x in items])
+    return z3.BoolRef(z3.Z3_mk_or(ctx.ref(), len(items), arr), ctx)
+
+
+def fast_and(items: Sequence[z3.BoolRef]) -> z3.BoolRef:
+    if len(items) == 1:
+        return items[0]
+    ctx = items[0].ctx
+    arr = (z3.Ast * len(items))(*[x.as_ast() for x in items])
+    return z3.BoolRef(z3.Z3_mk_and(ctx.ref(), len(items), arr), ctx)
+
+
 def _intervals(mask: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs of True in a 1-D bool array, as (first, last) index pairs."""
     out = []
@@ -366,6 +383,7 @@ class StateVars:
         self.game = game
         self.tag = tag
         self.at = [z3.Bool(f"{tag}.at.{n}") for n in game.geometry.place_names]
+        self.at_index = z3.Sum([z3.If(a, k, 0) for k, a in enumerate(self.at)])
         self.var: dict[int, z3.ExprRef] = {}
         self.kind: dict[int, str] = {}
         self.oh: dict[int, list[z3.BoolRef]] = {}
@@ -449,8 +467,7 @@ class StateVars:
             return z3.Or([self.at[i] for i in np.flatnonzero(mask)])
         if comp in self.oh:
             lits = self.oh[comp]
-            idx = np.flatnonzero(mask).tolist()
-            return z3.Or([lits[i] for i in idx]) if len(idx) > 1 else lits[idx[0]]
+            return fast_or([lits[i] for i in np.flatnonzero(mask).tolist()])
         if self.kind[comp] == "bool":
             return self.lit(comp, int(np.flatnonzero(mask)[0]))
         v = self.var[comp]
@@ -473,11 +490,10 @@ class StateVars:
         out = []
         for i, comp in enumerate(self.game.components):
             if i == self.game.at:
-                hits = [k for k, a in enumerate(self.at) if z3.is_true(m.eval(a, model_completion=True))]
-                out.append(hits[0] if hits else 0)
+                out.append(m.eval(self.at_index, model_completion=True).as_long())  # type: ignore[attr-defined]
             elif i in self.oh:
-                hits = [k for k, a in enumerate(self.oh[i]) if z3.is_true(m.eval(a, model_completion=True))]
-                out.append(hits[0] if hits else 0)
+                val = m.eval(self.var[i], model_completion=True).as_long()  # type: ignore[attr-defined]
+                out.append(comp.index_of[val] if self.kind[i] == "int" else val)
             elif self.kind[i] == "bool":
                 out.append(1 if z3.is_true(m.eval(self.var[i], model_completion=True)) else 0)
             else:
@@ -508,7 +524,7 @@ def And(items: Sequence[object]) -> object:
         out.append(x)
     if not out:
         return True
-    return out[0] if len(out) == 1 else z3.And(out)
+    return out[0] if len(out) == 1 else fast_and(out)
 
 
 def Or(items: Sequence[object]) -> object:
@@ -521,7 +537,7 @@ def Or(items: Sequence[object]) -> object:
         out.append(x)
     if not out:
         return False
-    return out[0] if len(out) == 1 else z3.Or(out)
+    return out[0] if len(out) == 1 else fast_or(out)
 
 
 def Not(x: object) -> object:
