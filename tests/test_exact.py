@@ -347,3 +347,35 @@ def test_check_policy_agrees_with_the_reference_on_random_policies():
         expect = all(s in won for s in ref) and all(s in ref for s in init)
         assert verdict.ok == expect, seed
         assert verdict.won_count == len(won)
+
+
+# ---------------------------------------------------------------- the real pipeline
+
+
+def test_kitchen_spec_end_to_end_small_grid():
+    # specs/kitchen.tmp through the checker, the PRM and the lowering, on a coarse grid.
+    from pathlib import Path
+
+    from tmpdsl.driver import check_source
+    from tmpdsl.motion.roadmap import build_placement_graph
+    from tmpdsl.source import Source
+
+    path = Path(__file__).resolve().parent.parent / "specs" / "kitchen.tmp"
+    checked = check_source(Source.from_file(path), [("N", "6")])
+    assert checked.model is not None, checked.diagnostics
+    game = lower(checked.model, build_placement_graph(checked.model, use_cache=False))
+    res = exact.solve(game)
+    assert res.winning_count > 0
+    if res.realizable:
+        verdict = exact.check_policy(game, res.policy)
+        assert verdict.ok, verdict.reason
+        # Spot-check the policy with the reference semantics on a sample of winning states.
+        ranks = res.rank_array()
+        won = np.argwhere((ranks != exact.INF) & (ranks >= 1))
+        for s in map(tuple, won[:: max(1, len(won) // 300)]):
+            s = tuple(int(v) for v in s)
+            mv = res.policy.decide_state(game, s)
+            assert all(res.rank(t) is not None and res.rank(t) < res.rank(s)
+                       for t in sem.successors(game, s, mv))
+    else:
+        assert exact.explain(game, res)
