@@ -53,6 +53,15 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
         write(f"random_{seed}", emit.emit(rgame, policy, rgraph, rspec,
                                           readable_size=0 if seed % 2 else 10_000))
     assert (True, False) in kinds or (True, True) in kinds  # outlines covered
+    from tmpdsl.synth import exact  # trees with every test kind, as an engine learns them
+
+    for seed in range(40, 100):
+        rspec, rgraph = random_spec(seed)
+        rgame = lower(rspec, rgraph)
+        result = exact.solve(rgame)
+        if result.policy is not None:
+            write(f"exact_{seed}", emit.emit(rgame, result.policy, rgraph, rspec,
+                                             readable_size=0 if seed % 3 == 0 else 10_000))
     out_door = out / "door.py"
     done = subprocess.run([sys.executable, "-m", "tmpdsl", str(ROOT / "specs" / "door.tmp"), "-o",
                            str(out_door), "--quiet"], capture_output=True, text=True, check=False)

@@ -331,8 +331,8 @@ def test_chunks_never_rejoin_on_one_line() -> None:
     for n in range(0, 300, 7):
         pieces = emit.chunk("9" * n)
         assert "".join(pieces) == "9" * n
-        if len(pieces) > 1:
-            assert n + 7 > emit.WIDTH
+        if len(pieces) > 1:  # even inside parentheses the joined string would not fit
+            assert 4 + n + 2 > emit.WIDTH
 
 
 @pytest.mark.parametrize("tree", [

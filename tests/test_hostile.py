@@ -41,6 +41,8 @@ HOSTILE = [
     "__import__('os').system('touch PWNED')",
     "\x00\x1b[31m",
     "\r\n# coding: latin-1",
+    "noqa",
+    "type: ignore",
 ]
 
 
@@ -147,6 +149,7 @@ def test_hostile_text_stays_inside_strings_and_comments() -> None:
         if tok.type == tokenize.COMMENT:
             assert tok.string.isprintable()
             assert "#" not in tok.string[1:], tok.string  # no second directive in a comment
+            assert not re.match(r"#\s*(noqa|type:|fmt:|ruff:|mypy:|pragma|pyright:)", tok.string)
 
 
 @pytest.mark.skipif(shutil.which("ruff") is None or shutil.which("mypy") is None,

@@ -280,6 +280,8 @@ class ExprCompiler:
         self.game = game
         self.const = const_names
         self.place_index = {n: i for i, n in enumerate(game.geometry.place_names)}
+        # Regions are referred to by their index in the module's sorted _REGIONS.
+        self.region_index = {n: i for i, n in enumerate(sorted(game.geometry.regions))}
 
     def _slot(self, comp: int) -> str:
         return f"s[{self.const[comp]}]"
@@ -357,12 +359,40 @@ class ExprCompiler:
                 region = self.game.geometry.member_region[member]
                 col = self._slot(self._component(f"{member}.col"))
                 row = self._slot(self._component(f"{member}.row"))
-                return f"_cell_rect({py_string(region)}, {col}, {row})"
+                return f"_cell_rect({self.region_index[region]}, {col}, {row})"
             case model.PlacePos(place=e):
                 return f"_PLACE_RECTS[{self.place_index_code(e)}]"
             case model.RegionArea(name=n):
-                return f"_region_rect({py_string(n)})"
+                return f"_region_rect({self.region_index[n]})"
         raise TypeError(f"position {p!r} is not grounded")
+
+    def _label_slot(self, e: model.Expr) -> tuple[str, int] | None:
+        """(code of the index slot, component) for a place or enum valued reference."""
+        if isinstance(e, model.At):
+            return self._slot(self.game.at), self.game.at
+        if isinstance(e, (model.RobotVar, model.AgentVar)):
+            name = e.name if isinstance(e, model.RobotVar) else f"{_member(e.agent, e.index)}.{e.name}"
+            comp = self._component(name)
+            if self._label_kind(comp) == "str":
+                return self._slot(comp), comp
+        return None
+
+    def _label_compare(self, l: model.Expr, r: model.Expr) -> tuple[str, int | None] | None:
+        """A place/enum reference compared with a constant: compare indices, so no spec
+        string appears in the code. (slot, index of the constant or None if absent)."""
+        for ref, const in ((l, r), (r, l)):
+            slot = self._label_slot(ref)
+            if slot is None:
+                continue
+            if isinstance(const, model.PlaceLit):
+                value: object = const.name
+            elif isinstance(const, model.Const) and isinstance(const.value, str):
+                value = const.value
+            else:
+                continue
+            labels = self.game.components[slot[1]].labels
+            return slot[0], labels.index(value) if value in labels else None
+        return None
 
     def _children(self, e: model.Expr) -> list[model.Expr]:
         match e:
@@ -409,20 +439,26 @@ class ExprCompiler:
                 return f"((not {sub(l)}) or {sub(r)})"
             case model.BoolOp(op=op, left=l, right=r):
                 return f"({sub(l)} {op} {sub(r)})"
+            case model.Compare(op="==" | "!=" as op, left=l, right=r) if \
+                    self._label_compare(l, r) is not None:
+                slot, index = self._label_compare(l, r)  # type: ignore[misc]
+                if index is None:  # a value outside the domain: never equal
+                    return "False" if op == "==" else "True"
+                return f"({slot} {op} {index})"
             case model.Compare(op=op, left=l, right=r):
                 if "real" in (self.kind(l), self.kind(r)):
                     fn = {"==": "_eq", "!=": "_ne", "<": "_lt", "<=": "_le", ">": "_gt",
                           ">=": "_ge"}[op]
-                    return f"{fn}({sub(l)}, {sub(r)})"
+                    return f"{fn}({_strip_parens(sub(l))}, {_strip_parens(sub(r))})"
                 return f"({sub(l)} {op} {sub(r)})"
             case model.Arith(op=op, left=l, right=r):
                 return f"({sub(l)} {op} {sub(r)})"
             case model.Neg(operand=x):
                 return f"(-{sub(x)})"
             case model.Ceil(operand=x):
-                return f"_ceil({sub(x)})"
+                return f"_ceil({_strip_parens(sub(x))})"
             case model.InRegion(subject=p, region=reg):
-                return f"_inside({self._position(p)}, {py_string(reg)})"
+                return f"_inside({self._position(p)}, {self.region_index[reg]})"
             case model.Distance(a=a, b=b):
                 return f"_distance({self._position(a)}, {self._position(b)})"
             case model.Adjacent(place=x):
@@ -436,6 +472,11 @@ class ExprCompiler:
         text = wrap.format(_strip_parens(self.code(e)))
         if out.indent + len(target) + 3 + len(text) <= WIDTH:
             out.lines.append(" " * out.indent + f"{target} = {text}")
+            return
+        if wrap != "{}":
+            name = out.temp()
+            self.assign(name, e, out)
+            out.lines.append(" " * out.indent + f"{target} = {wrap.format(name)}")
             return
         hoisted: dict[int, str] = {}
         for child in self._children(e):
@@ -589,11 +630,25 @@ def _render_tree(tree: pol.Tree, indent: int, ctx: _TreeContext, out: list[CodeL
                 if not isinstance(n, pol.Branch):
                     break
                 t, y, n = n.test, n.yes, n.no
+            last = None  # region trees: `elif c: return True / else: return False` -> `return c`
+            if ctx.is_region and isinstance(n, pol.Leaf) and isinstance(arms[-1][1], pol.Leaf):
+                last = arms.pop()
             for k, (tests, body) in enumerate(arms):
                 cond = " or ".join(c for c, _ in tests)
                 desc = " or ".join(d for _, d in tests)
                 out.append(_line(pad, f"{'if' if k == 0 else 'elif'} {cond}:", "test " + desc))
                 _render_tree(body, pad + 4, ctx, out)
+            if last is not None:
+                tests, body = last
+                cond = " or ".join(c for c, _ in tests)
+                desc = " or ".join(d for _, d in tests)
+                assert isinstance(body, pol.Leaf)
+                if body.value:
+                    code = f"return {cond}"
+                else:
+                    code = f"return not ({cond})" if len(tests) > 1 else f"return {_negate(cond)}"
+                out.append(_line(pad, code, ("test " if body.value else "test not ") + desc))
+                return
             out.append(CodeLine(pad, "else:"))
             _render_tree(n, pad + 4, ctx, out)
         case pol.Switch(components=comps, cases=cases, default=d):
@@ -684,7 +739,7 @@ def encode_runs(entries: Iterable[tuple[tuple[int, ...], int]], sizes: Sequence[
 
 def chunk(text: str, width: int = CHUNK) -> tuple[str, ...]:
     """Split an encoded string into literal-sized pieces (implicitly concatenated)."""
-    if len(text) <= WIDTH - 7:  # fits as one literal on one line
+    if len(text) <= WIDTH - 6:  # fits as one literal on one (indented) line
         return (text,)
     return tuple(text[i:i + width] for i in range(0, len(text), width))
 
@@ -877,6 +932,10 @@ def _effect_lines(game: Game, move_index: int, compiler: ExprCompiler,
             out.lines.append(" " * 12 + f"{target} = {1 if value.value else 0}")
         elif kind == "bool":
             compiler.assign(target, value, out, wrap="1 if {} else 0")
+        elif kind == "labels" and isinstance(value, model.Const) and \
+                value.value in game.components[comp].labels:
+            index = game.components[comp].labels.index(value.value)
+            out.lines.append(" " * 12 + f"{target} = {index}")
         elif kind == "range":
             compiler.assign(target, value, out, wrap=f"_range_index({const[comp]}, {{}})")
         else:
