@@ -63,7 +63,7 @@ def test_random_games_controllers_verify(tmp_path: Path) -> None:
 def test_wrong_effects_are_caught(corridor_controller: tuple[object, str], tmp_path: Path) -> None:
     game, text = corridor_controller
     mutated = re.sub(r"_range_index\(I_ENERGY, (.*)\)$", r"_range_index(I_ENERGY, \1 + 1)", text,
-                     flags=re.M)
+                     flags=re.MULTILINE)
     assert mutated != text
     verdict = _verify(game, mutated, tmp_path, "effects")
     assert verdict.failure == "tracking"
