@@ -24,7 +24,7 @@ from tmpdsl.synth.cegis import synthesize
 from tmpdsl.synth.policy import Policy
 
 PLACES = [("dock", 0.5, 0.5), ("mid", 2.5, 0.5), ("sink", 4.5, 0.5)]
-N_RANDOM = 110
+N_RANDOM = 150
 
 
 def policy_problems(game, policy: Policy) -> list[str]:
