@@ -755,7 +755,7 @@ def _table_const(name: str, comps: tuple[int, ...], entries: Sequence[tuple[tupl
 def _encode_tree(tree: pol.Tree, game: Game) -> str:
     """A whole tree as `;`-separated nodes of integers, read by the module's `_Tree`:
     0 v | 1 c v yes no (==) | 2 c v yes no (<=) | 3 c b k yes no offsets... (relative) |
-    4 c r yes no cells... | 5 default m comps... runs... (switch to nodes) |
+    4 c r yes no runs... (cells) | 5 default m comps... runs... (switch to nodes) |
     6 default m comps... runs... (table of values)."""
     nodes: list[str] = []
 
@@ -775,8 +775,11 @@ def _encode_tree(tree: pol.Tree, game: Game) -> str:
                     case pol.RelLe(component=c, base=b, offset=off, bound=k):
                         nodes[index] = f"3 {c} {b} {k} {yes} {no} " + " ".join(map(str, off))
                     case pol.InCells(col=c, row=r, cells=cells):
-                        flat = " ".join(f"{a} {b}" for a, b in sorted(cells))
-                        nodes[index] = f"4 {c} {r} {yes} {no} {flat}".rstrip()
+                        # The cells as runs over col * rows + row (a region of the grid
+                        # is a few runs per column, not a list of every cell).
+                        sizes = [game.components[c].size, game.components[r].size]
+                        runs = encode_runs(((cell, 1) for cell in cells), sizes)
+                        nodes[index] = f"4 {c} {r} {yes} {no} {runs}".rstrip()
                     case _:
                         raise TypeError(test)
             case pol.Switch(components=comps, cases=cases, default=d):
