@@ -345,3 +345,23 @@ def test_simplify_keeps_the_function(tree: P.Tree) -> None:
     for s in itertools.product(range(3), range(2), range(2)):
         assert P.evaluate(simple, s) == P.evaluate(tree, s)
     assert P.tree_size(simple) <= P.tree_size(tree)
+
+
+def test_engine_learned_trees_match_their_policies(tmp_path: Path) -> None:
+    """Trees as the exact engine learns them (InCells zones, Le thresholds, switches)."""
+    from tmpdsl.synth import exact
+
+    kinds: set[str] = set()
+    for seed in range(40, 70):
+        spec, graph = random_spec(seed, max_states=800)
+        game = lower(spec, graph)
+        result = exact.solve(game)
+        if result.policy is None:
+            continue
+        text = repr(result.policy.decide) + repr(result.policy.region)
+        kinds.update(k for k in ("InCells", "Le(", "Switch", "Table") if k in text)
+        for size in (0, 10_000):
+            module = write_controller(tmp_path, emit.emit(game, result.policy, graph, spec,
+                                                          readable_size=size), f"x{seed}_{size}")
+            assert_matches_policy(game, result.policy, module)
+    assert {"InCells", "Switch"} <= kinds
