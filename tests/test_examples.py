@@ -29,11 +29,16 @@ def _loop(controller: Path, *args: str) -> subprocess.CompletedProcess[str]:
                            *args], capture_output=True, text=True, check=False, cwd=controller.parent, env=env)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_embed_loop_reaches_the_goal_among_moving_agents(tmp_path: Path, seed: int) -> None:
-    controller = tmp_path / "kitchen_controller.py"
+@pytest.fixture(scope="module")
+def kitchen_controller(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    controller = tmp_path_factory.mktemp("kitchen") / "kitchen_controller.py"
     _compile("kitchen.tmp", controller, "-D", "N=4")
-    done = _loop(controller, "--rounds", "80", "--seed", str(seed))
+    return controller
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_embed_loop_reaches_the_goal_among_moving_agents(kitchen_controller: Path, seed: int) -> None:
+    done = _loop(kitchen_controller, "--rounds", "80", "--seed", str(seed))
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr
     lines = done.stdout.splitlines()
     assert lines[0].startswith("controller for 'kitchen' (tmpc ")
