@@ -27,6 +27,7 @@ run already uses most of `--budget`; the row says how many).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -66,6 +67,10 @@ def _load_game(spec_key: str, n: int, cache_dir: str):
     if checked.model is None:
         raise SystemExit("spec errors: " + "; ".join(d.message for d in checked.diagnostics))
     graph = build_placement_graph(checked.model, cache_dir=Path(cache_dir), use_cache=True)
+    max_edge = os.environ.get("TMPC_BENCH_MAX_EDGE")
+    if max_edge:  # emulate a `range R` roadmap: no move longer than R metres
+        graph = dataclasses.replace(graph, edges=tuple(
+            e for e in graph.edges if e.length <= float(max_edge) + 1e-9))
     return checked.model, graph, lower(checked.model, graph)
 
 
@@ -261,7 +266,8 @@ def versions() -> dict:
 
 
 def machine() -> dict:
-    info = {"nproc": os.cpu_count(), "platform": platform.platform()}
+    info = {"nproc": os.cpu_count(), "platform": platform.platform(),
+            "loadavg": " ".join(f"{x:.1f}" for x in os.getloadavg())}
     try:
         lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
         for line in lscpu.splitlines():
@@ -288,8 +294,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="stop repeating a system at one N after this many seconds")
     p.add_argument("--systems", help=f"comma-separated subset of {','.join(ORDER)}")
     p.add_argument("--out", default=str(RESULTS), help="results directory")
+    p.add_argument("--max-edge", type=float, metavar="R",
+                   help="drop roadmap edges longer than R metres before lowering, for every "
+                        "system alike (emulates a `range R` roadmap when the spec lacks it)")
     p.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    if args.max_edge:
+        os.environ["TMPC_BENCH_MAX_EDGE"] = str(args.max_edge)
 
     if args.child:
         kind, *rest = args.child
@@ -419,9 +430,12 @@ def markdown(rows: list[dict]) -> str:
     v = versions()
     lines = ["# Kitchen benchmark (`python benchmarks/kitchen.py`)", "",
              f"Machine: {m.get('Model name', '?')}, {m.get('nproc')} CPUs, "
-             f"{m.get('memory_gib', '?')} GiB; {m.get('platform')}; "
+             f"{m.get('memory_gib', '?')} GiB; {m.get('platform')}; load average at the end "
+             f"{m.get('loadavg')} (other work shares the machine); "
              + ", ".join(f"{k} {val}" for k, val in v.items()) + ".", "",
-             "Median synthesis time over the runs / peak memory of the run's process "
+             (f"Roadmap edges longer than {os.environ['TMPC_BENCH_MAX_EDGE']} m dropped "
+                "(`--max-edge`) for every system. " if os.environ.get("TMPC_BENCH_MAX_EDGE") else "")
+             + "Median synthesis time over the runs / peak memory of the run's process "
              "(placement graph excluded; it is the `graph` column).", ""]
     lines.append("| N | states | graph | " + " | ".join(systems) + " |")
     lines.append("|---" * (len(systems) + 3) + "|")
