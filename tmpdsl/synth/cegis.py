@@ -93,8 +93,7 @@ class _GiveUp(Exception):
 
 
 class _Recheck(Exception):
-    """A case settled without its own query failed the final check: run again verifying
-    every case with Z3."""
+    """The finite-domain solver could not decide a query: run again with the general one."""
 
 
 def _conjuncts(e: model.Expr) -> list[model.Expr]:
@@ -287,9 +286,9 @@ class _Cegis:
         self._safe_cache: dict[Part, list[np.ndarray] | None] = {}
         self.inner = 0  # counterexamples found by the generator's own consistency check
         self.induced_cases = 0  # candidates induced from the generalized sets
-        self.accepted = 0  # case candidates settled by the exact generalization, not by Z3
-        self.lazy = False  # settle cases by the generalization alone (then one global check)
         self.logic = SOLVER_LOGIC
+        self.waves = 0
+        self.queries = 0
         self.test_index: dict[Part, dict[tuple[int, bytes], int]] = {}
 
     # -- helpers on states
@@ -591,11 +590,24 @@ class _Cegis:
         self.trees: dict[Part, tuple] = {}
         self.tests: dict[Part, list[tuple[int, np.ndarray]]] = {}
         self.pol_lit: dict[Part, z3.BoolRef] = {}
-        for i, part in enumerate(self.cases):
+        self.case_state: dict[Part, tuple[list[State], dict[State, set[int]], dict[State, bool]]] = {}
+        case_set = set(self.cases)
+        settled: set[Part] = set()
+        pending = list(self.cases)
+        while pending:
             self._check_time()
-            self.solve_case(part)
+            # A wave: the cases whose successors are all settled (their inv is final).
+            wave = [p for p in pending
+                    if all(self.successor[(p, o)] in settled or self.successor[(p, o)] not in case_set
+                           for o in self.options[p])]
+            assert wave, "the level-decreasing moves form a cycle"
+            self.solve_wave(wave)
+            self.waves += 1
+            settled.update(wave)
+            pending = [p for p in pending if p not in settled]
             if self.progress is not None:
-                self.progress({"case": i + 1, "cases": len(self.cases), "iterations": self.iterations})
+                self.progress({"settled": len(settled), "cases": len(self.cases),
+                               "iterations": self.iterations})
         t = time.perf_counter()
         self.final_check()
         self.times["final_check"] += time.perf_counter() - t
@@ -616,47 +628,53 @@ class _Cegis:
             "missed_by_generalization": self.missed,
             "generator_counterexamples": self.inner,
             "induced_candidates": self.induced_cases,
-            "settled_by_generalization": self.accepted,
+            "waves": self.waves,
             "generalize": self.generalize,
             "factored": getattr(self, "factored", None),
             "tables": getattr(getattr(self, "enc", None), "table_count", 0),
         }
 
-    def solve_case(self, part: Part) -> None:
-        self.points: list[State] = []
-        self.wrong_at: dict[State, set[int]] = {}
-        self.is_removed: dict[State, bool] = {}
-        options = self.options[part]
-        self.wrong[part] = []
-        self.tests[part] = []
-        base = [self.main, self.case_lit[part]]
+    def use(self, part: Part) -> None:
+        """Switch the per-case counterexample bookkeeping to `part`."""
+        self.points, self.wrong_at, self.is_removed = self.case_state[part]
+
+    def solve_wave(self, wave: list[Part]) -> None:
+        """Settle cases whose successors are settled: one candidate per case, verified
+        together (one query for the wave), refined case by case on counterexamples."""
+        for part in wave:
+            self.case_state[part] = ([], {}, {})
+            self.wrong[part] = []
+            self.tests[part] = []
+        need = list(wave)
         while True:
-            t = time.perf_counter()
-            tree = self.generate_consistent(part, options)
-            self.times["generate"] += time.perf_counter() - t
-            self.candidates += 1
-            lit = z3.Bool(f"pol.{self.candidates}")
-            self.solver.add(z3.Implies(lit, z3.Implies(self.case_lit[part],
-                                                       _z(self.tree_formula(tree, self.tests[part])))))
-            self.pol_lit[part] = lit
-            self.trees[part] = tree
-            if self.points and self.settled_by_generalization(part, tree):
-                # Consistent with the exact wrong sets of every candidate move: Formula 1
-                # holds on this case; the final check verifies it with Z3.
-                self.accepted += 1
-                self.finalize(part)
-                return
+            for part in need:
+                self.use(part)
+                t = time.perf_counter()
+                tree = self.generate_consistent(part, self.options[part])
+                self.times["generate"] += time.perf_counter() - t
+                self.candidates += 1
+                lit = z3.Bool(f"pol.{self.candidates}")
+                self.solver.add(z3.Implies(lit, z3.Implies(
+                    self.case_lit[part], _z(self.tree_formula(tree, self.tests[part])))))
+                self.pol_lit[part] = lit
+                self.trees[part] = tree
             self.iterations += 1
-            m = self.check(base + [lit])
+            self.queries += 1
+            which = z3.Bool(f"wave.{self.queries}")
+            self.solver.add(z3.Implies(which, z3.Or([self.case_lit[p] for p in wave])))
+            m = self.check([self.main, which] + [self.pol_lit[p] for p in wave])
             if m is None:
-                self.finalize(part)
+                for part in wave:
+                    self.finalize(part)
                 return
             self.counterexamples += 1
             t = time.perf_counter()
             s = self.S.decode(m)
+            part = self.rank.part(s)
+            assert part in wave, "counterexample outside the wave"
+            self.use(part)
             move = next(mi for mi, v in self.mv.items() if z3.is_true(m.eval(v, model_completion=True)))
-            assert self.rank.part(s) == part, "counterexample outside its case"
-            assert self._eval_tree(tree, part, s) == move, "policy encoding disagrees with the tree"
+            assert self._eval_tree(self.trees[part], part, s) == move, "policy encoding disagrees with the tree"
             if s in self.wrong_at:
                 raise AssertionError("the verifier returned a known counterexample again")
             self.points.append(s)
@@ -664,13 +682,7 @@ class _Cegis:
             self.is_removed[s] = any(self.in_cube(c, s) for c in self.removed.get(part, []))
             self.learn(part, s, move, m)
             self.times["generalize"] += time.perf_counter() - t
-
-    def settled_by_generalization(self, part: Part, tree: tuple) -> bool:
-        if not (self.lazy and self.generalize and self.factored):
-            return False
-        if not all(self.complete.get((part, o), False) for o in self.options[part]):
-            return False
-        return self.safe_product(part) is not None and self.find_violation(tree, part) is None
+            need = [part]
 
     def generate_consistent(self, part: Part, options: list[int]) -> tuple:
         """Enumerate a candidate on the counterexample states; while it picks a move on a
@@ -1246,8 +1258,6 @@ class _Cegis:
         if self.cases:
             m = self.check([self.main, in_cases] + lits)
             if m is not None:
-                if self.lazy and self.accepted:
-                    raise _Recheck(f"final check failed at {self.S.decode(m)}")
                 raise AssertionError(f"final check failed at {self.S.decode(m)}")
         # Every initial state in inv.
         init: list[object] = []
@@ -1450,9 +1460,7 @@ def synthesize(game: Game, *, generalize: bool = True, deadline: float | None = 
         try:
             result = engine.run()
         except _Recheck as e:
-            # Run again, verifying every case with Z3, with Z3's general solver.
             engine = _Cegis(game, generalize, deadline, progress)
-            engine.lazy = False
             engine.logic = ""
             result = engine.run()
             result.stats["rechecked"] = str(e)
