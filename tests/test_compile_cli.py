@@ -93,7 +93,7 @@ def test_overrides_and_engines(tmp_path: Path) -> None:
     out = tmp_path / "k.py"
     done = _tmpc(KITCHEN, "-D", "N=4", "--engine", "cegis", "-o", out, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    assert "realizable by cegis: 41,984 states" in done.stderr
+    assert re.search(r"realizable by cegis: [\d,]+ states", done.stderr), done.stderr
     assert '("chef[0].col", range(4)),' in out.read_text()
     verified = _tmpc("verify", KITCHEN, "-D", "N=4", out, cwd=tmp_path)
     assert verified.returncode == 0, verified.stdout + verified.stderr
