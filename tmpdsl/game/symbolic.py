@@ -387,6 +387,7 @@ class StateVars:
         self.var: dict[int, z3.ExprRef] = {}
         self.kind: dict[int, str] = {}
         self.oh: dict[int, list[z3.BoolRef]] = {}
+        self.ge: dict[int, list[z3.BoolRef]] = {}
         self.base_kind: dict[int, str] = {}
         for i, comp in enumerate(game.components):
             if i == game.at:
@@ -395,6 +396,9 @@ class StateVars:
             if (comp.owner == "agent" and labels and not isinstance(labels[0], bool)
                     and len(labels) <= ONE_HOT_MAX):
                 self.oh[i] = [z3.Bool(f"{tag}.{comp.name}={v}") for v in labels]
+                # Order literals ge[k] <=> value index >= k (a ladder over the one-hot ones),
+                # so that an interval of values is two literals.
+                self.ge[i] = [z3.Bool(f"{tag}.{comp.name}>={k}") for k in range(len(labels))]
                 self.base_kind[i] = "int" if isinstance(labels[0], int) else "enum"
                 self.kind[i] = self.base_kind[i]
                 vals = [int(v) if isinstance(v, int) else k for k, v in enumerate(labels)]  # type: ignore[arg-type]
@@ -417,6 +421,11 @@ class StateVars:
         out: list[z3.BoolRef] = [z3.PbEq([(a, 1) for a in self.at], 1)]
         for i, lits in self.oh.items():
             out.append(z3.PbEq([(a, 1) for a in lits], 1))
+            ge = self.ge[i]
+            out.append(ge[0])
+            for k in range(len(lits)):
+                nxt = ge[k + 1] if k + 1 < len(lits) else z3.BoolVal(False)
+                out.append(ge[k] == z3.Or(lits[k], nxt))
         for i, kind in self.kind.items():
             if kind == "bool" or i in self.oh:
                 continue
@@ -467,7 +476,18 @@ class StateVars:
             return z3.Or([self.at[i] for i in np.flatnonzero(mask)])
         if comp in self.oh:
             lits = self.oh[comp]
-            return fast_or([lits[i] for i in np.flatnonzero(mask).tolist()])
+            ge = self.ge[comp]
+            terms: list[z3.BoolRef] = []
+            for a, b in _intervals(mask):
+                if a == b:
+                    terms.append(lits[a])
+                elif b == size - 1:
+                    terms.append(ge[a])
+                elif a == 0:
+                    terms.append(z3.Not(ge[b + 1]))
+                else:
+                    terms.append(fast_and([ge[a], z3.Not(ge[b + 1])]))
+            return fast_or(terms)
         if self.kind[comp] == "bool":
             return self.lit(comp, int(np.flatnonzero(mask)[0]))
         v = self.var[comp]
