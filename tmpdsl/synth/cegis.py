@@ -217,25 +217,25 @@ def _canonical_pair(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarr
                       else p[o].reshape(-1) for p in pieces])
         # Member-k states grouped by the products containing them, then by the member-o
         # states they pair with.
-        signatures = np.packbits(a, axis=0).T
-        by_sig: dict[bytes, list[int]] = {}
-        for i, row_bytes in enumerate(map(bytes, signatures)):
-            by_sig.setdefault(row_bytes, []).append(i)
-        by_slice: dict[bytes, tuple[np.ndarray, list[int]]] = {}
-        for states in by_sig.values():
-            inside = np.flatnonzero(a[:, states[0]])
+        signatures = np.ascontiguousarray(np.packbits(a, axis=0).T)
+        width = signatures.shape[1]
+        keys = signatures.view(np.dtype((np.void, width))).ravel()
+        _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        by_slice: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+        for g, state in enumerate(first.tolist()):
+            inside = np.flatnonzero(a[:, state])
             if inside.size == 0:
                 continue
             row = np.logical_or.reduce(b[inside], axis=0)
             key = row.tobytes()
+            group = inverse == g
             if key in by_slice:
-                by_slice[key][1].extend(states)
+                by_slice[key][1][group] = True
             else:
-                by_slice[key] = (row, list(states))
+                by_slice[key] = (row, group.copy())
         out: list[list[np.ndarray | None]] = []
-        for row, states in by_slice.values():
-            flat = np.zeros(a.shape[1], dtype=bool)
-            flat[states] = True
+        for row, flat in by_slice.values():
             mask = flat.reshape(shapes[k])
             res2: list[np.ndarray | None] = [None, None]
             res2[k] = None if mask.all() else mask
