@@ -15,7 +15,7 @@ For each kitchen spec and N it prints, from the exact engine (`tmpdsl.synth.exac
 The specs want a `range R` roadmap option limiting a move to R metres (without it OMPL's PRM
 joins places up to 7 m apart, and the robot jumps through a pass in one move). Until the
 language has it, this script emulates it by dropping the placement graph's edges longer than
---range (default 1.5 m).
+--range (default 1.5 m). --cegis S also runs the CEGIS synthesizer on each game.
 
 Expected: kitchen and kitchen_energy full and ranked realizable, openloop False, at every N;
 kitchen_blocked unrealizable; kitchen_energy with a too-small budget (-D emin=...)
@@ -35,13 +35,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tmpdsl import model as m  # noqa: E402
-from tmpdsl.driver import check_source  # noqa: E402
-from tmpdsl.game.lower import lower  # noqa: E402
-from tmpdsl.motion.graph import PlacementGraph  # noqa: E402
-from tmpdsl.motion.roadmap import build_placement_graph  # noqa: E402
-from tmpdsl.source import Source  # noqa: E402
-from tmpdsl.synth import exact  # noqa: E402
+from tmpdsl import model as m
+from tmpdsl.driver import check_source
+from tmpdsl.game.lower import lower
+from tmpdsl.motion.graph import PlacementGraph
+from tmpdsl.motion.roadmap import build_placement_graph
+from tmpdsl.source import Source
+from tmpdsl.synth import exact
 
 SPECS = ("kitchen", "kitchen_energy", "kitchen_blocked")
 
@@ -58,8 +58,9 @@ def load(name: str, defs: list[tuple[str, str]]):
 def limited(graph: PlacementGraph, R: float | None) -> PlacementGraph:
     if R is None:
         return graph
-    return PlacementGraph(graph.nodes, tuple(e for e in graph.edges if e.length <= R),
-                          graph.joint_names)
+    return PlacementGraph(
+        graph.nodes, tuple(e for e in graph.edges if e.length <= R), graph.joint_names
+    )
 
 
 def _regions_in(expr, out: set[str]) -> None:
@@ -68,7 +69,7 @@ def _regions_in(expr, out: set[str]) -> None:
     if dataclasses.is_dataclass(expr):
         for f in dataclasses.fields(expr):
             v = getattr(expr, f.name)
-            for x in (v if isinstance(v, tuple) else (v,)):
+            for x in v if isinstance(v, tuple) else (v,):
                 if dataclasses.is_dataclass(x):
                     _regions_in(x, out)
 
@@ -150,11 +151,13 @@ def open_loop(spec, graph: PlacementGraph) -> bool:
 def solve(game) -> str:
     try:
         return str(exact.solve(game).realizable)
-    except Exception as e:  # the exact engine's memory budget, mostly
-        return f"{type(e).__name__}"
+    except exact.LimitExceeded:  # the exact engine's memory budget
+        return "limit"
 
 
-def verdicts(name: str, N: int, R: float | None, graphs: dict, defs=(), ranked=True) -> dict:
+def verdicts(
+    name: str, N: int, R: float | None, graphs: dict, defs=(), ranked=True, cegis_s: float = 0
+) -> dict:
     spec = load(name, [("N", str(N)), *defs])
     key = (name, tuple(defs))
     if key not in graphs:  # the placement graph does not depend on N
@@ -173,6 +176,12 @@ def verdicts(name: str, N: int, R: float | None, graphs: dict, defs=(), ranked=T
         out["t_ranked"] = round(time.perf_counter() - t, 1)
     out["openloop"] = open_loop(spec, graph)
     out["places"], out["edges"] = len(graph.nodes), len(graph.edges)
+    if cegis_s:
+        from tmpdsl.synth import cegis
+
+        t = time.perf_counter()
+        r = cegis.synthesize(game, deadline=time.monotonic() + cegis_s)
+        out["cegis"] = f"{r.status} ({time.perf_counter() - t:.1f} s)"
     return out
 
 
@@ -180,29 +189,53 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, nargs="+", default=[10, 16, 20])
     ap.add_argument("--spec", nargs="+", default=list(SPECS), choices=SPECS)
-    ap.add_argument("--range", type=float, default=1.5, help="emulated `range R` (metres); "
-                    "0 keeps every PRM edge")
-    ap.add_argument("--energy-check", action="store_true",
-                    help="also show that kitchen_energy with a budget one unit smaller "
-                    "(emin + 1) is unrealizable at the first N")
+    ap.add_argument(
+        "--range",
+        type=float,
+        default=1.5,
+        help="emulated `range R` (metres); 0 keeps every PRM edge",
+    )
+    ap.add_argument(
+        "--energy-check",
+        action="store_true",
+        help="also show that kitchen_energy with a budget one unit smaller "
+        "(emin + 1) is unrealizable at the first N",
+    )
+    ap.add_argument(
+        "--cegis",
+        type=float,
+        default=0,
+        metavar="S",
+        help="also run the CEGIS synthesizer (at most S seconds) on each game",
+    )
     args = ap.parse_args()
     R = args.range or None
     graphs: dict = {}
     print(f"range {R} m; exact engine; N in {args.n}", flush=True)
-    print(f"{'spec':16} {'N':>3} {'full':>6} {'ranked':>7} {'openloop':>9}  "
-          "(seconds: full, ranked; places, edges)", flush=True)
+    print(
+        f"{'spec':16} {'N':>3} {'full':>6} {'ranked':>7} {'openloop':>9}  "
+        "(seconds: full, ranked; places, edges)",
+        flush=True,
+    )
     for name in args.spec:
         for N in args.n:
-            o = verdicts(name, N, R, graphs)
-            print(f"{name:16} {N:>3} {o['full']:>6} {o['ranked']:>7} {str(o['openloop']):>9}  "
-                  f"({o['t_full']}, {o['t_ranked']}; {o['places']}, {o['edges']})", flush=True)
+            o = verdicts(name, N, R, graphs, cegis_s=args.cegis)
+            print(
+                f"{name:16} {N:>3} {o['full']:>6} {o['ranked']:>7} {o['openloop']!s:>9}  "
+                f"({o['t_full']}, {o['t_ranked']}; {o['places']}, {o['edges']})"
+                + (f"  cegis: {o['cegis']}" if "cegis" in o else ""),
+                flush=True,
+            )
     if args.energy_check:
         spec = load("kitchen_energy", [("N", str(args.n[0]))])
         emin = dict(spec.params)["emin"]
         defs = [("emin", str(int(emin) + 1))]
         o = verdicts("kitchen_energy", args.n[0], R, graphs, defs, ranked=False)
-        print(f"kitchen_energy -D emin={int(emin) + 1} N={args.n[0]}: full {o['full']} "
-              f"({o['t_full']} s)", flush=True)
+        print(
+            f"kitchen_energy -D emin={int(emin) + 1} N={args.n[0]}: full {o['full']} "
+            f"({o['t_full']} s)",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":
