@@ -24,11 +24,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tmpdsl.driver import check_source  # noqa: E402
-from tmpdsl.game.lower import lower  # noqa: E402
-from tmpdsl.motion.roadmap import build_graph_uncached  # noqa: E402
-from tmpdsl.source import Source  # noqa: E402
-from tmpdsl.synth.cegis import synthesize  # noqa: E402
+from tmpdsl.driver import check_source
+from tmpdsl.game.lower import lower
+from tmpdsl.motion.roadmap import build_graph_uncached
+from tmpdsl.source import Source
+from tmpdsl.synth.cegis import synthesize
 
 SETTINGS = (
     ("generalize", "specs/kitchen.tmp", True),

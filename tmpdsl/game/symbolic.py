@@ -22,8 +22,9 @@ grid) raise `Unsupported`, which the engines report instead of guessing.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 import z3
@@ -109,7 +110,7 @@ def _is_float(v: object) -> bool:
     return isinstance(v, np.ndarray) and v.dtype.kind == "f"
 
 
-def np_compare(op: str, a: object, b: object) -> object:
+def np_compare(op: str, a: Any, b: Any) -> Any:
     """`semantics.compare`, elementwise."""
     if _is_float(a) or _is_float(b):
         fa = np.asarray(a, dtype=float)
@@ -156,22 +157,22 @@ class NpEval:
             self.labels.append(arr)
         self.ci = game.component_index
 
-    def value(self, comp: int, vals: Sequence[object]) -> object:
+    def value(self, comp: int, vals: Sequence[Any]) -> Any:
         v = self.labels[comp][vals[comp]]
         if isinstance(v, np.generic):
             return v.item()
         return v
 
-    def _place_of(self, name: object) -> object:
+    def _place_of(self, name: Any) -> Any:
         if isinstance(name, np.ndarray):
             return np.vectorize(self.place_index.__getitem__, otypes=[int])(name)
         return self.place_index[str(name)]
 
-    def _rect(self, pos: object, vals: Sequence[object]) -> tuple[object, object, object, object]:
+    def _rect(self, pos: Any, vals: Sequence[Any]) -> tuple[Any, Any, Any, Any]:
         geo = self.game.geometry
         if isinstance(pos, model.RobotPos):
-            x, y = geo.place_xy[vals[self.game.at]]  # type: ignore[index]
-            return (x, y, x, y)
+            px, py = geo.place_xy[vals[self.game.at]]
+            return (px, py, px, py)
         if isinstance(pos, model.AgentPos):
             name = member_name(pos.agent, pos.index)
             if name not in geo.member_region:
@@ -194,7 +195,7 @@ class NpEval:
             return (r.x0, r.y0, r.x1, r.y1)
         raise Unsupported(f"position {pos!r}")
 
-    def eval(self, e: object, vals: Sequence[object]) -> object:
+    def eval(self, e: Any, vals: Sequence[Any]) -> Any:
         g = self.game
         match e:
             case model.Const(value=v):
@@ -249,10 +250,10 @@ class NpEval:
                     np.logical_and(rect.x0 - eps <= np.asarray(x0), np.asarray(x0) <= rect.x1 + eps),
                     np.logical_and(rect.y0 - eps <= np.asarray(y0), np.asarray(y0) <= rect.y1 + eps))
             case model.Distance(a=pa, b=pb):
-                a = self._rect(pa, vals)
-                b = self._rect(pb, vals)
-                dx = np.maximum(np.maximum(np.subtract(b[0], a[2]), np.subtract(a[0], b[2])), 0.0)
-                dy = np.maximum(np.maximum(np.subtract(b[1], a[3]), np.subtract(a[1], b[3])), 0.0)
+                ra = self._rect(pa, vals)
+                rb = self._rect(pb, vals)
+                dx = np.maximum(np.maximum(np.subtract(rb[0], ra[2]), np.subtract(ra[0], rb[2])), 0.0)
+                dy = np.maximum(np.maximum(np.subtract(rb[1], ra[3]), np.subtract(ra[1], rb[3])), 0.0)
                 d = np.hypot(dx, dy)
                 return d if isinstance(d, np.ndarray) and d.ndim else float(d)
             case model.Adjacent(place=p):
@@ -266,7 +267,7 @@ class NpEval:
                 return out if out.ndim else float(out)
         raise Unsupported(f"cannot evaluate {type(e).__name__}")
 
-    def value_index(self, comp: int, value: object) -> tuple[np.ndarray, np.ndarray]:
+    def value_index(self, comp: int, value: Any) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised `semantics._value_index`: (index, valid) arrays."""
         labels = self.game.components[comp].labels
         v = np.asarray(value)
@@ -281,11 +282,11 @@ class NpEval:
             return np.maximum(idx, 0), idx >= 0
         if v.dtype == bool:
             return np.zeros(v.shape, dtype=int), np.zeros(v.shape, dtype=bool)
-        lo, hi = labels[0], labels[-1]
+        lo, hi = int(labels[0]), int(labels[-1])  # type: ignore[call-overload]
         if v.dtype.kind == "f":
             with np.errstate(invalid="ignore"):
                 ok = np.isfinite(v) & (np.floor(v) == v)
-            iv = np.where(ok, v, lo).astype(np.int64)
+            iv = np.where(ok, v, float(lo)).astype(np.int64)
         else:
             ok = np.ones(v.shape, dtype=bool)
             iv = v.astype(np.int64)
@@ -497,7 +498,7 @@ class StateVars:
             terms.append(v == lo if lo == hi else z3.And(v >= lo, v <= hi))
         return z3.Or(terms) if len(terms) > 1 else terms[0]
 
-    def same(self, other: "StateVars", comp: int) -> z3.BoolRef:
+    def same(self, other: StateVars, comp: int) -> z3.BoolRef:
         """This copy's component equals the other's."""
         if comp in self.oh:
             return z3.And([a == b for a, b in zip(self.oh[comp], other.oh[comp])])
@@ -810,6 +811,7 @@ class Encoder:
                 eq = a.term == b.term
             else:
                 ref, const = (a, b) if isinstance(a, EnumRef) else (b, a)
+                assert isinstance(ref, EnumRef)
                 labels = self.game.components[ref.comp].labels  # type: ignore[union-attr]
                 eq = ref.term == labels.index(const) if const in labels else z3.BoolVal(False)  # type: ignore[union-attr]
             if op == "==":
@@ -866,6 +868,19 @@ class Encoder:
 
 
 __all__ = [
-    "Unsupported", "Supports", "NpEval", "StateVars", "Encoder", "Lin", "EnumRef",
-    "member_components", "tabulate", "grids", "np_compare", "And", "Or", "Not", "TABLE_CAP",
+    "TABLE_CAP",
+    "And",
+    "Encoder",
+    "EnumRef",
+    "Lin",
+    "Not",
+    "NpEval",
+    "Or",
+    "StateVars",
+    "Supports",
+    "Unsupported",
+    "grids",
+    "member_components",
+    "np_compare",
+    "tabulate",
 ]

@@ -42,9 +42,11 @@ initial state left inv), a size or time bound, or an unsupported construct (`rea
 
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, Literal
+from typing import Literal
 
 import numpy as np
 import z3
@@ -53,7 +55,16 @@ from tmpdsl import model
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.symbolic import (
-    And, Encoder, Not, NpEval, Or, StateVars, Supports, Unsupported, member_components, tabulate,
+    And,
+    Encoder,
+    Not,
+    NpEval,
+    Or,
+    StateVars,
+    Supports,
+    Unsupported,
+    member_components,
+    tabulate,
 )
 from tmpdsl.synth import policy as pol
 from tmpdsl.synth.rank import Part, Ranking, distance_to_goal
@@ -146,7 +157,7 @@ def _compact(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarray | No
     if n == 1:
         if any(p[0] is None for p in pieces):
             return [[None]]
-        return [[np.logical_or.reduce([p[0] for p in pieces])]]  # type: ignore[misc]
+        return [[np.logical_or.reduce([p[0] for p in pieces if p[0] is not None])]]
     if n == 2:
         return _canonical_pair(pieces)
 
@@ -175,7 +186,7 @@ def _compact(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarray | No
                 if any(p[k] is None for p in g):
                     merged[k] = None
                 else:
-                    union = np.logical_or.reduce([p[k] for p in g])  # type: ignore[misc]
+                    union = np.logical_or.reduce([x for x in (p[k] for p in g) if x is not None])
                     merged[k] = None if union.all() else union
                 merged_list.append(merged)
             pieces = merged_list
@@ -191,9 +202,9 @@ def _canonical_pair(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarr
     """A union of products over two members in canonical form: group the first (or the
     second, whichever gives fewer products) member's states by the set of the other
     member's states they pair with."""
-    shapes = []
+    shapes: list[tuple[int, ...] | None] = []
     for k in range(2):
-        shape = next((p[k].shape for p in pieces if p[k] is not None), None)
+        shape = next((x.shape for x in (p[k] for p in pieces) if x is not None), None)
         shapes.append(shape)
     best: list[list[np.ndarray | None]] | None = None
     for k in (0, 1):
@@ -201,20 +212,20 @@ def _canonical_pair(pieces: list[list[np.ndarray | None]]) -> list[list[np.ndarr
         if shapes[k] is None or shapes[o] is None:
             # One member is unrestricted in every product: a single product suffices.
             other = [p[o] for p in pieces]
-            mine = [p[k] for p in pieces]
             if shapes[k] is None:
                 if any(x is None for x in other):
                     out_o = None
                 else:
                     out_o = np.logical_or.reduce(other)  # type: ignore[arg-type]
-                res = [None, None]
+                res: list[np.ndarray | None] = [None, None]
                 res[o] = out_o
                 return [res]
             continue
-        a = np.array([np.ones(int(np.prod(shapes[k])), dtype=bool) if p[k] is None
-                      else p[k].reshape(-1) for p in pieces])
-        b = np.array([np.ones(int(np.prod(shapes[o])), dtype=bool) if p[o] is None
-                      else p[o].reshape(-1) for p in pieces])
+        size_k, size_o = math.prod(shapes[k]), math.prod(shapes[o])  # type: ignore[arg-type]
+        a = np.array([np.ones(size_k, dtype=np.bool_) if x is None else x.reshape(-1)
+                      for x in (p[k] for p in pieces)])
+        b = np.array([np.ones(size_o, dtype=np.bool_) if x is None else x.reshape(-1)
+                      for x in (p[o] for p in pieces)])
         # Member-k states grouped by the products containing them, then by the member-o
         # states they pair with.
         signatures = np.ascontiguousarray(np.packbits(a, axis=0).T)
@@ -487,10 +498,10 @@ class _Cegis:
                 if not writers.get(comp):
                     env.append(T.same(S, comp))
                     continue
-                val: z3.ExprRef = S.var[comp]
+                nxt_val: z3.ExprRef = S.var[comp]
                 for chosen, v in writers.get(comp, []):
-                    val = z3.If(chosen, v, val)
-                env.append(T.var[comp] == val)
+                    nxt_val = z3.If(chosen, v, nxt_val)
+                env.append(T.var[comp] == nxt_val)
         env.append(envinv_T)
 
         # Levels of the robot parts (round).
@@ -718,7 +729,6 @@ class _Cegis:
         n = len(self.members)
         removed = [list(c.sets) for c in self.removed.get(part, [])]
         pieces = {o: [list(c.sets) for c, m in self.wrong[part] if m == o] for o in options}
-        tests = self.tests[part]
 
         def test_index(k: int, arr: np.ndarray) -> int:
             j = self.add_test(part, k, arr)
@@ -966,7 +976,7 @@ class _Cegis:
                         continue
                     full = [np.ones(self.member_shape(k), dtype=bool) if sets[k] is None else sets[k]
                             for k in range(n)]
-                    hit = self.sample(part, full, removed)
+                    hit = self.sample(part, full, removed)  # type: ignore[arg-type]
                     if hit is not None:
                         return hit
                     continue
@@ -1095,7 +1105,7 @@ class _Cegis:
                     break
         if target is None:
             raise AssertionError(f"the verifier's successor {t} is inside inv")
-        sets = []
+        sets: list[np.ndarray | None] = []
         for k in range(len(self.members)):
             valid = self.valid_set(k, t)
             tk = target[k]

@@ -224,4 +224,4 @@ def distance_to_goal(game: Game) -> Ranking:
     )
 
 
-__all__ = ["Ranking", "distance_to_goal", "Part"]
+__all__ = ["Part", "Ranking", "distance_to_goal"]
