@@ -336,8 +336,11 @@ def cmd_verify(args: argparse.Namespace) -> int:
         print(f"{args.controller}: note: generated from a different source text than "
               f"{args.spec} (SPEC_SHA256 differs); checking it against {args.spec}",
               file=sys.stderr)
-    verdict = verify_controller(result.game, module,
-                                max_states=getattr(args, "max_states", None) or DEFAULT_MAX_STATES)
+    with _ProgressDisplay(True, f"tmpc verify {args.controller}") as display:
+        verdict = verify_controller(
+            result.game, module,
+            max_states=getattr(args, "max_states", None) or DEFAULT_MAX_STATES,
+            progress=lambda states: display.update("closed loop", f"{states:,} states"))
     where = f"{args.controller} against {args.spec}"
     if verdict.status == "verified":
         print(f"{where}: verified: every play from each of the {verdict.initial:,} initial "

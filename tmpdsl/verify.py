@@ -30,7 +30,7 @@ from tmpdsl.game.game import Game, State
 Failure = Literal["unsafe", "outside", "error", "no_action", "unknown_action", "disabled",
                   "tracking", "loop"]
 
-DEFAULT_MAX_STATES = 200_000
+DEFAULT_MAX_STATES = 1_000_000
 
 
 class ControllerLoadError(Exception):
