@@ -379,3 +379,27 @@ def test_kitchen_spec_end_to_end_small_grid():
                        for t in sem.successors(game, s, mv))
     else:
         assert exact.explain(game, res)
+
+
+def test_the_policy_check_catches_wrong_trees(monkeypatch):
+    from tmpdsl.synth import extract
+
+    game = _two_routes(step=1)
+    real_learn = extract._learn
+
+    def last_label(case, grouped, labels):  # a learner that ignores the data
+        return P.Leaf(labels[-1]) if len(labels) > 2 or labels != [0, 1] else P.Leaf(1)
+
+    monkeypatch.setattr(extract, "_learn", last_label)
+    with pytest.raises(extract.PolicyCheckError):
+        exact.solve(game)
+
+    def wrong_branch(case, grouped, labels):  # correct decide trees, one test inverted
+        tree = real_learn(case, grouped, labels)
+        if isinstance(tree, P.Branch):
+            return P.Branch(tree.test, tree.no, tree.yes)
+        return tree
+
+    monkeypatch.setattr(extract, "_learn", wrong_branch)
+    with pytest.raises(extract.PolicyCheckError):
+        exact.solve(game)

@@ -482,11 +482,10 @@ def _goods_for_case(st: Structure, case: _Case, rank2: np.ndarray, D2: np.ndarra
     return np.array(goods), labels
 
 
-def _learn(case: _Case, goods2: np.ndarray, labels: list[int]) -> P.Tree:
-    """A tree (or Table) over the case's agent components choosing a good label for every
-    state where some label is good."""
-    K = goods2.shape[0]
-    grouped = np.array([case.grouped(goods2[j]) for j in range(K)])
+def _learn(case: _Case, grouped: np.ndarray, labels: list[int]) -> P.Tree:
+    """A tree (or Table) over the case's free components choosing a good label for every
+    state where some label is good (`grouped`: (K, L_0, ...) member-grouped masks)."""
+    K = grouped.shape[0]
     if not case.members:
         cov = grouped.reshape(K, -1).sum(axis=1)
         return P.Leaf(labels[int(np.argmax(cov))])
@@ -495,6 +494,84 @@ def _learn(case: _Case, goods2: np.ndarray, labels: list[int]) -> P.Tree:
     if tree is None or case.table_size(grouped) < P.tree_size(tree):
         return case.table(grouped, labels)
     return tree
+
+
+def _member_values(case: _Case) -> list[dict[int, np.ndarray]]:
+    """Per member of the case: each of its components' value at every local index."""
+    out = []
+    for mem in case.members:
+        vals = dict(zip(mem.var_comps, mem.var_vals))
+        if mem.col is not None and mem.row is not None:
+            assert mem.col_vals is not None and mem.row_vals is not None
+            vals[mem.col] = mem.col_vals
+            vals[mem.row] = mem.row_vals
+        out.append(vals)
+    return out
+
+
+def _leaf_boxes(tree: P.Tree, case: _Case) -> list[tuple[int, list[np.ndarray]]] | None:
+    """The leaves of a per-case tree with the product set of states reaching each (one
+    index set per member), by evaluating each test on the members' local values; None if
+    the tree holds a Table or Switch (checked state by state instead)."""
+    mvals = _member_values(case)
+    owner = {c: i for i, vals in enumerate(mvals) for c in vals}
+    key = dict(zip(case.key_comps, case.key))
+    out: list[tuple[int, list[np.ndarray]]] = []
+    stack: list[tuple[P.Tree, list[np.ndarray]]] = [
+        (tree, [np.arange(len(next(iter(v.values())))) for v in mvals])]
+    while stack:
+        node, box = stack.pop()
+        if isinstance(node, P.Leaf):
+            out.append((node.value, box))
+            continue
+        if not isinstance(node, P.Branch):
+            return None
+        t = node.test
+        comp = t.col if isinstance(t, P.InCells) else t.component
+        if comp not in owner:  # a test on a Switch component: constant in this case
+            state = [0] * len(case.st.game.components)
+            for c, v in key.items():
+                state[c] = v
+            stack.append((node.yes if P.evaluate_test(t, tuple(state)) else node.no, box))
+            continue
+        i = owner[comp]
+        ix = box[i]
+        vals = mvals[i]
+        if isinstance(t, P.Eq):
+            mask = vals[t.component][ix] == t.value
+        elif isinstance(t, P.Le):
+            mask = vals[t.component][ix] <= t.value
+        elif isinstance(t, P.InCells):
+            cells = np.array(sorted(t.cells), dtype=np.int64).reshape(-1, 2)
+            pairs = vals[t.col][ix].astype(np.int64) * 1_000_003 + vals[t.row][ix]
+            mask = np.isin(pairs, cells[:, 0] * 1_000_003 + cells[:, 1])
+        else:  # RelLe with a Switch-constant base
+            base = key.get(t.base)
+            if base is None:
+                return None
+            mask = vals[t.component][ix] - t.offset[base] <= t.bound
+        yes, no = list(box), list(box)
+        yes[i], no[i] = ix[mask], ix[~mask]
+        stack.append((node.yes, yes))
+        stack.append((node.no, no))
+    return out
+
+
+def _check_by_states(case: _Case, region_sub: P.Tree, decide_sub: P.Tree | None,
+                     labels: list[int], goods2: np.ndarray, flat_win: np.ndarray,
+                     relevant: np.ndarray, vals: list[np.ndarray]) -> None:
+    inside = evaluate_many(region_sub, vals).astype(bool)
+    if not np.array_equal(inside, flat_win):
+        raise PolicyCheckError(f"region tree differs from W in robot case {case.key}")
+    if relevant.any():
+        assert decide_sub is not None
+        chosen = evaluate_many(decide_sub, vals)
+        ok = np.zeros(len(flat_win), dtype=bool)
+        for j, mi in enumerate(labels):
+            ok |= (chosen == mi) & goods2[j].reshape(-1)
+        if not ok[relevant].all():
+            raise PolicyCheckError(f"decide tree picks a move that does not decrease the "
+                                   f"rank in robot case {case.key}")
 
 
 def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = None,
@@ -537,37 +614,49 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
         if not win.any():
             continue
         goods2, labels = _goods_for_case(st, case, rank2, D2)
-        decide_sub = _learn(case, goods2, labels) if labels else None
-        region_sub = P.Leaf(1) if win.all() else _learn(case, np.array([~win, win]), [0, 1])
+        goods_g = np.array([case.grouped(goods2[j]) for j in range(len(labels))]) if labels else None
+        win_g = case.grouped(win)
+        decide_sub = _learn(case, goods_g, labels) if goods_g is not None else None
+        region_sub = P.Leaf(1) if win.all() else _learn(case, np.array([~win_g, win_g]), [0, 1])
         if decide_sub is not None:
             decide_cases.append((case.key, decide_sub))
         region_cases.append((case.key, region_sub))
 
-        # The exhaustive check of this case, with the independent tree evaluator.
+        # The exhaustive check of this case, with an evaluator independent of the learner.
         tc = time.monotonic()
-        if agent_vals is None:
-            agent_vals = case.agent_values()
-        vals = case.with_robot(agent_vals)
         flat_rank = rk.reshape(-1)
         flat_win = win.reshape(-1)
-        inside = evaluate_many(region_sub, vals).astype(bool)
-        if not np.array_equal(inside, flat_win):
-            raise PolicyCheckError(f"region tree differs from W in robot case {case.key}")
         relevant = flat_win & (flat_rank >= 1)
-        chosen = None
+        rel_g = case.grouped(relevant.reshape(rk.shape))
+        region_boxes = _leaf_boxes(region_sub, case)
+        decide_boxes = _leaf_boxes(decide_sub, case) if decide_sub is not None else []
+        if region_boxes is None or decide_boxes is None:  # a Table: evaluate state by state
+            if agent_vals is None:
+                agent_vals = case.agent_values()
+            _check_by_states(case, region_sub, decide_sub, labels, goods2, flat_win, relevant,
+                             case.with_robot(agent_vals))
+        else:
+            for value, box in region_boxes:
+                part = win_g[np.ix_(*box)] if box else win_g
+                if not (part.all() if value else not part.any()):
+                    raise PolicyCheckError(f"region tree differs from W in robot case {case.key}")
+            for value, box in decide_boxes:
+                part = rel_g[np.ix_(*box)] if box else rel_g
+                if not part.any():
+                    continue
+                if value not in labels:
+                    raise PolicyCheckError(f"decide tree picks {value}, never a good move, in "
+                                           f"robot case {case.key}")
+                assert goods_g is not None
+                good = goods_g[labels.index(value)]
+                if (part & ~(good[np.ix_(*box)] if box else good)).any():
+                    raise PolicyCheckError(f"decide tree picks a move that does not decrease the "
+                                           f"rank in robot case {case.key}")
         if relevant.any():
             assert decide_sub is not None
-            chosen = evaluate_many(decide_sub, vals)
-            ok = np.zeros(len(flat_rank), dtype=bool)
-            for j, mi in enumerate(labels):
-                ok |= (chosen == mi) & goods2[j].reshape(-1)
-            if not ok[relevant].all():
-                bad = int(np.flatnonzero(relevant & ~ok)[0])
-                raise PolicyCheckError(f"decide tree picks a move that does not decrease the "
-                                       f"rank in robot case {case.key} (state #{bad})")
             checked += int(np.count_nonzero(relevant))
-            pos = int(np.flatnonzero(relevant)[0])
-            samples.append((case.state(pos), int(chosen[pos]), True))
+            state = case.state(int(np.flatnonzero(relevant)[0]))
+            samples.append((state, P.evaluate(decide_sub, state), True))
         outside = np.flatnonzero(~flat_win)
         if len(outside):
             samples.append((case.state(int(outside[0])), None, False))
