@@ -580,6 +580,7 @@ class Encoder:
         self.support = Supports(game)
         self.robot_comps = tuple(i for i, c in enumerate(game.components) if c.owner != "agent")
         self._tables: dict[tuple[object, ...], object] = {}
+        self._tabulated: dict[tuple[object, ...], tuple[object, np.ndarray]] = {}
         self.table_count = 0
         self.member_of: dict[int, int] = {}
         for k, mem in enumerate(game.members):
@@ -711,8 +712,11 @@ class Encoder:
             if size > TABLE_CAP:
                 raise Unsupported(f"an atom over {size} value combinations")
             comps = self._axis_order(comps)
-            arr = tabulate(self.ev, e, self._base(place), comps)
-            return self.table(sv, comps, arr)
+            key = (id(e), place, tuple(comps))
+            hit = self._tabulated.get(key)
+            if hit is None or hit[0] is not e:
+                hit = self._tabulated[key] = (e, tabulate(self.ev, e, self._base(place), comps))
+            return self.table(sv, comps, hit[1])
         if isinstance(e, model.Compare):
             return self._compare(e.op, self._val(e.left, sv, place), self._val(e.right, sv, place))
         raise Unsupported(f"cannot encode {type(e).__name__}")

@@ -301,6 +301,7 @@ class _Cegis:
         self.waves = 0
         self.queries = 0
         self.test_index: dict[Part, dict[tuple[int, bytes], int]] = {}
+        self._tab_cache: dict[tuple[object, ...], tuple[object, np.ndarray]] = {}
 
     # -- helpers on states
 
@@ -321,6 +322,17 @@ class _Cegis:
         if self.rank.part(state) != cube.part:
             return False
         return all(s is None or bool(s[self.local(state, k)]) for k, s in enumerate(cube.sets))
+
+    def tab(self, e: model.Expr, base: State | list[int], comps: tuple[int, ...]) -> np.ndarray:
+        """`tabulate`, cached on the components of `base` that e reads (read-only result)."""
+        rest = tuple(sorted(self.sup(e) - set(comps)))
+        key = (id(e), tuple(base[c] for c in rest), comps)
+        hit = self._tab_cache.get(key)
+        if hit is None or hit[0] is not e:
+            arr = tabulate(self.ev, e, base, comps)
+            arr.setflags(write=False)
+            hit = self._tab_cache[key] = (e, arr)
+        return hit[1]
 
     def members_of(self, e: model.Expr) -> list[int]:
         sup = self.sup(e)
@@ -825,7 +837,7 @@ class _Cegis:
                     out = sets
                     break
             elif len(inv) == 1:
-                sets[inv[0]] &= tabulate(self.ev, c, base, self.mcomps[inv[0]])
+                sets[inv[0]] &= self.tab(c, base, self.mcomps[inv[0]])
             else:
                 out = None
                 break
@@ -846,7 +858,7 @@ class _Cegis:
                 if not sem.holds(self.game, c, base):
                     return [[None] * len(self.members)]
             elif len(inv) == 1:
-                arr = ~tabulate(self.ev, c, base, self.mcomps[inv[0]])
+                arr = ~self.tab(c, base, self.mcomps[inv[0]])
                 if arr.any():
                     sets: list[np.ndarray | None] = [None] * len(self.members)
                     sets[inv[0]] = arr
@@ -891,7 +903,7 @@ class _Cegis:
         for c in _conjuncts(self.game.robot_moves[move].guard):
             inv = self.members_of(c)
             if len(inv) == 1:
-                arr = ~tabulate(self.ev, c, base, self.mcomps[inv[0]])
+                arr = ~self.tab(c, base, self.mcomps[inv[0]])
                 if arr.any():
                     sets = [None] * len(self.members)
                     sets[inv[0]] = arr
@@ -1069,7 +1081,7 @@ class _Cegis:
         involved = self.members_of(e)
         if len(involved) == 1:
             k = involved[0]
-            sets[k] = ~tabulate(self.ev, e, state, self.mcomps[k])
+            sets[k] = ~self.tab(e, state, self.mcomps[k])
         else:
             for k in involved:
                 sets[k] = self.point_set(state, k)
@@ -1124,7 +1136,7 @@ class _Cegis:
         out = None
         for c in _conjuncts(self.game.env_invariant):
             if self.members_of(c) == [k]:
-                arr = tabulate(self.ev, c, t, self.mcomps[k])
+                arr = self.tab(c, t, self.mcomps[k])
                 out = arr if out is None else out & arr
         return out
 
@@ -1337,7 +1349,7 @@ class _Cegis:
                 continue
             if len(involved) == 1:
                 k = involved[0]
-                out = self.set_branch(k, tabulate(self.ev, c, part_state, self.mcomps[k]), out, no)
+                out = self.set_branch(k, self.tab(c, part_state, self.mcomps[k]), out, no)
                 continue
             # Several members: switch on all but the last one's local state.
             first, last = involved[:-1], involved[-1]
@@ -1348,7 +1360,7 @@ class _Cegis:
                 st = list(part_state)
                 for c2, v in zip(comps, key):
                     st[c2] = v
-                arr = tabulate(self.ev, c, st, self.mcomps[last])
+                arr = self.tab(c, st, self.mcomps[last])
                 cases.append((tuple(int(x) for x in key), self.set_branch(last, arr, out, no)))
             out = pol.Switch(tuple(comps), tuple(cases), no)
         return out
@@ -1406,7 +1418,7 @@ class _Cegis:
                 if not sem.holds(self.game, c, base):
                     return 0
             elif len(inv) == 1:
-                single[inv[0]] &= tabulate(self.ev, c, base, self.mcomps[inv[0]])
+                single[inv[0]] &= self.tab(c, base, self.mcomps[inv[0]])
             else:
                 joint.append(c)
         cubes = self.removed.get(part, [])
