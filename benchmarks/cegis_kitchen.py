@@ -7,7 +7,9 @@ with generalization, without it (`--no-generalize` in the CLI) and with the ener
 requirement (`specs/kitchen_energy.tmp`, with generalization). Each run gets `--cap` seconds;
 a run that hits it is reported as "timeout", and a setting that timed out at one N is not
 run at larger N (reported "skipped"). It prints medians (synthesis time, iterations,
-counterexamples) and, with `--json PATH`, writes every measurement.
+counterexamples) and, with `--json PATH`, writes every measurement. Wall time and CPU time
+(`time.process_time`, Z3 included: it runs in-process) are both reported, with the load
+average, because the machines are shared.
 
     python benchmarks/cegis_kitchen.py --sizes 10 16 --runs 3 --cap 120
 """
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -48,12 +51,15 @@ def build_game(spec: str, n: int):
 
 
 def run(game, generalize: bool, cap: float) -> dict[str, object]:
+    cpu = time.process_time()
     res = synthesize(game, generalize=generalize, deadline=time.monotonic() + cap)
+    cpu = time.process_time() - cpu
     timeout = res.status == "gave_up" and "time limit" in res.reason
     return {
         "status": "timeout" if timeout else res.status,
         "reason": res.reason,
         "seconds": float(res.stats["total"]),  # type: ignore[arg-type]
+        "cpu_seconds": cpu,
         "iterations": res.iterations,
         "counterexamples": res.counterexamples,
         "stats": {k: v for k, v in res.stats.items() if k != "time"},
@@ -85,18 +91,21 @@ def main() -> None:
             runs = [run(game, generalize, args.cap) for _ in range(args.runs)]
             statuses = sorted({r["status"] for r in runs})
             med = statistics.median(float(r["seconds"]) for r in runs)  # type: ignore[arg-type]
+            cpu = statistics.median(float(r["cpu_seconds"]) for r in runs)  # type: ignore[arg-type]
             iters = statistics.median(int(r["iterations"]) for r in runs)  # type: ignore[arg-type]
             cex = statistics.median(int(r["counterexamples"]) for r in runs)  # type: ignore[arg-type]
             status = "/".join(statuses)
             if "timeout" in statuses:
                 stopped.add(name)
             row = {"N": n, "setting": name, "status": status, "median_seconds": med,
+                   "median_cpu_seconds": cpu, "load_average": os.getloadavg()[0],
                    "graph_seconds": graph_time, "states": game.state_count,
                    "iterations": iters, "counterexamples": cex, "runs": runs}
             rows.append(row)
-            shown = "timeout" if status == "timeout" else f"{med:8.2f} s"
+            shown = "timeout" if status == "timeout" else f"{med:6.2f} s (cpu {cpu:5.2f} s)"
             print(f"N={n:3d} {name:14s} {status:10s} {shown:>10s}  iterations {iters:6.0f}  "
-                  f"cex {cex:6.0f}  states {game.state_count:.2e}  graph {graph_time:.2f} s",
+                  f"cex {cex:6.0f}  states {game.state_count:.2e}  graph {graph_time:.2f} s  "
+                  f"load {os.getloadavg()[0]:.1f}",
                   flush=True)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1, default=str) + "\n")
