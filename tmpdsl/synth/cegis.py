@@ -629,8 +629,8 @@ class _Cegis:
             settled.update(wave)
             pending = [p for p in pending if p not in settled]
             if self.progress is not None:
-                self.progress({"settled": len(settled), "cases": len(self.cases),
-                               "iterations": self.iterations})
+                self.progress({"case": len(settled), "cases": len(self.cases),
+                               "waves": self.waves, "iterations": self.iterations})
         t = time.perf_counter()
         self.final_check()
         self.times["final_check"] += time.perf_counter() - t
