@@ -51,6 +51,9 @@ TMPC_SYSTEMS = {
 PEERS = {"omega": "kitchen", "tulip": "kitchen", "omega-energy": "energy"}
 ORDER = ["tmpc", "tmpc-nogen", "tmpc-energy", "tmpc-exact", "omega", "tulip", "omega-energy"]
 DEFAULT_SIZES = [10, 16, 20, 30, 40]
+# The paper's reported times at N = 40 (8-core 3.4 GHz, Z3): Figs. 5 and 6, read off the plots.
+PAPER_N40 = {"fig5_kitchen.png": (5.0, "paper, with generalization (reported, ~5 s)"),
+             "fig6_energy.png": (10.0, "paper, with energy (reported, ~10 s)")}
 TULIP_DEFAULT = Path.home() / ".cache" / "tmpc" / "tulip-venv" / "bin" / "python"
 
 
@@ -462,7 +465,7 @@ def markdown(rows: list[dict]) -> str:
                 r = cell.get((p, n))
                 if (r and base_row and r["status"] == "ok" and base_row["status"] == "ok"
                         and base_row["median_s"]):
-                    parts.append(f"{r['median_s'] / base_row['median_s']:.1f}×")
+                    parts.append(f"{r['median_s'] / base_row['median_s']:.2g}×")
                 elif r and r["status"] == "timeout" and base_row and base_row["status"] == "ok":
                     parts.append("timeout")
                 else:
@@ -515,6 +518,21 @@ def plot(rows: list[dict], out_dir: Path) -> None:
             timeouts = [r["N"] for r in rows if r["system"] == s and r["status"] == "timeout"]
             for n in timeouts:
                 ax.annotate("timeout", (n, pts[-1][1]), fontsize=7, ha="center")
+        notes = []
+        for s in systems:
+            if not any(r["system"] == s and r["status"] == "ok" for r in rows):
+                first = min((r["N"] for r in rows if r["system"] == s
+                             and r["status"] in ("timeout", "error")), default=None)
+                if first is not None:
+                    status = next(r["status"] for r in rows if r["system"] == s and r["N"] == first)
+                    notes.append(f"{style[s][1]}: {status} at N = {first}")
+        if notes:
+            ax.text(0.02, 0.02, "\n".join(notes), transform=ax.transAxes, fontsize=7,
+                    va="bottom")
+        paper = PAPER_N40.get(name)
+        if paper is not None:
+            ax.semilogy([40], [paper[0]], "k*", markersize=10, label=paper[1])
+            drawn = True
         ax.set_xlabel("FoodPrep region size N (N × N cells)")
         ax.set_ylabel("synthesis time (s, log scale)")
         ax.set_title(title, fontsize=10)
