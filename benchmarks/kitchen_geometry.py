@@ -12,10 +12,10 @@ For each kitchen spec and N it prints, from the exact engine (`tmpdsl.synth.exac
             places at least the clearance away from every cell a chef may stand on (the
             FoodPrep cells inside the regions named in `assume ... always` conditions, or
             all FoodPrep cells if there are none).
-The specs want a `range R` roadmap option limiting a move to R metres (without it OMPL's PRM
-joins places up to 7 m apart, and the robot jumps through a pass in one move). Until the
-language has it, this script emulates it by dropping the placement graph's edges longer than
---range (default 1.5 m). --cegis S also runs the CEGIS synthesizer on each game.
+The specs' roadmaps carry `range 1.5`, limiting a move to 1.5 m (without it OMPL's PRM joins
+places up to 7 m apart, and the robot jumps through a pass in one move). --range R further
+drops the placement graph's edges longer than R, to probe other robot speeds (at the default
+1.5 it changes nothing). --cegis S also runs the CEGIS synthesizer on each game.
 
 Expected: kitchen and kitchen_energy full and ranked realizable, openloop False, at every N;
 kitchen_blocked unrealizable; kitchen_energy with a too-small budget (-D emin=...)
