@@ -99,8 +99,8 @@ def child_graph(n: int, cache_dir: str) -> dict:
     t0 = time.perf_counter()
     graph = build_graph_uncached(spec)
     seconds = time.perf_counter() - t0
-    for key in SPECS:  # warm the cache the timed runs read
-        s = check_source(Source.from_file(str(SPECS[key])), [("N", str(n))]).model
+    for path in SPECS.values():  # warm the cache the timed runs read
+        s = check_source(Source.from_file(str(path)), [("N", str(n))]).model
         assert s is not None
         build_placement_graph(s, cache_dir=Path(cache_dir), use_cache=True)
     return {"seconds": seconds, "nodes": len(graph.nodes), "edges": len(graph.edges)}
@@ -227,7 +227,7 @@ def tulip_python() -> str | None:
     candidates.append(TULIP_DEFAULT)
     for c in candidates:
         if c.exists():
-            r = subprocess.run([str(c), "-c", "import tulip, omega, dd.cudd"], capture_output=True)
+            r = subprocess.run([str(c), "-c", "import tulip, omega, dd.cudd"], capture_output=True, check=False)
             if r.returncode == 0:
                 return str(c)
     try:
@@ -261,7 +261,7 @@ def versions() -> dict:
     tp = tulip_python()
     if tp:
         r = subprocess.run([tp, "-c", "import tulip, omega; print(tulip.__version__, omega.__version__)"],
-                           capture_output=True, text=True)
+                           capture_output=True, check=False, text=True)
         if r.returncode == 0:
             t, o = r.stdout.split()
             out["tulip"] = f"{t} (omega {o})"
@@ -272,7 +272,7 @@ def machine() -> dict:
     info = {"nproc": os.cpu_count(), "platform": platform.platform(),
             "loadavg": " ".join(f"{x:.1f}" for x in os.getloadavg())}
     try:
-        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+        lscpu = subprocess.run(["lscpu"], capture_output=True, check=False, text=True).stdout
         for line in lscpu.splitlines():
             key, _, value = line.partition(":")
             if key.strip() in ("Model name", "CPU max MHz", "CPU MHz", "Thread(s) per core"):
@@ -453,8 +453,8 @@ def markdown(rows: list[dict]) -> str:
             continue
         peers = [s for s in systems if s not in TMPC_SYSTEMS
                  and (base == "tmpc" or not s.endswith("-energy"))]
-        lines += ["", f"Each peer's median time divided by `{base}`'s at the same N "
-                      "(same run; > 1 means tmpc is faster):", ""]
+        lines += ["", (f"Each peer's median time divided by `{base}`'s at the same N "
+                       "(same run; > 1 means tmpc is faster):"), ""]
         lines.append("| N | " + " | ".join(f"{p} / {base}" for p in peers) + " |")
         lines.append("|---" * (len(peers) + 1) + "|")
         for n in ns:

@@ -23,8 +23,22 @@ from tests.game_fixtures import corridor_spec, line_graph
 from tests.random_games import random_game, random_games
 from tmpdsl import model as m
 from tmpdsl.export import (
-    FALSE, TRUE, And, Const, Eq, ExportError, Not, Or, Range, Shift, VarRef, _diagram,
-    export_omega, export_slugs, to_gr1_mealy, to_gr1_moore,
+    FALSE,
+    TRUE,
+    And,
+    Const,
+    Eq,
+    ExportError,
+    Not,
+    Or,
+    Range,
+    Shift,
+    VarRef,
+    _diagram,
+    export_omega,
+    export_slugs,
+    to_gr1_mealy,
+    to_gr1_moore,
 )
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.lower import lower
@@ -37,7 +51,7 @@ def _realizable(game) -> bool:
 
 def _load(text: str) -> dict:
     ns: dict = {"__name__": "exported"}
-    exec(compile(text, "<exported>", "exec"), ns)
+    exec(compile(text, "<exported>", "exec"), ns)  # noqa: S102 - the module under test
     return ns
 
 
@@ -194,7 +208,7 @@ def test_omega_module_runs_standalone(tmp_path):
         assert _realizable(game) == (code == 0)
         path = tmp_path / "g.py"
         path.write_text(export_omega(game, "g.py"))
-        r = subprocess.run([sys.executable, str(path)], capture_output=True, text=True,
+        r = subprocess.run([sys.executable, str(path)], capture_output=True, check=False, text=True,
                            timeout=120)
         assert r.returncode == code, r.stderr
         assert r.stdout.strip() == ("realizable" if code == 0 else "unrealizable")
@@ -297,10 +311,11 @@ def _slugs_realizable(game) -> bool:
     """Solve the slugs text with omega under slugs' semantics: Mealy (`moore=False`), the
     environment first (`plus_one=False`), `\\A x: EnvInit => \\E y: SysInit /\\ Win`."""
     pytest.importorskip("omega")
-    from omega.games import gr1
-    from omega.symbolic import temporal as trl
     import contextlib
     import io
+
+    from omega.games import gr1
+    from omega.symbolic import temporal as trl
 
     parsed = parse_slugs(export_slugs(game))
     aut = trl.Automaton()
@@ -398,7 +413,7 @@ def test_cli_export_kitchen_agrees_with_the_exact_engine(tmp_path):
     out = tmp_path / "kitchen_omega.py"
     assert main(["export", str(spec), "-D", "N=3", "--to", "omega", "-o", str(out),
                  "--cache-dir", str(tmp_path / "cache")]) == 0
-    r = subprocess.run([sys.executable, str(out)], capture_output=True, text=True, timeout=300)
+    r = subprocess.run([sys.executable, str(out)], capture_output=True, check=False, text=True, timeout=300)
     game = compile_spec(Source.from_file(str(spec)), CompileOptions(
         overrides=(("N", "3"),), until="lower", cache_dir=str(tmp_path / "cache"))).game
     want = exact.solve(game).realizable
@@ -443,7 +458,7 @@ def test_tulip_verdicts_equal_reference(tmp_path):
         path = tmp_path / f"g{k}.json"
         path.write_text(json.dumps(bench.tulip_spec(game)))
         r = subprocess.run([tp, str(root / "benchmarks" / "kitchen.py"), "--child", "tulip",
-                            str(path)], capture_output=True, text=True, timeout=300)
+                            str(path)], capture_output=True, check=False, text=True, timeout=300)
         assert r.returncode == 0, r.stderr[-2000:]
         got = json.loads(r.stdout.strip().splitlines()[-1])["verdict"] == "realizable"
         assert got == _realizable(game), k

@@ -44,8 +44,9 @@ from __future__ import annotations
 import itertools
 import math
 import re
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Sequence, Union
+from typing import Union
 
 import numpy as np
 
@@ -106,20 +107,20 @@ class Shift:
 
 @dataclass(frozen=True)
 class And:
-    items: tuple["Formula", ...]
+    items: tuple[Formula, ...]
 
 
 @dataclass(frozen=True)
 class Or:
-    items: tuple["Formula", ...]
+    items: tuple[Formula, ...]
 
 
 @dataclass(frozen=True)
 class Not:
-    item: "Formula"
+    item: Formula
 
 
-Formula = Union[Const, Eq, Range, Shift, And, Or, Not]
+Formula = Union[Const, Eq, Range, Shift, And, Or, Not]  # noqa: UP007 (And/Or refer to it)
 
 
 def and_(*items: Formula) -> Formula:
@@ -190,7 +191,7 @@ def in_set(var: VarRef, values: Sequence[int], size: int) -> Formula:
 
 
 # A slot is what a table dimension reads: a variable of the exported game, or a constant.
-Slot = Union[VarRef, int]
+Slot = VarRef | int
 
 
 @dataclass
@@ -464,22 +465,27 @@ class _Builder:
             conj: list[Formula] = [self.expr_pred(mv.guard, view, vkey)]
             if mv.target_place is not None:
                 tp = mv.target_place
-                conj.append(self.tab.predicate(
-                    ("edge", tp),
-                    lambda s, tp=tp: s[at] == tp or (s[at], tp) in game.geometry.adjacency,
-                    [at], view, vkey))
+
+                def on_edge(s: list[int], tp: int = tp) -> bool:
+                    return s[at] == tp or (s[at], tp) in game.geometry.adjacency
+
+                conj.append(self.tab.predicate(("edge", tp), on_edge, [at], view, vkey))
             written = dict(mv.effects)
             for c in self.sys_comps:
                 if game.outline is not None and c == game.outline.component:
                     delta = game.outline.delta
-                    conj.append(self.tab.assign(
-                        ("outline", mi), target(c), self.sizes[c],
-                        lambda s, mi=mi, c=c: delta.get((s[c], mi), -1), [c], view, vkey))
+
+                    def step(s: list[int], mi: int = mi, c: int = c,
+                             delta: dict[tuple[int, int], int] = delta) -> int:
+                        return delta.get((s[c], mi), -1)
+
+                    conj.append(self.tab.assign(("outline", mi), target(c), self.sizes[c], step,
+                                                [c], view, vkey))
                 elif c in written:
                     conj.append(self.effect(c, written[c], target(c), self.sizes[c], view, vkey))
                 else:
                     conj.append(self.copy(target(c), view(c), self.sizes[c]))
-            for c, sh in self.shadow.items():
+            for c in self.shadow:
                 if c in written:
                     conj.append(self.effect(c, written[c], shadow_target(c), self.sizes[c] + 1,
                                             view, vkey))
@@ -518,6 +524,7 @@ class _Builder:
                 if c not in self.shadow:
                     return keep
                 sh = shadow_next(c)
+                assert isinstance(sh, VarRef)
                 return or_(and_(Eq(sh, self.sizes[c]), keep),
                            and_(Range(sh, 0, self.sizes[c] - 1), self.copy(tgt, sh, self.sizes[c])))
 
@@ -699,7 +706,7 @@ def _dag(roots: Sequence[Formula]) -> tuple[list[tuple], list[int]]:
     """Hash-consed nodes in dependency order: ("leaf", formula) | ("and"|"or", ids) |
     ("not", id) | ("const", bool)."""
     ids: dict[Formula, int] = {}
-    nodes: list[tuple] = []
+    nodes: list[tuple[str, object]] = []
 
     def visit(f: Formula) -> int:
         if f in ids:
@@ -709,6 +716,7 @@ def _dag(roots: Sequence[Formula]) -> tuple[list[tuple], list[int]]:
             g, ready = stack.pop()
             if g in ids:
                 continue
+            node: tuple[str, object]
             if isinstance(g, (And, Or)):
                 if not ready:
                     stack.append((g, True))
@@ -929,4 +937,4 @@ def export_slugs(game: Game) -> str:
     return "\n".join(out) + "\n"
 
 
-__all__ = ["ExportError", "export_omega", "export_slugs", "to_gr1_moore", "to_gr1_mealy", "GR1"]
+__all__ = ["GR1", "ExportError", "export_omega", "export_slugs", "to_gr1_mealy", "to_gr1_moore"]
