@@ -292,8 +292,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sizes", help="comma-separated N (default 10,16,20,30,40, then larger "
                                    "while every system stays under a minute)")
     p.add_argument("--runs", type=int, default=3, help="runs per system and N (median)")
-    p.add_argument("--timeout", type=float, default=600.0, help="cap per run, seconds")
-    p.add_argument("--budget", type=float, default=240.0,
+    p.add_argument("--timeout", type=float, default=300.0, help="cap per run, seconds")
+    p.add_argument("--budget", type=float, default=150.0,
                    help="stop repeating a system at one N after this many seconds")
     p.add_argument("--systems", help=f"comma-separated subset of {','.join(ORDER)}")
     p.add_argument("--out", default=str(RESULTS), help="results directory")
