@@ -138,9 +138,10 @@ def test_kitchen_model() -> None:
     assert m.params == (("N", 10), ("chef_step", 1))
     assert m.robot.name == "pr2" and m.robot.start == "dock"
     assert m.robot.body == model.DiscBody(0.35)
-    assert m.robot.roadmap == model.PrmRoadmap(80, 1, 8)
-    assert [p.name for p in m.robot.places] == ["dock", "sink"]
-    assert m.robot.place("sink").facing == -90
+    assert m.robot.roadmap == model.PrmRoadmap(80, 1, 8, max_length=1.5)
+    names = [p.name for p in m.robot.places]
+    assert names[:2] == ["dock", "sink"] and "door_mid" in names
+    assert m.robot.place("sink").facing == 0
     assert m.workspace.region("foodprep").cells == (10, 10)
     chef = m.agent("chef")
     assert chef.count == 2 and chef.moves == model.Moves("foodprep", 1)
@@ -157,10 +158,9 @@ def test_agent_array_expands_per_member() -> None:
     m = kitchen()
     (clear,) = m.requires
     member = [model.Compare(">=", model.Distance(model.RobotPos(), model.AgentPos("chef", i)),
-                            model.Const(1.0, model.REAL)) for i in (0, 1)]
+                            model.Const(0.8, model.REAL)) for i in (0, 1)]
     assert clear.body == model.BoolOp("and", member[0], member[1])
-    (apart,) = m.assumes
-    assert apart.kind == "initially"
+    assert [a.kind for a in m.assumes] == ["initially", "always"]
 
 
 def test_two_arrays_expand_to_their_product() -> None:
