@@ -38,7 +38,7 @@ type Mode = {idle, busy}
 
 workspace {
   bounds (0, 0) .. (10, 6)
-  region foodprep = rect (3, 1) .. (7, 5) cells N x N
+  region foodprep = rect (2.4, 0.4) .. (7.6, 5.6) cells N x N
   obstacle counter = box (4, 5.5) .. (8, 6)
 }
 
@@ -600,11 +600,11 @@ async def test_kitchen_hover(client: LanguageClient, kitchen: str):
     holding = await kitchen_hover(client, kitchen, "holding", nth=kitchen.count("holding") - 1)
     assert "var holding: bool = false" in holding and "Type: bool; initially `false`" in holding
     step = await kitchen_hover(client, kitchen, "chef_step", nth=1)  # `step chef_step`
-    assert "param chef_step = ceil(N / 10)" in step and "value: `1`" in step
+    assert "param chef_step = ceil(N * 0.5 / 5.2)" in step and "value: `1`" in step
     foodprep = await kitchen_hover(client, kitchen, "foodprep step")
-    assert "Type: region (3, 1) .. (7, 5); 10 x 10 cells" in foodprep
+    assert "Type: region (2.4, 0.4) .. (7.6, 5.6); 10 x 10 cells" in foodprep
     sink = await kitchen_hover(client, kitchen, "sink and")
-    assert "place sink = (9.2, 1.4) facing -90" in sink and "facing -90°" in sink
+    assert "place sink = (9.2, 3) facing 0" in sink and "facing 0°" in sink
     chef = await kitchen_hover(client, kitchen, "chef)")
     assert "agent chef[2]" in chef and "chef[0], chef[1]" in chef
     assert "constant function" in await kitchen_hover(client, kitchen, "ceil(")
@@ -615,7 +615,7 @@ async def test_kitchen_hover(client: LanguageClient, kitchen: str):
 async def test_kitchen_definition(client: LanguageClient, kitchen: str):
     await open_doc(client, KITCHEN_URI, kitchen)
     for use, nth, decl, name in [
-        ("N / 10", 0, "N = 10", "N"), ("foodprep step", 0, "foodprep   =", "foodprep"),
+        ("N * 0.5", 0, "N = 10", "N"), ("foodprep step", 0, "foodprep =", "foodprep"),
         ("to)", 0, "to:", "to"), ("sink and", 0, "sink =", "sink"),
         ("chef)", 0, "chef[2]", "chef"), ("pr2,", 0, "pr2 {", "pr2"),
         ("holding", 1, "holding:", "holding"), ("chef_step", 1, "chef_step =", "chef_step"),
@@ -639,9 +639,12 @@ async def test_kitchen_symbols(client: LanguageClient, kitchen: str):
 
     assert tree(symbols) == [
         "N", "chef_step",
-        ("workspace", ["charge", "foodprep", "dishwasher", "countertop", "storage", "washer"]),
-        ("pr2", ["dock", "sink", "holding", ("move", ["to"]), "pick", "wait"]),
-        "chef", "served", "clear", "apart",
+        ("workspace", ["charge", "foodprep", "pass_lo", "pass_mid", "pass_hi", "dishwasher",
+                       "counter0", "counter1", "counter2", "counter3", "washer"]),
+        ("pr2", ["dock", "sink", "front_lo", "door_lo", "back_lo", "front_mid", "door_mid",
+                 "back_mid", "front_hi", "door_hi", "back_hi", "holding", ("move", ["to"]),
+                 "pick", "wait"]),
+        "chef", "served", "clear", "apart", "at_pass",
     ]
     for s in symbols:  # every name's range lies inside its declaration's
         assert (s.range.start.line, s.range.start.character) <= (
@@ -659,7 +662,7 @@ async def test_kitchen_completion(client: LanguageClient, kitchen: str):
             "distance", "true"} <= set(items)
     assert "to" not in items and "param" not in items
     assert items["holding"].kind == types.CompletionItemKind.Variable
-    assert items["foodprep"].detail.startswith("region foodprep = rect (3, 1) .. (7, 5)")
+    assert items["foodprep"].detail.startswith("region foodprep = rect (2.4, 0.4) .. (7.6, 5.6)")
 
     in_action = kitchen.replace("action wait            { }", "action wait            { h }")
     await change_doc(client, KITCHEN_URI, 3, in_action)
