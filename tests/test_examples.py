@@ -97,6 +97,16 @@ def test_embed_loop_stops_outside_the_winning_region(tmp_path: Path,
     assert example.run(module, 10, 0) == "outside"
 
 
+def test_embed_loop_uses_only_the_standard_library() -> None:
+    tree = ast.parse((EXAMPLES / "embed_loop.py").read_text())
+    allowed = set(sys.stdlib_module_names) | {"__future__"}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            assert all(a.name.split(".")[0] in allowed for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            assert node.module is not None and node.module.split(".")[0] in allowed
+
+
 def test_ros2_node_parses_and_documents_its_topics() -> None:
     source = (EXAMPLES / "ros2_node.py").read_text()
     tree = ast.parse(source)
