@@ -164,15 +164,22 @@ def window_filter(a: np.ndarray, axis: int, s: int, op: np.ufunc, identity: obje
     # out[i] = F[max(0, i - s)] op F[min(i, n - 1 - s)], which covers exactly
     # [max(0, i - s), min(n - 1, i + s)] (both halves lie inside it and overlap or touch).
     F = a.copy()
+    T = np.empty_like(a)  # ping-pong buffer: in-place shifted ops would copy their input
+
+    def shift_op(F: np.ndarray, T: np.ndarray, k: int) -> None:
+        op(F[_sl(nd, axis, 0, n - k)], F[_sl(nd, axis, k, n)], out=T[_sl(nd, axis, 0, n - k)])
+        T[_sl(nd, axis, n - k, n)] = F[_sl(nd, axis, n - k, n)]
+
     length = 1
     while 2 * length <= s + 1:
-        lo = F[_sl(nd, axis, 0, n - length)]
-        op(lo, F[_sl(nd, axis, length, n)], out=lo)
+        shift_op(F, T, length)
+        F, T = T, F
         length *= 2
     d = s + 1 - length
     if d:
-        lo = F[_sl(nd, axis, 0, n - d)]
-        op(lo, F[_sl(nd, axis, d, n)], out=lo)
+        shift_op(F, T, d)
+        F, T = T, F
+    del T
     out = np.empty_like(a)
     out[_sl(nd, axis, 0, n - s)] = F[_sl(nd, axis, 0, n - s)]
     out[_sl(nd, axis, n - s, n)] = F[_sl(nd, axis, n - 1 - s, n - s)]
