@@ -1,6 +1,6 @@
 """Embed a tmpc controller in a plain Python control loop.
 
-    tmpc specs/kitchen.tmp -D N=4 -o controller.py
+    tmpc examples/yard.tmp -o controller.py
     python examples/embed_loop.py controller.py --rounds 60 --seed 1
 
 The loop is what a robot's software does every round: sense the agents, ask the

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 
 
-def _compile(spec: str, out: Path, *extra: str) -> None:
+def _compile(spec: str | Path, out: Path, *extra: str) -> None:
     done = subprocess.run([sys.executable, "-m", "tmpdsl", str(ROOT / "specs" / spec), "-o", str(out),
                            "--quiet", *extra], capture_output=True, text=True, check=False, cwd=ROOT)
     assert done.returncode == 0, done.stderr
@@ -30,18 +30,18 @@ def _loop(controller: Path, *args: str) -> subprocess.CompletedProcess[str]:
 
 
 @pytest.fixture(scope="module")
-def kitchen_controller(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    controller = tmp_path_factory.mktemp("kitchen") / "kitchen_controller.py"
-    _compile("kitchen.tmp", controller, "-D", "N=4")
+def yard_controller(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    controller = tmp_path_factory.mktemp("yard") / "yard_controller.py"
+    _compile(EXAMPLES / "yard.tmp", controller)
     return controller
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_embed_loop_reaches_the_goal_among_moving_agents(kitchen_controller: Path, seed: int) -> None:
-    done = _loop(kitchen_controller, "--rounds", "80", "--seed", str(seed))
+def test_embed_loop_reaches_the_goal_among_moving_agents(yard_controller: Path, seed: int) -> None:
+    done = _loop(yard_controller, "--rounds", "80", "--seed", str(seed))
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr
     lines = done.stdout.splitlines()
-    assert lines[0].startswith("controller for 'kitchen' (tmpc ")
+    assert lines[0].startswith("controller for 'yard' (tmpc ")
     assert lines[-1] == "  goal reached"
     assert any("execute move(to=" in line for line in lines)
     assert any("execute pick()" in line for line in lines)
