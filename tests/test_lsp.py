@@ -38,7 +38,7 @@ type Mode = {idle, busy}
 
 workspace {
   bounds (0, 0) .. (10, 6)
-  region foodprep = rect (2.4, 0.4) .. (7.6, 5.6) cells N x N
+  region foodprep = rect (3, 1) .. (7, 5) cells N x N
   obstacle counter = box (4, 5.5) .. (8, 6)
 }
 
@@ -664,7 +664,7 @@ async def test_kitchen_completion(client: LanguageClient, kitchen: str):
     assert items["holding"].kind == types.CompletionItemKind.Variable
     assert items["foodprep"].detail.startswith("region foodprep = rect (2.4, 0.4) .. (7.6, 5.6)")
 
-    in_action = kitchen.replace("action wait            { }", "action wait            { h }")
+    in_action = kitchen.replace("action wait { }", "action wait { h }")
     await change_doc(client, KITCHEN_URI, 3, in_action)
     items = await complete(client, KITCHEN_URI, position(in_action, "{ h }", offset=3))
     assert {"pre", "eff", "holding"} <= set(items)
