@@ -171,3 +171,14 @@ def test_cli_verify_exit_statuses(tmp_path: Path) -> None:
     warehouse = _tmpc("verify", str(ROOT / "specs" / "warehouse.tmp"), str(out), cwd=tmp_path)
     assert warehouse.returncode == 3
     assert "different source text" in warehouse.stderr
+
+
+def test_cli_verify_warns_when_there_is_nothing_to_check(tmp_path: Path) -> None:
+    door = ROOT / "specs" / "door.tmp"
+    out = tmp_path / "door_controller.py"
+    assert _tmpc(str(door), "-o", str(out), "--quiet", cwd=tmp_path).returncode == 0
+    empty = tmp_path / "door_never.tmp"
+    empty.write_text(door.read_text() + "assume never: initially at != home\n")
+    done = _tmpc("verify", str(empty), str(out), cwd=tmp_path)
+    assert done.returncode == 0
+    assert "no initial state" in done.stderr

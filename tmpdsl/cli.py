@@ -342,6 +342,9 @@ def cmd_verify(args: argparse.Namespace) -> int:
             max_states=getattr(args, "max_states", None) or DEFAULT_MAX_STATES,
             progress=lambda states: display.update("closed loop", f"{states:,} states"))
     where = f"{args.controller} against {args.spec}"
+    if verdict.status == "verified" and verdict.initial == 0:
+        print(f"{args.spec}: warning: the spec has no initial state (its start and `initially` "
+              "assumptions exclude every state), so there is no play to check", file=sys.stderr)
     if verdict.status == "verified":
         print(f"{where}: verified: every play from each of the {verdict.initial:,} initial "
               f"states stays safe and reaches the goal ({verdict.states:,} closed-loop states, "
