@@ -670,7 +670,7 @@ async def test_kitchen_completion(client: LanguageClient, kitchen: str):
     assert {"pre", "eff", "holding"} <= set(items)
     assert "moves" not in items
 
-    dotted = kitchen.replace(">= 1.0", ">= chef[0].")
+    dotted = kitchen.replace(">= 0.8", ">= chef[0].")
     await change_doc(client, KITCHEN_URI, 4, dotted)
     items = await complete(client, KITCHEN_URI, position(dotted, "chef[0].", offset=8))
     assert set(items) == {"col", "row"}
