@@ -17,20 +17,26 @@ Wang et al., ICAPS 2016, "Policy Synthesis", as implemented here:
   observational equivalence on the case's counterexample states (Udupa et al. 2013), a
   tree being consistent when at every counterexample it picks a move not known to be wrong
   there. Tests are the agent sets the counterexamples produced (`InCells` on a member's
-  cells, `Eq` on its variables). Past a budget, a greedy tree induction builds a consistent
-  (not necessarily smallest) tree, and the stats say how often.
-- **Verification**: Formula 1 in Z3 (`tmpdsl.game.symbolic`), one persistent solver, one
-  `check(assumptions)` per candidate: is there s in inv, not a goal, and an environment
-  move such that p(s) is not enabled, or δ(s, ae, p(s)) leaves inv, or the level does not
-  drop? Cases are processed by increasing level, so every successor's part of inv is final
-  when a case is verified, and each case is settled once.
+  cells, `Eq` on its variables). A consistent candidate is also checked, without the
+  solver, against the generalized sets; a few such rounds, then (or past an enumeration
+  budget) a tree is induced from the sets (consistent, not necessarily smallest); the
+  stats say how often.
+- **Verification**: Formula 1 in Z3 (`tmpdsl.game.symbolic`), one persistent solver,
+  `check(assumptions)` only: is there s in inv, not a goal, and an environment move such
+  that p(s) is not enabled, or δ(s, ae, p(s)) leaves inv, or the level does not drop? Cases
+  are verified in waves (every case whose successors are settled, one query per wave), so
+  every successor's part of inv is final when a case is verified, and each case is settled
+  once.
 - **Generalization** of a counterexample (s, ae) for move m: the successor s' leaves inv
   because some agents stand in a failing relation to the robot's next pose (a requirement
   conjunct or an already removed set, read per member). Every state with the same robot part
   from which those agents can put themselves in the same relation in one round (the exact
   one-step preimage of that member set under the member's moves: relative pose, distance
   and orientation, to the robot's next place), whatever the other agents do, has m wrong as
-  well. The generalization is exact, so with or without it the verdicts agree; it needs the
+  well. On a case's first counterexample this is done for every failure of every candidate
+  move, and a state with no move left removes the case's whole losing set (a canonical
+  union of products). The generalization is exact, so with or without it the verdicts
+  agree; it needs the
   agents to move independently (assumptions and agent actions read one member each), else
   it falls back to the single state. `generalize=False` keeps single states throughout.
 - A final check runs Formula 1 for the whole policy and the final inv in one query and
@@ -918,16 +924,6 @@ class _Cegis:
     @staticmethod
     def _key(sets: tuple[np.ndarray | None, ...] | list[np.ndarray | None]) -> tuple[object, ...]:
         return tuple(None if a is None else a.tobytes() for a in sets)
-
-    def _dedupe(self, cubes: list[Cube]) -> list[Cube]:
-        seen = set()
-        out = []
-        for c in cubes:
-            k = self._key(c.sets)
-            if k not in seen:
-                seen.add(k)
-                out.append(c)
-        return out
 
     def add_piece(self, part: Part, cube: Cube, move: int) -> None:
         self.wrong[part].append((cube, move))
