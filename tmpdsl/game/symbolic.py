@@ -344,17 +344,11 @@ def fast_and(items: Sequence[z3.BoolRef]) -> z3.BoolRef:
 
 def _intervals(mask: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs of True in a 1-D bool array, as (first, last) index pairs."""
-    out = []
-    start = None
-    for i, v in enumerate(mask.tolist()):
-        if v and start is None:
-            start = i
-        elif not v and start is not None:
-            out.append((start, i - 1))
-            start = None
-    if start is not None:
-        out.append((start, len(mask) - 1))
-    return out
+    padded = np.concatenate(([0], mask.astype(np.int8), [0]))
+    edges = np.diff(padded)
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+    return list(zip(starts.tolist(), ends.tolist()))
 
 
 @dataclass
@@ -417,6 +411,7 @@ class StateVars:
                 self.var[i] = z3.Int(f"{tag}.{comp.name}")
                 self.kind[i] = "enum"
         self._lits: dict[tuple[int, int], z3.BoolRef] = {}
+        self._in_cache: dict[tuple[int, bytes], z3.BoolRef | bool] = {}
 
     def domain(self) -> list[z3.BoolRef]:
         out: list[z3.BoolRef] = [z3.PbEq([(a, 1) for a in self.at], 1)]
@@ -469,6 +464,13 @@ class StateVars:
         size = self.game.components[comp].size
         mask = np.zeros(size, dtype=bool)
         mask[list(idxs)] = True
+        key = (comp, mask.tobytes())
+        hit = self._in_cache.get(key)
+        if hit is None:
+            hit = self._in_cache[key] = self._in_values(comp, mask, size)
+        return hit
+
+    def _in_values(self, comp: int, mask: np.ndarray, size: int) -> z3.BoolRef | bool:
         if mask.all():
             return True
         if not mask.any():
