@@ -528,11 +528,19 @@ def _attractor(st: Structure, safe2: np.ndarray, W2: np.ndarray, rank2: np.ndarr
         for lo in range(0, len(changed), chunk):
             rows = changed[lo:lo + chunk]
             mu = st.multi(rows)
-            E2[rows] = st.erode_rows(W2[rows] | ~st.full_rows(inv_b, rows, mu))
+            E2[rows] = st.erode_rows(_or_not(st, W2[rows], inv_b, rows, mu))
             open_rows[rows] = (safe2[rows] > W2[rows]).any(axis=1)
         if progress is not None:
             progress("solve", k, None)
     return k
+
+
+def _or_not(st: Structure, block: np.ndarray, inv_b: np.ndarray, rows: np.ndarray,
+            mu: tuple[np.ndarray, ...]) -> np.ndarray:
+    """block | ~invariant on `rows` (block itself, uncopied, when the invariant is TRUE)."""
+    if inv_b.size == 1 and bool(inv_b.reshape(-1)[0]):
+        return block
+    return block | ~st.full_rows(inv_b, rows, mu)
 
 
 def _runs(idx: np.ndarray) -> list[tuple[int, int]]:
@@ -586,7 +594,7 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
         mu = st.multi(rows)
         safe2[lo:hi] = st.full_rows(safe_b, rows, mu)
         np.logical_and(safe2[lo:hi], st.full_rows(goal_b, rows, mu), out=W2[lo:hi])
-        g = W2[lo:hi] | ~st.full_rows(inv_b, rows, mu)
+        g = _or_not(st, W2[lo:hi], inv_b, rows, mu)
         if g.any():
             E2[lo:hi] = st.erode_rows(g)
         else:  # nothing to erode: no state of these rows is won yet
@@ -851,7 +859,7 @@ def check_policy(game: Game, policy: Policy, *, deadline: float | None = None,
         safe = st.full_rows(safe_b, rows, mu)
         np.logical_and(safe, region2[lo:hi], out=allowed2[lo:hi])
         np.logical_and(safe, st.full_rows(goal_b, rows, mu), out=W2[lo:hi])
-        g = W2[lo:hi] | ~st.full_rows(inv_b, rows, mu)
+        g = _or_not(st, W2[lo:hi], inv_b, rows, mu)
         E2[lo:hi] = st.erode_rows(g) if g.any() else False
         rank2[lo:hi] = INF
         np.copyto(rank2[lo:hi], 0, where=W2[lo:hi])
