@@ -707,7 +707,8 @@ def _broken(game: Game, state: State) -> list[str]:
     return names
 
 
-def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6) -> list[str]:
+def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6,
+            scan_limit: int = 20000) -> list[str]:
     """Why the spec is unrealizable: from `result.losing_initial`, a few rounds of the
     environment's winning strategy (whatever the robot does, an answer that keeps it outside
     the winning region or breaks a requirement), in the spec's names. [] if realizable."""
@@ -733,12 +734,29 @@ def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6
         lines.append(f"  round {rnd}: in {describe_state(game, state)}")
         answers: list[tuple[int, State, bool, bool]] = []
         for mi in moves:
-            succ = sem.successors(game, state, mi)
-            losing = [t for t in succ if result.rank(t) is None]
-            if not losing:  # cannot happen outside W; kept as a guard for the reader
+            half = sem.robot_step(game, state, mi)
+            if half is None:
                 continue
-            unsafe = [t for t in losing if not sem.is_safe(game, t)]
-            answers.append((mi, (unsafe or losing)[0], bool(unsafe), len(losing) == len(succ)))
+            first_losing: State | None = None
+            first_unsafe: State | None = None
+            every = True  # every answer seen loses
+            for n_seen, t in enumerate(sem.env_successors(game, state, half)):
+                if result.rank(t) is None:
+                    if first_losing is None:
+                        first_losing = t
+                    if not sem.is_safe(game, t):
+                        first_unsafe = t
+                        break
+                else:
+                    every = False
+                if n_seen >= scan_limit:  # huge answer sets: stop at a losing answer
+                    every = False
+                    if first_losing is not None:
+                        break
+            if first_losing is None:  # cannot happen outside W; kept as a guard for the reader
+                continue
+            pick = first_unsafe if first_unsafe is not None else first_losing
+            answers.append((mi, pick, first_unsafe is not None, every and first_unsafe is None))
         for mi, t, is_unsafe, always in answers[:max_moves]:
             label = game.robot_moves[mi].label
             env = "whatever the environment does" if always and not is_unsafe else _env_answer(game, state, t)
