@@ -209,3 +209,70 @@ def test_synthesis_is_deterministic():
 def test_a_deadline_in_the_past_gives_up_with_a_time_reason():
     res = synthesize(random_game(5), deadline=time.monotonic() - 1.0)
     assert res.status == "gave_up" and "time" in res.reason
+
+
+# ---------------------------------------------------------------- the encoding itself
+
+
+def _z3_successors(engine, s, move):
+    """Every successor of (s, move) the solver allows (models enumerated with blocking
+    literals, so the persistent solver is not changed for later queries)."""
+    import z3
+
+    lits = [z3.Not(engine.dis), engine.mv[move]] + engine.S.equals(s, range(len(s)))
+    found = set()
+    while engine.solver.check(*lits) == z3.sat:
+        t = engine.T.decode(engine.solver.model())
+        assert t not in found
+        found.add(t)
+        block = z3.Bool(f"test.block.{len(found)}.{move}.{s}")
+        engine.solver.add(z3.Implies(block, z3.Not(z3.And(engine.T.equals(t, range(len(t)))))))
+        lits.append(block)
+    return found
+
+
+def _door_writing_spec(seed: int):
+    """A random game with a door whose `pick` also closes the door (a robot effect on an
+    agent's variable, which the door's own action may override in the same round)."""
+    import dataclasses
+
+    from random_games import random_spec
+
+    spec, graph = random_spec(seed)
+    door_open = m.AgentVar("door", None, "open", m.BOOL)
+    actions = tuple(
+        dataclasses.replace(a, effects=a.effects + (m.Effect(door_open, m.Const(False, m.BOOL)),))
+        if a.name == "pick" else a for a in spec.robot.actions)
+    return lower(dataclasses.replace(spec, robot=dataclasses.replace(spec.robot, actions=actions)), graph)
+
+
+DOOR_SEEDS = [s for s in range(80)
+              if any(a.name == "door" for a in __import__("random_games").random_spec(s)[0].agents)][:4]
+
+
+@pytest.mark.parametrize("seed", DOOR_SEEDS)
+def test_the_z3_transition_relation_is_the_reference_one(seed):
+    from tmpdsl.synth.cegis import _Cegis, _GiveUp
+
+    for game in (random_game(seed), _door_writing_spec(seed)):
+        engine = _Cegis(game, True, None, None)
+        try:
+            engine.setup()
+        except _GiveUp:  # the goal is unreachable even ignoring the agents: nothing encoded
+            continue
+        writes_agents = {i for i, mv in enumerate(game.robot_moves)
+                         if any(game.components[c].owner == "agent" for c, _ in mv.effects)}
+        budget = {True: 8, False: 8}
+        for s in sem.all_states(game):
+            part = engine.rank.part(s)
+            for move in engine.options.get(part, ()):
+                kind = move in writes_agents
+                if budget[kind] == 0 or sem.robot_step(game, s, move) is None:
+                    continue
+                assert _z3_successors(engine, s, move) == set(sem.successors(game, s, move)), (s, move)
+                budget[kind] -= 1
+            if not any(budget.values()):
+                break
+        res = synthesize(game)
+        if res.status == "realizable":
+            assert policy_problems(game, res.policy) == []

@@ -374,6 +374,9 @@ class _Cegis:
         """Agents move independently: each agent action reads and writes its own member
         (and the robot), each `assume always` conjunct reads at most one member."""
         robot = frozenset(i for i, c in enumerate(self.game.components) if c.owner != "agent")
+        for mv in self.game.robot_moves:
+            if any(comp not in robot for comp, _ in mv.effects):
+                return False  # the robot writes an agent's variable
         for k, mem in enumerate(self.members):
             own = frozenset(self.mcomps[k]) | robot
             for act in mem.actions:
@@ -426,6 +429,7 @@ class _Cegis:
         en_terms: dict[int, list[object]] = {m: [] for m in self.moves}
         trans: list[object] = []
         pairs = sorted({(p[0], m) for p in self.cases for m in self.options[p]})
+        robot_writes: dict[int, list[tuple[z3.BoolRef, z3.ExprRef]]] = {}
         outline = g.outline
         for q, m in pairs:
             mv = g.robot_moves[m]
@@ -445,6 +449,23 @@ class _Cegis:
                 written.add(comp)
                 v = enc.num_expr(value, S, q, places)
                 kind = S.kind[comp]
+                if g.components[comp].owner == "agent":
+                    # Written by the robot, unless the agent's own action overrides it
+                    # (effects apply robot first, agents second): see the environment.
+                    if isinstance(v, str):
+                        labels = g.components[comp].labels
+                        v = labels.index(v) if v in labels else None
+                    if isinstance(v, float):
+                        v = int(v) if v.is_integer() else None
+                    if v is None:
+                        conds.append(False)
+                        continue
+                    zv = enc._z3(v)
+                    if kind != "bool":
+                        lo, hi = T.value_bounds(comp)
+                        conds.append(z3.And(zv >= lo, zv <= hi))
+                    robot_writes.setdefault(comp, []).append((z3.And(S.at[q], self.mv[m]), zv))
+                    continue
                 if kind == "bool":
                     if isinstance(v, bool):
                         post.append(T.lit(comp, 1 if v else 0))
@@ -513,10 +534,12 @@ class _Cegis:
                 env.append(z3.Implies(act == -1, z3.And([z3.Not(v) for v in valids])))
         for k, mem in enumerate(self.members):
             for comp in mem.vars:
-                if not writers.get(comp):
+                if not writers.get(comp) and not robot_writes.get(comp):
                     env.append(T.same(S, comp))
                     continue
                 nxt_val: z3.ExprRef = S.var[comp]
+                for chosen, v in robot_writes.get(comp, []):
+                    nxt_val = z3.If(chosen, v, nxt_val)
                 for chosen, v in writers.get(comp, []):
                     nxt_val = z3.If(chosen, v, nxt_val)
                 env.append(T.var[comp] == nxt_val)

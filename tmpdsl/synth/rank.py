@@ -158,8 +158,8 @@ def distance_to_goal(game: Game) -> Ranking:
                 continue
             nxt = [g.copy() for g in rest_grid]
             for comp, value in mv.effects:
-                if comp == game.at:
-                    continue
+                if comp == game.at or comp in agent_comps:
+                    continue  # the robot's write to an agent's variable: not in the robot part
                 idx, valid = ev.value_index(comp, ev.eval(value, vals))
                 ok = ok & full(valid)
                 nxt[rest.index(comp)] = np.broadcast_to(idx, (count,)).copy()
