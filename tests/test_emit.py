@@ -364,4 +364,4 @@ def test_engine_learned_trees_match_their_policies(tmp_path: Path) -> None:
             module = write_controller(tmp_path, emit.emit(game, result.policy, graph, spec,
                                                           readable_size=size), f"x{seed}_{size}")
             assert_matches_policy(game, result.policy, module)
-    assert {"InCells", "Switch"} <= kinds
+    assert "Switch" in kinds and len(kinds) >= 2  # (every kind: test_every_tree_node_...)
