@@ -47,13 +47,20 @@ def _check_against_reference(game) -> exact.ExactResult:
 def _check_policy(game, res, ref) -> None:
     pol = res.policy
     assert pol is not None and pol.engine == "exact"
-    assert pol.region_size == len(ref)
+    region = {s for s in sem.all_states(game) if pol.in_region(s)}
+    assert pol.region_size == len(region)
+    assert region <= set(ref)  # proven winning
+    assert all(s in region for s in sem.initial_states(game))
+    if pol.stats["region"] == "W":
+        assert region == set(ref)
     for s in sem.all_states(game):
-        assert pol.in_region(s) == (s in ref), s
         if s in ref and ref[s] >= 1:
-            mv = pol.decide_state(game, s)
+            mv = pol.decide_state(game, s) if s in region else P.evaluate(pol.decide, s)
             assert mv in sem.enabled_moves(game, s), s
-            assert all(t in ref and ref[t] < ref[s] for t in sem.successors(game, s, mv)), s
+            succ = sem.successors(game, s, mv)
+            assert all(t in ref and ref[t] < ref[s] for t in succ), s
+            if s in region:  # closed under the policy
+                assert all(t in region for t in succ), s
 
 
 # ---------------------------------------------------------------- agreement
@@ -293,7 +300,7 @@ def test_check_policy_accepts_exact_policies_and_rejects_broken_ones():
     game = _two_routes(step=1)
     res = exact.solve(game)
     verdict = exact.check_policy(game, res.policy)
-    assert verdict.ok and verdict.covers_initial and verdict.region_count == res.winning_count
+    assert verdict.ok and verdict.covers_initial and verdict.region_count == res.policy.region_size
     # Always going north loses when the chef guards the north route.
     labels = [mv.label for mv in game.robot_moves]
     north = P.Switch((0, 1), (((0, 0), P.Leaf(labels.index("move(north)"))),), res.policy.decide)
@@ -322,7 +329,7 @@ def test_check_policy_agrees_with_the_reference_on_random_policies():
             if moves and rng.random() < 0.3:
                 table[s] = rng.choice(moves)
             elif s in ref and ref[s] >= 1:
-                table[s] = res.policy.decide_state(game, s) if res.policy else (moves or [0])[0]
+                table[s] = P.evaluate(res.policy.decide, s) if res.policy else (moves or [0])[0]
             else:
                 table[s] = moves[0] if moves else 0
         comps = tuple(range(len(game.components)))
@@ -374,7 +381,7 @@ def test_kitchen_spec_end_to_end_small_grid():
         won = np.argwhere((ranks != exact.INF) & (ranks >= 1))
         for s in map(tuple, won[:: max(1, len(won) // 300)]):
             s = tuple(int(v) for v in s)
-            mv = res.policy.decide_state(game, s)
+            mv = P.evaluate(res.policy.decide, s)
             assert all(res.rank(t) is not None and res.rank(t) < res.rank(s)
                        for t in sem.successors(game, s, mv))
     else:

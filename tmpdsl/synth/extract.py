@@ -392,6 +392,12 @@ class _Case:
         self.grouped_shape = tuple(
             math.prod(game.components[c].size for c in m.comps) for m in self.members)
 
+    def ungrouped(self, arr: np.ndarray) -> np.ndarray:
+        """Inverse of `grouped`: (L_0, ..., L_k) -> (len(rows), n_cells)."""
+        shape_t = tuple(self.tensor_shape[a] for a in self.order)
+        inv = np.argsort(self.order)
+        return arr.reshape(shape_t).transpose(inv).reshape(len(self.rows), -1)
+
     def grouped(self, block: np.ndarray) -> np.ndarray:
         """(len(rows), n_cells) -> (L_0, ..., L_k) member-grouped."""
         t = block.reshape(self.tensor_shape).transpose(self.order)
@@ -574,8 +580,155 @@ def _check_by_states(case: _Case, region_sub: P.Tree, decide_sub: P.Tree | None,
                                    f"rank in robot case {case.key}")
 
 
+COMPACT_MAX_STATES = 200_000_000  # above this the closed-subset region is not attempted
+
+
+class _NoCompact(Exception):
+    pass
+
+
+def _decisions(case: _Case, decide_sub: P.Tree, agent_vals: list[np.ndarray] | None) -> np.ndarray:
+    """The decide subtree's move at every state of the case, (len(rows), n_cells)."""
+    boxes = _leaf_boxes(decide_sub, case)
+    if boxes is None:
+        vals = case.with_robot(agent_vals if agent_vals is not None else case.agent_values())
+        return evaluate_many(decide_sub, vals).reshape(len(case.rows), -1)
+    out = np.full(case.grouped_shape, -1, dtype=np.int64)
+    for value, box in boxes:
+        if box:
+            out[np.ix_(*box)] = value
+        else:
+            out[...] = value
+    return case.ungrouped(out)
+
+
+def _membership(case: _Case, tree: P.Tree) -> np.ndarray:
+    """Where a region subtree holds on the case's states, (len(rows), n_cells) bool."""
+    boxes = _leaf_boxes(tree, case)
+    if boxes is None:
+        return evaluate_many(tree, case.with_robot(case.agent_values())).reshape(
+            len(case.rows), -1) != 0
+    out = np.zeros(case.grouped_shape, dtype=bool)
+    for value, box in boxes:
+        if box:
+            out[np.ix_(*box)] = bool(value)
+        else:
+            out[...] = bool(value)
+    return case.ungrouped(out)
+
+
+def _post(st: Structure, src: np.ndarray, active: np.ndarray, chosen2: np.ndarray,
+          inv_b: np.ndarray) -> np.ndarray:
+    """Every successor of the states `src & active` under the policy's chosen moves (only
+    answers keeping `assume always`), as a (rows, cells) bool array."""
+    from tmpdsl.synth.exact import window_filter
+
+    n_rows, n_cells = src.shape
+    img = np.zeros((n_rows, n_cells), dtype=bool)
+    src_rows = src.any(axis=1)
+    shape_c = st.layout.shape_c
+    chunk = max(1, (1 << 23) // max(n_cells, 1))
+    for mv in st.moves:
+        if any(a.tgt_r is None for a in mv.alts):
+            raise _NoCompact()
+        rows_all = np.flatnonzero(mv.en_rows & src_rows)
+        for lo in range(0, len(rows_all), chunk):
+            rows = rows_all[lo:lo + chunk]
+            sel = src[rows] & active[rows] & (chosen2[rows] == mv.index)
+            keep = sel.any(axis=1)
+            if not keep.any():
+                continue
+            rows, sel = rows[keep], sel[keep]
+            mu = st.multi(rows)
+            for a in mv.alts:
+                sa = sel & st.full_rows(a.chen, rows, mu) if a.chen is not None else sel
+                d = sa.reshape((len(rows),) + shape_c)
+                for ax, step in st.cell_axes:
+                    d = window_filter(d, 1 + ax, step, np.logical_or, False)
+                assert a.tgt_r is not None
+                t = a.tgt_r[rows]
+                ok = d.reshape(len(rows), -1) & st.full_rows(inv_b, t, st.multi(t))
+                order = np.argsort(t, kind="stable")
+                ts = t[order]
+                starts = np.flatnonzero(np.r_[True, ts[1:] != ts[:-1]])
+                merged = np.logical_or.reduceat(ok[order], starts, axis=0)
+                img[ts[starts]] |= merged
+    return img
+
+
+def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
+                    case_data: list[tuple[_Case, P.Tree]], key_comps: tuple[int, ...]
+                    ) -> tuple[P.Tree, int] | None:
+    """A region tree for a subset R of W that contains every initial state and is closed
+    under the policy (every successor of a non-goal state of R under its decision is in R),
+    learned with the states of W that plays from the initial states never visit as
+    don't-cares; None when it does not apply (successor rows read agent cells)."""
+    from tmpdsl.synth.exact import INF, _initial_mask_rows
+
+    game = st.game
+    n_rows, n_cells = rank2.shape
+    W = rank2 != INF
+    active = W & (rank2 >= 1)
+    inv_b = st.vec.boolean(game.env_invariant)
+    reach = np.zeros((n_rows, n_cells), dtype=bool)
+    init_rows, init_b = _initial_mask_rows(st)
+    if len(init_rows):
+        mu = st.multi(init_rows)
+        reach[init_rows] = st.full_rows(init_b.mask, init_rows, mu) & st.full_rows(
+            init_b.cells, init_rows, mu)
+    if (reach & ~W).any():
+        return None
+    try:
+        frontier = reach.copy()
+        for _attempt in range(4):
+            while frontier.any():  # forward closure of `reach` under the policy
+                new = _post(st, frontier, active, chosen2, inv_b) & ~reach
+                if (new & ~W).any():
+                    raise PolicyCheckError("a play of the policy leaves the winning region")
+                reach |= new
+                frontier = new
+            cases: list[tuple[tuple[int, ...], P.Tree]] = []
+            member = np.zeros((n_rows, n_cells), dtype=bool)
+            for case, w_tree in case_data:
+                win = W[case.rows]
+                rc = reach[case.rows]
+                if not rc.any():
+                    continue
+                if np.array_equal(rc, win):
+                    tree = w_tree
+                else:
+                    tree = _learn(case, np.array([case.grouped(~win), case.grouped(rc)]), [0, 1])
+                block = _membership(case, tree)
+                if (block & ~win).any() or (rc & ~block).any():
+                    raise PolicyCheckError(f"compact region tree is wrong in case {case.key}")
+                member[case.rows] = block
+                cases.append((case.key, tree))
+                state = case.state(int(np.flatnonzero(block.reshape(-1))[0]))
+                if not bool(P.evaluate(tree, state)):
+                    raise PolicyCheckError(f"compact region tree misroutes in case {case.key}")
+            # Closed under the policy? Otherwise grow `reach` by what escapes and relearn.
+            escape = _post(st, member, active, chosen2, inv_b) & ~member
+            if not escape.any():
+                region = _switch(key_comps, cases, P.Leaf(0))
+                for case_key, tree in cases:  # the Switch dispatches to the checked subtrees
+                    case = next(c for c, _ in case_data if c.key == case_key)
+                    block = member[case.rows].reshape(-1)
+                    state = case.state(int(np.flatnonzero(block)[0]))
+                    if P.evaluate(region, state) != 1:
+                        raise PolicyCheckError(f"compact region switch misroutes {state}")
+                return region, int(np.count_nonzero(member))
+            if (escape & ~W).any():
+                raise PolicyCheckError("a play of the policy leaves the winning region")
+            frontier = escape & ~reach
+            reach |= escape
+    except _NoCompact:
+        return None
+    return None
+
+
 def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = None,
-                   progress: Callable[[str, int, int | None], None] | None = None) -> P.Policy:
+                   progress: Callable[[str, int, int | None], None] | None = None,
+                   compact_region: bool = True) -> P.Policy:
     """A compact policy winning from every state of W (see the module docstring); raises
     PolicyCheckError if its exhaustive check fails."""
     from tmpdsl.synth.exact import INF, LimitExceeded
@@ -604,6 +757,10 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
     checked = 0
     t_check = 0.0
     agent_vals: list[np.ndarray] | None = None
+    compact_region = (compact_region and len(game.robot_moves) < 32000
+                      and game.state_count <= COMPACT_MAX_STATES)
+    chosen2 = np.full((n_rows, n_cells), -1, dtype=np.int16) if compact_region else None
+    case_data: list[tuple[_Case, P.Tree]] = []
     for rho in range(n_cases):
         if deadline is not None and time.monotonic() > deadline:
             raise LimitExceeded("time", "the exact engine ran past its deadline (policy extraction)")
@@ -657,6 +814,10 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
             checked += int(np.count_nonzero(relevant))
             state = case.state(int(np.flatnonzero(relevant)[0]))
             samples.append((state, P.evaluate(decide_sub, state), True))
+            if chosen2 is not None:
+                chosen2[case.rows] = _decisions(case, decide_sub, agent_vals)
+        if chosen2 is not None:
+            case_data.append((case, region_sub))
         outside = np.flatnonzero(~flat_win)
         if len(outside):
             samples.append((case.state(int(outside[0])), None, False))
@@ -665,9 +826,16 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
             progress("extract", rho + 1, n_cases)
     decide = _switch(key_comps, decide_cases, P.Leaf(0))
     region = _switch(key_comps, region_cases, P.Leaf(0))
+    region_states = result.winning_count
+    region_kind = "W"
+    if chosen2 is not None:
+        compact = _compact_region(st, rank2, chosen2, case_data, key_comps)
+        if compact is not None and P.tree_size(compact[0]) < P.tree_size(region):
+            region, region_states = compact
+            region_kind = "closed subset of W"
     # The Switch dispatches each robot case to the subtree checked above (reference evaluator).
     for state, move, in_w in samples:
-        if P.evaluate(region, state) != int(in_w):
+        if region_kind == "W" and P.evaluate(region, state) != int(in_w):
             raise PolicyCheckError(f"region switch misroutes state {state}")
         if move is not None and P.evaluate(decide, state) != move:
             raise PolicyCheckError(f"decide switch misroutes state {state}")
@@ -677,8 +845,9 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
         "decide_size": P.tree_size(decide),
         "region_size_nodes": P.tree_size(region),
         "checked_states": checked,
+        "region": region_kind,
     }
-    return P.Policy(decide, region, "exact", result.winning_count, stats)
+    return P.Policy(decide, region, "exact", region_states, stats)
 
 
 def _switch(comps: tuple[int, ...], cases: list[tuple[tuple[int, ...], P.Tree]],
