@@ -414,9 +414,13 @@ def _available_memory() -> int:
 
 
 def estimate_bytes(game: Game) -> int:
-    """Peak memory of `solve` (arrays of the state space plus working chunks)."""
+    """Peak memory of `solve` (arrays of the state space plus working chunks): 9 bytes per
+    state, plus 8 for the closed-subset region of games up to COMPACT_MAX_STATES."""
+    from tmpdsl.synth.extract import COMPACT_MAX_STATES
+
     states = game.state_count
-    return 9 * states + (64 << 20)
+    per_state = 9 + (8 if states <= COMPACT_MAX_STATES else 0)
+    return per_state * states + (64 << 20)
 
 
 def _chunk_rows(n_cells: int, target: int = 1 << 23) -> int:
