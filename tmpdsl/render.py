@@ -15,6 +15,7 @@ from typing import Any
 from tmpdsl import model
 from tmpdsl.game.game import Game, State
 from tmpdsl.motion.graph import PlacementGraph
+from tmpdsl.motion.plot import draw_workspace
 from tmpdsl.simulate import Trace
 
 AGENT_COLOURS = ("#d62728", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf")
@@ -60,25 +61,7 @@ def _base_axes(spec: model.Spec, graph: PlacementGraph, size: float = 8.0) -> tu
     ax.set_xlim(b.x0 - pad, b.x1 + pad)
     ax.set_ylim(b.y0 - pad, b.y1 + pad)
     ax.add_patch(Rectangle((b.x0, b.y0), b.width, b.height, fill=False, lw=1.2, ec="black"))
-    for region in spec.workspace.regions:
-        r = region.rect
-        ax.add_patch(Rectangle((r.x0, r.y0), r.width, r.height, fc="#cfe8ff", ec="#3a7bd5",
-                               lw=0.8, alpha=0.5, zorder=1))
-        if region.cells is not None:
-            cols, rows = region.cells
-            if cols * rows <= 2500:
-                grid = [[(r.x0 + i * r.width / cols, r.y0), (r.x0 + i * r.width / cols, r.y1)]
-                        for i in range(1, cols)]
-                grid += [[(r.x0, r.y0 + j * r.height / rows), (r.x1, r.y0 + j * r.height / rows)]
-                         for j in range(1, rows)]
-                ax.add_collection(LineCollection(grid, colors="#3a7bd5", linewidths=0.3,
-                                                 alpha=0.5, zorder=1))
-        ax.text(r.x0 + 0.02 * r.width, r.y1 - 0.02 * r.height, region.name, fontsize=7,
-                color="#1f4e8c", va="top", zorder=5)
-    for ob in spec.workspace.obstacles:
-        r = ob.rect
-        ax.add_patch(Rectangle((r.x0, r.y0), r.width, r.height, fc="#666666", ec="black",
-                               lw=0.6, zorder=2))
+    draw_workspace(ax, spec.workspace)
     edges = [[(c[0], c[1]) for c in e.path] for e in graph.edges]
     ax.add_collection(LineCollection(edges, colors="#bbbbbb", linewidths=0.6, zorder=2))
     xs = [n.pose[0] for n in graph.nodes]

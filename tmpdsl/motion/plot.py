@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import math
+from typing import Any
 
 from tmpdsl import model
 from tmpdsl.motion.graph import PlacementGraph
@@ -33,29 +34,7 @@ def plot_graph(spec: model.Spec, graph: PlacementGraph, *, dpi: int = 120) -> by
     ax.set_ylim(b.y0 - pad, b.y1 + pad)
     ax.add_patch(Rectangle((b.x0, b.y0), b.width, b.height, fill=False, lw=1.5, ec="black"))
 
-    for region in ws.regions:
-        r = region.rect
-        ax.add_patch(Rectangle((r.x0, r.y0), r.width, r.height, fc="#cfe8ff", ec="#3a7bd5",
-                               lw=1.0, alpha=0.6, zorder=1))
-        if region.cells is not None:
-            cols, rows = region.cells
-            grid = [[(r.x0 + i * r.width / cols, r.y0), (r.x0 + i * r.width / cols, r.y1)]
-                    for i in range(1, cols)]
-            grid += [[(r.x0, r.y0 + j * r.height / rows), (r.x1, r.y0 + j * r.height / rows)]
-                     for j in range(1, rows)]
-            ax.add_collection(LineCollection(grid, colors="#3a7bd5", linewidths=0.4,
-                                             alpha=0.6, zorder=1))
-        ax.text(r.x0 + 0.02 * r.width, r.y1 - 0.02 * r.height, region.name, fontsize=7,
-                color="#1f4e8c", va="top", zorder=5)
-
-    for ob in ws.obstacles:
-        r = ob.rect
-        colour = "#555555" if ob.height is None else "#8d6e63"
-        ax.add_patch(Rectangle((r.x0, r.y0), r.width, r.height, fc=colour, ec="black",
-                               lw=0.8, zorder=2))
-        label = ob.name if ob.height is None else f"{ob.name} ({ob.height:g} m)"
-        ax.text((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, label, fontsize=6, color="white",
-                ha="center", va="center", zorder=6)
+    draw_workspace(ax, ws)
 
     paths = [[(c[0], c[1]) for c in e.path] for e in graph.edges]
     ax.add_collection(LineCollection(paths, colors="#2e7d32", linewidths=0.6, alpha=0.55,
@@ -85,3 +64,39 @@ def plot_graph(spec: model.Spec, graph: PlacementGraph, *, dpi: int = 120) -> by
     out = io.BytesIO()
     fig.savefig(out, format="png", dpi=dpi, metadata={"Software": None})
     return out.getvalue()
+
+
+# Grids with more cells than this are drawn as their outline only (the lines would fill it).
+MAX_DRAWN_CELLS = 2500
+
+
+def draw_workspace(ax: Any, ws: model.Workspace) -> None:
+    """Regions (with their cell grids), obstacles and their labels on a matplotlib axes;
+    shared by `tmpc graph --plot` and `tmpc simulate --render`."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Rectangle
+
+    for region in ws.regions:
+        r = region.rect
+        ax.add_patch(Rectangle((r.x0, r.y0), r.width, r.height, fc="#cfe8ff", ec="#3a7bd5",
+                               lw=1.0, alpha=0.6, zorder=1))
+        if region.cells is not None and region.cells[0] * region.cells[1] <= MAX_DRAWN_CELLS:
+            cols, rows = region.cells
+            grid = [[(r.x0 + i * r.width / cols, r.y0), (r.x0 + i * r.width / cols, r.y1)]
+                    for i in range(1, cols)]
+            grid += [[(r.x0, r.y0 + j * r.height / rows), (r.x1, r.y0 + j * r.height / rows)]
+                     for j in range(1, rows)]
+            ax.add_collection(LineCollection(grid, colors="#3a7bd5", linewidths=0.4,
+                                             alpha=0.6, zorder=1))
+        ax.text(r.x0 + 0.02 * r.width, r.y1 - 0.02 * r.height, region.name, fontsize=7,
+                color="#1f4e8c", va="top", zorder=5)
+
+    for ob in ws.obstacles:
+        r = ob.rect
+        colour = "#555555" if ob.height is None else "#8d6e63"
+        ax.add_patch(Rectangle((r.x0, r.y0), r.width, r.height, fc=colour, ec="black",
+                               lw=0.8, zorder=2))
+        label = ob.name if ob.height is None else f"{ob.name} ({ob.height:g} m)"
+        ax.text((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, label, fontsize=6, color="white",
+                ha="center", va="center", zorder=6)
+
