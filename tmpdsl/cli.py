@@ -321,7 +321,7 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
-    from tmpdsl.verify import DEFAULT_MAX_STATES, describe_play, verify_controller
+    from tmpdsl.verify import describe_play, verify_controller
 
     front = _front_end(args)
     if isinstance(front, int):
@@ -339,16 +339,19 @@ def cmd_verify(args: argparse.Namespace) -> int:
     with _ProgressDisplay(True, f"tmpc verify {args.controller}") as display:
         verdict = verify_controller(
             result.game, module,
-            max_states=getattr(args, "max_states", None) or DEFAULT_MAX_STATES,
+            max_states=getattr(args, "max_states", None),
+            method=getattr(args, "method", "auto"),
             progress=lambda states: display.update("closed loop", f"{states:,} states"))
+    how = ("set-based, exhaustive" if verdict.details.get("method") == "set-based"
+           else "state by state, exhaustive")
     where = f"{args.controller} against {args.spec}"
     if verdict.status == "verified" and verdict.initial == 0:
         print(f"{args.spec}: warning: the spec has no initial state (its start and `initially` "
               "assumptions exclude every state), so there is no play to check", file=sys.stderr)
     if verdict.status == "verified":
         print(f"{where}: verified: every play from each of the {verdict.initial:,} initial "
-              f"states stays safe and reaches the goal ({verdict.states:,} closed-loop states, "
-              f"exhaustive, {verdict.seconds:.2f}s)")
+              f"states stays safe and reaches the goal ({verdict.states:,} closed-loop states "
+              f"checked, {how}, {verdict.seconds:.2f}s)")
         return EXIT_OK
     if verdict.status == "limit":
         print(f"{where}: error: {verdict.message}", file=sys.stderr)
@@ -521,6 +524,12 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     p = sub("verify", cmd_verify, "Check a controller module against a spec's game.")
     _add_spec_options(p)
     p.add_argument("controller", metavar="CONTROLLER")
+    p.add_argument("--method", choices=("auto", "states", "sets"), default="auto",
+                   help="states: one closed-loop state at a time (budget --max-states, default "
+                   "10^6); sets: set-based over the agents' cells (agents on grids); auto: sets "
+                   "where it applies")
+    p.add_argument("--max-states", type=int, default=None, metavar="N",
+                   help="stop with exit status 4 past N closed-loop states")
     _add_graph_options(p)
 
     p = sub("simulate", cmd_simulate, "Play a controller against an environment.")

@@ -165,11 +165,38 @@ def _action_key_of_move(game: Game, move: int) -> tuple[str, tuple[tuple[str, ob
     return m.action, tuple(sorted(m.args))
 
 
-def verify_controller(game: Game, module: types.ModuleType, *, max_states: int = DEFAULT_MAX_STATES,
+Method = Literal["auto", "states", "sets"]
+
+
+def verify_controller(game: Game, module: types.ModuleType, *, max_states: int | None = None,
                       deadline: float | None = None, check_step: bool = True,
-                      progress: Callable[[int], None] | None = None) -> Verdict:
-    """Explore the closed loop of `module`'s controller and the game's environment from
-    every initial state (depth first) and return the first failure, or "verified"."""
+                      progress: Callable[[int], None] | None = None,
+                      method: Method = "auto") -> Verdict:
+    """Check the closed loop of `module`'s controller and the game's environment from every
+    initial state and return the first failure, or "verified".
+
+    `method`: "states" enumerates closed-loop states one by one (depth first, at most
+    `max_states`, default `DEFAULT_MAX_STATES`); "sets" is the set-based check of
+    `tmpdsl.verify_sets` (exhaustive too, for games whose agents move on grids without
+    variables or actions; bounded only by an explicit `max_states`);
+    "auto" uses the set-based check wherever it applies (it is faster on every grid game
+    measured) and the state-by-state one elsewhere."""
+    from tmpdsl import verify_sets
+
+    if method == "sets" or (method == "auto" and verify_sets.applicable(game)):
+        if not verify_sets.applicable(game):
+            raise ValueError("the set-based check needs agents that move on grids without "
+                             "variables or actions")
+        return verify_sets.verify_sets(game, module, deadline=deadline, check_step=check_step,
+                                       progress=progress, max_states=max_states)
+    return _verify_states(game, module, max_states=max_states or DEFAULT_MAX_STATES, deadline=deadline,
+                          check_step=check_step, progress=progress)
+
+
+def _verify_states(game: Game, module: types.ModuleType, *, max_states: int,
+                   deadline: float | None, check_step: bool,
+                   progress: Callable[[int], None] | None) -> Verdict:
+    """Explore the closed loop state by state (depth first)."""
     t0 = time.monotonic()
     checker = _Checker(game, module, check_step)
     initial = semantics.initial_states(game)
@@ -180,7 +207,7 @@ def verify_controller(game: Game, module: types.ModuleType, *, max_states: int =
     def result(status: str, failure: Failure | None = None, message: str = "",
                play: tuple[Step, ...] = ()) -> Verdict:
         return Verdict(status, len(colour), len(initial), failure, message, play,  # type: ignore[arg-type]
-                       time.monotonic() - t0, {"step_checked": checker.check_step})
+                       time.monotonic() - t0, {"step_checked": checker.check_step, "method": "states"})
 
     # The DFS stack holds (state, successors still to visit); the stack is the play so far.
     stack: list[tuple[State, list[State]]] = []
