@@ -70,6 +70,7 @@ class _Sets:
             self.windows.append((self.agent_axis[m.row], m.step))
         self._tables: dict[tuple[int, RobotPart], np.ndarray] = {}
         self._inv: dict[RobotPart, np.ndarray] = {}
+        self._succ: dict[tuple[RobotPart, int], tuple[np.ndarray, list[RobotPart]]] = {}
         self.labels = [comps[c].labels for c in self.agent_comps]
         self.members_axes = [(m.name, self.agent_axis[m.col], self.agent_axis[m.row])  # type: ignore[index]
                              for m in game.members]
@@ -110,6 +111,12 @@ class _Sets:
         return x
 
     def robot_successors(self, r: RobotPart, move: int) -> tuple[np.ndarray, list[RobotPart]]:
+        key = (r, move)
+        if key not in self._succ:
+            self._succ[key] = self._robot_successors(r, move)
+        return self._succ[key]
+
+    def _robot_successors(self, r: RobotPart, move: int) -> tuple[np.ndarray, list[RobotPart]]:
         """For move m at robot part r: an int array over the agents' shape giving, per
         state, the index into the returned list of robot parts r' (-1: m is disabled)."""
         game = self.game
@@ -133,11 +140,25 @@ class _Sets:
             new_parts[k] = np.broadcast_to(np.int64(game.outline.delta[(r[k], move)]), self.shape)
         if not ok.any():
             return disabled, []
-        stacked = np.stack([np.broadcast_to(p, self.shape)[ok] for p in new_parts], axis=1)
-        uniq, inverse = np.unique(stacked, axis=0, return_inverse=True)
+        parts = [np.broadcast_to(p, self.shape) for p in new_parts]
+        if all(p.strides == (0,) * len(self.shape) for p in parts):  # r' reads no agent
+            out = np.where(ok, 0, -1).astype(np.int64)
+            return out, [tuple(int(p.flat[0]) for p in parts)]
+        sizes = [self.game.components[c].size for c in self.robot_comps]
+        code = np.zeros(self.shape, dtype=np.int64)
+        for p, n in zip(parts, sizes):
+            code = code * n + p
+        uniq, inverse = np.unique(code[ok], return_inverse=True)
         out = disabled.copy()
         out[ok] = inverse.reshape(-1)
-        return out, [tuple(int(v) for v in row) for row in uniq]
+        decoded = []
+        for u in uniq.tolist():
+            vals = []
+            for n in reversed(sizes):
+                vals.append(u % n)
+                u //= n
+            decoded.append(tuple(reversed(vals)))
+        return out, decoded
 
 
 def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None = None,
