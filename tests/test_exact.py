@@ -410,3 +410,13 @@ def test_the_policy_check_catches_wrong_trees(monkeypatch):
     monkeypatch.setattr(extract, "_learn", wrong_branch)
     with pytest.raises(extract.PolicyCheckError):
         exact.solve(game)
+
+
+def test_region_is_w_itself_above_the_compaction_size(monkeypatch):
+    from tmpdsl.synth import extract
+
+    monkeypatch.setattr(extract, "COMPACT_MAX_STATES", 0)
+    for _, game in random_games(15, seed=60):
+        res = _check_against_reference(game)
+        if res.policy is not None:
+            assert res.policy.stats["region"] == "W"

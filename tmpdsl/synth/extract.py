@@ -563,12 +563,18 @@ def _leaf_boxes(tree: P.Tree, case: _Case) -> list[tuple[int, list[np.ndarray]]]
     return out
 
 
-def _check_by_states(case: _Case, region_sub: P.Tree, decide_sub: P.Tree | None,
+def _w_region(case: _Case, win: np.ndarray, win_g: np.ndarray) -> P.Tree:
+    """A region subtree holding exactly on the case's winning states."""
+    return P.Leaf(1) if win.all() else _learn(case, np.array([~win_g, win_g]), [0, 1])
+
+
+def _check_by_states(case: _Case, region_sub: P.Tree | None, decide_sub: P.Tree | None,
                      labels: list[int], goods2: np.ndarray, flat_win: np.ndarray,
                      relevant: np.ndarray, vals: list[np.ndarray]) -> None:
-    inside = evaluate_many(region_sub, vals).astype(bool)
-    if not np.array_equal(inside, flat_win):
-        raise PolicyCheckError(f"region tree differs from W in robot case {case.key}")
+    if region_sub is not None:
+        inside = evaluate_many(region_sub, vals).astype(bool)
+        if not np.array_equal(inside, flat_win):
+            raise PolicyCheckError(f"region tree differs from W in robot case {case.key}")
     if relevant.any():
         assert decide_sub is not None
         chosen = evaluate_many(decide_sub, vals)
@@ -657,7 +663,7 @@ def _post(st: Structure, src: np.ndarray, active: np.ndarray, chosen2: np.ndarra
 
 
 def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
-                    case_data: list[tuple[_Case, P.Tree]], key_comps: tuple[int, ...]
+                    case_data: list[_Case], key_comps: tuple[int, ...]
                     ) -> tuple[P.Tree, int] | None:
     """A region tree for a subset R of W that contains every initial state and is closed
     under the policy (every successor of a non-goal state of R under its decision is in R),
@@ -689,13 +695,13 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
                 frontier = new
             cases: list[tuple[tuple[int, ...], P.Tree]] = []
             member = np.zeros((n_rows, n_cells), dtype=bool)
-            for case, w_tree in case_data:
+            for case in case_data:
                 win = W[case.rows]
                 rc = reach[case.rows]
                 if not rc.any():
                     continue
                 if np.array_equal(rc, win):
-                    tree = w_tree
+                    tree = _w_region(case, win, case.grouped(win))
                 else:
                     tree = _learn(case, np.array([case.grouped(~win), case.grouped(rc)]), [0, 1])
                 block = _membership(case, tree)
@@ -711,7 +717,7 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
             if not escape.any():
                 region = _switch(key_comps, cases, P.Leaf(0))
                 for case_key, tree in cases:  # the Switch dispatches to the checked subtrees
-                    case = next(c for c, _ in case_data if c.key == case_key)
+                    case = next(c for c in case_data if c.key == case_key)
                     block = member[case.rows].reshape(-1)
                     state = case.state(int(np.flatnonzero(block)[0]))
                     if P.evaluate(region, state) != 1:
@@ -760,7 +766,7 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
     compact_region = (compact_region and len(game.robot_moves) < 32000
                       and game.state_count <= COMPACT_MAX_STATES)
     chosen2 = np.full((n_rows, n_cells), -1, dtype=np.int16) if compact_region else None
-    case_data: list[tuple[_Case, P.Tree]] = []
+    case_data: list[_Case] = []
     for rho in range(n_cases):
         if deadline is not None and time.monotonic() > deadline:
             raise LimitExceeded("time", "the exact engine ran past its deadline (policy extraction)")
@@ -774,10 +780,12 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
         goods_g = np.array([case.grouped(goods2[j]) for j in range(len(labels))]) if labels else None
         win_g = case.grouped(win)
         decide_sub = _learn(case, goods_g, labels) if goods_g is not None else None
-        region_sub = P.Leaf(1) if win.all() else _learn(case, np.array([~win_g, win_g]), [0, 1])
+        # The region: W itself here, or (compact_region) a closed subset learned below.
+        region_sub = None if compact_region else _w_region(case, win, win_g)
         if decide_sub is not None:
             decide_cases.append((case.key, decide_sub))
-        region_cases.append((case.key, region_sub))
+        if region_sub is not None:
+            region_cases.append((case.key, region_sub))
 
         # The exhaustive check of this case, with an evaluator independent of the learner.
         tc = time.monotonic()
@@ -785,7 +793,7 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
         flat_win = win.reshape(-1)
         relevant = flat_win & (flat_rank >= 1)
         rel_g = case.grouped(relevant.reshape(rk.shape))
-        region_boxes = _leaf_boxes(region_sub, case)
+        region_boxes = _leaf_boxes(region_sub, case) if region_sub is not None else []
         decide_boxes = _leaf_boxes(decide_sub, case) if decide_sub is not None else []
         if region_boxes is None or decide_boxes is None:  # a Table: evaluate state by state
             if agent_vals is None:
@@ -817,7 +825,7 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
             if chosen2 is not None:
                 chosen2[case.rows] = _decisions(case, decide_sub, agent_vals)
         if chosen2 is not None:
-            case_data.append((case, region_sub))
+            case_data.append(case)
         outside = np.flatnonzero(~flat_win)
         if len(outside):
             samples.append((case.state(int(outside[0])), None, False))
@@ -825,14 +833,22 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
         if progress is not None:
             progress("extract", rho + 1, n_cases)
     decide = _switch(key_comps, decide_cases, P.Leaf(0))
-    region = _switch(key_comps, region_cases, P.Leaf(0))
     region_states = result.winning_count
     region_kind = "W"
-    if chosen2 is not None:
-        compact = _compact_region(st, rank2, chosen2, case_data, key_comps)
-        if compact is not None and P.tree_size(compact[0]) < P.tree_size(region):
-            region, region_states = compact
-            region_kind = "closed subset of W"
+    compact = (_compact_region(st, rank2, chosen2, case_data, key_comps)
+               if chosen2 is not None else None)
+    if compact is not None:
+        region, region_states = compact
+        region_kind = "closed subset of W"
+    else:
+        if chosen2 is not None:  # the closed subset does not apply: W, learned and checked now
+            for case in case_data:
+                win = rank2[case.rows] != INF
+                sub = _w_region(case, win, case.grouped(win))
+                if not np.array_equal(_membership(case, sub), win):
+                    raise PolicyCheckError(f"region tree differs from W in robot case {case.key}")
+                region_cases.append((case.key, sub))
+        region = _switch(key_comps, region_cases, P.Leaf(0))
     # The Switch dispatches each robot case to the subtree checked above (reference evaluator).
     for state, move, in_w in samples:
         if region_kind == "W" and P.evaluate(region, state) != int(in_w):
