@@ -336,6 +336,12 @@ def cmd_verify(args: argparse.Namespace) -> int:
         print(f"{args.controller}: note: generated from a different source text than "
               f"{args.spec} (SPEC_SHA256 differs); checking it against {args.spec}",
               file=sys.stderr)
+    from tmpdsl.verify_sets import applicable
+
+    if getattr(args, "method", "auto") == "sets" and not applicable(result.game):
+        print(f"tmpc verify: error: --method sets needs agents that move on grids without variables "
+              f"or actions, which {args.spec} does not have (use --method states)", file=sys.stderr)
+        return EXIT_USAGE
     with _ProgressDisplay(True, f"tmpc verify {args.controller}") as display:
         verdict = verify_controller(
             result.game, module,
