@@ -623,24 +623,25 @@ def _membership(case: _Case, tree: P.Tree) -> np.ndarray:
     return case.ungrouped(out)
 
 
-def _post(st: Structure, src: np.ndarray, active: np.ndarray, chosen2: np.ndarray,
-          inv_b: np.ndarray) -> np.ndarray:
-    """Every successor of the states `src & active` under the policy's chosen moves (only
-    answers keeping `assume always`), as a (rows, cells) bool array."""
+def _post(st: Structure, src_rows: np.ndarray, src: np.ndarray, active: np.ndarray,
+          chosen2: np.ndarray, inv_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every successor of the states `src` (a block of the sorted rows `src_rows`) that are
+    `active`, under the policy's chosen moves (only answers keeping `assume always`): the
+    sorted rows touched and their (rows, cells) block."""
     from tmpdsl.synth.exact import window_filter
 
-    n_rows, n_cells = src.shape
-    img = np.zeros((n_rows, n_cells), dtype=bool)
-    src_rows = src.any(axis=1)
+    n_cells = src.shape[1] if src.ndim == 2 else st.layout.n_cells
     shape_c = st.layout.shape_c
     chunk = max(1, (1 << 23) // max(n_cells, 1))
+    acc: dict[int, np.ndarray] = {}
     for mv in st.moves:
         if any(a.tgt_r is None for a in mv.alts):
             raise _NoCompact()
-        rows_all = np.flatnonzero(mv.en_rows & src_rows)
+        rows_all = src_rows[mv.en_rows[src_rows]]
         for lo in range(0, len(rows_all), chunk):
             rows = rows_all[lo:lo + chunk]
-            sel = src[rows] & active[rows] & (chosen2[rows] == mv.index)
+            pos = np.searchsorted(src_rows, rows)
+            sel = src[pos] & active[rows] & (chosen2[rows] == mv.index)
             keep = sel.any(axis=1)
             if not keep.any():
                 continue
@@ -658,8 +659,16 @@ def _post(st: Structure, src: np.ndarray, active: np.ndarray, chosen2: np.ndarra
                 ts = t[order]
                 starts = np.flatnonzero(np.r_[True, ts[1:] != ts[:-1]])
                 merged = np.logical_or.reduceat(ok[order], starts, axis=0)
-                img[ts[starts]] |= merged
-    return img
+                for row, m in zip(ts[starts], merged):
+                    r = int(row)
+                    if r in acc:
+                        acc[r] |= m
+                    else:
+                        acc[r] = m.copy()
+    if not acc:
+        return np.zeros(0, dtype=np.intp), np.zeros((0, n_cells), dtype=bool)
+    keys = sorted(acc)
+    return np.array(keys, dtype=np.intp), np.array([acc[k] for k in keys])
 
 
 def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
@@ -673,33 +682,40 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
 
     game = st.game
     n_rows, n_cells = rank2.shape
-    W = rank2 != INF
-    active = W & (rank2 >= 1)
+    active = (rank2 >= 1) & (rank2 != INF)
     inv_b = st.vec.boolean(game.env_invariant)
     reach = np.zeros((n_rows, n_cells), dtype=bool)
     init_rows, init_b = _initial_mask_rows(st)
-    if len(init_rows):
-        mu = st.multi(init_rows)
-        reach[init_rows] = st.full_rows(init_b.mask, init_rows, mu) & st.full_rows(
-            init_b.cells, init_rows, mu)
-    if (reach & ~W).any():
-        return None
+    rows = np.asarray(init_rows, dtype=np.intp)
+    block = np.zeros((0, n_cells), dtype=bool)
+    if len(rows):
+        mu = st.multi(rows)
+        block = st.full_rows(init_b.mask, rows, mu) & st.full_rows(init_b.cells, rows, mu)
+        if (block & (rank2[rows] == INF)).any():
+            return None
+        reach[rows] = block
+
+    def closure(rows: np.ndarray, block: np.ndarray) -> None:
+        """Add to `reach` every state plays from (rows, block) can visit."""
+        while len(rows):
+            t_rows, img = _post(st, rows, block, active, chosen2, inv_b)
+            new = img & ~reach[t_rows]
+            if (new & (rank2[t_rows] == INF)).any():
+                raise PolicyCheckError("a play of the policy leaves the winning region")
+            keep = new.any(axis=1)
+            rows, block = t_rows[keep], new[keep]
+            reach[rows] |= block
+
     try:
-        frontier = reach.copy()
+        closure(rows, block)
         for _attempt in range(4):
-            while frontier.any():  # forward closure of `reach` under the policy
-                new = _post(st, frontier, active, chosen2, inv_b) & ~reach
-                if (new & ~W).any():
-                    raise PolicyCheckError("a play of the policy leaves the winning region")
-                reach |= new
-                frontier = new
             cases: list[tuple[tuple[int, ...], P.Tree]] = []
             member = np.zeros((n_rows, n_cells), dtype=bool)
             for case in case_data:
-                win = W[case.rows]
                 rc = reach[case.rows]
                 if not rc.any():
                     continue
+                win = rank2[case.rows] != INF
                 if np.array_equal(rc, win):
                     tree = _w_region(case, win, case.grouped(win))
                 else:
@@ -713,20 +729,24 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
                 if not bool(P.evaluate(tree, state)):
                     raise PolicyCheckError(f"compact region tree misroutes in case {case.key}")
             # Closed under the policy? Otherwise grow `reach` by what escapes and relearn.
-            escape = _post(st, member, active, chosen2, inv_b) & ~member
+            m_rows = np.flatnonzero(member.any(axis=1))
+            t_rows, img = _post(st, m_rows, member[m_rows], active, chosen2, inv_b)
+            escape = img & ~member[t_rows]
             if not escape.any():
                 region = _switch(key_comps, cases, P.Leaf(0))
-                for case_key, tree in cases:  # the Switch dispatches to the checked subtrees
+                for case_key, _tree in cases:  # the Switch dispatches to the checked subtrees
                     case = next(c for c in case_data if c.key == case_key)
-                    block = member[case.rows].reshape(-1)
-                    state = case.state(int(np.flatnonzero(block)[0]))
+                    flat = member[case.rows].reshape(-1)
+                    state = case.state(int(np.flatnonzero(flat)[0]))
                     if P.evaluate(region, state) != 1:
                         raise PolicyCheckError(f"compact region switch misroutes {state}")
                 return region, int(np.count_nonzero(member))
-            if (escape & ~W).any():
+            if (escape & (rank2[t_rows] == INF)).any():
                 raise PolicyCheckError("a play of the policy leaves the winning region")
-            frontier = escape & ~reach
-            reach |= escape
+            keep = escape.any(axis=1)
+            e_rows, e_block = t_rows[keep], escape[keep] & ~reach[t_rows[keep]]
+            reach[e_rows] |= e_block
+            closure(e_rows, e_block)
     except _NoCompact:
         return None
     return None
