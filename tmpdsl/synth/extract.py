@@ -586,7 +586,7 @@ def _check_by_states(case: _Case, region_sub: P.Tree | None, decide_sub: P.Tree 
                                    f"rank in robot case {case.key}")
 
 
-COMPACT_MAX_STATES = 200_000_000  # above this the closed-subset region is not attempted
+COMPACT_MAX_STATES = 600_000_000  # above this the closed-subset region is not attempted
 
 
 class _NoCompact(Exception):
