@@ -178,7 +178,7 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
     target: dict[RobotPart, np.ndarray] = {}  # index into targets[r] of the successor's r'
     targets: dict[RobotPart, list[RobotPart]] = {}
     goal_of: dict[RobotPart, np.ndarray] = {}
-    step_checked: set[tuple[RobotPart, int]] = set()
+    step_checked: set[tuple[RobotPart, int, RobotPart]] = set()
     count = 0
 
     def ensure(r: RobotPart) -> None:
@@ -344,8 +344,8 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
                     pick = glob == ti
                     src = np.zeros(shape, dtype=bool)
                     src[tuple(c[pick] for c in sub)] = True
-                    if checker.check_step and (r, mv) not in step_checked:
-                        step_checked.add((r, mv))
+                    if checker.check_step and (r, mv, rp) not in step_checked:
+                        step_checked.add((r, mv, rp))
                         j = int(np.flatnonzero(pick)[0])
                         a = tuple(int(c[j]) for c in sub)
                         state = S.full_state(r, a)
