@@ -8,8 +8,10 @@ graph built (timed on its own, uncached) and lowered; then each system solves th
 each run in a fresh child process with a time cap, its peak memory read from the child's
 `ru_maxrss`:
 
-- `tmpc` (CEGIS with generalization), `tmpc-nogen` (without), `tmpc-energy` (CEGIS on the
-  energy variant), `tmpc-exact` (the exact engine): the time of `tmpdsl.synth.synthesize`;
+- `tmpc` (the default `--engine auto`: the ranked engine first), `tmpc-cegis` (the paper's
+  CEGIS with generalization), `tmpc-nogen` (CEGIS without), `tmpc-energy` and
+  `tmpc-cegis-energy` (the same two on the energy variant), `tmpc-exact` (the exact engine):
+  the time of `tmpdsl.synth.synthesize`;
 - `omega` (omega 0.4 + dd.cudd) and `omega-energy`: the module written by `tmpc export --to
   omega`, timed over its `solve()` (building the BDDs from the exported formulas, then the
   GR(1) fixpoint); `tulip` (tulip 1.4, whose GR(1) back end is omega 0.3): the same game as a
@@ -43,13 +45,18 @@ SPECS = {"kitchen": ROOT / "specs" / "kitchen.tmp", "energy": ROOT / "specs" / "
 RESULTS = ROOT / "benchmarks" / "results"
 TMPC_SYSTEMS = {
     # system: (spec, engine, generalize)
-    "tmpc": ("kitchen", "cegis", True),
+    "tmpc": ("kitchen", "auto", True),
+    "tmpc-cegis": ("kitchen", "cegis", True),
     "tmpc-nogen": ("kitchen", "cegis", False),
-    "tmpc-energy": ("energy", "cegis", True),
+    "tmpc-energy": ("energy", "auto", True),
+    "tmpc-cegis-energy": ("energy", "cegis", True),
     "tmpc-exact": ("kitchen", "exact", True),
 }
 PEERS = {"omega": "kitchen", "tulip": "kitchen", "omega-energy": "energy"}
-ORDER = ["tmpc", "tmpc-nogen", "tmpc-energy", "tmpc-exact", "omega", "tulip", "omega-energy"]
+ORDER = ["tmpc", "tmpc-cegis", "tmpc-nogen", "tmpc-energy", "tmpc-cegis-energy", "tmpc-exact",
+         "omega", "tulip", "omega-energy"]
+# The energy counterpart of each tmpc system a ratio table is based on.
+ENERGY_BASE = {"tmpc": "tmpc-energy", "tmpc-cegis": "tmpc-cegis-energy"}
 DEFAULT_SIZES = [10, 16, 20, 30, 40]
 # The paper's reported times at N = 40 (8-core 3.4 GHz, Z3): Figs. 5 and 6, read off the plots.
 PAPER_N40 = {"fig5_kitchen.png": (5.0, "paper, with generalization (reported, ~5 s)"),
@@ -448,11 +455,11 @@ def markdown(rows: list[dict]) -> str:
         lines.append(f"| {n} | {'' if states is None else f'{states:.2e}'} | "
                      f"{'' if graph is None else f'{graph:.2f} s'} | "
                      + " | ".join(show(cell.get((s, n))) for s in systems) + " |")
-    for base in ("tmpc", "tmpc-exact"):
+    for base in ("tmpc", "tmpc-cegis", "tmpc-exact"):
         if not any(cell.get((base, n), {}).get("status") == "ok" for n in ns):
             continue
         peers = [s for s in systems if s not in TMPC_SYSTEMS
-                 and (base == "tmpc" or not s.endswith("-energy"))]
+                 and (base in ENERGY_BASE or not s.endswith("-energy"))]
         lines += ["", (f"Each peer's median time divided by `{base}`'s at the same N "
                        "(same run; > 1 means tmpc is faster):"), ""]
         lines.append("| N | " + " | ".join(f"{p} / {base}" for p in peers) + " |")
@@ -460,7 +467,7 @@ def markdown(rows: list[dict]) -> str:
         for n in ns:
             parts = []
             for p in peers:
-                base_row = cell.get(("tmpc-energy" if p.endswith("-energy") and base == "tmpc"
+                base_row = cell.get((ENERGY_BASE[base] if p.endswith("-energy") and base in ENERGY_BASE
                                      else base, n))
                 r = cell.get((p, n))
                 if (r and base_row and r["status"] == "ok" and base_row["status"] == "ok"
@@ -471,9 +478,9 @@ def markdown(rows: list[dict]) -> str:
                 else:
                     parts.append("–" if r is None else r["status"])
             lines.append(f"| {n} | " + " | ".join(parts) + " |")
-        if base == "tmpc":
+        if base in ENERGY_BASE:
             lines.append("")
-            lines.append("(`omega-energy` is divided by `tmpc-energy`.)")
+            lines.append(f"(`omega-energy` is divided by `{ENERGY_BASE[base]}`.)")
     verdicts = sorted({(r["system"], r["N"], r["verdict"]) for r in rows if r.get("verdict")})
     by_n: dict[int, set[str]] = {}
     for _, n, verdict in verdicts:
@@ -493,16 +500,20 @@ def plot(rows: list[dict], out_dir: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    style = {"tmpc": ("o-", "tmpc (CEGIS, generalization)"),
+    style = {"tmpc": ("o-", "tmpc (default engine)"),
+             "tmpc-cegis": ("P-", "tmpc CEGIS, generalization"),
+             "tmpc-cegis-energy": ("P--", "tmpc CEGIS with energy"),
              "tmpc-nogen": ("s--", "tmpc, no generalization"),
              "tmpc-exact": ("^-", "tmpc exact engine"),
              "tmpc-energy": ("o-", "tmpc with energy"),
              "omega": ("D-", "omega 0.4 + dd.cudd (GR(1))"),
              "tulip": ("v-", "tulip 1.4 (GR(1), omega 0.3)"),
              "omega-energy": ("D--", "omega with energy (GR(1))")}
-    figures = [("fig5_kitchen.png", ["tmpc", "tmpc-nogen", "tmpc-exact", "omega", "tulip"],
+    figures = [("fig5_kitchen.png", ["tmpc", "tmpc-cegis", "tmpc-nogen", "tmpc-exact", "omega",
+                                     "tulip"],
                 "Kitchen: synthesis time vs FoodPrep size (cf. Fig. 5)"),
-               ("fig6_energy.png", ["tmpc", "tmpc-energy", "omega", "omega-energy"],
+               ("fig6_energy.png", ["tmpc", "tmpc-energy", "tmpc-cegis", "tmpc-cegis-energy",
+                                    "omega", "omega-energy"],
                 "Kitchen with the energy requirement (cf. Fig. 6)")]
     for name, systems, title in figures:
         fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
