@@ -411,7 +411,8 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
 
 
 def _union_size(products: list[tuple[int, tuple[np.ndarray, ...]]]) -> int:
-    """States in a union of products (exact by inclusion over the first member's cells)."""
+    """States in a union of products, exactly: the first member's cells are grouped by which
+    products contain them (few distinct groups), each group counted once recursively."""
     if not products:
         return 0
     if not products[0][1]:
@@ -421,9 +422,12 @@ def _union_size(products: list[tuple[int, tuple[np.ndarray, ...]]]) -> int:
         for _, (a,) in products:
             union |= a
         return int(union.sum())
+    first = np.stack([sets[0].reshape(-1) for _, sets in products])  # (products, cells)
+    signatures, counts = np.unique(first.T, axis=0, return_counts=True)
     total = 0
-    first = np.stack([sets[0].reshape(-1) for _, sets in products])
-    for cell in np.nonzero(first.any(axis=0))[0].tolist():
-        sub = [(m, sets[1:]) for (m, sets), inside in zip(products, first[:, cell]) if inside]
-        total += _union_size(sub)
+    for signature, count in zip(signatures, counts.tolist()):
+        if not signature.any():
+            continue
+        sub = [(m, sets[1:]) for (m, sets), inside in zip(products, signature) if inside]
+        total += count * _union_size(sub)
     return total
