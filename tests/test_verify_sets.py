@@ -179,3 +179,13 @@ def test_kitchen_n40_verifies_set_based(tmp_path: Path) -> None:
     assert "set-based, exhaustive" in ok.stdout
     assert "635,520 closed-loop states checked" in ok.stdout
     assert elapsed < 120
+
+
+def test_step_tracking_per_part_still_catches_wrong_effects(corridor_text: tuple[Game, str], tmp_path: Path) -> None:
+    game, text = corridor_text
+    ok = _load(tmp_path, text, "pp_ok")
+    good = verify_controller(game, ok, method="sets", step_every_state=False)
+    assert good.ok and good.states == verify_controller(game, ok, method="sets").states
+    mutated = MUTATIONS["tracking"](game, text)
+    bad = verify_controller(game, _load(tmp_path, mutated, "pp_bad"), method="sets", step_every_state=False)
+    assert bad.failure == "tracking" and "energy" in bad.message

@@ -347,6 +347,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
             result.game, module,
             max_states=getattr(args, "max_states", None),
             method=getattr(args, "method", "auto"),
+            step_every_state=getattr(args, "step_check", "every-state") == "every-state",
             progress=lambda states: display.update("closed loop", f"{states:,} states"))
     how = ("set-based, exhaustive" if verdict.details.get("method") == "set-based"
            else "state by state, exhaustive")
@@ -536,6 +537,9 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
                    "where it applies")
     p.add_argument("--max-states", type=int, default=None, metavar="N",
                    help="stop with exit status 4 past N closed-loop states")
+    p.add_argument("--step-check", choices=("every-state", "per-part"), default="every-state",
+                   help="set-based method: check step() tracking at every state, or once per "
+                   "robot part, move and successor robot part (faster)")
     _add_graph_options(p)
 
     p = sub("simulate", cmd_simulate, "Play a controller against an environment.")

@@ -9,8 +9,10 @@ and no dead end short of the goal). Where the module also supports
 `Controller(robot_state).step(observation)`, its tracked state after the step is checked
 against the move's effects.
 
-The check is exhaustive over the states the closed loop reaches; past `max_states` it
-stops with a "limit" verdict rather than guess.
+The check is exhaustive over the states the closed loop reaches, by one of two methods:
+state by state here (past `max_states` it stops with a "limit" verdict rather than guess),
+or set-based (`tmpdsl.verify_sets`, vectorized over the agents' cells) wherever every agent
+moves on a grid without variables or actions.
 """
 
 from __future__ import annotations
@@ -171,7 +173,7 @@ Method = Literal["auto", "states", "sets"]
 def verify_controller(game: Game, module: types.ModuleType, *, max_states: int | None = None,
                       deadline: float | None = None, check_step: bool = True,
                       progress: Callable[[int], None] | None = None,
-                      method: Method = "auto") -> Verdict:
+                      method: Method = "auto", step_every_state: bool = True) -> Verdict:
     """Check the closed loop of `module`'s controller and the game's environment from every
     initial state and return the first failure, or "verified".
 
@@ -180,7 +182,9 @@ def verify_controller(game: Game, module: types.ModuleType, *, max_states: int |
     `tmpdsl.verify_sets` (exhaustive too, for games whose agents move on grids without
     variables or actions; bounded only by an explicit `max_states`);
     "auto" uses the set-based check wherever it applies (it is faster on every grid game
-    measured) and the state-by-state one elsewhere."""
+    measured) and the state-by-state one elsewhere. `step_every_state=False` lets the
+    set-based check test `step()` tracking once per (robot part, move, successor robot
+    part) rather than at every state."""
     from tmpdsl import verify_sets
 
     if method == "sets" or (method == "auto" and verify_sets.applicable(game)):
@@ -188,7 +192,8 @@ def verify_controller(game: Game, module: types.ModuleType, *, max_states: int |
             raise ValueError("the set-based check needs agents that move on grids without "
                              "variables or actions")
         return verify_sets.verify_sets(game, module, deadline=deadline, check_step=check_step,
-                                       progress=progress, max_states=max_states)
+                                       progress=progress, max_states=max_states,
+                                       step_every_state=step_every_state)
     return _verify_states(game, module, max_states=max_states or DEFAULT_MAX_STATES, deadline=deadline,
                           check_step=check_step, progress=progress)
 

@@ -163,9 +163,12 @@ class _Sets:
 
 def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None = None,
                 check_step: bool = True, max_states: int | None = None,
-                progress: Callable[[int], None] | None = None) -> Verdict:
+                progress: Callable[[int], None] | None = None,
+                step_every_state: bool = True) -> Verdict:
     """The set-based exhaustive closed-loop check (see the module doc). The game must be
-    `applicable`."""
+    `applicable`. `step_every_state=False` checks `step()` tracking once per (robot part,
+    move, successor robot part) instead of at every state (about 2.5 times faster on the
+    kitchen)."""
     assert applicable(game)
     t0 = time.monotonic()
     S = _Sets(game, module, check_step)
@@ -178,7 +181,6 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
     target: dict[RobotPart, np.ndarray] = {}  # index into targets[r] of the successor's r'
     targets: dict[RobotPart, list[RobotPart]] = {}
     goal_of: dict[RobotPart, np.ndarray] = {}
-    step_checked: set[tuple[RobotPart, int, RobotPart]] = set()
     count = 0
 
     def ensure(r: RobotPart) -> None:
@@ -344,14 +346,14 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
                     pick = glob == ti
                     src = np.zeros(shape, dtype=bool)
                     src[tuple(c[pick] for c in sub)] = True
-                    if checker.check_step and (r, mv, rp) not in step_checked:
-                        step_checked.add((r, mv, rp))
-                        j = int(np.flatnonzero(pick)[0])
-                        a = tuple(int(c[j]) for c in sub)
-                        state = S.full_state(r, a)
-                        problem = checker._check_step(state, game.state_mapping(state), mv)
-                        if problem:
-                            return result("failed", "tracking", problem, as_play(path_to(r, a), mv))
+                    if checker.check_step:
+                        bad_at = _step_mismatch(S, r, mv, rp, [c[pick] for c in sub], base,
+                                                every_state=step_every_state)
+                        if bad_at is not None:
+                            state = S.full_state(r, bad_at)
+                            problem = checker._check_step(state, game.state_mapping(state), mv)
+                            if problem:
+                                return result("failed", "tracking", problem, as_play(path_to(r, bad_at), mv))
                     succ = S.dilate(src) & S.invariant(rp)
                     ensure(rp)
                     fresh = succ & ~reached[rp]
@@ -419,6 +421,41 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
         return result("failed", "loop", "the play can go round a cycle and never reach the goal",
                       as_play(states, int(chosen[cur[0]][cur[1]]) if chosen[cur[0]][cur[1]] >= 0 else None))
     return result("verified")
+
+
+def _step_mismatch(S: _Sets, r: RobotPart, move: int, rp: RobotPart, coords: list[np.ndarray],
+                   base: dict[str, object], *, every_state: bool) -> tuple[int, ...] | None:
+    """The first of the given states (agent coordinates) where `Controller(robot).step(obs)`
+    does not play `move` or does not track the robot part `rp`, or None. The first state is
+    always handed to `_Checker._check_step` (which also handles modules that cannot start
+    from a given state); the others are compared here, quickly."""
+    checker = S.checker
+    game = S.game
+    first = tuple(int(c[0]) for c in coords)
+    state = S.full_state(r, first)
+    if checker._check_step(state, game.state_mapping(state), move):
+        return first
+    if not every_state or not checker.check_step:
+        return None
+    names = [n for n in S.robot_names if n in base]
+    robot = {n: base[n] for n in names}
+    want_key = (game.robot_moves[move].action, tuple(sorted(game.robot_moves[move].args)))
+    want = {name: game.components[c].labels[v] for name, c, v in zip(S.robot_names, S.robot_comps, rp)}
+    want = {n: want[n] for n in names}
+    ctl_class = checker.controller
+    cols = [c.tolist() for c in coords]
+    for i in range(1, len(cols[0])):
+        a = tuple(col[i] for col in cols)
+        obs = {name: (S.labels[ca][a[ca]], S.labels[ra][a[ra]]) for name, ca, ra in S.members_axes}
+        try:
+            ctl = ctl_class(dict(robot))
+            action = ctl.step(obs)
+            tracked = ctl.state
+        except Exception:  # noqa: BLE001 - reported by _check_step
+            return a
+        if _action_key(action) != want_key or any(tracked.get(n) != want[n] for n in names):
+            return a
+    return None
 
 
 def closed_loop_bound(game: Game) -> int:
