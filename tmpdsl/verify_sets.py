@@ -71,6 +71,9 @@ class _Sets:
         self._tables: dict[tuple[int, RobotPart], np.ndarray] = {}
         self._inv: dict[RobotPart, np.ndarray] = {}
         self._succ: dict[tuple[RobotPart, int], tuple[np.ndarray, list[RobotPart]]] = {}
+        # Moves and robot parts fit in int16 on every spec here: halves the per-state arrays.
+        robot_parts = math.prod(comps[c].size for c in self.robot_comps)
+        self.small = np.int16 if max(len(game.robot_moves), robot_parts) < 2**15 else np.int32
         self.labels = [comps[c].labels for c in self.agent_comps]
         self.members_axes = [(m.name, self.agent_axis[m.col], self.agent_axis[m.row])  # type: ignore[index]
                              for m in game.members]
@@ -121,7 +124,7 @@ class _Sets:
         state, the index into the returned list of robot parts r' (-1: m is disabled)."""
         game = self.game
         mv = game.robot_moves[move]
-        disabled = np.full(self.shape, -1, dtype=np.int64)
+        disabled = np.full(self.shape, -1, dtype=self.small)
         if game.outline is not None and (r[self.robot_comps.index(game.outline.component)], move) \
                 not in game.outline.delta:
             return disabled, []
@@ -142,7 +145,7 @@ class _Sets:
             return disabled, []
         parts = [np.broadcast_to(p, self.shape) for p in new_parts]
         if all(p.strides == (0,) * len(self.shape) for p in parts):  # r' reads no agent
-            out = np.where(ok, 0, -1).astype(np.int64)
+            out = np.where(ok, 0, -1).astype(self.small)
             return out, [tuple(int(p.flat[0]) for p in parts)]
         sizes = [self.game.components[c].size for c in self.robot_comps]
         code = np.zeros(self.shape, dtype=np.int64)
@@ -187,8 +190,8 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
         if r not in reached:
             reached[r] = np.zeros(shape, dtype=bool)
             layer[r] = np.full(shape, -1, dtype=np.int32)
-            chosen[r] = np.full(shape, -1, dtype=np.int32)
-            target[r] = np.full(shape, -1, dtype=np.int32)
+            chosen[r] = np.full(shape, -1, dtype=S.small)
+            target[r] = np.full(shape, -1, dtype=S.small)
             targets[r] = []
             goal_of[r] = np.ascontiguousarray(S.table(game.goal, r))
 
@@ -290,7 +293,7 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
             base = {name: game.components[c].labels[v] for name, c, v in zip(S.robot_names, S.robot_comps, r)}
             coords = np.unravel_index(flats, shape)
             cols = [coords[k].tolist() for k in range(len(shape))]
-            moves = np.empty(flats.size, dtype=np.int32)
+            moves = np.empty(flats.size, dtype=S.small)
             decide = checker.controller.decide
             outside = checker.outside
             cache: dict[object, int] = {}
@@ -339,7 +342,7 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
                     if p not in targets[r]:
                         targets[r].append(p)
                     remap.append(targets[r].index(p))
-                glob = np.array(remap, dtype=np.int32)[tsub]
+                glob = np.array(remap, dtype=S.small)[tsub]
                 target[r][sub] = glob
                 for ti in np.unique(glob).tolist():
                     rp = targets[r][ti]
