@@ -189,3 +189,22 @@ def test_step_tracking_per_part_still_catches_wrong_effects(corridor_text: tuple
     mutated = MUTATIONS["tracking"](game, text)
     bad = verify_controller(game, _load(tmp_path, mutated, "pp_bad"), method="sets", step_every_state=False)
     assert bad.failure == "tracking" and "energy" in bad.message
+
+
+def test_cli_prints_a_set_based_losing_play(tmp_path: Path) -> None:
+    kitchen = str(ROOT / "specs" / "kitchen.tmp")
+    out = tmp_path / "c10.py"
+    done = subprocess.run([sys.executable, "-m", "tmpdsl", kitchen, "-o", str(out), "--quiet"],
+                          capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    text = out.read_text()
+    broken = re.sub(r"(def _decide\(s: State\) -> int:\n    \"\"\".*?\"\"\"\n)",
+                    lambda mt: mt.group(1) + "    return len(_MOVES) - 1\n", text, count=1, flags=re.DOTALL)
+    assert broken != text
+    bad = tmp_path / "broken.py"
+    bad.write_text(broken)
+    failed = subprocess.run([sys.executable, "-m", "tmpdsl", "verify", kitchen, str(bad)],
+                            capture_output=True, text=True, check=False)
+    assert failed.returncode == 3, failed.stdout + failed.stderr
+    assert "FAILED" in failed.stdout and "first losing play" in failed.stdout
+    assert "cycle" in failed.stdout and "  0: at = dock, holding = false" in failed.stdout
