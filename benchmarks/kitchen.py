@@ -91,9 +91,6 @@ def child_tmpc(system: str, n: int, cache_dir: str, timeout: float) -> dict:
     _, _, game = _load_game(spec_key, n, cache_dir)
     # The engines' modules are imported before the clock starts, as the peers' are: the
     # time is the solver call alone for every system.
-    import tmpdsl.synth.cegis
-    import tmpdsl.synth.exact
-    import tmpdsl.synth.ranked
     t0 = time.perf_counter()
     outcome = synthesize(game, engine=engine, generalize=generalize, timeout=timeout)  # type: ignore[arg-type]
     seconds = time.perf_counter() - t0

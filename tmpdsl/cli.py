@@ -11,8 +11,11 @@ import argparse
 import os
 import sys
 import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING
+
+from typing_extensions import Self
 
 from tmpdsl import __version__
 from tmpdsl.source import Diagnostic, Source, render_json, render_pretty
@@ -189,7 +192,7 @@ class _ProgressDisplay:
         self._lock = threading.Lock()
         self._timer = threading.Timer(self.DELAY, self._start) if self.enabled else None
 
-    def __enter__(self) -> "_ProgressDisplay":
+    def __enter__(self) -> Self:
         if self._timer is not None:
             self._timer.daemon = True
             self._timer.start()
@@ -222,7 +225,7 @@ class _ProgressDisplay:
 
 
 def _compile_options(args: argparse.Namespace, until: str = "emit",
-                     progress: Callable[[str, str], None] | None = None) -> "CompileOptions":
+                     progress: Callable[[str, str], None] | None = None) -> CompileOptions:
     from tmpdsl.driver import CompileOptions
 
     return CompileOptions(
@@ -237,7 +240,7 @@ def _compile_options(args: argparse.Namespace, until: str = "emit",
     )
 
 
-def _summary(args: argparse.Namespace, result: "CompileResult") -> str:
+def _summary(args: argparse.Namespace, result: CompileResult) -> str:
     stats = result.stats
     parts = [f"{stats.get('states', 0):,} states"]
     if "iterations" in stats:
@@ -249,7 +252,7 @@ def _summary(args: argparse.Namespace, result: "CompileResult") -> str:
     return f"{args.spec}: {result.status}{engine}: {', '.join(parts)}; {times}"
 
 
-def _front_end(args: argparse.Namespace) -> "tuple[Source, CompileResult] | int":
+def _front_end(args: argparse.Namespace) -> tuple[Source, CompileResult] | int:
     """Check, build the graph and lower (for verify and simulate): the result, or an exit
     status after printing the diagnostics."""
     from tmpdsl.driver import compile_spec
@@ -269,7 +272,7 @@ def _front_end(args: argparse.Namespace) -> "tuple[Source, CompileResult] | int"
     return source, result
 
 
-def _load_controller_module(path: str) -> "types.ModuleType | None":
+def _load_controller_module(path: str) -> types.ModuleType | None:
     from tmpdsl.verify import ControllerLoadError, load_controller
 
     try:
@@ -326,7 +329,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     front = _front_end(args)
     if isinstance(front, int):
         return front
-    source, result = front
+    _source, result = front
     assert result.game is not None and result.model is not None
     module = _load_controller_module(args.controller)
     if module is None:
@@ -383,7 +386,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     front = _front_end(args)
     if isinstance(front, int):
         return front
-    source, result = front
+    _source, result = front
     assert result.game is not None and result.model is not None and result.graph is not None
     module = _load_controller_module(args.controller)
     if module is None:

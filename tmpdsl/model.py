@@ -14,7 +14,7 @@ member performing the action; elsewhere `AgentVar`/`AgentCell` name a member by 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, Union
+from typing import Literal
 
 from tmpdsl.source import NO_SPAN, Span
 
@@ -55,7 +55,7 @@ class PlaceT:
     pass
 
 
-Type = Union[BoolT, IntT, RealT, EnumT, PlaceT]
+Type = BoolT | IntT | RealT | EnumT | PlaceT
 BOOL = BoolT()
 INT = IntT()
 REAL = RealT()
@@ -139,23 +139,23 @@ class ArgRef:
 
 @dataclass(frozen=True, slots=True)
 class Not:
-    operand: "Expr"
+    operand: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class BoolOp:
     op: Literal["and", "or", "implies"]
-    left: "Expr"
-    right: "Expr"
+    left: Expr
+    right: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Compare:
     op: Literal["==", "!=", "<", "<=", ">", ">="]
-    left: "Expr"
-    right: "Expr"
+    left: Expr
+    right: Expr
     span: Span = _span()
 
 
@@ -164,15 +164,15 @@ class Arith:
     """`+ - *` and `/` by a nonzero constant; `type` is IntT() or RealT()."""
 
     op: Literal["+", "-", "*", "/"]
-    left: "Expr"
-    right: "Expr"
+    left: Expr
+    right: Expr
     type: Type
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Neg:
-    operand: "Expr"
+    operand: Expr
     type: Type
     span: Span = _span()
 
@@ -181,7 +181,7 @@ class Neg:
 class Ceil:
     """A real assigned to an integer variable is rounded up."""
 
-    operand: "Expr"
+    operand: Expr
     span: Span = _span()
 
 
@@ -207,7 +207,7 @@ class SelfPos:
 class PlacePos:
     """A place given by a place expression (a literal, an action argument, or `at`)."""
 
-    place: "Expr"
+    place: Expr
     span: Span = _span()
 
 
@@ -219,7 +219,7 @@ class RegionArea:
     span: Span = _span()
 
 
-Position = Union[RobotPos, AgentPos, SelfPos, PlacePos, RegionArea]
+Position = RobotPos | AgentPos | SelfPos | PlacePos | RegionArea
 
 
 @dataclass(frozen=True, slots=True)
@@ -240,7 +240,7 @@ class Distance:
 class Adjacent:
     """A roadmap edge joins `at` and `place`."""
 
-    place: "Expr"
+    place: Expr
     span: Span = _span()
 
 
@@ -248,14 +248,14 @@ class Adjacent:
 class Length:
     """The length of the roadmap edge from `at` to `place`."""
 
-    place: "Expr"
+    place: Expr
     span: Span = _span()
 
 
-Expr = Union[
-    Const, PlaceLit, At, RobotVar, AgentVar, AgentCell, SelfVar, SelfCell, ArgRef, Not, BoolOp,
-    Compare, Arith, Neg, Ceil, InRegion, Distance, Adjacent, Length,
-]
+Expr = (
+    Const | PlaceLit | At | RobotVar | AgentVar | AgentCell | SelfVar | SelfCell | ArgRef |
+    Not | BoolOp | Compare | Arith | Neg | Ceil | InRegion | Distance | Adjacent | Length
+)
 
 TRUE = Const(True, BOOL)
 
@@ -316,7 +316,7 @@ class Workspace:
         return next(r for r in self.regions if r.name == name)
 
 
-Domain = Union[BoolT, IntT, EnumT]  # IntT with both bounds set
+Domain = BoolT | IntT | EnumT  # IntT with both bounds set
 
 
 @dataclass(frozen=True, slots=True)
@@ -342,7 +342,7 @@ class ParamSpec:
     """An action parameter: `to: place`, `m: Mode`, `k: 0..3`."""
 
     name: str
-    type: Union[PlaceT, EnumT, IntT]
+    type: PlaceT | EnumT | IntT
     span: Span = _span()
 
 
@@ -353,7 +353,7 @@ class AtTarget:
     span: Span = _span()
 
 
-Target = Union[AtTarget, RobotVar, AgentVar, SelfVar]
+Target = AtTarget | RobotVar | AgentVar | SelfVar
 
 
 @dataclass(frozen=True, slots=True)
@@ -386,7 +386,7 @@ class UrdfBody:
     span: Span = _span()
 
 
-Body = Union[DiscBody, UrdfBody]
+Body = DiscBody | UrdfBody
 
 
 @dataclass(frozen=True, slots=True)
@@ -410,7 +410,7 @@ class NoRoadmap:
     span: Span = _span()
 
 
-Roadmap = Union[PrmRoadmap, GridRoadmap, NoRoadmap]
+Roadmap = PrmRoadmap | GridRoadmap | NoRoadmap
 
 
 @dataclass(frozen=True, slots=True)
@@ -508,30 +508,30 @@ class OAction:
     None (any value); `args is None` when written without parentheses."""
 
     name: str
-    args: tuple[Union[Const, PlaceLit, UnknownArg, None], ...] | None
+    args: tuple[Const | PlaceLit | UnknownArg | None, ...] | None
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class OSeq:
-    items: tuple["Regex", ...]
+    items: tuple[Regex, ...]
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class OAlt:
-    items: tuple["Regex", ...]
+    items: tuple[Regex, ...]
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class ORepeat:
-    body: "Regex"
+    body: Regex
     op: Literal["*", "+", "?"]
     span: Span = _span()
 
 
-Regex = Union[OAction, OSeq, OAlt, ORepeat]
+Regex = OAction | OSeq | OAlt | ORepeat
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,9 +8,10 @@ turn them into text for the CLI and the language server alike.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator, Literal
+from typing import Literal
 
 Severity = Literal["error", "warning", "note"]
 
@@ -25,10 +26,10 @@ class Span:
     end_col: int
 
     @staticmethod
-    def point(line: int, col: int) -> "Span":
+    def point(line: int, col: int) -> Span:
         return Span(line, col, line, col + 1)
 
-    def merge(self, other: "Span") -> "Span":
+    def merge(self, other: Span) -> Span:
         start = min((self.line, self.col), (other.line, other.col))
         end = max((self.end_line, self.end_col), (other.end_line, other.end_col))
         return Span(start[0], start[1], end[0], end[1])
@@ -46,7 +47,7 @@ class Source:
     path: str = "<input>"
 
     @staticmethod
-    def from_file(path: str | Path) -> "Source":
+    def from_file(path: str | Path) -> Source:
         p = Path(path)
         return Source(p.read_text(encoding="utf-8"), str(path))
 

@@ -11,15 +11,21 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-from typing import Callable
+from collections.abc import Callable
 
 from tmpdsl import errors, model
 from tmpdsl.game.game import (
-    AgentAction, AgentMember, Component, Game, Geometry, Outline, RobotMove,
+    AgentAction,
+    AgentMember,
+    Component,
+    Game,
+    Geometry,
+    Outline,
+    RobotMove,
 )
 from tmpdsl.game.outline import compile_outline
 from tmpdsl.motion.graph import PlacementGraph
-from tmpdsl.source import CompileError, Diagnostic, NO_SPAN, Span
+from tmpdsl.source import NO_SPAN, CompileError, Diagnostic, Span
 
 
 def _error(code: str, message: str, span: Span) -> CompileError:
@@ -311,4 +317,4 @@ def _check_positions(game: Game) -> None:
         raise CompileError(unique)
 
 
-__all__ = ["lower", "conjoin", "substitute", "NO_SPAN"]
+__all__ = ["NO_SPAN", "conjoin", "lower", "substitute"]

@@ -9,8 +9,8 @@ outline's language are kept: states that cannot reach acceptance are dropped.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 from tmpdsl import model
 from tmpdsl.game.game import RobotMove

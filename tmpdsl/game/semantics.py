@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Iterable, Iterator
+from collections.abc import Iterable, Iterator
 
 from tmpdsl import model
 from tmpdsl.game.game import Game, State
@@ -203,9 +203,9 @@ def robot_step(game: Game, state: State, move: int) -> list[int] | None:
     if not holds(game, m.guard, state):
         return None
     here = state[game.at]
-    if m.target_place is not None and m.target_place != here:
-        if (here, m.target_place) not in game.geometry.adjacency:
-            return None
+    if (m.target_place is not None and m.target_place != here
+            and (here, m.target_place) not in game.geometry.adjacency):
+        return None
     nxt = list(state)
     if not apply_effects(game, m.effects, state, nxt):
         return None

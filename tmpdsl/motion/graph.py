@@ -7,6 +7,7 @@ Configurations are tuples `(x, y, theta_radians, joint_1, ..., joint_k)`.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from dataclasses import dataclass
@@ -85,4 +86,4 @@ class PlacementGraph:
 
 def planar_length(path: tuple[Config, ...]) -> float:
     """Length of a path's base motion in the plane (metres)."""
-    return sum(math.dist(p[:2], q[:2]) for p, q in zip(path, path[1:]))
+    return sum(math.dist(p[:2], q[:2]) for p, q in itertools.pairwise(path))

@@ -10,9 +10,9 @@ formatted texts compare equal when they mean the same.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, Union
+from typing import Literal
 
-from tmpdsl.source import Span, NO_SPAN
+from tmpdsl.source import NO_SPAN, Span
 
 
 def _span() -> Span:
@@ -35,7 +35,7 @@ class Index:
     """`chef[i]`: one member of an agent array."""
 
     base: Name
-    index: "Expr"
+    index: Expr
     span: Span = _span()
 
 
@@ -43,7 +43,7 @@ class Index:
 class Attr:
     """`door.open`, `chef[0].col`: a field of an agent (var, `col`, `row`)."""
 
-    base: "Expr"
+    base: Expr
     attr: str
     span: Span = _span()
     attr_span: Span = _span()
@@ -73,15 +73,15 @@ BinaryOp = Literal[
 @dataclass(frozen=True, slots=True)
 class Unary:
     op: UnaryOp
-    operand: "Expr"
+    operand: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Binary:
     op: BinaryOp
-    left: "Expr"
-    right: "Expr"
+    left: Expr
+    right: Expr
     span: Span = _span()
 
 
@@ -90,7 +90,7 @@ class Call:
     """`distance(a, b)`, `adjacent(p)`, `length(p)`."""
 
     func: str
-    args: tuple["Expr", ...]
+    args: tuple[Expr, ...]
     span: Span = _span()
     func_span: Span = _span()
 
@@ -99,12 +99,12 @@ class Call:
 class InRegion:
     """`A in REGION`."""
 
-    subject: "Expr"
+    subject: Expr
     region: Name
     span: Span = _span()
 
 
-Expr = Union[Name, Index, Attr, Number, Bool, Unary, Binary, Call, InRegion]
+Expr = Name | Index | Attr | Number | Bool | Unary | Binary | Call | InRegion
 
 
 # ---------------------------------------------------------------- shared pieces
@@ -150,7 +150,7 @@ class NamedType:
     span: Span = _span()
 
 
-TypeExpr = Union[BoolType, RangeType, EnumType, NamedType]
+TypeExpr = BoolType | RangeType | EnumType | NamedType
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,7 +195,7 @@ class Eff:
     span: Span = _span()
 
 
-ActionItem = Union[Pre, Eff]
+ActionItem = Pre | Eff
 
 
 @dataclass(frozen=True, slots=True)
@@ -218,7 +218,7 @@ class BodyUrdf:
     span: Span = _span()
 
 
-Body = Union[BodyDisc, BodyUrdf]
+Body = BodyDisc | BodyUrdf
 
 
 # ---------------------------------------------------------------- workspace
@@ -246,7 +246,7 @@ class ObstacleDecl:
     span: Span = _span()
 
 
-WorkspaceItem = Union[Bounds, RegionDecl, ObstacleDecl]
+WorkspaceItem = Bounds | RegionDecl | ObstacleDecl
 
 
 @dataclass(frozen=True, slots=True)
@@ -279,7 +279,7 @@ class RoadmapNone:
     span: Span = _span()
 
 
-Roadmap = Union[RoadmapPrm, RoadmapGrid, RoadmapNone]
+Roadmap = RoadmapPrm | RoadmapGrid | RoadmapNone
 
 
 @dataclass(frozen=True, slots=True)
@@ -305,7 +305,7 @@ class StartPlace:
     span: Span = _span()
 
 
-RobotItem = Union[Body, Roadmap, PlaceDecl, LinkDecl, StartPlace, VarDecl, ActionDecl]
+RobotItem = Body | Roadmap | PlaceDecl | LinkDecl | StartPlace | VarDecl | ActionDecl
 
 
 @dataclass(frozen=True, slots=True)
@@ -338,7 +338,7 @@ class StartAt:
     span: Span = _span()
 
 
-AgentItem = Union[BodyDisc, BodyUrdf, Moves, StartIn, StartAt, VarDecl, ActionDecl]
+AgentItem = BodyDisc | BodyUrdf | Moves | StartIn | StartAt | VarDecl | ActionDecl
 
 
 @dataclass(frozen=True, slots=True)
@@ -360,7 +360,7 @@ class Unknown:
     span: Span = _span()
 
 
-OutlineArg = Union[Expr, Unknown]
+OutlineArg = Expr | Unknown
 
 
 @dataclass(frozen=True, slots=True)
@@ -374,13 +374,13 @@ class OAction:
 
 @dataclass(frozen=True, slots=True)
 class OSeq:
-    items: tuple["Regex", ...]
+    items: tuple[Regex, ...]
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class OAlt:
-    items: tuple["Regex", ...]
+    items: tuple[Regex, ...]
     span: Span = _span()
 
 
@@ -388,12 +388,12 @@ class OAlt:
 class ORepeat:
     """`r*`, `r+`, `r?`."""
 
-    body: "Regex"
+    body: Regex
     op: Literal["*", "+", "?"]
     span: Span = _span()
 
 
-Regex = Union[OAction, OSeq, OAlt, ORepeat]
+Regex = OAction | OSeq | OAlt | ORepeat
 
 
 @dataclass(frozen=True, slots=True)
@@ -446,10 +446,10 @@ class AssumeDecl:
     span: Span = _span()
 
 
-Decl = Union[
-    ParamDecl, TypeDecl, Workspace, RobotDecl, AgentDecl, OutlineDecl, GoalDecl,
-    RequireDecl, AssumeDecl,
-]
+Decl = (
+    ParamDecl | TypeDecl | Workspace | RobotDecl | AgentDecl | OutlineDecl | GoalDecl |
+    RequireDecl | AssumeDecl
+)
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,10 +12,9 @@ with `Switch` as a compact multi-way `if` on a few components (e.g. the robot's 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, Union
+from typing import Literal
 
 from tmpdsl.game.game import Game, State
-
 
 # ---------------------------------------------------------------- tests
 
@@ -58,7 +57,7 @@ class InCells:
     cells: frozenset[tuple[int, int]]
 
 
-Test = Union[Eq, Le, RelLe, InCells]
+Test = Eq | Le | RelLe | InCells
 
 
 def evaluate_test(test: Test, state: State) -> bool:
@@ -85,8 +84,8 @@ class Leaf:
 @dataclass(frozen=True, slots=True)
 class Branch:
     test: Test
-    yes: "Tree"
-    no: "Tree"
+    yes: Tree
+    no: Tree
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,8 +93,8 @@ class Switch:
     """Multi-way branch on the values of a few components; `default` for the rest."""
 
     components: tuple[int, ...]
-    cases: tuple[tuple[tuple[int, ...], "Tree"], ...]  # sorted by key
-    default: "Tree"
+    cases: tuple[tuple[tuple[int, ...], Tree], ...]  # sorted by key
+    default: Tree
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,7 +106,7 @@ class Table:
     default: int
 
 
-Tree = Union[Leaf, Branch, Switch, Table]
+Tree = Leaf | Branch | Switch | Table
 
 
 def evaluate(tree: Tree, state: State) -> int:
