@@ -32,6 +32,7 @@ import z3
 from tmpdsl import model
 from tmpdsl.game.game import AgentMember, Game, State
 from tmpdsl.game.semantics import EPS
+from tmpdsl.game.vectorize import compare_reals
 
 TABLE_CAP = 400_000  # largest product of component sizes an atom may be tabulated over
 
@@ -113,19 +114,7 @@ def _is_float(v: object) -> bool:
 def np_compare(op: str, a: Any, b: Any) -> Any:
     """`semantics.compare`, elementwise."""
     if _is_float(a) or _is_float(b):
-        fa = np.asarray(a, dtype=float)
-        fb = np.asarray(b, dtype=float)
-        if op == "==":
-            return np.abs(fa - fb) <= EPS
-        if op == "!=":
-            return np.abs(fa - fb) > EPS
-        if op == "<":
-            return fa < fb - EPS
-        if op == "<=":
-            return fa <= fb + EPS
-        if op == ">":
-            return fa > fb + EPS
-        return fa >= fb - EPS
+        return compare_reals(op, np.asarray(a, dtype=float), np.asarray(b, dtype=float))
     a = np.asarray(a)
     b = np.asarray(b)
     return {"==": np.equal, "!=": np.not_equal, "<": np.less, "<=": np.less_equal,

@@ -262,20 +262,8 @@ class Vectorizer:
                 return np.full(shape, op == "!=")
             raise EvalError("ordering comparison of a name with a number")
         if a.is_float or b.is_float:
-            fa = a.arr.astype(np.float64)
-            fb = b.arr.astype(np.float64)
             with np.errstate(invalid="ignore"):
-                if op == "==":
-                    return np.abs(fa - fb) <= EPS
-                if op == "!=":
-                    return np.abs(fa - fb) > EPS
-                if op == "<":
-                    return fa < fb - EPS
-                if op == "<=":
-                    return fa <= fb + EPS
-                if op == ">":
-                    return fa > fb + EPS
-                return fa >= fb - EPS
+                return compare_reals(op, a.arr.astype(np.float64), b.arr.astype(np.float64))
         x, y = a.arr, b.arr
         if op == "==":
             return x == y
@@ -370,6 +358,21 @@ class Vectorizer:
         pos = np.clip(np.searchsorted(sorted_lab, ints), 0, size - 1)
         found = integral & (sorted_lab[pos] == ints)
         return np.where(found, order[pos], 0).astype(np.int64), found
+
+
+def compare_reals(op: str, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+    """`semantics.compare` on float arrays, elementwise: within EPS counts as equal."""
+    if op == "==":
+        return np.abs(fa - fb) <= EPS
+    if op == "!=":
+        return np.abs(fa - fb) > EPS
+    if op == "<":
+        return fa < fb - EPS
+    if op == "<=":
+        return fa <= fb + EPS
+    if op == ">":
+        return fa > fb + EPS
+    return fa >= fb - EPS
 
 
 def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
