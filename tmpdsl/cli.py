@@ -273,7 +273,7 @@ def _front_end(args: argparse.Namespace) -> tuple[Source, CompileResult] | int:
 
 
 def _load_controller_module(path: str) -> types.ModuleType | None:
-    from tmpdsl.verify import ControllerLoadError, load_controller
+    from tmpdsl.verify.states import ControllerLoadError, load_controller
 
     try:
         return load_controller(path)
@@ -324,7 +324,7 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
-    from tmpdsl.verify import describe_play, verify_controller
+    from tmpdsl.verify.states import describe_play, verify_controller
 
     front = _front_end(args)
     if isinstance(front, int):
@@ -339,7 +339,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
         print(f"{args.controller}: note: generated from a different source text than "
               f"{args.spec} (SPEC_SHA256 differs); checking it against {args.spec}",
               file=sys.stderr)
-    from tmpdsl.verify_sets import applicable
+    from tmpdsl.verify.sets import applicable
 
     if getattr(args, "method", "auto") == "sets" and not applicable(result.game):
         print(f"tmpc verify: error: --method sets needs agents that move on grids without variables "
@@ -374,7 +374,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from tmpdsl.simulate import describe_trace, simulate
+    from tmpdsl.play.simulate import describe_trace, simulate
 
     if args.steps < 0:
         print("tmpc simulate: error: --steps must be at least 0", file=sys.stderr)
@@ -393,7 +393,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         return EXIT_SPEC_ERROR
     rank = None
     if args.env == "adversarial":
-        from tmpdsl.simulate import hostile_ranks
+        from tmpdsl.play.simulate import hostile_ranks
         from tmpdsl.synth.exact import LimitExceeded
 
         try:
@@ -407,7 +407,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     for line in describe_trace(result.game, trace):
         print(line)
     if args.render:
-        from tmpdsl.render import render_trace
+        from tmpdsl.play.render import render_trace
 
         data = render_trace(result.model, result.graph, result.game, trace,
                             Path(args.render).suffix)
@@ -455,7 +455,7 @@ def cmd_lsp(args: argparse.Namespace) -> int:
         print("tmpc lsp: the language server needs pygls 2.x: pip install 'tmpc[lsp]'",
               file=sys.stderr)
         return EXIT_USAGE
-    from tmpdsl.lsp import serve  # imports pygls (~0.5 s): only this command pays for it
+    from tmpdsl.lsp.server import serve  # imports pygls (~0.5 s): only this command pays for it
 
     serve()
     return EXIT_OK

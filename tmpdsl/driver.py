@@ -102,7 +102,7 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
     import time
     from pathlib import Path
 
-    from tmpdsl.emit import emit
+    from tmpdsl.emit.controller import emit
     from tmpdsl.game.lower import lower
     from tmpdsl.motion.roadmap import build_placement_graph
     from tmpdsl.source import CompileError

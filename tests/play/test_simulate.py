@@ -1,0 +1,121 @@
+"""`tmpc simulate`: closed-loop plays against random and hostile environments, traces in the
+spec's names, PNG and GIF rendering."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.support.controllers import corridor, explicit_policy
+from tmpdsl.emit import controller as emit
+from tmpdsl.game import semantics
+from tmpdsl.play.render import render_gif, render_png
+from tmpdsl.play.simulate import describe_trace, hostile_ranks, simulate
+from tmpdsl.synth import policy as P
+from tmpdsl.verify.states import load_controller
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture()
+def setup(tmp_path: Path):  # type: ignore[no-untyped-def]
+    game, graph, spec = corridor(energy=6)
+    path = tmp_path / "ctl.py"
+    path.write_text(emit.emit(game, explicit_policy(game), graph, spec))  # type: ignore[arg-type]
+    return game, graph, spec, load_controller(path)
+
+
+def test_random_plays_reach_the_goal_and_follow_the_rules(setup) -> None:  # type: ignore[no-untyped-def]
+    game, _, _, module = setup
+    for seed in range(20):
+        trace = simulate(game, module, env="random", steps=30, seed=seed)
+        assert trace.won, (seed, trace.message)
+        assert trace.rounds[0].state in semantics.initial_states(game)
+        for a, b in zip(trace.rounds, trace.rounds[1:]):
+            assert a.move is not None
+            assert b.state in semantics.successors(game, a.state, a.move)
+        assert semantics.is_goal(game, trace.rounds[-1].state)
+
+
+def test_plays_are_deterministic_in_the_seed(setup) -> None:  # type: ignore[no-untyped-def]
+    game, _, _, module = setup
+    first = [simulate(game, module, seed=s).rounds for s in range(6)]
+    again = [simulate(game, module, seed=s).rounds for s in range(6)]
+    assert first == again
+    assert len({r for r in first}) > 1  # the seed matters
+
+
+def test_the_hostile_environment_maximizes_the_rank(setup) -> None:  # type: ignore[no-untyped-def]
+    game, _, _, module = setup
+    rank = hostile_ranks(game)
+    trace = simulate(game, module, env="adversarial", steps=30, seed=0, rank=rank)
+    assert trace.won
+    start = trace.rounds[0].state
+    assert rank(start) == max(rank(s) for s in semantics.initial_states(game))
+    for a, b in zip(trace.rounds, trace.rounds[1:]):
+        assert a.move is not None
+        assert rank(b.state) == max(rank(t) for t in semantics.successors(game, a.state, a.move))
+    random_lengths = [len(simulate(game, module, seed=s).rounds) for s in range(10)]
+    assert len(trace.rounds) >= max(random_lengths)
+
+
+def test_the_hostile_environment_beats_a_careless_controller(tmp_path: Path) -> None:
+    game, graph, spec = corridor(clearance=1.2)
+    at = game.component_index["at"]
+    label = {m.label: i for i, m in enumerate(game.robot_moves)}
+    decide = P.Switch((at,), (((0,), P.Leaf(label["move(mid)"])), ((1,), P.Leaf(label["move(sink)"]))),
+                      P.Leaf(label["pick"]))
+    path = tmp_path / "careless.py"
+    path.write_text(emit.emit(game, P.Policy(decide, P.Leaf(1), "cegis", 1), graph, spec))  # type: ignore[arg-type]
+    trace = simulate(game, load_controller(path), env="adversarial", steps=10, seed=0)
+    assert trace.outcome == "unsafe"
+    lines = describe_trace(game, trace)
+    assert lines[-1].startswith("unsafe:")
+    assert "at = mid" in lines[-2]
+
+
+def test_running_out_of_steps(setup) -> None:  # type: ignore[no-untyped-def]
+    game, _, _, module = setup
+    trace = simulate(game, module, steps=1, seed=0)
+    assert trace.outcome == "steps" and len(trace.rounds) == 2
+
+
+def test_render_png_and_gif(setup) -> None:  # type: ignore[no-untyped-def]
+    game, graph, spec, module = setup
+    trace = simulate(game, module, seed=3)
+    png = render_png(spec, graph, game, trace)
+    assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 5000
+    assert render_png(spec, graph, game, trace) == png  # no timestamps
+    gif = render_gif(spec, graph, game, trace)
+    assert gif.startswith(b"GIF8")
+    import io
+
+    from PIL import Image
+
+    with Image.open(io.BytesIO(gif)) as im:
+        assert im.n_frames == len(trace.rounds)
+
+
+def _tmpc(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True, text=True, check=False,
+                          cwd=cwd)
+
+
+def test_cli_simulate(tmp_path: Path) -> None:
+    door = str(ROOT / "specs" / "door.tmp")
+    out = tmp_path / "door_controller.py"
+    assert _tmpc(door, "-o", str(out), "--quiet", cwd=tmp_path).returncode == 0
+    done = _tmpc("simulate", door, str(out), "--env", "adversarial", "--steps", "40",
+                 "--render", str(tmp_path / "play.gif"), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[0].startswith("  0: at = home, door.open = false")
+    assert done.stdout.splitlines()[-1].startswith("goal:")
+    assert (tmp_path / "play.gif").read_bytes().startswith(b"GIF8")
+    again = _tmpc("simulate", door, str(out), "--seed", "5", "--render", str(tmp_path / "p.png"),
+                  cwd=tmp_path)
+    assert again.returncode == 0 and (tmp_path / "p.png").read_bytes().startswith(b"\x89PNG")
+    bad = _tmpc("simulate", door, str(out), "--render", str(tmp_path / "p.svg"), cwd=tmp_path)
+    assert bad.returncode == 2 and ".png or .gif" in bad.stderr

@@ -1,0 +1,417 @@
+"""The language server behind `tmpc lsp`: LSP over stdio (pygls 2.x) in, editor answers out.
+
+Diagnostics are `tmpdsl.driver.check_source`'s, the same values `tmpc check` prints,
+published on open and save at once and after a short debounce on change. Hover, definition,
+document symbols and completion come from `tmpdsl.lsp.index` over the AST (so they work on
+specs with semantic errors); formatting is `tmpc fmt`'s. Positions cross the protocol in the
+client's negotiated encoding (UTF-16 by default): `_range` and `_cursor` are the only places
+that convert. Importing this module imports pygls (~0.5 s): only `tmpc lsp` does.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import re
+import sys
+from dataclasses import dataclass
+
+from lsprotocol import types
+from pygls.lsp.server import LanguageServer
+from pygls.uris import to_fs_path
+from pygls.workspace import TextDocument
+
+from tmpdsl import __version__, errors
+from tmpdsl.driver import CheckResult, check_source, format_source
+from tmpdsl.lsp.index import (
+    KEYWORDS,
+    SpecIndex,
+    Symbol,
+    build_index,
+    context_at,
+    describe,
+    keywords_at,
+    wants_names,
+)
+from tmpdsl.source import Diagnostic, Source, Span
+
+# A change that comes alone is checked at once; changes that follow a check within this
+# time are folded into one check this long after the last of them. Long enough to fold a
+# burst of edits (a paste, an editor's multi-cursor change), short enough that diagnostics
+# arrive well within 100 ms of a change.
+DEBOUNCE_SECONDS = 0.025
+
+_SEVERITY = {
+    "error": types.DiagnosticSeverity.Error,
+    "warning": types.DiagnosticSeverity.Warning,
+    "note": types.DiagnosticSeverity.Information,
+}
+
+_SYMBOL_KIND = {
+    "param": types.SymbolKind.Constant,
+    "type": types.SymbolKind.Enum,
+    "enum value": types.SymbolKind.EnumMember,
+    "workspace": types.SymbolKind.Namespace,
+    "region": types.SymbolKind.Struct,
+    "obstacle": types.SymbolKind.Object,
+    "robot": types.SymbolKind.Class,
+    "agent": types.SymbolKind.Class,
+    "place": types.SymbolKind.Field,
+    "var": types.SymbolKind.Variable,
+    "action": types.SymbolKind.Method,
+    "action param": types.SymbolKind.Variable,
+    "outline": types.SymbolKind.Function,
+    "unknown": types.SymbolKind.TypeParameter,
+    "goal": types.SymbolKind.Event,
+    "require": types.SymbolKind.Interface,
+    "assume": types.SymbolKind.Interface,
+    "builtin": types.SymbolKind.Key,
+}
+
+_COMPLETION_KIND = {
+    "param": types.CompletionItemKind.Constant,
+    "type": types.CompletionItemKind.Enum,
+    "enum value": types.CompletionItemKind.EnumMember,
+    "region": types.CompletionItemKind.Struct,
+    "obstacle": types.CompletionItemKind.Struct,
+    "robot": types.CompletionItemKind.Class,
+    "agent": types.CompletionItemKind.Class,
+    "place": types.CompletionItemKind.Value,
+    "var": types.CompletionItemKind.Variable,
+    "action": types.CompletionItemKind.Function,
+    "action param": types.CompletionItemKind.Variable,
+    "outline": types.CompletionItemKind.Interface,
+    "unknown": types.CompletionItemKind.TypeParameter,
+    "goal": types.CompletionItemKind.Event,
+    "require": types.CompletionItemKind.Event,
+    "assume": types.CompletionItemKind.Event,
+    "builtin": types.CompletionItemKind.Variable,
+}
+
+_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """One document version, checked and indexed."""
+
+    version: int | None
+    text: str
+    result: CheckResult
+    index: SpecIndex | None  # None when the text does not parse
+
+
+@dataclass(frozen=True)
+class View:
+    """The index answering a request, and the text it was built from: the current text, or
+    the last that parsed while the current one has a syntax error."""
+
+    index: SpecIndex
+    text: str
+    stale: bool
+    analysis: Analysis
+
+
+class TmpLanguageServer(LanguageServer):
+    def __init__(self) -> None:
+        super().__init__("tmpc", __version__)
+        self.analyses: dict[str, Analysis] = {}
+        self.last_parsed: dict[str, Analysis] = {}  # the newest analysis with a tree
+        self.pending: dict[str, asyncio.TimerHandle] = {}
+        self.last_check: dict[str, float] = {}  # event-loop time of each document's last check
+
+    # -- analysis
+
+    def analyse(self, uri: str) -> Analysis:
+        """The analysis of the document's current text, computed at most once per version."""
+        doc = self.workspace.get_text_document(uri)
+        cached = self.analyses.get(uri)
+        if cached is not None and cached.version == doc.version and cached.text == doc.source:
+            return cached
+        source = Source(doc.source, _path_of(uri))
+        try:
+            result = check_source(source)
+        except Exception as e:  # noqa: BLE001 - a checker fault becomes a visible report
+            message = f"internal error in tmpc: {type(e).__name__}: {e} (please report)"
+            result = CheckResult(None, None, (
+                Diagnostic("error", errors.INTERNAL, message, Span(1, 1, 1, 1)),))
+        index = build_index(result.tree, source) if result.tree is not None else None
+        analysis = Analysis(doc.version, doc.source, result, index)
+        self.analyses[uri] = analysis
+        if index is not None:
+            self.last_parsed[uri] = analysis
+        return analysis
+
+    def view(self, uri: str) -> View | None:
+        analysis = self.analyse(uri)
+        if analysis.index is not None:
+            return View(analysis.index, analysis.text, False, analysis)
+        last = self.last_parsed.get(uri)
+        if last is None or last.index is None:
+            return None
+        return View(last.index, last.text, True, last)
+
+    # -- diagnostics
+
+    def publish(self, uri: str) -> None:
+        self.pending.pop(uri, None)
+        doc = self.workspace.get_text_document(uri)
+        analysis = self.analyse(uri)
+        diagnostics = [_diagnostic(d, doc) for d in analysis.result.diagnostics]
+        self.text_document_publish_diagnostics(types.PublishDiagnosticsParams(
+            uri=uri, version=analysis.version, diagnostics=diagnostics))
+        self.last_check[uri] = asyncio.get_running_loop().time()
+
+    def publish_soon(self, uri: str) -> None:
+        """Debounce: check now if nothing was checked lately, else after a quiet spell."""
+        loop = asyncio.get_running_loop()
+        quiet = loop.time() - self.last_check.get(uri, float("-inf")) >= DEBOUNCE_SECONDS
+        if quiet and uri not in self.pending:
+            self.publish(uri)
+            return
+        self.cancel(uri)
+        self.pending[uri] = loop.call_later(DEBOUNCE_SECONDS, self.publish, uri)
+
+    def cancel(self, uri: str) -> None:
+        handle = self.pending.pop(uri, None)
+        if handle is not None:
+            handle.cancel()
+
+    def forget(self, uri: str) -> None:
+        self.cancel(uri)
+        self.analyses.pop(uri, None)
+        self.last_parsed.pop(uri, None)
+        self.last_check.pop(uri, None)
+        self.text_document_publish_diagnostics(types.PublishDiagnosticsParams(uri=uri,
+                                                                              diagnostics=[]))
+
+
+def _path_of(uri: str) -> str:
+    return to_fs_path(uri) or uri
+
+
+# ---------------------------------------------------------------- positions (the one place)
+
+
+def _range(span: Span, doc: TextDocument) -> types.Range:
+    """A 1-based, code-point Span as an LSP range in the client's encoding. A position past
+    the end of its line (an error "after the last token") is clamped to the line's end."""
+    if span.line <= 0:
+        return types.Range(types.Position(0, 0), types.Position(0, 0))
+    lines = doc.lines
+
+    def server_position(line: int, col: int) -> types.Position:
+        if not lines:
+            return types.Position(0, 0)
+        row = min(max(line, 1), len(lines)) - 1
+        text = lines[row].rstrip("\r\n")
+        character = len(text) if line > len(lines) else min(max(col - 1, 0), len(text))
+        return types.Position(row, character)
+
+    server = types.Range(server_position(span.line, span.col),
+                         server_position(span.end_line, span.end_col))
+    return doc.range_to_client_units(server)  # type: ignore[arg-type]
+
+
+def _cursor(position: types.Position, doc: TextDocument) -> tuple[int, int]:
+    """An LSP position as a 1-based (line, col) in code points."""
+    if position.line >= len(doc.lines):  # the empty line after a final newline
+        return position.line + 1, 1
+    pos = doc.position_from_client_units(types.Position(position.line, position.character))
+    return pos.line + 1, pos.character + 1
+
+
+def _word_at(text: str, span: Span) -> str:
+    lines = text.split("\n")
+    if not 1 <= span.line <= len(lines) or span.end_line != span.line:
+        return ""
+    return lines[span.line - 1][span.col - 1: span.end_col - 1]
+
+
+def _diagnostic(d: Diagnostic, doc: TextDocument) -> types.Diagnostic:
+    message = "\n".join([d.message, *(f"note: {n}" for n in d.notes)])
+    return types.Diagnostic(range=_range(d.span, doc), message=message,
+                            severity=_SEVERITY[d.severity], code=d.code, source="tmpc")
+
+
+# ---------------------------------------------------------------- requests
+
+
+def _reference(ls: TmpLanguageServer, uri: str, position: types.Position):
+    """The identifier under the cursor and its view; from a stale index only when the text
+    around both the identifier and its declaration is unchanged."""
+    view = ls.view(uri)
+    if view is None:
+        return None, None
+    doc = ls.workspace.get_text_document(uri)
+    line, col = _cursor(position, doc)
+    ref = view.index.reference_at(line, col)
+    if ref is None or ref.symbol is None:
+        return ref, view
+    if view.stale:
+        current = doc.source
+        for span in (ref.span, ref.symbol.span):
+            if span.line > 0 and _word_at(current, span) != _word_at(view.text, span):
+                return None, view
+    return ref, view
+
+
+def hover(ls: TmpLanguageServer, params: types.HoverParams) -> types.Hover | None:
+    uri = params.text_document.uri
+    doc = ls.workspace.get_text_document(uri)
+    ref, view = _reference(ls, uri, params.position)
+    if ref is not None and ref.symbol is not None and view is not None:
+        checked = None if view.stale else view.analysis.result.model
+        return types.Hover(
+            contents=types.MarkupContent(types.MarkupKind.Markdown, describe(ref.symbol, checked)),
+            range=_range(ref.span, doc))
+    if ref is not None:
+        return None  # a name the spec does not declare: the diagnostics say so
+    return _keyword_hover(doc, params.position)
+
+
+def _keyword_hover(doc: TextDocument, position: types.Position) -> types.Hover | None:
+    line, col = _cursor(position, doc)
+    lines = doc.source.split("\n")
+    if line > len(lines):
+        return None
+    text = lines[line - 1]
+    code = re.sub(r'"[^"]*"', lambda m: " " * len(m.group(0)), text)
+    comment = code.find("#")
+    for m in _WORD.finditer(text):
+        if m.start() <= col - 1 <= m.end() and (comment < 0 or m.start() < comment):
+            meaning = KEYWORDS.get(m.group(0))
+            if meaning is None:
+                return None
+            span = Span(line, m.start() + 1, line, m.end() + 1)
+            return types.Hover(
+                contents=types.MarkupContent(types.MarkupKind.Markdown,
+                                             f"**{m.group(0)}** (keyword)\n\n{meaning}"),
+                range=_range(span, doc))
+    return None
+
+
+def definition(ls: TmpLanguageServer, params: types.DefinitionParams) -> list[types.Location]:
+    uri = params.text_document.uri
+    ref, _ = _reference(ls, uri, params.position)
+    if ref is None or ref.symbol is None or ref.symbol.span.line <= 0:
+        return []
+    doc = ls.workspace.get_text_document(uri)
+    return [types.Location(uri=uri, range=_range(ref.symbol.span, doc))]
+
+
+def references(ls: TmpLanguageServer, params: types.ReferenceParams) -> list[types.Location]:
+    uri = params.text_document.uri
+    ref, view = _reference(ls, uri, params.position)
+    if ref is None or ref.symbol is None or view is None or view.stale:
+        return []
+    doc = ls.workspace.get_text_document(uri)
+    declared = ref.symbol.span
+    return [types.Location(uri=uri, range=_range(r.span, doc))
+            for r in view.index.references_to(ref.symbol)
+            if params.context.include_declaration or r.span != declared]
+
+
+def document_symbols(ls: TmpLanguageServer,
+                     params: types.DocumentSymbolParams) -> list[types.DocumentSymbol]:
+    uri = params.text_document.uri
+    view = ls.view(uri)
+    if view is None:
+        return []
+    doc = ls.workspace.get_text_document(uri)
+
+    def convert(sym: Symbol) -> types.DocumentSymbol:
+        selection = _range(sym.span, doc)
+        whole = _range(sym.decl_span, doc)
+        if (whole.start.line, whole.start.character) > (selection.start.line,
+                                                        selection.start.character):
+            whole = selection  # the range must contain the selection range
+        return types.DocumentSymbol(
+            name=sym.name, kind=_SYMBOL_KIND[sym.kind], range=whole, selection_range=selection,
+            detail=sym.detail, children=[convert(c) for c in sym.children])
+
+    return [convert(s) for s in view.index.symbols]
+
+
+def completion(ls: TmpLanguageServer, params: types.CompletionParams) -> types.CompletionList:
+    uri = params.text_document.uri
+    doc = ls.workspace.get_text_document(uri)
+    line, col = _cursor(params.position, doc)
+    ctx = context_at(doc.source, line, col)
+    items = [types.CompletionItem(label=k, kind=types.CompletionItemKind.Keyword,
+                                  detail="keyword", sort_text=f"2{k}")
+             for k in dict.fromkeys(keywords_at(ctx))]
+    view = ls.view(uri)
+    if view is not None and wants_names(ctx):
+        index = view.index
+        if ctx.after_dot is not None:
+            names = index.agent_fields(ctx.after_dot)
+        elif ctx.after_question:
+            names = [s for s in index.flat_symbols() if s.kind == "unknown"]
+        else:
+            names = index.names_in_scope(ctx.agent, ctx.action)
+        keywords = {item.label for item in items}
+        items.extend(
+            types.CompletionItem(label=s.name, kind=_COMPLETION_KIND.get(s.kind),
+                                 detail=s.detail, sort_text=f"1{s.name}")
+            for s in names if s.name not in keywords)
+    return types.CompletionList(is_incomplete=False, items=items)
+
+
+def formatting(ls: TmpLanguageServer,
+               params: types.DocumentFormattingParams) -> list[types.TextEdit]:
+    uri = params.text_document.uri
+    doc = ls.workspace.get_text_document(uri)
+    formatted, _ = format_source(Source(doc.source, _path_of(uri)))
+    if formatted is None or formatted == doc.source:
+        return []  # a syntax error: the diagnostics show it
+    lines = doc.lines
+    if not lines or doc.source.endswith("\n"):
+        end = types.Position(len(lines), 0)
+    else:
+        end = types.Position(len(lines) - 1, doc.position_codec.client_num_units(lines[-1]))
+    return [types.TextEdit(range=types.Range(types.Position(0, 0), end), new_text=formatted)]
+
+
+# ---------------------------------------------------------------- the server
+
+
+def make_server() -> TmpLanguageServer:
+    ls = TmpLanguageServer()
+
+    @ls.feature(types.TEXT_DOCUMENT_DID_OPEN)
+    def did_open(ls: TmpLanguageServer, params: types.DidOpenTextDocumentParams) -> None:
+        ls.cancel(params.text_document.uri)
+        ls.publish(params.text_document.uri)
+
+    @ls.feature(types.TEXT_DOCUMENT_DID_CHANGE)
+    def did_change(ls: TmpLanguageServer, params: types.DidChangeTextDocumentParams) -> None:
+        ls.publish_soon(params.text_document.uri)
+
+    @ls.feature(types.TEXT_DOCUMENT_DID_SAVE)
+    def did_save(ls: TmpLanguageServer, params: types.DidSaveTextDocumentParams) -> None:
+        ls.cancel(params.text_document.uri)
+        ls.publish(params.text_document.uri)
+
+    @ls.feature(types.TEXT_DOCUMENT_DID_CLOSE)
+    def did_close(ls: TmpLanguageServer, params: types.DidCloseTextDocumentParams) -> None:
+        ls.forget(params.text_document.uri)
+
+    ls.feature(types.TEXT_DOCUMENT_HOVER)(hover)
+    ls.feature(types.TEXT_DOCUMENT_DEFINITION)(definition)
+    ls.feature(types.TEXT_DOCUMENT_REFERENCES)(references)
+    ls.feature(types.TEXT_DOCUMENT_DOCUMENT_SYMBOL)(document_symbols)
+    ls.feature(types.TEXT_DOCUMENT_COMPLETION,
+               types.CompletionOptions(trigger_characters=[".", "?"]))(completion)
+    ls.feature(types.TEXT_DOCUMENT_FORMATTING)(formatting)
+    return ls
+
+
+def serve() -> None:
+    """Speak LSP on stdin/stdout until the client says exit. Anything else that writes to
+    file descriptor 1 (a native library's log, a stray print) is sent to stderr instead, so
+    it cannot corrupt the protocol stream."""
+    protocol_out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    sys.stdout = sys.stderr
+    make_server().start_io(sys.stdin.buffer, protocol_out)

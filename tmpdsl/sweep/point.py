@@ -1,0 +1,235 @@
+"""One point of a sweep, on a worker: (spec text, overrides, options) -> a result record.
+
+The record is a flat dict of JSON values (see `FIELDS`); it never raises: a fault in the
+compiler becomes a record with status "error". The placement graph arrives from the sweep's
+one build per geometry (`build_graph`) and is written into the worker's own disk cache
+before the compile, so `compile_spec` reads it there instead of building it again.
+
+Peak memory is the worker process's peak resident set size during the point: on Linux the
+kernel's high-water mark (VmHWM), reset before the point through /proc/self/clear_refs;
+elsewhere the largest RSS psutil sees, sampled every 10 ms. Either includes the worker's
+own baseline (~100-200 MiB for Python, Dask, Z3 and OMPL): compare points, not programs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from tmpdsl.driver import CompileResult
+    from tmpdsl.motion.graph import PlacementGraph
+
+# Every record has these keys, in this order (CSV columns and JSON key order).
+FIELDS = (
+    "point", "params", "origin", "status", "decided_by", "states", "controller_bytes",
+    "controller_sha256", "explanation", "message", "check_s", "graph_s", "lower_s", "synth_s",
+    "emit_s", "total_s", "graph_build_s", "peak_rss_mib", "memory_method", "worker",
+    "spec_sha256", "engine", "timeout",
+)
+# Fields that differ between two runs of the same sweep (the rest must not).
+VOLATILE_FIELDS = frozenset({"check_s", "graph_s", "lower_s", "synth_s", "emit_s", "total_s",
+                             "graph_build_s", "peak_rss_mib", "memory_method", "worker"})
+# Statuses: compile_spec's verdicts, plus "error" for a point the sweep could not compile.
+STATUSES = ("realizable", "unrealizable", "limit", "spec_error", "error")
+
+
+@dataclass(frozen=True)
+class PointOptions:
+    """What every point is compiled with (the sweep's `tmpc SPEC` options)."""
+
+    engine: str = "auto"
+    timeout: float | None = None
+    generalize: bool = True
+    cache_dir: str | None = None
+    use_cache: bool = True
+    keep_controller: bool = False  # return the controller text (for --emit)
+
+
+def spec_sha256(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def base_record(point_id: str, params: dict[str, str], origin: str, source_text: str,
+                options: PointOptions) -> dict[str, object]:
+    record: dict[str, object] = dict.fromkeys(FIELDS)
+    record.update(point=point_id, params=params, origin=origin,
+                  spec_sha256=spec_sha256(source_text), engine=options.engine,
+                  timeout=options.timeout)
+    return record
+
+
+def error_record(point_id: str, params: dict[str, str], origin: str, source_text: str,
+                 options: PointOptions, message: str) -> dict[str, object]:
+    record = base_record(point_id, params, origin, source_text, options)
+    record.update(status="error", message=message)
+    return record
+
+
+# ---------------------------------------------------------------- memory
+
+
+class PeakMemory:
+    """The process's peak RSS over a `with` block, in MiB (see the module docstring)."""
+
+    SAMPLE_S = 0.01
+
+    def __init__(self) -> None:
+        self.method = ""
+        self.peak_mib: float | None = None
+        self._stop = threading.Event()
+        self._sampler: threading.Thread | None = None
+        self._samples: list[int] = []
+
+    def __enter__(self) -> PeakMemory:
+        try:
+            with open("/proc/self/clear_refs", "w") as f:
+                f.write("5")  # 5: reset the peak RSS to the current RSS (Linux >= 4.0)
+            self.method = "VmHWM"
+            return self
+        except OSError:
+            pass
+        try:
+            import psutil
+        except ImportError:
+            return self
+        process = psutil.Process()
+        self.method = "psutil-sampled"
+
+        def sample() -> None:
+            while True:
+                self._samples.append(process.memory_info().rss)
+                if self._stop.wait(self.SAMPLE_S):
+                    return
+
+        self._sampler = threading.Thread(target=sample, daemon=True)
+        self._sampler.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.method == "VmHWM":
+            with open("/proc/self/status") as f:
+                for line in f:
+                    if line.startswith("VmHWM:"):
+                        self.peak_mib = round(int(line.split()[1]) / 1024, 1)
+        elif self._sampler is not None:
+            self._stop.set()
+            self._sampler.join()
+            self.peak_mib = round(max(self._samples) / 2**20, 1)
+
+
+# ---------------------------------------------------------------- the worker's tasks
+
+
+def _where(e: BaseException) -> str:
+    tb = e.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    return f" at {Path(tb.tb_frame.f_code.co_filename).name}:{tb.tb_lineno}" if tb else ""
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return f"{get_worker().address} pid {os.getpid()}"
+    except (ImportError, ValueError):  # not on a Dask worker (a test calling us directly)
+        return f"pid {os.getpid()}"
+
+
+def build_graph(source_text: str, source_path: str, overrides: tuple[tuple[str, str], ...],
+                options: PointOptions) -> tuple[PlacementGraph | None, float]:
+    """The placement graph of one geometry (through the worker's disk cache) and the seconds
+    it took; None when the point's spec does not check or the graph cannot be built (the
+    points' own compiles then report why)."""
+    from tmpdsl.driver import check_source
+    from tmpdsl.motion.roadmap import build_placement_graph
+    from tmpdsl.source import CompileError, Source
+
+    start = time.monotonic()
+    checked = check_source(Source(source_text, source_path), list(overrides))
+    if checked.model is None:
+        return None, time.monotonic() - start
+    try:
+        graph = build_placement_graph(
+            checked.model, cache_dir=Path(options.cache_dir) if options.cache_dir else None,
+            use_cache=options.use_cache)
+    except CompileError:
+        return None, time.monotonic() - start
+    return graph, time.monotonic() - start
+
+
+def _install_graph(graph: PlacementGraph, key: str, options: PointOptions) -> None:
+    """Put a graph built elsewhere into this machine's cache, unless an intact entry is
+    already there (the cache's own writes are atomic, so racing workers are harmless)."""
+    from tmpdsl.motion import cache
+
+    directory = Path(options.cache_dir) if options.cache_dir else cache.default_cache_dir()
+    if cache.load(directory, key) is None:
+        cache.store(directory, key, graph)
+
+
+def compile_point(source_text: str, source_path: str, point_id: str, params: dict[str, str],
+                  origin: str, options: PointOptions,
+                  shared_graph: tuple[str, PlacementGraph | None, float] | None = None,
+                  ) -> dict[str, object]:
+    """Compile one point and describe the outcome as a record (never raises)."""
+    from tmpdsl.driver import CompileOptions, compile_spec
+    from tmpdsl.source import Source
+
+    record = base_record(point_id, params, origin, source_text, options)
+    record["worker"] = _worker_name()
+    try:
+        if shared_graph is not None:
+            key, graph, build_s = shared_graph
+            record["graph_build_s"] = round(build_s, 4)
+            if graph is not None and options.use_cache:
+                _install_graph(graph, key, options)
+        compile_options = CompileOptions(
+            overrides=tuple(params.items()), engine=options.engine,
+            generalize=options.generalize, timeout=options.timeout,
+            cache_dir=options.cache_dir, use_cache=options.use_cache)
+        start = time.monotonic()
+        with PeakMemory() as memory:
+            result = compile_spec(Source(source_text, source_path), compile_options)
+        record["total_s"] = round(time.monotonic() - start, 4)
+    except Exception as e:  # noqa: BLE001 - a compiler fault is this point's report, not the sweep's end
+        record.update(status="error",
+                      message=f"internal error: {type(e).__name__}: {e}{_where(e)}")
+        return record
+    record.update(peak_rss_mib=memory.peak_mib, memory_method=memory.method or None)
+    describe_result(record, result, options)
+    return record
+
+
+def describe_result(record: dict[str, object], result: CompileResult,
+                    options: PointOptions) -> None:
+    """Fill a record's verdict fields from a compile's result."""
+    record["status"] = result.status
+    record["decided_by"] = result.decided_by
+    for stage, seconds in result.timings:
+        if f"{stage}_s" in record:
+            record[f"{stage}_s"] = round(seconds, 4)
+    states = result.stats.get("states")
+    record["states"] = int(states) if isinstance(states, int) else None
+    if result.controller is not None:
+        data = result.controller.encode("utf-8")
+        record["controller_bytes"] = len(data)
+        record["controller_sha256"] = hashlib.sha256(data).hexdigest()
+        if options.keep_controller:
+            record["controller"] = result.controller
+    if result.explanation:
+        record["explanation"] = result.explanation[0]
+    if result.status == "spec_error":
+        errors = [d for d in result.diagnostics if d.severity == "error"]
+        if errors:
+            d = errors[0]
+            where = f"{d.span.line}:{d.span.col}: " if d.span.line > 0 else ""
+            record["message"] = f"{where}{d.code}: {d.message}"
+    elif result.message:
+        record["message"] = result.message

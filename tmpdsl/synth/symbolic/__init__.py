@@ -1,0 +1,15 @@
+"""The symbolic engine (`--engine symbolic`): a complete solver whose cost follows the game's
+structure, not its state count (Game -> SymbolicResult -> Policy or explanation).
+
+Layers, bottom up:
+- `encoding`: the state's bits as BDD variables (dd.cudd), tables and expressions as BDDs;
+- `transitions`: the game's rules as BDDs (robot relation, per-member steps);
+- `fixpoint`: `cpre`, `attractor` (layers and successor predicates kept), `greatest`;
+- `solve`: the reach objective, with an early exit once every initial state is won;
+- `strategy`: a winning `Policy` from the layers (a separate call), checked on the sets;
+- explanations of unrealizable specs reuse `tmpdsl.synth.exact.explain` on the result.
+"""
+
+from tmpdsl.synth.symbolic.solve import LimitExceeded, SymbolicResult, solve
+
+__all__ = ["LimitExceeded", "SymbolicResult", "solve"]

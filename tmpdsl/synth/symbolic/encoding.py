@@ -1,0 +1,284 @@
+"""Bits of a game's state as BDD variables (Game -> Encoding): the symbolic engine's layout.
+
+Every component c of size > 1 gets ceil(log2(size)) bits, most significant first; each bit has
+a *current* variable (`s<c>_<j>`, the state) and a *next* one (`t<c>_<j>`, the successor),
+placed side by side in the order. The static order (CUDD's dynamic reordering is off, so
+results and timings are deterministic):
+
+1. the robot's part (place, robot variables, outline state), in game order;
+2. the agents' variables;
+3. each moving member's cell as a block, its column and row bits interleaved.
+
+The robot sits on top, so a set is a decision over robot parts whose leaves are sets of agent
+states, shared where equal (across battery levels, say). Members come in separate blocks, so a
+product of per-member sets — what requirements of the form `distance(robot, chef) >= d` make —
+costs the sum of its factors, not their product.
+
+Tables become BDDs bottom-up (`table_bdd`): a numpy array over the components it reads is
+padded to whole bit patterns, its bit axes are put in level order, and each level is reduced
+with one `np.unique` over (low, high) pairs, so the Python work is one call per BDD node.
+Expressions (`expr_bdd`) are split at their Boolean connectives and only atoms are
+tabulated, with `tmpdsl.game.vectorize` (the reference semantics' exact meaning).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import dd.cudd as cudd
+import numpy as np
+
+from tmpdsl import model
+from tmpdsl.game.game import Game, State
+from tmpdsl.game.vectorize import Vectorizer
+
+Function = cudd.Function
+# Largest bit count tabulated at once; a wider table is split on its first component.
+MAX_TABLE_BITS = 24
+
+
+def _node(b: cudd.BDD, var: str, low: Function, high: Function) -> Function:
+    """IF var THEN high ELSE low, with children below var. CUDD keeps the high edge
+    regular (FALSE is the complement of TRUE): `find_or_add` does not normalise it."""
+    if high.negated:
+        return ~b.find_or_add(var, ~low, ~high)
+    return b.find_or_add(var, low, high)
+
+
+def bit_count(size: int) -> int:
+    return 0 if size <= 1 else math.ceil(math.log2(size))
+
+
+@dataclass
+class Encoding:
+    game: Game
+    bdd: cudd.BDD
+    vec: Vectorizer
+    bits: tuple[int, ...]  # per component
+    groups: tuple[tuple[int, ...], ...]  # robot part, agent variables, then one per member cell
+    order: tuple[str, ...]  # every variable, top first
+    level: dict[str, int] = field(repr=False)
+    _expr_cache: dict[tuple[model.Expr, bool], Function] = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def of(cls, game: Game) -> Encoding:
+        comps = game.components
+        bits = tuple(bit_count(c.size) for c in comps)
+        cells: list[tuple[int, int]] = [(m.col, m.row) for m in game.members
+                                        if m.col is not None and m.row is not None]
+        cell_comps = {c for pair in cells for c in pair}
+        robot = tuple(i for i, c in enumerate(comps) if c.owner != "agent")
+        agent_vars = tuple(i for i, c in enumerate(comps) if c.owner == "agent" and i not in cell_comps)
+        groups: list[tuple[int, ...]] = [g for g in (robot, agent_vars) if g]
+        order: list[str] = []
+        for comp in robot + agent_vars:
+            for j in range(bits[comp]):
+                order += [f"s{comp}_{j}", f"t{comp}_{j}"]
+        for col, row in cells:
+            groups.append((col, row))
+            for j in range(max(bits[col], bits[row])):
+                for comp in (col, row):
+                    if j < bits[comp]:
+                        order += [f"s{comp}_{j}", f"t{comp}_{j}"]
+        manager = cudd.BDD()
+        manager.configure(reordering=False)
+        manager.declare(*order)
+        level = {v: i for i, v in enumerate(order)}
+        return cls(game, manager, Vectorizer(game), bits, tuple(groups), tuple(order), level)
+
+    # ------------------------------------------------------------ variables
+
+    def var_names(self, comp: int, primed: bool = False) -> list[str]:
+        prefix = "t" if primed else "s"
+        return [f"{prefix}{comp}_{j}" for j in range(self.bits[comp])]
+
+    def vars_of(self, comps: Iterable[int], primed: bool = False) -> list[str]:
+        return [v for c in comps for v in self.var_names(c, primed)]
+
+    @property
+    def current_vars(self) -> list[str]:
+        return self.vars_of(range(len(self.game.components)))
+
+    def prime(self, u: Function) -> Function:
+        """u over the current variables, rewritten over the next ones."""
+        to_next = {v: "t" + v[1:] for v in self.current_vars}
+        return self.bdd.let(to_next, u) if to_next else u
+
+    # ------------------------------------------------------------ tables
+
+    def table_bdd(self, arr: np.ndarray, axes: Sequence[tuple[int, bool]]) -> Function:
+        """The set where `arr` holds; axis i of `arr` is component axes[i][0] (its next copy
+        when axes[i][1]), of that component's size or 1 (not read). Indices past a
+        component's size (unused bit patterns) are outside the set."""
+        arr = np.asarray(arr, dtype=bool)
+        assert arr.ndim == len(axes)
+        kept = [(i, c, p) for i, (c, p) in enumerate(axes) if arr.shape[i] > 1]
+        arr = arr.reshape([arr.shape[i] for i, _, _ in kept]) if kept else arr.reshape(())
+        return self._table(arr, [(c, p) for _, c, p in kept])
+
+    def _table(self, arr: np.ndarray, axes: list[tuple[int, bool]]) -> Function:
+        b = self.bdd
+        if not axes:
+            return b.true if bool(arr) else b.false
+        total = sum(self.bits[c] for c, _ in axes)
+        if total > MAX_TABLE_BITS:
+            # Split on the topmost component: a union of (component = v) x (the rest).
+            top = min(range(len(axes)), key=lambda i: self.level[self.var_names(axes[i][0], axes[i][1])[0]])
+            comp, primed = axes[top]
+            rest = axes[:top] + axes[top + 1:]
+            out = b.false
+            for v in range(arr.shape[top]):
+                sub = np.take(arr, v, axis=top)
+                if sub.any():
+                    out |= self.value_cube(comp, v, primed) & self._table(sub, rest)
+            return out
+        # Pad to whole bit patterns and split each axis into its bits (MSB first).
+        pad = [(0, (1 << self.bits[c]) - arr.shape[i]) for i, (c, _) in enumerate(axes)]
+        full = np.pad(arr, pad, constant_values=False)
+        names: list[str] = []
+        shape: list[int] = []
+        for c, p in axes:
+            names += self.var_names(c, p)
+            shape += [2] * self.bits[c]
+        full = full.reshape(shape)
+        perm = sorted(range(len(names)), key=lambda k: self.level[names[k]])
+        flat = np.ascontiguousarray(full.transpose(perm)).reshape(-1)
+        ordered = [names[k] for k in perm]
+        nodes: list[Function] = [b.false, b.true]
+        ids = flat.astype(np.int64)
+        for var in reversed(ordered):
+            pairs = ids.reshape(-1, 2)
+            lo, hi = pairs[:, 0], pairs[:, 1]
+            same = lo == hi
+            out_ids = lo.copy()
+            diff = ~same
+            if diff.any():
+                width = len(nodes) + 1
+                keys, inverse = np.unique(lo[diff] * width + hi[diff], return_inverse=True)
+                base = len(nodes)
+                for key in keys.tolist():
+                    low, high = divmod(key, width)
+                    nodes.append(_node(b, var, nodes[low], nodes[high]))
+                out_ids[diff] = base + inverse.reshape(-1)
+            ids = out_ids
+        return nodes[int(ids[0])]
+
+    def value_cube(self, comp: int, value: int, primed: bool = False) -> Function:
+        """component == value (over its current or next bits)."""
+        names = self.var_names(comp, primed)
+        n = len(names)
+        return self.bdd.cube({v: bool((value >> (n - 1 - j)) & 1) for j, v in enumerate(names)})
+
+    def values_bdd(self, comp: int, values: Iterable[int], primed: bool = False) -> Function:
+        ok = np.zeros(self.game.components[comp].size, dtype=bool)
+        ok[list(values)] = True
+        return self.table_bdd(ok, [(comp, primed)])
+
+    def game_table(self, arr: np.ndarray, primed: bool = False) -> Function:
+        """A Vectorizer array (one axis per component, game order) as a set."""
+        return self.table_bdd(arr, [(c, primed) for c in range(len(self.game.components))])
+
+    def domain(self, comps: Iterable[int], primed: bool = False) -> Function:
+        """Every component of `comps` holds an index inside its domain."""
+        out = self.bdd.true
+        for c in comps:
+            size = self.game.components[c].size
+            if size < (1 << self.bits[c]):
+                out &= self.values_bdd(c, range(size), primed)
+        return out
+
+    def equal(self, comp: int) -> Function:
+        """next copy of `comp` == its current value."""
+        out = self.bdd.true
+        for s, t in zip(self.var_names(comp), self.var_names(comp, True)):
+            out &= self.bdd.apply("<=>", self.bdd.var(s), self.bdd.var(t))
+        return out
+
+    # ------------------------------------------------------------ expressions
+
+    def expr_bdd(self, expr: model.Expr, primed: bool = False) -> Function:
+        """Where a grounded Boolean expression holds (over current or next variables)."""
+        key = (expr, primed)
+        hit = self._expr_cache.get(key)
+        if hit is not None:
+            return hit
+        match expr:
+            case model.Const(value=v) if isinstance(v, bool):
+                out = self.bdd.true if v else self.bdd.false
+            case model.Not(operand=e):
+                out = ~self.expr_bdd(e, primed)
+            case model.BoolOp(op="and", left=l, right=r):
+                out = self.expr_bdd(l, primed) & self.expr_bdd(r, primed)
+            case model.BoolOp(op="or", left=l, right=r):
+                out = self.expr_bdd(l, primed) | self.expr_bdd(r, primed)
+            case model.BoolOp(op="implies", left=l, right=r):
+                out = ~self.expr_bdd(l, primed) | self.expr_bdd(r, primed)
+            case _:
+                out = self.game_table(self.vec.boolean(expr), primed)
+        self._expr_cache[key] = out
+        return out
+
+    def effect_relation(self, comp: int, expr: model.Expr) -> tuple[Function, Function]:
+        """(where the effect `comp := expr` lands in range, next(comp) == its value there)."""
+        idx, ok = self.vec.effect(comp, expr)
+        idx, ok = np.broadcast_arrays(idx, ok)
+        size = self.game.components[comp].size
+        rel = ok[..., None] & (idx[..., None] == np.arange(size))
+        axes = [(c, False) for c in range(len(self.game.components))] + [(comp, True)]
+        return self.game_table(ok), self.table_bdd(rel, axes)
+
+    # ------------------------------------------------------------ states
+
+    def assignment(self, state: State, primed: bool = False) -> dict[str, bool]:
+        out: dict[str, bool] = {}
+        for comp, value in enumerate(state):
+            names = self.var_names(comp, primed)
+            n = len(names)
+            for j, v in enumerate(names):
+                out[v] = bool((value >> (n - 1 - j)) & 1)
+        return out
+
+    def contains(self, u: Function, state: State) -> bool:
+        """Whether a set over the current variables holds in `state` (a walk down the BDD)."""
+        values = self.assignment(state)
+        true, false = self.bdd.true, self.bdd.false
+        flip = False
+        while u != true and u != false:
+            # `low`/`high` are the children of the regular node: a complemented edge
+            # complements both.
+            flip ^= u.negated
+            u = u.high if values[u.var] else u.low
+        return (u == true) != flip
+
+    def count(self, u: Function) -> int:
+        """States (over the current variables) in a set that lies inside the domain."""
+        n = len(self.current_vars)
+        return int(self.bdd.count(u, nvars=n)) if n else (1 if u == self.bdd.true else 0)
+
+    def pick_state(self, u: Function) -> State | None:
+        """The least state (lexicographic in game order) of a non-empty set, else None."""
+        if u == self.bdd.false:
+            return None
+        b = self.bdd
+        state = []
+        for comp in range(len(self.game.components)):
+            for v in range(self.game.components[comp].size):
+                sub = b.let(self._cube_dict(comp, v), u)
+                if sub != b.false:
+                    state.append(v)
+                    u = sub
+                    break
+            else:  # pragma: no cover - u was not inside the domain
+                raise AssertionError("pick_state: a set outside the domain")
+        return tuple(state)
+
+    def _cube_dict(self, comp: int, value: int) -> dict[str, bool]:
+        names = self.var_names(comp)
+        n = len(names)
+        return {v: bool((value >> (n - 1 - j)) & 1) for j, v in enumerate(names)}
+
+    def cofactor(self, u: Function, comp: int, value: int) -> Function:
+        names = self._cube_dict(comp, value)
+        return self.bdd.let(names, u) if names else u

@@ -1,0 +1,114 @@
+"""Fixpoint primitives over a SymbolicGame: controllable predecessor and attractor.
+
+Short free functions in the style of omega's `fixpoint.py`, so that objectives compose from
+them: the reach objective is `attractor(g, g.safe & g.goal, g.safe)`, and the GR(1) nested
+fixpoint νZ. ∧ᵢ μY. ∨ⱼ νX. (Gᵢ ∧ cpre Z) ∨ cpre Y ∨ (¬Aⱼ ∧ cpre X) is a few lines of
+`cpre`, `greatest` and `attractor`-like loops over the same sets.
+
+`cpre(g, X)` is the concurrent Cpre of `tmpdsl.game.semantics`: the states from which some
+enabled robot move m makes every environment answer land in X (an answer that breaks
+`assume always` is impossible). Computed from the successor side inwards:
+
+  Φ(t)      = invariant(t) → X(t)                       over the next variables
+  member i  (last first): its actions substitute what they write (the last writer wins), then
+            ∀ next cell within its step: one ∀ per cell axis, ¬∃t.(window ∧ ¬Φ)
+  robot     ∃t. Rob(s, t) ∧ Φ(s, t)                     one and-exists
+
+so the universal choice over the agents is an erosion that factorises one member at a time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import dd.cudd as cudd
+
+from tmpdsl.synth.symbolic.encoding import Function
+from tmpdsl.synth.symbolic.transitions import MemberStep, SymbolicGame
+
+
+def _forall_implies(rel: Function, phi: Function, qvars: tuple[str, ...]) -> Function:
+    """∀ qvars. rel → phi."""
+    if not qvars:
+        return ~rel | phi
+    return ~cudd.and_exists(rel, ~phi, qvars)
+
+
+def member_answer(member: MemberStep, phi: Function) -> Function:
+    """∀ answers of one member (its action, then its cell) of a successor predicate."""
+    if member.actions:
+        out = ~member.idle | phi
+        for act in member.actions:
+            out &= ~act.enabled | _forall_implies(act.writes, phi, act.written_vars)
+        phi = out
+    for window, qvars in member.axes:
+        phi = _forall_implies(window, phi, qvars)
+    return phi
+
+
+def env_answer(g: SymbolicGame, target_next: Function) -> Function:
+    """Φ(s, t_robot): every environment answer to a robot half-step t lands in the target
+    (given over the next variables). Reads s (agents' cells and what actions read)."""
+    phi = ~g.invariant_next | target_next
+    for member in reversed(g.members):
+        phi = member_answer(member, phi)
+    return phi
+
+
+def cpre(g: SymbolicGame, target: Function) -> Function:
+    """Controllable predecessor of a set over the current variables."""
+    phi = env_answer(g, g.enc.prime(target))
+    return cudd.and_exists(g.robot, phi, g.robot_vars)
+
+
+def move_pre(g: SymbolicGame, move_relation: Function, phi: Function) -> Function:
+    """The states from which one robot move (its relation) is answered inside Φ."""
+    return cudd.and_exists(move_relation, phi, g.robot_vars)
+
+
+@dataclass
+class Attractor:
+    """The layers W_0 ⊆ W_1 ⊆ … of an attractor (W_k: wins within k rounds), and the
+    successor predicates Φ_k = env_answer(W_k) behind them (for strategies)."""
+
+    layers: list[Function]
+    answers: list[Function]
+    complete: bool  # the fixpoint was reached (else stopped early)
+
+    @property
+    def region(self) -> Function:
+        return self.layers[-1]
+
+
+def attractor(g: SymbolicGame, target: Function, within: Function, *,
+              stop: Callable[[Function], bool] | None = None,
+              tick: Callable[[int], None] | None = None) -> Attractor:
+    """μY. target ∨ (within ∧ cpre Y), layer by layer. `stop(W_k)` ends it early (e.g. once
+    every initial state is inside); `tick(k)` is called every round (deadlines, progress)."""
+    layers = [target]
+    answers: list[Function] = []
+    w = target
+    while True:
+        if stop is not None and stop(w):
+            return Attractor(layers, answers, False)
+        if tick is not None:
+            tick(len(layers))
+        phi = env_answer(g, g.enc.prime(w))
+        answers.append(phi)
+        new = w | (within & cudd.and_exists(g.robot, phi, g.robot_vars))
+        if new == w:
+            answers.pop()
+            return Attractor(layers, answers, True)
+        layers.append(new)
+        w = new
+
+
+def greatest(step: Callable[[Function], Function], start: Function) -> Function:
+    """νX. step(X) from `start` (a monotone step that shrinks)."""
+    x = start
+    while True:
+        nxt = step(x)
+        if nxt == x:
+            return x
+        x = nxt
