@@ -23,6 +23,11 @@ def _span() -> Span:
     return field(default=NO_SPAN, compare=False, repr=False)  # type: ignore[return-value]
 
 
+def member_name(agent: str, index: int | None) -> str:
+    """The display name of an agent member: `chef[0]`, or `door` for a lone agent."""
+    return agent if index is None else f"{agent}[{index}]"
+
+
 # ---------------------------------------------------------------- types and domains
 
 
@@ -485,7 +490,7 @@ class Agent:
         """(display name, index) of each member: ("chef[0]", 0) … or ("door", None)."""
         if self.count is None:
             return ((self.name, None),)
-        return tuple((f"{self.name}[{i}]", i) for i in range(self.count))
+        return tuple((member_name(self.name, i), i) for i in range(self.count))
 
     def var(self, name: str) -> Var:
         return next(v for v in self.vars if v.name == name)

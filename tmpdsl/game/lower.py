@@ -14,6 +14,7 @@ import itertools
 from collections.abc import Callable
 
 from tmpdsl import errors, model
+from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.game import (
     AgentAction,
     AgentMember,
@@ -112,14 +113,66 @@ def _groundings(action: model.Action, place_names: tuple[str, ...]):
 # ---------------------------------------------------------------- the lowering
 
 
+@dataclasses.dataclass(frozen=True, slots=True)
+class _MemberLayout:
+    """Where one agent member's state lives among the game's components."""
+
+    agent: model.Agent
+    member: str
+    index: int | None
+    col: int | None
+    row: int | None
+    var_comps: tuple[int, ...]
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _StateLayout:
+    """The game's state components, in the order the state vector stores them."""
+
+    components: tuple[Component, ...]
+    members: tuple[_MemberLayout, ...]
+    member_region: dict[str, str]
+
+
 def lower(spec: model.Spec, graph: PlacementGraph) -> Game:
     place_names = tuple(n.name for n in graph.nodes)
+    layout = lay_out_state(spec, place_names)
+    components = list(layout.components)
+    comp_index = {c.name: i for i, c in enumerate(components)}
+    robot_moves = ground_robot_moves(spec, place_names, comp_index)
+    members = ground_agent_members(layout, place_names, comp_index)
+    outline = lower_outline(spec, robot_moves, components)
+    goal = the_goal(spec)
+    game = Game(
+        spec_name=spec.name,
+        components=tuple(components),
+        robot_moves=tuple(robot_moves),
+        members=tuple(members),
+        outline=outline,
+        init_robot=initial_robot(spec, place_names, components, comp_index, outline),
+        init_members=initial_members(spec, layout, components),
+        initially=conjoin([a.body for a in spec.assumes if a.kind == "initially"]),
+        env_invariant=conjoin([a.body for a in spec.assumes if a.kind == "always"]),
+        safety=conjoin([r.body for r in spec.requires]),
+        goal=goal.body,
+        goal_name=goal.name,
+        geometry=geometry_of(spec, graph, place_names, layout.member_region),
+        requires=spec.requires,
+        assumes=spec.assumes,
+        goal_span=goal.span,
+    )
+    _check_positions(game)
+    return game
+
+
+def lay_out_state(spec: model.Spec, place_names: tuple[str, ...]) -> _StateLayout:
+    """The robot's place and variables, then per agent member its cell and variables."""
     components: list[Component] = [Component("at", place_names, "robot")]
     for v in spec.robot.vars:
         components.append(Component(v.name, v.values(), "robot"))
 
     member_region: dict[str, str] = {}
-    members_layout: list[tuple[model.Agent, str, int | None, int | None, int | None, list[int]]] = []
+    members_layout: list[_MemberLayout] = []
     for agent in spec.agents:
         for member, index in agent.members:
             col = row = None
@@ -136,22 +189,28 @@ def lower(spec: model.Spec, graph: PlacementGraph) -> Game:
             for v in agent.vars:
                 var_comps.append(len(components))
                 components.append(Component(f"{member}.{v.name}", v.values(), "agent", member))
-            members_layout.append((agent, member, index, col, row, var_comps))
+            members_layout.append(_MemberLayout(agent, member, index, col, row, tuple(var_comps)))
+    return _StateLayout(tuple(components), tuple(members_layout), member_region)
 
-    comp_index = {c.name: i for i, c in enumerate(components)}
 
-    def target_component(target: model.Target, member: str | None) -> int:
-        if isinstance(target, model.AtTarget):
+def _target_component(target: model.Target, member: str | None, comp_index: dict[str, int]) -> int:
+    match target:
+        case model.AtTarget():
             return comp_index["at"]
-        if isinstance(target, model.RobotVar):
+        case model.RobotVar():
             return comp_index[target.name]
-        if isinstance(target, model.AgentVar):
-            name = target.agent if target.index is None else f"{target.agent}[{target.index}]"
-            return comp_index[f"{name}.{target.name}"]
-        assert isinstance(target, model.SelfVar) and member is not None
-        return comp_index[f"{member}.{target.name}"]
+        case model.AgentVar():
+            return comp_index[f"{model.member_name(target.agent, target.index)}.{target.name}"]
+        case model.SelfVar():
+            assert member is not None
+            return comp_index[f"{member}.{target.name}"]
+        case _:
+            assert_never(target)
 
-    # Robot moves.
+
+def ground_robot_moves(spec: model.Spec, place_names: tuple[str, ...],
+                       comp_index: dict[str, int]) -> list[RobotMove]:
+    """One RobotMove per robot action and grounding of its parameters."""
     robot_moves: list[RobotMove] = []
     for action in spec.robot.actions:
         for binding in _groundings(action, place_names):
@@ -161,7 +220,7 @@ def lower(spec: model.Spec, graph: PlacementGraph) -> Game:
             target_place = None
             for eff in action.effects:
                 value = _bind_args(eff.value, b)
-                comp = target_component(eff.target, None)
+                comp = _target_component(eff.target, None, comp_index)
                 if isinstance(eff.target, model.AtTarget):
                     if isinstance(value, model.PlaceLit):
                         target_place = place_names.index(value.name)
@@ -171,42 +230,53 @@ def lower(spec: model.Spec, graph: PlacementGraph) -> Game:
                 effects.append((comp, value))
             robot_moves.append(RobotMove(action.name, binding, guard, tuple(effects),
                                          target_place, span=action.span))
+    return robot_moves
 
-    # Agent members.
+
+def ground_agent_members(layout: _StateLayout, place_names: tuple[str, ...],
+                         comp_index: dict[str, int]) -> list[AgentMember]:
+    """Each agent template instantiated per member, its actions grounded."""
     members: list[AgentMember] = []
-    for agent, member, index, col, row, var_comps in members_layout:
+    for m in layout.members:
+        agent = m.agent
         actions = []
         for action in agent.actions:
             for binding in _groundings(action, place_names):
                 b = dict(binding)
-                guard = _instantiate_self(_bind_args(action.pre, b), agent.name, index)
+                guard = _instantiate_self(_bind_args(action.pre, b), agent.name, m.index)
                 effects = tuple(
-                    (target_component(e.target, member),
-                     _instantiate_self(_bind_args(e.value, b), agent.name, index))
+                    (_target_component(e.target, m.member, comp_index),
+                     _instantiate_self(_bind_args(e.value, b), agent.name, m.index))
                     for e in action.effects
                 )
                 actions.append(AgentAction(action.name, binding, guard, effects))
         members.append(AgentMember(
-            name=member, agent=agent.name, index=index, col=col, row=row,
+            name=m.member, agent=agent.name, index=m.index, col=m.col, row=m.row,
             step=agent.moves.step if agent.moves else 0,
             region=agent.moves.region if agent.moves else None,
-            vars=tuple(var_comps), actions=tuple(actions),
+            vars=m.var_comps, actions=tuple(actions),
         ))
+    return members
 
-    # Outline.
-    outline = None
+
+def lower_outline(spec: model.Spec, robot_moves: list[RobotMove],
+                  components: list[Component]) -> Outline | None:
+    """The outline's automaton over robot moves; its state becomes one more component."""
     if len(spec.outlines) > 1:
         raise _error(errors.OUTLINE_ERROR,
                      "only one outline per spec is supported; combine them into one",
                      spec.outlines[1].span)
-    if spec.outlines:
-        decl = spec.outlines[0]
-        delta, count = compile_outline(decl, robot_moves)
-        comp = len(components)
-        components.append(Component("outline", tuple(range(count)), "outline"))
-        outline = Outline(decl.name, comp, delta, span=decl.span)
+    if not spec.outlines:
+        return None
+    decl = spec.outlines[0]
+    delta, count = compile_outline(decl, robot_moves)
+    comp = len(components)
+    components.append(Component("outline", tuple(range(count)), "outline"))
+    return Outline(decl.name, comp, delta, span=decl.span)
 
-    # Goal.
+
+def the_goal(spec: model.Spec) -> model.Goal:
+    """The spec's one reachability goal (what the game can express today)."""
     if not spec.goals:
         raise _error(errors.MISSING_MEMBER, "the spec has no goal (`goal NAME: eventually E`)",
                      spec.span)
@@ -218,16 +288,27 @@ def lower(spec: model.Spec, graph: PlacementGraph) -> Game:
     if goal.kind != "eventually":
         raise _error(errors.UNSUPPORTED, "`always eventually` (recurrence) goals are not supported yet",
                      goal.span)
+    return goal
 
-    # Initial states.
+
+def initial_robot(spec: model.Spec, place_names: tuple[str, ...], components: list[Component],
+                  comp_index: dict[str, int], outline: Outline | None) -> tuple[tuple[int, int], ...]:
+    """(component, value index) of the robot's start: its place, variables, outline state."""
     init_robot = [(0, place_names.index(spec.robot.start))]
     for v in spec.robot.vars:
         comp = comp_index[v.name]
         init_robot.append((comp, components[comp].index_of[v.init]))
     if outline is not None:
         init_robot.append((outline.component, 0))
+    return tuple(init_robot)
+
+
+def initial_members(spec: model.Spec, layout: _StateLayout,
+                    components: list[Component]) -> tuple[tuple[int, tuple[int, ...]], ...]:
+    """(component, allowed value indices) of every member's start: cells, then variables."""
     init_members: list[tuple[int, tuple[int, ...]]] = []
-    for agent, member, index, col, row, var_comps in members_layout:
+    for m in layout.members:
+        agent, col, row = m.agent, m.col, m.row
         if col is not None and row is not None:
             assert agent.moves is not None
             region = spec.workspace.region(agent.moves.region)
@@ -248,16 +329,21 @@ def lower(spec: model.Spec, graph: PlacementGraph) -> Game:
             else:
                 init_members.append((col, tuple(range(cols))))
                 init_members.append((row, tuple(range(rows))))
-        for v, comp in zip(agent.vars, var_comps):
+        for v, comp in zip(agent.vars, m.var_comps):
             init_members.append((comp, (components[comp].index_of[v.init],)))
+    return tuple(init_members)
 
+
+def geometry_of(spec: model.Spec, graph: PlacementGraph, place_names: tuple[str, ...],
+                member_region: dict[str, str]) -> Geometry:
+    """What `distance`, `in`, `adjacent` and `length` read: poses, edges, regions."""
     adjacency = set()
     lengths: dict[tuple[int, int], float] = {}
     for e in graph.edges:
         adjacency.add((e.a, e.b))
         adjacency.add((e.b, e.a))
         lengths[(e.a, e.b)] = lengths[(e.b, e.a)] = e.length
-    geometry = Geometry(
+    return Geometry(
         place_xy=tuple((n.pose[0], n.pose[1]) for n in graph.nodes),
         place_names=place_names,
         adjacency=frozenset(adjacency),
@@ -267,27 +353,6 @@ def lower(spec: model.Spec, graph: PlacementGraph) -> Game:
         member_region=member_region,
     )
 
-    game = Game(
-        spec_name=spec.name,
-        components=tuple(components),
-        robot_moves=tuple(robot_moves),
-        members=tuple(members),
-        outline=outline,
-        init_robot=tuple(init_robot),
-        init_members=tuple(init_members),
-        initially=conjoin([a.body for a in spec.assumes if a.kind == "initially"]),
-        env_invariant=conjoin([a.body for a in spec.assumes if a.kind == "always"]),
-        safety=conjoin([r.body for r in spec.requires]),
-        goal=goal.body,
-        goal_name=goal.name,
-        geometry=geometry,
-        requires=spec.requires,
-        assumes=spec.assumes,
-        goal_span=goal.span,
-    )
-    _check_positions(game)
-    return game
-
 
 def _check_positions(game: Game) -> None:
     """Every agent position used in an expression must belong to a member that moves."""
@@ -295,7 +360,7 @@ def _check_positions(game: Game) -> None:
 
     def visit(node: object) -> None:
         if isinstance(node, model.AgentPos):
-            name = node.agent if node.index is None else f"{node.agent}[{node.index}]"
+            name = model.member_name(node.agent, node.index)
             if name not in game.geometry.member_region:
                 problems.append(Diagnostic(
                     "error", errors.WRONG_KIND,
