@@ -32,7 +32,7 @@ EXIT_UNREALIZABLE = 3
 EXIT_LIMIT = 4
 EXIT_INTERNAL = 70
 
-SUBCOMMANDS = ("check", "fmt", "graph", "verify", "simulate", "export", "lsp")
+SUBCOMMANDS = ("check", "fmt", "graph", "verify", "simulate", "export", "sweep", "lsp")
 
 
 # ---------------------------------------------------------------- helpers shared by handlers
@@ -448,6 +448,12 @@ def cmd_export(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from tmpdsl.sweep.command import cmd_sweep as sweep  # imports Dask only when run
+
+    return sweep(args)
+
+
 def cmd_lsp(args: argparse.Namespace) -> int:
     import importlib.util
 
@@ -559,6 +565,11 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     p.add_argument("--to", choices=("slugs", "omega"), required=True)
     p.add_argument("-o", "--output", metavar="FILE", required=True)
     _add_graph_options(p)
+
+    p = sub("sweep", cmd_sweep, "Compile a spec over a grid of param values (on Dask).")
+    from tmpdsl.sweep.arguments import add_arguments as add_sweep_arguments
+
+    add_sweep_arguments(p)
 
     sub("lsp", cmd_lsp, "Run the language server over stdio.")
     return main, subs

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from typing_extensions import Self
+
 if TYPE_CHECKING:
     from tmpdsl.driver import CompileResult
     from tmpdsl.motion.graph import PlacementGraph
@@ -86,7 +88,7 @@ class PeakMemory:
         self._sampler: threading.Thread | None = None
         self._samples: list[int] = []
 
-    def __enter__(self) -> PeakMemory:
+    def __enter__(self) -> Self:
         try:
             with open("/proc/self/clear_refs", "w") as f:
                 f.write("5")  # 5: reset the peak RSS to the current RSS (Linux >= 4.0)

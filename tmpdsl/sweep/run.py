@@ -13,6 +13,7 @@ imported here only, so commands other than `tmpc sweep` never load it.
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import time
@@ -314,7 +315,7 @@ def boundaries(axes: tuple[Axis, ...], records: dict[str, Record]
         others = tuple(a for a in axes if a.name != axis.name)
         for rest in grid(others) if others else [Point(())]:
             base = dict(rest.params)
-            for low, high in zip(values, values[1:]):
+            for low, high in itertools.pairwise(values):
                 a = Point(tuple((x.name, low if x.name == axis.name else base[x.name])
                                 for x in axes))
                 b = a.with_value(axis.name, high)
