@@ -51,6 +51,7 @@ from typing import Union
 import numpy as np
 
 from tmpdsl import model
+from tmpdsl.emit.filters import py_comment
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.game import Game
 
@@ -852,6 +853,19 @@ if __name__ == "__main__":
 '''
 
 
+def _docstring_text(text: str) -> str:
+    """Spec or file-name text made safe inside the module's docstring: the controller's
+    comment filter (printable ASCII, one line), then no backslash or quote can end or
+    escape out of the docstring."""
+    return py_comment(text).replace("\\", "\\\\").replace('"', '\\"')
+
+
+def _slugs_comment(text: str) -> str:
+    """Spec text made safe inside a slugs `#` comment line (no line break can start a
+    section)."""
+    return py_comment(text)
+
+
 def export_omega(game: Game, file_name: str = "game_omega.py") -> str:
     """A standalone Python module (needs `omega` and `dd`) that builds the game with omega,
     solves it and prints its realizability."""
@@ -865,10 +879,11 @@ def export_omega(game: Game, file_name: str = "game_omega.py") -> str:
             lines.append(f"    ('leaf', {_omega_leaf(node[1])!r}),\n")
         else:
             lines.append(f"    {(node[0], node[1])!r},\n")
-    comments = "\n".join(f"- {v.name} ({v.owner}, 0..{v.size - 1}): {v.comment}" for v in g.vars)
+    comments = "\n".join(_docstring_text(f"- {v.name} ({v.owner}, 0..{v.size - 1}): {v.comment}")
+                         for v in g.vars)
     return _OMEGA_MODULE.format(
-        name=game.spec_name, version=__version__, file=file_name,
-        comments=comments.replace("\\", "\\\\").replace('"""', "'''"),
+        name=_docstring_text(game.spec_name), version=__version__,
+        file=_docstring_text(file_name), comments=comments,
         variables={v.name: v.size for v in g.vars},
         env=[v.name for v in g.vars if v.owner == "env"],
         sys_=[v.name for v in g.vars if v.owner == "sys"],
@@ -909,11 +924,12 @@ def export_slugs(game: Game) -> str:
     top-level conjunction is written one conjunct per line."""
     g = to_gr1_mealy(game)
     memo: dict[Formula, str] = {}
-    out = [f"# The game `{game.spec_name}` exported by tmpc (structured slugs, GR(1)).",
+    out = [f"# The game `{_slugs_comment(game.spec_name)}` exported by tmpc (structured slugs, "
+           "GR(1)).",
            "# Mealy semantics (slugs' own); the robot commits its next move one round ahead",
            "# in the nx_* outputs, which makes this the concurrent game of tmpc. Variables:"]
     out += [f"#   {v.name} ({'input' if v.owner == 'env' else 'output'}, 0...{v.size - 1}): "
-            f"{v.comment}" for v in g.vars]
+            f"{_slugs_comment(v.comment)}" for v in g.vars]
 
     def section(title: str, f: Formula | None) -> None:
         out.append("")
