@@ -3,7 +3,7 @@
 Everything here is resolved and evaluated: parameters are folded to numbers, names point at
 their declarations by kind (robot var, agent var, place, region, action argument), agent
 arrays written without an index are expanded into one conjunct per member, `x += e` is
-normalised to `x := x + e`, and reals assigned to integers are wrapped in `Ceil`. Each node
+normalised to `x := x + e`, and reals assigned to integers are wrapped in `Floor`. Each node
 keeps the Span of the text it came from, so a late verdict still points at the spec line.
 
 Agents are *templates*: inside an agent's own actions, `SelfVar`/`SelfCell` refer to the
@@ -183,8 +183,9 @@ class Neg:
 
 
 @dataclass(frozen=True, slots=True)
-class Ceil:
-    """A real assigned to an integer variable is rounded up."""
+class Floor:
+    """A real assigned to an integer variable is rounded down (LANGUAGE.md: a cost is never
+    free): `floor(v + EPS)`, so a value a rounding error below an integer still counts as it."""
 
     operand: Expr
     span: Span = _span()
@@ -259,7 +260,7 @@ class Length:
 
 Expr = (
     Const | PlaceLit | At | RobotVar | AgentVar | AgentCell | SelfVar | SelfCell | ArgRef |
-    Not | BoolOp | Compare | Arith | Neg | Ceil | InRegion | Distance | Adjacent | Length
+    Not | BoolOp | Compare | Arith | Neg | Floor | InRegion | Distance | Adjacent | Length
 )
 
 TRUE = Const(True, BOOL)

@@ -215,7 +215,7 @@ def test_agent_actions_use_self_vars() -> None:
     assert door.var("mode").init == "idle" and door.members == (("door", None),)
 
 
-def test_compound_assignment_and_ceil() -> None:
+def test_compound_assignment_and_floor() -> None:
     m = checked(spec("action move(to: place) { pre adjacent(to); pre energy > 2\n"
                      "  eff at := to; energy -= length(to) }\n"
                      "action charge { eff energy += 2 }"))
@@ -223,7 +223,7 @@ def test_compound_assignment_and_ceil() -> None:
     energy = model.RobotVar("energy", model.IntT(0, 10))
     assert move.pre == model.BoolOp("and", model.Adjacent(model.ArgRef("to", model.PLACE)),
                                     model.Compare(">", energy, model.Const(2, model.INT)))
-    assert move.effects[1] == model.Effect(energy, model.Ceil(model.Arith(
+    assert move.effects[1] == model.Effect(energy, model.Floor(model.Arith(
         "-", energy, model.Length(model.ArgRef("to", model.PLACE)), model.REAL)))
     assert charge.effects[0] == model.Effect(energy, model.Arith(
         "+", energy, model.Const(2, model.INT), model.INT))

@@ -29,7 +29,7 @@ def corridor_spec(*, cols: int = 3, rows: int = 1, step: int = 1, clearance: flo
         robot_vars.append(m.Var("energy", m.IntT(0, energy), energy))
         move_effects.append(m.Effect(
             m.RobotVar("energy", m.IntT(0, energy)),
-            m.Ceil(m.Arith("-", m.RobotVar("energy", m.IntT(0, energy)),
+            m.Floor(m.Arith("-", m.RobotVar("energy", m.IntT(0, energy)),
                            m.Length(m.ArgRef("to", m.PLACE)), m.REAL))))
     actions = (
         m.Action("move", (m.ParamSpec("to", m.PLACE),), m.Adjacent(m.ArgRef("to", m.PLACE)),

@@ -137,7 +137,7 @@ def _build(rng: random.Random, name: str, max_grid: int = 3, max_step: int = 2,
         energy = m.RobotVar("energy", et)
         robot_vars.append(m.Var("energy", et, energy_cap))
         cost = m.Arith("*", m.Length(to), m.Const(rng.choice([0.5, 1.0]), REAL), REAL)
-        move_effects.append(m.Effect(energy, m.Ceil(m.Arith("-", energy, cost, REAL))))
+        move_effects.append(m.Effect(energy, m.Floor(m.Arith("-", energy, cost, REAL))))
     pick_pre: m.Expr = _and(m.Compare("==", m.At(), m.PlaceLit("sink")), m.Not(holding))
     if has_door and rng.random() < 0.7:
         pick_pre = _and(pick_pre, door_open)

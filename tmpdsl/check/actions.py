@@ -1,6 +1,6 @@
 """Variables and actions, shared by the robot and the agents: domains and initial values,
 action signatures, `pre` conditions and effects (`x += e` becomes `x := x + e`; a real
-assigned to an integer becomes `Ceil`).
+assigned to an integer becomes `Floor`, rounded down).
 """
 
 from __future__ import annotations
@@ -332,12 +332,12 @@ def _effect(state: CheckState, lower: Lowerer, assign: ast.Assign, scope: Scope,
                     assign.value.span)
             return None
         if isinstance(vt, model.RealT):
-            value = model.Ceil(value, assign.value.span)
+            value = model.Floor(value, assign.value.span)
         if isinstance(value, model.Const) and tt.lo is not None and tt.hi is not None:
             number = value.value
-            if isinstance(number, (int, float)) and not tt.lo <= math.ceil(number) <= tt.hi:
+            if isinstance(number, (int, float)) and not tt.lo <= math.floor(number) <= tt.hi:
                 d.warning(errors.BAD_RANGE,
-                          f"{_target_text(target)} := {math.ceil(number)} is outside its range "
+                          f"{_target_text(target)} := {math.floor(number)} is outside its range "
                           f"{tt.lo}..{tt.hi}, so {scope.where} is never enabled",
                           assign.value.span)
     elif not (type(tt) is type(vt) and (not isinstance(tt, model.EnumT) or tt == vt)):

@@ -601,7 +601,7 @@ def robot_state_in(e: model.Expr) -> model.Expr | model.Position | None:
     match e:
         case model.At() | model.RobotVar() | model.Adjacent() | model.Length():
             return e
-        case model.Not() | model.Neg() | model.Ceil():
+        case model.Not() | model.Neg() | model.Floor():
             return robot_state_in(e.operand)
         case model.BoolOp() | model.Compare() | model.Arith():
             return robot_state_in(e.left) or robot_state_in(e.right)

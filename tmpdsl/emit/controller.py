@@ -106,7 +106,7 @@ def expr_text(e: model.Expr, robot: str = "robot", parent: int = 0) -> str:
             return wrap(f"{expr_text(l, robot, p)} {op} {expr_text(r, robot, p + 1)}", p)
         case model.Neg(operand=x):
             return "-" + expr_text(x, robot, 9)
-        case model.Ceil(operand=x):
+        case model.Floor(operand=x):
             return expr_text(x, robot, parent)
         case model.InRegion(subject=s, region=reg):
             return wrap(f"{_position_text(s, robot)} in {reg}", _PREC["cmp"])
@@ -171,7 +171,7 @@ class ExprCompiler:
                 return self._label_kind(self._component(n))
             case model.AgentVar(agent=a, index=i, name=n):
                 return self._label_kind(self._component(f"{_member(a, i)}.{n}"))
-            case model.AgentCell() | model.Ceil():
+            case model.AgentCell() | model.Floor():
                 return "int"
             case model.Not() | model.BoolOp() | model.Compare() | model.InRegion() | \
                     model.Adjacent():
@@ -262,7 +262,7 @@ class ExprCompiler:
 
     def _children(self, e: model.Expr) -> list[model.Expr]:
         match e:
-            case model.Not(operand=x) | model.Neg(operand=x) | model.Ceil(operand=x):
+            case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x):
                 return [x]
             case model.BoolOp(left=l, right=r) | model.Compare(left=l, right=r) | \
                     model.Arith(left=l, right=r):
@@ -321,8 +321,8 @@ class ExprCompiler:
                 return f"({sub(l)} {op} {sub(r)})"
             case model.Neg(operand=x):
                 return f"(-{sub(x)})"
-            case model.Ceil(operand=x):
-                return f"_ceil({_strip_parens(sub(x))})"
+            case model.Floor(operand=x):
+                return f"_floor({_strip_parens(sub(x))})"
             case model.InRegion(subject=p, region=reg):
                 return f"_inside({self._position(p)}, {self.region_index[reg]})"
             case model.Distance(a=a, b=b):

@@ -141,11 +141,11 @@ def eval_expr(game: Game, expr: model.Expr, state: State) -> object:
             return a / b  # type: ignore[operator]
         case model.Neg(operand=e):
             return -eval_expr(game, e, state)  # type: ignore[operator]
-        case model.Ceil(operand=e):
+        case model.Floor(operand=e):
             v = eval_expr(game, e, state)
             if isinstance(v, float) and math.isinf(v):
                 return v
-            return math.ceil(v - EPS)  # type: ignore[operator]
+            return math.floor(v + EPS)  # type: ignore[operator]
         case model.InRegion(subject=s, region=reg):
             x0, y0, _, _ = _position_rect(game, s, state)
             return game.geometry.regions[reg].contains(x0, y0)

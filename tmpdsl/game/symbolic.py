@@ -89,7 +89,7 @@ class Supports:
                 return {self.ci[f"{member_name(a, i)}.{n}"]}
             case model.AgentCell(agent=a, index=i, axis=ax):
                 return {self.ci[f"{member_name(a, i)}.{ax}"]}
-            case model.Not(operand=x) | model.Neg(operand=x) | model.Ceil(operand=x):
+            case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x):
                 return set(self(x))
             case model.BoolOp(left=l, right=r) | model.Compare(left=l, right=r) | model.Arith(left=l, right=r):
                 return set(self(l)) | set(self(r))
@@ -223,12 +223,12 @@ class NpEval:
                 return np.true_divide(a, b)
             case model.Neg(operand=x):
                 return np.negative(self.eval(x, vals))
-            case model.Ceil(operand=x):
+            case model.Floor(operand=x):
                 v = self.eval(x, vals)
                 if _is_float(v):
                     fv = np.asarray(v, dtype=float)
                     with np.errstate(invalid="ignore"):
-                        out = np.where(np.isinf(fv), fv, np.ceil(fv - EPS))
+                        out = np.where(np.isinf(fv), fv, np.floor(fv + EPS))
                     return out if isinstance(v, np.ndarray) else float(out)
                 return v
             case model.InRegion(subject=s, region=reg):
@@ -723,7 +723,7 @@ class Encoder:
         match e:
             case model.Distance() | model.InRegion() | model.Length() | model.Adjacent():
                 return True
-            case model.Not(operand=x) | model.Neg(operand=x) | model.Ceil(operand=x):
+            case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x):
                 return self._geometric(x)
             case model.BoolOp(left=l, right=r) | model.Compare(left=l, right=r) | model.Arith(left=l, right=r):
                 return self._geometric(l) or self._geometric(r)
@@ -749,12 +749,12 @@ class Encoder:
                 return self._arith(op, self._val(l, sv, place), self._val(r, sv, place))
             case model.Neg(operand=x):
                 return self._arith("-", 0, self._val(x, sv, place))
-            case model.Ceil(operand=x):
+            case model.Floor(operand=x):
                 v = self._val(x, sv, place)
                 if isinstance(v, Lin):
                     if math.isinf(v.const):
                         raise Unsupported("an infinite value added to a variable")
-                    return v.term + math.ceil(v.const - EPS)
+                    return v.term + math.floor(v.const + EPS)
                 return v
             case model.Not() | model.BoolOp() | model.Compare() | model.InRegion():
                 return self._bool(e, sv, place)

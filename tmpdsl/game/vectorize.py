@@ -13,7 +13,7 @@ The meaning is exactly `tmpdsl.game.semantics.eval_expr`, state by state:
 - real comparisons use `semantics.compare`'s EPS tolerance (the same float operations);
 - distances use `math.hypot` itself (on the distinct offsets), not `np.hypot`, whose last
   bit can differ;
-- `Ceil` is `ceil(v - EPS)`; an effect whose value lies outside its component's domain, or
+- `Floor` is `floor(v + EPS)`; an effect whose value lies outside its component's domain, or
   has the wrong kind, is reported invalid (`Vectorizer.effect`), as `semantics._value_index`.
 """
 
@@ -208,10 +208,10 @@ class Vectorizer:
                 return Val(out, "num")
             case model.Neg(operand=e):
                 return Val(-self._num(self.value(e)), "num")
-            case model.Ceil(operand=e):
+            case model.Floor(operand=e):
                 fv = self._num(self.value(e)).astype(np.float64)
                 with np.errstate(all="ignore"):
-                    out = np.ceil(fv - EPS)
+                    out = np.floor(fv + EPS)
                 if np.all(np.isfinite(out)):
                     return Val(out.astype(np.int64), "num")
                 return Val(out, "num")
