@@ -18,6 +18,7 @@ from tmpdsl.check.agents import check_agents
 from tmpdsl.check.constants import fold_params
 from tmpdsl.check.geometry import check_workspace
 from tmpdsl.check.names import collect_names
+from tmpdsl.check.restrictions import check_restrictions
 from tmpdsl.check.robot import check_robot
 from tmpdsl.check.state import CheckState
 from tmpdsl.check.task import check_task
@@ -35,6 +36,7 @@ PASSES: tuple[Pass, ...] = (
     declare_variables,  # variable domains and initial values, action signatures
     lower_actions,      # pre conditions and effects
     check_task,         # outlines, goals, requirements, assumptions
+    check_restrictions,  # what the compiler does not take yet (E0503): one rule each
 )
 
 

@@ -2,9 +2,9 @@
 
 Grounds every robot and agent action over its parameters' finite domains, instantiates agent
 templates per member, compiles the outline into a deterministic automaton over robot moves,
-and conjoins requirements and assumptions. Raises CompileError with spec-positioned
-diagnostics for what the game cannot express (several goals, recurrence goals, an agent
-without a position used in `distance`).
+and conjoins requirements and assumptions. What the game cannot express (several goals,
+recurrence goals, several outlines) the checker refuses (check/restrictions.py); here it is
+only asserted.
 """
 
 from __future__ import annotations
@@ -262,10 +262,7 @@ def ground_agent_members(layout: _StateLayout, place_names: tuple[str, ...],
 def lower_outline(spec: model.Spec, robot_moves: list[RobotMove],
                   components: list[Component]) -> Outline | None:
     """The outline's automaton over robot moves; its state becomes one more component."""
-    if len(spec.outlines) > 1:
-        raise _error(errors.OUTLINE_ERROR,
-                     "only one outline per spec is supported; combine them into one",
-                     spec.outlines[1].span)
+    assert len(spec.outlines) <= 1, "check/restrictions.py refuses a second outline"
     if not spec.outlines:
         return None
     decl = spec.outlines[0]
@@ -277,18 +274,10 @@ def lower_outline(spec: model.Spec, robot_moves: list[RobotMove],
 
 def the_goal(spec: model.Spec) -> model.Goal:
     """The spec's one reachability goal (what the game can express today)."""
-    if not spec.goals:
-        raise _error(errors.MISSING_MEMBER, "the spec has no goal (`goal NAME: eventually E`)",
-                     spec.span)
-    if len(spec.goals) > 1:
-        raise _error(errors.UNSUPPORTED,
-                     "several goals are not supported yet: conjoin them, or order them with "
-                     "robot variables", spec.goals[1].span)
-    goal = spec.goals[0]
-    if goal.kind != "eventually":
-        raise _error(errors.UNSUPPORTED, "`always eventually` (recurrence) goals are not supported yet",
-                     goal.span)
-    return goal
+    # The checker refuses what this cannot take (check/names.py: no goal;
+    # check/restrictions.py: several goals, recurrence), so `tmpc check` agrees with the compile.
+    assert len(spec.goals) == 1 and spec.goals[0].kind == "eventually", spec.goals
+    return spec.goals[0]
 
 
 def initial_robot(spec: model.Spec, place_names: tuple[str, ...], components: list[Component],
