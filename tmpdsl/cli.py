@@ -8,9 +8,7 @@ the spec, 2 a bad command line, 3 unrealizable, 4 a time or memory limit, 70 int
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -38,41 +36,43 @@ SUBCOMMANDS = ("check", "fmt", "graph", "verify", "simulate", "export", "sweep",
 # ---------------------------------------------------------------- helpers shared by handlers
 
 
-def write_atomically(path: str | Path, text: str | bytes) -> None:
-    """Write via a temporary file in the same directory and rename: a failure leaves the
-    old file untouched."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    data = text.encode("utf-8") if isinstance(text, str) else text
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+def write_file(path: str, data: str | bytes, inputs: Sequence[str] = ()) -> bool:
+    """Write one output through `tmpdsl.outputs` (regular files only, never over an input,
+    `-` for stdout); on refusal or failure print the one-line error and return False."""
+    from tmpdsl.outputs import OutputError, write_output
+
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        if target.exists():
-            os.chmod(tmp, target.stat().st_mode & 0o777)
-        else:
-            os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+        write_output(path, data, inputs=inputs)
+    except OutputError as e:
+        print(e, file=sys.stderr)
+        return False
+    return True
+
+
+def check_output(path: str | None, inputs: Sequence[str] = ()) -> bool:
+    """Refuse an output path before the work that produces it (a device, a directory, the
+    input spec): print the error and return False."""
+    from tmpdsl.outputs import STDOUT, OutputError, resolve_output
+
+    if path is None or path == STDOUT:
+        return True
+    try:
+        resolve_output(path, inputs)
+    except OutputError as e:
+        print(e, file=sys.stderr)
+        return False
+    return True
 
 
 def read_source(path: str) -> Source | None:
-    """Read a spec; on failure print a one-line error and return None."""
+    """Read a spec (a regular file of bounded size, see `tmpdsl.outputs`); on failure print
+    a one-line error and return None."""
+    from tmpdsl.outputs import InputError, read_input_text
+
     try:
-        return Source.from_file(path)
-    except FileNotFoundError:
-        print(f"{path}: error: no such file", file=sys.stderr)
-    except IsADirectoryError:
-        print(f"{path}: error: is a directory, not a spec file", file=sys.stderr)
-    except UnicodeDecodeError as e:
-        print(f"{path}: error: not UTF-8 text ({e.reason} at byte {e.start})", file=sys.stderr)
-    except OSError as e:
-        print(f"{path}: error: cannot read: {e.strerror}", file=sys.stderr)
+        return Source(read_input_text(path), path)
+    except InputError as e:
+        print(e, file=sys.stderr)
     return None
 
 
@@ -128,17 +128,18 @@ def cmd_fmt(args: argparse.Namespace) -> int:
             return 1
         return EXIT_OK
     if args.write:
-        if formatted != source.text:
-            write_atomically(args.spec, formatted)
+        if formatted != source.text and not write_file(args.spec, formatted):
+            return EXIT_SPEC_ERROR
         return EXIT_OK
-    sys.stdout.write(formatted)
-    return EXIT_OK
+    return EXIT_OK if write_file("-", formatted) else EXIT_SPEC_ERROR
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
     from tmpdsl.driver import check_source
     from tmpdsl.source import CompileError
 
+    if not all(check_output(out, [args.spec]) for out in (args.json, args.plot)):
+        return EXIT_USAGE
     source = read_source(args.spec)
     if source is None:
         return EXIT_SPEC_ERROR
@@ -163,13 +164,10 @@ def cmd_graph(args: argparse.Namespace) -> int:
 
         outputs.append((args.plot, lambda: plot_graph(result.model, graph)))
     for path, render in outputs:
-        try:
-            write_atomically(path, render())
-        except OSError as e:
-            print(f"{path}: error: cannot write: {e.strerror}", file=sys.stderr)
+        if not write_file(path, render(), inputs=[args.spec]):
             return EXIT_SPEC_ERROR
     if args.json == "-":
-        sys.stdout.write(graph.to_json())
+        return EXIT_OK if write_file("-", graph.to_json()) else EXIT_SPEC_ERROR
     else:
         named = sum(1 for n in graph.nodes if n.named)
         print(f"{args.spec}: placement graph of {len(graph.nodes)} nodes ({named} named) and "
@@ -287,6 +285,8 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
     from tmpdsl.driver import compile_spec
 
+    if not check_output(args.output, [args.spec]):
+        return EXIT_USAGE
     source = read_source(args.spec)
     if source is None:
         return EXIT_SPEC_ERROR
@@ -312,15 +312,8 @@ def cmd_compile(args: argparse.Namespace) -> int:
         print(f"{args.spec}: error: {result.message}", file=sys.stderr)
         return EXIT_LIMIT
     assert result.controller is not None
-    if not args.output or args.output == "-":
-        sys.stdout.write(result.controller)
-        return EXIT_OK
-    try:
-        write_atomically(args.output, result.controller)
-    except OSError as e:
-        print(f"{args.output}: error: cannot write: {e.strerror}", file=sys.stderr)
-        return EXIT_SPEC_ERROR
-    return EXIT_OK
+    ok = write_file(args.output or "-", result.controller, inputs=[args.spec])
+    return EXIT_OK if ok else EXIT_SPEC_ERROR
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -383,6 +376,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"tmpc simulate: error: --render takes a .png or .gif file, not {args.render!r}",
               file=sys.stderr)
         return EXIT_USAGE
+    if not check_output(args.render, [args.spec, args.controller]):
+        return EXIT_USAGE
     front = _front_end(args)
     if isinstance(front, int):
         return front
@@ -411,10 +406,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
         data = render_trace(result.model, result.graph, result.game, trace,
                             Path(args.render).suffix)
-        try:
-            write_atomically(args.render, data)
-        except OSError as e:
-            print(f"{args.render}: error: cannot write: {e.strerror}", file=sys.stderr)
+        if not write_file(args.render, data, inputs=[args.spec, args.controller]):
             return EXIT_SPEC_ERROR
     return EXIT_OK if trace.outcome in ("goal", "steps", "no_env_move") else EXIT_UNREALIZABLE
 
@@ -422,6 +414,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from tmpdsl.export import ExportError, export_omega, export_slugs
 
+    if not check_output(args.output, [args.spec]):
+        return EXIT_USAGE
     front = _front_end(args)
     if isinstance(front, int):
         return front
@@ -435,14 +429,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     except ExportError as e:
         print(f"{args.spec}: error: cannot export to {args.to}: {e}", file=sys.stderr)
         return EXIT_SPEC_ERROR
-    if args.output == "-":
-        sys.stdout.write(text)
-        return EXIT_OK
-    try:
-        write_atomically(args.output, text)
-    except OSError as e:
-        print(f"{args.output}: error: cannot write: {e.strerror}", file=sys.stderr)
+    if not write_file(args.output, text, inputs=[args.spec]):
         return EXIT_SPEC_ERROR
+    if args.output == "-":
+        return EXIT_OK
     print(f"{args.spec}: wrote the game ({result.game.state_count:,} states) for {args.to} "
           f"to {args.output}", file=sys.stderr)
     return EXIT_OK
@@ -576,6 +566,18 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from tmpdsl.outputs import finish_stdout, guard_standard_streams
+
+    guard_standard_streams()
+    status = _run(argv)
+    problem = finish_stdout()
+    if problem is not None:
+        print(f"tmpc: error: cannot write to standard output: {problem}", file=sys.stderr)
+        return max(status, EXIT_SPEC_ERROR) if status != EXIT_INTERNAL else status
+    return status
+
+
+def _run(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     main_parser, subs = build_parsers()
     if argv and argv[0] in subs:
@@ -584,6 +586,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = main_parser.parse_args(argv)
     try:
         return int(args.handler(args))
+    except BrokenPipeError:
+        return EXIT_SPEC_ERROR  # the reader went away; `main` reports it
     except KeyboardInterrupt:
         print("tmpc: interrupted", file=sys.stderr)
         return 130

@@ -13,9 +13,7 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import sys
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import IO, Protocol
@@ -39,20 +37,13 @@ class Store(Protocol):
 
 
 def replace_atomically(path: Path, data: bytes) -> None:
-    """Write through a synced temporary file in the same directory and a rename: readers see
-    the old file or the new one, never a part."""
+    """Write through `tmpdsl.outputs` (synced temporary file and rename; regular files
+    only, symlinks written through): readers see the old file or the new one, never a part.
+    Raises `OutputError` (an OSError) on refusal or failure."""
+    from tmpdsl.outputs import write_output
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_output(path, data, allow_stdout=False)
 
 
 def _ordered(record: Record) -> Record:
