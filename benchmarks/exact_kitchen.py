@@ -73,9 +73,9 @@ def one_run(spec_path: str, n: int) -> dict[str, object]:
 
 
 def _available_gib() -> float:
-    from tmpdsl.synth.exact import _available_memory
+    from tmpdsl.synth.exact import available_memory
 
-    return _available_memory() / 2**30
+    return available_memory() / 2**30
 
 
 def main(argv: list[str] | None = None) -> int:

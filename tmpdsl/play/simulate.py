@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from tmpdsl.game import semantics
+from tmpdsl.game.describe import describe_state
 from tmpdsl.game.game import Game, State
 
 Environment = Literal["random", "adversarial"]
@@ -120,8 +121,6 @@ def simulate(game: Game, module: types.ModuleType, *, env: Environment = "random
 
 def describe_trace(game: Game, trace: Trace) -> list[str]:
     """The play in the spec's names, one line per round, and how it ended."""
-    from tmpdsl.synth import describe_state
-
     lines = []
     for k, r in enumerate(trace.rounds):
         text = f"{k:>3}: {describe_state(game, r.state)}"

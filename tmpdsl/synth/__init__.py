@@ -96,20 +96,6 @@ def _explanation(game: Game, result: exact.ExactResult) -> tuple[str, ...]:
     return tuple(exact.explain(game, result))
 
 
-def describe_state(game: Game, state: tuple[int, ...]) -> str:
-    """A state in the spec's names: `at = dock, holding = false, chef = (1, 0)`."""
-    parts = []
-    for name, value in game.state_mapping(state).items():
-        if isinstance(value, bool):
-            text = "true" if value else "false"
-        elif isinstance(value, tuple):
-            text = "(" + ", ".join(str(v) for v in value) + ")"
-        else:
-            text = str(value)
-        parts.append(f"{name} = {text}")
-    return ", ".join(parts)
-
-
 def _run_cegis(game: Game, generalize: bool, budget: float | None, progress: Progress | None,
                stats: dict[str, object]) -> SynthOutcome | None:
     """CEGIS's decision, or None when it gave up within its budget."""
@@ -152,7 +138,7 @@ def _run_ranked(game: Game, deadline: _Deadline, stats: dict[str, object]) -> Sy
 def _exact_fits(game: Game) -> bool:
     from tmpdsl.synth import exact
 
-    return exact.estimate_bytes(game) <= int(0.8 * exact._available_memory())
+    return exact.estimate_bytes(game) <= int(0.8 * exact.available_memory())
 
 
 def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = True,
@@ -340,4 +326,4 @@ def _stop(entry: tuple[object, Connection]) -> None:
     proc.join(timeout=5)  # type: ignore[attr-defined]
 
 
-__all__ = ["AUTO_EXACT_STATES", "EngineFailure", "SynthOutcome", "describe_state", "synthesize"]
+__all__ = ["AUTO_EXACT_STATES", "EngineFailure", "SynthOutcome", "synthesize"]

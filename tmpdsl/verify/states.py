@@ -271,7 +271,7 @@ def _verify_states(game: Game, module: types.ModuleType, *, max_states: int,
 
 def describe_play(game: Game, play: tuple[Step, ...]) -> list[str]:
     """A play in the spec's names: one line per round."""
-    from tmpdsl.synth import describe_state
+    from tmpdsl.game.describe import describe_state
 
     lines = []
     for k, step in enumerate(play):

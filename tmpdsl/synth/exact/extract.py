@@ -28,15 +28,20 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tmpdsl.game.game import Game
 from tmpdsl.synth import policy as P
-
-if TYPE_CHECKING:
-    from tmpdsl.synth.exact import ExactResult, Structure
+from tmpdsl.synth.exact.layout import (
+    COMPACT_MAX_STATES,
+    INF,
+    ExactResult,
+    LimitExceeded,
+    Structure,
+    initial_mask_rows,
+    window_filter,
+)
 
 
 class PolicyCheckError(AssertionError):
@@ -455,8 +460,6 @@ class _Case:
 def _goods_for_case(st: Structure, case: _Case, rank2: np.ndarray, D2: np.ndarray
                     ) -> tuple[np.ndarray, list[int]]:
     """(K, n_agent_rows, n_cells) good-move masks of the case and their move indices."""
-    from tmpdsl.synth.exact import INF
-
     rows_block = case.rows
     rk = rank2[rows_block]
     relevant = (rk >= 1) & (rk != INF)
@@ -586,7 +589,6 @@ def _check_by_states(case: _Case, region_sub: P.Tree | None, decide_sub: P.Tree 
                                    f"rank in robot case {case.key}")
 
 
-COMPACT_MAX_STATES = 600_000_000  # above this the closed-subset region is not attempted
 
 
 class _NoCompact(Exception):
@@ -628,8 +630,6 @@ def _post(st: Structure, src_rows: np.ndarray, src: np.ndarray, active: np.ndarr
     """Every successor of the states `src` (a block of the sorted rows `src_rows`) that are
     `active`, under the policy's chosen moves (only answers keeping `assume always`): the
     sorted rows touched and their (rows, cells) block."""
-    from tmpdsl.synth.exact import window_filter
-
     n_cells = src.shape[1] if src.ndim == 2 else st.layout.n_cells
     shape_c = st.layout.shape_c
     chunk = max(1, (1 << 23) // max(n_cells, 1))
@@ -678,14 +678,12 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
     under the policy (every successor of a non-goal state of R under its decision is in R),
     learned with the states of W that plays from the initial states never visit as
     don't-cares; None when it does not apply (successor rows read agent cells)."""
-    from tmpdsl.synth.exact import INF, _initial_mask_rows
-
     game = st.game
     n_rows, n_cells = rank2.shape
     active = (rank2 >= 1) & (rank2 != INF)
     inv_b = st.vec.boolean(game.env_invariant)
     reach = np.zeros((n_rows, n_cells), dtype=bool)
-    init_rows, init_b = _initial_mask_rows(st)
+    init_rows, init_b = initial_mask_rows(st)
     rows = np.asarray(init_rows, dtype=np.intp)
     block = np.zeros((0, n_cells), dtype=bool)
     if len(rows):
@@ -757,8 +755,6 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
                    compact_region: bool = True) -> P.Policy:
     """A compact policy winning from every state of W (see the module docstring); raises
     PolicyCheckError if its exhaustive check fails."""
-    from tmpdsl.synth.exact import INF, LimitExceeded
-
     st = result.structure
     assert st is not None
     layout = st.layout
