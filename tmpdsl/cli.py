@@ -30,7 +30,8 @@ EXIT_UNREALIZABLE = 3
 EXIT_LIMIT = 4
 EXIT_INTERNAL = 70
 
-SUBCOMMANDS = ("check", "fmt", "graph", "verify", "simulate", "export", "sweep", "lsp")
+SUBCOMMANDS = ("check", "fmt", "graph", "verify", "simulate", "export", "sweep", "lsp",
+               "explain-code")
 
 
 # ---------------------------------------------------------------- helpers shared by handlers
@@ -457,6 +458,20 @@ def cmd_lsp(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_explain_code(args: argparse.Namespace) -> int:
+    from tmpdsl import errors
+
+    entry = errors.find(args.code)
+    if entry is None:
+        near = errors.suggest(args.code)
+        hint = f"; did you mean {near}?" if near else ""
+        print(f"tmpc explain-code: error: no diagnostic code {args.code!r}{hint} "
+              "(the codes are listed in docs/diagnostics.md)", file=sys.stderr)
+        return EXIT_USAGE
+    sys.stdout.write(errors.explain(entry))
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- argument parsers
 
 
@@ -490,7 +505,8 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     main = argparse.ArgumentParser(
         prog="tmpc",
         description="Compile a .tmp task-and-motion game spec into a verified controller. "
-        f"Other commands: {', '.join(SUBCOMMANDS)} (tmpc COMMAND --help).",
+        f"Other commands: {', '.join(SUBCOMMANDS)} (tmpc COMMAND --help). "
+        "What a diagnostic code means: tmpc explain-code CODE.",
     )
     main.add_argument("--version", action="version", version=version)
     _add_spec_options(main)
@@ -562,6 +578,10 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     add_sweep_arguments(p)
 
     sub("lsp", cmd_lsp, "Run the language server over stdio.")
+
+    p = sub("explain-code", cmd_explain_code,
+            "Explain a diagnostic code (the E0503 in `error[E0503]`).")
+    p.add_argument("code", metavar="CODE", help="a code such as E0503, or its name (UNSUPPORTED)")
     return main, subs
 
 
