@@ -15,7 +15,7 @@ import pytest
 from tests.support.controllers import corridor, explicit_policy
 from tests.support.controllers import hand_tree as _hand_tree
 from tests.support.random_games import random_spec
-from tmpdsl.emit import controller as emit
+from tmpdsl import emit
 from tmpdsl.game import semantics
 from tmpdsl.game.lower import lower
 from tmpdsl.synth import policy as P

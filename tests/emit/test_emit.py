@@ -26,7 +26,9 @@ from tests.support.controllers import (
     write_controller,
 )
 from tests.support.random_games import random_spec
-from tmpdsl.emit import controller as emit
+from tmpdsl import emit
+from tmpdsl.emit import filters, tables
+from tmpdsl.emit import policy as emit_policy
 from tmpdsl.game import semantics
 from tmpdsl.game.lower import lower
 from tmpdsl.synth import policy as P
@@ -50,22 +52,22 @@ literals = st.recursive(
 @settings(max_examples=300, deadline=None)
 @given(literals, st.integers(0, 40))
 def test_literal_round_trips(value: object, lead: int) -> None:
-    text = emit.py_literal(value, 0, lead)
+    text = filters.py_literal(value, 0, lead)
     assert ast.literal_eval(text) == value
     assert text.isascii()
 
 
 def test_literal_strings_as_ruff_writes_them() -> None:
-    assert emit.py_literal("a") == '"a"'
-    assert emit.py_literal('say "hi"') == "'say \"hi\"'"
-    assert emit.py_literal("it's") == '"it\'s"'
-    assert emit.py_literal("\x1b\n\u202e\U0001f600") == '"\\x1b\\n\\u202e\\U0001f600"'
-    assert emit.py_literal(1e16) == "1e16"
-    assert emit.py_literal(float("inf")) == 'float("inf")'
-    assert emit.py_literal((1,)) == "(1,)"
-    assert emit.py_literal({"a": 1}, explode=True) == '{\n    "a": 1,\n}'
+    assert filters.py_literal("a") == '"a"'
+    assert filters.py_literal('say "hi"') == "'say \"hi\"'"
+    assert filters.py_literal("it's") == '"it\'s"'
+    assert filters.py_literal("\x1b\n\u202e\U0001f600") == '"\\x1b\\n\\u202e\\U0001f600"'
+    assert filters.py_literal(1e16) == "1e16"
+    assert filters.py_literal(float("inf")) == 'float("inf")'
+    assert filters.py_literal((1,)) == "(1,)"
+    assert filters.py_literal({"a": 1}, explode=True) == '{\n    "a": 1,\n}'
     long = tuple(float(i) + 0.5 for i in range(30))
-    exploded = emit.py_literal(long, 0, 10)
+    exploded = filters.py_literal(long, 0, 10)
     assert exploded.startswith("(\n    0.5,\n") and exploded.endswith(",\n)")
 
 
@@ -77,7 +79,7 @@ def test_literals_are_stable_under_ruff_format(tmp_path: Path) -> None:
         tuple(range(40)),
         ('q"uote', "it's", "\t", "é"),
     ]
-    lines = [f"X{i} = {emit.py_literal(v, 0, 5, 0, explode=True)}" for i, v in enumerate(values)]
+    lines = [f"X{i} = {filters.py_literal(v, 0, 5, 0, explode=True)}" for i, v in enumerate(values)]
     path = tmp_path / "lits.py"
     path.write_text("\n".join(lines) + "\n")
     done = subprocess.run([sys.executable, "-m", "ruff", "format", "--isolated", "--check",
@@ -86,24 +88,24 @@ def test_literals_are_stable_under_ruff_format(tmp_path: Path) -> None:
 
 
 def test_identifier_filter_refuses_unsafe_names() -> None:
-    assert emit.py_identifier("I_AT") == "I_AT"
+    assert filters.py_identifier("I_AT") == "I_AT"
     for bad in ("import os", "a-b", "1x", "class", "match", "x\n", ""):
         with pytest.raises(ValueError):
-            emit.py_identifier(bad)
+            filters.py_identifier(bad)
 
 
 def test_mangle_makes_distinct_safe_identifiers() -> None:
     names = ["chef[0].col", "chef_0.col", "chef[0]_col", "door.open", "", "é", "x" * 80,
              "__import__('os')", "class"]
-    out = emit.mangle(names, "I_")
+    out = filters.mangle(names, "I_")
     assert len(set(out)) == len(out)
     for ident in out:
-        assert emit.py_identifier(ident) == ident
+        assert filters.py_identifier(ident) == ident
         assert len(ident) <= 26
 
 
 def test_comment_filter_cannot_break_out_of_a_comment() -> None:
-    text = emit.py_comment("a\nb\r# noqa\u2028\u202e\x0c")
+    text = filters.py_comment("a\nb\r# noqa\u2028\u202e\x0c")
     assert "\n" not in text and "\r" not in text and "#" not in text
     assert text.isascii() and text.isprintable()
 
@@ -206,7 +208,7 @@ def test_emission_is_byte_identical_across_processes(tmp_path: Path) -> None:
     script = (
         f"import sys; sys.path.insert(0, {str(ROOT)!r})\n"
         "from tests.support.controllers import corridor, explicit_policy\n"
-        "from tmpdsl.emit import controller as emit\n"
+        "from tmpdsl import emit\n"
         "game, graph, spec = corridor(energy=6)\n"
         "sys.stdout.write(emit.emit(game, explicit_policy(game), graph, spec))\n"
     )
@@ -233,15 +235,15 @@ def test_large_tables_are_encoded_compactly() -> None:
 
 def test_encode_runs_merges_consecutive_keys() -> None:
     entries = [((0, 0), 5), ((0, 1), 5), ((0, 2), 7), ((2, 1), 5)]
-    assert emit.encode_runs(entries, (3, 3)) == "0 2 5 0 1 7 4 1 5"
+    assert tables.encode_runs(entries, (3, 3)) == "0 2 5 0 1 7 4 1 5"
 
 
 def test_chunks_never_rejoin_on_one_line() -> None:
     for n in range(0, 300, 7):
-        pieces = emit.chunk("9" * n)
+        pieces = tables.chunk("9" * n)
         assert "".join(pieces) == "9" * n
         if len(pieces) > 1:  # even inside parentheses the joined string would not fit
-            assert 4 + n + 2 > emit.WIDTH
+            assert 4 + n + 2 > filters.WIDTH
 
 
 @pytest.mark.parametrize("tree", [
@@ -250,7 +252,7 @@ def test_chunks_never_rejoin_on_one_line() -> None:
     P.Switch((0,), (((0,), P.Leaf(1)), ((1,), P.Leaf(4))), P.Leaf(4)),
 ])
 def test_simplify_keeps_the_function(tree: P.Tree) -> None:
-    simple = emit.simplify(tree)
+    simple = emit_policy.simplify(tree)
     for s in itertools.product(range(3), range(2), range(2)):
         assert P.evaluate(simple, s) == P.evaluate(tree, s)
     assert P.tree_size(simple) <= P.tree_size(tree)

@@ -22,7 +22,7 @@ import pytest
 
 from tests.support.controllers import assert_matches_policy, explicit_policy, load_module
 from tmpdsl import model as m
-from tmpdsl.emit import controller as emit
+from tmpdsl import emit
 from tmpdsl.game.lower import lower
 from tmpdsl.motion.graph import Edge, Node, PlacementGraph
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from tests.support.controllers import corridor, explicit_policy
-from tmpdsl.emit import controller as emit
+from tmpdsl import emit
 from tmpdsl.game import semantics
 from tmpdsl.play.render import render_gif, render_png
 from tmpdsl.play.simulate import describe_trace, hostile_ranks, simulate

@@ -17,7 +17,7 @@ import pytest
 
 from tests.support.controllers import corridor, explicit_policy
 from tests.support.random_games import random_spec
-from tmpdsl.emit import controller as emit
+from tmpdsl import emit
 from tmpdsl.game import semantics
 from tmpdsl.game.game import Game
 from tmpdsl.game.lower import lower

@@ -80,16 +80,28 @@ def flat_literal(value: object) -> str:
     raise TypeError(f"no Python literal for {type(value).__name__}")
 
 
+class Joined(tuple[str, ...]):
+    """Pieces of one long string (an encoded table): `py_literal` writes them on one line
+    when a single piece fits, else one piece per line inside parentheses, implicitly
+    concatenated (no commas)."""
+
+
 def py_literal(
     value: object, indent: int = 0, lead: int = 0, trail: int = 0, explode: bool = False
 ) -> str:
-    """A Python literal for `value` (None, bool, int, float, str, tuple, list, dict, Code).
+    """A Python literal for `value` (None, bool, int, float, str, tuple, list, dict, Code,
+    Joined).
 
     `indent` is the indentation of the line the literal starts on, `lead` the number of
     characters before it on that line and `trail` after it; a literal that does not fit in
     `WIDTH` is exploded one item per line with a trailing comma, as ruff format does.
     `explode` forces a top-level collection to be exploded (stable under ruff format
     because of the trailing comma)."""
+    if isinstance(value, Joined):
+        if len(value) == 1 and lead + len(py_string(value[0])) + trail <= WIDTH:
+            return py_string(value[0])
+        pad = " " * (indent + 4)
+        return "\n".join(["(", *(pad + py_string(piece) for piece in value), " " * indent + ")"])
     flat = flat_literal(value)
     if isinstance(value, tuple) and len(value) == 1:
         explode = False  # `(x,)`: its comma is not a magic trailing comma
@@ -112,6 +124,14 @@ def py_literal(
             lines.append(pad + py_literal(v, inner, inner, 1) + ",")
     lines.append(" " * indent + closer)
     return "\n".join(lines)
+
+
+def py_assignment(
+    head: str, value: object, indent: int = 0, tail: str = "", explode: bool = False
+) -> str:
+    """`head` followed by `value`'s literal and `tail`, on a line indented by `indent`: the
+    literal's layout is measured from the head, so templates never count columns."""
+    return head + py_literal(value, indent, indent + len(head), len(tail), explode) + tail
 
 
 def _is_collection(value: object) -> bool:

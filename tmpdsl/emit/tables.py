@@ -1,0 +1,118 @@
+"""Policy tables and trees -> compact encoded strings that the controller module decodes
+(`gap length value` runs over dense keys; trees as `;`-separated integer nodes)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from tmpdsl.emit.filters import WIDTH, Joined
+from tmpdsl.game.game import Game
+from tmpdsl.synth import policy as pol
+
+SMALL_TABLE = 24  # tables up to this many entries are written as dict literals
+CHUNK = 72  # characters per line of an encoded table string
+
+
+@dataclass(frozen=True)
+class TableConst:
+    """A module-level table a tree refers to: a small dict literal or an encoded run table."""
+
+    name: str
+    components: tuple[int, ...]
+    entries: tuple[tuple[tuple[int, ...], int], ...]  # small tables only
+    runs: tuple[str, ...]  # encoded lines (large tables only)
+    default: int
+
+
+def _dense_key(key: Sequence[int], sizes: Sequence[int]) -> int:
+    k = 0
+    for v, n in zip(key, sizes):
+        k = k * n + v
+    return k
+
+
+def encode_runs(entries: Iterable[tuple[tuple[int, ...], int]], sizes: Sequence[int]) -> str:
+    """Entries of a table over components of the given sizes as runs of consecutive dense
+    keys with one value: `gap length value` triples (gap from the previous run's end)."""
+    dense = sorted((_dense_key(k, sizes), v) for k, v in entries)
+    runs: list[list[int]] = []
+    for key, value in dense:
+        if runs and runs[-1][0] + runs[-1][1] == key and runs[-1][2] == value:
+            runs[-1][1] += 1
+        else:
+            runs.append([key, 1, value])
+    tokens = []
+    end = 0
+    for start, length, value in runs:
+        tokens.append(f"{start - end} {length} {value}")
+        end = start + length
+    return " ".join(tokens)
+
+
+def chunk(text: str, width: int = CHUNK) -> Joined:
+    """Split an encoded string into literal-sized pieces (implicitly concatenated)."""
+    if len(text) <= WIDTH - 6:  # fits as one literal on one (indented) line
+        return Joined((text,))
+    return Joined(text[i : i + width] for i in range(0, len(text), width))
+
+
+def table_const(
+    name: str,
+    comps: tuple[int, ...],
+    entries: Sequence[tuple[tuple[int, ...], int]],
+    default: int,
+    game: Game,
+) -> TableConst:
+    if len(entries) <= SMALL_TABLE:
+        return TableConst(name, comps, tuple(sorted(entries)), (), default)
+    sizes = [game.components[c].size for c in comps]
+    return TableConst(name, comps, (), chunk(encode_runs(entries, sizes)), default)
+
+
+def encode_tree(tree: pol.Tree, game: Game) -> str:
+    """A whole tree as `;`-separated nodes of integers, read by the module's `_Tree`:
+    0 v | 1 c v yes no (==) | 2 c v yes no (<=) | 3 c b k yes no offsets... (relative) |
+    4 c r yes no runs... (cells) | 5 default m comps... runs... (switch to nodes) |
+    6 default m comps... runs... (table of values)."""
+    nodes: list[str] = []
+
+    def add(t: pol.Tree) -> int:
+        index = len(nodes)
+        nodes.append("")
+        match t:
+            case pol.Leaf(value=v):
+                nodes[index] = f"0 {v}"
+            case pol.Branch(test=test, yes=y, no=n):
+                yes, no = add(y), add(n)
+                match test:
+                    case pol.Eq(component=c, value=v):
+                        nodes[index] = f"1 {c} {v} {yes} {no}"
+                    case pol.Le(component=c, value=v):
+                        nodes[index] = f"2 {c} {v} {yes} {no}"
+                    case pol.RelLe(component=c, base=b, offset=off, bound=k):
+                        nodes[index] = f"3 {c} {b} {k} {yes} {no} " + " ".join(map(str, off))
+                    case pol.InCells(col=c, row=r, cells=cells):
+                        # The cells as runs over col * rows + row (a region of the grid
+                        # is a few runs per column, not a list of every cell).
+                        sizes = [game.components[c].size, game.components[r].size]
+                        runs = encode_runs(((cell, 1) for cell in cells), sizes)
+                        nodes[index] = f"4 {c} {r} {yes} {no} {runs}".rstrip()
+                    case _:
+                        raise TypeError(test)
+            case pol.Switch(components=comps, cases=cases, default=d):
+                children = [(key, add(sub)) for key, sub in cases]
+                default = add(d)
+                sizes = [game.components[c].size for c in comps]
+                head = f"5 {default} {len(comps)} " + " ".join(map(str, comps))
+                nodes[index] = (head + " " + encode_runs(children, sizes)).rstrip()
+            case pol.Table(components=comps, entries=entries, default=d):
+                sizes = [game.components[c].size for c in comps]
+                head = f"6 {d} {len(comps)} " + " ".join(map(str, comps))
+                nodes[index] = (head + " " + encode_runs(entries, sizes)).rstrip()
+            case _:
+                raise TypeError(t)
+        return index
+
+    add(tree)
+    return ";".join(nodes)

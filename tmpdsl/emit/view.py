@@ -1,0 +1,230 @@
+"""Policy + game + placement graph + spec -> the controller's view model: everything the
+module contains, decided and sorted, for `codegen/controller.py.j2` to format."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from tmpdsl import __version__, model
+from tmpdsl.emit.expressions import ExprCompiler, Lines, expr_text
+from tmpdsl.emit.filters import Code, mangle
+from tmpdsl.emit.geometry import LITERAL_EDGES, encode_edges
+from tmpdsl.emit.policy import READABLE_TREE_SIZE, TreeView, tree_view
+from tmpdsl.emit.tables import chunk
+from tmpdsl.game.game import Game
+from tmpdsl.motion.graph import PlacementGraph
+from tmpdsl.synth import policy as pol
+
+
+@dataclass(frozen=True)
+class ComponentView:
+    index: int
+    name: str
+    const: str  # the module's index constant, e.g. I_ENERGY
+    kind: str  # "place" | "bool" | "range" | "labels"
+    domain: object  # the domain as a literal (Code for ranges and places)
+    owner: str
+
+
+@dataclass(frozen=True)
+class MoveView:
+    index: int
+    label: str
+    action: str
+    args: tuple[tuple[str, object], ...]
+    target: int  # place index moved to, -1 when the robot stays
+    effect_lines: tuple[str, ...]  # statements writing the robot half into `n`
+
+
+@dataclass(frozen=True)
+class ControllerView:
+    """Everything the template prints, decided and sorted."""
+
+    generator: str
+    spec_name: str
+    spec_path: str
+    spec_sha256: str
+    goal: str
+    requirements: tuple[str, ...]
+    assumptions: tuple[str, ...]
+    agents: tuple[str, ...]
+    engine: str
+    region_size: int
+    state_count: int
+    places: tuple[tuple[str, tuple[float, ...]], ...]
+    edges: tuple[tuple[str, str, float, tuple[tuple[float, ...], ...]], ...]  # if few
+    edge_data: tuple[str, ...]  # the edges encoded (when there are many)
+    regions: tuple[tuple[str, tuple[float, float, float, float], tuple[int, int]], ...]
+    components: tuple[ComponentView, ...]
+    robot_components: tuple[int, ...]
+    cells: tuple[tuple[str, int, int], ...]  # (member, col component, row component)
+    moves: tuple[MoveView, ...]
+    outline: tuple[tuple[tuple[int, int], int], ...]
+    has_outline: bool
+    outline_component: int
+    goal_lines: tuple[str, ...]
+    decide: TreeView
+    region: TreeView
+    uses_runs: bool
+    uses_trees: bool
+    at_const: str
+    component_table: tuple[tuple[str, object], ...]
+    move_table: tuple[tuple[str, tuple[tuple[str, object], ...], int], ...]
+    initial: tuple[int, ...]  # the robot's start (agent components 0)
+
+
+def _domain(game: Game, comp: int) -> tuple[str, object]:
+    c = game.components[comp]
+    if comp == game.at:
+        return "place", Code("_PLACE_NAMES")
+    first = c.labels[0]
+    if isinstance(first, bool):
+        return "bool", Code("(False, True)")
+    if isinstance(first, int) and all(
+        isinstance(v, int) and v == first + i for i, v in enumerate(c.labels)
+    ):
+        if first == 0:
+            return "range", Code(f"range({c.size})")
+        return "range", Code(f"range({first}, {first + c.size})")
+    return "labels", tuple(c.labels)
+
+
+def _effect_lines(
+    game: Game, move_index: int, compiler: ExprCompiler, const: Sequence[str]
+) -> tuple[str, ...]:
+    move = game.robot_moves[move_index]
+    out = Lines(indent=12)
+    for comp, value in move.effects:
+        target = f"n[{const[comp]}]"
+        if comp == game.at:
+            if isinstance(value, model.PlaceLit):
+                out.lines.append(" " * 12 + f"{target} = {compiler.place_index[value.name]}")
+            continue
+        kind, _ = _domain(game, comp)
+        if kind == "bool" and isinstance(value, model.Const):
+            out.lines.append(" " * 12 + f"{target} = {1 if value.value else 0}")
+        elif kind == "bool":
+            compiler.assign(target, value, out, wrap="1 if {} else 0")
+        elif (
+            kind == "labels"
+            and isinstance(value, model.Const)
+            and value.value in game.components[comp].labels
+        ):
+            index = game.components[comp].labels.index(value.value)
+            out.lines.append(" " * 12 + f"{target} = {index}")
+        elif kind == "range":
+            compiler.assign(target, value, out, wrap=f"_range_index({const[comp]}, {{}})")
+        else:
+            compiler.assign(target, value, out, wrap=f"_label_index({const[comp]}, {{}})")
+    return tuple(out.lines)
+
+
+def build_view(
+    game: Game,
+    policy: pol.Policy,
+    graph: PlacementGraph,
+    spec: model.Spec,
+    *,
+    readable_size: int = READABLE_TREE_SIZE,
+) -> ControllerView:
+    """Decide everything the controller module contains."""
+    const = mangle([c.name for c in game.components], "I_")
+    compiler = ExprCompiler(game, const)
+    robot = spec.robot.name
+
+    components = []
+    for i, c in enumerate(game.components):
+        kind, domain = _domain(game, i)
+        components.append(ComponentView(i, c.name, const[i], kind, domain, c.owner))
+
+    moves = tuple(
+        MoveView(
+            i,
+            m.label,
+            m.action,
+            m.args,
+            -1 if m.target_place is None else m.target_place,
+            _effect_lines(game, i, compiler, const),
+        )
+        for i, m in enumerate(game.robot_moves)
+    )
+
+    edges = tuple(
+        (
+            graph.nodes[e.a].name,
+            graph.nodes[e.b].name,
+            float(e.length),
+            tuple(tuple(float(v) for v in c) for c in e.path),
+        )
+        for e in sorted(graph.edges, key=lambda e: (e.a, e.b))
+    )
+    goal_out = Lines(indent=4)
+    goal_wrap = "{}" if compiler.kind(game.goal) == "bool" else "bool({})"
+    compiler.assign("goal", game.goal, goal_out, wrap=goal_wrap)
+
+    cells = tuple(
+        (m.name, m.col, m.row) for m in game.members if m.col is not None and m.row is not None
+    )
+    agents = []
+    for a in spec.agents:
+        what = f"{a.name}[{a.count}]" if a.count is not None else a.name
+        if a.moves is not None:
+            what += f" moves in {a.moves.region} step {a.moves.step}"
+        if a.actions:
+            what += " actions " + ", ".join(act.name for act in a.actions)
+        agents.append(what)
+
+    decide = tree_view(policy.decide, game, const, region=False, readable_size=readable_size)
+    region = tree_view(policy.region, game, const, region=True, readable_size=readable_size)
+    uses_runs = any(t.runs for t in decide.tables + region.tables)
+
+    outline: tuple[tuple[tuple[int, int], int], ...] = ()
+    if game.outline is not None:
+        outline = tuple(sorted(game.outline.delta.items()))
+
+    return ControllerView(
+        generator=f"tmpc {__version__}",
+        spec_name=spec.name,
+        spec_path=spec.source_path,
+        spec_sha256=spec.source_sha256,
+        goal=f"{game.goal_name}: eventually {expr_text(game.goal, robot)}",
+        requirements=tuple(f"{r.name}: always {expr_text(r.body, robot)}" for r in spec.requires),
+        assumptions=tuple(f"{a.name}: {a.kind} {expr_text(a.body, robot)}" for a in spec.assumes),
+        agents=tuple(agents),
+        engine=policy.engine,
+        region_size=policy.region_size,
+        state_count=game.state_count,
+        places=tuple((n.name, tuple(float(v) for v in n.pose)) for n in graph.nodes),
+        edges=edges if len(edges) <= LITERAL_EDGES else (),
+        edge_data=chunk(encode_edges(graph)) if len(edges) > LITERAL_EDGES else (),
+        regions=tuple(
+            (name, (r.x0, r.y0, r.x1, r.y1), game.geometry.region_cells.get(name, (1, 1)))
+            for name, r in sorted(game.geometry.regions.items())
+        ),
+        components=tuple(components),
+        robot_components=tuple(
+            i for i, c in enumerate(game.components) if c.owner in ("robot", "outline")
+        ),
+        cells=cells,
+        moves=moves,
+        outline=outline,
+        has_outline=game.outline is not None,
+        outline_component=game.outline.component if game.outline is not None else -1,
+        goal_lines=tuple(goal_out.lines),
+        decide=decide,
+        region=region,
+        uses_runs=uses_runs,
+        uses_trees=not (decide.readable and region.readable),
+        at_const=const[game.at],
+        component_table=tuple((c.name, c.domain) for c in components),
+        move_table=tuple((m.action, m.args, m.target) for m in moves),
+        initial=_initial_robot(game),
+    )
+
+
+def _initial_robot(game: Game) -> tuple[int, ...]:
+    state = [0] * len(game.components)
+    for comp, value in game.init_robot:
+        state[comp] = value
+    return tuple(state)
