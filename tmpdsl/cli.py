@@ -318,21 +318,14 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
-    from tmpdsl.verify.states import describe_play, verify_controller
+    from tmpdsl.verify.isolated import verify_file
+    from tmpdsl.verify.states import describe_play
 
     front = _front_end(args)
     if isinstance(front, int):
         return front
     _source, result = front
     assert result.game is not None and result.model is not None
-    module = _load_controller_module(args.controller)
-    if module is None:
-        return EXIT_SPEC_ERROR
-    digest = getattr(module, "SPEC_SHA256", None)
-    if isinstance(digest, str) and digest != result.model.source_sha256:
-        print(f"{args.controller}: note: generated from a different source text than "
-              f"{args.spec} (SPEC_SHA256 differs); checking it against {args.spec}",
-              file=sys.stderr)
     from tmpdsl.verify.sets import applicable
 
     if getattr(args, "method", "auto") == "sets" and not applicable(result.game):
@@ -340,12 +333,24 @@ def cmd_verify(args: argparse.Namespace) -> int:
               f"or actions, which {args.spec} does not have (use --method states)", file=sys.stderr)
         return EXIT_USAGE
     with _ProgressDisplay(True, f"tmpc verify {args.controller}") as display:
-        verdict = verify_controller(
-            result.game, module,
+        # In a child process: a controller that exits or crashes is a failure, not a pass.
+        report = verify_file(
+            result.game, args.controller,
             max_states=getattr(args, "max_states", None),
             method=getattr(args, "method", "auto"),
             step_every_state=getattr(args, "step_check", "every-state") == "every-state",
             progress=lambda states: display.update("closed loop", f"{states:,} states"))
+    if report.load_error is not None:
+        print(f"error: {report.load_error}", file=sys.stderr)
+        return EXIT_SPEC_ERROR
+    if report.spec_sha256 is not None and report.spec_sha256 != result.model.source_sha256:
+        print(f"{args.controller}: note: generated from a different source text than "
+              f"{args.spec} (SPEC_SHA256 differs); checking it against {args.spec}",
+              file=sys.stderr)
+    if report.verdict is None:
+        print(f"{args.controller} against {args.spec}: FAILED: {report.problem}")
+        return EXIT_UNREALIZABLE
+    verdict = report.verdict
     how = ("set-based, exhaustive" if verdict.details.get("method") == "set-based"
            else "state by state, exhaustive")
     where = f"{args.controller} against {args.spec}"

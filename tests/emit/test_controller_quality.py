@@ -5,7 +5,6 @@ outlines, agents with variables, and a real spec compiled end to end."""
 from __future__ import annotations
 
 import ast
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -22,8 +21,6 @@ from tmpdsl.synth import policy as P
 
 ROOT = Path(__file__).resolve().parents[2]
 
-pytestmark = pytest.mark.skipif(shutil.which("ruff") is None or shutil.which("mypy") is None,
-                                reason="ruff and mypy are test dependencies")
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +69,9 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=cwd)
+    """`ruff ...` / `mypy ...` as modules of this interpreter (test dependencies: no skip)."""
+    return subprocess.run([sys.executable, "-m", *cmd], capture_output=True, text=True,
+                          check=False, cwd=cwd)
 
 
 def test_ruff_check(corpus: list[Path]) -> None:

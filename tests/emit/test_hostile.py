@@ -12,7 +12,6 @@ import ast
 import io
 import math
 import re
-import shutil
 import subprocess
 import sys
 import tokenize
@@ -152,8 +151,6 @@ def test_hostile_text_stays_inside_strings_and_comments() -> None:
             assert not re.match(r"#\s*(noqa|type:|fmt:|ruff:|mypy:|pragma|pyright:)", tok.string)
 
 
-@pytest.mark.skipif(shutil.which("ruff") is None or shutil.which("mypy") is None,
-                    reason="ruff and mypy are test dependencies")
 def test_hostile_module_passes_ruff_and_mypy(tmp_path: Path) -> None:
     text, _, _ = _emit(True)
     path = tmp_path / "hostile_controller.py"
@@ -161,7 +158,8 @@ def test_hostile_module_passes_ruff_and_mypy(tmp_path: Path) -> None:
     for cmd in (["ruff", "check", "--isolated", str(path)],
                 ["ruff", "format", "--isolated", "--check", str(path)],
                 ["mypy", "--strict", "--no-incremental", str(path)]):
-        done = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=tmp_path)
+        done = subprocess.run([sys.executable, "-m", *cmd], capture_output=True, text=True,
+                              check=False, cwd=tmp_path)
         assert done.returncode == 0, (cmd, done.stdout, done.stderr)
 
 
