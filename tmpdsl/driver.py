@@ -70,7 +70,7 @@ class CompileOptions:
     cache_dir: str | None = None
     use_cache: bool = True
     until: str = "emit"  # stop after this stage: "check" | "graph" | "lower" | "emit"
-    # progress(stage, detail): "check", "graph", "lower", "synth", "emit"; detail is a
+    # progress(stage, detail): "check", "graph", "lower", "vacuity", "synth", "emit"; detail is a
     # short text (an engine's round) or "" when a stage starts.
     progress: Callable[[str, str], None] | None = field(default=None, compare=False)
 
@@ -104,6 +104,7 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
 
     from tmpdsl.emit.controller import emit
     from tmpdsl.game.lower import lower
+    from tmpdsl.game.vacuity import check_vacuity
     from tmpdsl.motion.roadmap import build_placement_graph
     from tmpdsl.source import CompileError
     from tmpdsl.synth import synthesize
@@ -148,6 +149,14 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
     timings.append(("lower", time.monotonic() - t))
     if opts.until == "lower":
         return CompileResult("stopped", diags, timings=tuple(timings), model=spec, graph=graph,
+                             game=game)
+
+    # A verdict must never hold vacuously: refuse such specs before synthesis.
+    t = stage("vacuity")
+    diags += tuple(check_vacuity(game, source))
+    timings.append(("vacuity", time.monotonic() - t))
+    if any(d.severity == "error" for d in diags):
+        return CompileResult("spec_error", diags, timings=tuple(timings), model=spec, graph=graph,
                              game=game)
 
     t = stage("synth")

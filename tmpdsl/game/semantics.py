@@ -219,7 +219,7 @@ def enabled_moves(game: Game, state: State) -> list[int]:
     return [i for i in range(len(game.robot_moves)) if robot_step(game, state, i) is not None]
 
 
-def _member_options(game: Game, state: State, member_index: int) -> list[tuple[tuple[int, int] | None, int | None]]:
+def member_options(game: Game, state: State, member_index: int) -> list[tuple[tuple[int, int] | None, int | None]]:
     member = game.members[member_index]
     if member.col is not None and member.row is not None:
         c, r = state[member.col], state[member.row]
@@ -245,7 +245,7 @@ def _member_options(game: Game, state: State, member_index: int) -> list[tuple[t
 def env_successors(game: Game, state: State, robot_half: list[int]) -> Iterator[State]:
     """Every successor for one robot choice: the product of the members' choices, filtered
     by the `assume always` invariant."""
-    options = [_member_options(game, state, k) for k in range(len(game.members))]
+    options = [member_options(game, state, k) for k in range(len(game.members))]
     for choice in itertools.product(*options):
         nxt = list(robot_half)
         for member, (cell, action) in zip(game.members, choice):
