@@ -431,7 +431,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         if args.to == "omega":
             text = export_omega(result.game, Path(args.output).name)
         else:
-            text = export_slugs(result.game)
+            text = export_slugs(result.game, Path(args.output).name)
     except ExportError as e:
         print(f"{args.spec}: error: cannot export to {args.to}: {e}", file=sys.stderr)
         return EXIT_SPEC_ERROR

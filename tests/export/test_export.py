@@ -29,6 +29,7 @@ from tmpdsl.export import (
     Const,
     Eq,
     ExportError,
+    Le,
     Not,
     Or,
     Range,
@@ -71,6 +72,8 @@ def _eval(f, env: dict) -> bool:
             return lo <= env[v] <= hi
         case Shift(target=t, source=s, k=k):
             return env[t] == env[s] + k
+        case Le(left=a, right=b, k=k):
+            return env[a] <= env[b] + k
         case And(items=items):
             return all(_eval(i, env) for i in items)
         case Or(items=items):
@@ -387,6 +390,36 @@ def test_mealy_and_moore_games_have_the_same_variables_of_the_game():
     mealy = {v.name for v in to_gr1_mealy(game).vars}
     assert moore <= mealy
     assert all(n.startswith("nx_") for n in mealy - moore)
+
+
+def test_agent_step_is_arithmetic_on_bits_not_a_table():
+    """|c' - c| <= step is written with `+` and `<=` (both compilers bit-blast it), not as
+    one case per cell; its meaning is checked by the winning-set tests above (steps 1, 2)."""
+    game = _corridor(cols=4, rows=4, step=2)
+    text = export_slugs(game)
+    assert "chef_col' <= chef_col + 2" in text and "chef_col <= chef_col' + 2" in text
+    assert "chef_row' <= chef_row + 2" in text
+    assert "chef_col' <= chef_col + 2" in export_omega(game)
+    env = to_gr1_moore(game).env_trans
+    assert Le(VarRef("chef_col", True), VarRef("chef_col"), 2) in env.items
+
+
+@pytest.mark.slow
+def test_open_room_exports_at_n64(tmp_path):
+    """The open room at N = 64 (a 4-million-entry table under the old per-state
+    tabulation, which refused it) exports to both formats."""
+    from pathlib import Path
+
+    from tmpdsl.driver import CompileOptions, compile_spec
+    from tmpdsl.source import Source
+
+    spec = Path(__file__).resolve().parents[2] / "specs" / "room.tmp"
+    game = compile_spec(Source.from_file(str(spec)), CompileOptions(
+        overrides=(("N", "64"),), until="lower", cache_dir=str(tmp_path / "cache"))).game
+    text = export_slugs(game)
+    parsed = parse_slugs(text)
+    assert parsed["decls"]["chef_0_col"] == ("INPUT", 0, 63)
+    assert "def solve" in export_omega(game)
 
 
 def test_huge_table_is_an_export_error(monkeypatch):

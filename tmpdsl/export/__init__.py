@@ -12,7 +12,10 @@ bounded integer (its index, 0..size-1; a place is the index of its graph node), 
 expression of the game is *tabulated* exactly over the components it reads (a geometric
 atom such as `distance(pr2, chef[0]) >= 1.0` becomes, per place, the set of chef cells at
 that distance, written as a decision diagram of value ranges). Nothing is approximated:
-each table entry is the reference interpreter's own verdict (`semantics.eval_expr`).
+the tables come from the vectorized evaluator (`game.vectorize`, which means exactly
+`semantics.eval_expr` at every state, and is tested to). Where both targets encode
+arithmetic on bits, no table is made: an agent's step `|c' - c| <= step` is written
+`c' <= c + step /\\ c <= c' + step`.
 
 How the concurrent reach game is written as a GR(1) game (env: the agents' components;
 sys: the robot's components, the outline's state, a `won` latch, and one "shadow" per agent
@@ -41,19 +44,21 @@ game above, written for a Mealy tool.
 
 from __future__ import annotations
 
-import itertools
 import math
 import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Union
+from typing import TypeVar, Union
 
 import numpy as np
 
 from tmpdsl import model
 from tmpdsl.emit.filters import py_comment
-from tmpdsl.game import semantics as sem
 from tmpdsl.game.game import Game
+from tmpdsl.game.semantics import EvalError
+from tmpdsl.game.vectorize import Vectorizer
+
+_T = TypeVar("_T")
 
 
 class ExportError(Exception):
@@ -61,7 +66,7 @@ class ExportError(Exception):
 
 
 # The largest table (product of the domain sizes an expression reads) tabulated exactly.
-MAX_TABLE = 4_000_000
+MAX_TABLE = 50_000_000
 
 
 # ---------------------------------------------------------------- the formula IR
@@ -107,6 +112,15 @@ class Shift:
 
 
 @dataclass(frozen=True)
+class Le:
+    """left <= right + k: arithmetic both targets encode on bits (no table)."""
+
+    left: VarRef
+    right: VarRef
+    k: int
+
+
+@dataclass(frozen=True)
 class And:
     items: tuple[Formula, ...]
 
@@ -121,7 +135,7 @@ class Not:
     item: Formula
 
 
-Formula = Union[Const, Eq, Range, Shift, And, Or, Not]  # noqa: UP007 (And/Or refer to it)
+Formula = Union[Const, Eq, Range, Shift, Le, And, Or, Not]  # noqa: UP007 (And/Or refer to it)
 
 
 def and_(*items: Formula) -> Formula:
@@ -197,52 +211,67 @@ Slot = VarRef | int
 
 @dataclass
 class _Tabulator:
-    """Tabulates functions of game components into formulas, with memoization."""
+    """Tabulates functions of game components into formulas, with memoization.
+
+    Tables come from the vectorized evaluator (`game.vectorize.Vectorizer`, which means
+    exactly `semantics.eval_expr` state by state): an expression is evaluated once over
+    the axes of the components it reads, then sliced at the constant slots of a view."""
 
     game: Game
     sizes: tuple[int, ...]
     cache: dict[tuple, Formula] = field(default_factory=dict)
+    vec: Vectorizer = field(init=False)
 
-    def table(self, fn: Callable[[list[int]], int], comps: Sequence[int],
+    def __post_init__(self) -> None:
+        self.vec = Vectorizer(self.game)
+
+    def table(self, values: np.ndarray, comps: Sequence[int],
               view: Callable[[int], Slot]) -> tuple[np.ndarray, list[VarRef], list[int]]:
-        """fn evaluated over every assignment of the variable slots among `comps`
-        (constant slots fixed): an int array with one dimension per variable slot."""
-        slots = [view(c) for c in comps]
-        var_pos = [i for i, s in enumerate(slots) if isinstance(s, VarRef)]
-        dims = [self.sizes[comps[i]] for i in var_pos]
+        """`values` (broadcastable over the state space, one axis per component, reading
+        only `comps`) at the view's constant slots: an array with one dimension per
+        variable slot, in the order of `comps`."""
+        comps = sorted(comps)
+        values = np.asarray(values)
+        values = values.reshape(values.shape + (1,) * (len(self.sizes) - values.ndim))
+        index: list[int | slice] = []
+        var_comps = []
+        for c in range(len(self.sizes)):
+            if c not in comps:
+                assert values.shape[c] == 1, (c, values.shape)
+                index.append(0)
+                continue
+            slot = view(c)
+            if isinstance(slot, VarRef):
+                index.append(slice(None))
+                var_comps.append(c)
+            else:
+                index.append(slot if values.shape[c] > 1 else 0)
+        dims = [self.sizes[c] for c in var_comps]
         total = math.prod(dims)
         if total > MAX_TABLE:
-            names = ", ".join(self.game.components[comps[i]].name for i in var_pos)
+            names = ", ".join(self.game.components[c].name for c in var_comps)
             raise ExportError(f"an expression over {names} needs a table of {total} entries "
                               f"(more than {MAX_TABLE})")
-        state = [0] * len(self.sizes)
-        for i, s in enumerate(slots):
-            if not isinstance(s, VarRef):
-                state[comps[i]] = s
-        out = np.empty(total, dtype=np.int64)
-        var_comps = [comps[i] for i in var_pos]
-        for k, values in enumerate(itertools.product(*(range(d) for d in dims))):
-            for c, v in zip(var_comps, values):
-                state[c] = v
-            out[k] = fn(state)
-        refs = [slots[i] for i in var_pos]
-        return out.reshape(dims) if dims else out.reshape(()), refs, dims  # type: ignore[return-value]
+        sub = np.broadcast_to(values[tuple(index)], dims)
+        refs = [view(c) for c in var_comps]
+        return np.ascontiguousarray(sub, dtype=np.int64), refs, dims  # type: ignore[return-value]
 
-    def predicate(self, key: object, fn: Callable[[list[int]], bool], comps: Sequence[int],
+    def predicate(self, key: object, values: Callable[[], np.ndarray], comps: Sequence[int],
                   view: Callable[[int], Slot], view_key: object) -> Formula:
+        """The formula of a Boolean table (`values()` is only called on a cache miss)."""
         ck = ("pred", key, view_key)
         if ck not in self.cache:
-            arr, refs, dims = self.table(lambda s: 1 if fn(s) else 0, comps, view)
+            arr, refs, dims = self.table(values(), comps, view)
             self.cache[ck] = _diagram(arr, refs, dims, lambda v: TRUE if v else FALSE, None)
         return self.cache[ck]
 
     def assign(self, key: object, target: VarRef, target_size: int,
-               fn: Callable[[list[int]], int], comps: Sequence[int],
+               values: Callable[[], np.ndarray], comps: Sequence[int],
                view: Callable[[int], Slot], view_key: object) -> Formula:
-        """target = fn(state), FALSE where fn gives -1 (a value outside the domain)."""
+        """target = the table's value, FALSE where it is -1 (a value outside the domain)."""
         ck = ("assign", key, target, view_key)
         if ck not in self.cache:
-            arr, refs, dims = self.table(fn, comps, view)
+            arr, refs, dims = self.table(values(), comps, view)
             self.cache[ck] = _diagram(arr, refs, dims,
                                       lambda v: FALSE if v < 0 else Eq(target, int(v)),
                                       (target, target_size))
@@ -427,31 +456,38 @@ class _Builder:
                 return or_(not_(self.expr_pred(l, view, vkey)), self.expr_pred(r, view, vkey))
         game = self.game
         comps = sorted(support(game, expr))
-        return self.tab.predicate(("expr", expr), lambda s: sem.holds(game, expr, tuple(s)),
+        return self.tab.predicate(("expr", expr), lambda: self._vector(lambda: self.tab.vec.boolean(expr)),
                                   comps, view, vkey)
+
+    def _vector(self, evaluate: Callable[[], _T]) -> _T:
+        """A vectorized evaluation; an expression the evaluator cannot read is an
+        ExportError (the game is then not exportable), never a traceback."""
+        try:
+            return evaluate()
+        except EvalError as e:
+            raise ExportError(str(e)) from None
 
     def effect(self, comp: int, value: model.Expr, target: VarRef, target_size: int,
                view: Callable[[int], Slot], vkey: object) -> Formula:
         """target = the index of `value` (read through `view`); FALSE where out of range."""
-        game = self.game
+        def table() -> np.ndarray:
+            idx, valid = self._vector(lambda: self.tab.vec.effect(comp, value))
+            return np.where(valid, idx, -1)
 
-        def fn(s: list[int]) -> int:
-            idx = sem._value_index(game, comp, sem.eval_expr(game, value, tuple(s)))
-            return -1 if idx is None else idx
-
-        comps = sorted(support(game, value))
-        return self.tab.assign(("eff", comp, value), target, target_size, fn, comps, view, vkey)
+        comps = sorted(support(self.game, value))
+        return self.tab.assign(("eff", comp, value), target, target_size, table, comps, view,
+                               vkey)
 
     def enabled_effects(self, effects: Iterable[tuple[int, model.Expr]],
                         view: Callable[[int], Slot], vkey: object) -> Formula:
         """Every effect lands in its component's domain (a state predicate)."""
-        game = self.game
         parts = []
         for comp, value in effects:
-            def fn(s: list[int], comp: int = comp, value: model.Expr = value) -> bool:
-                return sem._value_index(game, comp, sem.eval_expr(game, value, tuple(s))) is not None
-            parts.append(self.tab.predicate(("inrange", comp, value), fn,
-                                            sorted(support(game, value)), view, vkey))
+            def table(comp: int = comp, value: model.Expr = value) -> np.ndarray:
+                return self._vector(lambda: self.tab.vec.effect(comp, value))[1]
+
+            parts.append(self.tab.predicate(("inrange", comp, value), table,
+                                            sorted(support(self.game, value)), view, vkey))
         return and_(*parts)
 
     def robot_moves(self, view: Callable[[int], Slot], vkey: object,
@@ -467,8 +503,10 @@ class _Builder:
             if mv.target_place is not None:
                 tp = mv.target_place
 
-                def on_edge(s: list[int], tp: int = tp) -> bool:
-                    return s[at] == tp or (s[at], tp) in game.geometry.adjacency
+                def on_edge(tp: int = tp) -> np.ndarray:
+                    adjacency = game.geometry.adjacency
+                    return self.tab.vec.along(at, np.array(
+                        [p == tp or (p, tp) in adjacency for p in range(self.sizes[at])]))
 
                 conj.append(self.tab.predicate(("edge", tp), on_edge, [at], view, vkey))
             written = dict(mv.effects)
@@ -476,9 +514,10 @@ class _Builder:
                 if game.outline is not None and c == game.outline.component:
                     delta = game.outline.delta
 
-                    def step(s: list[int], mi: int = mi, c: int = c,
-                             delta: dict[tuple[int, int], int] = delta) -> int:
-                        return delta.get((s[c], mi), -1)
+                    def step(mi: int = mi, c: int = c,
+                             delta: dict[tuple[int, int], int] = delta) -> np.ndarray:
+                        return self.tab.vec.along(c, np.array(
+                            [delta.get((v, mi), -1) for v in range(self.sizes[c])]))
 
                     conj.append(self.tab.assign(("outline", mi), target(c), self.sizes[c], step,
                                                 [c], view, vkey))
@@ -560,15 +599,11 @@ class _Builder:
         src = view(c)
         if not isinstance(src, VarRef):
             return Range(tgt, max(0, src - step), min(n - 1, src + step))
-        key = ("cellstep", c, step, src)
-        if key not in self.tab.cache:
-            groups: dict[tuple[int, int], list[int]] = {}
-            for v in range(n):
-                groups.setdefault((max(0, v - step), min(n - 1, v + step)), []).append(v)
-            self.tab.cache[key] = or_(*[and_(in_set(src, vals, n), Range(tgt, lo, hi)
-                                             if (lo, hi) != (0, n - 1) else TRUE)
-                                        for (lo, hi), vals in groups.items()])
-        return self.tab.cache[key]
+        if step >= n - 1:
+            return TRUE
+        # On bits, not as a table of n cases: c' <= c + step and c <= c' + step (the
+        # grid's own bound c' <= n - 1 is stated with the other domains).
+        return and_(Le(tgt, src, step), Le(src, tgt, step))
 
     def env_init(self) -> Formula:
         """The agents' initial cells and variables, `assume initially` and `assume always`,
@@ -758,7 +793,19 @@ def _omega_leaf(f: Formula) -> str:
             if k > 0:
                 return f"{_ref(t)} = {_ref(s)} + {k}"
             return f"{_ref(t)} + {-k} = {_ref(s)}"
+        case Le():
+            return _le_text(f)
     raise AssertionError(f)
+
+
+def _le_text(f: Le) -> str:
+    """`a <= b + k` with only additions of non-negative constants (slugs' compiler has no
+    subtraction), the same text for omega."""
+    if f.k == 0:
+        return f"{_ref(f.left)} <= {_ref(f.right)}"
+    if f.k > 0:
+        return f"{_ref(f.left)} <= {_ref(f.right)} + {f.k}"
+    return f"{_ref(f.left)} + {-f.k} <= {_ref(f.right)}"
 
 
 _OMEGA_MODULE = '''\
@@ -907,6 +954,8 @@ def _slugs(f: Formula, memo: dict[Formula, str]) -> str:
                 s = f"{_ref(t)} = {_ref(src)} + {k}"
             else:
                 s = f"{_ref(t)} + {-k} = {_ref(src)}"
+        case Le():
+            s = "(" + _le_text(f) + ")"
         case And(items=items):
             s = "(" + " & ".join(_slugs(i, memo) for i in items) + ")"
         case Or(items=items):
@@ -919,13 +968,25 @@ def _slugs(f: Formula, memo: dict[Formula, str]) -> str:
     return s
 
 
-def export_slugs(game: Game) -> str:
+def export_slugs(game: Game, file_name: str = "game.slugs") -> str:
     """The game in structured slugs. Each section's lines are conjoined by slugs; a
     top-level conjunction is written one conjunct per line."""
+    from tmpdsl import __version__
+
     g = to_gr1_mealy(game)
     memo: dict[Formula, str] = {}
-    out = [f"# The game `{_slugs_comment(game.spec_name)}` exported by tmpc (structured slugs, "
-           "GR(1)).",
+    file = _slugs_comment(file_name)
+    out = [(f"# The game `{_slugs_comment(game.spec_name)}` exported by tmpc {__version__} "
+            "(structured slugs, GR(1))."),
+           "#",
+           "# Run it with slugs (github.com/VerifiableRobotics/slugs; `make` in its src/):",
+           f"#   python3 SLUGS/tools/StructuredSlugsParser/compiler.py {file} > {file}in",
+           f"#   SLUGS/src/slugs {file}in",
+           "# with slugs' DEFAULT semantics (no option; not --sysInitRoboticsSemantics): the",
+           "# spec is realizable iff for every input valuation satisfying ENV_INIT some output",
+           "# valuation satisfies SYS_INIT and wins. slugs prints `RESULT: Specification is",
+           "# realizable.` or `... unrealizable.`, as tmpc decides (exit status 0 or 3).",
+           "#",
            "# Mealy semantics (slugs' own); the robot commits its next move one round ahead",
            "# in the nx_* outputs, which makes this the concurrent game of tmpc. Variables:"]
     out += [f"#   {v.name} ({'input' if v.owner == 'env' else 'output'}, 0...{v.size - 1}): "
