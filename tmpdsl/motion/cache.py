@@ -9,6 +9,11 @@ and the task do not change the graph and are not in the key.
 An entry is trusted only if it parses, carries the same key and format, and describes a
 well-formed graph; anything else is a miss, and the rebuilt graph replaces it. Writes go
 through a temporary file and a rename, so a crash leaves no half-written entry.
+
+Concurrent processes (the workers of `tmpc sweep`, several `tmpc` runs) may share one cache:
+each writer fills its own temporary file (unique name, synced) and renames it over the entry
+atomically, so a reader opens either the old entry or the whole new one, never a torn one;
+two writers of one key write the same graph, and whichever rename lands last wins.
 """
 
 from __future__ import annotations
@@ -168,6 +173,8 @@ def store(directory: Path, key: str, graph: PlacementGraph) -> bool:
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as f:
                 f.write(dumps(key, graph))
+                f.flush()
+                os.fsync(f.fileno())  # the data is on disk before the name points at it
             os.replace(tmp, target)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

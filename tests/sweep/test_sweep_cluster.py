@@ -1,0 +1,228 @@
+"""`run_sweep` on a real Dask LocalCluster of two worker processes: known verdicts over a
+12-point kitchen grid, one graph build for the whole grid, determinism, a worker killed in
+the middle of a point (retried, nothing lost), a point that kills every worker it runs on
+(reported as an error, the sweep goes on) and `--refine` bisection."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.support import SPECS
+from tmpdsl.source import Source
+from tmpdsl.sweep.params import parse_axis
+from tmpdsl.sweep.point import VOLATILE_FIELDS, PointOptions, compile_point
+from tmpdsl.sweep.run import run_sweep
+from tmpdsl.sweep.store import JsonLinesStore
+
+distributed = pytest.importorskip("distributed")
+
+KITCHEN = Source.from_file(SPECS / "kitchen_clearance.tmp")
+AXES = (parse_axis("N=5,6"), parse_axis("chef_step=1:2:1"), parse_axis("clearance=0.6:1.0:0.2"))
+# Checked one by one with `tmpc specs/kitchen_clearance.tmp -D ...` (exit 0 / 3). At N = 5 a
+# chef of step 2 always reaches a free pass first; at N = 6 (smaller cells) clearance 0.6
+# still leaves the robot room to slip by.
+EXPECTED = {
+    "N=5,chef_step=1,clearance=0.6": "realizable",
+    "N=5,chef_step=1,clearance=0.8": "realizable",
+    "N=5,chef_step=1,clearance=1": "realizable",
+    "N=5,chef_step=2,clearance=0.6": "unrealizable",
+    "N=5,chef_step=2,clearance=0.8": "unrealizable",
+    "N=5,chef_step=2,clearance=1": "unrealizable",
+    "N=6,chef_step=1,clearance=0.6": "realizable",
+    "N=6,chef_step=1,clearance=0.8": "realizable",
+    "N=6,chef_step=1,clearance=1": "realizable",
+    "N=6,chef_step=2,clearance=0.6": "realizable",
+    "N=6,chef_step=2,clearance=0.8": "unrealizable",
+    "N=6,chef_step=2,clearance=1": "unrealizable",
+}
+
+
+@pytest.fixture(scope="module")
+def client():
+    """Two single-threaded worker processes, small memory; a point that kills its worker
+    twice is given up (allowed-failures 1), so the test of that case stays short."""
+    import dask
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                           memory_limit="1.5GiB", dashboard_address=None,
+                                           silence_logs=50)
+        c = distributed.Client(cluster)
+        try:
+            yield c
+        finally:
+            c.close()
+            cluster.close()
+
+
+@pytest.fixture(scope="module")
+def reference(client, tmp_path_factory):
+    """The 12-point sweep, once, for the tests that read its records."""
+    directory = tmp_path_factory.mktemp("reference")
+    store = JsonLinesStore(directory / "results.jsonl")
+    result = run_sweep(KITCHEN, AXES, PointOptions(cache_dir=str(directory / "cache")),
+                       store=store, client=client)
+    return result, directory
+
+
+def stable(records):
+    return [{k: v for k, v in r.items() if k not in VOLATILE_FIELDS} for r in records]
+
+
+def test_twelve_points_have_their_known_verdicts(reference):
+    result, _ = reference
+    assert not result.interrupted and result.computed == 12
+    assert [r["point"] for r in result.records] == list(EXPECTED)  # grid order
+    assert {r["point"]: r["status"] for r in result.records} == EXPECTED
+    for r in result.records:
+        assert r["decided_by"] in ("ranked", "cegis", "exact")
+        assert r["states"] > 0 and r["peak_rss_mib"] > 0 and r["total_s"] > 0
+        if r["status"] == "realizable":
+            assert len(r["controller_sha256"]) == 64 and r["controller_bytes"] > 1000
+            assert r["explanation"] is None
+        else:
+            assert r["controller_sha256"] is None
+            assert "prevent 'served'" in r["explanation"]
+
+
+def test_the_grid_shares_one_placement_graph(reference):
+    """N, chef_step and clearance do not shape the robot's graph: one build, one entry."""
+    result, directory = reference
+    assert len(list((directory / "cache" / "graphs").glob("*.json"))) == 1
+    assert len({r["graph_build_s"] for r in result.records}) == 1  # the one build's time
+
+
+def test_the_results_file_is_the_records_in_grid_order(reference):
+    result, directory = reference
+    on_disk = JsonLinesStore(directory / "results.jsonl").load()
+    assert on_disk == result.records
+
+
+@pytest.mark.slow
+def test_same_inputs_give_the_same_records(client, reference, tmp_path):
+    """A second sweep (another store, another cache) matches but for timings and worker.
+    (The resume and worker tests below compare their recompiled points the same way.)"""
+    first, _ = reference
+    again = run_sweep(KITCHEN, AXES, PointOptions(cache_dir=str(tmp_path / "cache")),
+                      store=JsonLinesStore(tmp_path / "r.jsonl"), client=client)
+    assert stable(again.records) == stable(first.records)
+    assert (tmp_path / "r.jsonl").read_text().count("\n") == 12
+
+
+def test_resume_compiles_only_the_missing_points(client, reference, tmp_path):
+    first, _ = reference
+    path = tmp_path / "r.jsonl"
+    kept = first.records[:5]
+    path.write_text("".join(json.dumps(r) + "\n" for r in kept) + '{"point": "N=6,ch')  # torn
+    result = run_sweep(KITCHEN, AXES, PointOptions(cache_dir=str(tmp_path / "cache")),
+                       store=JsonLinesStore(path), client=client, resume=True)
+    assert result.computed == 7
+    assert stable(result.records) == stable(first.records)
+    assert result.records[:5] == kept  # the kept records are not recompiled
+
+
+# ---------------------------------------------------------------- workers that die
+
+
+MARKER_ENV = "TMPC_TEST_SWEEP_MARKER"
+
+
+def die_once(source_text, source_path, point_id, params, origin, options, shared):
+    """A task that, for one point, hangs on its first attempt (so that the test can kill
+    its worker) and compiles normally when Dask runs it again."""
+    marker = Path(options.cache_dir) / "started"
+    if point_id == "N=6,chef_step=2,clearance=0.8" and not marker.exists():
+        marker.write_text(str(os.getpid()))
+        time.sleep(120)
+    return compile_point(source_text, source_path, point_id, params, origin, options, shared)
+
+
+def die_always(source_text, source_path, point_id, params, origin, options, shared):
+    """A task whose one point takes its worker down on every attempt."""
+    if point_id == "N=5,chef_step=1,clearance=0.8":
+        os._exit(1)
+    return compile_point(source_text, source_path, point_id, params, origin, options, shared)
+
+
+@pytest.fixture
+def by_value():
+    """Send this module's task functions to the workers by value (they cannot import it)."""
+    import cloudpickle
+
+    module = sys.modules[__name__]
+    cloudpickle.register_pickle_by_value(module)
+    yield
+    cloudpickle.unregister_pickle_by_value(module)
+
+
+def test_a_worker_killed_mid_point_loses_nothing(client, reference, tmp_path, by_value):
+    import threading
+
+    first, _ = reference
+    killed: list[int] = []
+
+    def kill_when_started() -> None:
+        marker = tmp_path / "started"
+        deadline = time.monotonic() + 120
+        while not marker.exists() or not marker.read_text():
+            if time.monotonic() > deadline:
+                return
+            time.sleep(0.05)
+        pid = int(marker.read_text())
+        os.kill(pid, signal.SIGKILL)
+        killed.append(pid)
+
+    killer = threading.Thread(target=kill_when_started, daemon=True)
+    killer.start()
+    axes = (parse_axis("N=6"), *AXES[1:])
+    result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path)),
+                       store=JsonLinesStore(tmp_path / "r.jsonl"), client=client, task=die_once)
+    killer.join(5)
+    assert killed, "the hanging point never started"
+    assert stable(result.records) == stable(first.records[6:])  # all 6, the same verdicts
+    retried = next(r for r in result.records if r["point"] == "N=6,chef_step=2,clearance=0.8")
+    assert f"pid {killed[0]}" not in retried["worker"]
+    client.wait_for_workers(2, timeout=60)  # the nanny restarts the killed worker
+
+
+def test_a_point_that_kills_every_worker_is_reported(client, reference, tmp_path, by_value):
+    first, _ = reference
+    axes = (parse_axis("N=5"), parse_axis("chef_step=1"), AXES[2])
+    result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path)),
+                       store=JsonLinesStore(tmp_path / "r.jsonl"), client=client,
+                       task=die_always)
+    client.wait_for_workers(2, timeout=60)
+    assert [r["status"] for r in result.records] == ["realizable", "error", "realizable"]
+    failed = result.records[1]
+    assert failed["point"] == "N=5,chef_step=1,clearance=0.8"
+    assert "worker process died" in failed["message"]
+    assert stable([result.records[0], result.records[2]]) == stable([first.records[0],
+                                                                     first.records[2]])
+
+
+def test_refine_bisects_between_opposite_verdicts(client, tmp_path):
+    """At N = 6 and chef_step 2, clearance 0.6 is realizable and 1.0 unrealizable: three
+    bisections close in on the threshold from both sides."""
+    axes = (parse_axis("N=6"), parse_axis("chef_step=2"), parse_axis("clearance=0.6,1.0"))
+    result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path)),
+                       store=JsonLinesStore(tmp_path / "r.jsonl"), client=client,
+                       refine_rounds=3)
+    values = [r["params"]["clearance"] for r in result.records]
+    statuses = [r["status"] for r in result.records]
+    assert values[:2] == ["0.6", "1"] and statuses[:2] == ["realizable", "unrealizable"]
+    refined = [(r["params"]["clearance"], r["status"]) for r in result.refined]
+    assert [v for v, _ in refined] == sorted((v for v, _ in refined), key=float)
+    assert len(refined) == 3 and all(r["origin"] == "refine" for r in result.refined)
+    # the first bisection is at 0.8, unrealizable (see EXPECTED); then 0.7, then 0.65 or 0.75
+    assert ("0.8", "unrealizable") in refined and "0.7" in dict(refined)
+    highest_realizable = max(float(v) for v, s in refined + [("0.6", "realizable")]
+                             if s == "realizable")
+    lowest_unrealizable = min(float(v) for v, s in refined if s == "unrealizable")
+    assert lowest_unrealizable - highest_realizable == pytest.approx(0.05)
