@@ -14,10 +14,10 @@ from tests.support import ROOT
 TmpcRunner = Callable[..., "subprocess.CompletedProcess[str]"]
 
 
-def run_tmpc(*args: str, cwd: Path = ROOT, timeout: float = 300,
+def run_tmpc(*args: str | Path, cwd: Path = ROOT, timeout: float = 300,
              input: str | None = None) -> subprocess.CompletedProcess[str]:
     """`python -m tmpdsl ARGS` with this interpreter (so an unactivated venv works too)."""
-    return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "tmpdsl", *map(str, args)], capture_output=True,
                           text=True, cwd=cwd, timeout=timeout, input=input, check=False)
 
 

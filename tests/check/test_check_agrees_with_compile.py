@@ -2,9 +2,12 @@
 
 The corpus is every spec the repository has: `specs/`, `examples/`, the golden error files of
 the checker and the parser, and the spec texts the tests keep as module-level strings. The
-compile runs to the end of the lowering: synthesis and emission never report a spec error
-(they end realizable, unrealizable or at a limit), so that is where a spec error could last
-appear. A restriction found only by the lowering (as "several goals" once was) makes this fail.
+compile runs to the end of the lowering, where every restriction of the compiler used to live:
+a restriction found only by the lowering (as "several goals" once was) makes this fail.
+
+Beyond it, the vacuity checks (`game/vacuity.py`, E0504-E0508) read the lowered game and its
+placement graph, which `tmpc check` does not build; they are about what a well-formed spec
+means, and are tested in tests/game/test_vacuity.py.
 """
 
 from __future__ import annotations

@@ -3,12 +3,11 @@ spec's names, PNG and GIF rendering."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from tests.conftest import run_tmpc
 from tests.support.controllers import corridor, explicit_policy
 from tmpdsl import emit
 from tmpdsl.game import semantics
@@ -99,23 +98,18 @@ def test_render_png_and_gif(setup) -> None:  # type: ignore[no-untyped-def]
         assert im.n_frames == len(trace.rounds)
 
 
-def _tmpc(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True, text=True, check=False,
-                          cwd=cwd)
-
-
 def test_cli_simulate(tmp_path: Path) -> None:
     door = str(ROOT / "specs" / "door.tmp")
     out = tmp_path / "door_controller.py"
-    assert _tmpc(door, "-o", str(out), "--quiet", cwd=tmp_path).returncode == 0
-    done = _tmpc("simulate", door, str(out), "--env", "adversarial", "--steps", "40",
+    assert run_tmpc(door, "-o", str(out), "--quiet", cwd=tmp_path).returncode == 0
+    done = run_tmpc("simulate", door, str(out), "--env", "adversarial", "--steps", "40",
                  "--render", str(tmp_path / "play.gif"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines()[0].startswith("  0: at = home, door.open = false")
     assert done.stdout.splitlines()[-1].startswith("goal:")
     assert (tmp_path / "play.gif").read_bytes().startswith(b"GIF8")
-    again = _tmpc("simulate", door, str(out), "--seed", "5", "--render", str(tmp_path / "p.png"),
+    again = run_tmpc("simulate", door, str(out), "--seed", "5", "--render", str(tmp_path / "p.png"),
                   cwd=tmp_path)
     assert again.returncode == 0 and (tmp_path / "p.png").read_bytes().startswith(b"\x89PNG")
-    bad = _tmpc("simulate", door, str(out), "--render", str(tmp_path / "p.svg"), cwd=tmp_path)
+    bad = run_tmpc("simulate", door, str(out), "--render", str(tmp_path / "p.svg"), cwd=tmp_path)
     assert bad.returncode == 2 and ".png or .gif" in bad.stderr

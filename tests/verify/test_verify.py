@@ -5,12 +5,11 @@ another spec), printing the first losing play in the spec's names."""
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from tests.conftest import run_tmpc
 from tests.support.controllers import corridor, explicit_policy
 from tests.support.random_games import random_spec
 from tmpdsl import emit
@@ -149,17 +148,12 @@ def test_a_limit_is_a_limit(corridor_controller: tuple[object, str], tmp_path: P
     assert verdict.status == "limit"
 
 
-def _tmpc(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True, text=True, check=False,
-                          cwd=cwd)
-
-
 def test_cli_verify_exit_statuses(tmp_path: Path) -> None:
     door = str(ROOT / "specs" / "door.tmp")
     out = tmp_path / "door_controller.py"
-    done = _tmpc(door, "-o", str(out), "--quiet", cwd=tmp_path)
+    done = run_tmpc(door, "-o", str(out), "--quiet", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    ok = _tmpc("verify", door, str(out), cwd=tmp_path)
+    ok = run_tmpc("verify", door, str(out), cwd=tmp_path)
     assert ok.returncode == 0, ok.stdout + ok.stderr
     assert "verified" in ok.stdout
     text = out.read_text()
@@ -167,13 +161,13 @@ def test_cli_verify_exit_statuses(tmp_path: Path) -> None:
                     lambda mt: mt.group(1) + "    return len(_MOVES) - 1\n", text, count=1, flags=re.DOTALL)
     bad = tmp_path / "broken.py"
     bad.write_text(broken)
-    failed = _tmpc("verify", door, str(bad), cwd=tmp_path)
+    failed = run_tmpc("verify", door, str(bad), cwd=tmp_path)
     assert failed.returncode == 3, failed.stdout + failed.stderr
     assert "FAILED" in failed.stdout and "first losing play" in failed.stdout
     assert "  0: at = home, door.open = false" in failed.stdout
-    missing = _tmpc("verify", door, str(tmp_path / "nope.py"), cwd=tmp_path)
+    missing = run_tmpc("verify", door, str(tmp_path / "nope.py"), cwd=tmp_path)
     assert missing.returncode == 1 and "no such file" in missing.stderr
-    warehouse = _tmpc("verify", str(ROOT / "specs" / "warehouse.tmp"), str(out), cwd=tmp_path)
+    warehouse = run_tmpc("verify", str(ROOT / "specs" / "warehouse.tmp"), str(out), cwd=tmp_path)
     assert warehouse.returncode == 3
     assert "different source text" in warehouse.stderr
 
@@ -181,9 +175,9 @@ def test_cli_verify_exit_statuses(tmp_path: Path) -> None:
 def test_cli_verify_warns_when_there_is_nothing_to_check(tmp_path: Path) -> None:
     door = ROOT / "specs" / "door.tmp"
     out = tmp_path / "door_controller.py"
-    assert _tmpc(str(door), "-o", str(out), "--quiet", cwd=tmp_path).returncode == 0
+    assert run_tmpc(str(door), "-o", str(out), "--quiet", cwd=tmp_path).returncode == 0
     empty = tmp_path / "door_never.tmp"
     empty.write_text(door.read_text() + "assume never: initially at != home\n")
-    done = _tmpc("verify", str(empty), str(out), cwd=tmp_path)
+    done = run_tmpc("verify", str(empty), str(out), cwd=tmp_path)
     assert done.returncode == 0
     assert "no initial state" in done.stderr
