@@ -1,6 +1,7 @@
 """Evidence for the kitchen's geometry: realizable / ranked / open-loop verdicts per N.
 
     python benchmarks/kitchen_geometry.py [--n 10 16 20] [--spec kitchen ...] [--range 1.5]
+                                          [--workers K] [--scheduler ADDRESS]
 
 For each kitchen spec and N it prints, from the exact engine (`tmpdsl.synth.exact`):
 - full:     the game is realizable (the robot may wait, react, take any move);
@@ -17,6 +18,10 @@ places up to 7 m apart, and the robot jumps through a pass in one move). --range
 drops the placement graph's edges longer than R, to probe other robot speeds (at the default
 1.5 it changes nothing). --cegis S also runs the CEGIS synthesizer on each game.
 
+The points (spec x N) run on `tmpc sweep`'s Python API (`tmpdsl.sweep.run.run_sweep`, with
+this script's `geometry_point` as the task): one at a time by default, so that the seconds
+shown do not share cores; --workers K or --scheduler ADDRESS spread them (verdicts only).
+
 Expected: kitchen and kitchen_energy full and ranked realizable, openloop False, at every N;
 kitchen_blocked unrealizable; kitchen_energy with a too-small budget (-D emin=...)
 unrealizable (--energy-check).
@@ -26,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import heapq
 import math
 import sys
@@ -41,6 +47,10 @@ from tmpdsl.game.lower import lower
 from tmpdsl.motion.graph import PlacementGraph
 from tmpdsl.motion.roadmap import build_placement_graph
 from tmpdsl.source import Source
+from tmpdsl.sweep.params import Axis
+from tmpdsl.sweep.point import PointOptions, base_record
+from tmpdsl.sweep.run import ClusterOptions, connect, run_sweep
+from tmpdsl.sweep.store import MemoryStore
 from tmpdsl.synth import exact
 
 SPECS = ("kitchen", "kitchen_energy", "kitchen_blocked")
@@ -155,16 +165,7 @@ def solve(game) -> str:
         return "limit"
 
 
-def verdicts(
-    name: str, N: int, R: float | None, graphs: dict, defs=(), ranked=True, cegis_s: float = 0
-) -> dict:
-    spec = load(name, [("N", str(N)), *defs])
-    key = (name, tuple(defs))
-    if key not in graphs:  # the placement graph does not depend on N
-        t = time.perf_counter()
-        graphs[key] = limited(build_placement_graph(spec, cache_dir=None, use_cache=False), R)
-        graphs[key, "t"] = time.perf_counter() - t
-    graph = graphs[key]
+def verdicts(spec, graph: PlacementGraph, ranked: bool = True, cegis_s: float = 0) -> dict:
     game = lower(spec, graph)
     t = time.perf_counter()
     out = {"full": solve(game)}
@@ -183,6 +184,35 @@ def verdicts(
         r = cegis.synthesize(game, deadline=time.monotonic() + cegis_s)
         out["cegis"] = f"{r.status} ({time.perf_counter() - t:.1f} s)"
     return out
+
+
+def geometry_point(source_text, source_path, point_id, params, origin, options, shared, *,
+                   max_edge: float | None = None, ranked: bool = True, cegis_s: float = 0):
+    """The sweep task: one (spec, N, ...) point's verdicts as a sweep record. The placement
+    graph is the sweep's shared build for this geometry (it does not depend on N)."""
+    record = base_record(point_id, params, origin, source_text, options)
+    checked = check_source(Source(source_text, source_path), list(params.items()))
+    if checked.model is None:
+        record.update(status="spec_error", message="; ".join(map(str, checked.diagnostics)))
+        return record
+    spec = checked.model
+    graph = shared[1] if shared is not None and shared[1] is not None else \
+        build_placement_graph(spec, cache_dir=None, use_cache=False)
+    out = verdicts(spec, limited(graph, max_edge), ranked, cegis_s)
+    record.update(out, status={"True": "realizable", "False": "unrealizable"}.get(out["full"],
+                                                                                  "limit"),
+                  decided_by="exact", graph_build_s=shared[2] if shared else None)
+    return record
+
+
+def sweep_points(name: str, axes, client, **task_options) -> list[dict]:
+    path = ROOT / "specs" / f"{name}.tmp"
+    result = run_sweep(Source(path.read_text(), str(path)), axes, PointOptions(engine="exact"),
+                       store=MemoryStore(), client=client,
+                       task=functools.partial(geometry_point, **task_options))
+    if result.interrupted:
+        raise KeyboardInterrupt
+    return result.records
 
 
 def main() -> None:
@@ -208,35 +238,40 @@ def main() -> None:
         metavar="S",
         help="also run the CEGIS synthesizer (at most S seconds) on each game",
     )
+    ap.add_argument("--workers", type=int, default=1, metavar="K",
+                    help="points at a time on a local Dask cluster (default 1: timings do not "
+                    "share cores)")
+    ap.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask scheduler")
     args = ap.parse_args()
     R = args.range or None
-    graphs: dict = {}
     print(f"range {R} m; exact engine; N in {args.n}", flush=True)
     print(
         f"{'spec':16} {'N':>3} {'full':>6} {'ranked':>7} {'openloop':>9}  "
         "(seconds: full, ranked; places, edges)",
         flush=True,
     )
-    for name in args.spec:
-        for N in args.n:
-            o = verdicts(name, N, R, graphs, cegis_s=args.cegis)
+    n_axis = Axis("N", tuple(str(n) for n in args.n))
+    with connect(ClusterOptions(scheduler=args.scheduler, workers=args.workers)) as client:
+        for name in args.spec:
+            for o in sweep_points(name, (n_axis,), client, max_edge=R, cegis_s=args.cegis):
+                if o["status"] == "spec_error":
+                    raise SystemExit(o["message"])
+                print(
+                    f"{name:16} {o['params']['N']:>3} {o['full']:>6} {o['ranked']:>7} "
+                    f"{o['openloop']!s:>9}  ({o['t_full']}, {o['t_ranked']}; {o['places']}, "
+                    f"{o['edges']})" + (f"  cegis: {o['cegis']}" if "cegis" in o else ""),
+                    flush=True,
+                )
+        if args.energy_check:
+            spec = load("kitchen_energy", [("N", str(args.n[0]))])
+            emin = dict(spec.params)["emin"]
+            axes = (Axis("N", (str(args.n[0]),)), Axis("emin", (str(int(emin) + 1),)))
+            (o,) = sweep_points("kitchen_energy", axes, client, max_edge=R, ranked=False)
             print(
-                f"{name:16} {N:>3} {o['full']:>6} {o['ranked']:>7} {o['openloop']!s:>9}  "
-                f"({o['t_full']}, {o['t_ranked']}; {o['places']}, {o['edges']})"
-                + (f"  cegis: {o['cegis']}" if "cegis" in o else ""),
+                f"kitchen_energy -D emin={int(emin) + 1} N={args.n[0]}: full {o['full']} "
+                f"({o['t_full']} s)",
                 flush=True,
             )
-    if args.energy_check:
-        spec = load("kitchen_energy", [("N", str(args.n[0]))])
-        emin = dict(spec.params)["emin"]
-        defs = [("emin", str(int(emin) + 1))]
-        o = verdicts("kitchen_energy", args.n[0], R, graphs, defs, ranked=False)
-        print(
-            f"kitchen_energy -D emin={int(emin) + 1} N={args.n[0]}: full {o['full']} "
-            f"({o['t_full']} s)",
-            flush=True,
-        )
-
 
 if __name__ == "__main__":
     main()

@@ -293,6 +293,25 @@ class ParquetStore:
         self._write(records)
 
 
+class MemoryStore:
+    """Keeps the records in memory only (for Python callers that want just the result)."""
+
+    def __init__(self) -> None:
+        self.records: list[Record] = []
+
+    def load(self) -> list[Record]:
+        return list(self.records)
+
+    def begin(self, records: list[Record]) -> None:
+        self.records = list(records)
+
+    def add(self, record: Record) -> None:
+        self.records.append(record)
+
+    def finish(self, records: list[Record]) -> None:
+        self.records = list(records)
+
+
 def open_store(output: str | None, param_names: list[str]) -> Store:
     """The store for `-o OUTPUT` (None or '-': JSON lines on stdout)."""
     if output in (None, "-"):
