@@ -5,10 +5,11 @@ Engines: `exact` (`tmpdsl.synth.exact`, complete: its answer, either way, is a d
 `cegis` (`tmpdsl.synth.cegis`, the paper's counterexample-guided search: "realizable" is a
 decision, "gave_up" is not, and CEGIS never reports unrealizable), and `ranked`
 (`tmpdsl.synth.ranked`, one backward pass over the DistanceToGoal DAG with per-agent product
-sets: sound and incomplete like CEGIS). `auto` tries the ranked engine first (a fraction of a
-second where the game has its shape), then the exact engine when the game is small enough
-for it to answer in well under a second or two, and otherwise CEGIS and the exact engine
-(see `AUTO_EXACT_STATES`).
+sets: sound and incomplete like CEGIS), and `symbolic` (`tmpdsl.synth.symbolic`, BDDs over
+the state's bits: complete, its cost follows the game's structure). `auto` tries the ranked
+engine first (a fraction of a second where the game has its shape), then the exact engine
+when the game is small enough for it to answer faster (see `AUTO_EXACT_STATES`), and
+otherwise the symbolic engine, which decides either way.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ if TYPE_CHECKING:
     from tmpdsl.synth import exact
 
 Status = Literal["realizable", "unrealizable", "limit"]
-EngineChoice = Literal["auto", "ranked", "cegis", "exact"]
+EngineChoice = Literal["auto", "ranked", "cegis", "exact", "symbolic"]
 # progress(engine, stage, step, total): engines report their rounds through this.
 Progress = Callable[[str, str, int, "int | None"], None]
 
@@ -135,6 +136,30 @@ def _run_ranked(game: Game, deadline: _Deadline, stats: dict[str, object]) -> Sy
     return None
 
 
+def _run_symbolic(game: Game, deadline: _Deadline, progress: Progress | None,
+                  stats: dict[str, object]) -> SynthOutcome:
+    """The symbolic engine's decision (complete: realizable or unrealizable), or a limit."""
+    from tmpdsl.synth import symbolic
+
+    t0 = time.monotonic()
+    try:
+        result = symbolic.solve(game, deadline=deadline.at,
+                                progress=_engine_progress(progress, "symbolic"))
+    except symbolic.LimitExceeded as e:
+        stats["symbolic_s"] = time.monotonic() - t0
+        return SynthOutcome("limit", None, None, stats, (), f"symbolic engine: {e}")
+    stats["symbolic"] = dict(result.stats)
+    stats["iterations"] = result.iterations
+    if not result.realizable:
+        lines = tuple(symbolic.explain(game, result))
+        stats["symbolic_s"] = time.monotonic() - t0
+        return SynthOutcome("unrealizable", None, "symbolic", stats, lines)
+    policy = symbolic.extract_policy(result)
+    stats["symbolic_s"] = time.monotonic() - t0
+    stats["winning"] = policy.region_size
+    return SynthOutcome("realizable", policy, "symbolic", stats)
+
+
 def _exact_fits(game: Game) -> bool:
     from tmpdsl.synth import exact
 
@@ -164,8 +189,10 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
         return done(SynthOutcome(
             "limit", None, None, stats, (),
             f"CEGIS gave up ({stats.get('cegis_gave_up')}); it cannot prove a spec "
-            "unrealizable: try --engine exact"))
+            "unrealizable: try --engine symbolic"))
 
+    if engine == "symbolic":
+        return done(_run_symbolic(game, deadline, progress, stats))
     if engine == "ranked":
         outcome = _run_ranked(game, deadline, stats)
         if outcome is not None:
@@ -173,7 +200,7 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
         return done(SynthOutcome(
             "limit", None, None, stats, (),
             f"the ranked engine gave up ({stats.get('ranked_gave_up')}); it cannot prove a "
-            "spec unrealizable: try --engine exact"))
+            "spec unrealizable: try --engine symbolic"))
 
     # auto: the ranked engine first. It is one backward pass, sound, and answers in well
     # under a second wherever the game has its shape (per-agent requirements, moving agents);
@@ -185,17 +212,10 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     if game.state_count <= AUTO_EXACT_STATES and _exact_fits(game):
         stats["auto"] = "exact (small game)"
         return done(_run_exact(game, deadline, progress, stats))
-    if not _exact_fits(game):
-        stats["auto"] = "cegis (the exact engine's arrays would not fit in memory)"
-        outcome = _run_cegis(game, generalize, deadline.remaining(), progress, stats)
-        if outcome is not None:
-            return done(outcome)
-        return done(SynthOutcome(
-            "limit", None, None, stats, (),
-            f"CEGIS gave up ({stats.get('cegis_gave_up')}) and the game is too large for the "
-            "exact engine's memory budget"))
-    stats["auto"] = "race (cegis and exact in parallel processes)"
-    return done(_race(game, generalize, deadline, progress, stats))
+    # Larger games: the symbolic engine, complete, whose cost follows the game's structure
+    # (robot moves, agents one at a time) rather than its state count.
+    stats["auto"] = "symbolic"
+    return done(_run_symbolic(game, deadline, progress, stats))
 
 
 # ---------------------------------------------------------------- the race

@@ -139,7 +139,7 @@ def tree_size(tree: Tree) -> int:
     raise TypeError(tree)
 
 
-Engine = Literal["cegis", "exact", "ranked"]
+Engine = Literal["cegis", "exact", "ranked", "symbolic"]
 
 
 @dataclass(frozen=True)

@@ -27,14 +27,15 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
-import dd.cudd as cudd
 import numpy as np
+from dd import cudd
+from dd.cudd import Function
 
 from tmpdsl import model
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.vectorize import Vectorizer
 
-Function = cudd.Function
+
 # Largest bit count tabulated at once; a wider table is split on its first component.
 MAX_TABLE_BITS = 24
 
@@ -221,13 +222,24 @@ class Encoding:
         return out
 
     def effect_relation(self, comp: int, expr: model.Expr) -> tuple[Function, Function]:
-        """(where the effect `comp := expr` lands in range, next(comp) == its value there)."""
+        """(where the effect `comp := expr` lands in range, next(comp) == its value there).
+
+        Built bit by bit (next bit j <=> bit j of the value), so every table is over the
+        components the value reads, never times the written component's domain."""
         idx, ok = self.vec.effect(comp, expr)
         idx, ok = np.broadcast_arrays(idx, ok)
-        size = self.game.components[comp].size
-        rel = ok[..., None] & (idx[..., None] == np.arange(size))
-        axes = [(c, False) for c in range(len(self.game.components))] + [(comp, True)]
-        return self.game_table(ok), self.table_bdd(rel, axes)
+        ok_bdd = self.game_table(ok)
+        b = self.bdd
+        flat_ok = ok.reshape(-1)
+        if flat_ok.all() and np.all(idx.reshape(-1) == idx.reshape(-1)[0]):
+            return ok_bdd, self.value_cube(comp, int(idx.reshape(-1)[0]), primed=True)
+        rel = ok_bdd
+        names = self.var_names(comp, True)
+        n = len(names)
+        for j, name in enumerate(names):
+            bit = ((idx >> (n - 1 - j)) & 1).astype(bool) & ok
+            rel &= b.apply("<=>", b.var(name), self.game_table(bit))
+        return ok_bdd, rel
 
     # ------------------------------------------------------------ states
 
@@ -282,3 +294,5 @@ class Encoding:
     def cofactor(self, u: Function, comp: int, value: int) -> Function:
         names = self._cube_dict(comp, value)
         return self.bdd.let(names, u) if names else u
+
+__all__ = ["MAX_TABLE_BITS", "Encoding", "Function", "bit_count"]

@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import dd.cudd as cudd
+from dd import cudd
 
 from tmpdsl.synth.symbolic.encoding import Function
 from tmpdsl.synth.symbolic.transitions import MemberStep, SymbolicGame

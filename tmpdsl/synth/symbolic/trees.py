@@ -1,0 +1,162 @@
+"""BDDs over a game's state -> `tmpdsl.synth.policy` trees (what the emitter consumes).
+
+A tree follows the encoding's groups from the top: the robot's part and the agents' variables
+become `Switch`es on their components, and each member's cell becomes a chain of `InCells`
+tests. At a group the BDDs of a decision are read as *exit tables*: for every bit pattern of
+the group, the node each BDD reaches below it (numpy arrays, one pass per BDD). Patterns
+whose exits coincide share one subtree, so a tree has one branch per distinct continuation,
+not per value. A decision is a vector of sets (C_1, …, C_n) meaning "the first i whose C_i
+holds" (leaf `labels[i]`); where none holds the state is outside the care set and the tree
+is free to answer anything there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tmpdsl.synth import policy as P
+from tmpdsl.synth.symbolic.encoding import Encoding, Function
+
+Exit = tuple[int, ...]  # node ids of a vector of BDDs
+
+
+def _children(u: Function) -> tuple[Function, Function]:
+    lo, hi = u.low, u.high
+    if u.negated:  # low/high belong to the regular node
+        return ~lo, ~hi
+    return lo, hi
+
+
+@dataclass
+class TreeBuilder:
+    enc: Encoding
+    labels: Sequence[int]  # leaf value of each set of a decision vector
+    _ids: dict[Function, int] = field(default_factory=dict)
+    _nodes: list[Function] = field(default_factory=list)
+    _memo: dict[tuple[int, Exit], P.Tree | None] = field(default_factory=dict)
+    _exits: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
+    _groups: dict[int, tuple[list[str], np.ndarray]] = field(default_factory=dict)
+
+    def _id(self, u: Function) -> int:
+        got = self._ids.get(u)
+        if got is None:
+            got = len(self._nodes)
+            self._ids[u] = got
+            self._nodes.append(u)
+        return got
+
+    def exit_table(self, u: Function, names: Sequence[str]) -> np.ndarray:
+        """ids of the nodes `u` reaches below the variables `names` (a contiguous run of
+        the order), for each of their 2^n patterns (first name = most significant)."""
+        pos_of = {v: i for i, v in enumerate(names)}
+        n = len(names)
+        memo: dict[Function, np.ndarray] = {}
+        true, false = self.enc.bdd.true, self.enc.bdd.false
+
+        def table(v: Function, pos: int) -> np.ndarray:
+            # patterns of names[pos:], with v reached after fixing names[:pos]
+            vpos = None if v == true or v == false else pos_of.get(v.var)
+            if vpos is None:  # a constant or a node below the group
+                return np.full(1 << (n - pos), self._id(v), dtype=np.int64)
+            got = memo.get(v)
+            if got is None:
+                lo, hi = _children(v)
+                got = np.concatenate([table(lo, vpos + 1), table(hi, vpos + 1)])
+                memo[v] = got
+            return np.tile(got, 1 << (vpos - pos))
+
+        return table(u, 0)
+
+    def build(self, sets: Sequence[Function], group: int = 0,
+              labels: Sequence[int] | None = None) -> P.Tree | None:
+        """The tree of a decision vector from `group` down (None: nowhere cared for)."""
+        labels = self.labels if labels is None else labels
+        true, false = self.enc.bdd.true, self.enc.bdd.false
+        kept_sets: list[Function] = []
+        kept_labels: list[int] = []
+        for label, u in zip(labels, sets):  # drop empty sets and everything after a full one
+            if u == false:
+                continue
+            kept_sets.append(u)
+            kept_labels.append(label)
+            if u == true:
+                break
+        if not kept_sets:
+            return None
+        if kept_sets[0] == true:
+            return P.Leaf(kept_labels[0])
+        key = (group, tuple(self._id(u) for u in kept_sets) + tuple(kept_labels))
+        if key in self._memo:
+            return self._memo[key]
+        out = self._build(kept_sets, kept_labels, group)
+        self._memo[key] = out
+        return out
+
+    def _build(self, sets: Sequence[Function], labels: Sequence[int], group: int) -> P.Tree | None:
+        enc = self.enc
+        comps = enc.groups[group]
+        if group not in self._groups:
+            names = [v for v in enc.order if v.startswith("s") and int(v[1:].split("_")[0]) in comps]
+            values = _pattern_values(enc, comps, names)  # (patterns, len(comps)); -1: invalid
+            self._groups[group] = (names, values)
+        names, values = self._groups[group]
+        rows = []
+        for u in sets:
+            key = (group, self._id(u))
+            if key not in self._exits:
+                self._exits[key] = self.exit_table(u, names)
+            rows.append(self._exits[key])
+        tables = np.stack(rows)
+        valid = np.flatnonzero(np.all(values >= 0, axis=1))
+        exits, inverse = np.unique(tables[:, valid], axis=1, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.searchsorted(inverse[order], np.arange(exits.shape[1] + 1))
+        subtrees: list[tuple[P.Tree, list[int]]] = []
+        for k in range(exits.shape[1]):
+            sub = self.build([self._nodes[i] for i in exits[:, k].tolist()], group + 1, labels)
+            if sub is not None:
+                subtrees.append((sub, valid[order[bounds[k]:bounds[k + 1]]].tolist()))
+        if not subtrees:
+            return None
+        # Merge equal subtrees; the largest becomes the default (don't-care patterns too).
+        merged: dict[int, tuple[P.Tree, list[int]]] = {}
+        for sub, patterns in subtrees:  # equal decisions are built once: identity suffices
+            merged.setdefault(id(sub), (sub, []))[1].extend(patterns)
+        ordered = sorted(merged.values(), key=lambda kv: (-len(kv[1]), min(kv[1])))
+        default = ordered[0][0]
+        if len(ordered) == 1:
+            return default
+        rest = sorted(ordered[1:], key=lambda kv: min(kv[1]))
+        mem_cells = self._is_cells(comps)
+        if mem_cells:
+            col, row = comps
+            tree: P.Tree = default
+            for sub, patterns in reversed(rest):
+                cells = frozenset((int(values[p, 0]), int(values[p, 1])) for p in patterns)
+                tree = P.Branch(P.InCells(col, row, cells), sub, tree)
+            return tree
+        cases = sorted((tuple(int(x) for x in values[p]), sub) for sub, patterns in rest for p in patterns)
+        return P.Switch(tuple(comps), tuple(cases), default)
+
+    def _is_cells(self, comps: tuple[int, ...]) -> bool:
+        game = self.enc.game
+        return any(m.col is not None and (m.col, m.row) == comps for m in game.members)
+
+
+def _pattern_values(enc: Encoding, comps: tuple[int, ...], names: Sequence[str]) -> np.ndarray:
+    """Each bit pattern of `names` decoded into component values (-1 where out of range)."""
+    n = len(names)
+    patterns = np.arange(1 << n, dtype=np.int64)
+    out = np.zeros((1 << n, len(comps)), dtype=np.int64)
+    for k, comp in enumerate(comps):
+        width = enc.bits[comp]
+        for j in range(width):
+            pos = names.index(f"s{comp}_{j}")
+            bit = (patterns >> (n - 1 - pos)) & 1
+            out[:, k] |= bit << (width - 1 - j)
+        out[out[:, k] >= enc.game.components[comp].size, k] = -1
+    return out
