@@ -17,8 +17,7 @@ from __future__ import annotations
 import difflib
 import re
 import textwrap
-
-from typing_extensions import Self
+from typing import final
 
 _CODE_FORMAT = re.compile(r"[EW]\d{4}")
 
@@ -33,13 +32,14 @@ CATEGORIES: dict[str, str] = {
 }
 
 
+@final
 class ErrorCode(str):
     """A diagnostic code with its documentation; compares and hashes as the code text."""
 
     description: str
     explanation: str
 
-    def __new__(cls, code: str, description: str, explanation: str = "") -> Self:
+    def __new__(cls, code: str, description: str, explanation: str = "") -> ErrorCode:
         if not _CODE_FORMAT.fullmatch(code):
             raise ValueError(f"an error code is E or W and four digits, not {code!r}")
         self = super().__new__(cls, code)
@@ -141,6 +141,10 @@ UNEXPECTED_EOF = code("E0102", "the input ended early",
                       "a missing `}` or an operator without its right operand.")
 BAD_NUMBER = code("E0103", "malformed numeric literal")
 BAD_STRING = code("E0104", "unterminated or malformed string")
+TOO_DEEP = code("E0105", "brackets nested too deeply, or a statement too long, to parse",
+                "The parser accepts at most 200 levels of `(` and `[` and 10,000 tokens in "
+                "one statement (or top-level declaration); deeper or longer input is refused "
+                "rather than risk unbounded recursion in the later stages.")
 
 # Names
 UNKNOWN_NAME = code("E0201", "a reference to an undeclared name",
@@ -175,6 +179,10 @@ ROBOT_STATE_IN_ASSUME = code(
 OUTLINE_ERROR = code("E0308", "a bad outline: an unknown action, argument or `?x` use")
 BAD_ASSIGN = code("E0309", "an assignment to something that is not a variable")
 BAD_ARGUMENT = code("E0310", "the wrong number or kind of arguments")
+NUMBER_RANGE = code("E0311", "a number that is not finite or larger than 10^15 in magnitude",
+                    "Every literal and every folded constant (a param, arithmetic on params, "
+                    "ceil/floor/round) must be finite and at most 10^15 in absolute value, "
+                    "where reals still hold integers exactly.")
 COST_BELOW_UNIT = code("W0301", "a real change of an integer variable smaller than one unit",
                        "A real assigned to an integer variable is rounded down, so a cost below "
                        "one unit costs a whole one (and a gain below one is lost). Declare a "
