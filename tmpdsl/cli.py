@@ -498,7 +498,7 @@ def _add_graph_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_synth_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--engine", choices=("auto", "ranked", "cegis", "exact"), default="auto",
+    p.add_argument("--engine", choices=("auto", "ranked", "cegis", "exact", "symbolic"), default="auto",
                    help="synthesis engine (default: auto)")
     p.add_argument("--no-generalize", action="store_true",
                    help="CEGIS: do not generalize counterexamples by relative pose")
