@@ -5,6 +5,8 @@ their declarations by kind (robot var, agent var, place, region, action argument
 arrays written without an index are expanded into one conjunct per member, `x += e` is
 normalised to `x := x + e`, and reals assigned to integers are wrapped in `Floor`. Each node
 keeps the Span of the text it came from, so a late verdict still points at the spec line.
+Every node is a `tmpdsl.tree.Node`: passes walk and rebuild trees with `children()`, `walk()`
+and `tree.rebuild`, never by reflecting over fields themselves.
 
 Agents are *templates*: inside an agent's own actions, `SelfVar`/`SelfCell` refer to the
 member performing the action; elsewhere `AgentVar`/`AgentCell` name a member by index
@@ -17,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from tmpdsl.source import NO_SPAN, Span
+from tmpdsl.tree import Node
 
 
 def _span() -> Span:
@@ -29,6 +32,7 @@ def member_name(agent: str, index: int | None) -> str:
 
 
 # ---------------------------------------------------------------- types and domains
+# Types annotate nodes; they are not `Node`s themselves, so a walk never enters them.
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +75,7 @@ PLACE = PlaceT()
 
 
 @dataclass(frozen=True, slots=True)
-class Const:
+class Const(Node):
     """A literal or folded parameter: bool, int, float, or an enum value (str)."""
 
     value: bool | int | float | str
@@ -80,27 +84,27 @@ class Const:
 
 
 @dataclass(frozen=True, slots=True)
-class PlaceLit:
+class PlaceLit(Node):
     name: str
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class At:
+class At(Node):
     """The robot's current place."""
 
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class RobotVar:
+class RobotVar(Node):
     name: str
     type: Type
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class AgentVar:
+class AgentVar(Node):
     agent: str
     index: int | None
     name: str
@@ -109,7 +113,7 @@ class AgentVar:
 
 
 @dataclass(frozen=True, slots=True)
-class AgentCell:
+class AgentCell(Node):
     """`chef[0].col` / `.row`: the member's cell coordinate in its region's grid."""
 
     agent: str
@@ -119,7 +123,7 @@ class AgentCell:
 
 
 @dataclass(frozen=True, slots=True)
-class SelfVar:
+class SelfVar(Node):
     """Inside an agent's action: a variable of the member performing it."""
 
     name: str
@@ -128,13 +132,13 @@ class SelfVar:
 
 
 @dataclass(frozen=True, slots=True)
-class SelfCell:
+class SelfCell(Node):
     axis: Literal["col", "row"]
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class ArgRef:
+class ArgRef(Node):
     """An action's parameter inside its pre/eff."""
 
     name: str
@@ -143,13 +147,13 @@ class ArgRef:
 
 
 @dataclass(frozen=True, slots=True)
-class Not:
+class Not(Node):
     operand: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class BoolOp:
+class BoolOp(Node):
     op: Literal["and", "or", "implies"]
     left: Expr
     right: Expr
@@ -157,7 +161,7 @@ class BoolOp:
 
 
 @dataclass(frozen=True, slots=True)
-class Compare:
+class Compare(Node):
     op: Literal["==", "!=", "<", "<=", ">", ">="]
     left: Expr
     right: Expr
@@ -165,7 +169,7 @@ class Compare:
 
 
 @dataclass(frozen=True, slots=True)
-class Arith:
+class Arith(Node):
     """`+ - *` and `/` by a nonzero constant; `type` is IntT() or RealT()."""
 
     op: Literal["+", "-", "*", "/"]
@@ -176,14 +180,14 @@ class Arith:
 
 
 @dataclass(frozen=True, slots=True)
-class Neg:
+class Neg(Node):
     operand: Expr
     type: Type
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Floor:
+class Floor(Node):
     """A real assigned to an integer variable is rounded down (LANGUAGE.md: a cost is never
     free): `floor(v + EPS)`, so a value a rounding error below an integer still counts as it."""
 
@@ -193,24 +197,24 @@ class Floor:
 
 # Positions that `distance` and `in` take.
 @dataclass(frozen=True, slots=True)
-class RobotPos:
+class RobotPos(Node):
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class AgentPos:
+class AgentPos(Node):
     agent: str
     index: int | None
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class SelfPos:
+class SelfPos(Node):
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class PlacePos:
+class PlacePos(Node):
     """A place given by a place expression (a literal, an action argument, or `at`)."""
 
     place: Expr
@@ -218,7 +222,7 @@ class PlacePos:
 
 
 @dataclass(frozen=True, slots=True)
-class RegionArea:
+class RegionArea(Node):
     """A region: `distance` measures to its nearest point."""
 
     name: str
@@ -229,21 +233,21 @@ Position = RobotPos | AgentPos | SelfPos | PlacePos | RegionArea
 
 
 @dataclass(frozen=True, slots=True)
-class InRegion:
+class InRegion(Node):
     subject: Position
     region: str
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Distance:
+class Distance(Node):
     a: Position
     b: Position
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Adjacent:
+class Adjacent(Node):
     """A roadmap edge joins `at` and `place`."""
 
     place: Expr
@@ -251,7 +255,7 @@ class Adjacent:
 
 
 @dataclass(frozen=True, slots=True)
-class Length:
+class Length(Node):
     """The length of the roadmap edge from `at` to `place`."""
 
     place: Expr
@@ -270,7 +274,7 @@ TRUE = Const(True, BOOL)
 
 
 @dataclass(frozen=True, slots=True)
-class Rect:
+class Rect(Node):
     x0: float
     y0: float
     x1: float
@@ -289,7 +293,7 @@ class Rect:
 
 
 @dataclass(frozen=True, slots=True)
-class Region:
+class Region(Node):
     name: str
     rect: Rect
     cells: tuple[int, int] | None  # (columns, rows)
@@ -304,7 +308,7 @@ class Region:
 
 
 @dataclass(frozen=True, slots=True)
-class Obstacle:
+class Obstacle(Node):
     name: str
     rect: Rect
     height: float | None  # None: an infinitely tall 2-D obstacle
@@ -312,7 +316,7 @@ class Obstacle:
 
 
 @dataclass(frozen=True, slots=True)
-class Workspace:
+class Workspace(Node):
     bounds: Rect
     regions: tuple[Region, ...]
     obstacles: tuple[Obstacle, ...]
@@ -326,7 +330,7 @@ Domain = BoolT | IntT | EnumT  # IntT with both bounds set
 
 
 @dataclass(frozen=True, slots=True)
-class Var:
+class Var(Node):
     name: str
     domain: Domain
     init: bool | int | str
@@ -344,7 +348,7 @@ class Var:
 
 
 @dataclass(frozen=True, slots=True)
-class ParamSpec:
+class ParamSpec(Node):
     """An action parameter: `to: place`, `m: Mode`, `k: 0..3`."""
 
     name: str
@@ -353,7 +357,7 @@ class ParamSpec:
 
 
 @dataclass(frozen=True, slots=True)
-class AtTarget:
+class AtTarget(Node):
     """`at := p`: move along the roadmap edge to `p`."""
 
     span: Span = _span()
@@ -363,7 +367,7 @@ Target = AtTarget | RobotVar | AgentVar | SelfVar
 
 
 @dataclass(frozen=True, slots=True)
-class Effect:
+class Effect(Node):
     """`target := value` (`+=`/`-=` already normalised), reading the old state."""
 
     target: Target
@@ -372,7 +376,7 @@ class Effect:
 
 
 @dataclass(frozen=True, slots=True)
-class Action:
+class Action(Node):
     name: str
     params: tuple[ParamSpec, ...]
     pre: Expr  # TRUE when omitted; several `pre` clauses are conjoined
@@ -381,13 +385,13 @@ class Action:
 
 
 @dataclass(frozen=True, slots=True)
-class DiscBody:
+class DiscBody(Node):
     radius: float
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class UrdfBody:
+class UrdfBody(Node):
     path: str  # absolute, resolved against the spec's directory
     span: Span = _span()
 
@@ -396,7 +400,7 @@ Body = DiscBody | UrdfBody
 
 
 @dataclass(frozen=True, slots=True)
-class PrmRoadmap:
+class PrmRoadmap(Node):
     count: int
     seed: int
     connect: int  # default 8
@@ -405,14 +409,14 @@ class PrmRoadmap:
 
 
 @dataclass(frozen=True, slots=True)
-class GridRoadmap:
+class GridRoadmap(Node):
     size: float
     connect: Literal[4, 8]  # default 8
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class NoRoadmap:
+class NoRoadmap(Node):
     span: Span = _span()
 
 
@@ -420,7 +424,7 @@ Roadmap = PrmRoadmap | GridRoadmap | NoRoadmap
 
 
 @dataclass(frozen=True, slots=True)
-class Place:
+class Place(Node):
     name: str
     x: float
     y: float
@@ -429,14 +433,14 @@ class Place:
 
 
 @dataclass(frozen=True, slots=True)
-class Link:
+class Link(Node):
     a: str
     b: str
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Robot:
+class Robot(Node):
     name: str
     body: Body
     roadmap: Roadmap
@@ -456,27 +460,27 @@ class Robot:
 
 
 @dataclass(frozen=True, slots=True)
-class Moves:
+class Moves(Node):
     region: str
     step: int  # cells per round along each axis
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class StartIn:
+class StartIn(Node):
     region: str
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class StartAt:
+class StartAt(Node):
     col: int
     row: int
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Agent:
+class Agent(Node):
     name: str
     count: int | None  # members of an array; None for a lone agent
     body_radius: float | None
@@ -501,7 +505,7 @@ class Agent:
 
 
 @dataclass(frozen=True, slots=True)
-class UnknownArg:
+class UnknownArg(Node):
     """`?x`: chosen by the policy on first use, then fixed."""
 
     name: str
@@ -509,7 +513,7 @@ class UnknownArg:
 
 
 @dataclass(frozen=True, slots=True)
-class OAction:
+class OAction(Node):
     """An outline letter: action `name` with each argument a constant, an unknown, or
     None (any value); `args is None` when written without parentheses."""
 
@@ -519,19 +523,19 @@ class OAction:
 
 
 @dataclass(frozen=True, slots=True)
-class OSeq:
+class OSeq(Node):
     items: tuple[Regex, ...]
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class OAlt:
+class OAlt(Node):
     items: tuple[Regex, ...]
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class ORepeat:
+class ORepeat(Node):
     body: Regex
     op: Literal["*", "+", "?"]
     span: Span = _span()
@@ -541,7 +545,7 @@ Regex = OAction | OSeq | OAlt | ORepeat
 
 
 @dataclass(frozen=True, slots=True)
-class Outline:
+class Outline(Node):
     name: str
     regex: Regex
     unknowns: tuple[tuple[str, ParamSpec], ...]  # each ?x with the type it takes
@@ -552,7 +556,7 @@ class Outline:
 
 
 @dataclass(frozen=True, slots=True)
-class Goal:
+class Goal(Node):
     name: str
     kind: Literal["eventually", "always eventually"]
     body: Expr
@@ -560,14 +564,14 @@ class Goal:
 
 
 @dataclass(frozen=True, slots=True)
-class Require:
+class Require(Node):
     name: str
     body: Expr  # must hold in every state (`always`)
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Assume:
+class Assume(Node):
     name: str
     kind: Literal["initially", "always"]
     body: Expr
@@ -575,7 +579,7 @@ class Assume:
 
 
 @dataclass(frozen=True, slots=True)
-class Spec:
+class Spec(Node):
     name: str  # the spec file's stem
     source_path: str
     source_sha256: str

@@ -28,6 +28,7 @@ from tmpdsl.game.outline import compile_outline
 from tmpdsl.motion.graph import PlacementGraph
 from tmpdsl.source import NO_SPAN, CompileError, Diagnostic, Span
 
+from tmpdsl.tree import Node, rebuild
 
 def _error(code: str, message: str, span: Span) -> CompileError:
     return CompileError([Diagnostic("error", code, message, span)])
@@ -45,32 +46,14 @@ def conjoin(exprs: list[model.Expr]) -> model.Expr:
 # ---------------------------------------------------------------- substitution
 
 
-def substitute(expr: model.Expr, rewrite: Callable[[object], object | None]) -> model.Expr:
+def substitute(expr: model.Expr, rewrite: Callable[[Node], Node | None]) -> model.Expr:
     """Rebuild `expr` bottom-up, replacing any node (expression or position) for which
     `rewrite` returns a value."""
-
-    def go(node: object) -> object:
-        replaced = rewrite(node)
-        if replaced is not None:
-            return replaced
-        if not dataclasses.is_dataclass(node) or isinstance(node, type):
-            return node
-        changes = {}
-        for f in dataclasses.fields(node):
-            if f.name in ("span", "type"):
-                continue
-            value = getattr(node, f.name)
-            if dataclasses.is_dataclass(value) and not isinstance(value, type):
-                new = go(value)
-                if new is not value:
-                    changes[f.name] = new
-        return dataclasses.replace(node, **changes) if changes else node  # type: ignore[type-var]
-
-    return go(expr)  # type: ignore[return-value]
+    return rebuild(expr, rewrite)
 
 
 def _bind_args(expr: model.Expr, binding: dict[str, object]) -> model.Expr:
-    def rewrite(node: object) -> object | None:
+    def rewrite(node: Node) -> Node | None:
         if isinstance(node, model.ArgRef) and node.name in binding:
             value = binding[node.name]
             if isinstance(node.type, model.PlaceT):
@@ -82,7 +65,7 @@ def _bind_args(expr: model.Expr, binding: dict[str, object]) -> model.Expr:
 
 
 def _instantiate_self(expr: model.Expr, agent: str, index: int | None) -> model.Expr:
-    def rewrite(node: object) -> object | None:
+    def rewrite(node: Node) -> Node | None:
         if isinstance(node, model.SelfVar):
             return model.AgentVar(agent, index, node.name, node.type, span=node.span)
         if isinstance(node, model.SelfCell):
@@ -347,18 +330,15 @@ def _check_positions(game: Game) -> None:
     """Every agent position used in an expression must belong to a member that moves."""
     problems: list[Diagnostic] = []
 
-    def visit(node: object) -> None:
-        if isinstance(node, model.AgentPos):
-            name = model.member_name(node.agent, node.index)
-            if name not in game.geometry.member_region:
-                problems.append(Diagnostic(
-                    "error", errors.WRONG_KIND,
-                    f"{name} has no position: give agent '{node.agent}' a `moves in REGION`",
-                    node.span))
-        if dataclasses.is_dataclass(node) and not isinstance(node, type):
-            for f in dataclasses.fields(node):
-                if f.name not in ("span", "type"):
-                    visit(getattr(node, f.name))
+    def visit(expr: model.Expr) -> None:
+        for node in expr.walk():
+            if isinstance(node, model.AgentPos):
+                name = model.member_name(node.agent, node.index)
+                if name not in game.geometry.member_region:
+                    problems.append(Diagnostic(
+                        "error", errors.WRONG_KIND,
+                        f"{name} has no position: give agent '{node.agent}' a `moves in REGION`",
+                        node.span))
 
     for expr in (game.initially, game.env_invariant, game.safety, game.goal):
         visit(expr)

@@ -10,7 +10,6 @@ line and column in code points. Nothing here imports pygls.
 from __future__ import annotations
 
 import bisect
-import dataclasses
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -19,6 +18,7 @@ from typing import Literal
 from tmpdsl import model
 from tmpdsl.source import NO_SPAN, Source, Span
 from tmpdsl.syntax import ast
+from tmpdsl.tree import Node
 
 SymbolKind = Literal[
     "param", "type", "enum value", "workspace", "region", "obstacle", "robot", "agent",
@@ -350,7 +350,7 @@ class _Indexer:
     def unknowns(self, decl: ast.OutlineDecl) -> tuple[Symbol, ...]:
         """`?x` in an outline: its first occurrence declares it, the others refer to it."""
         first: dict[str, Symbol] = {}
-        for node in _walk(decl.regex):
+        for node in decl.regex.walk():
             if isinstance(node, ast.Unknown):
                 sym = first.get(node.name)
                 if sym is None:
@@ -466,22 +466,9 @@ class _Indexer:
                          self.action_scopes, [(r.span.line, r.span.col) for r in refs])
 
 
-def _children(node: object) -> Iterator[object]:
-    """The AST nodes directly under `node` (dataclass fields and tuples of them)."""
-    if not dataclasses.is_dataclass(node):
-        return
-    for f in dataclasses.fields(node):
-        value = getattr(node, f.name)
-        if isinstance(value, tuple):
-            yield from (v for v in value if dataclasses.is_dataclass(v))
-        elif dataclasses.is_dataclass(value) and not isinstance(value, Span):
-            yield value
-
-
-def _walk(node: object) -> Iterator[object]:
-    yield node
-    for child in _children(node):
-        yield from _walk(child)
+def _children(node: object) -> Iterator[Node]:
+    """The AST nodes directly under `node` (nothing under a leaf value such as None)."""
+    return node.children() if isinstance(node, Node) else iter(())
 
 
 def _first_word(span: Span) -> Span:

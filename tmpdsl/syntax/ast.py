@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from tmpdsl.source import NO_SPAN, Span
+from tmpdsl.tree import Node
 
 
 def _span() -> Span:
@@ -23,7 +24,7 @@ def _span() -> Span:
 
 
 @dataclass(frozen=True, slots=True)
-class Name:
+class Name(Node):
     """A bare identifier: a param, var, place, region, agent, enum value, action param, `at`."""
 
     ident: str
@@ -31,7 +32,7 @@ class Name:
 
 
 @dataclass(frozen=True, slots=True)
-class Index:
+class Index(Node):
     """`chef[i]`: one member of an agent array."""
 
     base: Name
@@ -40,7 +41,7 @@ class Index:
 
 
 @dataclass(frozen=True, slots=True)
-class Attr:
+class Attr(Node):
     """`door.open`, `chef[0].col`: a field of an agent (var, `col`, `row`)."""
 
     base: Expr
@@ -50,7 +51,7 @@ class Attr:
 
 
 @dataclass(frozen=True, slots=True)
-class Number:
+class Number(Node):
     """A numeric literal; `text` keeps its spelling for the printer."""
 
     value: int | float
@@ -59,7 +60,7 @@ class Number:
 
 
 @dataclass(frozen=True, slots=True)
-class Bool:
+class Bool(Node):
     value: bool
     span: Span = _span()
 
@@ -71,14 +72,14 @@ BinaryOp = Literal[
 
 
 @dataclass(frozen=True, slots=True)
-class Unary:
+class Unary(Node):
     op: UnaryOp
     operand: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Binary:
+class Binary(Node):
     op: BinaryOp
     left: Expr
     right: Expr
@@ -86,7 +87,7 @@ class Binary:
 
 
 @dataclass(frozen=True, slots=True)
-class Call:
+class Call(Node):
     """`distance(a, b)`, `adjacent(p)`, `length(p)`."""
 
     func: str
@@ -96,7 +97,7 @@ class Call:
 
 
 @dataclass(frozen=True, slots=True)
-class InRegion:
+class InRegion(Node):
     """`A in REGION`."""
 
     subject: Expr
@@ -111,39 +112,39 @@ Expr = Name | Index | Attr | Number | Bool | Unary | Binary | Call | InRegion
 
 
 @dataclass(frozen=True, slots=True)
-class Point:
+class Point(Node):
     x: Expr
     y: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Rect:
+class Rect(Node):
     lo: Point
     hi: Point
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class BoolType:
+class BoolType(Node):
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class RangeType:
+class RangeType(Node):
     lo: Expr
     hi: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class EnumType:
+class EnumType(Node):
     values: tuple[Name, ...]
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class NamedType:
+class NamedType(Node):
     """`place`, or the name of a `type NAME = {...}` declaration."""
 
     name: Name
@@ -154,7 +155,7 @@ TypeExpr = BoolType | RangeType | EnumType | NamedType
 
 
 @dataclass(frozen=True, slots=True)
-class VarDecl:
+class VarDecl(Node):
     name: Name
     type: TypeExpr
     init: Expr | None
@@ -162,7 +163,7 @@ class VarDecl:
 
 
 @dataclass(frozen=True, slots=True)
-class ActionParam:
+class ActionParam(Node):
     name: Name
     type: TypeExpr
     span: Span = _span()
@@ -172,7 +173,7 @@ AssignOp = Literal[":=", "+=", "-="]
 
 
 @dataclass(frozen=True, slots=True)
-class Assign:
+class Assign(Node):
     """`x := e`, `x += e`, `x -= e`; target is `at`, a var, or `agent.var`."""
 
     target: Expr
@@ -182,13 +183,13 @@ class Assign:
 
 
 @dataclass(frozen=True, slots=True)
-class Pre:
+class Pre(Node):
     condition: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class Eff:
+class Eff(Node):
     """One `eff a; b; c` clause: every assignment after `eff` in the body is an effect."""
 
     assigns: tuple[Assign, ...]
@@ -199,7 +200,7 @@ ActionItem = Pre | Eff
 
 
 @dataclass(frozen=True, slots=True)
-class ActionDecl:
+class ActionDecl(Node):
     name: Name
     params: tuple[ActionParam, ...]
     body: tuple[ActionItem, ...]
@@ -207,13 +208,13 @@ class ActionDecl:
 
 
 @dataclass(frozen=True, slots=True)
-class BodyDisc:
+class BodyDisc(Node):
     radius: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class BodyUrdf:
+class BodyUrdf(Node):
     path: str
     span: Span = _span()
 
@@ -225,13 +226,13 @@ Body = BodyDisc | BodyUrdf
 
 
 @dataclass(frozen=True, slots=True)
-class Bounds:
+class Bounds(Node):
     rect: Rect
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class RegionDecl:
+class RegionDecl(Node):
     name: Name
     rect: Rect
     cells: tuple[Expr, Expr] | None  # columns x rows
@@ -239,7 +240,7 @@ class RegionDecl:
 
 
 @dataclass(frozen=True, slots=True)
-class ObstacleDecl:
+class ObstacleDecl(Node):
     name: Name
     rect: Rect
     height: Expr | None
@@ -250,7 +251,7 @@ WorkspaceItem = Bounds | RegionDecl | ObstacleDecl
 
 
 @dataclass(frozen=True, slots=True)
-class Workspace:
+class Workspace(Node):
     items: tuple[WorkspaceItem, ...]
     span: Span = _span()
 
@@ -259,7 +260,7 @@ class Workspace:
 
 
 @dataclass(frozen=True, slots=True)
-class RoadmapPrm:
+class RoadmapPrm(Node):
     count: Expr
     seed: Expr
     connect: Expr | None
@@ -268,14 +269,14 @@ class RoadmapPrm:
 
 
 @dataclass(frozen=True, slots=True)
-class RoadmapGrid:
+class RoadmapGrid(Node):
     size: Expr
     connect: Expr | None
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class RoadmapNone:
+class RoadmapNone(Node):
     span: Span = _span()
 
 
@@ -283,7 +284,7 @@ Roadmap = RoadmapPrm | RoadmapGrid | RoadmapNone
 
 
 @dataclass(frozen=True, slots=True)
-class PlaceDecl:
+class PlaceDecl(Node):
     name: Name
     point: Point
     facing: Expr | None
@@ -291,14 +292,14 @@ class PlaceDecl:
 
 
 @dataclass(frozen=True, slots=True)
-class LinkDecl:
+class LinkDecl(Node):
     a: Name
     b: Name
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class StartPlace:
+class StartPlace(Node):
     """Robot `start PLACE`."""
 
     place: Name
@@ -309,7 +310,7 @@ RobotItem = Body | Roadmap | PlaceDecl | LinkDecl | StartPlace | VarDecl | Actio
 
 
 @dataclass(frozen=True, slots=True)
-class RobotDecl:
+class RobotDecl(Node):
     name: Name
     items: tuple[RobotItem, ...]
     span: Span = _span()
@@ -319,20 +320,20 @@ class RobotDecl:
 
 
 @dataclass(frozen=True, slots=True)
-class Moves:
+class Moves(Node):
     region: Name
     step: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class StartIn:
+class StartIn(Node):
     region: Name
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class StartAt:
+class StartAt(Node):
     col: Expr
     row: Expr
     span: Span = _span()
@@ -342,7 +343,7 @@ AgentItem = BodyDisc | BodyUrdf | Moves | StartIn | StartAt | VarDecl | ActionDe
 
 
 @dataclass(frozen=True, slots=True)
-class AgentDecl:
+class AgentDecl(Node):
     name: Name
     count: Expr | None  # `agent chef[2]`; None for a lone agent
     items: tuple[AgentItem, ...]
@@ -353,7 +354,7 @@ class AgentDecl:
 
 
 @dataclass(frozen=True, slots=True)
-class Unknown:
+class Unknown(Node):
     """`?x` in an outline: a parameter the policy chooses, the same at every use."""
 
     name: str
@@ -364,7 +365,7 @@ OutlineArg = Expr | Unknown
 
 
 @dataclass(frozen=True, slots=True)
-class OAction:
+class OAction(Node):
     """An action in an outline, with optional arguments: `move`, `pick(sink)`, `a(?x)`."""
 
     name: Name
@@ -373,19 +374,19 @@ class OAction:
 
 
 @dataclass(frozen=True, slots=True)
-class OSeq:
+class OSeq(Node):
     items: tuple[Regex, ...]
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class OAlt:
+class OAlt(Node):
     items: tuple[Regex, ...]
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class ORepeat:
+class ORepeat(Node):
     """`r*`, `r+`, `r?`."""
 
     body: Regex
@@ -397,21 +398,21 @@ Regex = OAction | OSeq | OAlt | ORepeat
 
 
 @dataclass(frozen=True, slots=True)
-class OutlineDecl:
+class OutlineDecl(Node):
     name: Name
     regex: Regex
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class ParamDecl:
+class ParamDecl(Node):
     name: Name
     value: Expr
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class TypeDecl:
+class TypeDecl(Node):
     """Extension: `type Mode = {idle, busy}`, a named enum for vars and action params."""
 
     name: Name
@@ -424,7 +425,7 @@ AssumeKind = Literal["initially", "always"]
 
 
 @dataclass(frozen=True, slots=True)
-class GoalDecl:
+class GoalDecl(Node):
     name: Name
     kind: GoalKind
     body: Expr
@@ -432,14 +433,14 @@ class GoalDecl:
 
 
 @dataclass(frozen=True, slots=True)
-class RequireDecl:
+class RequireDecl(Node):
     name: Name
     body: Expr  # `always E`
     span: Span = _span()
 
 
 @dataclass(frozen=True, slots=True)
-class AssumeDecl:
+class AssumeDecl(Node):
     name: Name
     kind: AssumeKind
     body: Expr
@@ -453,7 +454,7 @@ Decl = (
 
 
 @dataclass(frozen=True, slots=True)
-class Comment:
+class Comment(Node):
     """A `# ...` comment (text from `#` to the end of the line, without the newline).
 
     Not part of the meaning: kept on `Spec.comments` only so `tmpc fmt` can print it back.
@@ -464,7 +465,7 @@ class Comment:
 
 
 @dataclass(frozen=True, slots=True)
-class Spec:
+class Spec(Node):
     decls: tuple[Decl, ...]
     span: Span = _span()
     # Every comment of the source, in order; never compared (a comment changes no meaning).
