@@ -10,6 +10,7 @@ is an error that suggests `ceil(...)`, `floor(...)` or `round(...)` (constant fu
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 
 from tmpdsl import errors
@@ -18,6 +19,7 @@ from tmpdsl.source import NO_SPAN, Span
 from tmpdsl.syntax import ast
 
 Number = int | float
+MAX_MAGNITUDE = 10**15  # of every folded number (E0311): reals still hold integers exactly
 CONST_FUNCS: dict[str, Callable[[float], int]] = {"ceil": math.ceil, "floor": math.floor, "round": round}
 
 
@@ -83,7 +85,20 @@ class ConstEval:
     # ---------------------------------------------------------------- expressions
 
     def value(self, expr: ast.Expr) -> Number | None:
-        """The number `expr` denotes, or None after reporting why it is not one."""
+        """The number `expr` denotes, or None after reporting why it is not one. Every result
+        is finite and at most MAX_MAGNITUDE, so no operation on results overflows."""
+        v = self._value(expr)
+        if v is None or isinstance(v, bool):
+            return v
+        if not (math.isfinite(v) and abs(v) <= MAX_MAGNITUDE):
+            shown = _describe(v) if math.isfinite(v) and abs(v) < 1e300 else "beyond 1e300"
+            self.state.diags.error(errors.NUMBER_RANGE,
+                                   f"this is {shown}: numbers are at most 10^15 in magnitude",
+                                   expr.span)
+            return None
+        return v
+
+    def _value(self, expr: ast.Expr) -> Number | None:
         d = self.state.diags
         match expr:
             case ast.Number():
@@ -165,14 +180,16 @@ class ConstEval:
         return None if v is None else float(v)
 
 
+_ASCII_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
 def parse_override_value(text: str) -> Number | None:
-    if _is_int_text(text):
-        return int(text)
-    try:
-        v = float(text)
-    except ValueError:
+    """A `-D` value: ASCII digits only (not `1_000`, Arabic-Indic or fullwidth digits, which
+    Python's int() and float() accept), finite and at most MAX_MAGNITUDE; else None."""
+    if not _ASCII_NUMBER.fullmatch(text) or len(text) > 64:
         return None
-    return v if math.isfinite(v) else None
+    value: Number = int(text) if _is_int_text(text) else float(text)
+    return value if math.isfinite(value) and abs(value) <= MAX_MAGNITUDE else None
 
 
 def fold_params(state: CheckState) -> None:
@@ -189,12 +206,56 @@ def fold_params(state: CheckState) -> None:
             continue
         value = parse_override_value(text)
         if value is None:
+            shown = text if text.isascii() and text.isprintable() else ascii(text)[1:-1]
             state.diags.error(errors.BAD_OVERRIDE,
-                              f"-D {name}={text}: '{text}' is not a number", NO_SPAN)
+                              f"-D {name}={shown}: '{shown}' is not a number", NO_SPAN)
             continue
         ev.overrides[name] = value  # the last -D for a name wins
-    for name in params:
+    for name in _dependency_order(state, params, ev):
         ev.param(name, state.symbols[name].span)
+
+
+def _dependency_order(state: CheckState, params: list[str], ev: ConstEval) -> list[str]:
+    """The params ordered so that each comes after the params it reads (found with an
+    explicit stack, not recursion: a chain of thousands of params is fine). A cycle is
+    reported here and its params marked failed, so folding never walks around it."""
+    reads: dict[str, list[ast.Name]] = {}
+    for name in params:
+        decl = state.symbols[name].decl
+        assert isinstance(decl, ast.ParamDecl)
+        reads[name] = [n for n in decl.value.find_all(ast.Name) if n.ident in state.symbols
+                       and state.symbols[n.ident].kind == "param"]
+    order: list[str] = []
+    done: set[str] = set()
+    for root in params:
+        if root in done:
+            continue
+        stack: list[tuple[str, int]] = [(root, 0)]
+        on_stack = {root}
+        while stack:
+            name, i = stack[-1]
+            if i < len(reads[name]):
+                stack[-1] = (name, i + 1)
+                use = reads[name][i]
+                dep = use.ident
+                if dep in on_stack and dep not in ev.failed:
+                    names = [n for n, _ in stack]
+                    cycle = [*names[names.index(dep):], dep]
+                    shown = " -> ".join(cycle if len(cycle) <= 8 else
+                                        [*cycle[:4], f"... ({len(cycle) - 6} more)", *cycle[-2:]])
+                    state.diags.error(errors.NOT_CONSTANT,
+                                      f"param '{dep}' is defined in terms of itself ({shown})",
+                                      use.span)
+                    ev.failed.update(cycle)
+                elif dep not in done and dep not in on_stack:
+                    stack.append((dep, 0))
+                    on_stack.add(dep)
+                continue
+            stack.pop()
+            on_stack.discard(name)
+            done.add(name)
+            order.append(name)
+    return order
 
 
 def const(state: CheckState) -> ConstEval:

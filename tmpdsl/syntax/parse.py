@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 import os
 import re
 from collections.abc import Iterator
@@ -30,6 +31,10 @@ from tmpdsl.syntax import ast
 from tmpdsl.syntax.messages import KEYWORDS, describe_unexpected
 
 MAX_ERRORS = 20
+# Limits that keep every later stage's recursion bounded (E0105, E0311; docs/limits.md).
+MAX_NESTING = 200  # levels of ( and [
+MAX_STATEMENT_TOKENS = 10_000  # tokens between two statement ends (or in a declaration)
+MAX_MAGNITUDE = 10**15  # of any number literal (reals still hold integers exactly)
 
 # ---------------------------------------------------------------- building the parser
 
@@ -155,20 +160,46 @@ def _split_number(tok: Token, stream: _Pushback, prev: Token | None) -> list[Tok
     )
 
 
+def _too_deep(tok: Token, message: str) -> LayoutError:
+    return LayoutError(Diagnostic("error", errors.TOO_DEEP, message, token_span(tok)),
+                       tok.start_pos or 0)
+
+
+def _check_literal(tok: Token) -> None:
+    """A number literal is finite and at most MAX_MAGNITUDE (checked before `int()`, which
+    refuses over 4,300 digits, and `float()`, which gives inf past 1e308)."""
+    text = str(tok)
+    digits = text.lstrip("0")
+    big = (len(digits) > 16 if text.isdigit()
+           else not math.isfinite(float(text)) or abs(float(text)) > MAX_MAGNITUDE)
+    if big or (text.isdigit() and int(digits or "0") > MAX_MAGNITUDE):
+        shown = text if len(text) <= 24 else f"{text[:12]}...{text[-6:]} ({len(text)} characters)"
+        raise LayoutError(Diagnostic("error", errors.NUMBER_RANGE,
+                                     f"number {shown} is too large: numbers are at most 10^15",
+                                     token_span(tok)), tok.start_pos or 0)
+
+
 def layout(tokens: Iterator[Token]) -> Iterator[Token]:
     """Drop the new lines that do not end a statement and merge runs of separators.
 
     A new line is a statement end only outside ( ) and [ ], after a token that can end a
     statement (not an operator, a comma or a keyword that needs an operand), and before a
-    token that can start one.
+    token that can start one. Brackets nested past MAX_NESTING, statements longer than
+    MAX_STATEMENT_TOKENS and number literals past MAX_MAGNITUDE stop here (LayoutError), so
+    no later stage recurses without bound.
     """
     stream = _Pushback(tokens)
     depth = 0
+    run = 0  # tokens since the last statement end
     prev: Token | None = None
     pending: Token | None = None
     in_outline = False
     while (tok := stream.next()) is not None:
         kind = tok.type
+        run += 1
+        if run > MAX_STATEMENT_TOKENS:
+            raise _too_deep(tok, f"statement too long: more than {MAX_STATEMENT_TOKENS:,} "
+                                 "tokens; split it (a param per part, several requires)")
         if kind == "_NL":
             if depth > 0 or prev is None or prev.type in SEPARATORS:
                 continue
@@ -181,19 +212,27 @@ def layout(tokens: Iterator[Token]) -> Iterator[Token]:
                 yield pending
                 prev = pending
                 in_outline = False
+                run = 1
             pending = None
         if kind == "_SEMI":
             if prev is None or prev.type in SEPARATORS or prev.type == "LBRACE":
                 continue
             if depth == 0:
                 in_outline = False
+                run = 0
+        elif kind in ("LBRACE", "RBRACE"):
+            run = 0
         elif kind in ("LPAR", "LSQB"):
             depth += 1
+            if depth > MAX_NESTING:
+                raise _too_deep(tok, f"brackets nested too deeply: more than {MAX_NESTING} "
+                                     "levels of ( and [")
         elif kind in ("RPAR", "RSQB"):
             depth = max(0, depth - 1)
         elif kind == "OUTLINE":
             in_outline = True
         elif kind == "NUMBER":
+            _check_literal(tok)
             *first, tok = _split_number(tok, stream, prev)
             yield from first
         yield tok
@@ -661,6 +700,60 @@ def _blank_statement(text: str, start: int, offset: int) -> str | None:
     return text[:start] + re.sub(r"[^\n]", " ", text[start:end]) + text[end:]
 
 
+def _declaration_starts(text: str) -> list[int]:
+    """Where each top-level declaration's line begins (the keyword heuristic of
+    `_blank_declaration`)."""
+    return [m.start() for m in _DECL_START.finditer(text)]
+
+
+def _recover(parser: Lark, text: str, first: _Failure, diagnostics: list[Diagnostic]) -> None:
+    """Collect further syntax errors after `first` without re-parsing the whole file per
+    error: the declaration that failed is re-parsed alone (its bad statement blanked, as
+    before), then every later declaration alone, each padded with new lines so that line
+    and column numbers stay those of the file."""
+    starts = _declaration_starts(text)
+    bounds = list(zip([0, *starts], [*starts, len(text)], strict=True))
+    holding = max((i for i, (b, _) in enumerate(bounds) if b < first.offset or b == 0),
+                  default=0)
+    failure: _Failure | None = first
+    for index in range(holding, len(bounds)):
+        begin, end = bounds[index]
+        chunk = "\n" * text.count("\n", 0, begin) + text[begin:end]
+        pad = len(chunk) - (end - begin)
+        if failure is None:  # a later declaration: parse it alone first
+            if not text[begin:end].strip():
+                continue
+            try:
+                _parse_tree(parser, chunk)
+                continue
+            except _Failure as f:
+                failure = f
+        else:  # the failing declaration: its offsets are the file's; move them into `chunk`
+            failure.offset = failure.offset - begin + pad
+            if failure.statement_start is not None:
+                failure.statement_start = max(pad, failure.statement_start - begin + pad)
+        last_offset = -1
+        while failure is not None and len(diagnostics) < MAX_ERRORS:
+            if failure.offset <= last_offset:
+                break
+            diagnostics.append(failure.diagnostic)
+            last_offset = failure.offset
+            blanked = None
+            if failure.statement_start is not None:
+                blanked = _blank_statement(chunk, failure.statement_start, failure.offset)
+            if blanked is None:
+                break  # the rest of this declaration is skipped
+            chunk = blanked
+            try:
+                _parse_tree(parser, chunk)
+                failure = None
+            except _Failure as f:
+                failure = f
+        failure = None
+        if len(diagnostics) >= MAX_ERRORS:
+            return
+
+
 def parse(source: Source) -> tuple[ast.Spec | None, list[Diagnostic]]:
     """Parse a spec. Returns the AST (None when there are syntax errors) and the diagnostics."""
     parser = _parser()
@@ -668,25 +761,11 @@ def parse(source: Source) -> tuple[ast.Spec | None, list[Diagnostic]]:
     if text.startswith("\ufeff"):  # a byte-order mark: blank it, keeping every column
         text = " " + text[1:]
     diagnostics: list[Diagnostic] = []
-    last_offset = -1
     tree: Tree | None = None  # type: ignore[type-arg]
-    while len(diagnostics) < MAX_ERRORS:
-        try:
-            tree = _parse_tree(parser, text)
-            break
-        except _Failure as failure:
-            if failure.offset <= last_offset:
-                break
-            diagnostics.append(failure.diagnostic)
-            last_offset = failure.offset
-            blanked = None
-            if failure.statement_start is not None:
-                blanked = _blank_statement(text, failure.statement_start, failure.offset)
-            if blanked is None:
-                blanked = _blank_declaration(text, failure.offset)
-            if blanked is None:
-                break
-            text = blanked
+    try:
+        tree = _parse_tree(parser, text)
+    except _Failure as failure:
+        _recover(parser, text, failure, diagnostics)
     if tree is None:
         return None, diagnostics
     builder = _Builder()
