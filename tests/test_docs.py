@@ -144,3 +144,32 @@ def test_no_readme_paragraph_is_repeated_in_the_docs() -> None:
         flat = " ".join(page.read_text(encoding="utf-8").split())
         repeated = [p[:60] for p in long_ones if p in flat]
         assert not repeated, f"{page.name} repeats README paragraphs: {repeated}"
+
+
+DOTTED_IN_TEXT = re.compile(r"`(tmpdsl(?:\.\w+)+)")
+
+
+def _resolves(dotted: str) -> bool:
+    """`tmpdsl.synth.exact.solve`: the longest importable module prefix, then attributes."""
+    import importlib
+
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            value: object = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for attr in parts[cut:]:
+            if not hasattr(value, attr):
+                return False
+            value = getattr(value, attr)
+        return True
+    return False
+
+
+@pytest.mark.parametrize("page", [README, *sorted(DOCS.glob("*.md"))], ids=lambda p: p.name)
+def test_python_names_in_the_docs_resolve(page: Path) -> None:
+    """Every `tmpdsl.module.name` a page names can be imported (the API the docs promise)."""
+    names = sorted(set(DOTTED_IN_TEXT.findall(page.read_text(encoding="utf-8"))))
+    missing = [n for n in names if not _resolves(n)]
+    assert not missing, f"{page.name} names Python objects that do not exist: {missing}"
