@@ -165,6 +165,7 @@ def test_games_without_grid_agents_use_the_state_path(tmp_path: Path) -> None:
     assert sets.returncode == 2 and "--method sets needs agents" in sets.stderr
 
 
+@pytest.mark.slow  # a compile and a set-based verify at N = 40: about a minute, 6 GB
 def test_kitchen_n40_verifies_set_based(tmp_path: Path) -> None:
     kitchen = str(ROOT / "specs" / "kitchen.tmp")
     out = tmp_path / "c40.py"
