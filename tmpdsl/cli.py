@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     import types
 
     from tmpdsl.driver import CompileOptions, CompileResult
+    from tmpdsl.limits import Budget
 
 EXIT_OK = 0
 EXIT_SPEC_ERROR = 1
@@ -490,6 +491,34 @@ def _add_spec_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("spec", metavar="SPEC", help="a .tmp specification")
     p.add_argument("-D", dest="define", action="append", metavar="NAME=VALUE", type=_define,
                    help="override a param (repeatable)")
+    _add_limit_options(p)
+
+
+def _timeout(text: str) -> float:
+    from tmpdsl.limits import parse_timeout
+
+    try:
+        return parse_timeout(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e).removeprefix("--timeout takes ")) from None
+
+
+def _memory(text: str) -> int:
+    from tmpdsl.limits import parse_memory
+
+    try:
+        return parse_memory(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _add_limit_options(p: argparse.ArgumentParser) -> None:
+    """--timeout and --memory: limits on the whole command, every stage (docs/limits.md)."""
+    p.add_argument("--timeout", type=_timeout, metavar="S",
+                   help="give up after S seconds, whatever the stage (exit 4)")
+    p.add_argument("--memory", type=_memory, metavar="SIZE",
+                   help="memory budget, e.g. 4G or 512M (default: 80%% of the machine's); "
+                   "past it, exit 4")
 
 
 def _add_graph_options(p: argparse.ArgumentParser) -> None:
@@ -502,7 +531,6 @@ def _add_synth_options(p: argparse.ArgumentParser) -> None:
                    help="synthesis engine (default: auto)")
     p.add_argument("--no-generalize", action="store_true",
                    help="CEGIS: do not generalize counterexamples by relative pose")
-    p.add_argument("--timeout", type=float, metavar="S", help="give up after S seconds (exit 4)")
 
 
 def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
@@ -602,6 +630,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     return status
 
 
+def _budget(args: argparse.Namespace) -> Budget | None:
+    """The limits a command runs under (None: it runs unwrapped in the main thread)."""
+    from tmpdsl.limits import Budget, default_memory
+
+    if args.handler in (cmd_lsp, cmd_sweep):
+        return None
+    memory = getattr(args, "memory", None) or default_memory()
+    return Budget.start(getattr(args, "timeout", None), memory)
+
+
+def _print_hard_stop(message: str) -> None:
+    print(f"tmpc: error: {message}", file=sys.stderr)
+
+
 def _run(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     main_parser, subs = build_parsers()
@@ -609,8 +651,30 @@ def _run(argv: Sequence[str] | None) -> int:
         args = subs[argv[0]].parse_args(argv[1:])
     else:
         args = main_parser.parse_args(argv)
+    from tmpdsl.limits import DeadlineInterrupt, LimitExceeded
+
+    budget = _budget(args)
     try:
-        return int(args.handler(args))
+        if budget is None:  # commands that run their own loop (lsp, sweep): main thread
+            return int(args.handler(args))
+        from tmpdsl.limits import run_limited
+
+        return int(run_limited(lambda: args.handler(args), budget, _print_hard_stop))
+    except LimitExceeded as e:
+        print(f"tmpc: error: {e}", file=sys.stderr)
+        return EXIT_LIMIT
+    except DeadlineInterrupt:
+        assert budget is not None
+        print(f"tmpc: error: {budget.time_message()}", file=sys.stderr)
+        return EXIT_LIMIT
+    except MemoryError:
+        from tmpdsl.limits import format_bytes
+
+        limit = budget.memory if budget is not None else None
+        shown = f" of {format_bytes(limit)}" if limit else ""
+        print(f"tmpc: error: out of memory: the memory budget{shown} is used up (--memory)",
+              file=sys.stderr)
+        return EXIT_LIMIT
     except BrokenPipeError:
         return EXIT_SPEC_ERROR  # the reader went away; `main` reports it
     except KeyboardInterrupt:

@@ -96,6 +96,17 @@ class CompileResult:
     decided_by: str | None = None
 
 
+def _synth_timeout(timeout: float | None) -> float | None:
+    """The engine's own timeout: what is left of the command's deadline (`tmpdsl.limits`),
+    so that it stops by itself before the watchdog has to stop it."""
+    from tmpdsl import limits
+
+    remaining = limits.budget().remaining()
+    if remaining is None:
+        return timeout
+    return remaining if timeout is None else min(timeout, remaining)
+
+
 def compile_spec(source: Source, options: CompileOptions | None = None) -> CompileResult:
     """check -> placement graph -> lower -> synthesize -> emit, stopping at the first stage
     that fails. Never prints; stage timings and sizes are in the result."""
@@ -166,7 +177,7 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
             opts.progress("synth", f"{engine} {what} {step}" + (f"/{total}" if total else ""))
 
     outcome = synthesize(game, engine=opts.engine, generalize=opts.generalize,  # type: ignore[arg-type]
-                         timeout=opts.timeout, progress=engine_progress)
+                         timeout=_synth_timeout(opts.timeout), progress=engine_progress)
     timings.append(("synth", time.monotonic() - t))
     base = CompileResult("limit", diags, timings=tuple(timings), stats=dict(outcome.stats),
                          model=spec, graph=graph, game=game, decided_by=outcome.decided_by)
