@@ -12,7 +12,6 @@ import pytest
 
 from tmpdsl.driver import CompileOptions, compile_spec
 from tmpdsl.game import semantics as sem
-from tmpdsl.game.symbolic import NpEval
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.source import Source
 
@@ -81,7 +80,7 @@ def test_numpy_evaluators_round_down():
     state[battery] = 7
     at_start = tuple(0 if n == 1 else s for n, s in zip(index.shape, state))
     assert bool(valid[at_start]) and game.components[battery].labels[int(index[at_start])] == 6
-    assert NpEval(game).eval(value, state) == 6
+    assert Vectorizer(game).python_value_at(value, state) == 6
 
 
 @pytest.mark.parametrize("engine", ["exact", "cegis"])

@@ -1,10 +1,17 @@
-"""Grounded expressions as numpy arrays over a game's state space (Expr -> broadcastable array).
+"""Grounded expressions as numpy arrays over a game's states (Expr -> broadcastable array).
 
-A `Vectorizer` evaluates a grounded `tmpdsl.model.Expr` of a `Game` at every state at once.
-The result has one axis per component (in the axis order the caller picks: `axis_of[c]` is
-the axis of component c); an axis the expression does not read has length 1, so results
-stay as small as the atoms they touch and broadcast against each other. For example
-`distance(robot, chef[0]) >= 1.0` becomes a bool table over (at, chef[0].col, chef[0].row).
+The one vectorized evaluator of `tmpdsl.model.Expr` over a `Game`. A `Vectorizer` evaluates
+an expression either at every state at once (`value`, `boolean`, `effect`) or at given
+component indices (`value_at`, `boolean_at`, `effect_at`, `tabulate`: ints or integer
+arrays that broadcast together, such as the index grids of a member's cells with the robot
+at one place).
+
+Over the whole state space the result has one axis per component (in the axis order the
+caller picks: `axis_of[c]` is the axis of component c); an axis the expression does not read
+has length 1, so results stay as small as the atoms they touch and broadcast against each
+other. For example `distance(robot, chef[0]) >= 1.0` becomes a bool table over (at,
+chef[0].col, chef[0].row). At given indices the result has the broadcast shape of the
+indices the expression reads.
 
 The meaning is exactly `tmpdsl.game.semantics.eval_expr`, state by state:
 - values are bools, numbers (int64 or float64, as Python would have int or float) or
@@ -42,19 +49,16 @@ class Val:
         return self.kind == "num" and self.arr.dtype.kind == "f"
 
 
-def _member_name(agent: str, index: int | None) -> str:
-    return agent if index is None else f"{agent}[{index}]"
+def _strings_of(expr: model.Expr, out: set[str]) -> None:
+    for node in expr.walk():
+        if isinstance(node, model.Const) and isinstance(node.value, str):
+            out.add(node.value)
+        elif isinstance(node, model.PlaceLit):
+            out.add(node.name)
 
 
-def _strings_of(node: object, out: set[str]) -> None:
-    if isinstance(node, model.Const) and isinstance(node.value, str):
-        out.add(node.value)
-    elif isinstance(node, model.PlaceLit):
-        out.add(node.name)
-    if hasattr(node, "__dataclass_fields__") and not isinstance(node, type):
-        for name in node.__dataclass_fields__:  # type: ignore[attr-defined]
-            if name not in ("span", "type"):
-                _strings_of(getattr(node, name), out)
+# Component indices to evaluate at: one int or integer array per component (broadcasting).
+Indices = Sequence["int | np.ndarray"]
 
 
 def game_expressions(game: Game) -> list[model.Expr]:
@@ -103,6 +107,7 @@ class Vectorizer:
         self._adj = adj
         self._length = length
         self._cache: dict[model.Expr, Val] = {}
+        self._labels = [self._label_values(c) for c in range(n)]
 
     # ------------------------------------------------------------ component axes
 
@@ -117,15 +122,30 @@ class Vectorizer:
         return self.along(comp, np.arange(self.game.components[comp].size, dtype=np.int64))
 
     def component_value(self, comp: int) -> Val:
+        """The value of component `comp` at every state (along its axis)."""
+        return self._component_value(comp, None)
+
+    def _label_values(self, comp: int) -> Val:
+        """Component `comp`'s labels as a 1-D value array (index i -> the value of index i)."""
         labels = self.game.components[comp].labels
         first = labels[0]
         if isinstance(first, bool):
-            return Val(self.along(comp, np.array(labels, dtype=bool)), "bool")
+            return Val(np.array(labels, dtype=bool), "bool")
         if isinstance(first, (int, float)):
             dtype = np.float64 if isinstance(first, float) else np.int64
-            return Val(self.along(comp, np.array(labels, dtype=dtype)), "num")
-        return Val(self.along(comp, np.array([self.code_of(str(v)) for v in labels], dtype=np.int64)),
-                   "cat")
+            return Val(np.array(labels, dtype=dtype), "num")
+        return Val(np.array([self.code_of(str(v)) for v in labels], dtype=np.int64), "cat")
+
+    def _component_value(self, comp: int, at: Indices | None) -> Val:
+        labels = self._labels[comp]
+        return Val(labels.arr[self._index(comp, at)], labels.kind)
+
+    def _index(self, comp: int, at: Indices | None) -> np.ndarray:
+        """Component `comp`'s index: along its axis over the whole space (`at` None), else
+        the given index (an int becomes a 0-d array)."""
+        if at is None:
+            return self.index(comp)
+        return np.asarray(at[comp])
 
     def code_of(self, s: str) -> int:
         if s not in self.code:  # a string not seen in the game: append (no order promised)
@@ -144,58 +164,86 @@ class Vectorizer:
 
     def boolean(self, expr: model.Expr) -> np.ndarray:
         """A bool array (broadcastable over the state space): where `expr` holds."""
-        v = self.value(expr)
-        if v.kind == "bool":
-            return v.arr
-        return v.arr != 0
+        return self._truth(self.value(expr))
 
     def value(self, expr: model.Expr) -> Val:
+        """`expr` at every state (cached per expression)."""
         try:
             return self._cache[expr]
         except (KeyError, TypeError):
             pass
-        v = self._eval(expr)
+        v = self._eval(expr, None)
         try:
             self._cache[expr] = v
         except TypeError:
             pass
         return v
 
-    def _eval(self, expr: model.Expr) -> Val:
+    def value_at(self, expr: model.Expr, at: Indices) -> Val:
+        """`expr` where component c has index `at[c]` (ints or broadcasting integer arrays)."""
+        return self._eval(expr, at)
+
+    def boolean_at(self, expr: model.Expr, at: Indices) -> np.ndarray:
+        """Where `expr` holds, at the given component indices."""
+        return self._truth(self._eval(expr, at))
+
+    def python_value_at(self, expr: model.Expr, at: Indices) -> bool | int | float | str:
+        """`expr` at one state (every index it reads an int) as the Python value
+        `semantics.eval_expr` gives: a bool, int, float or name."""
+        v = self._eval(expr, at)
+        item = v.arr.reshape(-1)[0].item()
+        if v.kind == "cat":
+            return self.strings[int(item)]
+        return item  # type: ignore[no-any-return]
+
+    def tabulate(self, expr: model.Expr, base: Indices, comps: Sequence[int]) -> np.ndarray:
+        """The truth table of `expr` over `comps` (one axis each, in that order), every other
+        component at its index in `base` (a new, writable array)."""
+        at: list[int | np.ndarray] = list(base)
+        shape = tuple(self.game.components[c].size for c in comps)
+        for c, grid in zip(comps, np.indices(shape) if comps else []):
+            at[c] = grid
+        return np.broadcast_to(self.boolean_at(expr, at), shape).copy()
+
+    def _sub(self, expr: model.Expr, at: Indices | None) -> Val:
+        """A subexpression: cached over the whole space, evaluated afresh at indices."""
+        return self.value(expr) if at is None else self._eval(expr, at)
+
+    def _eval(self, expr: model.Expr, at: Indices | None) -> Val:
         match expr:
             case model.Const(value=v):
                 if isinstance(v, bool):
-                    return Val(self._scalar(np.bool_(v)), "bool")
+                    return Val(self._scalar(at, np.bool_(v)), "bool")
                 if isinstance(v, int):
-                    return Val(self._scalar(np.int64(v)), "num")
+                    return Val(self._scalar(at, np.int64(v)), "num")
                 if isinstance(v, float):
-                    return Val(self._scalar(np.float64(v)), "num")
-                return Val(self._scalar(np.int64(self.code_of(str(v)))), "cat")
+                    return Val(self._scalar(at, np.float64(v)), "num")
+                return Val(self._scalar(at, np.int64(self.code_of(str(v)))), "cat")
             case model.PlaceLit(name=n):
-                return Val(self._scalar(np.int64(self.code_of(n))), "cat")
+                return Val(self._scalar(at, np.int64(self.code_of(n))), "cat")
             case model.At():
-                return self.component_value(self.game.at)
+                return self._component_value(self.game.at, at)
             case model.RobotVar(name=n):
-                return self.component_value(self._comp(n))
+                return self._component_value(self._comp(n), at)
             case model.AgentVar(agent=a, index=i, name=n):
-                return self.component_value(self._comp(f"{_member_name(a, i)}.{n}"))
+                return self._component_value(self._comp(f"{model.member_name(a, i)}.{n}"), at)
             case model.AgentCell(agent=a, index=i, axis=ax):
-                return self.component_value(self._comp(f"{_member_name(a, i)}.{ax}"))
+                return self._component_value(self._comp(f"{model.member_name(a, i)}.{ax}"), at)
             case model.Not(operand=e):
-                return Val(np.logical_not(self._truth(self.value(e))), "bool")
+                return Val(np.logical_not(self._truth(self._sub(e, at))), "bool")
             case model.BoolOp(op=op, left=l, right=r):
-                lt = self._truth(self.value(l))
-                rt = self._truth(self.value(r))
+                lt = self._truth(self._sub(l, at))
+                rt = self._truth(self._sub(r, at))
                 if op == "and":
                     return Val(lt & rt, "bool")
                 if op == "or":
                     return Val(lt | rt, "bool")
                 return Val(~lt | rt, "bool")
             case model.Compare(op=op, left=l, right=r):
-                return Val(self._compare(op, self.value(l), self.value(r)), "bool")
+                return Val(self._compare(op, self._sub(l, at), self._sub(r, at)), "bool")
             case model.Arith(op=op, left=l, right=r):
-                ln = self._num(self.value(l))
-                rn = self._num(self.value(r))
+                ln = self._num(self._sub(l, at))
+                rn = self._num(self._sub(r, at))
                 with np.errstate(all="ignore"):
                     if op == "+":
                         out = ln + rn
@@ -207,38 +255,37 @@ class Vectorizer:
                         out = np.true_divide(ln, rn)
                 return Val(out, "num")
             case model.Neg(operand=e):
-                return Val(-self._num(self.value(e)), "num")
+                return Val(-self._num(self._sub(e, at)), "num")
             case model.Floor(operand=e):
-                fv = self._num(self.value(e)).astype(np.float64)
+                fv = self._num(self._sub(e, at)).astype(np.float64)
                 with np.errstate(all="ignore"):
                     out = np.floor(fv + EPS)
                 if np.all(np.isfinite(out)):
                     return Val(out.astype(np.int64), "num")
                 return Val(out, "num")
             case model.InRegion(subject=s, region=reg):
-                x0, y0, _, _ = self._rect(s)
+                x0, y0, _, _ = self._rect(s, at)
                 rect = self.game.geometry.regions[reg]
                 eps = 1e-9
                 inside = ((rect.x0 - eps <= x0) & (x0 <= rect.x1 + eps)
                           & (rect.y0 - eps <= y0) & (y0 <= rect.y1 + eps))
                 return Val(inside, "bool")
             case model.Distance(a=a, b=b):
-                ra, rb = self._rect(a), self._rect(b)
+                ra, rb = self._rect(a, at), self._rect(b, at)
                 dx = np.maximum(np.maximum(rb[0] - ra[2], ra[0] - rb[2]), 0.0)
                 dy = np.maximum(np.maximum(rb[1] - ra[3], ra[1] - rb[3]), 0.0)
                 return Val(_hypot(dx, dy), "num")
             case model.Adjacent(place=p):
-                target = self._place_index(p)
-                at = self.index(self.game.at)
-                return Val(self._adj[at, target], "bool")
+                target = self._place_index(p, at)
+                return Val(self._adj[self._index(self.game.at, at), target], "bool")
             case model.Length(place=p):
-                target = self._place_index(p)
-                at = self.index(self.game.at)
-                return Val(self._length[at, target], "num")
+                target = self._place_index(p, at)
+                return Val(self._length[self._index(self.game.at, at), target], "num")
         raise EvalError(f"cannot vectorize {type(expr).__name__} (not grounded?)")
 
-    def _scalar(self, v: object) -> np.ndarray:
-        return np.full((1,) * self.ndim, v)
+    def _scalar(self, at: Indices | None, v: object) -> np.ndarray:
+        """A constant: shaped (1, ..., 1) over the whole space, 0-d at indices."""
+        return np.full((1,) * self.ndim if at is None else (), v)
 
     @staticmethod
     def _truth(v: Val) -> np.ndarray:
@@ -277,8 +324,8 @@ class Vectorizer:
             return x > y
         return x >= y
 
-    def _place_index(self, expr: model.Expr) -> np.ndarray:
-        v = self.value(expr)
+    def _place_index(self, expr: model.Expr, at: Indices | None) -> np.ndarray:
+        v = self._sub(expr, at)
         if v.kind != "cat":
             raise EvalError("a place was expected")
         idx = self._place_of_code[v.arr]
@@ -286,15 +333,16 @@ class Vectorizer:
             raise EvalError("a name that is not a place was used as a place")
         return idx
 
-    def _rect(self, pos: model.Position) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _rect(self, pos: model.Position, at: Indices | None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         geo = self.game.geometry
         if isinstance(pos, model.RobotPos):
-            at = self.game.at
-            x = self.along(at, self._place_x)
-            y = self.along(at, self._place_y)
+            place = self._index(self.game.at, at)
+            x = self._place_x[place]
+            y = self._place_y[place]
             return x, y, x, y
         if isinstance(pos, model.AgentPos):
-            member = _member_name(pos.agent, pos.index)
+            member = model.member_name(pos.agent, pos.index)
             if member not in geo.member_region:
                 raise EvalError(f"{member} has no position (it does not move on a region grid)")
             region = geo.member_region[member]
@@ -303,18 +351,18 @@ class Vectorizer:
             cols, rows = geo.region_cells[region]
             xs = np.array([geo.cell_xy(region, c, 0)[0] for c in range(cols)])
             ys = np.array([geo.cell_xy(region, 0, r)[1] for r in range(rows)])
-            x = self.along(col, xs)
-            y = self.along(row, ys)
+            x = xs[self._index(col, at)]
+            y = ys[self._index(row, at)]
             return x, y, x, y
         if isinstance(pos, model.PlacePos):
-            idx = self._place_index(pos.place)
+            idx = self._place_index(pos.place, at)
             x = self._place_x[idx]
             y = self._place_y[idx]
             return x, y, x, y
         if isinstance(pos, model.RegionArea):
             r = geo.regions[pos.name]
-            return (self._scalar(np.float64(r.x0)), self._scalar(np.float64(r.y0)),
-                    self._scalar(np.float64(r.x1)), self._scalar(np.float64(r.y1)))
+            return (self._scalar(at, np.float64(r.x0)), self._scalar(at, np.float64(r.y0)),
+                    self._scalar(at, np.float64(r.x1)), self._scalar(at, np.float64(r.y1)))
         raise EvalError(f"position {pos!r} is not grounded")
 
     # ------------------------------------------------------------ effects
@@ -322,7 +370,13 @@ class Vectorizer:
     def effect(self, comp: int, expr: model.Expr) -> tuple[np.ndarray, np.ndarray]:
         """(new index, valid) of an effect `component := expr`, both broadcastable; where
         `valid` is False the value is outside the domain (the action is disabled)."""
-        v = self.value(expr)
+        return self._effect(comp, self.value(expr))
+
+    def effect_at(self, comp: int, expr: model.Expr, at: Indices) -> tuple[np.ndarray, np.ndarray]:
+        """`effect` at the given component indices."""
+        return self._effect(comp, self._eval(expr, at))
+
+    def _effect(self, comp: int, v: Val) -> tuple[np.ndarray, np.ndarray]:
         labels = self.game.components[comp].labels
         first = labels[0]
         size = len(labels)

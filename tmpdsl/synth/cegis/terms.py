@@ -1,22 +1,17 @@
-"""The symbolic form of a `Game` (Game -> Z3 terms and exact numpy tables of its atoms).
+"""Z3 terms for a game's grounded expressions (model.Expr over `StateVars` -> Z3 formulas).
 
-Two evaluators of the game's grounded expressions live here, both following the reference
-semantics (`tmpdsl.game.semantics`) rule for rule:
-
-- `NpEval` evaluates an expression with some components given as numpy index grids, so an
-  atom is *tabulated* over the few components it reads (e.g. `distance(pr2, chef[0]) >= 1`
-  with the robot at place q, over chef[0]'s N x N cells) in one vectorised pass. The CEGIS
-  generalizer and the relaxed ranking use it directly.
-- `Encoder` turns expressions into Z3 terms over `StateVars` (the robot's place one-hot,
-  other components bounded Ints or Bools). Everything that reads the robot's place is split
-  by place (`at_q and E[at := q]`), so geometry becomes constants; an atom that then reads
-  a single agent member (or any small set of components) is tabulated with `NpEval` and
-  encoded as a union of per-row column intervals. Remaining arithmetic is linear over Ints
-  (a real constant added to an Int, such as `energy - length(to)`, is folded exactly with the
-  semantics' EPS rule), so no nonlinear or real arithmetic reaches the solver.
+CEGIS's encoding of states and expressions. `StateVars` is one copy of the state: the
+robot's place one-hot, other components bounded Ints or Bools, the agents' small components
+one-hot with order literals. `Encoder` turns expressions into Z3 terms over it: everything
+that reads the robot's place is split by place (`at_q and E[at := q]`), so geometry becomes
+constants; an atom that then reads a single agent member (or any small set of components)
+is tabulated exactly with `tmpdsl.game.vectorize` and encoded as a union of per-row column
+intervals. Remaining arithmetic is linear over Ints (a real constant added to an Int, such
+as `energy - length(to)`, is folded exactly with the semantics' EPS rule), so no nonlinear
+or real arithmetic reaches the solver.
 
 Unsupported shapes (a product of two variables, a distance between two agents on a huge
-grid) raise `Unsupported`, which the engines report instead of guessing.
+grid) raise `Unsupported`, which the engine reports instead of guessing.
 """
 
 from __future__ import annotations
@@ -24,7 +19,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import z3
@@ -32,255 +26,14 @@ import z3
 from tmpdsl import model
 from tmpdsl.game.game import AgentMember, Game, State
 from tmpdsl.game.semantics import EPS
-from tmpdsl.game.vectorize import compare_reals
+from tmpdsl.game.support import Supports
+from tmpdsl.game.vectorize import Vectorizer
 
 TABLE_CAP = 400_000  # largest product of component sizes an atom may be tabulated over
 
 
 class Unsupported(Exception):
     """A construct the symbolic encoding cannot express exactly."""
-
-
-def member_name(agent: str, index: int | None) -> str:
-    return agent if index is None else f"{agent}[{index}]"
-
-
-# ---------------------------------------------------------------- supports
-
-
-class Supports:
-    """Which components an expression reads (geometry included: `distance(pr2, x)` reads
-    `at`, an agent's position reads its cell)."""
-
-    def __init__(self, game: Game):
-        self.game = game
-        self.ci = game.component_index
-        self._cache: dict[int, tuple[object, frozenset[int]]] = {}
-
-    def __call__(self, expr: object) -> frozenset[int]:
-        hit = self._cache.get(id(expr))
-        if hit is not None and hit[0] is expr:
-            return hit[1]
-        out = frozenset(self._walk(expr))
-        self._cache[id(expr)] = (expr, out)
-        return out
-
-    def _pos(self, pos: object) -> set[int]:
-        g = self.game
-        if isinstance(pos, model.RobotPos):
-            return {g.at}
-        if isinstance(pos, model.AgentPos):
-            name = member_name(pos.agent, pos.index)
-            return {self.ci[f"{name}.col"], self.ci[f"{name}.row"]}
-        if isinstance(pos, model.PlacePos):
-            return set(self(pos.place))
-        return set()
-
-    def _walk(self, e: object) -> set[int]:
-        g = self.game
-        match e:
-            case model.Const() | model.PlaceLit():
-                return set()
-            case model.At():
-                return {g.at}
-            case model.RobotVar(name=n):
-                return {self.ci[n]}
-            case model.AgentVar(agent=a, index=i, name=n):
-                return {self.ci[f"{member_name(a, i)}.{n}"]}
-            case model.AgentCell(agent=a, index=i, axis=ax):
-                return {self.ci[f"{member_name(a, i)}.{ax}"]}
-            case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x):
-                return set(self(x))
-            case model.BoolOp(left=l, right=r) | model.Compare(left=l, right=r) | model.Arith(left=l, right=r):
-                return set(self(l)) | set(self(r))
-            case model.InRegion(subject=s):
-                return self._pos(s)
-            case model.Distance(a=a, b=b):
-                return self._pos(a) | self._pos(b)
-            case model.Adjacent(place=p) | model.Length(place=p):
-                return {g.at} | set(self(p))
-        raise Unsupported(f"cannot analyse {type(e).__name__}")
-
-
-# ---------------------------------------------------------------- numpy evaluation
-
-
-def _is_float(v: object) -> bool:
-    if isinstance(v, float):
-        return True
-    return isinstance(v, np.ndarray) and v.dtype.kind == "f"
-
-
-def np_compare(op: str, a: Any, b: Any) -> Any:
-    """`semantics.compare`, elementwise."""
-    if _is_float(a) or _is_float(b):
-        return compare_reals(op, np.asarray(a, dtype=float), np.asarray(b, dtype=float))
-    a = np.asarray(a)
-    b = np.asarray(b)
-    return {"==": np.equal, "!=": np.not_equal, "<": np.less, "<=": np.less_equal,
-            ">": np.greater, ">=": np.greater_equal}[op](a, b)
-
-
-class NpEval:
-    """Vectorised `semantics.eval_expr`: `vals[c]` is component c's value index, an int or an
-    integer numpy array (all arrays broadcast together). `at` must be an int."""
-
-    def __init__(self, game: Game):
-        self.game = game
-        geo = game.geometry
-        n = len(geo.place_names)
-        self.place_index = {name: i for i, name in enumerate(geo.place_names)}
-        self.adj = np.zeros((n, n), dtype=bool)
-        for a, b in geo.adjacency:
-            self.adj[a, b] = True
-        self.length = np.full((n, n), math.inf)
-        for (a, b), length in geo.edge_length.items():
-            self.length[a, b] = length
-        self.labels: list[np.ndarray] = []
-        for comp in game.components:
-            if comp.labels and isinstance(comp.labels[0], str):
-                arr = np.empty(len(comp.labels), dtype=object)
-                arr[:] = list(comp.labels)
-            else:
-                arr = np.array(comp.labels)
-            self.labels.append(arr)
-        self.ci = game.component_index
-
-    def value(self, comp: int, vals: Sequence[Any]) -> Any:
-        v = self.labels[comp][vals[comp]]
-        if isinstance(v, np.generic):
-            return v.item()
-        return v
-
-    def _place_of(self, name: Any) -> Any:
-        if isinstance(name, np.ndarray):
-            return np.vectorize(self.place_index.__getitem__, otypes=[int])(name)
-        return self.place_index[str(name)]
-
-    def _rect(self, pos: Any, vals: Sequence[Any]) -> tuple[Any, Any, Any, Any]:
-        geo = self.game.geometry
-        if isinstance(pos, model.RobotPos):
-            px, py = geo.place_xy[vals[self.game.at]]
-            return (px, py, px, py)
-        if isinstance(pos, model.AgentPos):
-            name = member_name(pos.agent, pos.index)
-            if name not in geo.member_region:
-                raise Unsupported(f"{name} has no position")
-            region = geo.member_region[name]
-            rect = geo.regions[region]
-            cols, rows = geo.region_cells[region]
-            col = np.asarray(self.value(self.ci[f"{name}.col"], vals))
-            row = np.asarray(self.value(self.ci[f"{name}.row"], vals))
-            x = rect.x0 + (col + 0.5) * rect.width / cols
-            y = rect.y0 + (row + 0.5) * rect.height / rows
-            return (x, y, x, y)
-        if isinstance(pos, model.PlacePos):
-            idx = self._place_of(self.eval(pos.place, vals))
-            xy = np.array(geo.place_xy, dtype=float)
-            x, y = xy[idx, 0], xy[idx, 1]
-            return (x, y, x, y)
-        if isinstance(pos, model.RegionArea):
-            r = geo.regions[pos.name]
-            return (r.x0, r.y0, r.x1, r.y1)
-        raise Unsupported(f"position {pos!r}")
-
-    def eval(self, e: Any, vals: Sequence[Any]) -> Any:
-        g = self.game
-        match e:
-            case model.Const(value=v):
-                return v
-            case model.PlaceLit(name=n):
-                return n
-            case model.At():
-                return g.geometry.place_names[vals[g.at]]  # type: ignore[index]
-            case model.RobotVar(name=n):
-                return self.value(self.ci[n], vals)
-            case model.AgentVar(agent=a, index=i, name=n):
-                return self.value(self.ci[f"{member_name(a, i)}.{n}"], vals)
-            case model.AgentCell(agent=a, index=i, axis=ax):
-                return self.value(self.ci[f"{member_name(a, i)}.{ax}"], vals)
-            case model.Not(operand=x):
-                return np.logical_not(self.eval(x, vals))
-            case model.BoolOp(op=op, left=l, right=r):
-                a = self.eval(l, vals)
-                b = self.eval(r, vals)
-                if op == "and":
-                    return np.logical_and(a, b)
-                if op == "or":
-                    return np.logical_or(a, b)
-                return np.logical_or(np.logical_not(a), b)
-            case model.Compare(op=op, left=l, right=r):
-                return np_compare(op, self.eval(l, vals), self.eval(r, vals))
-            case model.Arith(op=op, left=l, right=r):
-                a = self.eval(l, vals)
-                b = self.eval(r, vals)
-                if op == "+":
-                    return np.add(a, b)
-                if op == "-":
-                    return np.subtract(a, b)
-                if op == "*":
-                    return np.multiply(a, b)
-                return np.true_divide(a, b)
-            case model.Neg(operand=x):
-                return np.negative(self.eval(x, vals))
-            case model.Floor(operand=x):
-                v = self.eval(x, vals)
-                if _is_float(v):
-                    fv = np.asarray(v, dtype=float)
-                    with np.errstate(invalid="ignore"):
-                        out = np.where(np.isinf(fv), fv, np.floor(fv + EPS))
-                    return out if isinstance(v, np.ndarray) else float(out)
-                return v
-            case model.InRegion(subject=s, region=reg):
-                x0, y0, _, _ = self._rect(s, vals)
-                rect = g.geometry.regions[reg]
-                eps = 1e-9
-                return np.logical_and(
-                    np.logical_and(rect.x0 - eps <= np.asarray(x0), np.asarray(x0) <= rect.x1 + eps),
-                    np.logical_and(rect.y0 - eps <= np.asarray(y0), np.asarray(y0) <= rect.y1 + eps))
-            case model.Distance(a=pa, b=pb):
-                ra = self._rect(pa, vals)
-                rb = self._rect(pb, vals)
-                dx = np.maximum(np.maximum(np.subtract(rb[0], ra[2]), np.subtract(ra[0], rb[2])), 0.0)
-                dy = np.maximum(np.maximum(np.subtract(rb[1], ra[3]), np.subtract(ra[1], rb[3])), 0.0)
-                d = np.hypot(dx, dy)
-                return d if isinstance(d, np.ndarray) and d.ndim else float(d)
-            case model.Adjacent(place=p):
-                target = self._place_of(self.eval(p, vals))
-                out = self.adj[vals[g.at], target]
-                return out if isinstance(out, np.ndarray) and out.ndim else bool(out)
-            case model.Length(place=p):
-                target = self._place_of(self.eval(p, vals))
-                here = vals[g.at]
-                out = np.where(np.equal(here, target), 0.0, self.length[here, target])
-                return out if out.ndim else float(out)
-        raise Unsupported(f"cannot evaluate {type(e).__name__}")
-
-    def value_index(self, comp: int, value: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Vectorised `semantics._value_index`: (index, valid) arrays."""
-        labels = self.game.components[comp].labels
-        v = np.asarray(value)
-        if isinstance(labels[0], bool):
-            if v.dtype != bool:
-                return np.zeros(v.shape, dtype=int), np.zeros(v.shape, dtype=bool)
-            return v.astype(int), np.ones(v.shape, dtype=bool)
-        if isinstance(labels[0], str):
-            index = {lab: i for i, lab in enumerate(labels)}
-            flat = [index.get(x, -1) for x in v.reshape(-1)]
-            idx = np.array(flat, dtype=int).reshape(v.shape)
-            return np.maximum(idx, 0), idx >= 0
-        if v.dtype == bool:
-            return np.zeros(v.shape, dtype=int), np.zeros(v.shape, dtype=bool)
-        lo, hi = int(labels[0]), int(labels[-1])  # type: ignore[call-overload]
-        if v.dtype.kind == "f":
-            with np.errstate(invalid="ignore"):
-                ok = np.isfinite(v) & (np.floor(v) == v)
-            iv = np.where(ok, v, float(lo)).astype(np.int64)
-        else:
-            ok = np.ones(v.shape, dtype=bool)
-            iv = v.astype(np.int64)
-        ok = ok & (iv >= lo) & (iv <= hi)
-        return np.where(ok, iv - lo, 0), ok
 
 
 # ---------------------------------------------------------------- members' local spaces
@@ -293,22 +46,6 @@ def member_components(member: AgentMember) -> tuple[int, ...]:
     if member.col is not None and member.row is not None:
         comps += [member.row, member.col]
     return tuple(comps)
-
-
-def grids(game: Game, comps: Sequence[int]) -> list[np.ndarray]:
-    shape = tuple(game.components[c].size for c in comps)
-    return list(np.indices(shape)) if comps else []
-
-
-def tabulate(ev: NpEval, expr: model.Expr, base: Sequence[int], comps: Sequence[int]) -> np.ndarray:
-    """The truth table of `expr` over `comps` (axes in that order), other components as in
-    `base`."""
-    vals: list[object] = list(base)
-    shape = tuple(ev.game.components[c].size for c in comps)
-    for c, gr in zip(comps, grids(ev.game, comps)):
-        vals[c] = gr
-    out = np.asarray(ev.eval(expr, vals), dtype=bool)
-    return np.broadcast_to(out, shape).copy()
 
 
 # ---------------------------------------------------------------- Z3 state variables
@@ -520,7 +257,8 @@ class StateVars:
 # ---------------------------------------------------------------- the encoder
 
 
-def _bool(x: object) -> z3.BoolRef:
+def as_bool(x: object) -> z3.BoolRef:
+    """A Python/numpy bool as a Z3 constant; a Z3 Boolean as itself."""
     if isinstance(x, (bool, np.bool_)):
         return z3.BoolVal(bool(x))
     return x  # type: ignore[return-value]
@@ -567,7 +305,7 @@ class Encoder:
     def __init__(self, game: Game, solver: z3.Solver):
         self.game = game
         self.solver = solver
-        self.ev = NpEval(game)
+        self.vz = Vectorizer(game)
         self.support = Supports(game)
         self.robot_comps = tuple(i for i, c in enumerate(game.components) if c.owner != "agent")
         self._tables: dict[tuple[object, ...], object] = {}
@@ -647,11 +385,11 @@ class Encoder:
             out: object = default
             for q in reversed(list(places)):
                 v = self._val(e, sv, q)
-                out = z3.If(sv.at[q], self._z3(v), self._z3(out))
+                out = z3.If(sv.at[q], self.to_z3(v), self.to_z3(out))
             return out
         return self._val(e, sv, place)
 
-    def _z3(self, v: object) -> z3.ExprRef:
+    def to_z3(self, v: object) -> z3.ExprRef:
         if isinstance(v, (bool, np.bool_)):
             return z3.BoolVal(bool(v))
         if isinstance(v, (int, np.integer)):
@@ -677,7 +415,7 @@ class Encoder:
         if self.game.at in self.support(e) and place is None:
             raise Unsupported("place-dependent expression without a place")
         if not sup:
-            return bool(self.ev.eval(e, self._base(place)))
+            return bool(self.vz.boolean_at(e, self._base(place)))
         match e:
             case model.Not(operand=x):
                 return Not(self._bool(x, sv, place))
@@ -706,7 +444,7 @@ class Encoder:
             key = (id(e), place, tuple(comps))
             hit = self._tabulated.get(key)
             if hit is None or hit[0] is not e:
-                hit = self._tabulated[key] = (e, tabulate(self.ev, e, self._base(place), comps))
+                hit = self._tabulated[key] = (e, self.vz.tabulate(e, self._base(place), comps))
             return self.table(sv, comps, hit[1])
         if isinstance(e, model.Compare):
             return self._compare(e.op, self._val(e.left, sv, place), self._val(e.right, sv, place))
@@ -733,18 +471,15 @@ class Encoder:
         """Python constant, Z3 Bool, Z3 Int, Lin or EnumRef."""
         sup = self.support(e) - {self.game.at}
         if not sup:
-            v = self.ev.eval(e, self._base(place))
-            if isinstance(v, np.generic):
-                v = v.item()
-            return v
+            return self.vz.python_value_at(e, self._base(place))
         ci = self.game.component_index
         match e:
             case model.RobotVar(name=n):
                 return self._var(ci[n], sv)
             case model.AgentVar(agent=a, index=i, name=n):
-                return self._var(ci[f"{member_name(a, i)}.{n}"], sv)
+                return self._var(ci[f"{model.member_name(a, i)}.{n}"], sv)
             case model.AgentCell(agent=a, index=i, axis=ax):
-                return self._var(ci[f"{member_name(a, i)}.{ax}"], sv)
+                return self._var(ci[f"{model.member_name(a, i)}.{ax}"], sv)
             case model.Arith(op=op, left=l, right=r):
                 return self._arith(op, self._val(l, sv, place), self._val(r, sv, place))
             case model.Neg(operand=x):
@@ -816,9 +551,9 @@ class Encoder:
             raise Unsupported("ordering comparison of enum values")
         if isinstance(a, (z3.BoolRef, bool)) and isinstance(b, (z3.BoolRef, bool)):
             if op == "==":
-                return _bool(a) == _bool(b)
+                return as_bool(a) == as_bool(b)
             if op == "!=":
-                return _bool(a) != _bool(b)
+                return as_bool(a) != as_bool(b)
             raise Unsupported("ordering comparison of Booleans")
         la, lb = self._lin(a), self._lin(b)
         if la is None and lb is None:
@@ -863,19 +598,18 @@ class Encoder:
 
 
 __all__ = [
+    "ONE_HOT_MAX",
     "TABLE_CAP",
     "And",
     "Encoder",
     "EnumRef",
     "Lin",
     "Not",
-    "NpEval",
     "Or",
     "StateVars",
-    "Supports",
     "Unsupported",
-    "grids",
+    "as_bool",
+    "fast_and",
+    "fast_or",
     "member_components",
-    "np_compare",
-    "tabulate",
 ]

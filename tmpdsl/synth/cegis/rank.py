@@ -29,7 +29,9 @@ import numpy as np
 
 from tmpdsl import model
 from tmpdsl.game.game import Game, State
-from tmpdsl.game.symbolic import NpEval, Supports, Unsupported
+from tmpdsl.game.support import Supports
+from tmpdsl.game.vectorize import Vectorizer
+from tmpdsl.synth.cegis.terms import Unsupported
 
 Part = tuple[int, ...]
 
@@ -75,11 +77,11 @@ class Ranking:
         return sorted(seen, key=lambda p: (self.level(p), p))
 
 
-def _maybe(ev: NpEval, sup: Supports, agent_comps: frozenset[int], e: model.Expr,
-           vals: list[object]) -> tuple[np.ndarray, np.ndarray]:
+def _maybe(ev: Vectorizer, sup: Supports, agent_comps: frozenset[int], e: model.Expr,
+           vals: list[int | np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """(may be true, may be false) of e, atoms that read agents being unknown."""
     if not (sup(e) & agent_comps):
-        v = np.asarray(ev.eval(e, vals), dtype=bool)
+        v = np.asarray(ev.boolean_at(e, vals), dtype=bool)
         return v, ~v
     match e:
         case model.Not(operand=x):
@@ -98,7 +100,7 @@ def _maybe(ev: NpEval, sup: Supports, agent_comps: frozenset[int], e: model.Expr
 
 def distance_to_goal(game: Game) -> Ranking:
     """The ranking of the module docstring."""
-    ev = NpEval(game)
+    ev = Vectorizer(game)
     sup = Supports(game)
     comps = tuple(i for i, c in enumerate(game.components) if c.owner != "agent")
     assert comps[0] == game.at
@@ -114,8 +116,8 @@ def distance_to_goal(game: Game) -> Ranking:
                 raise Unsupported(f"the effect of {mv.label} on {game.components[comp].name} reads "
                                   "the agents' state")
 
-    def vals_for(q: int) -> list[object]:
-        vals: list[object] = [0] * len(game.components)
+    def vals_for(q: int) -> list[int | np.ndarray]:
+        vals: list[int | np.ndarray] = [0] * len(game.components)
         vals[game.at] = q
         for c, g in zip(rest, rest_grid):
             vals[c] = g
@@ -160,7 +162,7 @@ def distance_to_goal(game: Game) -> Ranking:
             for comp, value in mv.effects:
                 if comp == game.at or comp in agent_comps:
                     continue  # the robot's write to an agent's variable: not in the robot part
-                idx, valid = ev.value_index(comp, ev.eval(value, vals))
+                idx, valid = ev.effect_at(comp, value, vals)
                 ok = ok & full(valid)
                 nxt[rest.index(comp)] = np.broadcast_to(idx, (count,)).copy()
             if outline is not None:
