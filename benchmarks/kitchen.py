@@ -1,150 +1,110 @@
-"""The kitchen benchmark (BENCHMARK.md): tmpc against GR(1) synthesizers, side by side.
+"""The benchmark (BENCHMARK.md): tmpc against slugs, omega and tulip, family by family.
 
-    python benchmarks/kitchen.py                    # N = 10, 16, 20, 30, 40 (+ larger while < 1 min)
-    python benchmarks/kitchen.py --sizes 10,16 --runs 2 --timeout 120
+    python benchmarks/kitchen.py --slugs ~/slugs/src/slugs          # every family, N up to 100
+    python benchmarks/kitchen.py --families kitchen,room1 --sizes 10,16 --reps 1 --cap 120
+    python benchmarks/kitchen.py --engine symbolic                  # tmpc's engine, passed on
 
-For every N, `specs/kitchen.tmp -D N=…` (and `kitchen_energy.tmp`) is checked, its placement
-graph built (timed on its own, uncached) and lowered; then each system solves the same game,
-each run in a fresh child process with a time cap, its peak memory read from the child's
-`ru_maxrss`:
+Every number is a **whole process**, started fresh, on the same machine and in the same run:
 
-- `tmpc` (the default `--engine auto`: the ranked engine first), `tmpc-cegis` (the paper's
-  CEGIS with generalization), `tmpc-nogen` (CEGIS without), `tmpc-energy` and
-  `tmpc-cegis-energy` (the same two on the energy variant), `tmpc-exact` (the exact engine):
-  the time of `tmpdsl.synth.synthesize`;
-- `omega` (omega 0.4 + dd.cudd) and `omega-energy`: the module written by `tmpc export --to
-  omega`, timed over its `solve()` (building the BDDs from the exported formulas, then the
-  GR(1) fixpoint); `tulip` (tulip 1.4, whose GR(1) back end is omega 0.3): the same game as a
-  `GRSpec`, timed over `tulip.synth.is_realizable`. A peer that is not installed is reported
-  as skipped. tulip cannot share an environment with omega 0.4 (it pins omega<0.4); it is
-  looked for in `$TMPC_TULIP_PYTHON` or `~/.cache/tmpc/tulip-venv/bin/python` (see the
-  README's benchmark section for the install).
+- `tmpc`: `python -m tmpdsl SPEC -D N=… -o controller.py` (the full compile a user runs:
+  check, placement graph from a warm cache, lowering, synthesis, emitted controller), with
+  `--engine` passed through when given (`tmpc`'s own default otherwise). Exit 0 is
+  realizable, 3 unrealizable, 4 a limit; `--tmpc-variants cegis,exact,nogen` adds rows for
+  other engines.
+- `slugs`: the structured-slugs file from `tmpc export --to slugs` (its export time is the
+  `export` column, not charged to slugs), turned into slugsin by slugs' own `compiler.py`
+  (its time is reported apart, `compile_s`, also not charged), then the `slugs` binary with
+  its default semantics (as the exported header says). `--slugs PATH` is the binary;
+  `compiler.py` is taken from the same checkout (or `--slugs-compiler PATH`).
+- `omega`: `python game_omega.py`, the module written by `tmpc export --to omega` (omega 0.4 +
+  dd.cudd: it builds the BDDs from the exported formulas and runs omega's GR(1) fixpoint).
+- `tulip`: tulip 1.4 (GR(1) back end omega 0.3) on the same Moore game as a `GRSpec`, in its
+  own interpreter (`$TMPC_TULIP_PYTHON` or `~/.cache/tmpc/tulip-venv/bin/python`, see
+  docs/benchmark.md); the process imports tulip, builds the spec and calls `is_realizable`.
 
-Writes `benchmarks/results/results.json` (one row per system and N), `results.md` (medians,
-peak memory, verdicts, and each peer's time divided by tmpc's) and semi-log plots
-`fig5_kitchen.png` and `fig6_energy.png`. Medians are over `--runs` runs (fewer when one
-run already uses most of `--budget`; the row says how many).
+A peer that is not installed is reported as skipped, never faked. Each cell is the median
+of `--reps` runs (fewer when one run already used most of `--budget`; the row says how
+many), with the run's peak memory (`ru_maxrss` of the process and its children). A run over
+`--cap` seconds is killed (`timeout`) and that system is not run at larger N of the family.
+Each family knows its expected verdict; a system that answers otherwise is flagged.
+
+Families (`--families`, default all): kitchen, kitchen_blocked, kitchen_energy,
+kitchen_energy_unreal (emin = 4), room1 / room2 (an open 8 m room, one / two chefs),
+kitchen_three (three chefs; skipped while specs/kitchen_three.tmp does not exist), small
+(pursuit.tmp, a grid of about 40 places and one hunter: start-up time).
+
+Writes `benchmarks/results/families.json` (one row per family, system and N),
+`families.md` (per family: times, memory, verdicts, and each peer's time divided by
+tmpc's at the same N) and semi-log plots `family_<name>.png`.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import platform
+import signal
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SPECS = {"kitchen": ROOT / "specs" / "kitchen.tmp", "energy": ROOT / "specs" / "kitchen_energy.tmp"}
+SPECS = ROOT / "specs"
 RESULTS = ROOT / "benchmarks" / "results"
-TMPC_SYSTEMS = {
-    # system: (spec, engine, generalize)
-    "tmpc": ("kitchen", "auto", True),
-    "tmpc-cegis": ("kitchen", "cegis", True),
-    "tmpc-nogen": ("kitchen", "cegis", False),
-    "tmpc-energy": ("energy", "auto", True),
-    "tmpc-cegis-energy": ("energy", "cegis", True),
-    "tmpc-exact": ("kitchen", "exact", True),
-}
-PEERS = {"omega": "kitchen", "tulip": "kitchen", "omega-energy": "energy"}
-ORDER = ["tmpc", "tmpc-cegis", "tmpc-nogen", "tmpc-energy", "tmpc-cegis-energy", "tmpc-exact",
-         "omega", "tulip", "omega-energy"]
-# The energy counterpart of each tmpc system a ratio table is based on.
-ENERGY_BASE = {"tmpc": "tmpc-energy", "tmpc-cegis": "tmpc-cegis-energy"}
-DEFAULT_SIZES = [10, 16, 20, 30, 40]
-# The paper's reported times at N = 40 (8-core 3.4 GHz, Z3): Figs. 5 and 6, read off the plots.
-PAPER_N40 = {"fig5_kitchen.png": (5.0, "paper, with generalization (reported, ~5 s)"),
-             "fig6_energy.png": (10.0, "paper, with energy (reported, ~10 s)")}
 TULIP_DEFAULT = Path.home() / ".cache" / "tmpc" / "tulip-venv" / "bin" / "python"
+KITCHEN_SIZES = (10, 16, 20, 30, 40, 50, 60, 80, 100)
+ROOM_SIZES = (8, 16, 24, 32, 48, 64, 80, 100)
 
 
-# ---------------------------------------------------------------- children (one run each)
+@dataclass(frozen=True)
+class Family:
+    name: str
+    spec: str  # file name under specs/
+    param: str  # the size parameter
+    defines: tuple[tuple[str, str], ...]
+    sizes: tuple[int, ...]
+    expected: str  # "realizable" | "unrealizable"
+    title: str
 
 
-def _load_game(spec_key: str, n: int, cache_dir: str):
-    from tmpdsl.driver import check_source
-    from tmpdsl.game.lower import lower
-    from tmpdsl.motion.roadmap import build_placement_graph
+FAMILIES = {f.name: f for f in (
+    Family("kitchen", "kitchen.tmp", "N", (), KITCHEN_SIZES, "realizable",
+           "kitchen(N): two chefs at the passes (cf. Fig. 5)"),
+    Family("kitchen_blocked", "kitchen_blocked.tmp", "N", (), KITCHEN_SIZES, "unrealizable",
+           "kitchen_blocked(N): the chefs roam the counter line"),
+    Family("kitchen_energy", "kitchen_energy.tmp", "N", (), KITCHEN_SIZES, "realizable",
+           "kitchen_energy(N): battery above emin = 3 (cf. Fig. 6)"),
+    Family("kitchen_energy_unreal", "kitchen_energy.tmp", "N", (("emin", "4"),), KITCHEN_SIZES,
+           "unrealizable", "kitchen_energy(N), emin = 4: one unit short"),
+    Family("room1", "room.tmp", "N", (("chefs", "1"),), ROOM_SIZES, "realizable",
+           "open 8 m room, N x N chef grid, one chef"),
+    Family("room2", "room.tmp", "N", (("chefs", "2"),), ROOM_SIZES, "unrealizable",
+           "open 8 m room, N x N chef grid, two chefs"),
+    Family("kitchen_three", "kitchen_three.tmp", "N", (), KITCHEN_SIZES, "unrealizable",
+           "kitchen with three chefs"),
+    Family("small", "pursuit.tmp", "size", (), (6, 7, 8), "unrealizable",
+           "small grid games (pursuit.tmp, size x size places, one hunter): start-up"),
+)}
+PEERS = ("slugs", "omega", "tulip")
+
+
+# ---------------------------------------------------------------- child modes
+
+
+def _load_game(spec: str, defines: list[tuple[str, str]], cache_dir: str):
+    from tmpdsl.driver import CompileOptions, compile_spec
     from tmpdsl.source import Source
 
-    checked = check_source(Source.from_file(str(SPECS[spec_key])), [("N", str(n))])
-    if checked.model is None:
-        raise SystemExit("spec errors: " + "; ".join(d.message for d in checked.diagnostics))
-    graph = build_placement_graph(checked.model, cache_dir=Path(cache_dir), use_cache=True)
-    max_edge = os.environ.get("TMPC_BENCH_MAX_EDGE")
-    if max_edge:  # emulate a `range R` roadmap: no move longer than R metres
-        graph = dataclasses.replace(graph, edges=tuple(
-            e for e in graph.edges if e.length <= float(max_edge) + 1e-9))
-    return checked.model, graph, lower(checked.model, graph)
-
-
-def child_tmpc(system: str, n: int, cache_dir: str, timeout: float) -> dict:
-    from tmpdsl.synth import synthesize
-
-    spec_key, engine, generalize = TMPC_SYSTEMS[system]
-    _, _, game = _load_game(spec_key, n, cache_dir)
-    # The engines' modules are imported before the clock starts, as the peers' are: the
-    # time is the solver call alone for every system.
-    t0 = time.perf_counter()
-    outcome = synthesize(game, engine=engine, generalize=generalize, timeout=timeout)  # type: ignore[arg-type]
-    seconds = time.perf_counter() - t0
-    return {"seconds": seconds, "verdict": outcome.status, "states": game.state_count,
-            "decided_by": outcome.decided_by, "message": outcome.message}
-
-
-def child_graph(n: int, cache_dir: str) -> dict:
-    from tmpdsl.driver import check_source
-    from tmpdsl.motion.roadmap import build_graph_uncached, build_placement_graph
-    from tmpdsl.source import Source
-
-    spec = check_source(Source.from_file(str(SPECS["kitchen"])), [("N", str(n))]).model
-    assert spec is not None
-    t0 = time.perf_counter()
-    graph = build_graph_uncached(spec)
-    seconds = time.perf_counter() - t0
-    for path in SPECS.values():  # warm the cache the timed runs read
-        s = check_source(Source.from_file(str(path)), [("N", str(n))]).model
-        assert s is not None
-        build_placement_graph(s, cache_dir=Path(cache_dir), use_cache=True)
-    return {"seconds": seconds, "nodes": len(graph.nodes), "edges": len(graph.edges)}
-
-
-def child_omega(path: str) -> dict:
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("exported_game", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    t0 = time.perf_counter()
-    ok, t_build, t_solve = module.solve()
-    return {"seconds": time.perf_counter() - t0, "verdict": "realizable" if ok else "unrealizable",
-            "build_s": t_build, "solve_s": t_solve}
-
-
-def child_tulip(path: str) -> dict:
-    """Runs under tulip's own interpreter: only the standard library and tulip."""
-    from tulip import spec as tspec
-    from tulip import synth
-
-    data = json.loads(Path(path).read_text())
-    t0 = time.perf_counter()
-    s = tspec.GRSpec(env_vars={k: tuple(v) for k, v in data["env_vars"].items()},
-                     sys_vars={k: tuple(v) for k, v in data["sys_vars"].items()},
-                     env_init=data["env_init"], sys_init=data["sys_init"],
-                     env_safety=data["env_safety"], sys_safety=data["sys_safety"],
-                     env_prog=[], sys_prog=data["sys_prog"])
-    s.moore = True
-    s.plus_one = True
-    s.qinit = r"\A \E"
-    ok = synth.is_realizable(s, solver="omega")
-    return {"seconds": time.perf_counter() - t0, "verdict": "realizable" if ok else "unrealizable"}
+    result = compile_spec(Source.from_file(spec), CompileOptions(
+        overrides=tuple(defines), until="lower", cache_dir=cache_dir))
+    if result.game is None:
+        raise SystemExit("spec errors: " + "; ".join(d.message for d in result.diagnostics))
+    return result.game
 
 
 def tulip_spec(game) -> dict:
@@ -166,68 +126,146 @@ def tulip_spec(game) -> dict:
     }
 
 
-# ---------------------------------------------------------------- the parent
+def child_tulip(path: str) -> dict:
+    """Runs under tulip's own interpreter: only the standard library and tulip."""
+    from tulip import spec as tspec
+    from tulip import synth
+
+    data = json.loads(Path(path).read_text())
+    s = tspec.GRSpec(env_vars={k: tuple(v) for k, v in data["env_vars"].items()},
+                     sys_vars={k: tuple(v) for k, v in data["sys_vars"].items()},
+                     env_init=data["env_init"], sys_init=data["sys_init"],
+                     env_safety=data["env_safety"], sys_safety=data["sys_safety"],
+                     env_prog=[], sys_prog=data["sys_prog"])
+    s.moore = True
+    s.plus_one = True
+    s.qinit = r"\A \E"
+    ok = synth.is_realizable(s, solver="omega")
+    return {"verdict": "realizable" if ok else "unrealizable"}
 
 
-def run_child(argv: list[str], timeout: float) -> dict:
-    """Run one child; its JSON answer plus `peak_mib`, or {"status": "timeout"/"error"}."""
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    deadline = time.monotonic() + timeout
-    rusage = None
+# ---------------------------------------------------------------- running one process
+
+
+# GNU time reports the peak memory of exactly the process it starts (and its children):
+# `ru_maxrss` read by this script would also count this script's own memory, which a child
+# inherits until it executes its program.
+GNU_TIME = "/usr/bin/time"
+
+
+def child_environment() -> dict[str, str]:
+    """The runs' environment: this checkout first on the path, and Python's bytecode cached
+    (in a directory of the run, not the source tree), as in an installed tmpc: without it
+    (PYTHONDONTWRITEBYTECODE) every tmpc process would recompile its modules from source."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(ROOT)
+    env.setdefault("PYTHONPYCACHEPREFIX", str(Path(tempfile.gettempdir()) / "tmpc-bench-pycache"))
+    return env
+
+
+def run_process(argv: list[str], cap: float, stdout_path: Path | None = None) -> dict:
+    """One whole process: wall seconds, peak MiB (its own and its children's), exit code and
+    output; {"status": "timeout"} past the cap."""
+    out_file = stdout_path.open("w") if stdout_path else subprocess.PIPE
+    rss_file = None
+    if Path(GNU_TIME).exists():
+        fd, rss_file = tempfile.mkstemp(prefix="tmpc-bench-rss-")
+        os.close(fd)
+        argv = [GNU_TIME, "-q", "-f", "%M", "-o", rss_file, *argv]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(argv, stdout=out_file, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            env=child_environment(), start_new_session=True)
+    deadline = time.monotonic() + cap
     while True:
         pid, status, rusage = os.wait4(proc.pid, os.WNOHANG)
         if pid:
             break
         if time.monotonic() > deadline:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)  # the run's own process group, children too
             os.wait4(proc.pid, 0)
-            return {"status": "timeout"}
-        time.sleep(0.02)
-    out = proc.stdout.read() if proc.stdout else ""
+            if rss_file is not None:
+                os.unlink(rss_file)
+            if stdout_path:
+                out_file.close()  # type: ignore[union-attr]
+            return {"status": "timeout", "seconds": None}
+        time.sleep(0.005)
+    seconds = time.perf_counter() - t0
+    out = "" if stdout_path else (proc.stdout.read() if proc.stdout else "")
+    if stdout_path:
+        out_file.close()  # type: ignore[union-attr]
     err = proc.stderr.read() if proc.stderr else ""
-    code = os.waitstatus_to_exitcode(status)
-    peak = rusage.ru_maxrss / 1024.0  # KiB on Linux
-    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
-    if code != 0 or not lines:
-        return {"status": "error", "message": (err.strip().splitlines() or [f"exit {code}"])[-1],
-                "peak_mib": peak}
-    answer = json.loads(lines[-1])
-    answer.update(status="ok", peak_mib=peak)
-    return answer
+    peak_kib = rusage.ru_maxrss
+    if rss_file is not None:
+        text = Path(rss_file).read_text().split()
+        os.unlink(rss_file)
+        if text and text[-1].isdigit():
+            peak_kib = int(text[-1])
+    return {"status": "done", "seconds": seconds, "peak_mib": peak_kib / 1024.0,
+            "code": os.waitstatus_to_exitcode(status), "out": out, "err": err}
 
 
-def measure(argv: list[str], runs: int, timeout: float, budget: float) -> dict:
-    """Up to `runs` runs (stopping early when the next would overrun `budget` seconds)."""
-    results = []
+def tmpc_verdict(r: dict) -> tuple[str, str]:
+    """(status, verdict) of a tmpc compile: exit 0 realizable, 3 unrealizable, 4 limit."""
+    code = r["code"]
+    if code == 0:
+        return "ok", "realizable"
+    if code == 3:
+        return "ok", "unrealizable"
+    if code == 4:
+        return "limit", ""
+    return "error", ""
+
+
+def omega_verdict(r: dict) -> tuple[str, str]:
+    words = r["out"].split()
+    if r["code"] in (0, 3) and words and words[0] in ("realizable", "unrealizable"):
+        return "ok", words[0]
+    return "error", ""
+
+
+def slugs_verdict(r: dict) -> tuple[str, str]:
+    from tmpdsl.export.slugs_tool import verdict
+
+    v = verdict(r["out"] + r["err"])
+    if r["code"] != 0 or v is None:
+        return "error", ""
+    return "ok", "realizable" if v else "unrealizable"
+
+
+def json_verdict(r: dict) -> tuple[str, str]:
+    lines = [ln for ln in r["out"].splitlines() if ln.startswith("{")]
+    if r["code"] != 0 or not lines:
+        return "error", ""
+    return "ok", json.loads(lines[-1])["verdict"]
+
+
+def measure(argv: list[str], judge, reps: int, cap: float, budget: float) -> dict:
+    """Up to `reps` whole-process runs (fewer once `budget` seconds would be exceeded)."""
+    times, peaks, verdicts = [], [], set()
     spent = 0.0
-    for _ in range(runs):
-        r = run_child(argv, timeout)
-        results.append(r)
-        if r["status"] != "ok":
-            break
+    for _ in range(reps):
+        r = run_process(argv, cap)
+        if r["status"] == "timeout":
+            return {"status": "timeout", "median_s": None, "runs": len(times) + 1,
+                    "message": f"over the {cap:.0f} s cap"}
+        status, verdict = judge(r)
+        if status != "ok":
+            lines = (r["err"].strip() or r["out"].strip()).splitlines()
+            return {"status": status, "median_s": None, "peak_mib": r["peak_mib"],
+                    "runs": len(times) + 1, "seconds": round(r["seconds"], 3),
+                    "message": lines[-1][:300] if lines else f"exit {r['code']}"}
+        times.append(r["seconds"])
+        peaks.append(r["peak_mib"])
+        verdicts.add(verdict)
         spent += r["seconds"]
         if spent + r["seconds"] > budget:
             break
-    ok = [r for r in results if r["status"] == "ok"]
-    if not ok or len(ok) < len(results):
-        bad = results[-1]
-        return {"status": bad["status"], "median_s": None,
-                "peak_mib": bad.get("peak_mib"), "message": bad.get("message", ""),
-                "runs": len(results)}
-    verdicts = sorted({r.get("verdict") for r in ok})
-    row = {"status": "ok", "median_s": statistics.median(r["seconds"] for r in ok),
-           "peak_mib": max(r["peak_mib"] for r in ok), "runs": len(ok),
-           "times_s": [round(r["seconds"], 4) for r in ok], "verdict": "/".join(map(str, verdicts))}
-    for key in ("states", "decided_by", "build_s", "solve_s"):
-        if key in ok[0]:
-            row[key] = ok[0][key] if key in ("states", "decided_by") else \
-                statistics.median(r[key] for r in ok)
-    if ok[0].get("verdict") == "limit":
-        row["status"] = "timeout"
-        row["median_s"] = None
-        row["message"] = ok[0].get("message", "")
-    return row
+    return {"status": "ok", "median_s": statistics.median(times), "peak_mib": max(peaks),
+            "runs": len(times), "times_s": [round(t, 4) for t in times],
+            "verdict": "/".join(sorted(verdicts))}
+
+
+# ---------------------------------------------------------------- peers
 
 
 def tulip_python() -> str | None:
@@ -236,7 +274,8 @@ def tulip_python() -> str | None:
     candidates.append(TULIP_DEFAULT)
     for c in candidates:
         if c.exists():
-            r = subprocess.run([str(c), "-c", "import tulip, omega, dd.cudd"], capture_output=True, check=False)
+            r = subprocess.run([str(c), "-c", "import tulip, omega, dd.cudd"], capture_output=True,
+                               check=False)
             if r.returncode == 0:
                 return str(c)
     try:
@@ -246,25 +285,21 @@ def tulip_python() -> str | None:
         return None
 
 
-def peer_available(name: str) -> tuple[bool, str]:
-    if name in ("omega", "omega-energy"):
-        try:
-            import dd.cudd  # noqa: F401
-            import omega  # noqa: F401
-        except ImportError as e:
-            return False, f"not installed ({e.name}); pip install '.[bench]'"
-        return True, ""
-    if tulip_python() is None:
-        return False, "tulip is not installed (see the README's benchmark section)"
+def omega_available() -> tuple[bool, str]:
+    try:
+        import dd.cudd  # noqa: F401
+        import omega  # noqa: F401
+    except ImportError as e:
+        return False, f"not installed ({e.name}); pip install '.[bench]'"
     return True, ""
 
 
-def versions() -> dict:
+def versions(slugs: str | None) -> dict:
     out = {"python": platform.python_version()}
-    for mod in ("omega", "dd", "z3"):
+    for mod in ("omega", "dd"):
         try:
             m = __import__(mod)
-            out[mod] = getattr(m, "__version__", None) or (m.get_version_string() if mod == "z3" else "?")
+            out[mod] = getattr(m, "__version__", "?")
         except ImportError:
             pass
     tp = tulip_python()
@@ -274,6 +309,11 @@ def versions() -> dict:
         if r.returncode == 0:
             t, o = r.stdout.split()
             out["tulip"] = f"{t} (omega {o})"
+    if slugs:
+        git = Path(slugs).resolve().parent.parent
+        r = subprocess.run(["git", "-C", str(git), "log", "-1", "--format=%h %cs"],
+                           capture_output=True, check=False, text=True)
+        out["slugs"] = r.stdout.strip() or "(built from source)"
     return out
 
 
@@ -284,7 +324,7 @@ def machine() -> dict:
         lscpu = subprocess.run(["lscpu"], capture_output=True, check=False, text=True).stdout
         for line in lscpu.splitlines():
             key, _, value = line.partition(":")
-            if key.strip() in ("Model name", "CPU max MHz", "CPU MHz", "Thread(s) per core"):
+            if key.strip() in ("Model name", "Thread(s) per core"):
                 info[key.strip()] = value.strip()
     except OSError:
         pass
@@ -296,203 +336,285 @@ def machine() -> dict:
     return info
 
 
+# ---------------------------------------------------------------- the parent
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--sizes", help="comma-separated N (default 10,16,20,30,40, then larger "
-                                   "while every system stays under a minute)")
-    p.add_argument("--runs", type=int, default=3, help="runs per system and N (median)")
-    p.add_argument("--timeout", type=float, default=300.0, help="cap per run, seconds")
-    p.add_argument("--budget", type=float, default=150.0,
+    p.add_argument("--families", help=f"comma-separated subset of {','.join(FAMILIES)}")
+    p.add_argument("--sizes", help="comma-separated N for every family chosen (default: each "
+                                   "family's own list, up to 100)")
+    p.add_argument("--max-n", type=int, default=None, help="drop default sizes above this")
+    p.add_argument("--reps", type=int, default=3, help="runs per system and N (median)")
+    p.add_argument("--cap", type=float, default=600.0, help="per-run cap, seconds")
+    p.add_argument("--budget", type=float, default=900.0,
                    help="stop repeating a system at one N after this many seconds")
-    p.add_argument("--systems", help=f"comma-separated subset of {','.join(ORDER)}")
+    p.add_argument("--systems", help="comma-separated subset of tmpc,slugs,omega,tulip "
+                                     "(plus tmpc-<engine> variants)")
+    p.add_argument("--engine", help="tmpc's --engine for the `tmpc` rows (default: tmpc's own)")
+    p.add_argument("--tmpc-variants", default="",
+                   help="extra tmpc rows, comma-separated engines (e.g. cegis,exact; nogen = "
+                        "cegis --no-generalize)")
+    p.add_argument("--slugs", help="the slugs binary (else $TMPC_SLUGS or slugs on the PATH)")
+    p.add_argument("--slugs-compiler", help="slugs' tools/StructuredSlugsParser/compiler.py "
+                                            "(default: in the binary's checkout)")
     p.add_argument("--out", default=str(RESULTS), help="results directory")
-    p.add_argument("--max-edge", type=float, metavar="R",
-                   help="drop roadmap edges longer than R metres before lowering, for every "
-                        "system alike (emulates a `range R` roadmap when the spec lacks it)")
     p.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
-    if args.max_edge:
-        os.environ["TMPC_BENCH_MAX_EDGE"] = str(args.max_edge)
 
     if args.child:
         kind, *rest = args.child
-        if kind == "tmpc":
-            answer = child_tmpc(rest[0], int(rest[1]), rest[2], float(rest[3]))
-        elif kind == "graph":
-            answer = child_graph(int(rest[0]), rest[1])
-        elif kind == "omega":
-            answer = child_omega(rest[0])
+        if kind == "tulip":
+            print(json.dumps(child_tulip(rest[0])))
+        elif kind == "tulip-export":  # SPEC CACHE OUT NAME=VALUE...
+            defines = [tuple(d.split("=", 1)) for d in rest[3:]]
+            game = _load_game(rest[0], defines, rest[1])  # type: ignore[arg-type]
+            Path(rest[2]).write_text(json.dumps(tulip_spec(game)))
         else:
-            answer = child_tulip(rest[0])
-        print(json.dumps(answer))
+            raise SystemExit(f"unknown child {kind}")
         return 0
 
+    from tmpdsl.export.slugs_tool import compile_command, find_compiler, find_slugs, solve_command
+
+    families = [FAMILIES[f] for f in args.families.split(",")] if args.families \
+        else list(FAMILIES.values())
+    variants = [v for v in args.tmpc_variants.split(",") if v]
+    systems = args.systems.split(",") if args.systems else \
+        ["tmpc"] + [f"tmpc-{v}" for v in variants] + list(PEERS)
+    slugs = find_slugs(args.slugs)
+    compiler = find_compiler(slugs, args.slugs_compiler) if slugs else None
+    if args.slugs and slugs is None:
+        raise SystemExit(f"--slugs {args.slugs}: not an executable file")
+    tp = tulip_python()
+    available = {"omega": omega_available(),
+                 "slugs": (True, "") if slugs and compiler else
+                 (False, "no slugs binary (--slugs PATH or $TMPC_SLUGS)" if not slugs
+                  else "slugs' compiler.py not found (--slugs-compiler PATH)"),
+                 "tulip": (True, "") if tp else
+                 (False, "tulip is not installed (see docs/benchmark.md)")}
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="tmpc-bench-"))
-    cache_dir = str(work / "graph-cache")
-    systems = args.systems.split(",") if args.systems else ORDER
-    explicit = [int(s) for s in args.sizes.split(",")] if args.sizes else None
-    sizes = explicit or list(DEFAULT_SIZES)
-    me = [sys.executable, str(Path(__file__).resolve())]
+    cache = str(work / "graph-cache")
+    py = sys.executable
+    me = str(Path(__file__).resolve())
     rows: list[dict] = []
-    given_up: dict[str, int] = {}  # system -> N at which it timed out
-    available = {s: peer_available(s) for s in systems if s in PEERS}
-    tp = tulip_python()
+    meta = {"machine": machine(), "versions": versions(slugs if available["slugs"][0] else None),
+            "argv": sys.argv[1:], "engine": args.engine or "(tmpc's default)",
+            "started_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
 
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
-    k = 0
-    while k < len(sizes):
-        n = sizes[k]
-        k += 1
-        g = run_child(me + ["--child", "graph", str(n), cache_dir], args.timeout)
-        graph_s = g.get("seconds")
-        log(f"N={n}: placement graph {graph_s if graph_s is None else round(graph_s, 2)} s "
-            f"({g.get('nodes')} nodes, {g.get('edges')} edges)")
-        games = {}
-        export_s = {}
-        for system in systems:
-            row = {"system": system, "N": n, "median_s": None, "peak_mib": None}
-            if system in given_up:
-                row.update(status="skipped", message=f"timed out at N={given_up[system]}")
-            elif system in TMPC_SYSTEMS:
-                row.update(measure(me + ["--child", "tmpc", system, str(n), cache_dir,
-                                         str(args.timeout)], args.runs, args.timeout, args.budget))
-            else:
-                ok, why = available[system]
-                if not ok:
-                    row.update(status="skipped", message=why)
-                else:
-                    spec_key = PEERS[system]
-                    if spec_key not in games:
-                        t0 = time.perf_counter()
-                        games[spec_key] = _load_game(spec_key, n, cache_dir)[2]
-                        export_s[spec_key] = time.perf_counter() - t0
-                    game = games[spec_key]
-                    t0 = time.perf_counter()
-                    if system == "tulip":
-                        path = work / f"{spec_key}_{n}_tulip.json"
-                        path.write_text(json.dumps(tulip_spec(game)))
-                        argv_ = [tp, str(Path(__file__).resolve()), "--child", "tulip", str(path)]
-                    else:
-                        from tmpdsl.export import export_omega
+    for fam in families:
+        spec = SPECS / fam.spec
+        if not spec.exists():
+            log(f"{fam.name}: {spec.relative_to(ROOT)} does not exist: skipped")
+            rows.append({"family": fam.name, "system": "-", "N": None, "status": "skipped",
+                         "message": f"{fam.spec} does not exist"})
+            continue
+        sizes = [int(s) for s in args.sizes.split(",")] if args.sizes else list(fam.sizes)
+        if args.max_n:
+            sizes = [n for n in sizes if n <= args.max_n]
+        given_up: dict[str, int] = {}
+        for n in sizes:
+            defines = [*fam.defines, (fam.param, str(n))]
+            dflags = [x for name, value in defines for x in ("-D", f"{name}={value}")]
+            tag = f"{fam.name}_{n}"
+            log(f"{fam.name} {fam.param}={n}:")
+            exports: dict[str, dict] = {}
 
-                        path = work / f"{spec_key}_{n}_omega.py"
-                        path.write_text(export_omega(game, path.name))
-                        argv_ = me + ["--child", "omega", str(path)]
+            def export(to: str, path: Path, spec: Path = spec, dflags: list[str] = dflags,
+                       exports: dict[str, dict] = exports) -> dict:
+                """`tmpc export` once per format (whole process; it also warms the cache)."""
+                if to not in exports:
+                    r = run_process([py, "-m", "tmpdsl", "export", str(spec), *dflags, "--to", to,
+                                     "-o", str(path), "--cache-dir", cache], args.cap)
+                    ok = r["status"] == "done" and r["code"] == 0
+                    exports[to] = {"ok": ok, "seconds": r.get("seconds"),
+                                   "message": "" if ok else (r.get("err", "").strip()
+                                                             .splitlines() or ["timeout"])[-1]}
+                return exports[to]
+
+            # The placement graph alone, uncached (one whole `tmpc graph` process), then
+            # the cache the compiles read is warmed by the slugs export (timed too).
+            g = run_process([py, "-m", "tmpdsl", "graph", str(spec), *dflags, "--no-cache"],
+                            args.cap)
+            graph_s = round(g["seconds"], 3) if g["status"] == "done" and g["code"] == 0 else None
+            slugs_file = work / f"{tag}.slugs"
+            export("slugs", slugs_file)
+            for system in systems:
+                row: dict = {"family": fam.name, "system": system, "N": n, "median_s": None,
+                             "graph_s": graph_s}
+                if system in given_up:
+                    row.update(status="skipped", message=f"timed out at N={given_up[system]}")
+                elif system == "tmpc" or system.startswith("tmpc-"):
+                    engine = args.engine if system == "tmpc" else system[5:]
+                    flags = []
+                    if engine == "nogen":
+                        flags = ["--engine", "cegis", "--no-generalize"]
+                    elif engine:
+                        flags = ["--engine", engine]
+                    argv_ = [py, "-m", "tmpdsl", str(spec), *dflags, "-o", str(work / "ctl.py"),
+                             "--quiet", "--cache-dir", cache, *flags]
+                    row.update(measure(argv_, tmpc_verdict, args.reps, args.cap, args.budget))
+                elif not available[system][0]:
+                    row.update(status="skipped", message=available[system][1])
+                elif system == "slugs":
+                    e = export("slugs", slugs_file)
+                    row["export_s"] = e["seconds"]
+                    if not e["ok"]:
+                        row.update(status="export-error", message=e["message"])
+                    else:
+                        slugsin = work / f"{tag}.slugsin"
+                        c = run_process(compile_command(compiler, slugs_file), args.cap,
+                                        stdout_path=slugsin)
+                        if c["status"] != "done" or c["code"] != 0:
+                            row.update(status="error", message="compiler.py: " + (
+                                c.get("err", "").strip().splitlines() or ["timeout"])[-1])
+                        else:
+                            row["compile_s"] = round(c["seconds"], 3)
+                            row.update(measure(solve_command(slugs, slugsin), slugs_verdict,
+                                               args.reps, args.cap, args.budget))
+                elif system == "omega":
+                    path = work / f"{tag}_omega.py"
+                    e = export("omega", path)
+                    row["export_s"] = e["seconds"]
+                    if not e["ok"]:
+                        row.update(status="export-error", message=e["message"])
+                    else:
+                        row.update(measure([py, str(path)], omega_verdict, args.reps, args.cap,
+                                           args.budget))
+                elif system == "tulip":
+                    path = work / f"{tag}_tulip.json"
+                    t0 = time.perf_counter()
+                    r = run_process([py, me, "--child", "tulip-export", str(spec), cache,
+                                     str(path), *[f"{a}={b}" for a, b in defines]], args.cap)
                     row["export_s"] = round(time.perf_counter() - t0, 3)
-                    row.update(measure(argv_, args.runs, args.timeout, args.budget))
-            if row["status"] == "timeout":
-                given_up[system] = n
-            row["graph_s"] = graph_s
-            rows.append(row)
-            med, peak = row["median_s"], row.get("peak_mib")
-            log(f"  {system:13s} {row['status']:8s} "
-                + ("-" if med is None else f"{med:.3f} s") + " "
-                + ("" if peak is None else f"{peak:.0f} MiB") + " "
-                + f"{row.get('verdict', '')} {row.get('message', '')}")
-        if explicit is None and k == len(sizes):
-            at_n = [r for r in rows if r["N"] == n and r["status"] == "ok"]
-            measured = [r for r in rows if r["N"] == n and r["status"] in ("ok", "timeout")]
-            if measured and len(at_n) == len(measured) and all(r["median_s"] < 60 for r in at_n):
-                sizes.append(n + 10)
-        write_results(rows, out_dir)
-    write_results(rows, out_dir, final=True)
+                    if r["status"] != "done" or r["code"] != 0:
+                        row.update(status="export-error", message=(
+                            r.get("err", "").strip().splitlines() or ["timeout"])[-1])
+                    else:
+                        row.update(measure([tp, me, "--child", "tulip", str(path)],
+                                           json_verdict, args.reps, args.cap, args.budget))
+                else:
+                    raise SystemExit(f"unknown system {system}")
+                if row["status"] == "timeout":
+                    given_up[system] = n
+                if row.get("verdict") and row["verdict"] != fam.expected:
+                    row["wrong_verdict"] = True
+                if row.get("export_s") is not None:
+                    row["export_s"] = round(row["export_s"], 3)
+                rows.append(row)
+                med, peak = row["median_s"], row.get("peak_mib")
+                log(f"  {system:12s} {row['status']:8s} "
+                    + ("-" if med is None else f"{med:.3f} s") + " "
+                    + ("" if peak is None else f"{peak:.0f} MiB ")
+                    + f"{row.get('verdict', '')}{' (WRONG)' if row.get('wrong_verdict') else ''} "
+                    + f"{row.get('message', '')}")
+            write_results(rows, meta, out_dir)
+    write_results(rows, meta, out_dir, final=True)
     return 0
 
 
 # ---------------------------------------------------------------- reports
 
 
-def write_results(rows: list[dict], out_dir: Path, final: bool = False) -> None:
+def write_results(rows: list[dict], meta: dict, out_dir: Path, final: bool = False) -> None:
     keep = []
     for r in rows:
-        row = {"system": r["system"], "N": r["N"], "median_s": r["median_s"],
-               "peak_mib": None if r.get("peak_mib") is None else round(r["peak_mib"], 1),
-               "status": r["status"]}
-        for key in ("runs", "times_s", "verdict", "states", "decided_by", "graph_s", "export_s",
-                    "build_s", "solve_s", "message"):
-            if r.get(key) not in (None, ""):
-                row[key] = r[key]
-        if row["median_s"] is not None:
-            row["median_s"] = round(row["median_s"], 4)
+        row = {k: v for k, v in r.items() if v not in (None, "") or k in ("median_s", "N")}
+        for key in ("median_s", "peak_mib"):
+            if isinstance(row.get(key), float):
+                row[key] = round(row[key], 4 if key == "median_s" else 1)
         keep.append(row)
-    doc = keep
-    (out_dir / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
-    (out_dir / "results.md").write_text(markdown(keep))
+    meta = {**meta, "finished_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+            "loadavg_end": " ".join(f"{x:.1f}" for x in os.getloadavg())}
+    (out_dir / "families.json").write_text(json.dumps({"meta": meta, "rows": keep}, indent=1)
+                                           + "\n")
+    (out_dir / "families.md").write_text(markdown(keep, meta))
     if final:
         plot(keep, out_dir)
 
 
-def markdown(rows: list[dict]) -> str:
-    ns = sorted({r["N"] for r in rows})
-    systems = [s for s in ORDER if any(r["system"] == s for r in rows)]
-    cell = {(r["system"], r["N"]): r for r in rows}
+def _systems(rows: list[dict]) -> list[str]:
+    seen = [r["system"] for r in rows if r["system"] != "-"]
+    tmpc = [s for s in dict.fromkeys(seen) if s.startswith("tmpc")]
+    return tmpc + [s for s in PEERS if s in seen]
 
-    def show(r: dict | None) -> str:
-        if r is None:
-            return ""
-        if r["status"] != "ok":
-            return r["status"]
-        return f"{r['median_s']:.2f} s / {r['peak_mib']:.0f} MiB"
 
-    m = machine()
-    v = versions()
-    lines = ["# Kitchen benchmark (`python benchmarks/kitchen.py`)", "",
+def markdown(rows: list[dict], meta: dict) -> str:
+    m, v = meta["machine"], meta["versions"]
+    lines = ["# Benchmark families (`python benchmarks/kitchen.py`)", "",
              f"Machine: {m.get('Model name', '?')}, {m.get('nproc')} CPUs, "
-             f"{m.get('memory_gib', '?')} GiB; {m.get('platform')}; load average at the end "
-             f"{m.get('loadavg')} (other work shares the machine); "
-             + ", ".join(f"{k} {val}" for k, val in v.items()) + ".", "",
-             (f"Roadmap edges longer than {os.environ['TMPC_BENCH_MAX_EDGE']} m dropped "
-                "(`--max-edge`) for every system. " if os.environ.get("TMPC_BENCH_MAX_EDGE") else "")
-             + "Median synthesis time over the runs / peak memory of the run's process "
-             "(placement graph excluded; it is the `graph` column).", ""]
-    lines.append("| N | states | graph | " + " | ".join(systems) + " |")
-    lines.append("|---" * (len(systems) + 3) + "|")
-    for n in ns:
-        states = next((r.get("states") for r in rows if r["N"] == n and r.get("states")), None)
-        graph = next((r.get("graph_s") for r in rows if r["N"] == n and r.get("graph_s")), None)
-        lines.append(f"| {n} | {'' if states is None else f'{states:.2e}'} | "
-                     f"{'' if graph is None else f'{graph:.2f} s'} | "
-                     + " | ".join(show(cell.get((s, n))) for s in systems) + " |")
-    for base in ("tmpc", "tmpc-cegis", "tmpc-exact"):
-        if not any(cell.get((base, n), {}).get("status") == "ok" for n in ns):
+             f"{m.get('memory_gib', '?')} GiB; {m.get('platform')}; "
+             + ", ".join(f"{k} {val}" for k, val in v.items())
+             + f". tmpc engine: {meta['engine']}. Started {meta['started_utc']} UTC, load "
+             f"average at the start {m.get('loadavg')}, at the end {meta.get('loadavg_end')}.",
+             "", ("Each cell: median whole-process wall time over the runs / peak memory. "
+             "slugs is its binary alone (the export and compiler.py are not charged to it; "
+             "the `export` column is `tmpc export --to slugs`, whole process); `graph` is "
+             "`tmpc graph --no-cache`, whole process (tmpc's compiles read the graph from a "
+             "warm cache)."), ""]
+    for fam in FAMILIES.values():
+        frows = [r for r in rows if r["family"] == fam.name]
+        if not frows:
             continue
-        peers = [s for s in systems if s not in TMPC_SYSTEMS
-                 and (base in ENERGY_BASE or not s.endswith("-energy"))]
-        lines += ["", (f"Each peer's median time divided by `{base}`'s at the same N "
-                       "(same run; > 1 means tmpc is faster):"), ""]
-        lines.append("| N | " + " | ".join(f"{p} / {base}" for p in peers) + " |")
-        lines.append("|---" * (len(peers) + 1) + "|")
+        lines += [f"## {fam.name}: {fam.title}", "",
+                  f"`specs/{fam.spec}`" + "".join(f" -D {a}={b}" for a, b in fam.defines)
+                  + f" -D {fam.param}=…; expected: {fam.expected}.", ""]
+        if all(r["status"] == "skipped" and r["system"] == "-" for r in frows):
+            lines += [f"Skipped: {frows[0]['message']}.", ""]
+            continue
+        systems = _systems(frows)
+        cell = {(r["system"], r["N"]): r for r in frows}
+        ns = sorted({r["N"] for r in frows if r["N"] is not None})
+
+        def show(r: dict | None) -> str:
+            if r is None:
+                return ""
+            if r["status"] != "ok":
+                return r["status"]
+            flag = " **WRONG**" if r.get("wrong_verdict") else ""
+            runs = "" if r.get("runs", 1) >= 3 else f" ({r['runs']} run{'s' if r['runs'] > 1 else ''})"
+            return f"{r['median_s']:.2f} s / {r['peak_mib']:.0f} MiB{runs}{flag}"
+
+        lines.append(f"| {fam.param} | graph | export | " + " | ".join(systems) + " |")
+        lines.append("|---" * (len(systems) + 3) + "|")
         for n in ns:
-            parts = []
-            for p in peers:
-                base_row = cell.get((ENERGY_BASE[base] if p.endswith("-energy") and base in ENERGY_BASE
-                                     else base, n))
-                r = cell.get((p, n))
-                if (r and base_row and r["status"] == "ok" and base_row["status"] == "ok"
-                        and base_row["median_s"]):
-                    parts.append(f"{r['median_s'] / base_row['median_s']:.2g}×")
-                elif r and r["status"] == "timeout" and base_row and base_row["status"] == "ok":
-                    parts.append("timeout")
-                else:
-                    parts.append("–" if r is None else r["status"])
-            lines.append(f"| {n} | " + " | ".join(parts) + " |")
-        if base in ENERGY_BASE:
-            lines.append("")
-            lines.append(f"(`omega-energy` is divided by `{ENERGY_BASE[base]}`.)")
-    verdicts = sorted({(r["system"], r["N"], r["verdict"]) for r in rows if r.get("verdict")})
-    by_n: dict[int, set[str]] = {}
-    for _, n, verdict in verdicts:
-        by_n.setdefault(n, set()).add(verdict)
-    lines += ["", "Verdicts: " + "; ".join(
-        f"N={n}: " + ", ".join(f"{s} {vd}" for s, nn, vd in verdicts if nn == n) for n in sorted(by_n))]
-    notes = [f"- {r['system']} at N={r['N']}: {r['status']} ({r['message']})"
-             for r in rows if r["status"] != "ok" and r.get("message")]
-    if notes:
-        lines += ["", "Not measured:"] + notes
+            ex = next((r.get("export_s") for r in frows if r["N"] == n and r.get("export_s")), None)
+            gr = next((r.get("graph_s") for r in frows if r["N"] == n and r.get("graph_s")), None)
+            lines.append(f"| {n} | {'' if gr is None else f'{gr:.2f} s'} | "
+                         f"{'' if ex is None else f'{ex:.2f} s'} | "
+                         + " | ".join(show(cell.get((s, n))) for s in systems) + " |")
+        peers = [s for s in systems if s in PEERS]
+        if cell and peers and any(cell.get(("tmpc", n), {}).get("status") == "ok" for n in ns):
+            lines += ["", "Peer time / tmpc time at the same N (same run; > 1: tmpc is faster):",
+                      "", f"| {fam.param} | " + " | ".join(f"{p} / tmpc" for p in peers) + " |",
+                      "|---" * (len(peers) + 1) + "|"]
+            for n in ns:
+                base = cell.get(("tmpc", n))
+                parts = []
+                for p in peers:
+                    r = cell.get((p, n))
+                    if r and base and r["status"] == "ok" and base["status"] == "ok":
+                        parts.append(f"{r['median_s'] / base['median_s']:.2g}×")
+                    elif r and base and base["status"] == "ok" and r["status"] == "timeout":
+                        parts.append("peer timeout")
+                    elif r and base and r["status"] == "ok" and base["status"] != "ok":
+                        parts.append(f"tmpc {base['status']}")
+                    else:
+                        parts.append("–" if r is None else r["status"])
+                lines.append(f"| {n} | " + " | ".join(parts) + " |")
+        notes = [f"- {r['system']} at {fam.param}={r['N']}: {r['status']} ({r['message']})"
+                 for r in frows if r["status"] not in ("ok", "skipped") and r.get("message")]
+        skipped = sorted({f"{r['system']}: {r['message']}" for r in frows
+                          if r["status"] == "skipped" and not r["message"].startswith("timed out")})
+        if notes:
+            lines += ["", "Not measured:"] + notes
+        if skipped:
+            lines += ["", "Skipped: " + "; ".join(skipped) + "."]
+        lines.append("")
     return "\n".join(lines) + "\n"
 
 
@@ -502,58 +624,35 @@ def plot(rows: list[dict], out_dir: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    style = {"tmpc": ("o-", "tmpc (default engine)"),
-             "tmpc-cegis": ("P-", "tmpc CEGIS, generalization"),
-             "tmpc-cegis-energy": ("P--", "tmpc CEGIS with energy"),
-             "tmpc-nogen": ("s--", "tmpc, no generalization"),
-             "tmpc-exact": ("^-", "tmpc exact engine"),
-             "tmpc-energy": ("o-", "tmpc with energy"),
-             "omega": ("D-", "omega 0.4 + dd.cudd (GR(1))"),
-             "tulip": ("v-", "tulip 1.4 (GR(1), omega 0.3)"),
-             "omega-energy": ("D--", "omega with energy (GR(1))")}
-    figures = [("fig5_kitchen.png", ["tmpc", "tmpc-cegis", "tmpc-nogen", "tmpc-exact", "omega",
-                                     "tulip"],
-                "Kitchen: synthesis time vs FoodPrep size (cf. Fig. 5)"),
-               ("fig6_energy.png", ["tmpc", "tmpc-energy", "tmpc-cegis", "tmpc-cegis-energy",
-                                    "omega", "omega-energy"],
-                "Kitchen with the energy requirement (cf. Fig. 6)")]
-    for name, systems, title in figures:
+    marks = {"slugs": "s-", "omega": "D-", "tulip": "v-"}
+    for fam in FAMILIES.values():
+        frows = [r for r in rows if r["family"] == fam.name and r["N"] is not None]
+        if not frows:
+            continue
         fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
         drawn = False
-        for s in systems:
-            pts = sorted((r["N"], r["median_s"]) for r in rows
+        notes = []
+        for s in _systems(frows):
+            pts = sorted((r["N"], r["median_s"]) for r in frows
                          if r["system"] == s and r["status"] == "ok" and r["median_s"])
+            bad = sorted((r["N"], r["status"]) for r in frows
+                         if r["system"] == s and r["status"] in ("timeout", "limit", "error"))
+            if bad:
+                notes.append(f"{s}: {bad[0][1]} at {fam.param} = {bad[0][0]}")
             if not pts:
                 continue
-            fmt, label = style[s]
-            ax.semilogy([p[0] for p in pts], [p[1] for p in pts], fmt, label=label)
+            ax.semilogy([q[0] for q in pts], [q[1] for q in pts], marks.get(s, "o-"), label=s)
             drawn = True
-            timeouts = [r["N"] for r in rows if r["system"] == s and r["status"] == "timeout"]
-            for n in timeouts:
-                ax.annotate("timeout", (n, pts[-1][1]), fontsize=7, ha="center")
-        notes = []
-        for s in systems:
-            if not any(r["system"] == s and r["status"] == "ok" for r in rows):
-                first = min((r["N"] for r in rows if r["system"] == s
-                             and r["status"] in ("timeout", "error")), default=None)
-                if first is not None:
-                    status = next(r["status"] for r in rows if r["system"] == s and r["N"] == first)
-                    notes.append(f"{style[s][1]}: {status} at N = {first}")
         if notes:
-            ax.text(0.02, 0.02, "\n".join(notes), transform=ax.transAxes, fontsize=7,
-                    va="bottom")
-        paper = PAPER_N40.get(name)
-        if paper is not None:
-            ax.semilogy([40], [paper[0]], "k*", markersize=10, label=paper[1])
-            drawn = True
-        ax.set_xlabel("FoodPrep region size N (N × N cells)")
-        ax.set_ylabel("synthesis time (s, log scale)")
-        ax.set_title(title, fontsize=10)
+            ax.text(0.02, 0.98, "\n".join(notes), transform=ax.transAxes, fontsize=7, va="top")
+        ax.set_xlabel(f"{fam.param}")
+        ax.set_ylabel("whole-process time (s, log scale)")
+        ax.set_title(fam.title, fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         if drawn:
-            ax.legend(fontsize=8)
+            ax.legend(fontsize=8, loc="lower right")
         fig.tight_layout()
-        fig.savefig(out_dir / name)
+        fig.savefig(out_dir / f"family_{fam.name}.png")
         plt.close(fig)
 
 
