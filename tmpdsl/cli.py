@@ -267,6 +267,9 @@ def _front_end(args: argparse.Namespace) -> tuple[Source, CompileResult] | int:
         return EXIT_USAGE
     result = compile_spec(source, options)
     print_diagnostics(result.diagnostics, source)
+    if result.status == "limit":
+        print(f"{args.spec}: error: {result.message}", file=sys.stderr)
+        return EXIT_LIMIT
     if result.game is None:
         return EXIT_SPEC_ERROR
     return source, result

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
-from tmpdsl import model
+from tmpdsl import limits, model
 from tmpdsl.source import Diagnostic, Source
 from tmpdsl.syntax import ast
 
@@ -99,8 +99,6 @@ class CompileResult:
 def _synth_timeout(timeout: float | None) -> float | None:
     """The engine's own timeout: what is left of the command's deadline (`tmpdsl.limits`),
     so that it stops by itself before the watchdog has to stop it."""
-    from tmpdsl import limits
-
     remaining = limits.budget().remaining()
     if remaining is None:
         return timeout
@@ -158,6 +156,11 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
         return CompileResult("spec_error", diags + tuple(e.diagnostics), timings=tuple(timings),
                              model=spec, graph=graph)
     timings.append(("lower", time.monotonic() - t))
+    try:
+        limits.check_game_size(game.state_count, len(game.components))
+    except limits.LimitExceeded as e:
+        return CompileResult("limit", diags, message=str(e), timings=tuple(timings), model=spec,
+                             graph=graph)
     if opts.until == "lower":
         return CompileResult("stopped", diags, timings=tuple(timings), model=spec, graph=graph,
                              game=game)

@@ -313,3 +313,23 @@ def _hard_stop(b: Budget, on_hard_stop: Callable[[str], None]) -> None:
     with contextlib.suppress(BaseException):
         sys.stderr.flush()
     os._exit(4)
+
+
+# ---------------------------------------------------------------- sizes
+
+
+MAX_STATE_INDEX = 2**62  # states a flat int64 state index (and numpy's sizes) can hold
+MAX_COMPONENTS = 60  # state components: one numpy dimension each, numpy allows 64
+
+
+def check_game_size(state_count: int, components: int) -> None:
+    """Refuse a game too large to index (LimitExceeded("size") with the numbers) before any
+    stage allocates by its size: more states than an int64 index holds, or more components
+    than numpy has dimensions."""
+    if components > MAX_COMPONENTS:
+        raise LimitExceeded("size", f"the game has {components} state components; tmpc indexes "
+                                    f"at most {MAX_COMPONENTS} (one array dimension each)")
+    if state_count > MAX_STATE_INDEX:
+        raise LimitExceeded("size", f"the game has about 2^{state_count.bit_length() - 1} "
+                                    f"states ({state_count:.3e}), over the 2^62 a state index "
+                                    "holds: fewer agents, variables or cells")

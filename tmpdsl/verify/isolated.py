@@ -96,6 +96,10 @@ def verify_file(game: Game, controller_path: str, *, max_states: int | None = No
                 progress: Callable[[int], None] | None = None) -> ChildReport:
     """Run `verify_controller` on the controller file in a forked child; see the module
     docstring for what counts as a report."""
+    from tmpdsl import limits
+
+    if deadline is None:
+        deadline = limits.budget().deadline  # the child stops by itself at the deadline
     options: dict[str, object] = {"max_states": max_states, "deadline": deadline,
                                   "method": method, "step_every_state": step_every_state}
     sys.stdout.flush()
@@ -119,10 +123,18 @@ def verify_file(game: Game, controller_path: str, *, max_states: int | None = No
                 sys.stderr.flush()
             finally:
                 os._exit(status)
-    os.close(write_fd)
-    report = _read_reports(read_fd, progress)
-    os.close(read_fd)
-    _, wait_status = os.waitpid(pid, 0)
+    limits.register_child(pid)
+    try:
+        os.close(write_fd)
+        report = _read_reports(read_fd, progress)
+        os.close(read_fd)
+        _, wait_status = os.waitpid(pid, 0)
+    except BaseException:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        raise
+    finally:
+        limits.unregister_child(pid)
     return _judge(report, wait_status)
 
 
