@@ -12,19 +12,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from tmpdsl.game.game import Game, State
+from tmpdsl.limits import LimitExceeded  # the one limit exception of every stage
 from tmpdsl.synth.symbolic import fixpoint
 from tmpdsl.synth.symbolic.encoding import Encoding, Function
 from tmpdsl.synth.symbolic.transitions import SymbolicGame, build
 
 Progress = Callable[[str, int, int | None], None]
-
-
-class LimitExceeded(Exception):
-    """The deadline passed (CLI exit status 4)."""
-
-    def __init__(self, kind: str, message: str):
-        super().__init__(message)
-        self.kind = kind
 
 
 @dataclass
