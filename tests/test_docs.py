@@ -75,7 +75,8 @@ def test_mkdocs_build_strict(tmp_path: Path) -> None:
     """A dead link, a missing anchor or a page outside the navigation fails the build."""
     run = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q",
                           "-f", str(ROOT / "mkdocs.yml"), "-d", str(tmp_path / "site")],
-                         capture_output=True, text=True, cwd=ROOT, timeout=300, check=False)
+                         capture_output=True, text=True, cwd=ROOT, timeout=300, check=False,
+                         env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
     assert run.returncode == 0, run.stdout + run.stderr
     assert (tmp_path / "site" / "language" / "index.html").is_file()
 
