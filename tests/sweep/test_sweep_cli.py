@@ -16,14 +16,14 @@ import pytest
 from tests.support import ROOT, SPECS
 
 KITCHEN = str(SPECS / "kitchen_clearance.tmp")
-GRID = ["-D", "N=6", "-D", "chef_step=1:2:1", "-D", "clearance=0.6:1.0:0.2"]
+GRID = ["-D", "N=10", "-D", "chef_step=1:2:1", "-D", "clearance=1.2:1.6:0.2"]
 EXPECTED = {  # see test_sweep_cluster.py, where the same points are checked
-    "N=6,chef_step=1,clearance=0.6": "realizable",
-    "N=6,chef_step=1,clearance=0.8": "realizable",
-    "N=6,chef_step=1,clearance=1": "realizable",
-    "N=6,chef_step=2,clearance=0.6": "realizable",
-    "N=6,chef_step=2,clearance=0.8": "unrealizable",
-    "N=6,chef_step=2,clearance=1": "unrealizable",
+    "N=10,chef_step=1,clearance=1.2": "realizable",
+    "N=10,chef_step=1,clearance=1.4": "realizable",
+    "N=10,chef_step=1,clearance=1.6": "unrealizable",
+    "N=10,chef_step=2,clearance=1.2": "realizable",
+    "N=10,chef_step=2,clearance=1.4": "realizable",
+    "N=10,chef_step=2,clearance=1.6": "unrealizable",
 }
 
 

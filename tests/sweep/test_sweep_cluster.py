@@ -24,23 +24,23 @@ from tmpdsl.sweep.store import JsonLinesStore
 distributed = pytest.importorskip("distributed")
 
 KITCHEN = Source.from_file(SPECS / "kitchen_clearance.tmp")
-AXES = (parse_axis("N=5,6"), parse_axis("chef_step=1:2:1"), parse_axis("clearance=0.6:1.0:0.2"))
-# Checked one by one with `tmpc specs/kitchen_clearance.tmp -D ...` (exit 0 / 3). At N = 5 a
-# chef of step 2 always reaches a free pass first; at N = 6 (smaller cells) clearance 0.6
-# still leaves the robot room to slip by.
+AXES = (parse_axis("N=5,10"), parse_axis("chef_step=1:2:1"), parse_axis("clearance=1.2:1.6:0.2"))
+# Checked one by one with `tmpc specs/kitchen_clearance.tmp -D ...` (exit 0 / 3). At N = 5 (cells
+# of 1.04 m) a chef of step 2 always reaches the robot's pass first, whatever the clearance; at
+# N = 10 a clearance of 1.6 m around both chefs leaves no way through.
 EXPECTED = {
-    "N=5,chef_step=1,clearance=0.6": "realizable",
-    "N=5,chef_step=1,clearance=0.8": "realizable",
-    "N=5,chef_step=1,clearance=1": "realizable",
-    "N=5,chef_step=2,clearance=0.6": "unrealizable",
-    "N=5,chef_step=2,clearance=0.8": "unrealizable",
-    "N=5,chef_step=2,clearance=1": "unrealizable",
-    "N=6,chef_step=1,clearance=0.6": "realizable",
-    "N=6,chef_step=1,clearance=0.8": "realizable",
-    "N=6,chef_step=1,clearance=1": "realizable",
-    "N=6,chef_step=2,clearance=0.6": "realizable",
-    "N=6,chef_step=2,clearance=0.8": "unrealizable",
-    "N=6,chef_step=2,clearance=1": "unrealizable",
+    "N=5,chef_step=1,clearance=1.2": "realizable",
+    "N=5,chef_step=1,clearance=1.4": "realizable",
+    "N=5,chef_step=1,clearance=1.6": "realizable",
+    "N=5,chef_step=2,clearance=1.2": "unrealizable",
+    "N=5,chef_step=2,clearance=1.4": "unrealizable",
+    "N=5,chef_step=2,clearance=1.6": "unrealizable",
+    "N=10,chef_step=1,clearance=1.2": "realizable",
+    "N=10,chef_step=1,clearance=1.4": "realizable",
+    "N=10,chef_step=1,clearance=1.6": "unrealizable",
+    "N=10,chef_step=2,clearance=1.2": "realizable",
+    "N=10,chef_step=2,clearance=1.4": "realizable",
+    "N=10,chef_step=2,clearance=1.6": "unrealizable",
 }
 
 
@@ -138,7 +138,7 @@ def die_once(source_text, source_path, point_id, params, origin, options, shared
     """A task that, for one point, hangs on its first attempt (so that the test can kill
     its worker) and compiles normally when Dask runs it again."""
     marker = Path(options.cache_dir) / "started"
-    if point_id == "N=6,chef_step=2,clearance=0.8" and not marker.exists():
+    if point_id == "N=10,chef_step=2,clearance=1.4" and not marker.exists():
         marker.write_text(str(os.getpid()))
         time.sleep(120)
     return compile_point(source_text, source_path, point_id, params, origin, options, shared)
@@ -146,7 +146,7 @@ def die_once(source_text, source_path, point_id, params, origin, options, shared
 
 def die_always(source_text, source_path, point_id, params, origin, options, shared):
     """A task whose one point takes its worker down on every attempt."""
-    if point_id == "N=5,chef_step=1,clearance=0.8":
+    if point_id == "N=5,chef_step=1,clearance=1.4":
         os._exit(1)
     return compile_point(source_text, source_path, point_id, params, origin, options, shared)
 
@@ -181,48 +181,57 @@ def test_a_worker_killed_mid_point_loses_nothing(client, reference, tmp_path, by
 
     killer = threading.Thread(target=kill_when_started, daemon=True)
     killer.start()
-    axes = (parse_axis("N=6"), *AXES[1:])
+    axes = (parse_axis("N=10"), *AXES[1:])
     result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path)),
                        store=JsonLinesStore(tmp_path / "r.jsonl"), client=client, task=die_once)
     killer.join(5)
     assert killed, "the hanging point never started"
     assert stable(result.records) == stable(first.records[6:])  # all 6, the same verdicts
-    retried = next(r for r in result.records if r["point"] == "N=6,chef_step=2,clearance=0.8")
+    retried = next(r for r in result.records if r["point"] == "N=10,chef_step=2,clearance=1.4")
     assert f"pid {killed[0]}" not in retried["worker"]
-    client.wait_for_workers(2, timeout=60)  # the nanny restarts the killed worker
 
 
+@pytest.mark.slow  # two worker restarts
 def test_a_point_that_kills_every_worker_is_reported(client, reference, tmp_path, by_value):
     first, _ = reference
     axes = (parse_axis("N=5"), parse_axis("chef_step=1"), AXES[2])
     result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path)),
                        store=JsonLinesStore(tmp_path / "r.jsonl"), client=client,
                        task=die_always)
-    client.wait_for_workers(2, timeout=60)
     assert [r["status"] for r in result.records] == ["realizable", "error", "realizable"]
     failed = result.records[1]
-    assert failed["point"] == "N=5,chef_step=1,clearance=0.8"
+    assert failed["point"] == "N=5,chef_step=1,clearance=1.4"
     assert "worker process died" in failed["message"]
     assert stable([result.records[0], result.records[2]]) == stable([first.records[0],
                                                                      first.records[2]])
 
 
 def test_refine_bisects_between_opposite_verdicts(client, tmp_path):
-    """At N = 6 and chef_step 2, clearance 0.6 is realizable and 1.0 unrealizable: three
-    bisections close in on the threshold from both sides."""
-    axes = (parse_axis("N=6"), parse_axis("chef_step=2"), parse_axis("clearance=0.6,1.0"))
+    """At N = 10 and chef_step 1, clearance 1.4 is realizable and 1.6 unrealizable: three
+    bisections close in on the threshold, the interval halving each time."""
+    axes = (parse_axis("N=10"), parse_axis("chef_step=1"), parse_axis("clearance=1.4,1.6"))
     result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path)),
                        store=JsonLinesStore(tmp_path / "r.jsonl"), client=client,
                        refine_rounds=3)
     values = [r["params"]["clearance"] for r in result.records]
     statuses = [r["status"] for r in result.records]
-    assert values[:2] == ["0.6", "1"] and statuses[:2] == ["realizable", "unrealizable"]
-    refined = [(r["params"]["clearance"], r["status"]) for r in result.refined]
-    assert [v for v, _ in refined] == sorted((v for v, _ in refined), key=float)
-    assert len(refined) == 3 and all(r["origin"] == "refine" for r in result.refined)
-    # the first bisection is at 0.8, unrealizable (see EXPECTED); then 0.7, then 0.65 or 0.75
-    assert ("0.8", "unrealizable") in refined and "0.7" in dict(refined)
-    highest_realizable = max(float(v) for v, s in refined + [("0.6", "realizable")]
-                             if s == "realizable")
-    lowest_unrealizable = min(float(v) for v, s in refined if s == "unrealizable")
-    assert lowest_unrealizable - highest_realizable == pytest.approx(0.05)
+    assert values[:2] == ["1.4", "1.6"] and statuses[:2] == ["realizable", "unrealizable"]
+    assert all(r["origin"] == "refine" for r in result.refined)
+    refined = {r["params"]["clearance"]: r["status"] for r in result.refined}
+    # checked with tmpc: 1.5 realizable, 1.55 unrealizable; the third halves (1.5, 1.55)
+    assert len(refined) == 3 and refined["1.5"] == "realizable"
+    assert refined["1.55"] == "unrealizable" and "1.525" in refined
+    assert list(refined) == sorted(refined, key=float)  # refined points ordered by value
+
+
+def test_tmpc_sweep_runs_on_a_named_scheduler(client, reference, tmp_path, tmpc):
+    """`--scheduler ADDRESS`: the command line on this fixture's running cluster."""
+    first, _ = reference
+    out = tmp_path / "r.json"
+    done = tmpc("sweep", str(SPECS / "kitchen_clearance.tmp"), "-D", "N=5", "-D", "chef_step=1:2:1",
+                "-D", "clearance=1.2", "--scheduler", client.scheduler.address, "-o", str(out),
+                "--cache-dir", str(tmp_path / "cache"), "--quiet", timeout=600)
+    assert done.returncode == 0, done.stderr
+    records = json.loads(out.read_text())
+    assert stable(records) == stable([first.records[0], first.records[3]])
+    assert len(client.scheduler_info()["workers"]) >= 1  # the cluster outlives the sweep

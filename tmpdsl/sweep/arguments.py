@@ -11,7 +11,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-D", dest="define", action="append", default=[], metavar="NAME=VALUES",
                    help="a param's values: a list 10,20,40 and/or ranges start:stop:step (stop "
                    "included when reached, decimal arithmetic); repeatable, one per param")
-    p.add_argument("--engine", choices=("auto", "ranked", "cegis", "exact"), default="auto",
+    p.add_argument("--engine", choices=("auto", "ranked", "cegis", "exact", "symbolic"),
+                   default="auto",
                    help="synthesis engine for every point (default: auto)")
     p.add_argument("--no-generalize", action="store_true",
                    help="CEGIS: do not generalize counterexamples by relative pose")
