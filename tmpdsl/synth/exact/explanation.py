@@ -7,6 +7,8 @@ requirement.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.describe import describe_state, format_value
 from tmpdsl.game.game import Game, State
@@ -42,11 +44,17 @@ def _broken(game: Game, state: State) -> list[str]:
     return names
 
 
+# (state, robot move) -> (a losing answer, a losing answer that breaks a requirement, whether
+# every answer loses): how an engine with its own sets answers without enumerating them.
+Answers = Callable[[State, int], tuple[State | None, State | None, bool]]
+
+
 def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6,
-            scan_limit: int = 20000) -> list[str]:
+            scan_limit: int = 20000, answers_of: Answers | None = None) -> list[str]:
     """Why the spec is unrealizable: from `result.losing_initial`, a few rounds of the
     environment's winning strategy (whatever the robot does, an answer that keeps it outside
-    the winning region or breaks a requirement), in the spec's names. [] if realizable."""
+    the winning region or breaks a requirement), in the spec's names. [] if realizable.
+    `answers_of` replaces the enumeration of the environment's answers (and `result.rank`)."""
     state = result.losing_initial
     if state is None:
         return []
@@ -73,7 +81,10 @@ def explain(game: Game, result: ExactResult, rounds: int = 4, max_moves: int = 6
             first_losing: State | None = None
             first_unsafe: State | None = None
             every = True  # every answer seen loses
-            for n_seen, t in enumerate(sem.env_successors(game, state, half)):
+            if answers_of is not None:
+                first_losing, first_unsafe, every = answers_of(state, mi)
+            for n_seen, t in enumerate(() if answers_of is not None else
+                                       sem.env_successors(game, state, half)):
                 if result.rank(t) is None:
                     if first_losing is None:
                         first_losing = t

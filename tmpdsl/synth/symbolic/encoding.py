@@ -35,9 +35,16 @@ from tmpdsl import model
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.vectorize import Vectorizer
 
-
 # Largest bit count tabulated at once; a wider table is split on its first component.
 MAX_TABLE_BITS = 24
+# A conjunction is tabulated per robot part where its robot-only conjuncts hold at most here.
+SPLIT_PARTS = 64
+
+
+def _conjuncts(expr: model.Expr) -> list[model.Expr]:
+    if isinstance(expr, model.BoolOp) and expr.op == "and":
+        return _conjuncts(expr.left) + _conjuncts(expr.right)
+    return [expr]
 
 
 def _node(b: cudd.BDD, var: str, low: Function, high: Function) -> Function:
@@ -62,6 +69,8 @@ class Encoding:
     order: tuple[str, ...]  # every variable, top first
     level: dict[str, int] = field(repr=False)
     _expr_cache: dict[tuple[model.Expr, bool], Function] = field(default_factory=dict, repr=False)
+    _table_cache: dict[tuple[object, ...], tuple[Function, list[tuple[int, bool]]]] = field(
+        default_factory=dict, repr=False)
 
     @classmethod
     def of(cls, game: Game) -> Encoding:
@@ -123,6 +132,24 @@ class Encoding:
         b = self.bdd
         if not axes:
             return b.true if bool(arr) else b.false
+        # The same table over other components of the same widths (chef[1]'s copy of
+        # chef[0]'s) is the cached BDD with its variables renamed.
+        key = (arr.shape, tuple((self.bits[c], p) for c, p in axes), np.packbits(arr).tobytes())
+        hit = self._table_cache.get(key)
+        if hit is not None:
+            u, old_axes = hit
+            if old_axes == axes:
+                return u
+            rename: dict[str, str] = {}
+            for (c0, p0), (c1, p1) in zip(old_axes, axes):
+                rename.update(zip(self.var_names(c0, p0), self.var_names(c1, p1)))
+            return b.let(rename, u)
+        u = self._build_table(arr, axes)
+        self._table_cache[key] = (u, list(axes))
+        return u
+
+    def _build_table(self, arr: np.ndarray, axes: list[tuple[int, bool]]) -> Function:
+        b = self.bdd
         total = sum(self.bits[c] for c, _ in axes)
         if total > MAX_TABLE_BITS:
             # Split on the topmost component: a union of (component = v) x (the rest).
@@ -210,8 +237,8 @@ class Encoding:
                 out = self.bdd.true if v else self.bdd.false
             case model.Not(operand=e):
                 out = ~self.expr_bdd(e, primed)
-            case model.BoolOp(op="and", left=l, right=r):
-                out = self.expr_bdd(l, primed) & self.expr_bdd(r, primed)
+            case model.BoolOp(op="and"):
+                out = self._conjunction(_conjuncts(expr), primed)
             case model.BoolOp(op="or", left=l, right=r):
                 out = self.expr_bdd(l, primed) | self.expr_bdd(r, primed)
             case model.BoolOp(op="implies", left=l, right=r):
@@ -219,6 +246,45 @@ class Encoding:
             case _:
                 out = self.game_table(self.vec.boolean(expr), primed)
         self._expr_cache[key] = out
+        return out
+
+    def _conjunction(self, parts: list[model.Expr], primed: bool) -> Function:
+        """A conjunction; where its robot-only conjuncts (e.g. `adjacent(to)`) hold at only a
+        few robot parts, the conjuncts that also read agents are tabulated at those parts
+        alone (a move's guard with per-agent body checks: a few small tables, not one per
+        place)."""
+        robot = {c for c, comp in enumerate(self.game.components) if comp.owner != "agent"}
+        arrays = [self.vec.boolean(e) for e in parts]
+        reads = [{c for c in range(len(self.game.components)) if a.shape[c] > 1} for a in arrays]
+        local = [i for i, r in enumerate(reads) if r <= robot]
+        mixed = [i for i, r in enumerate(reads) if not r <= robot]
+        out = self.bdd.true
+        if local and mixed:
+            keys = sorted(set().union(*(reads[i] & robot for i in local + mixed)))
+            mask = np.ones([1] * len(self.game.components), dtype=bool)
+            for i in local:
+                mask = mask & arrays[i]
+            index = tuple(slice(None) if c in keys else 0 for c in range(len(self.game.components)))
+            where = np.argwhere(np.broadcast_to(mask, self.game.shape)[index].reshape(
+                [self.game.components[c].size for c in keys]))
+            if len(where) <= SPLIT_PARTS:
+                union = self.bdd.false
+                for values in where.tolist():
+                    at = dict(zip(keys, values))
+                    part = self.bdd.true
+                    for c, v in at.items():
+                        part &= self.value_cube(c, v, primed)
+                    for i in mixed:
+                        a = arrays[i]
+                        pick = tuple(slice(at[c], at[c] + 1) if c in at and a.shape[c] > 1 else slice(None)
+                                     for c in range(a.ndim))
+                        part &= self.game_table(a[pick], primed)
+                        if part == self.bdd.false:
+                            break
+                    union |= part
+                return union
+        for e in parts:
+            out &= self.expr_bdd(e, primed)
         return out
 
     def effect_relation(self, comp: int, expr: model.Expr) -> tuple[Function, Function]:
@@ -276,6 +342,9 @@ class Encoding:
         b = self.bdd
         state = []
         for comp in range(len(self.game.components)):
+            if not self.bits[comp]:
+                state.append(0)
+                continue
             for v in range(self.game.components[comp].size):
                 sub = b.let(self._cube_dict(comp, v), u)
                 if sub != b.false:
