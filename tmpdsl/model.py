@@ -262,9 +262,23 @@ class Length(Node):
     span: Span = _span()
 
 
+@dataclass(frozen=True, slots=True)
+class BodyClear(Node):
+    """Built in, never written: the robot's body is clear of agent member `agent[index]`'s
+    body (LANGUAGE.md, *Agents*). Made by `tmpdsl.game.bodies` for agents with a `body`;
+    true where `Geometry.cell_tables[table][at, col, row]` is (the robot at its place, or
+    sweeping an edge, against the member's disc at that cell)."""
+
+    agent: str
+    index: int | None
+    table: str
+    span: Span = _span()
+
+
 Expr = (
     Const | PlaceLit | At | RobotVar | AgentVar | AgentCell | SelfVar | SelfCell | ArgRef |
-    Not | BoolOp | Compare | Arith | Neg | Floor | InRegion | Distance | Adjacent | Length
+    Not | BoolOp | Compare | Arith | Neg | Floor | InRegion | Distance | Adjacent | Length |
+    BodyClear
 )
 
 TRUE = Const(True, BOOL)

@@ -83,6 +83,12 @@ def expr_text(e: model.Expr, robot: str = "robot", parent: int = 0) -> str:
             return f"adjacent({expr_text(x, robot)})"
         case model.Length(place=x):
             return f"length({expr_text(x, robot)})"
+        case model.BodyClear(agent=a, index=i, table=t):
+            # built in (tmpdsl.game.bodies): the table's name says at what or along which edge
+            moving = t.partition(" to ")[2]
+            member = model.member_name(a, i)
+            return (f"{robot} moving to {moving} clear of {member}'s body" if moving
+                    else f"{robot} clear of {member}'s body")
     raise TypeError(e)
 
 

@@ -68,16 +68,29 @@ def _test_code(t: pol.Test, ctx: _TreeContext) -> tuple[str, str]:
 
 def simplify(tree: pol.Tree) -> pol.Tree:
     """The same function with fewer nodes: branches with equal arms collapse, switch cases
-    equal to the default are dropped (what is printed is what is evaluated)."""
-    match tree:
-        case pol.Branch(test=t, yes=y, no=n):
-            y, n = simplify(y), simplify(n)
-            return y if y == n else pol.Branch(t, y, n)
-        case pol.Switch(components=comps, cases=cases, default=d):
-            d = simplify(d)
-            kept = tuple((k, s) for k, s in ((k, simplify(s)) for k, s in cases) if s != d)
-            return pol.Switch(comps, kept, d) if kept else d
-    return tree
+    equal to the default are dropped (what is printed is what is evaluated). A subtree
+    shared by several parents (the ranked engine's product chains share their fallbacks) is
+    simplified once and stays shared, so a DAG is never expanded into a tree."""
+    done: dict[int, tuple[pol.Tree, pol.Tree]] = {}
+
+    def go(t: pol.Tree) -> pol.Tree:
+        hit = done.get(id(t))
+        if hit is not None and hit[0] is t:
+            return hit[1]
+        match t:
+            case pol.Branch(test=test, yes=y, no=n):
+                y, n = go(y), go(n)
+                out = y if y is n or y == n else pol.Branch(test, y, n)
+            case pol.Switch(components=comps, cases=cases, default=d):
+                d = go(d)
+                kept = tuple((k, s) for k, s in ((k, go(s)) for k, s in cases) if s != d)
+                out = pol.Switch(comps, kept, d) if kept else d
+            case _:
+                out = t
+        done[id(t)] = (t, out)
+        return out
+
+    return go(tree)
 
 
 _NEGATED = {"==": "!=", "<=": ">", " in ": " not in "}

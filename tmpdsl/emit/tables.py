@@ -76,9 +76,16 @@ def encode_tree(tree: pol.Tree, game: Game) -> str:
     4 c r yes no runs... (cells) | 5 default m comps... runs... (switch to nodes) |
     6 default m comps... runs... (table of values)."""
     nodes: list[str] = []
+    # A subtree shared by several parents (policies are DAGs: the ranked engine's product
+    # chains share their fallbacks) is written once; expanding it would grow exponentially.
+    done: dict[int, tuple[pol.Tree, int]] = {}
 
     def add(t: pol.Tree) -> int:
+        hit = done.get(id(t))
+        if hit is not None and hit[0] is t:
+            return hit[1]
         index = len(nodes)
+        done[id(t)] = (t, index)
         nodes.append("")
         match t:
             case pol.Leaf(value=v):

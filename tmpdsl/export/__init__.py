@@ -357,6 +357,9 @@ def support(game: Game, expr: object) -> set[int]:
                 if f"{name}.col" in ci:
                     out.add(ci[f"{name}.col"])
                     out.add(ci[f"{name}.row"])
+            case model.BodyClear(agent=a, index=i):
+                name = _member_name(a, i)
+                out.update((game.at, ci[f"{name}.col"], ci[f"{name}.row"]))
         if hasattr(node, "__dataclass_fields__"):
             for f in node.__dataclass_fields__:
                 if f not in ("span", "type"):

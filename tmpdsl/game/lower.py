@@ -24,11 +24,12 @@ from tmpdsl.game.game import (
     Outline,
     RobotMove,
 )
+from tmpdsl.game.bodies import add_agent_bodies
 from tmpdsl.game.outline import compile_outline
 from tmpdsl.motion.graph import PlacementGraph
 from tmpdsl.source import NO_SPAN, CompileError, Diagnostic, Span
-
 from tmpdsl.tree import Node, rebuild
+
 
 def _error(code: str, message: str, span: Span) -> CompileError:
     return CompileError([Diagnostic("error", code, message, span)])
@@ -145,7 +146,7 @@ def lower(spec: model.Spec, graph: PlacementGraph) -> Game:
         goal_span=goal.span,
     )
     _check_positions(game)
-    return game
+    return add_agent_bodies(game, spec, graph)
 
 
 def lay_out_state(spec: model.Spec, place_names: tuple[str, ...]) -> _StateLayout:

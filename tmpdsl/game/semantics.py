@@ -154,6 +154,10 @@ def eval_expr(game: Game, expr: model.Expr, state: State) -> object:
         case model.Adjacent(place=p):
             target = game.geometry.place_names.index(str(eval_expr(game, p, state)))
             return (state[game.at], target) in game.geometry.adjacency
+        case model.BodyClear(agent=a, index=i, table=name):
+            col = game.component_index[f"{_member_name(a, i)}.col"]
+            row = game.component_index[f"{_member_name(a, i)}.row"]
+            return bool(game.geometry.cell_tables[name][state[game.at], state[col], state[row]])
         case model.Length(place=p):
             target = game.geometry.place_names.index(str(eval_expr(game, p, state)))
             if target == state[game.at]:

@@ -53,6 +53,9 @@ def _collect(game: Game, expr: model.Expr | model.Position, out: set[int]) -> No
         case model.Adjacent(place=p) | model.Length(place=p):
             out.add(game.at)
             _collect(game, p, out)
+        case model.BodyClear(agent=a, index=i):
+            name = model.member_name(a, i)
+            out.update((game.at, ci[f"{name}.col"], ci[f"{name}.row"]))
         case model.SelfVar() | model.SelfCell() | model.SelfPos() | model.ArgRef():
             raise ValueError(f"{type(expr).__name__} is not grounded: lower the spec first")
         case _:

@@ -35,6 +35,7 @@ import numpy as np
 
 from tmpdsl import errors, model
 from tmpdsl.game import semantics
+from tmpdsl.game.bodies import box_dilate
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.source import Diagnostic, Source, Span
@@ -348,22 +349,6 @@ def _only_moves(game: Game, k: int, comps: list[int]) -> bool:
     return not member.actions and member.col is not None and comps == sorted((member.col, member.row))
 
 
-def _dilate(mask: np.ndarray, step: int) -> np.ndarray:
-    """Cells within `step` columns and rows of a True cell (the box a member moves in)."""
-    out = mask
-    for axis in range(mask.ndim):
-        grown = out.copy()
-        n = out.shape[axis]
-        for d in range(1, min(step, n - 1) + 1):
-            lo = [slice(None)] * mask.ndim
-            hi = [slice(None)] * mask.ndim
-            lo[axis], hi[axis] = slice(0, n - d), slice(d, n)
-            grown[tuple(lo)] |= out[tuple(hi)]
-            grown[tuple(hi)] |= out[tuple(lo)]
-        out = grown
-    return out
-
-
 def _grid_deadlock(game: Game, member, comps: list[int], ok: np.ndarray, start: np.ndarray,
                    base: list[int]) -> State | None:
     """`_group_deadlock` for a member that only moves: reachability by box dilation."""
@@ -371,11 +356,11 @@ def _grid_deadlock(game: Game, member, comps: list[int], ok: np.ndarray, start: 
         ok, start = ok.T, start.T  # local axes in (col, row) order
     reach = start.copy()
     while True:
-        grown = reach | (_dilate(reach, member.step) & ok)
+        grown = reach | (box_dilate(reach, member.step) & ok)
         if (grown == reach).all():
             break
         reach = grown
-    stuck = reach & ~_dilate(ok, member.step)
+    stuck = reach & ~box_dilate(ok, member.step)
     if not stuck.any():
         return None
     col, row = (int(v) for v in np.argwhere(stuck)[0])

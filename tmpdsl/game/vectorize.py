@@ -278,6 +278,12 @@ class Vectorizer:
             case model.Adjacent(place=p):
                 target = self._place_index(p, at)
                 return Val(self._adj[self._index(self.game.at, at), target], "bool")
+            case model.BodyClear(agent=a, index=i, table=name):
+                member = model.member_name(a, i)
+                table = self.game.geometry.cell_tables[name]
+                return Val(table[self._index(self.game.at, at),
+                                 self._index(self._comp(f"{member}.col"), at),
+                                 self._index(self._comp(f"{member}.row"), at)], "bool")
             case model.Length(place=p):
                 target = self._place_index(p, at)
                 return Val(self._length[self._index(self.game.at, at), target], "num")

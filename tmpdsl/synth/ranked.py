@@ -22,9 +22,10 @@ grows with N², the cells of one agent, not with N^(2k)), and incomplete. Like C
 calls a game unrealizable; `tmpdsl.synth.synthesize` falls back to the exact engine.
 
 An `assume always` on one agent at a time restricts its successors to the cells it allows
-(eroding A ∪ ¬allowed). Games it does not handle (agents with variables or actions, a
-requirement or assumption relating two agents, robot moves whose guard or effect reads an
-agent) make it give up at once.
+(eroding A ∪ ¬allowed). A robot move whose guard reads agents one at a time (agents' bodies
+make each move's guard a per-member cell set) intersects its products with those sets. Games
+it does not handle (agents with variables or actions, a requirement, assumption or guard
+relating two agents, robot effects that read an agent) make it give up at once.
 """
 
 from __future__ import annotations
@@ -138,20 +139,22 @@ def _per_member(lay: _Layout, expr: model.Expr, what: str) -> tuple[np.ndarray, 
     return robot_ok, members
 
 
-def _robot_transitions(lay: _Layout) -> np.ndarray:
-    """next[m, r]: the robot part after move m from robot part r, or -1 if not enabled."""
+def _robot_transitions(lay: _Layout) -> tuple[np.ndarray, list[list[np.ndarray] | None]]:
+    """next[m, r]: the robot part after move m from robot part r, or -1 if not enabled; and
+    per move, the member cells (robot parts, cols, rows) its guard allows, one table per
+    member (None when the guard reads no agent: agents' bodies make such guards)."""
     game, vec = lay.game, lay.vec
     n_robot = int(np.prod(lay.robot_shape))
     agent_comps = {c for pair in lay.cells for c in pair}
     idx = np.arange(n_robot)
     coords = np.unravel_index(idx, lay.robot_shape)
     nxt = np.full((len(game.robot_moves), n_robot), -1, dtype=np.int64)
+    guard_cells: list[list[np.ndarray] | None] = []
     at_pos = lay.robot.index(game.at)
     for mi, move in enumerate(game.robot_moves):
-        guard = vec.boolean(move.guard)
-        if lay.reads(guard) & agent_comps:
-            raise _GiveUp(f"the guard of {move.label} reads an agent")
-        ok = lay.robot_table(guard).copy()
+        guard_robot, guard_members = _per_member(lay, move.guard, f"the guard of {move.label}")
+        guard_cells.append(None if all(g.all() for g in guard_members) else guard_members)
+        ok = guard_robot.copy()
         new = [c.copy() for c in coords]
         for comp, value in move.effects:
             target, valid = vec.effect(comp, value)
@@ -175,7 +178,7 @@ def _robot_transitions(lay: _Layout) -> np.ndarray:
             new[q_pos] = target_q[q]
         flat = np.ravel_multi_index(tuple(np.asarray(a, dtype=np.int64) for a in new), lay.robot_shape)
         nxt[mi] = np.where(ok, flat, -1)
-    return nxt
+    return nxt, guard_cells
 
 
 def _distance_to_goal(lay: _Layout, nxt: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -300,7 +303,7 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
     if not inv_robot.all() or any((t != t[:1]).any() for t in inv_members):
         raise _GiveUp("an `assume always` is not a constraint on one agent's cell at a time")
     allowed_cells = [t[0] for t in inv_members]
-    nxt = _robot_transitions(lay)
+    nxt, guard_cells = _robot_transitions(lay)
     goal = goal_robot & safe_robot
     rank = _distance_to_goal(lay, nxt, goal)
 
@@ -351,8 +354,10 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
             found = []
             for mi in np.nonzero(decreasing[:, r])[0].tolist():
                 r2 = int(nxt[mi, r])
+                cells = guard_cells[mi]
                 for sets in eroded.get(r2, ()):
-                    found.append((mi, tuple(s[r] & e for s, e in zip(safe_members, sets))))
+                    found.append((mi, tuple(s[r] & e if cells is None else s[r] & e & cells[k][r]
+                                            for k, (s, e) in enumerate(zip(safe_members, sets)))))
             products[r] = _prune(found)
         if products[r] and not goal[r] and steps:
             stacks = [np.stack([sets[k] for _, sets in products[r]]) for k in range(len(steps))]

@@ -459,7 +459,7 @@ class Encoder:
 
     def _geometric(self, e: object) -> bool:
         match e:
-            case model.Distance() | model.InRegion() | model.Length() | model.Adjacent():
+            case model.Distance() | model.InRegion() | model.Length() | model.Adjacent() | model.BodyClear():
                 return True
             case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x):
                 return self._geometric(x)
