@@ -40,9 +40,9 @@ import numpy as np
 
 from tmpdsl import model
 from tmpdsl.game.game import Game
+from tmpdsl.game.grid import window_filter
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.synth import policy as pol
-from tmpdsl.synth.exact import window_filter
 
 # Products kept per robot part; beyond it the smallest are dropped (still sound).
 MAX_PRODUCTS = 24

@@ -32,13 +32,14 @@ import math
 import time
 import types
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from tmpdsl.game.game import Game, State
+from tmpdsl.game.grid import window_filter
 from tmpdsl.game.vectorize import Vectorizer
-from tmpdsl.synth.exact import window_filter
-from tmpdsl.verify.states import Failure, Step, Verdict, _action_key, _Checker
+from tmpdsl.verify.common import Checker, Failure, Step, Verdict, action_key
 
 RobotPart = tuple[int, ...]
 
@@ -55,7 +56,7 @@ def applicable(game: Game) -> bool:
 class _Sets:
     def __init__(self, game: Game, module: types.ModuleType, check_step: bool):
         self.game = game
-        self.checker = _Checker(game, module, check_step)
+        self.checker = Checker(game, module, check_step)
         self.vec = Vectorizer(game)
         comps = game.components
         self.robot_comps = [i for i, c in enumerate(comps) if c.owner != "agent"]
@@ -164,6 +165,92 @@ class _Sets:
         return out, decoded
 
 
+@dataclass
+class _Part:
+    """The reached closed-loop states with one robot part, as arrays over the agents' cells."""
+
+    reached: np.ndarray  # bool: reached from an initial state
+    layer: np.ndarray  # BFS round at which each state was reached (-1: not reached)
+    chosen: np.ndarray  # the move decided (-1: none / goal / not yet)
+    target: np.ndarray  # index into `successors` of the successor's robot part
+    goal: np.ndarray  # bool: the goal holds
+    successors: list[RobotPart] = field(default_factory=list)
+
+
+class _ClosedLoop:
+    """The closed loop explored so far, robot part by robot part, and how to replay the play
+    that reaches any of its states (for a failure's counterexample)."""
+
+    def __init__(self, S: _Sets, t0: float):
+        self.S = S
+        self.t0 = t0
+        self.parts: dict[RobotPart, _Part] = {}
+        self.count = 0  # states reached
+        self.initial = 0  # initial states
+
+    def part(self, r: RobotPart) -> _Part:
+        """The arrays of robot part r (created empty on first use)."""
+        p = self.parts.get(r)
+        if p is None:
+            S, shape = self.S, self.S.shape
+            p = self.parts[r] = _Part(
+                reached=np.zeros(shape, dtype=bool),
+                layer=np.full(shape, -1, dtype=np.int32),
+                chosen=np.full(shape, -1, dtype=S.small),
+                target=np.full(shape, -1, dtype=S.small),
+                goal=np.ascontiguousarray(S.table(S.game.goal, r)))
+        return p
+
+    def result(self, status: str, failure: Failure | None = None, message: str = "",
+               play: tuple[Step, ...] = ()) -> Verdict:
+        return Verdict(status, self.count, self.initial, failure, message, play,  # type: ignore[arg-type]
+                       time.monotonic() - self.t0,
+                       {"step_checked": self.S.checker.check_step, "method": "set-based",
+                        "robot_parts": len(self.parts)})
+
+    def agent_of(self, flat: int) -> tuple[int, ...]:
+        return tuple(int(v) for v in np.unravel_index(flat, self.S.shape))
+
+    def path_to(self, r: RobotPart, a: tuple[int, ...]) -> list[tuple[RobotPart, tuple[int, ...]]]:
+        """A shortest play prefix from an initial state to (r, a), by BFS rounds."""
+        S = self.S
+        out = [(r, a)]
+        k = int(self.parts[r].layer[a])
+        while k > 0:
+            cur_r, cur_a = out[-1]
+            window = np.zeros(S.shape, dtype=bool)
+            window[cur_a] = True
+            window = S.dilate(window)
+            found = None
+            for pr, prev in self.parts.items():
+                if cur_r not in prev.successors:
+                    continue
+                ti = prev.successors.index(cur_r)
+                cand = window & (prev.layer == k - 1) & (prev.target == ti) & (prev.chosen >= 0)
+                hits = np.flatnonzero(cand)
+                if hits.size:
+                    found = (pr, self.agent_of(int(hits[0])))
+                    break
+            if found is None:  # cannot happen: every reached state has a parent
+                break
+            out.append(found)
+            k -= 1
+        out.reverse()
+        return out
+
+    def as_play(self, states: list[tuple[RobotPart, tuple[int, ...]]], last_move: int | None
+                ) -> tuple[Step, ...]:
+        steps = []
+        for i, (r, a) in enumerate(states):
+            mv = int(self.parts[r].chosen[a]) if i < len(states) - 1 else last_move
+            steps.append(Step(self.S.full_state(r, a), None if mv is None or mv < 0 else mv))
+        return tuple(steps)
+
+    def failed_at(self, failure: Failure, message: str, r: RobotPart, a: tuple[int, ...],
+                  last_move: int | None) -> Verdict:
+        return self.result("failed", failure, message, self.as_play(self.path_to(r, a), last_move))
+
+
 def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None = None,
                 check_step: bool = True, max_states: int | None = None,
                 progress: Callable[[int], None] | None = None,
@@ -173,29 +260,20 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
     move, successor robot part) instead of at every state (about 2.5 times faster on the
     kitchen)."""
     assert applicable(game)
-    t0 = time.monotonic()
-    S = _Sets(game, module, check_step)
-    checker = S.checker
-    shape = S.shape
+    loop = _ClosedLoop(_Sets(game, module, check_step), time.monotonic())
+    frontier = _initial_frontier(loop)
+    verdict = _explore(loop, frontier, deadline=deadline, max_states=max_states,
+                       progress=progress, step_every_state=step_every_state)
+    if verdict is None:
+        verdict = _check_liveness(loop, deadline)
+    return verdict if verdict is not None else loop.result("verified")
 
-    reached: dict[RobotPart, np.ndarray] = {}
-    layer: dict[RobotPart, np.ndarray] = {}  # BFS round at which each state was reached
-    chosen: dict[RobotPart, np.ndarray] = {}  # the move decided (-1: none / goal / not yet)
-    target: dict[RobotPart, np.ndarray] = {}  # index into targets[r] of the successor's r'
-    targets: dict[RobotPart, list[RobotPart]] = {}
-    goal_of: dict[RobotPart, np.ndarray] = {}
-    count = 0
 
-    def ensure(r: RobotPart) -> None:
-        if r not in reached:
-            reached[r] = np.zeros(shape, dtype=bool)
-            layer[r] = np.full(shape, -1, dtype=np.int32)
-            chosen[r] = np.full(shape, -1, dtype=S.small)
-            target[r] = np.full(shape, -1, dtype=S.small)
-            targets[r] = []
-            goal_of[r] = np.ascontiguousarray(S.table(game.goal, r))
-
-    # θ: robot components fixed (or the choices `init_members` allows), agents' allowed cells.
+def _initial_frontier(loop: _ClosedLoop) -> dict[RobotPart, np.ndarray]:
+    """θ: robot components fixed (or the choices `init_members` allows), agents' allowed
+    cells, the initial condition and the invariant; recorded as reached in round 0."""
+    S = loop.S
+    game, shape = S.game, S.shape
     fixed = dict(game.init_robot)
     allowed = dict(game.init_members)
     robot_choices = [(fixed[c],) if c in fixed else tuple(allowed.get(c, (0,))) for c in S.robot_comps]
@@ -213,119 +291,47 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
         sh[S.agent_axis[c]] = len(mask)
         agent_allowed = agent_allowed & mask.reshape(sh)
     frontier: dict[RobotPart, np.ndarray] = {}
-    initial = 0
-    for r in itertools.product(*robot_choices):
-        r = tuple(int(v) for v in r)
+    for choice in itertools.product(*robot_choices):
+        r = tuple(int(v) for v in choice)
         x = agent_allowed & S.table(game.initially, r) & S.invariant(r)
         if x.any():
-            ensure(r)
-            reached[r] |= x
-            layer[r][x] = 0
+            p = loop.part(r)
+            p.reached |= x
+            p.layer[x] = 0
             frontier[r] = x.copy()
             n = int(x.sum())
-            initial += n
-            count += n
+            loop.initial += n
+            loop.count += n
+    return frontier
 
-    def result(status: str, failure: Failure | None = None, message: str = "",
-               play: tuple[Step, ...] = ()) -> Verdict:
-        return Verdict(status, count, initial, failure, message, play,  # type: ignore[arg-type]
-                       time.monotonic() - t0,
-                       {"step_checked": checker.check_step, "method": "set-based",
-                        "robot_parts": len(reached)})
 
-    def agent_of(flat: int) -> tuple[int, ...]:
-        return tuple(int(v) for v in np.unravel_index(flat, shape))
-
-    def decide_one(r: RobotPart, a: tuple[int, ...], base: dict[str, object]) -> object:
-        mapping = dict(base)
-        for name, ca, ra in S.members_axes:
-            mapping[name] = (S.labels[ca][a[ca]], S.labels[ra][a[ra]])
-        return mapping
-
-    def path_to(r: RobotPart, a: tuple[int, ...]) -> list[tuple[RobotPart, tuple[int, ...]]]:
-        """A shortest play prefix from an initial state to (r, a), by BFS rounds."""
-        out = [(r, a)]
-        k = int(layer[r][a])
-        while k > 0:
-            cur_r, cur_a = out[-1]
-            window = np.zeros(shape, dtype=bool)
-            window[cur_a] = True
-            window = S.dilate(window)
-            found = None
-            for pr in reached:
-                if cur_r not in targets[pr]:
-                    continue
-                ti = targets[pr].index(cur_r)
-                cand = window & (layer[pr] == k - 1) & (target[pr] == ti) & (chosen[pr] >= 0)
-                hits = np.flatnonzero(cand)
-                if hits.size:
-                    found = (pr, agent_of(int(hits[0])))
-                    break
-            if found is None:  # cannot happen: every reached state has a parent
-                break
-            out.append(found)
-            k -= 1
-        out.reverse()
-        return out
-
-    def as_play(states: list[tuple[RobotPart, tuple[int, ...]]], last_move: int | None) -> tuple[Step, ...]:
-        steps = []
-        for i, (r, a) in enumerate(states):
-            mv = int(chosen[r][a]) if i < len(states) - 1 else last_move
-            steps.append(Step(S.full_state(r, a), None if mv is None or mv < 0 else mv))
-        return tuple(steps)
-
-    # ------------------------------------------------------------ forward reachability
+def _explore(loop: _ClosedLoop, frontier: dict[RobotPart, np.ndarray], *, deadline: float | None,
+             max_states: int | None, progress: Callable[[int], None] | None,
+             step_every_state: bool) -> Verdict | None:
+    """Forward reachability, round by round: every reached state is safe and the controller
+    plays an enabled move there (and tracks it); a failure's verdict, else None."""
+    S = loop.S
+    game, checker = S.game, S.checker
     round_no = 0
     while frontier:
         round_no += 1
         nxt: dict[RobotPart, np.ndarray] = {}
         for r, new in frontier.items():
-            safe = S.table(game.safety, r)
-            bad = new & ~safe
+            here = loop.parts[r]
+            bad = new & ~S.table(game.safety, r)
             if bad.any():
-                a = agent_of(int(np.flatnonzero(bad)[0]))
-                return result("failed", "unsafe", "a requirement is violated", as_play(path_to(r, a), None))
-            todo = new & ~goal_of[r]
-            flats = np.flatnonzero(todo)
+                return loop.failed_at("unsafe", "a requirement is violated", r,
+                                      loop.agent_of(int(np.flatnonzero(bad)[0])), None)
+            flats = np.flatnonzero(new & ~here.goal)
             if flats.size == 0:
                 continue
             base = {name: game.components[c].labels[v] for name, c, v in zip(S.robot_names, S.robot_comps, r)}
-            coords = np.unravel_index(flats, shape)
-            cols = [coords[k].tolist() for k in range(len(shape))]
-            moves = np.empty(flats.size, dtype=S.small)
-            decide = checker.controller.decide
-            outside = checker.outside
-            cache: dict[object, int] = {}
-            for i in range(flats.size):
-                a = tuple(col[i] for col in cols)
-                mapping = decide_one(r, a, base)
-                failure: Failure | None = None
-                try:
-                    action = decide(mapping)
-                except Exception as e:  # noqa: BLE001 - a controller's fault is a verdict
-                    if outside is not None and isinstance(e, outside):
-                        failure, message = "outside", "the controller says the state is outside its winning region"
-                    else:
-                        failure, message = "error", f"decide raised {type(e).__name__}: {e}"
-                    action = None
-                else:
-                    if action is None:
-                        failure, message = "no_action", "the controller plays nothing, but the goal does not hold"
-                if failure is None:
-                    key = _action_key(action)
-                    mv = cache.get(key) if key is not None else None
-                    if mv is None:
-                        mv = checker.moves.get(key) if key is not None else None  # type: ignore[arg-type]
-                        if mv is None:
-                            failure = "unknown_action"
-                            message = f"the controller plays {action!r}, not a robot action of the spec"
-                        else:
-                            cache[key] = mv
-                if failure is not None:
-                    return result("failed", failure, message, as_play(path_to(r, a), None))
-                moves[i] = mv
-            chosen[r][coords] = moves
+            coords = np.unravel_index(flats, S.shape)
+            decided = _decide(loop, r, coords, flats.size, base)
+            if isinstance(decided, Verdict):
+                return decided
+            moves = decided
+            here.chosen[coords] = moves
             for mv in np.unique(moves).tolist():
                 sel = moves == mv
                 sub = tuple(c[sel] for c in coords)
@@ -333,110 +339,159 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
                 tsub = tgt[sub]
                 if (tsub < 0).any():
                     j = int(np.flatnonzero(tsub < 0)[0])
-                    a = tuple(int(c[j]) for c in sub)
-                    return result("failed", "disabled", f"the controller plays {game.robot_moves[mv].label}, "
-                                  "which is not enabled here", as_play(path_to(r, a), mv))
-                # Robot parts r' as indices into targets[r].
+                    return loop.failed_at("disabled", f"the controller plays {game.robot_moves[mv].label}, "
+                                          "which is not enabled here", r, tuple(int(c[j]) for c in sub), mv)
+                # Robot parts r' as indices into here.successors.
                 remap = []
                 for p in parts:
-                    if p not in targets[r]:
-                        targets[r].append(p)
-                    remap.append(targets[r].index(p))
+                    if p not in here.successors:
+                        here.successors.append(p)
+                    remap.append(here.successors.index(p))
                 glob = np.array(remap, dtype=S.small)[tsub]
-                target[r][sub] = glob
+                here.target[sub] = glob
                 for ti in np.unique(glob).tolist():
-                    rp = targets[r][ti]
+                    rp = here.successors[ti]
                     pick = glob == ti
-                    src = np.zeros(shape, dtype=bool)
+                    src = np.zeros(S.shape, dtype=bool)
                     src[tuple(c[pick] for c in sub)] = True
                     if checker.check_step:
                         bad_at = _step_mismatch(S, r, mv, rp, [c[pick] for c in sub], base,
                                                 every_state=step_every_state)
                         if bad_at is not None:
                             state = S.full_state(r, bad_at)
-                            problem = checker._check_step(state, game.state_mapping(state), mv)
+                            problem = checker.check_tracking(state, game.state_mapping(state), mv)
                             if problem:
-                                return result("failed", "tracking", problem, as_play(path_to(r, bad_at), mv))
+                                return loop.failed_at("tracking", problem, r, bad_at, mv)
                     succ = S.dilate(src) & S.invariant(rp)
-                    ensure(rp)
-                    fresh = succ & ~reached[rp]
+                    there = loop.part(rp)
+                    fresh = succ & ~there.reached
                     if fresh.any():
-                        reached[rp] |= fresh
-                        layer[rp][fresh] = round_no
-                        count += int(fresh.sum())
+                        there.reached |= fresh
+                        there.layer[fresh] = round_no
+                        loop.count += int(fresh.sum())
                         if rp in nxt:
                             nxt[rp] |= fresh
                         else:
                             nxt[rp] = fresh
             if progress is not None:
-                progress(count)
-            if max_states is not None and count > max_states:
-                return result("limit", None, f"the closed loop has more than {max_states:,} states, the "
-                              "set-based check's budget")
+                progress(loop.count)
+            if max_states is not None and loop.count > max_states:
+                return loop.result("limit", None, f"the closed loop has more than {max_states:,} states, "
+                                   "the set-based check's budget")
             if deadline is not None and time.monotonic() > deadline:
-                return result("limit", None, "the time limit was reached")
+                return loop.result("limit", None, "the time limit was reached")
         frontier = nxt
+    return None
 
-    # ------------------------------------------------------------ liveness: attractor
-    good = {r: reached[r] & goal_of[r] for r in reached}
-    expanded = {r: reached[r] & ~goal_of[r] for r in reached}
+
+def _decide(loop: _ClosedLoop, r: RobotPart, coords: tuple[np.ndarray, ...], n: int,
+            base: dict[str, object]) -> np.ndarray | Verdict:
+    """The controller's move at each of the n given states of robot part r (agent
+    coordinates), or the verdict of the first state where it fails."""
+    S = loop.S
+    checker = S.checker
+    cols = [coords[k].tolist() for k in range(len(S.shape))]
+    moves = np.empty(n, dtype=S.small)
+    decide = checker.controller.decide
+    outside = checker.outside
+    cache: dict[object, int] = {}
+    for i in range(moves.size):
+        a = tuple(col[i] for col in cols)
+        mapping = dict(base)
+        for name, ca, ra in S.members_axes:
+            mapping[name] = (S.labels[ca][a[ca]], S.labels[ra][a[ra]])
+        failure: Failure | None = None
+        try:
+            action = decide(mapping)
+        except Exception as e:  # noqa: BLE001 - a controller's fault is a verdict
+            if outside is not None and isinstance(e, outside):
+                failure, message = "outside", "the controller says the state is outside its winning region"
+            else:
+                failure, message = "error", f"decide raised {type(e).__name__}: {e}"
+            action = None
+        else:
+            if action is None:
+                failure, message = "no_action", "the controller plays nothing, but the goal does not hold"
+        if failure is None:
+            key = action_key(action)
+            mv = cache.get(key) if key is not None else None
+            if mv is None:
+                mv = checker.moves.get(key) if key is not None else None  # type: ignore[arg-type]
+                if mv is None:
+                    failure = "unknown_action"
+                    message = f"the controller plays {action!r}, not a robot action of the spec"
+                else:
+                    cache[key] = mv
+        if failure is not None:
+            return loop.failed_at(failure, message, r, a, None)
+        moves[i] = mv
+    return moves
+
+
+def _check_liveness(loop: _ClosedLoop, deadline: float | None) -> Verdict | None:
+    """Every reached state reaches the goal: the attractor of the goal states within the
+    closed loop covers it; else a play round a cycle (its verdict)."""
+    S, parts = loop.S, loop.parts
+    good = {r: p.reached & p.goal for r, p in parts.items()}
+    expanded = {r: p.reached & ~p.goal for r, p in parts.items()}
     changed = True
     while changed:
         changed = False
-        for r in reached:
+        for r, p in parts.items():
             pending = expanded[r] & ~good[r]
             if not pending.any():
                 continue
-            for ti, rp in enumerate(targets[r]):
-                here = pending & (target[r] == ti)
+            for ti, rp in enumerate(p.successors):
+                here = pending & (p.target == ti)
                 if not here.any():
                     continue
-                bad_succ = reached[rp] & ~good[rp]
+                bad_succ = parts[rp].reached & ~good[rp]
                 ok = here & ~S.dilate(bad_succ) if bad_succ.any() else here
                 if ok.any():
                     good[r] |= ok
                     changed = True
             if deadline is not None and time.monotonic() > deadline:
-                return result("limit", None, "the time limit was reached")
-    for r, there in reached.items():
-        left = there & ~good[r]
+                return loop.result("limit", None, "the time limit was reached")
+    for r, p in parts.items():
+        left = p.reached & ~good[r]
         if not left.any():
             continue
         # The earliest-reached unmarked state: its BFS path runs through unmarked states
         # (a marked state's successors are all marked or goal); continue until a repeat.
         flats = np.flatnonzero(left)
-        a = agent_of(int(flats[np.argmin(layer[r].reshape(-1)[flats])]))
-        states = path_to(r, a)
+        a = loop.agent_of(int(flats[np.argmin(p.layer.reshape(-1)[flats])]))
+        states = loop.path_to(r, a)
         seen = {s: i for i, s in enumerate(states)}
         cur = states[-1]
-        limit = count + 1
+        limit = loop.count + 1
         while len(states) <= limit:
             cr, ca = cur
-            rp = targets[cr][int(target[cr][ca])]
-            window = np.zeros(shape, dtype=bool)
+            rp = parts[cr].successors[int(parts[cr].target[ca])]
+            window = np.zeros(S.shape, dtype=bool)
             window[ca] = True
-            cand = S.dilate(window) & S.invariant(rp) & reached[rp] & ~good[rp]
-            cur = (rp, agent_of(int(np.flatnonzero(cand)[0])))
+            cand = S.dilate(window) & S.invariant(rp) & parts[rp].reached & ~good[rp]
+            cur = (rp, loop.agent_of(int(np.flatnonzero(cand)[0])))
             states.append(cur)
             if cur in seen:
                 break
             seen[cur] = len(states) - 1
-        return result("failed", "loop", "the play can go round a cycle and never reach the goal",
-                      as_play(states, int(chosen[cur[0]][cur[1]]) if chosen[cur[0]][cur[1]] >= 0 else None))
-    return result("verified")
+        last = parts[cur[0]].chosen[cur[1]]
+        return loop.result("failed", "loop", "the play can go round a cycle and never reach the goal",
+                           loop.as_play(states, int(last) if last >= 0 else None))
+    return None
 
 
 def _step_mismatch(S: _Sets, r: RobotPart, move: int, rp: RobotPart, coords: list[np.ndarray],
                    base: dict[str, object], *, every_state: bool) -> tuple[int, ...] | None:
     """The first of the given states (agent coordinates) where `Controller(robot).step(obs)`
     does not play `move` or does not track the robot part `rp`, or None. The first state is
-    always handed to `_Checker._check_step` (which also handles modules that cannot start
+    always handed to `Checker.check_tracking` (which also handles modules that cannot start
     from a given state); the others are compared here, quickly."""
     checker = S.checker
     game = S.game
     first = tuple(int(c[0]) for c in coords)
     state = S.full_state(r, first)
-    if checker._check_step(state, game.state_mapping(state), move):
+    if checker.check_tracking(state, game.state_mapping(state), move):
         return first
     if not every_state or not checker.check_step:
         return None
@@ -454,9 +509,9 @@ def _step_mismatch(S: _Sets, r: RobotPart, move: int, rp: RobotPart, coords: lis
             ctl = ctl_class(dict(robot))
             action = ctl.step(obs)
             tracked = ctl.state
-        except Exception:  # noqa: BLE001 - reported by _check_step
+        except Exception:  # noqa: BLE001 - reported by check_tracking
             return a
-        if _action_key(action) != want_key or any(tracked.get(n) != want[n] for n in names):
+        if action_key(action) != want_key or any(tracked.get(n) != want[n] for n in names):
             return a
     return None
 

@@ -13,6 +13,7 @@ with numpy boolean arrays, exploiting the game's structure. The package reads as
 Callers use the package: `from tmpdsl.synth import exact; exact.solve(game)`.
 """
 
+from tmpdsl.game.grid import window_filter
 from tmpdsl.synth.exact import extract
 from tmpdsl.synth.exact.check import PolicyCheck, check_policy
 from tmpdsl.synth.exact.explanation import explain
@@ -25,7 +26,6 @@ from tmpdsl.synth.exact.layout import (
     Structure,
     available_memory,
     estimate_bytes,
-    window_filter,
 )
 
 __all__ = [

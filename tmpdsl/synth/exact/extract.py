@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmpdsl.game.game import Game
+from tmpdsl.game.grid import window_filter
 from tmpdsl.synth import policy as P
 from tmpdsl.synth.exact.layout import (
     COMPACT_MAX_STATES,
@@ -40,7 +41,6 @@ from tmpdsl.synth.exact.layout import (
     LimitExceeded,
     Structure,
     initial_mask_rows,
-    window_filter,
 )
 
 

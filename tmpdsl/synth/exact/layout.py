@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tmpdsl.game.game import Game, State
+from tmpdsl.game.grid import window_filter
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.synth.policy import Policy
 
@@ -118,63 +119,6 @@ class Layout:
         for comp, v in zip(self.c_comps, np.unravel_index(cell, self.shape_c) if self.c_comps else ()):
             out[comp] = int(v)
         return tuple(out)
-
-
-# ---------------------------------------------------------------- min/max filters
-
-
-def _sl(ndim: int, axis: int, start: int | None, stop: int | None) -> tuple[slice, ...]:
-    idx = [slice(None)] * ndim
-    idx[axis] = slice(start, stop)
-    return tuple(idx)
-
-
-def window_filter(a: np.ndarray, axis: int, s: int, op: np.ufunc, identity: object) -> np.ndarray:
-    """out[i] = op over a[j] for |j - i| <= s along `axis`, clipped at the edges (a new
-    array). `op` is np.logical_and (erosion of bools) or np.maximum (dilation of ranks)."""
-    n = a.shape[axis]
-    nd = a.ndim
-    if s <= 0 or n == 1:
-        return a.copy()
-    if s >= n - 1:  # the window always covers the whole axis
-        red = op.reduce(a, axis=axis, keepdims=True)
-        return np.broadcast_to(red, a.shape).copy()
-    if s <= 2:
-        out = a.copy()
-        for d in range(1, s + 1):
-            lo, hi = out[_sl(nd, axis, None, -d)], out[_sl(nd, axis, d, None)]
-            op(lo, a[_sl(nd, axis, d, None)], out=lo)
-            op(hi, a[_sl(nd, axis, None, -d)], out=hi)
-        return out
-    # Doubling without padding: F[j] = op a[j .. min(j + s, n - 1)] (windows of s + 1,
-    # clipped at the end), built from power-of-two windows; then
-    # out[i] = F[max(0, i - s)] op F[min(i, n - 1 - s)], which covers exactly
-    # [max(0, i - s), min(n - 1, i + s)] (both halves lie inside it and overlap or touch).
-    F = a.copy()
-    T = np.empty_like(a)  # ping-pong buffer: in-place shifted ops would copy their input
-
-    def shift_op(F: np.ndarray, T: np.ndarray, k: int) -> None:
-        op(F[_sl(nd, axis, 0, n - k)], F[_sl(nd, axis, k, n)], out=T[_sl(nd, axis, 0, n - k)])
-        T[_sl(nd, axis, n - k, n)] = F[_sl(nd, axis, n - k, n)]
-
-    length = 1
-    while 2 * length <= s + 1:
-        shift_op(F, T, length)
-        F, T = T, F
-        length *= 2
-    d = s + 1 - length
-    if d:
-        shift_op(F, T, d)
-        F, T = T, F
-    del T
-    out = np.empty_like(a)
-    out[_sl(nd, axis, 0, n - s)] = F[_sl(nd, axis, 0, n - s)]
-    out[_sl(nd, axis, n - s, n)] = F[_sl(nd, axis, n - 1 - s, n - s)]
-    head = out[_sl(nd, axis, s, n)]
-    op(head, F[_sl(nd, axis, 0, n - s)], out=head)
-    tail = out[_sl(nd, axis, 0, s)]
-    op(tail, F[_sl(nd, axis, 0, 1)], out=tail)
-    return out
 
 
 # ---------------------------------------------------------------- the transition structure
@@ -484,5 +428,4 @@ __all__ = [
     "initial_mask_rows",
     "or_not",
     "runs",
-    "window_filter",
 ]
