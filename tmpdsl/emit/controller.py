@@ -23,8 +23,32 @@ from tmpdsl.resources import data_dir
 from tmpdsl.synth import policy as pol
 
 
+class _CompiledTemplates(jinja2.FileSystemBytecodeCache):
+    """The templates' compiled code kept between runs in the user's cache (compiling
+    controller.py.j2 is ~45 ms of every compile); jinja checks the source's checksum, and a
+    cache that cannot be written is simply not kept."""
+
+    def dump_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
+        try:
+            super().dump_bytecode(bucket)
+        except OSError:
+            pass
+
+
+def _template_cache() -> jinja2.BytecodeCache | None:
+    from tmpdsl.motion.cache import default_cache_dir
+
+    directory = default_cache_dir() / "templates"
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return _CompiledTemplates(str(directory))
+
+
 def _environment() -> jinja2.Environment:
     env = jinja2.Environment(
+        bytecode_cache=_template_cache(),
         loader=jinja2.FileSystemLoader(str(data_dir("codegen"))),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
