@@ -35,7 +35,9 @@ class _PathError(OSError):
         self.strerror = reason
 
     def __str__(self) -> str:
-        return f"{self.filename}: error: {self.strerror}"
+        from tmpdsl.source import terminal_safe
+
+        return terminal_safe(f"{self.filename}: error: {self.strerror}")
 
 
 class OutputError(_PathError):

@@ -56,10 +56,14 @@ class Source:
         return Path(self.path).resolve().parent if self.path != "<input>" else Path.cwd()
 
     def line_text(self, line: int) -> str:
-        lines = self.text.splitlines()
-        if 1 <= line <= len(lines):
-            return lines[line - 1]
-        return ""
+        """Line `line` (1-based) as the lexer counts lines: split at "\\n" only."""
+        begin = 0
+        for _ in range(line - 1):
+            begin = self.text.find("\n", begin) + 1
+            if begin == 0:
+                return ""
+        end = self.text.find("\n", begin)
+        return self.text[begin:] if end < 0 else self.text[begin:end]
 
     def offset(self, line: int, col: int) -> int:
         """Character offset of a 1-based (line, col)."""
@@ -124,22 +128,52 @@ class CompileError(Exception):
         super().__init__(first)
 
 
+# Bidirectional controls (Trojan Source) and other format characters shown escaped.
+_BIDI = frozenset("\u061c\u200e\u200f\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+ECHO_WIDTH = 240  # characters of a source line echoed around a span
+
+
+def terminal_safe(text: str, keep_tabs: bool = False) -> str:
+    """`text` with control, bidirectional, format and line-separator characters escaped
+    (`\\u202e`), so echoing a spec's text or file name cannot rewrite the terminal."""
+    return "".join(_shown(ch, keep_tabs) for ch in text)
+
+
+def _shown(ch: str, keep_tabs: bool) -> str:
+    if ch == "\t" and keep_tabs:
+        return ch
+    code = ord(ch)
+    if code < 0x20 or 0x7F <= code < 0xA0 or ch in _BIDI or ch in "\u2028\u2029\ufeff" or \
+            0x200B <= code <= 0x200D:
+        return f"\\u{code:04x}"
+    return ch
+
+
 def render_pretty(diag: Diagnostic, source: Source) -> str:
-    """`file:line:col: error: message`, the source line, and a caret under the span."""
+    """`file:line:col: error: message`, the source line, and a caret under the span. Echoed
+    text is escaped (`terminal_safe`) and a long line is cut to a window around the span."""
     span = diag.span
+    path = terminal_safe(source.path)
+    message = terminal_safe(diag.message)
+    notes = [f"  note: {terminal_safe(n)}" for n in diag.notes]
     if span.line <= 0:
-        head = f"{source.path}: {diag.severity}: {diag.message}"
-        return "\n".join([head, *(f"  note: {n}" for n in diag.notes)])
-    head = f"{source.path}:{span.line}:{span.col}: {diag.severity}: {diag.message}"
+        return "\n".join([f"{path}: {diag.severity}: {message}", *notes])
+    head = f"{path}:{span.line}:{span.col}: {diag.severity}: {message}"
     text = source.line_text(span.line).rstrip("\n")
     end_col = span.end_col if span.end_line == span.line else len(text) + 1
     width = max(1, min(end_col, len(text) + 1) - span.col)
+    start = 0 if len(text) <= ECHO_WIDTH else max(0, span.col - 1 - ECHO_WIDTH // 3)
+    stop = min(len(text), start + ECHO_WIDTH)
+    before = [_shown(ch, True) for ch in text[start: span.col - 1]]
+    marked = "".join(_shown(ch, True) for ch in text[span.col - 1: span.col - 1 + width])
+    shown = ("..." if start else "") + "".join(before) + \
+        "".join(_shown(ch, True) for ch in text[span.col - 1: stop]) + \
+        ("..." if stop < len(text) else "")
     gutter = f"{span.line:>4} | "
-    prefix = "".join("\t" if ch == "\t" else " " for ch in text[: span.col - 1])
-    caret = " " * (len(gutter) - 2) + "| " + prefix + "^" + "~" * (width - 1)
-    lines = [head, gutter + text, caret]
-    lines.extend(f"  note: {n}" for n in diag.notes)
-    return "\n".join(lines)
+    prefix = ("   " if start else "") + "".join(
+        "\t" if piece == "\t" else " " * len(piece) for piece in before)
+    caret = " " * (len(gutter) - 2) + "| " + prefix + "^" + "~" * (max(1, len(marked)) - 1)
+    return "\n".join([head, gutter + shown, caret, *notes])
 
 
 def render_json(diag: Diagnostic, source: Source) -> str:

@@ -103,3 +103,22 @@ def test_overrides_accept_ascii_numbers_only(value: str) -> None:
     assert result.model is None
     (d,) = [d for d in result.diagnostics if d.code == errors.BAD_OVERRIDE]
     assert d.message.isascii() and d.message.isprintable()
+
+
+def test_diagnostics_escape_control_and_bidi_characters(tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    spec = tmp_path / "evil\u202e\x1b[2J.tmp"
+    spec.write_text('param a = "x\u202ey\x1b[31m" + 1\n' + DOOR)
+    assert main(["check", str(spec)]) == 1
+    err = capsys.readouterr().err
+    assert "\u202e" not in err and "\x1b" not in err
+    assert "\\u202e" in err
+
+
+def test_long_lines_are_echoed_as_a_window(capsys: pytest.CaptureFixture[str]) -> None:
+    from tmpdsl.source import render_pretty
+
+    text = _with("param P = " + "(" * 100_000 + "1" + ")" * 100_000)
+    _, diags = parse(Source(text, "p.tmp"))
+    shown = render_pretty(diags[0], Source(text, "p.tmp"))
+    assert max(len(line) for line in shown.split("\n")) < 400
