@@ -260,6 +260,6 @@ def _dependency_order(state: CheckState, params: list[str], ev: ConstEval) -> li
 
 def const(state: CheckState) -> ConstEval:
     """The evaluator `fold_params` left in the state."""
-    if state.const is None:
+    if not isinstance(state.const, ConstEval):
         state.const = ConstEval(state)
     return state.const

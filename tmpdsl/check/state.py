@@ -7,14 +7,11 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 from tmpdsl import model
 from tmpdsl.source import Diagnostics, Source, Span
 from tmpdsl.syntax import ast
-
-if TYPE_CHECKING:
-    from tmpdsl.check.constants import ConstEval
 
 SymbolKind = Literal[
     "param", "type", "region", "obstacle", "place", "robot", "agent", "outline", "goal",
@@ -79,7 +76,9 @@ class CheckState:
 
     # constants.py
     params: dict[str, int | float] = field(default_factory=dict)
-    const: ConstEval | None = None
+    # The `constants.ConstEval` that `fold_params` leaves; typed loosely here so that this
+    # module, which every pass imports, imports none of them (`constants.const` narrows it).
+    const: object | None = None
 
     # geometry.py
     bounds: model.Rect | None = None
