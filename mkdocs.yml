@@ -42,4 +42,5 @@ nav:
   - Using controllers:
       - The emitted controller: controller.md
       - Editors: editors.md
+  - Sweeps: sweep.md
   - Benchmark: benchmark.md

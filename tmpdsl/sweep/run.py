@@ -368,12 +368,13 @@ def run_sweep(source: Source, axes: tuple[Axis, ...], options: PointOptions | No
         opts = replace(opts, keep_controller=True)
     points = grid(axes)
     known = resumable(store.load(), source, opts, output_name) if resume else {}
-    store.begin(ordered(known, points))
     shown = progress or _NoProgress()
-    shown.total(len(points), sum(1 for p in points if p.id in known))
     interrupted = False
 
     def work(c: Client) -> _Runner:
+        # Only once connected: a scheduler that cannot be reached leaves the file alone.
+        store.begin(ordered(known, points))
+        shown.total(len(points), sum(1 for p in points if p.id in known))
         runner = _Runner(c, source, opts, store, known, shown, task, emit_dir)
         try:
             runner.run(points, "grid")
@@ -384,6 +385,7 @@ def run_sweep(source: Source, axes: tuple[Axis, ...], options: PointOptions | No
             interrupted = True
         return runner
 
+    runner: _Runner | None = None
     try:
         if client is not None:
             runner = work(client)
@@ -392,7 +394,9 @@ def run_sweep(source: Source, axes: tuple[Axis, ...], options: PointOptions | No
                 runner = work(own)
     finally:
         final = ordered(known, points)
-        store.finish(final)
+        if runner is not None or known:
+            store.finish(final)
     grid_ids = {p.id for p in points}
+    assert runner is not None
     return SweepResult(final, interrupted, runner.computed,
                        [r for r in final if r["point"] not in grid_ids])
