@@ -69,7 +69,7 @@ class Encoding:
     order: tuple[str, ...]  # every variable, top first
     level: dict[str, int] = field(repr=False)
     _expr_cache: dict[tuple[model.Expr, bool], Function] = field(default_factory=dict, repr=False)
-    _table_cache: dict[tuple[object, ...], tuple[Function, list[tuple[int, bool]]]] = field(
+    _table_cache: dict[tuple[object, ...], tuple[list[Function], list[tuple[int, bool]]]] = field(
         default_factory=dict, repr=False)
 
     @classmethod
@@ -137,15 +137,9 @@ class Encoding:
         key = (arr.shape, tuple((self.bits[c], p) for c, p in axes), np.packbits(arr).tobytes())
         hit = self._table_cache.get(key)
         if hit is not None:
-            u, old_axes = hit
-            if old_axes == axes:
-                return u
-            rename: dict[str, str] = {}
-            for (c0, p0), (c1, p1) in zip(old_axes, axes):
-                rename.update(zip(self.var_names(c0, p0), self.var_names(c1, p1)))
-            return b.let(rename, u)
+            return self._renamed(hit[0][0], hit[1], axes)
         u = self._build_table(arr, axes)
-        self._table_cache[key] = (u, list(axes))
+        self._table_cache[key] = ([u], list(axes))
         return u
 
     def _build_table(self, arr: np.ndarray, axes: list[tuple[int, bool]]) -> Function:
@@ -162,17 +156,24 @@ class Encoding:
                 if sub.any():
                     out |= self.value_cube(comp, v, primed) & self._table(sub, rest)
             return out
+        return self._build_tables(arr[None], axes)[0]
+
+    def _build_tables(self, stack: np.ndarray, axes: list[tuple[int, bool]]) -> list[Function]:
+        """Several tables over the same axes at once (`stack[k]` is table k): one numpy pass
+        per bit level for all of them, and their common nodes built once."""
+        b = self.bdd
+        count = stack.shape[0]
         # Pad to whole bit patterns and split each axis into its bits (MSB first).
-        pad = [(0, (1 << self.bits[c]) - arr.shape[i]) for i, (c, _) in enumerate(axes)]
-        full = np.pad(arr, pad, constant_values=False)
+        pad = [(0, 0)] + [(0, (1 << self.bits[c]) - stack.shape[1 + i]) for i, (c, _) in enumerate(axes)]
+        full = np.pad(stack, pad, constant_values=False)
         names: list[str] = []
-        shape: list[int] = []
+        shape: list[int] = [count]
         for c, p in axes:
             names += self.var_names(c, p)
             shape += [2] * self.bits[c]
         full = full.reshape(shape)
         perm = sorted(range(len(names)), key=lambda k: self.level[names[k]])
-        flat = np.ascontiguousarray(full.transpose(perm)).reshape(-1)
+        flat = np.ascontiguousarray(full.transpose([0] + [1 + k for k in perm])).reshape(-1)
         ordered = [names[k] for k in perm]
         nodes: list[Function] = [b.false, b.true]
         ids = flat.astype(np.int64)
@@ -191,7 +192,33 @@ class Encoding:
                     nodes.append(_node(b, var, nodes[low], nodes[high]))
                 out_ids[diff] = base + inverse.reshape(-1)
             ids = out_ids
-        return nodes[int(ids[0])]
+        return [nodes[i] for i in ids.tolist()]
+
+    def tables_bdd(self, stack: np.ndarray, axes: Sequence[tuple[int, bool]]) -> list[Function]:
+        """`table_bdd` of each `stack[k]` (axes as there, after the leading one)."""
+        kept = [(i, c, p) for i, (c, p) in enumerate(axes) if stack.shape[1 + i] > 1]
+        stack = np.asarray(stack, dtype=bool).reshape([stack.shape[0]] + [stack.shape[1 + i] for i, _, _ in kept])
+        kept_axes = [(c, p) for _, c, p in kept]
+        if not kept_axes:
+            return [self.bdd.true if bool(x) else self.bdd.false for x in stack.reshape(-1)]
+        if sum(self.bits[c] for c, _ in kept_axes) > MAX_TABLE_BITS:
+            return [self._table(t, kept_axes) for t in stack]
+        key = ("stack", stack.shape, tuple((self.bits[c], p) for c, p in kept_axes),
+               np.packbits(stack).tobytes())
+        hit = self._table_cache.get(key)
+        if hit is not None:
+            return [self._renamed(u, hit[1], kept_axes) for u in hit[0]]
+        out = self._build_tables(stack, kept_axes)
+        self._table_cache[key] = (out, kept_axes)
+        return out
+
+    def _renamed(self, u: Function, old_axes: list[tuple[int, bool]], axes: list[tuple[int, bool]]) -> Function:
+        if old_axes == axes:
+            return u
+        rename: dict[str, str] = {}
+        for (c0, p0), (c1, p1) in zip(old_axes, axes):
+            rename.update(zip(self.var_names(c0, p0), self.var_names(c1, p1)))
+        return self.bdd.let(rename, u)
 
     def value_cube(self, comp: int, value: int, primed: bool = False) -> Function:
         """component == value (over its current or next bits)."""
@@ -268,20 +295,24 @@ class Encoding:
             where = np.argwhere(np.broadcast_to(mask, self.game.shape)[index].reshape(
                 [self.game.components[c].size for c in keys]))
             if len(where) <= SPLIT_PARTS:
-                union = self.bdd.false
+                n = len(self.game.components)
+                parts_bdd = []
                 for values in where.tolist():
-                    at = dict(zip(keys, values))
-                    part = self.bdd.true
-                    for c, v in at.items():
-                        part &= self.value_cube(c, v, primed)
-                    for i in mixed:
-                        a = arrays[i]
-                        pick = tuple(slice(at[c], at[c] + 1) if c in at and a.shape[c] > 1 else slice(None)
-                                     for c in range(a.ndim))
-                        part &= self.game_table(a[pick], primed)
-                        if part == self.bdd.false:
-                            break
-                    union |= part
+                    cube = self.bdd.true
+                    for c, v in zip(keys, values):
+                        cube &= self.value_cube(c, v, primed)
+                    parts_bdd.append(cube)
+                for i in mixed:  # one batch per conjunct: its slice at every part
+                    a = np.moveaxis(arrays[i], keys, range(len(keys)))  # key axes first
+                    pick = tuple(where[:, k] if a.shape[k] > 1 else np.zeros(len(where), dtype=np.intp)
+                                 for k in range(len(keys)))
+                    stack = a[pick].reshape((len(where),) + tuple(
+                        1 if c in keys else arrays[i].shape[c] for c in range(n)))
+                    tables = self.tables_bdd(stack, [(c, primed) for c in range(n)])
+                    parts_bdd = [u & t for u, t in zip(parts_bdd, tables)]
+                union = self.bdd.false
+                for u in parts_bdd:
+                    union |= u
                 return union
         for e in parts:
             out &= self.expr_bdd(e, primed)
