@@ -13,6 +13,7 @@ means, and are tested in tests/game/test_vacuity.py.
 from __future__ import annotations
 
 import ast
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -104,16 +105,21 @@ def test_restrictions_are_checker_errors_on_the_command_line(tmp_path: Path) -> 
     spec = str(SEMANTIC_ERRORS / "unsupported.tmp")
     check = run_tmpc("check", spec, "--format", "json")
     assert check.returncode == 1
-    assert f'"{errors.UNSUPPORTED}"' in check.stdout
+    records = [json.loads(line) for line in check.stdout.splitlines()]
+    assert records and all(r["code"] in (errors.UNSUPPORTED, errors.OUTLINE_ERROR)
+                           for r in records)
     compile_ = run_tmpc(spec, "-o", str(tmp_path / "c.py"), "--quiet")
     assert compile_.returncode == 1
-    assert "several goals are not supported yet" in compile_.stderr
+    for r in records:  # the compile reports the same refusals, at the same places
+        assert f"unsupported.tmp:{r['line']}:{r['col']}: error" in compile_.stderr
+        assert r["message"] in compile_.stderr
     assert not (tmp_path / "c.py").exists()
 
 
 def test_lifting_a_restriction_is_deleting_its_rule() -> None:
-    """Each rule is independent: without `one_goal`, a two-goal spec is refused only for its
-    recurrence goal."""
+    """The rules are independent: leaving one out removes exactly its own refusals (so a
+    restriction is lifted by deleting its rule), and every rule refuses something in the
+    golden `unsupported.tmp` (a rule without a case there is a rule without a test)."""
     from tmpdsl.check import restrictions
     from tmpdsl.check.state import CheckState
     from tmpdsl.syntax.parse import parse
@@ -121,9 +127,15 @@ def test_lifting_a_restriction_is_deleting_its_rule() -> None:
     source = Source.from_file(SEMANTIC_ERRORS / "unsupported.tmp")
     tree, _ = parse(source)
     assert tree is not None
-    state = CheckState(tree, source, [])
-    kept = tuple(r for r in restrictions.RULES if r is not restrictions.one_goal)
-    restrictions.check_restrictions(state, kept)
-    messages = [d.message for d in state.diags.items]
-    assert not any("several goals" in m for m in messages)
-    assert any("recurrence" in m for m in messages)
+
+    def refusals(rules: tuple[restrictions.Rule, ...]) -> list[tuple[str, str]]:
+        state = CheckState(tree, source, [])
+        restrictions.check_restrictions(state, rules)
+        return [(d.code, d.message) for d in state.diags.items]
+
+    everything = refusals(restrictions.RULES)
+    for rule in restrictions.RULES:
+        own = [(r.code, r.message) for r in rule(CheckState(tree, source, []))]
+        assert own, f"{rule.__name__} refuses nothing in unsupported.tmp"
+        others = tuple(r for r in restrictions.RULES if r is not rule)
+        assert refusals(others) == [d for d in everything if d not in own]
