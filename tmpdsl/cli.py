@@ -254,8 +254,13 @@ def _summary(args: argparse.Namespace, result: CompileResult) -> str:
 
 def _front_end(args: argparse.Namespace) -> tuple[Source, CompileResult] | int:
     """Check, build the graph and lower (for verify and simulate): the result, or an exit
-    status after printing the diagnostics."""
-    from tmpdsl.driver import compile_spec
+    status after printing the diagnostics. The parameters the controller `args.controller`
+    was compiled with (its `SPEC_PARAMS`) apply; a `-D` contradicting them is a usage
+    error."""
+    from dataclasses import replace
+
+    from tmpdsl.driver import check_source, compile_spec
+    from tmpdsl.emit.recorded import reconcile, recorded_params
 
     source = read_source(args.spec)
     if source is None:
@@ -265,6 +270,22 @@ def _front_end(args: argparse.Namespace) -> tuple[Source, CompileResult] | int:
     except argparse.ArgumentTypeError as e:
         print(f"tmpc: error: {e}", file=sys.stderr)
         return EXIT_USAGE
+    try:
+        controller = getattr(args, "controller", None)  # export has no controller
+        recorded = recorded_params(Path(controller).read_text(encoding="utf-8")) \
+            if controller else None
+    except (OSError, UnicodeDecodeError):
+        recorded = None  # the controller's loader reports an unreadable file
+    if recorded:
+        checked = check_source(source, list(options.overrides))
+        if checked.model is not None:
+            given = [name for name, _ in options.overrides]
+            plan = reconcile(recorded, dict(checked.model.params), given)
+            for message in plan.conflicts:
+                print(f"{args.controller}: error: {message}", file=sys.stderr)
+            if plan.conflicts:
+                return EXIT_USAGE
+            options = replace(options, overrides=plan.overrides + options.overrides)
     result = compile_spec(source, options)
     print_diagnostics(result.diagnostics, source)
     if result.status == "limit":
@@ -376,6 +397,9 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return EXIT_UNREALIZABLE
 
 
+EXACT_RANKS_UP_TO = 1_000_000  # states; the adversary ranks larger games greedily
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from tmpdsl.play.simulate import describe_trace, simulate
 
@@ -397,18 +421,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if module is None:
         return EXIT_SPEC_ERROR
     rank = None
-    if args.env == "adversarial":
+    # Exact ranks need a full solve: only where that is quick; else the greedy opponent.
+    if args.env == "adversarial" and result.game.state_count <= EXACT_RANKS_UP_TO:
         from tmpdsl.play.simulate import hostile_ranks
         from tmpdsl.synth.exact import LimitExceeded
 
         try:
             rank = hostile_ranks(result.game)
-        except LimitExceeded as e:
-            print(f"{args.spec}: error: the adversarial environment needs the exact engine: {e}",
-                  file=sys.stderr)
-            return EXIT_LIMIT
-    trace = simulate(result.game, module, env=args.env, steps=args.steps, seed=args.seed,
-                     rank=rank)
+        except LimitExceeded:
+            rank = None
+    with _ProgressDisplay(True, f"tmpc simulate {args.controller}") as display:
+        trace = simulate(result.game, module, env=args.env, steps=args.steps, seed=args.seed,
+                         rank=rank, progress=lambda k: display.update("play", f"round {k}"))
     for line in describe_trace(result.game, trace):
         print(line)
     if args.render:
@@ -596,7 +620,10 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     p = sub("simulate", cmd_simulate, "Play a controller against an environment.")
     _add_spec_options(p)
     p.add_argument("controller", metavar="CONTROLLER")
-    p.add_argument("--env", choices=("random", "adversarial"), default="random")
+    p.add_argument("--env", choices=("random", "adversarial"), default="random",
+                   help="the agents: random (seeded), or adversarial: maximizing the exact "
+                        "engine's rank on games of up to 1,000,000 states, else greedy (a broken "
+                        "requirement, a state the controller refuses, agents close to the robot)")
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--render", metavar="OUT", help="draw the play (.png) or animate it (.gif)")

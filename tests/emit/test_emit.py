@@ -177,8 +177,11 @@ def test_module_surface(tmp_path: Path) -> None:
     assert action.name == "move" and action.args == {"to": "mid"}
     assert action.path == module.EDGES[("dock", "mid")]
     assert ctl.state == {"at": "mid", "holding": False, "energy": 4}
-    with pytest.raises(module.InvalidState):
+    with pytest.raises(module.AssumptionViolated) as violated:  # agents stay in their region
         ctl.step({"chef": (9, 9)})
+    assert violated.value.assumption == "chef"
+    with pytest.raises(module.InvalidState):  # the pure policy: not a state of the game
+        module.Controller.decide({"at": "mid", "holding": False, "energy": 4, "chef": (9, 9)})
     with pytest.raises(module.InvalidState):
         ctl.step({"chef": (0, 0), "at": "sink"})  # robot names are not observations
     with pytest.raises(module.InvalidState):

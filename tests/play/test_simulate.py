@@ -113,3 +113,55 @@ def test_cli_simulate(tmp_path: Path) -> None:
     assert again.returncode == 0 and (tmp_path / "p.png").read_bytes().startswith(b"\x89PNG")
     bad = run_tmpc("simulate", door, str(out), "--render", str(tmp_path / "p.svg"), cwd=tmp_path)
     assert bad.returncode == 2 and ".png or .gif" in bad.stderr
+
+
+class _Waiter:
+    """A controller that always waits (the play's length is all these tests need)."""
+
+    def __init__(self) -> None:
+        self.state = {"at": "dock", "holding": False}
+
+    def step(self, observation: dict[str, object]) -> object:
+        import types
+
+        return types.SimpleNamespace(name="wait", args={}, path=())
+
+
+@pytest.mark.parametrize("env", ["random", "adversarial"])
+def test_simulate_starts_at_once_on_a_large_game(env: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Kitchen N = 40 (5.1 M agent starts): the start is sampled, not enumerated, and the
+    adversary ranks the answers it has instead of solving the whole game first."""
+    import time
+    import types
+
+    from tmpdsl.driver import CompileOptions, compile_spec
+    from tmpdsl.play import simulate as sim
+    from tmpdsl.source import Source
+
+    source = Source.from_file(ROOT / "specs" / "kitchen.tmp")
+    result = compile_spec(source, CompileOptions(overrides=(("N", "40"),), until="lower"))
+    assert result.game is not None
+    game = result.game
+
+    def refuse(*_: object, **__: object) -> None:
+        raise AssertionError("enumerated every initial state / solved the whole game")
+
+    monkeypatch.setattr(sim.semantics, "initial_states", refuse)
+    monkeypatch.setattr(sim, "hostile_ranks", refuse)
+    started = time.perf_counter()
+    trace = sim.simulate(game, types.SimpleNamespace(Controller=_Waiter), env=env, steps=1,  # type: ignore[arg-type]
+                         seed=3)
+    assert time.perf_counter() - started < 30  # 0.3 s on a quiet machine
+    first = trace.rounds[0].state
+    assert semantics.holds(game, game.initially, first)
+    assert semantics.holds(game, game.env_invariant, first)
+    assert len(trace.rounds) == 2 and trace.rounds[0].move is not None
+
+
+def test_sampled_starts_are_initial_states_and_follow_the_seed() -> None:
+    import random
+
+    from tmpdsl.play.simulate import sample_initial_states
+
+    game, _, _ = corridor(energy=6)
+    assert sample_initial_states(game, random.Random(0), 5) == semantics.initial_states(game)

@@ -81,7 +81,14 @@ def assert_matches_policy(game: Game, policy: P.Policy, module: types.ModuleType
         if semantics.robot_step(game, s, want) is None:
             continue  # arbitrary trees may pick disabled moves; effects are then meaningless
         ctl = module.Controller({k: mapping[k] for k in robot})
-        stepped = ctl.step({k: v for k, v in mapping.items() if k not in robot})
+        observation = {k: v for k, v in mapping.items() if k not in robot}
+        if not semantics.holds(game, game.env_invariant, s):
+            # decide() is the pure policy; step() refuses what the proof never allowed
+            with pytest.raises(module.AssumptionViolated):
+                ctl.step(observation)
+            assert ctl.state == {k: mapping[k] for k in robot}
+            continue
+        stepped = ctl.step(observation)
         assert stepped == action
         half = game.state_mapping(tuple(semantics.robot_step(game, s, want)))  # type: ignore[arg-type]
         assert ctl.state == {k: half[k] for k in robot}

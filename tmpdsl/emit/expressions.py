@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 from tmpdsl import model
 from tmpdsl.emit.filters import WIDTH, flat_literal, py_string
@@ -183,6 +184,11 @@ class ExprCompiler:
             return f"_PLACE_NAMES[{slot}]"
         return f"_LABELS[{self.const[comp]}][{slot}]"
 
+    def _var_component(self, e: model.RobotVar | model.AgentVar) -> int:
+        if isinstance(e, model.RobotVar):
+            return self._component(e.name)
+        return self._component(f"{model.member_name(e.agent, e.index)}.{e.name}")
+
     def place_index_code(self, e: model.Expr) -> str:
         if isinstance(e, model.PlaceLit):
             return str(self.place_index[e.name])
@@ -259,14 +265,27 @@ class ExprCompiler:
         if id(e) in hoisted:
             return hoisted[id(e)]
 
+        def too_long(text: str) -> bool:
+            return out is not None and len(text) > WIDTH - out.indent - 12
+
         def sub(x: model.Expr) -> str:
             text = self.code(x, out, hoisted)
-            if out is not None and len(text) > WIDTH - out.indent - 12 and id(x) not in hoisted:
-                name = out.temp()
-                out.lines.append(" " * out.indent + f"{name} = {strip_parens(text)}")
-                hoisted[id(x)] = name
-                return name
-            return text
+            if out is None or not too_long(text) or id(x) in hoisted:
+                return text
+            body = strip_parens(text)
+            if out.indent + 8 + len(body) > WIDTH:  # `tN = body` too long: its parts first
+                for child in self._children(x):
+                    if id(child) not in hoisted:
+                        hoisted[id(child)] = self._hoist(self.code(child, out, hoisted), out)
+                body = strip_parens(self.code(x, out, hoisted))
+            hoisted[id(x)] = self._hoist(body, out)
+            return hoisted[id(x)]
+
+        def positions(*ps: model.Position) -> list[str]:
+            texts = [self._position(p) for p in ps]
+            if out is not None and too_long(", ".join(texts) + " " * 16):
+                return [self._hoist(text, out) for text in texts]
+            return texts
 
         match e:
             case model.Const(value=v):
@@ -281,6 +300,17 @@ class ExprCompiler:
                 return self._var(self._component(f"{model.member_name(a, i)}.{n}"))
             case model.AgentCell(agent=a, index=i, axis=ax):
                 return self._slot(self._component(f"{model.member_name(a, i)}.{ax}"))
+            case model.Not(operand=model.Compare(op=op, left=l, right=r) as x):
+                # `not (a == b)` as `a != b` (ruff's SIM201): the negated comparison is
+                # exact, for reals too (not _lt(a, b) is _ge(a, b) with the same EPS).
+                flipped = model.Compare(_NEGATED_COMPARISON[op], l, r, span=x.span)
+                return self.code(flipped, out, hoisted)
+            case model.Not(operand=model.RobotVar() | model.AgentVar() as x) if (
+                self.kind(x) == "bool"
+            ):
+                return f"({self._slot(self._var_component(x))} != 1)"
+            case model.Not(operand=model.Not(operand=x)):
+                return sub(x) if self.kind(x) == "bool" else f"bool({strip_parens(sub(x))})"
             case model.Not(operand=x):
                 return f"(not {sub(x)})"
             case model.BoolOp(op="implies", left=l, right=r):
@@ -313,14 +343,22 @@ class ExprCompiler:
             case model.Floor(operand=x):
                 return f"_floor({strip_parens(sub(x))})"
             case model.InRegion(subject=p, region=reg):
-                return f"_inside({self._position(p)}, {self.region_index[reg]})"
+                return f"_inside({positions(p)[0]}, {self.region_index[reg]})"
             case model.Distance(a=a, b=b):
-                return f"_distance({self._position(a)}, {self._position(b)})"
+                pa, pb = positions(a, b)
+                return f"_distance({pa}, {pb})"
             case model.Adjacent(place=x):
                 return f"(({self._slot(self.game.at)}, {self.place_index_code(x)}) in _ADJACENT)"
             case model.Length(place=x):
                 return f"_length({self._slot(self.game.at)}, {self.place_index_code(x)})"
         raise TypeError(f"cannot compile {type(e).__name__} (not grounded?)")
+
+    @staticmethod
+    def _hoist(text: str, out: Lines) -> str:
+        """A temporary holding `text` (one statement appended to `out`)."""
+        name = out.temp()
+        out.lines.append(" " * out.indent + f"{name} = {strip_parens(text)}")
+        return name
 
     def assign(self, target: str, e: model.Expr, out: Lines, wrap: str = "{}") -> None:
         """`target = wrap(e)` as one or more statements."""
@@ -341,6 +379,16 @@ class ExprCompiler:
             hoisted[id(child)] = name
         text = wrap.format(strip_parens(self.code(e, out, hoisted)))
         out.lines.append(" " * out.indent + f"{target} = {text}")
+
+
+_NEGATED_COMPARISON: dict[str, Literal["==", "!=", "<", "<=", ">", ">="]] = {
+    "==": "!=",
+    "!=": "==",
+    "<": ">=",
+    "<=": ">",
+    ">": "<=",
+    ">=": "<",
+}
 
 
 def strip_parens(text: str) -> str:

@@ -38,6 +38,15 @@ class MoveView:
 
 
 @dataclass(frozen=True)
+class PredicateView:
+    """A spec condition the controller checks at run time, as a function over `s`."""
+
+    name: str  # the spec's name for it (an assumption), or a description
+    function: str  # the generated function's (mangled) name
+    lines: tuple[str, ...]  # statements assigning `holds`
+
+
+@dataclass(frozen=True)
 class ControllerView:
     """Everything the template prints, decided and sorted."""
 
@@ -64,6 +73,14 @@ class ControllerView:
     has_outline: bool
     outline_component: int
     goal_lines: tuple[str, ...]
+    spec_params: dict[str, int | float]  # the folded parameters, -D overrides included
+    always: tuple[PredicateView, ...]  # `assume always`, checked on every observation
+    initially: tuple[PredicateView, ...]  # `assume initially`, on the first one
+    always_table: tuple[tuple[str, Code], ...]  # (name, function) of each
+    initially_table: tuple[tuple[str, Code], ...]
+    cell_steps: tuple[int, ...]  # each grid member's step, aligned with `cells`
+    # (component, allowed index intervals (lo, hi) inclusive) of the agents' start
+    starts: tuple[tuple[int, tuple[tuple[int, int], ...]], ...]
     decide: TreeView
     region: TreeView
     uses_runs: bool
@@ -159,9 +176,17 @@ def build_view(
         )
         for e in sorted(graph.edges, key=lambda e: (e.a, e.b))
     )
-    goal_out = Lines(indent=4)
-    goal_wrap = "{}" if compiler.kind(game.goal) == "bool" else "bool({})"
-    compiler.assign("goal", game.goal, goal_out, wrap=goal_wrap)
+    goal_lines = _predicate_lines(compiler, game.goal, "goal")
+    always = tuple(
+        PredicateView(a.name, f"_assume_{k}", _predicate_lines(compiler, a.body, "holds"))
+        for k, a in enumerate(game.assumes)
+        if a.kind == "always"
+    )
+    initially = tuple(
+        PredicateView(a.name, f"_assume_{k}", _predicate_lines(compiler, a.body, "holds"))
+        for k, a in enumerate(game.assumes)
+        if a.kind == "initially"
+    )
 
     cells = tuple(
         (m.name, m.col, m.row) for m in game.members if m.col is not None and m.row is not None
@@ -211,7 +236,14 @@ def build_view(
         outline=outline,
         has_outline=game.outline is not None,
         outline_component=game.outline.component if game.outline is not None else -1,
-        goal_lines=tuple(goal_out.lines),
+        goal_lines=goal_lines,
+        spec_params=dict(spec.params),
+        always=always,
+        initially=initially,
+        always_table=tuple((p.name, Code(p.function)) for p in always),
+        initially_table=tuple((p.name, Code(p.function)) for p in initially),
+        cell_steps=tuple(m.step for m in game.members if m.col is not None and m.row is not None),
+        starts=tuple((comp, _intervals(allowed)) for comp, allowed in game.init_members),
         decide=decide,
         region=region,
         uses_runs=uses_runs,
@@ -221,6 +253,27 @@ def build_view(
         move_table=tuple((m.action, m.args, m.target) for m in moves),
         initial=_initial_robot(game),
     )
+
+
+def _predicate_lines(compiler: ExprCompiler, expr: model.Expr, target: str) -> tuple[str, ...]:
+    """Statements (in a function body) assigning the condition's truth to `target`: the
+    same expression compiler as guards and effects, so a check means what the proof
+    assumed."""
+    out = Lines(indent=4)
+    wrap = "{}" if compiler.kind(expr) == "bool" else "bool({})"
+    compiler.assign(target, expr, out, wrap=wrap)
+    return tuple(out.lines)
+
+
+def _intervals(values: Sequence[int]) -> tuple[tuple[int, int], ...]:
+    """Sorted values as maximal runs of consecutive integers, (first, last) each."""
+    runs: list[tuple[int, int]] = []
+    for v in sorted(set(values)):
+        if runs and runs[-1][1] == v - 1:
+            runs[-1] = (runs[-1][0], v)
+        else:
+            runs.append((v, v))
+    return tuple(runs)
 
 
 def _initial_robot(game: Game) -> tuple[int, ...]:

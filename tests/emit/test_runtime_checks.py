@@ -1,0 +1,126 @@
+"""`Controller.step` checks each observation against what the proof assumed (issue #11):
+`assume always`/`initially`, the agents' steps and grids raise `AssumptionViolated`;
+malformed observations raise `InvalidState`; `decide` stays the pure policy."""
+
+from __future__ import annotations
+
+import itertools
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.support.controllers import write_controller
+from tmpdsl.driver import CompileOptions, compile_spec
+from tmpdsl.game import semantics
+from tmpdsl.source import Source
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def kitchen(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    path = ROOT / "specs" / "kitchen.tmp"
+    source = Source.from_file(path)
+    result = compile_spec(source, CompileOptions())
+    assert result.controller is not None and result.game is not None
+    module = write_controller(tmp_path_factory.mktemp("kitchen"), result.controller, "kitchen")
+    return result.game, module
+
+
+def _robot(module: types.ModuleType, place: str) -> dict[str, object]:
+    return {"at": place, "holding": False}
+
+
+@pytest.mark.slow
+def test_a_chef_breaking_assume_always_is_refused_not_answered(kitchen) -> None:  # type: ignore[no-untyped-def]
+    """The issue's measurement: states in which a chef breaks `assume at_pass` were answered
+    with a move. Now every one raises AssumptionViolated naming `at_pass`."""
+    game, module = kitchen
+    cols, rows = game.components[game.component_index["chef[0].col"]].size, \
+        game.components[game.component_index["chef[0].row"]].size
+    cells = list(itertools.product(range(cols), range(rows)))
+    breaking = answered_by_policy = 0
+    for place in ("dock", "front_mid"):
+        for c0, c1 in itertools.product(cells, cells):
+            observation = {"chef[0]": c0, "chef[1]": c1}
+            state = game.state_from_mapping({**_robot(module, place), **observation})
+            if semantics.holds(game, game.env_invariant, state):
+                continue
+            breaking += 1
+            try:  # what the old step() did: answer whatever the pure policy answers
+                answered_by_policy += module.Controller.decide(game.state_mapping(state)) is not None
+            except module.OutsideWinningRegion:
+                pass
+            ctl = module.Controller(_robot(module, place))
+            with pytest.raises(module.AssumptionViolated) as info:
+                ctl.step(observation)
+            assert info.value.assumption == "at_pass"
+            assert info.value.observation == observation
+            assert ctl.state == _robot(module, place)  # nothing tracked changed
+    assert breaking > 15_000
+    assert answered_by_policy > 1_000  # the states the controller used to act on
+
+
+def test_the_documented_example_observation_keeps_the_assumptions(kitchen) -> None:  # type: ignore[no-untyped-def]
+    _, module = kitchen
+    with pytest.raises(module.AssumptionViolated) as info:  # the example the docs used to show
+        module.Controller().step({"chef[0]": (3, 4), "chef[1]": (7, 1)})
+    assert info.value.assumption == "at_pass"
+    assert "at_pass" in str(info.value) and "(3, 4)" in str(info.value)
+    ctl = module.Controller()
+    action = ctl.step({"chef[0]": (4, 4), "chef[1]": (5, 9)})  # docs/controller.md, README
+    assert action is not None and action.name == "move"
+
+
+def test_agents_move_at_most_their_step_and_start_where_assumed(kitchen) -> None:  # type: ignore[no-untyped-def]
+    _, module = kitchen
+    ctl = module.Controller()
+    assert ctl.step({"chef[0]": (4, 4), "chef[1]": (5, 9)}) is not None
+    before = ctl.state
+    with pytest.raises(module.AssumptionViolated) as info:  # chef_step is 1 at N = 10
+        ctl.step({"chef[0]": (4, 5), "chef[1]": (5, 4)})
+    assert info.value.assumption == "chef[1]"
+    assert "more than" in str(info.value) or "farther than" in str(info.value)
+    assert ctl.state == before
+    assert ctl.step({"chef[0]": (5, 5), "chef[1]": (4, 8)}) is not None  # within a step
+    with pytest.raises(module.AssumptionViolated) as info:
+        ctl.step({"chef[0]": (5, 12), "chef[1]": (4, 8)})  # off the 10 x 10 grid
+    assert info.value.assumption == "chef[0]"
+    with pytest.raises(module.AssumptionViolated) as info:  # `apart`: initially >= 2 m
+        module.Controller().step({"chef[0]": (0, 5), "chef[1]": (5, 9)})
+    assert info.value.assumption in ("apart", "at_pass")
+
+
+def test_malformed_observations_are_invalid_states(kitchen) -> None:  # type: ignore[no-untyped-def]
+    _, module = kitchen
+    cases = [
+        {"chef[0]": None, "chef[1]": (5, 9)},
+        {"chef[0]": (True, 4), "chef[1]": (5, 9)},
+        {"chef[0]": (4.5, 4), "chef[1]": (5, 9)},
+        {"chef[0]": ("4", 4), "chef[1]": (5, 9)},
+        {"chef[0]": (4, 4)},
+        {"chef[0]": (4, 4), "chef[1]": (5, 9), "chef[2]": (0, 0)},
+        {"chef[0]": (4, 4), "chef[1]": (5, 9), "holding": True},
+    ]
+    for observation in cases:
+        ctl = module.Controller()
+        with pytest.raises(module.InvalidState) as info:
+            ctl.step(observation)
+        assert not isinstance(info.value, module.AssumptionViolated)
+        assert str(info.value)
+    assert not issubclass(module.AssumptionViolated, module.OutsideWinningRegion)
+    assert not issubclass(module.OutsideWinningRegion, module.AssumptionViolated)
+    ctl = module.Controller()  # numpy integers are integers
+    assert ctl.step({"chef[0]": (np.int64(4), np.int32(4)), "chef[1]": (5, np.int16(9))})
+
+
+def test_decide_stays_the_pure_policy(kitchen) -> None:  # type: ignore[no-untyped-def]
+    game, module = kitchen
+    state = {"at": "dock", "holding": False, "chef[0]": (3, 4), "chef[1]": (7, 1)}
+    assert not semantics.holds(game, game.env_invariant, game.state_from_mapping(state))
+    try:
+        module.Controller.decide(state)  # no assumption check: an answer or the region
+    except module.OutsideWinningRegion:
+        pass
