@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 
 from tests.support.controllers import assert_matches_policy, explicit_policy, load_module
-from tmpdsl import model as m
 from tmpdsl import emit
+from tmpdsl import model as m
 from tmpdsl.game.lower import lower
 from tmpdsl.motion.graph import Edge, Node, PlacementGraph
 
