@@ -18,7 +18,8 @@ LINK = re.compile(r"\]\(" + re.escape(PREFIX) + r"([\w.-]+\.(?:png|svg))\)")
 
 
 def on_files(files: Files, config: Any) -> Files:
-    for image in sorted((ROOT / "benchmarks" / "results").glob("*.png")):
+    results = ROOT / "benchmarks" / "results"
+    for image in sorted([*results.glob("*.png"), *results.glob("*.svg")]):
         files.append(File.generated(config, f"{SITE_DIR}/{image.name}", abs_src_path=str(image)))
     return files
 
