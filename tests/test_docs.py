@@ -174,3 +174,21 @@ def test_python_names_in_the_docs_resolve(page: Path) -> None:
     names = sorted(set(DOTTED_IN_TEXT.findall(page.read_text(encoding="utf-8"))))
     missing = [n for n in names if not _resolves(n)]
     assert not missing, f"{page.name} names Python objects that do not exist: {missing}"
+
+
+LIST_ITEM = re.compile(r"^(?:[-*]|\d+\.) ")
+
+
+@pytest.mark.parametrize("page", sorted(DOCS.glob("*.md")), ids=lambda p: p.name)
+def test_lists_start_after_a_blank_line(page: Path) -> None:
+    """Python-Markdown (mkdocs) reads a list glued to the paragraph above it as more of that
+    paragraph, where GitHub shows a list: keep a blank line before every list."""
+    glued, fenced, previous = [], False, ""
+    for number, line in enumerate(page.read_text(encoding="utf-8").splitlines(), 1):
+        if line.startswith("```"):
+            fenced = not fenced
+        elif not fenced and LIST_ITEM.match(line) and previous.strip() and not (
+                LIST_ITEM.match(previous) or previous[:1].isspace() or previous.startswith("#")):
+            glued.append(number)
+        previous = "" if fenced else line
+    assert not glued, f"{page.name}: a list right after a paragraph at lines {glued}"
