@@ -77,10 +77,14 @@ FAMILIES = {f.name: f for f in (
            "kitchen(N): two chefs at the passes (cf. Fig. 5)"),
     Family("kitchen_blocked", "kitchen_blocked.tmp", "N", (), KITCHEN_SIZES, "unrealizable",
            "kitchen_blocked(N): the chefs roam the counter line"),
-    Family("kitchen_energy", "kitchen_energy.tmp", "N", (), KITCHEN_SIZES, "realizable",
-           "kitchen_energy(N): battery above emin = 3 (cf. Fig. 6)"),
-    Family("kitchen_energy_unreal", "kitchen_energy.tmp", "N", (("emin", "4"),), KITCHEN_SIZES,
-           "unrealizable", "kitchen_energy(N), emin = 4: one unit short"),
+    # E = 28: since a real assigned to an integer is rounded down (a move costs ceil(2 x
+    # length) units), the spec's own E = 18 no longer reaches the sink at all; with 28 the
+    # budget again suffices for a route through any pass but only a nearly shortest one, and
+    # emin = 4 (one unit less) is unrealizable while the sink stays in reach (N = 10, 16).
+    Family("kitchen_energy", "kitchen_energy.tmp", "N", (("E", "28"),), KITCHEN_SIZES,
+           "realizable", "kitchen_energy(N), E = 28: battery above emin = 3 (cf. Fig. 6)"),
+    Family("kitchen_energy_unreal", "kitchen_energy.tmp", "N", (("E", "28"), ("emin", "4")),
+           KITCHEN_SIZES, "unrealizable", "kitchen_energy(N), E = 28, emin = 4: one unit short"),
     Family("room1", "room.tmp", "N", (("chefs", "1"),), ROOM_SIZES, "realizable",
            "open 8 m room, N x N chef grid, one chef"),
     Family("room2", "room.tmp", "N", (("chefs", "2"),), ROOM_SIZES, "unrealizable",
