@@ -192,3 +192,24 @@ def test_lists_start_after_a_blank_line(page: Path) -> None:
             glued.append(number)
         previous = "" if fenced else line
     assert not glued, f"{page.name}: a list right after a paragraph at lines {glued}"
+
+
+def test_readme_controller_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The README's Python lines run as written against the kitchen's controller: its
+    observation keeps the spec's assumptions (no AssumptionViolated) and the robot moves."""
+    from tmpdsl.driver import CompileOptions, compile_spec
+    from tmpdsl.source import Source
+
+    result = compile_spec(Source.from_file(ROOT / "specs" / "kitchen.tmp"),
+                          CompileOptions(cache_dir=str(tmp_path / "cache")))
+    assert result.status == "realizable" and result.controller is not None
+    (tmp_path / "controller.py").write_text(result.controller, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    text = README.read_text(encoding="utf-8")
+    example = re.search(r"^```python\n(.*?)^```$", text, flags=re.MULTILINE | re.DOTALL)
+    assert example is not None
+    scope: dict[str, object] = {}
+    exec(compile(example.group(1), "README.md", "exec"), scope)  # noqa: S102 - our own README
+    act = scope["act"]
+    assert act is not None and act.name == "move"  # type: ignore[attr-defined]
+    sys.modules.pop("controller", None)
