@@ -5,6 +5,7 @@ Before, `body disc` changed nothing: a 3 m cart gave the same game as a 0.1 m on
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 import math
 
 import numpy as np
@@ -130,3 +131,74 @@ def test_kitchen_verdicts_keep_with_bodies():
 def test_kitchen_verdicts_keep_with_bodies_at_larger_n(n):
     assert _kitchen("kitchen", n).status == "realizable"
     assert _kitchen("kitchen_blocked", n).status == "unrealizable"
+
+
+# ---------------------------------------------------------------- URDF robots
+
+ARM = (Path(__file__).resolve().parents[2] / "specs" / "mobile_arm.tmp")
+
+
+def _arm_game(cells: int = 8):
+    text = ARM.read_text().replace("cells 4 x 4", f"cells {cells} x {cells}") + (
+        "agent chef {\n  body disc 0.3\n  moves in foodprep step 1\n}\n")
+    return compile_spec(Source(text, str(ARM)), CompileOptions(until="lower")).game
+
+
+def test_urdf_state_table_is_fcl_on_every_link():
+    import fcl
+
+    from tmpdsl.motion.urdf import load_robot
+
+    game = _arm_game()
+    table = game.geometry.cell_tables["chef"]
+    robot = load_robot(str(ARM.parent / "robots" / "arm3.urdf"))
+    nodes = [game.geometry.place_xy[i] for i in range(len(game.geometry.place_names))]
+    assert table.shape == (len(nodes), 8, 8) and (~table).any() and table.any()
+    graph = compile_spec(Source(ARM.read_text(), str(ARM)), CompileOptions(until="graph")).graph
+    transforms = robot.forward(np.array([n.pose for n in graph.nodes]))
+    disc = fcl.CollisionObject(fcl.Cylinder(0.3, 1000.0))
+    rng = np.random.default_rng(3)
+    for q, c, w in zip(rng.integers(0, len(nodes), 300), rng.integers(0, 8, 300), rng.integers(0, 8, 300)):
+        disc.setTranslation(np.array([*game.geometry.cell_xy("foodprep", int(c), int(w)), 0.0]))
+        hit = False
+        for k, g in enumerate(robot.geometries):
+            obj = fcl.CollisionObject(g.shape)
+            obj.setRotation(transforms[q, k, :3, :3])
+            obj.setTranslation(transforms[q, k, :3, 3])
+            hit |= fcl.collide(obj, disc, fcl.CollisionRequest(), fcl.CollisionResult())
+        assert bool(table[q, c, w]) == (not hit)
+
+
+def test_urdf_sweep_is_conservative_against_sampled_motions():
+    import fcl
+
+    from tmpdsl.motion.urdf import load_robot
+    from tmpdsl.motion.world import angle_diff
+
+    game = _arm_game()
+    geo = game.geometry
+    graph = compile_spec(Source(ARM.read_text(), str(ARM)), CompileOptions(until="graph")).graph
+    robot = load_robot(str(ARM.parent / "robots" / "arm3.urdf"))
+    disc = fcl.CollisionObject(fcl.Cylinder(0.3, 1000.0))
+    objects = [fcl.CollisionObject(g.shape) for g in robot.geometries]
+    centre = np.array([geo.cell_xy("foodprep", 4, 4)])
+    # the edges passing nearest the grid's middle
+    edges = sorted(graph.edges, key=lambda e: np.min(np.hypot(*(np.array(e.path)[:, :2] - centre).T)))[:6]
+    checked = 0
+    for e in edges:
+        sweep = geo.cell_tables[f"chef to {geo.place_names[e.b]}"][e.a]
+        path = np.array(e.path, dtype=float)
+        for u, v in zip(path[:-1], path[1:]):
+            step = v - u
+            step[2] = angle_diff(u[2], v[2])
+            transforms = robot.forward(u + np.linspace(0, 1, 25)[:, None] * step)
+            for c, w in itertools.product(range(8), range(8)):
+                disc.setTranslation(np.array([*geo.cell_xy("foodprep", c, w), 0.0]))
+                for n, k in itertools.product(range(25), range(len(objects))):
+                    objects[k].setRotation(transforms[n, k, :3, :3])
+                    objects[k].setTranslation(transforms[n, k, :3, 3])
+                    if fcl.collide(objects[k], disc, fcl.CollisionRequest(), fcl.CollisionResult()):
+                        assert not sweep[c, w]  # a touching configuration: never called clear
+                        checked += 1
+                        break
+    assert checked > 0
