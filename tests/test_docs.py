@@ -73,7 +73,7 @@ def test_every_page_is_in_the_navigation() -> None:
 
 def test_mkdocs_build_strict(tmp_path: Path) -> None:
     """A dead link, a missing anchor or a page outside the navigation fails the build."""
-    run = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q",
+    run = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict",
                           "-f", str(ROOT / "mkdocs.yml"), "-d", str(tmp_path / "site")],
                          capture_output=True, text=True, cwd=ROOT, timeout=300, check=False,
                          env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
