@@ -14,10 +14,15 @@ import asyncio
 import os
 import re
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
+from urllib.parse import unquote
 
 from lsprotocol import types
+from pygls.exceptions import JsonRpcException
 from pygls.lsp.server import LanguageServer
+from pygls.protocol import LanguageServerProtocol
 from pygls.uris import to_fs_path
 from pygls.workspace import TextDocument
 
@@ -40,6 +45,9 @@ from tmpdsl.source import Diagnostic, Source, Span
 # burst of edits (a paste, an editor's multi-cursor change), short enough that diagnostics
 # arrive well within 100 ms of a change.
 DEBOUNCE_SECONDS = 0.025
+# A document larger than this is not analysed (one diagnostic says so): checking it would
+# block the server for seconds; real specs are a few kB.
+MAX_DOCUMENT_CHARS = 1_000_000
 
 _SEVERITY = {
     "error": types.DiagnosticSeverity.Error,
@@ -112,9 +120,26 @@ class View:
     analysis: Analysis
 
 
+class _Protocol(LanguageServerProtocol):
+    """pygls's protocol, except that a request whose parameters do not deserialize gets an
+    InvalidParams error response (pygls only logs it, and the client waits forever)."""
+
+    def structure_message(self, data: dict[str, Any]) -> Any:
+        try:
+            return super().structure_message(data)
+        except JsonRpcException as error:
+            if isinstance(data, dict) and "id" in data and "method" in data:
+                self._send_response(data["id"], None, error.to_response_error())
+            return None  # `handle_message` drops it
+
+    def handle_message(self, message: Any) -> None:
+        if message is not None:
+            super().handle_message(message)
+
+
 class TmpLanguageServer(LanguageServer):
     def __init__(self) -> None:
-        super().__init__("tmpc", __version__)
+        super().__init__("tmpc", __version__, protocol_cls=_Protocol)
         self.analyses: dict[str, Analysis] = {}
         self.last_parsed: dict[str, Analysis] = {}  # the newest analysis with a tree
         self.pending: dict[str, asyncio.TimerHandle] = {}
@@ -129,6 +154,14 @@ class TmpLanguageServer(LanguageServer):
         if cached is not None and cached.version == doc.version and cached.text == doc.source:
             return cached
         source = Source(doc.source, _path_of(uri))
+        if len(doc.source) > MAX_DOCUMENT_CHARS:
+            message = (f"this document is too large for the language server ({len(doc.source):,} "
+                       f"characters; at most {MAX_DOCUMENT_CHARS:,}): run `tmpc check` on it")
+            result = CheckResult(None, None, (
+                Diagnostic("error", errors.LIMIT, message, Span(1, 1, 1, 1)),))
+            analysis = Analysis(doc.version, doc.source, result, None)
+            self.analyses[uri] = analysis
+            return analysis
         try:
             result = check_source(source)
         except Exception as e:  # noqa: BLE001 - a checker fault becomes a visible report
@@ -397,14 +430,31 @@ def make_server() -> TmpLanguageServer:
     def did_close(ls: TmpLanguageServer, params: types.DidCloseTextDocumentParams) -> None:
         ls.forget(params.text_document.uri)
 
-    ls.feature(types.TEXT_DOCUMENT_HOVER)(hover)
-    ls.feature(types.TEXT_DOCUMENT_DEFINITION)(definition)
-    ls.feature(types.TEXT_DOCUMENT_REFERENCES)(references)
-    ls.feature(types.TEXT_DOCUMENT_DOCUMENT_SYMBOL)(document_symbols)
+    ls.feature(types.TEXT_DOCUMENT_HOVER)(_open_only(hover, lambda: None))
+    ls.feature(types.TEXT_DOCUMENT_DEFINITION)(_open_only(definition, list))
+    ls.feature(types.TEXT_DOCUMENT_REFERENCES)(_open_only(references, list))
+    ls.feature(types.TEXT_DOCUMENT_DOCUMENT_SYMBOL)(_open_only(document_symbols, list))
     ls.feature(types.TEXT_DOCUMENT_COMPLETION,
-               types.CompletionOptions(trigger_characters=[".", "?"]))(completion)
-    ls.feature(types.TEXT_DOCUMENT_FORMATTING)(formatting)
+               types.CompletionOptions(trigger_characters=[".", "?"]))(
+        _open_only(completion, lambda: types.CompletionList(is_incomplete=False, items=[])))
+    ls.feature(types.TEXT_DOCUMENT_FORMATTING)(_open_only(formatting, list))
     return ls
+
+
+def _open_only(handler: Callable[[TmpLanguageServer, Any], Any],
+               empty: Callable[[], Any]) -> Callable[[TmpLanguageServer, Any], Any]:
+    """A request about a document the client has not opened gets the empty answer: pygls
+    would read the URI from disk (which blocks forever on a FIFO), or fail."""
+
+    def answer(ls: TmpLanguageServer, params: Any) -> Any:
+        uri = params.text_document.uri
+        if unquote(uri) not in ls.workspace.text_documents:
+            return empty()
+        return handler(ls, params)
+
+    answer.__name__ = handler.__name__
+    answer.__doc__ = handler.__doc__
+    return answer
 
 
 def serve() -> None:
