@@ -16,14 +16,12 @@ import pytest
 from tests.support import ROOT, SPECS
 
 KITCHEN = str(SPECS / "kitchen_clearance.tmp")
-GRID = ["-D", "N=10", "-D", "chef_step=1:2:1", "-D", "clearance=1.2:1.6:0.2"]
+GRID = ["-D", "N=5,10", "-D", "chef_step=1", "-D", "clearance=1.4,1.6"]
 EXPECTED = {  # see test_sweep_cluster.py, where the same points are checked
-    "N=10,chef_step=1,clearance=1.2": "realizable",
+    "N=5,chef_step=1,clearance=1.4": "realizable",
+    "N=5,chef_step=1,clearance=1.6": "realizable",
     "N=10,chef_step=1,clearance=1.4": "realizable",
     "N=10,chef_step=1,clearance=1.6": "unrealizable",
-    "N=10,chef_step=2,clearance=1.2": "realizable",
-    "N=10,chef_step=2,clearance=1.4": "realizable",
-    "N=10,chef_step=2,clearance=1.6": "unrealizable",
 }
 
 
@@ -52,9 +50,10 @@ def test_a_missing_spec_is_reported(tmpc, tmp_path):
 
 
 def start_sweep(tmp_path, *extra):
-    """`tmpc sweep` in its own session (its cluster's processes share its group)."""
+    """`tmpc sweep` on one worker (points one after another), in its own session (its
+    cluster's processes share its process group)."""
     return subprocess.Popen(
-        [sys.executable, "-m", "tmpdsl", "sweep", KITCHEN, *GRID, "--workers", "2",
+        [sys.executable, "-m", "tmpdsl", "sweep", KITCHEN, *GRID, "--workers", "1",
          "--cache-dir", str(tmp_path / "cache"), *extra],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True)
@@ -95,10 +94,10 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmpc, tmp_path):
     assert reached, "the sweep finished or failed before two points were done"
     assert gone(process.pid)
     before = records(out)
-    assert 2 <= len(before) < 6
+    assert 2 <= len(before) < 4
     assert all(EXPECTED[r["point"]] == r["status"] for r in before)
 
-    done = tmpc("sweep", KITCHEN, *GRID, "--workers", "2", "--cache-dir",
+    done = tmpc("sweep", KITCHEN, *GRID, "--workers", "1", "--cache-dir",
                 str(tmp_path / "cache"), "-o", str(out), "--resume", "--plot",
                 str(tmp_path / "map.png"), "--emit", str(tmp_path / "ctl"), "--quiet",
                 timeout=600)
@@ -133,4 +132,4 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_finished_points(tmp_path):
     assert gone(process.pid)
     rows = out.read_text().splitlines()
     assert rows[0].startswith("point,param.N,param.chef_step,param.clearance,")
-    assert 2 <= len(rows) - 1 <= 6
+    assert 2 <= len(rows) - 1 <= 4

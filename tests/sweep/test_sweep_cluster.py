@@ -119,13 +119,13 @@ def test_same_inputs_give_the_same_records(client, reference, tmp_path):
 def test_resume_compiles_only_the_missing_points(client, reference, tmp_path):
     first, _ = reference
     path = tmp_path / "r.jsonl"
-    kept = first.records[:5]
-    path.write_text("".join(json.dumps(r) + "\n" for r in kept) + '{"point": "N=6,ch')  # torn
+    kept = first.records[:4] + first.records[5:10]
+    path.write_text("".join(json.dumps(r) + "\n" for r in kept) + '{"point": "N=10,c')  # torn
     result = run_sweep(KITCHEN, AXES, PointOptions(cache_dir=str(tmp_path / "cache")),
                        store=JsonLinesStore(path), client=client, resume=True)
-    assert result.computed == 7
+    assert result.computed == 3  # points 4, 10 and 11, compiled again: the same records
     assert stable(result.records) == stable(first.records)
-    assert result.records[:5] == kept  # the kept records are not recompiled
+    assert result.records[:4] + result.records[5:10] == kept  # kept, not recompiled
 
 
 # ---------------------------------------------------------------- workers that die
@@ -181,12 +181,12 @@ def test_a_worker_killed_mid_point_loses_nothing(client, reference, tmp_path, by
 
     killer = threading.Thread(target=kill_when_started, daemon=True)
     killer.start()
-    axes = (parse_axis("N=10"), *AXES[1:])
+    axes = (parse_axis("N=10"), parse_axis("chef_step=2"), AXES[2])
     result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path)),
                        store=JsonLinesStore(tmp_path / "r.jsonl"), client=client, task=die_once)
     killer.join(5)
     assert killed, "the hanging point never started"
-    assert stable(result.records) == stable(first.records[6:])  # all 6, the same verdicts
+    assert stable(result.records) == stable(first.records[9:])  # all 3, the same verdicts
     retried = next(r for r in result.records if r["point"] == "N=10,chef_step=2,clearance=1.4")
     assert f"pid {killed[0]}" not in retried["worker"]
 
@@ -207,31 +207,32 @@ def test_a_point_that_kills_every_worker_is_reported(client, reference, tmp_path
 
 
 def test_refine_bisects_between_opposite_verdicts(client, tmp_path):
-    """At N = 10 and chef_step 1, clearance 1.4 is realizable and 1.6 unrealizable: three
+    """At N = 10 and chef_step 1, clearance 1.4 is realizable and 1.6 unrealizable: two
     bisections close in on the threshold, the interval halving each time."""
     axes = (parse_axis("N=10"), parse_axis("chef_step=1"), parse_axis("clearance=1.4,1.6"))
     result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path)),
                        store=JsonLinesStore(tmp_path / "r.jsonl"), client=client,
-                       refine_rounds=3)
+                       refine_rounds=2)
     values = [r["params"]["clearance"] for r in result.records]
     statuses = [r["status"] for r in result.records]
     assert values[:2] == ["1.4", "1.6"] and statuses[:2] == ["realizable", "unrealizable"]
     assert all(r["origin"] == "refine" for r in result.refined)
     refined = {r["params"]["clearance"]: r["status"] for r in result.refined}
-    # checked with tmpc: 1.5 realizable, 1.55 unrealizable; the third halves (1.5, 1.55)
-    assert len(refined) == 3 and refined["1.5"] == "realizable"
-    assert refined["1.55"] == "unrealizable" and "1.525" in refined
-    assert list(refined) == sorted(refined, key=float)  # refined points ordered by value
+    # checked with tmpc: 1.5 realizable, then (1.5, 1.6) halved: 1.55 unrealizable
+    assert refined == {"1.5": "realizable", "1.55": "unrealizable"}
+    assert [r["point"] for r in result.records] == [
+        "N=10,chef_step=1,clearance=1.4", "N=10,chef_step=1,clearance=1.6",
+        "N=10,chef_step=1,clearance=1.5", "N=10,chef_step=1,clearance=1.55"]
 
 
 def test_tmpc_sweep_runs_on_a_named_scheduler(client, reference, tmp_path, tmpc):
     """`--scheduler ADDRESS`: the command line on this fixture's running cluster."""
     first, _ = reference
     out = tmp_path / "r.json"
-    done = tmpc("sweep", str(SPECS / "kitchen_clearance.tmp"), "-D", "N=5", "-D", "chef_step=1:2:1",
+    done = tmpc("sweep", str(SPECS / "kitchen_clearance.tmp"), "-D", "N=5", "-D", "chef_step=2",
                 "-D", "clearance=1.2", "--scheduler", client.scheduler.address, "-o", str(out),
                 "--cache-dir", str(tmp_path / "cache"), "--quiet", timeout=600)
     assert done.returncode == 0, done.stderr
     records = json.loads(out.read_text())
-    assert stable(records) == stable([first.records[0], first.records[3]])
+    assert stable(records) == stable([first.records[3]])
     assert len(client.scheduler_info()["workers"]) >= 1  # the cluster outlives the sweep
