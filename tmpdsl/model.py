@@ -15,6 +15,7 @@ member performing the action; elsewhere `AgentVar`/`AgentCell` name a member by 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -51,6 +52,27 @@ class IntT:
 @dataclass(frozen=True, slots=True)
 class RealT:
     pass
+
+
+@dataclass(frozen=True, slots=True)
+class StepT(RealT):
+    """A real variable on a grid: `var battery: 0..10 step 0.1` takes lo, lo + step, ..., hi
+    (`count` values). Reading it is a real; assigning it rounds down to the grid
+    (`FloorStep`)."""
+
+    lo: float
+    hi: float
+    step: float
+    count: int
+
+    def values(self) -> tuple[float, ...]:
+        return tuple(step_value(self.lo, self.step, k) for k in range(self.count))
+
+
+def step_value(lo: float, step: float, k: int) -> float:
+    """The k-th value of a stepped range: the one formula every consumer uses, so equal grid
+    values are equal floats everywhere (rounded to 9 decimals: 0.1 * 3 is 0.3)."""
+    return round(lo + k * step, 9)
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,6 +217,21 @@ class Floor(Node):
     span: Span = _span()
 
 
+@dataclass(frozen=True, slots=True)
+class FloorStep(Node):
+    """A value assigned to a stepped variable, rounded down to its grid: the value of index
+    `floor((v - lo) / step + EPS)` (outside 0..count-1: outside the domain)."""
+
+    operand: Expr
+    lo: float
+    step: float
+    count: int
+    span: Span = _span()
+
+    def index(self, v: float) -> int:
+        return math.floor((v - self.lo) / self.step + 1e-9)
+
+
 # Positions that `distance` and `in` take.
 @dataclass(frozen=True, slots=True)
 class RobotPos(Node):
@@ -277,8 +314,8 @@ class BodyClear(Node):
 
 Expr = (
     Const | PlaceLit | At | RobotVar | AgentVar | AgentCell | SelfVar | SelfCell | ArgRef |
-    Not | BoolOp | Compare | Arith | Neg | Floor | InRegion | Distance | Adjacent | Length |
-    BodyClear
+    Not | BoolOp | Compare | Arith | Neg | Floor | FloorStep | InRegion | Distance | Adjacent |
+    Length | BodyClear
 )
 
 TRUE = Const(True, BOOL)
@@ -340,23 +377,25 @@ class Workspace(Node):
         return next(r for r in self.regions if r.name == name)
 
 
-Domain = BoolT | IntT | EnumT  # IntT with both bounds set
+Domain = BoolT | IntT | EnumT | StepT  # IntT with both bounds set
 
 
 @dataclass(frozen=True, slots=True)
 class Var(Node):
     name: str
     domain: Domain
-    init: bool | int | str
+    init: bool | int | float | str
     span: Span = _span()
 
-    def values(self) -> tuple[bool | int | str, ...]:
+    def values(self) -> tuple[bool | int | float | str, ...]:
         """Every value of the domain in a fixed order (False before True)."""
         d = self.domain
         if isinstance(d, BoolT):
             return (False, True)
         if isinstance(d, EnumT):
             return d.values
+        if isinstance(d, StepT):
+            return d.values()
         assert d.lo is not None and d.hi is not None
         return tuple(range(d.lo, d.hi + 1))
 

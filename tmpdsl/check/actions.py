@@ -18,6 +18,33 @@ def _type_names(state: CheckState) -> list[str]:
     return ["place", *state.named_enums]
 
 
+MAX_STEPS = 100_000  # values of one stepped variable
+
+
+def _stepped(state: CheckState, t: ast.RangeType, step_expr: ast.Expr) -> model.StepT | None:
+    """`LO..HI step S`: a real variable on the grid LO, LO + S, ..., HI."""
+    ev = const(state)
+    lo, hi, step = ev.real(t.lo), ev.real(t.hi), ev.real(step_expr)
+    if lo is None or hi is None or step is None:
+        return None
+    if step <= 0:
+        state.diags.error(errors.BAD_RANGE, f"a step must be positive, not {step:g}", step_expr.span)
+        return None
+    if lo > hi:
+        state.diags.error(errors.BAD_RANGE, f"the range {lo:g}..{hi:g} is empty", t.span)
+        return None
+    steps = round((hi - lo) / step)
+    if steps + 1 > MAX_STEPS:
+        state.diags.error(errors.BAD_RANGE, f"{lo:g}..{hi:g} step {step:g} has {steps + 1} values; "
+                          f"at most {MAX_STEPS} are supported", t.span)
+        return None
+    if abs(model.step_value(lo, step, steps) - hi) > 1e-9 * max(1.0, abs(hi)):
+        state.diags.error(errors.BAD_RANGE, f"{hi:g} is not {lo:g} plus a whole number of steps "
+                          f"of {step:g}", t.hi.span)
+        return None
+    return model.StepT(float(lo), float(hi), float(step), steps + 1)
+
+
 def _range(state: CheckState, t: ast.RangeType) -> model.IntT | None:
     ev = const(state)
     lo = ev.integer(t.lo, "a range bound")
@@ -57,6 +84,8 @@ def var_domain(state: CheckState, t: ast.TypeExpr) -> model.Domain | None:
     match t:
         case ast.BoolType():
             return model.BOOL
+        case ast.RangeType(step=step) if step is not None:
+            return _stepped(state, t, step)
         case ast.RangeType():
             return _range(state, t)
         case ast.EnumType():
@@ -78,6 +107,10 @@ def param_type(state: CheckState, t: ast.TypeExpr) -> model.PlaceT | model.EnumT
             state.diags.error(errors.TYPE_MISMATCH,
                               "an action parameter is a place, an enum or a range LO..HI, "
                               "not bool", t.span)
+            return None
+        case ast.RangeType(step=step) if step is not None:
+            state.diags.error(errors.TYPE_MISMATCH, "an action parameter's range takes no `step` "
+                              "(a stepped range is for variables)", step.span)
             return None
         case ast.RangeType():
             return _range(state, t)
@@ -146,6 +179,21 @@ def check_var(state: CheckState, decl: ast.VarDecl) -> model.Var | None:
                                   f"{domain.lo}..{domain.hi}", init.span)
                 return None
             value = number
+        case model.StepT():
+            if isinstance(value, (bool, str)):
+                state.diags.error(errors.TYPE_MISMATCH,
+                                  f"variable '{name}' is {type_name(domain)}; its initial value "
+                                  "must be a number", init.span)
+                return None
+            k = round((float(value) - domain.lo) / domain.step)
+            on_grid = model.step_value(domain.lo, domain.step, k)
+            if not 0 <= k < domain.count or abs(on_grid - value) > 1e-9 * max(1.0, abs(value)):
+                state.diags.error(errors.BAD_RANGE,
+                                  f"the initial value {value:g} of '{name}' is not one of "
+                                  f"{domain.lo:g}, {model.step_value(domain.lo, domain.step, 1):g}, "
+                                  f"..., {domain.hi:g}", init.span)
+                return None
+            value = on_grid
     if isinstance(domain, model.EnumT):
         state.register_enum(domain)
     return model.Var(name, domain, value, decl.span)  # type: ignore[arg-type]
@@ -314,7 +362,7 @@ def _effect(state: CheckState, lower: Lowerer, assign: ast.Assign, scope: Scope,
     target, tt = resolved
     d = state.diags
     if assign.op != ":=":
-        if not isinstance(tt, model.IntT):
+        if not isinstance(tt, (model.IntT, model.StepT)):
             d.error(errors.TYPE_MISMATCH,
                     f"'{assign.op}' needs an integer variable, but {_target_text(target)} is "
                     f"{type_name(tt)}", assign.target.span)
@@ -323,9 +371,16 @@ def _effect(state: CheckState, lower: Lowerer, assign: ast.Assign, scope: Scope,
             d.error(errors.TYPE_MISMATCH,
                     f"'{assign.op}' needs a number, but this is {type_name(vt)}", assign.value.span)
             return None
-        vt = model.INT if isinstance(vt, model.IntT) else model.REAL
+        vt = model.INT if isinstance(vt, model.IntT) and isinstance(tt, model.IntT) else model.REAL
         value = model.Arith(assign.op[0], target, value, vt, assign.span)  # type: ignore
-    if isinstance(tt, model.IntT):
+    if isinstance(tt, model.StepT):
+        if not is_number(vt):
+            d.error(errors.TYPE_MISMATCH,
+                    f"{_target_text(target)} is {type_name(tt)}, but this is {type_name(vt)}",
+                    assign.value.span)
+            return None
+        value = model.FloorStep(value, tt.lo, tt.step, tt.count, assign.value.span)
+    elif isinstance(tt, model.IntT):
         if not is_number(vt):
             d.error(errors.TYPE_MISMATCH,
                     f"{_target_text(target)} is {type_name(tt)}, but this is {type_name(vt)}",

@@ -40,6 +40,8 @@ def type_name(t: model.Type | None) -> str:
             return "int"
         case model.IntT():
             return f"int {t.lo}..{t.hi}"
+        case model.StepT():
+            return f"a real {t.lo:g}..{t.hi:g} step {t.step:g}"
         case model.RealT():
             return "real"
         case model.PlaceT():
@@ -601,7 +603,7 @@ def robot_state_in(e: model.Expr) -> model.Expr | model.Position | None:
     match e:
         case model.At() | model.RobotVar() | model.Adjacent() | model.Length():
             return e
-        case model.Not() | model.Neg() | model.Floor():
+        case model.Not() | model.Neg() | model.Floor() | model.FloorStep():
             return robot_state_in(e.operand)
         case model.BoolOp() | model.Compare() | model.Arith():
             return robot_state_in(e.left) or robot_state_in(e.right)

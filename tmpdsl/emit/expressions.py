@@ -74,7 +74,7 @@ def expr_text(e: model.Expr, robot: str = "robot", parent: int = 0) -> str:
             return wrap(f"{expr_text(l, robot, p)} {op} {expr_text(r, robot, p + 1)}", p)
         case model.Neg(operand=x):
             return "-" + expr_text(x, robot, 9)
-        case model.Floor(operand=x):
+        case model.Floor(operand=x) | model.FloorStep(operand=x):
             return expr_text(x, robot, parent)
         case model.InRegion(subject=s, region=reg):
             return wrap(f"{_position_text(s, robot)} in {reg}", _PREC["cmp"])
@@ -147,6 +147,8 @@ class ExprCompiler:
                 return self._label_kind(self._component(f"{model.member_name(a, i)}.{n}"))
             case model.AgentCell() | model.Floor():
                 return "int"
+            case model.FloorStep():
+                return "real"
             case (
                 model.Not() | model.BoolOp() | model.Compare() | model.InRegion() | model.Adjacent()
             ):
@@ -246,7 +248,7 @@ class ExprCompiler:
 
     def _children(self, e: model.Expr) -> list[model.Expr]:
         match e:
-            case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x):
+            case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x) | model.FloorStep(operand=x):
                 return [x]
             case (
                 model.BoolOp(left=l, right=r)
@@ -342,6 +344,8 @@ class ExprCompiler:
                 return f"(-{sub(x)})"
             case model.Floor(operand=x):
                 return f"_floor({strip_parens(sub(x))})"
+            case model.FloorStep(operand=x, lo=lo, step=step, count=count):
+                return f"_floor_step({strip_parens(sub(x))}, {lo!r}, {step!r}, {count})"
             case model.InRegion(subject=p, region=reg):
                 return f"_inside({positions(p)[0]}, {self.region_index[reg]})"
             case model.Distance(a=a, b=b):

@@ -146,6 +146,10 @@ def eval_expr(game: Game, expr: model.Expr, state: State) -> object:
             if isinstance(v, float) and math.isinf(v):
                 return v
             return math.floor(v + EPS)  # type: ignore[operator]
+        case model.FloorStep(operand=e, lo=lo, step=step, count=count):
+            v = float(eval_expr(game, e, state))  # type: ignore[arg-type]
+            k = expr.index(v) if math.isfinite(v) else -1
+            return model.step_value(lo, step, k) if 0 <= k < count else math.inf
         case model.InRegion(subject=s, region=reg):
             x0, y0, _, _ = _position_rect(game, s, state)
             return game.geometry.regions[reg].contains(x0, y0)
@@ -172,11 +176,13 @@ def holds(game: Game, expr: model.Expr, state: State) -> bool:
 
 def _value_index(game: Game, comp: int, value: object) -> int | None:
     """The index of a spec-level value in a component's domain, or None if outside it."""
+    labels = game.components[comp].labels
+    if isinstance(labels[0], float):  # a stepped variable: values are its grid's floats
+        return game.components[comp].index_of.get(value) if isinstance(value, float) else None
     if isinstance(value, float):
         if not value.is_integer():
             return None
         value = int(value)
-    labels = game.components[comp].labels
     if isinstance(value, bool) != isinstance(labels[0], bool):
         return None
     return game.components[comp].index_of.get(value)

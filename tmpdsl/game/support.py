@@ -38,7 +38,7 @@ def _collect(game: Game, expr: model.Expr | model.Position, out: set[int]) -> No
             if f"{name}.col" in ci:
                 out.add(ci[f"{name}.col"])
                 out.add(ci[f"{name}.row"])
-        case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x):
+        case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x) | model.FloorStep(operand=x):
             _collect(game, x, out)
         case model.BoolOp(left=l, right=r) | model.Compare(left=l, right=r) | model.Arith(left=l, right=r):
             _collect(game, l, out)

@@ -551,8 +551,9 @@ def _cost_checks(game: Game, tables: _Tables, diags: list[Diagnostic]) -> None:
     seen: set[tuple[int, int, int, int]] = set()
     for mv in game.robot_moves:
         for comp, value in mv.effects:
-            if not isinstance(value, model.Floor):
+            if not isinstance(value, (model.Floor, model.FloorStep)):
                 continue
+            unit = value.step if isinstance(value, model.FloorStep) else 1.0
             span = value.span
             key = (span.line, span.col, span.end_line, span.end_col)
             if key in seen:
@@ -561,15 +562,16 @@ def _cost_checks(game: Game, tables: _Tables, diags: list[Diagnostic]) -> None:
             old = np.asarray(tables.vec.component_value(comp).arr, dtype=np.float64)
             with np.errstate(invalid="ignore"):
                 change = np.abs(new - old)
-            small = np.isfinite(change) & (change > semantics.EPS) & (change < 1 - semantics.EPS)
+            small = np.isfinite(change) & (change > semantics.EPS) & (change < unit - semantics.EPS)
             if small.any():
                 seen.add(key)
                 name = game.components[comp].name
                 low = float(change[small].min())
+                what = "one unit" if unit == 1.0 else f"its step {unit:g}"
                 diags.append(Diagnostic(
                     "warning", errors.COST_BELOW_UNIT,
-                    f"this changes `{name}` by as little as {low:.3g}, less than one unit: the new "
-                    f"value is rounded down, so each such change costs a whole unit",
+                    f"this changes `{name}` by as little as {low:.3g}, less than {what}: the new "
+                    f"value is rounded down, so each such change costs a whole step",
                     span, (f"declare a finer resolution, e.g. `var {name}: LO..HI step 0.1`, or "
                            "scale the cost",)))
 

@@ -256,6 +256,13 @@ class Vectorizer:
                 return Val(out, "num")
             case model.Neg(operand=e):
                 return Val(-self._num(self._sub(e, at)), "num")
+            case model.FloorStep(operand=e, lo=lo, step=step, count=count):
+                fv = self._num(self.value(e)).astype(np.float64)
+                grid = np.array([model.step_value(lo, step, k) for k in range(count)] + [np.inf])
+                with np.errstate(all="ignore"):
+                    k = np.floor((fv - lo) / step + EPS)
+                k = np.where(np.isfinite(k) & (k >= 0) & (k < count), k, count).astype(np.int64)
+                return Val(grid[k], "num")
             case model.Floor(operand=e):
                 fv = self._num(self._sub(e, at)).astype(np.float64)
                 with np.errstate(all="ignore"):
@@ -400,6 +407,15 @@ class Vectorizer:
                 lookup[self.code_of(str(lab))] = i
             idx = lookup[v.arr]
             return np.maximum(idx, 0), idx >= 0
+        if isinstance(first, float):  # a stepped variable: exactly one of its grid's floats
+            if v.kind != "num":
+                shape = v.arr.shape
+                return np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=bool)
+            grid = np.array(labels, dtype=np.float64)
+            arr = v.arr.astype(np.float64)
+            pos = np.clip(np.searchsorted(grid, arr), 0, size - 1)
+            found = grid[pos] == arr
+            return np.where(found, pos, 0).astype(np.int64), found
         # integer labels
         if v.kind != "num":
             shape = v.arr.shape

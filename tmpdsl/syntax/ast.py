@@ -135,6 +135,7 @@ class RangeType(Node):
     lo: Expr
     hi: Expr
     span: Span = _span()
+    step: Expr | None = None  # `LO..HI step S`: a real variable on a grid (variables only)
 
 
 @dataclass(frozen=True, slots=True)

@@ -432,7 +432,7 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
         return ast.BoolType(_meta_span(meta))
 
     def range_type(self, meta: Any, ch: list[Any]) -> ast.RangeType:
-        return ast.RangeType(ch[0], ch[1], _meta_span(meta))
+        return ast.RangeType(ch[0], ch[1], _meta_span(meta), ch[2] if len(ch) > 2 else None)
 
     def enum_type(self, meta: Any, ch: list[Any]) -> ast.EnumType:
         return ast.EnumType(tuple(ch), _meta_span(meta))

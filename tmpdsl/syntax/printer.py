@@ -131,7 +131,8 @@ def format_type(t: ast.TypeExpr) -> str:
     if isinstance(t, ast.BoolType):
         return "bool"
     if isinstance(t, ast.RangeType):
-        return f"{format_expr(t.lo, _SUM)}..{format_expr(t.hi, _SUM)}"
+        step = "" if t.step is None else f" step {format_expr(t.step, _SUM)}"
+        return f"{format_expr(t.lo, _SUM)}..{format_expr(t.hi, _SUM)}{step}"
     if isinstance(t, ast.EnumType):
         return _enum(t)
     if isinstance(t, ast.NamedType):

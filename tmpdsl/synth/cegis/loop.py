@@ -39,6 +39,9 @@ class CegisResult:
 class Cegis(Enumeration, PolicyTrees):
     def setup(self) -> None:
         g = self.game
+        stepped = [c.name for c in g.components if c.labels and isinstance(c.labels[0], float)]
+        if stepped:  # real arithmetic on a grid: neither the ranking nor Z3's Ints take it
+            raise Unsupported(f"{stepped[0]} is a real variable with a `step`")
         t = time.perf_counter()
         self.rank = distance_to_goal(g)
         self.times["rank"] += time.perf_counter() - t

@@ -114,6 +114,9 @@ class StateVars:
             if i == game.at:
                 continue
             labels = comp.labels
+            if labels and isinstance(labels[0], float):
+                # a stepped real (`0..10 step 0.1`): its arithmetic is real, not encoded here
+                raise Unsupported(f"{comp.name} is a real variable with a `step`")
             if (comp.owner == "agent" and labels and not isinstance(labels[0], bool)
                     and len(labels) <= ONE_HOT_MAX):
                 self.oh[i] = [z3.Bool(f"{tag}.{comp.name}={v}") for v in labels]
@@ -461,7 +464,7 @@ class Encoder:
         match e:
             case model.Distance() | model.InRegion() | model.Length() | model.Adjacent() | model.BodyClear():
                 return True
-            case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x):
+            case model.Not(operand=x) | model.Neg(operand=x) | model.Floor(operand=x) | model.FloorStep(operand=x):
                 return self._geometric(x)
             case model.BoolOp(left=l, right=r) | model.Compare(left=l, right=r) | model.Arith(left=l, right=r):
                 return self._geometric(l) or self._geometric(r)
