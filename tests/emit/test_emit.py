@@ -279,3 +279,21 @@ def test_engine_learned_trees_match_their_policies(tmp_path: Path) -> None:
                                                           readable_size=size), f"x{seed}_{size}")
             assert_matches_policy(game, result.policy, module)
     assert "Switch" in kinds and len(kinds) >= 2  # (every kind: test_every_tree_node_...)
+
+
+def test_encoded_trees_decode_nodes_on_demand(tmp_path: Path) -> None:
+    """A 44 MB kitchen N = 40 controller took 80+ s to import when every node was decoded
+    at load; a decision decodes only the nodes on its path."""
+    game, graph, spec = corridor(energy=6)
+    decide, region = hand_tree(game)
+    text = emit.emit(game, P.Policy(decide, region, "cegis", 10), graph, spec, readable_size=0)  # type: ignore[arg-type]
+    module = write_controller(tmp_path, text, "lazy")
+    assert module._DECIDE_TREE.nodes == {}
+    total = len(module._DECIDE_TREE.parts)
+    state = {"at": "dock", "holding": False, "energy": 6, "chef": (0, 0)}
+    try:
+        module.Controller.decide(state)
+    except module.OutsideWinningRegion:
+        pass
+    assert 0 < len(module._REGION_TREE.nodes) + len(module._DECIDE_TREE.nodes)
+    assert len(module._DECIDE_TREE.nodes) < total
