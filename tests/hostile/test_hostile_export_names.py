@@ -76,3 +76,46 @@ def test_slugs_sections_are_fixed(tmp_path: Path, name: str,
         assert "\r" not in line
         if line.startswith("#"):
             assert all(0x20 <= ord(c) < 0x7F for c in line)
+
+
+def _outputs_for(tmp_path: Path, name: str) -> tuple[Path, Path, Path, Path]:
+    spec = tmp_path / _file_name(name, ".tmp")
+    shutil.copyfile(DOOR, spec)
+    controller = tmp_path / _file_name(name, ".py")
+    graph_json = tmp_path / _file_name(name, ".json")
+    plot = tmp_path / _file_name(name, ".png")
+    assert main([str(spec), "--quiet", "--no-cache", "-o", str(controller)]) == 0
+    assert main(["graph", str(spec), "--no-cache", "--json", str(graph_json),
+                 "--plot", str(plot)]) == 0
+    return spec, controller, graph_json, plot
+
+
+def _check_controller_graph_plot(tmp_path: Path, name: str) -> None:
+    import json
+
+    _, controller, graph_json, plot = _outputs_for(tmp_path, name)
+    tree = ast.parse(controller.read_text(encoding="utf-8"))
+    # Names only ever in string constants: no code mentions `system` (or PWNED).
+    assert not any(isinstance(n, ast.Attribute) and n.attr == "system" for n in ast.walk(tree))
+    assert not any(isinstance(n, ast.Name) and "PWNED" in n.id for n in ast.walk(tree))
+    before = set(os.listdir(tmp_path))
+    done = subprocess.run([sys.executable, "-c", "import runpy, sys; runpy.run_path(sys.argv[1])",
+                           str(controller)], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    assert set(os.listdir(tmp_path)) == before  # importing it ran nothing
+    json.loads(graph_json.read_text(encoding="utf-8"))
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("name", HOSTILE_NAMES[:2])
+def test_controller_graph_json_and_plot_with_hostile_names(
+        tmp_path: Path, name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    _check_controller_graph_plot(tmp_path, name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", HOSTILE_NAMES[2:])
+def test_controller_graph_json_and_plot_with_every_hostile_name(
+        tmp_path: Path, name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    _check_controller_graph_plot(tmp_path, name)
