@@ -236,3 +236,14 @@ def test_tmpc_sweep_runs_on_a_named_scheduler(client, reference, tmp_path, tmpc)
     records = json.loads(out.read_text())
     assert stable(records) == stable([first.records[3]])
     assert len(client.scheduler_info()["workers"]) >= 1  # the cluster outlives the sweep
+
+
+def test_a_point_whose_spec_does_not_check_is_a_record_not_the_end(client, reference, tmp_path):
+    first, _ = reference
+    axes = (parse_axis("N=0,5"), parse_axis("chef_step=2"), parse_axis("clearance=1.2"))
+    result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path)),
+                       store=JsonLinesStore(tmp_path / "r.jsonl"), client=client)
+    bad, good = result.records
+    assert bad["status"] == "spec_error" and bad["point"] == "N=0,chef_step=2,clearance=1.2"
+    assert bad["message"].startswith("12:57: E") and "cell count must be at least 1" in bad["message"]
+    assert stable([good]) == stable([first.records[3]])

@@ -13,13 +13,16 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from typing_extensions import Self
 
 from tmpdsl.sweep.params import Axis, SweepUsageError, merge_axes, parse_axis
 from tmpdsl.sweep.point import STATUSES
 from tmpdsl.sweep.store import Record
+
+if TYPE_CHECKING:
+    from tmpdsl.source import Source
 
 EXIT_OK, EXIT_SPEC_ERROR, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 70, 130
 CHECKED_BEFORE_START = 20
@@ -106,7 +109,7 @@ def _axes(defines: list[str]) -> tuple[Axis, ...]:
     return merge_axes([parse_axis(text) for text in defines])
 
 
-def _check_some_point(source, axes: tuple[Axis, ...]) -> int | None:  # type: ignore[no-untyped-def]
+def _check_some_point(source: Source, axes: tuple[Axis, ...]) -> int | None:
     """If none of the first points checks (a -D naming no param, a broken spec), print the
     first point's diagnostics and return the exit status; None when one checks (points that
     do not check become spec_error records)."""
