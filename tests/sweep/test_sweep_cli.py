@@ -26,6 +26,7 @@ EXPECTED = {  # see test_sweep_cluster.py, where the same points are checked
 
 
 @pytest.mark.parametrize("args, status, message", [
+    ([], 2, "nothing to sweep"),
     (["-D", "N=1:5:0"], 2, "the step of a range cannot be 0"),
     (["-D", "N=5", "--resume"], 2, "--resume needs -o FILE"),
     (["-D", "N=5", "-o", "r.txt"], 2, "must end in one of"),

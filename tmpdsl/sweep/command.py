@@ -138,6 +138,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     try:
         axes = _axes(args.define)
+        if not axes:
+            raise SweepUsageError("nothing to sweep: give the params' values with "
+                                  "-D NAME=VALUES (e.g. -D N=10,20,40)")
         if args.workers is not None and args.workers < 1:
             raise SweepUsageError("--workers must be at least 1")
         if args.refine < 0:
