@@ -304,6 +304,10 @@ def _load_controller_module(path: str) -> types.ModuleType | None:
     except ControllerLoadError as e:
         print(f"error: {e}", file=sys.stderr)
         return None
+    except SystemExit as e:  # `raise SystemExit(0)` at import must not end tmpc with 0
+        print(f"error: {path}: cannot import: the module exited (SystemExit {e.code!r})",
+              file=sys.stderr)
+        return None
 
 
 def cmd_compile(args: argparse.Namespace) -> int:

@@ -70,3 +70,12 @@ def test_unimportable_controller_is_a_load_error(tmpc: TmpcRunner, tmp_path: Pat
     done = tmpc("verify", str(DOOR), str(path))
     assert done.returncode == 1
     assert "cannot import" in done.stderr
+
+
+def test_simulate_refuses_a_controller_that_exits_at_import(tmpc: TmpcRunner,
+                                                           tmp_path: Path) -> None:
+    path = tmp_path / "exit0.py"
+    path.write_text(SABOTAGE["system_exit_at_import"])
+    done = tmpc("simulate", str(DOOR), str(path))
+    assert done.returncode == 1
+    assert "exited" in done.stderr
