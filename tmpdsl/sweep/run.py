@@ -175,14 +175,14 @@ class _Runner:
         self.progress = progress
         self.task = task
         self.emit_dir = emit_dir
-        self.graphs: dict[str, Future] = {}
-        self.geometry: dict[tuple[tuple[str, str], ...], str | None] = {}
+        self.graphs: dict[str, Future] = {}  # graph-cache key -> the one build of it
         self.computed = 0
 
     def _graph_future(self, point: Point) -> tuple[str | None, Future | None]:
         if not self.options.use_cache:
             return None, None
-        # Params that reach the geometry are few; checking each point is ~10-50 ms.
+        # The key needs the checked model: ~10-50 ms a point, here on the client, while the
+        # workers already compile the points submitted before it.
         key = graph_key_of(self.source, dict(point.params))
         if key is None:
             return None, None
