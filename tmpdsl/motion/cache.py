@@ -23,7 +23,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 from tmpdsl import __version__, model
@@ -166,19 +165,13 @@ def load(directory: Path, key: str) -> PlacementGraph | None:
 
 def store(directory: Path, key: str, graph: PlacementGraph) -> bool:
     """Write an entry atomically; an unwritable cache is skipped (False), never fatal."""
+    from tmpdsl.outputs import write_output
+
     target = entry_path(directory, key)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{key[:16]}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(dumps(key, graph))
-                f.flush()
-                os.fsync(f.fileno())  # the data is on disk before the name points at it
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-    except OSError:
+        # fsync + rename, regular files only: an entry replaced by a device or FIFO is skipped
+        write_output(target, dumps(key, graph), allow_stdout=False)
+    except OSError:  # OutputError is one
         return False
     return True
