@@ -96,10 +96,18 @@ def write_output(path: str | os.PathLike[str], data: str | bytes,
                  ) -> None:
     """Write `data` to `path` (str is written as UTF-8) atomically, or to standard output
     when `path` is `-` and `allow_stdout`. Raises OutputError with a printable message."""
+    from tmpdsl.limits import critical
+
     payload = data.encode("utf-8") if isinstance(data, str) else data
     if os.fspath(path) == STDOUT and allow_stdout:
         write_stdout(payload)
         return
+    with critical():  # the deadline watchdog waits: never half a write or a stray temporary
+        _replace(path, payload, inputs)
+
+
+def _replace(path: str | os.PathLike[str], payload: bytes,
+             inputs: Iterable[str | os.PathLike[str]]) -> None:
     target = resolve_output(path, inputs)
     shown = os.fspath(path)
     try:
