@@ -133,7 +133,10 @@ def test_readme_links_exist() -> None:
 def test_paths_named_in_the_docs_exist(page: Path) -> None:
     """Every repository path a page names in backquotes exists (modules move; docs follow)."""
     text = page.read_text(encoding="utf-8")
-    missing = [p for p in PATH_IN_TEXT.findall(text) if not (ROOT / p).exists()]
+    # benchmarks/results/ holds what a benchmark run writes: a page may name a file the next
+    # run makes.
+    missing = [p for p in PATH_IN_TEXT.findall(text)
+               if not (ROOT / p).exists() and not p.startswith("benchmarks/results/")]
     assert not missing, f"{page.name} names paths that do not exist: {missing}"
     assert "LANGUAGE.md" not in text  # the reference is docs/language.md
 
