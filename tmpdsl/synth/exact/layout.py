@@ -24,18 +24,11 @@ import numpy as np
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.grid import window_filter
 from tmpdsl.game.vectorize import Vectorizer
+from tmpdsl.limits import LimitExceeded  # the one limit exception of every stage
 from tmpdsl.synth.policy import Policy
 
 INF = np.uint16(0xFFFF)  # rank of a state outside the winning region
 Progress = Callable[[str, int, int | None], None]
-
-
-class LimitExceeded(Exception):
-    """The deadline passed or the memory needed exceeds the budget (CLI exit status 4)."""
-
-    def __init__(self, kind: str, message: str):
-        super().__init__(message)
-        self.kind = kind  # "time" or "memory"
 
 
 # ---------------------------------------------------------------- layout
