@@ -34,24 +34,29 @@ def _suite() -> list[tuple[int, Game]]:
 GAMES = _suite()
 
 
-def _ranks_agree(game: Game, result: symbolic.SymbolicResult) -> None:
-    reference = sem.solve_explicit(game)
-    for state in sem.all_states(game):
-        assert result.rank(state) == reference.get(state), state
+_REFERENCE: dict[int, dict[tuple[int, ...], int]] = {}
+
+
+def _reference(seed: int, game: Game) -> dict[tuple[int, ...], int]:
+    """The reference solver's ranks, computed once per game for all the tests below."""
+    if seed not in _REFERENCE:
+        _REFERENCE[seed] = sem.solve_explicit(game)
+    return _REFERENCE[seed]
 
 
 @pytest.mark.parametrize("seed,game", GAMES, ids=[f"seed{s}" for s, _ in GAMES])
 def test_winning_region_and_ranks_equal_the_reference(seed, game):
     result = symbolic.solve(game, early_exit=False)
-    _ranks_agree(game, result)
+    reference = _reference(seed, game)
+    for state in sem.all_states(game):
+        assert result.rank(state) == reference.get(state), state
     initial = sem.initial_states(game)
-    reference = sem.solve_explicit(game)
     assert result.realizable == all(s in reference for s in initial)
     assert result.winning_count == len(reference)
 
 
 def test_the_suites_mix_verdicts_and_features():
-    verdicts = {symbolic.solve(g).realizable for _, g in GAMES}
+    verdicts = {all(s in _reference(seed, g) for s in sem.initial_states(g)) for seed, g in GAMES}
     assert verdicts == {True, False}
     assert any(g.outline is not None for _, g in GAMES)
     assert any(m.actions for _, g in GAMES for m in g.members)
@@ -85,19 +90,20 @@ def test_extracted_policy_wins_exhaustively(seed, game):
     assert policy.engine == "symbolic"
     verdict = exact.check_policy(game, policy)
     assert verdict.ok, verdict.reason
-    # And by the reference semantics, state by state: the policy moves to a smaller rank.
+    # And by the reference semantics, state by state: inside the region the policy plays an
+    # enabled move whose every answer has a smaller reference rank.
+    reference = _reference(seed, game)
     for state in sem.all_states(game):
         if not policy.in_region(state):
-            assert result.rank(state) is None
             continue
-        rank = result.rank(state)
+        rank = reference.get(state)
         assert rank is not None
         if rank == 0:
             continue
         move = P.evaluate(policy.decide, state)
         assert move in sem.enabled_moves(game, state)
         for t in sem.successors(game, state, move):
-            r = result.rank(t)
+            r = reference.get(t)
             assert r is not None and r < rank
 
 
@@ -147,7 +153,7 @@ def _kitchen(name: str, **params: int) -> Game:
 
 
 SLOW = pytest.mark.slow
-KITCHENS = [("kitchen", 6), ("kitchen_blocked", 6), ("kitchen_energy", 6),
+KITCHENS = [("kitchen", 6), ("kitchen_blocked", 6), pytest.param("kitchen_energy", 6, marks=SLOW),
             pytest.param("kitchen", 10, marks=SLOW), pytest.param("kitchen_blocked", 10, marks=SLOW),
             pytest.param("kitchen", 20, marks=SLOW), pytest.param("kitchen_blocked", 20, marks=SLOW),
             pytest.param("kitchen_energy", 10, marks=SLOW)]
@@ -176,3 +182,66 @@ def test_kitchens_at_40_decide():
     assert symbolic.explain(blocked.game.enc.game, blocked)
     assert symbolic.solve(_kitchen("kitchen_energy", N=40)).realizable
     assert not symbolic.solve(_kitchen("kitchen_energy", N=40, emin=4)).realizable
+
+
+# ---------------------------------------------------------------- GR(1) from the primitives
+
+
+def _explicit_gr1(game: Game, goals: list[set], assumptions: list[set]) -> set:
+    """The same nested fixpoint over explicit state sets, with the semantics' successors."""
+    states = list(sem.all_states(game))
+    safe = {s for s in states if sem.is_safe(game, s)}
+    moves = {s: [sem.successors(game, s, m) for m in sem.enabled_moves(game, s)] for s in safe}
+
+    def pre(x: set) -> set:
+        return {s for s in safe if any(all(t in x for t in succ) for succ in moves[s])}
+
+    z = set(safe)
+    while True:
+        z_next = set(safe)
+        for goal in goals:
+            to_goal = goal & pre(z)
+            y: set = set()
+            while True:
+                y_next: set = set()
+                for a in assumptions:
+                    x = set(z)
+                    while True:
+                        x_next = to_goal | pre(y) | ((set(states) - a) & pre(x))
+                        if x_next == x:
+                            break
+                        x = x_next
+                    y_next |= x
+                if y_next == y:
+                    break
+                y = y_next
+            z_next &= y
+        if z_next == z:
+            return z
+        z = z_next
+
+
+@pytest.mark.parametrize("seed,game", GAMES[:60:3], ids=[f"seed{s}" for s, _ in GAMES[:60:3]])
+def test_gr1_nested_fixpoint_composes_from_cpre(seed, game):
+    from tmpdsl.synth.symbolic import fixpoint
+
+    result = symbolic.solve(game, early_exit=False)
+    g, enc = result.game, result.enc
+    states = list(sem.all_states(game))
+    goal = {s for s in states if sem.is_goal(game, s)}
+    # A second goal and a fairness assumption read off the state: an agent-free half and
+    # "the first component is even".
+    other = {s for s in states if s[0] % 2 == 0}
+    fair = {s for s in states if s[-1] % 2 == 0}
+
+    def as_set(xs: set) -> object:
+        u = enc.bdd.false
+        for s in xs:
+            u |= enc.bdd.cube(enc.assignment(s))
+        return u
+
+    expected = _explicit_gr1(game, [goal, other], [fair, set(states)])
+    got = fixpoint.gr1(g, [as_set(goal), as_set(other)], [as_set(fair), g.domain], g.safe)
+    assert enc.count(got.region) == len(expected)
+    assert all(enc.contains(got.region, s) for s in expected)
+

@@ -33,8 +33,8 @@ EngineChoice = Literal["auto", "ranked", "cegis", "exact", "symbolic"]
 Progress = Callable[[str, str, int, "int | None"], None]
 
 # Below this many states the exact engine's vectorized fixpoint answers in a fraction of a
-# second and always decides, so `auto` asks it first; above, CEGIS (whose cost grows with
-# the policy, not the state space) goes first.
+# second, as fast as the symbolic engine there (measured on the kitchens: even at 1.8 M
+# states), so `auto` asks it first; above, the symbolic engine decides.
 AUTO_EXACT_STATES = 2_000_000
 
 

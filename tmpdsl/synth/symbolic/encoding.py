@@ -294,6 +294,8 @@ class Encoding:
             index = tuple(slice(None) if c in keys else 0 for c in range(len(self.game.components)))
             where = np.argwhere(np.broadcast_to(mask, self.game.shape)[index].reshape(
                 [self.game.components[c].size for c in keys]))
+            if not len(where):  # a robot-only conjunct never holds
+                return self.bdd.false
             if len(where) <= SPLIT_PARTS:
                 n = len(self.game.components)
                 parts_bdd = []

@@ -112,3 +112,47 @@ def greatest(step: Callable[[Function], Function], start: Function) -> Function:
         if nxt == x:
             return x
         x = nxt
+
+
+@dataclass
+class Recurrence:
+    """The GR(1) winning region and, per goal, the μY iterates (the ranks toward that goal
+    that a strategy with one memory mode per goal plays down)."""
+
+    region: Function
+    ranks: list[list[Function]]
+
+
+def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
+        within: Function) -> Recurrence:
+    """νZ. ∧ᵢ μY. ∨ⱼ νX. within ∧ ((Gᵢ ∧ cpre Z) ∨ cpre Y ∨ (¬Aⱼ ∧ cpre X)): the states from
+    which the robot, staying `within`, meets every goal Gᵢ again and again unless the
+    environment stops meeting some assumption Aⱼ (`always eventually` on both sides)."""
+    false = g.enc.bdd.false
+
+    def pre(x: Function) -> Function:
+        return within & cpre(g, x)
+
+    z = within
+    while True:
+        ranks: list[list[Function]] = []
+        z_next = within
+        for goal in goals:
+            to_goal = goal & pre(z)
+            y = false
+            iterates = [y]
+            while True:
+                reach = to_goal | pre(y)
+                y_next = false
+                for assumption in assumptions:
+                    y_next |= greatest(lambda x, a=assumption: reach | (~a & pre(x)), z)
+                if y_next == y:
+                    break
+                y = y_next
+                iterates.append(y)
+            ranks.append(iterates)
+            z_next &= y
+        if z_next == z:
+            return Recurrence(z, ranks)
+        z = z_next
+

@@ -125,9 +125,15 @@ def extract_policy(result: SymbolicResult, *, check: bool = True) -> P.Policy:
     todo = region & ~result.attractor.layers[0]
     good = good_moves(result)
     t_good = time.monotonic() - t0
-    labels, sets = _decision_list(enc, good, todo)
-    first_move = min(good) if good else 0
-    decide = TreeBuilder(enc, labels).build(sets)
+    moves = sorted(good)
+    first_move = moves[0] if moves else 0
+
+    def part_decision(reached: list[Function]) -> tuple[list[int], list[Function]]:
+        # reached = [what is to decide at this part, then each move's good set there]
+        return _decision_list(enc, dict(zip(moves, reached[1:])), reached[0])
+
+    decide = TreeBuilder(enc, moves).build_per_part([todo] + [good[m] for m in moves], part_decision)
+    labels = moves
     if decide is None:
         decide = P.Leaf(first_move)
     region_tree = TreeBuilder(enc, [1, 0]).build([region, g.domain & ~region]) or P.Leaf(0)

@@ -12,7 +12,7 @@ is free to answer anything there.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,6 +96,23 @@ class TreeBuilder:
         return out
 
     def _build(self, sets: Sequence[Function], labels: Sequence[int], group: int) -> P.Tree | None:
+        subtrees = [(self.build(exit_sets, group + 1, labels), patterns)
+                    for exit_sets, patterns in self._classes(sets, group)]
+        return self._assemble(group, subtrees)
+
+    def build_per_part(self, sets: Sequence[Function],
+                       scope: Callable[[list[Function]], tuple[list[int], list[Function]]]) -> P.Tree | None:
+        """A tree whose first group (the robot's part) is decided here, and where each part's
+        continuation is the decision `scope(sets reached at that part)` returns (its own
+        labels and sets: e.g. a decision list ordered for that part)."""
+        subtrees = []
+        for exit_sets, patterns in self._classes(sets, 0):
+            labels, part_sets = scope(exit_sets)
+            subtrees.append((self.build(part_sets, 1, labels), patterns))
+        return self._assemble(0, subtrees)
+
+    def _classes(self, sets: Sequence[Function], group: int) -> list[tuple[list[Function], list[int]]]:
+        """The group's valid bit patterns, grouped by the nodes the sets reach below it."""
         enc = self.enc
         comps = enc.groups[group]
         if group not in self._groups:
@@ -111,32 +128,38 @@ class TreeBuilder:
             rows.append(self._exits[key])
         tables = np.stack(rows)
         valid = np.flatnonzero(np.all(values >= 0, axis=1))
-        exits, inverse = np.unique(tables[:, valid], axis=1, return_inverse=True)
-        inverse = inverse.reshape(-1)
+        inverse = _column_classes(tables[:, valid])
         order = np.argsort(inverse, kind="stable")
-        bounds = np.searchsorted(inverse[order], np.arange(exits.shape[1] + 1))
-        subtrees: list[tuple[P.Tree, list[int]]] = []
-        for k in range(exits.shape[1]):
-            sub = self.build([self._nodes[i] for i in exits[:, k].tolist()], group + 1, labels)
-            if sub is not None:
-                subtrees.append((sub, valid[order[bounds[k]:bounds[k + 1]]].tolist()))
-        if not subtrees:
-            return None
+        classes = int(inverse.max()) + 1 if len(inverse) else 0
+        bounds = np.searchsorted(inverse[order], np.arange(classes + 1))
+        out = []
+        for k in range(classes):
+            members = valid[order[bounds[k]:bounds[k + 1]]]
+            out.append(([self._nodes[i] for i in tables[:, members[0]].tolist()], members.tolist()))
+        return out
+
+    def _assemble(self, group: int, subtrees: list[tuple[P.Tree | None, list[int]]]) -> P.Tree | None:
+        """One node over the group's patterns from (subtree, patterns) pairs (None: don't care)."""
+        comps = self.enc.groups[group]
+        values = self._groups[group][1]
         # Merge equal subtrees; the largest becomes the default (don't-care patterns too).
         merged: dict[int, tuple[P.Tree, list[int]]] = {}
         for sub, patterns in subtrees:  # equal decisions are built once: identity suffices
-            merged.setdefault(id(sub), (sub, []))[1].extend(patterns)
+            if sub is not None:
+                merged.setdefault(id(sub), (sub, []))[1].extend(patterns)
+        if not merged:
+            return None
         ordered = sorted(merged.values(), key=lambda kv: (-len(kv[1]), min(kv[1])))
         default = ordered[0][0]
         if len(ordered) == 1:
             return default
         rest = sorted(ordered[1:], key=lambda kv: min(kv[1]))
-        mem_cells = self._is_cells(comps)
-        if mem_cells:
+        if self._is_cells(comps):
             col, row = comps
             tree: P.Tree = default
             for sub, patterns in reversed(rest):
-                cells = frozenset((int(values[p, 0]), int(values[p, 1])) for p in patterns)
+                picked = values[patterns]
+                cells = frozenset(zip(picked[:, 0].tolist(), picked[:, 1].tolist()))
                 tree = P.Branch(P.InCells(col, row, cells), sub, tree)
             return tree
         cases = sorted((tuple(int(x) for x in values[p]), sub) for sub, patterns in rest for p in patterns)
@@ -145,6 +168,15 @@ class TreeBuilder:
     def _is_cells(self, comps: tuple[int, ...]) -> bool:
         game = self.enc.game
         return any(m.col is not None and (m.col, m.row) == comps for m in game.members)
+
+
+def _column_classes(table: np.ndarray) -> np.ndarray:
+    """A class number per column, equal exactly for equal columns (row by row, 1-D uniques)."""
+    classes = np.zeros(table.shape[1], dtype=np.int64)
+    for row in table:
+        _, classes = np.unique(classes * (int(row.max(initial=0)) + 1) + row, return_inverse=True)
+        classes = classes.reshape(-1)
+    return classes
 
 
 def _pattern_values(enc: Encoding, comps: tuple[int, ...], names: Sequence[str]) -> np.ndarray:
