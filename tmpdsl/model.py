@@ -27,6 +27,13 @@ def _span() -> Span:
     return field(default=NO_SPAN, compare=False, repr=False)  # type: ignore[return-value]
 
 
+# The language's tolerance for reals (LANGUAGE.md): comparisons of distances and lengths
+# within EPS count as equal, `floor(v + EPS)` rounds a value a rounding error below an
+# integer up to it, and a point within EPS of a region's edge is inside. Every evaluator
+# (the reference semantics, the vectorized one, the Z3 encoding) reads this one constant.
+EPS = 1e-9
+
+
 def member_name(agent: str, index: int | None) -> str:
     """The display name of an agent member: `chef[0]`, or `door` for a lone agent."""
     return agent if index is None else f"{agent}[{index}]"
@@ -339,7 +346,7 @@ class Rect(Node):
     def height(self) -> float:
         return self.y1 - self.y0
 
-    def contains(self, x: float, y: float, eps: float = 1e-9) -> bool:
+    def contains(self, x: float, y: float, eps: float = EPS) -> bool:
         return self.x0 - eps <= x <= self.x1 + eps and self.y0 - eps <= y <= self.y1 + eps
 
 

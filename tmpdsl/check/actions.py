@@ -11,6 +11,7 @@ from tmpdsl import errors, model
 from tmpdsl.check.constants import const
 from tmpdsl.check.exprs import Lowerer, Scope, is_number, type_name
 from tmpdsl.check.state import AgentInfo, CheckState, a_kind, did_you_mean
+from tmpdsl.exhaustive import assert_never
 from tmpdsl.syntax import ast
 
 
@@ -98,7 +99,8 @@ def var_domain(state: CheckState, t: ast.TypeExpr) -> model.Domain | None:
                                   t.span)
                 return None
             return named
-    raise AssertionError(f"unhandled type {type(t).__name__}")
+        case _:
+            assert_never(t)
 
 
 def param_type(state: CheckState, t: ast.TypeExpr) -> model.PlaceT | model.EnumT | model.IntT | None:
@@ -118,7 +120,8 @@ def param_type(state: CheckState, t: ast.TypeExpr) -> model.PlaceT | model.EnumT
             return _inline_enum(state, t)
         case ast.NamedType():
             return _named(state, t)
-    raise AssertionError(f"unhandled type {type(t).__name__}")
+        case _:
+            assert_never(t)
 
 
 def check_var(state: CheckState, decl: ast.VarDecl) -> model.Var | None:
@@ -275,7 +278,8 @@ def _target_key(t: model.Target) -> tuple:
             return ("agent", t.agent, t.index, t.name)
         case model.SelfVar():
             return ("self", t.name)
-    raise AssertionError(t)
+        case _:
+            assert_never(t)
 
 
 def _target_text(t: model.Target) -> str:
@@ -283,11 +287,11 @@ def _target_text(t: model.Target) -> str:
         case model.AtTarget():
             return "`at`"
         case model.AgentVar():
-            member = t.agent if t.index is None else f"{t.agent}[{t.index}]"
-            return f"'{member}.{t.name}'"
+            return f"'{model.member_name(t.agent, t.index)}.{t.name}'"
         case model.RobotVar() | model.SelfVar():
             return f"'{t.name}'"
-    raise AssertionError(t)
+        case _:
+            assert_never(t)
 
 
 def _target(state: CheckState, lower: Lowerer, target: ast.Expr, scope: Scope, owner: str

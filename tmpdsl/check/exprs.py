@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 from tmpdsl import errors, model
 from tmpdsl.check.constants import CONST_FUNCS, const
 from tmpdsl.check.state import AgentInfo, CheckState, a_kind, did_you_mean
+from tmpdsl.exhaustive import assert_never
 from tmpdsl.source import Span
 from tmpdsl.syntax import ast
 
@@ -52,7 +53,8 @@ def type_name(t: model.Type | None) -> str:
             return f"enum {t.name}"
         case None:
             return "an erroneous expression"
-    raise AssertionError(t)
+        case _:
+            assert_never(t)
 
 
 def is_number(t: model.Type | None) -> bool:
@@ -139,7 +141,8 @@ class Lowerer:
                 return self._attr(expr, scope)
             case ast.Call():
                 return self._call(expr, scope)
-        raise AssertionError(f"unhandled expression {type(expr).__name__}")
+            case _:
+                assert_never(expr)
 
     # ---------------------------------------------------------------- atoms and arrays
 
@@ -614,7 +617,8 @@ def robot_state_in(e: model.Expr) -> model.Expr | model.Position | None:
         case (model.Const() | model.PlaceLit() | model.AgentVar() | model.AgentCell()
               | model.SelfVar() | model.SelfCell() | model.ArgRef()):
             return None
-    raise AssertionError(f"unhandled model expression {type(e).__name__}")
+        case _:
+            assert_never(e)
 
 
 def _robot_position(p: model.Position) -> model.Expr | model.Position | None:

@@ -13,7 +13,9 @@ from tmpdsl.check.state import CheckState
 from tmpdsl.source import Span
 from tmpdsl.syntax import ast
 
-EPS = 1e-6
+# Metres of slack in the checker's geometric tests (inside the bounds, on the grid), far
+# coarser than model.EPS: a spec's coordinates are written to a few decimals.
+SLACK = 1e-6
 
 
 def fmt(v: float) -> str:
@@ -40,7 +42,7 @@ def eval_rect(state: CheckState, rect: ast.Rect, what: str) -> model.Rect | None
 
 
 def _inside(outer: model.Rect, inner: model.Rect) -> bool:
-    return outer.contains(inner.x0, inner.y0, EPS) and outer.contains(inner.x1, inner.y1, EPS)
+    return outer.contains(inner.x0, inner.y0, SLACK) and outer.contains(inner.x1, inner.y1, SLACK)
 
 
 def describe_rect(r: model.Rect) -> str:
@@ -112,17 +114,17 @@ def check_place_geometry(state: CheckState, place: model.Place, decl: ast.PlaceD
     b = state.bounds
     if b is None:
         return
-    if not b.contains(place.x, place.y, EPS):
+    if not b.contains(place.x, place.y, SLACK):
         state.diags.error(errors.OUT_OF_BOUNDS,
                           f"place '{place.name}' at {where} is outside the bounds "
                           f"{describe_rect(b)}", span)
         return
     if isinstance(state.roadmap, model.GridRoadmap):
         h = state.roadmap.size
-        cols, rows = math.floor(b.width / h + EPS), math.floor(b.height / h + EPS)
+        cols, rows = math.floor(b.width / h + SLACK), math.floor(b.height / h + SLACK)
         i = (place.x - b.x0) / h - 0.5
         j = (place.y - b.y0) / h - 0.5
-        on_centre = abs(i - round(i)) < EPS and abs(j - round(j)) < EPS
+        on_centre = abs(i - round(i)) < SLACK and abs(j - round(j)) < SLACK
         if not (on_centre and 0 <= round(i) < cols and 0 <= round(j) < rows):
             ci = min(max(round(i), 0), max(cols - 1, 0))
             cj = min(max(round(j), 0), max(rows - 1, 0))
@@ -135,8 +137,8 @@ def check_place_geometry(state: CheckState, place: model.Place, decl: ast.PlaceD
             return
     if isinstance(state.body, model.DiscBody):
         r = state.body.radius
-        if not (b.contains(place.x - r, place.y - r, EPS) and b.contains(place.x + r, place.y + r,
-                                                                          EPS)):
+        if not (b.contains(place.x - r, place.y - r, SLACK) and b.contains(place.x + r, place.y + r,
+                                                                          SLACK)):
             state.diags.error(errors.OUT_OF_BOUNDS,
                               f"place '{place.name}' at {where}: the robot's disc (radius "
                               f"{fmt(r)}) does not fit inside the bounds", span)
@@ -144,7 +146,7 @@ def check_place_geometry(state: CheckState, place: model.Place, decl: ast.PlaceD
         for obs in state.obstacles.values():
             dx = max(obs.rect.x0 - place.x, 0.0, place.x - obs.rect.x1)
             dy = max(obs.rect.y0 - place.y, 0.0, place.y - obs.rect.y1)
-            if math.hypot(dx, dy) < r - EPS:
+            if math.hypot(dx, dy) < r - SLACK:
                 state.diags.error(
                     errors.IN_COLLISION,
                     f"place '{place.name}' at {where}: the robot's disc (radius {fmt(r)}) "

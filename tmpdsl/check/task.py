@@ -8,6 +8,7 @@ from tmpdsl import errors, model
 from tmpdsl.check.constants import const
 from tmpdsl.check.exprs import Lowerer, Scope, robot_state_in, type_name
 from tmpdsl.check.state import CheckState, did_you_mean
+from tmpdsl.exhaustive import assert_never
 from tmpdsl.syntax import ast
 
 ArgValue = model.Const | model.PlaceLit | model.UnknownArg | None
@@ -31,7 +32,8 @@ class OutlineChecker:
                 return model.OAlt(tuple(self.regex(i) for i in r.items), r.span)
             case ast.ORepeat():
                 return model.ORepeat(self.regex(r.body), r.op, r.span)
-        raise AssertionError(f"unhandled outline node {type(r).__name__}")
+            case _:
+                assert_never(r)
 
     def action(self, r: ast.OAction) -> model.OAction:
         state = self.state

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from tmpdsl import model
+from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.game import RobotMove
 
 Binding = tuple[object, ...]  # one entry per unknown; None while unbound
@@ -58,7 +59,8 @@ class _Nfa:
                 if op in ("*", "+"):
                     self.eps[b].append(a)
                 return s, t
-        raise TypeError(f"not an outline expression: {r!r}")
+            case _:
+                assert_never(r)
 
 
 def _match(letter: model.OAction, move: RobotMove, binding: Binding,

@@ -3,6 +3,11 @@
 Every engine (exact, CEGIS), `verify` and `simulate` must agree with these functions; the
 tests cross-check them on many small games. Nothing here is meant to be fast.
 
+This evaluator stays independent of `tmpdsl.game.vectorize` on purpose: it is the scalar
+reference the vectorized evaluator (and through it every engine) is tested against, state by
+state, so it must share no evaluation code with it; only the language's constants
+(`model.EPS`) are common.
+
 Rules implemented (LANGUAGE.md "Semantics"):
 - a robot move is enabled when its guard holds, every effect lands inside its component's
   domain, an `at := p` with p != at follows a roadmap edge, and the outline allows it;
@@ -23,6 +28,7 @@ import math
 from collections.abc import Iterable, Iterator
 
 from tmpdsl import model
+from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.game import Game, State
 
 
@@ -32,10 +38,6 @@ class EvalError(Exception):
 
 
 # ---------------------------------------------------------------- expressions
-
-
-def _member_name(agent: str, index: int | None) -> str:
-    return agent if index is None else f"{agent}[{index}]"
 
 
 def _component_value(game: Game, name: str, state: State) -> object:
@@ -50,7 +52,7 @@ def _position_rect(game: Game, pos: model.Position, state: State) -> tuple[float
         x, y = geo.place_xy[state[game.at]]
         return (x, y, x, y)
     if isinstance(pos, model.AgentPos):
-        member = _member_name(pos.agent, pos.index)
+        member = model.member_name(pos.agent, pos.index)
         if member not in geo.member_region:
             raise EvalError(f"{member} has no position (it does not move on a region grid)")
         col = _component_value(game, f"{member}.col", state)
@@ -82,9 +84,9 @@ _COMPARE = {
     ">=": lambda a, b: a >= b,
 }
 
-# Comparisons of reals (distances, lengths) tolerate rounding in the last bits, so that
-# `distance(...) >= 1.0` means the same to every engine and to the emitted controller.
-EPS = 1e-9
+# Comparisons of reals (distances, lengths) tolerate rounding in the last bits (model.EPS),
+# so that `distance(...) >= 1.0` means the same to every engine and to the emitted controller.
+EPS = model.EPS
 
 
 def compare(op: str, a: object, b: object) -> bool:
@@ -116,9 +118,9 @@ def eval_expr(game: Game, expr: model.Expr, state: State) -> object:
         case model.RobotVar(name=n):
             return _component_value(game, n, state)
         case model.AgentVar(agent=a, index=i, name=n):
-            return _component_value(game, f"{_member_name(a, i)}.{n}", state)
+            return _component_value(game, f"{model.member_name(a, i)}.{n}", state)
         case model.AgentCell(agent=a, index=i, axis=ax):
-            return _component_value(game, f"{_member_name(a, i)}.{ax}", state)
+            return _component_value(game, f"{model.member_name(a, i)}.{ax}", state)
         case model.Not(operand=e):
             return not eval_expr(game, e, state)
         case model.BoolOp(op="and", left=l, right=r):
@@ -159,15 +161,18 @@ def eval_expr(game: Game, expr: model.Expr, state: State) -> object:
             target = game.geometry.place_names.index(str(eval_expr(game, p, state)))
             return (state[game.at], target) in game.geometry.adjacency
         case model.BodyClear(agent=a, index=i, table=name):
-            col = game.component_index[f"{_member_name(a, i)}.col"]
-            row = game.component_index[f"{_member_name(a, i)}.row"]
+            col = game.component_index[f"{model.member_name(a, i)}.col"]
+            row = game.component_index[f"{model.member_name(a, i)}.row"]
             return bool(game.geometry.cell_tables[name][state[game.at], state[col], state[row]])
         case model.Length(place=p):
             target = game.geometry.place_names.index(str(eval_expr(game, p, state)))
             if target == state[game.at]:
                 return 0.0
             return game.geometry.edge_length.get((state[game.at], target), math.inf)
-    raise EvalError(f"cannot evaluate {type(expr).__name__} in a game (not grounded?)")
+        case model.SelfVar() | model.SelfCell() | model.ArgRef():
+            raise EvalError(f"cannot evaluate {type(expr).__name__} in a game (not grounded?)")
+        case _:
+            assert_never(expr)
 
 
 def holds(game: Game, expr: model.Expr, state: State) -> bool:

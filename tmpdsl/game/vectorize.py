@@ -33,8 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmpdsl import model
+from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.game import Game
-from tmpdsl.game.semantics import EPS, EvalError
+from tmpdsl.game.semantics import EvalError
+from tmpdsl.model import EPS
 
 
 @dataclass(frozen=True)
@@ -273,9 +275,8 @@ class Vectorizer:
             case model.InRegion(subject=s, region=reg):
                 x0, y0, _, _ = self._rect(s, at)
                 rect = self.game.geometry.regions[reg]
-                eps = 1e-9
-                inside = ((rect.x0 - eps <= x0) & (x0 <= rect.x1 + eps)
-                          & (rect.y0 - eps <= y0) & (y0 <= rect.y1 + eps))
+                inside = ((rect.x0 - EPS <= x0) & (x0 <= rect.x1 + EPS)
+                          & (rect.y0 - EPS <= y0) & (y0 <= rect.y1 + EPS))
                 return Val(inside, "bool")
             case model.Distance(a=a, b=b):
                 ra, rb = self._rect(a, at), self._rect(b, at)
@@ -294,7 +295,10 @@ class Vectorizer:
             case model.Length(place=p):
                 target = self._place_index(p, at)
                 return Val(self._length[self._index(self.game.at, at), target], "num")
-        raise EvalError(f"cannot vectorize {type(expr).__name__} (not grounded?)")
+            case model.SelfVar() | model.SelfCell() | model.ArgRef():
+                raise EvalError(f"cannot vectorize {type(expr).__name__} (not grounded?)")
+            case _:
+                assert_never(expr)
 
     def _scalar(self, at: Indices | None, v: object) -> np.ndarray:
         """A constant: shaped (1, ..., 1) over the whole space, 0-d at indices."""

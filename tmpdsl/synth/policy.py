@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.game import Game, State
 
 # ---------------------------------------------------------------- tests
@@ -70,7 +71,8 @@ def evaluate_test(test: Test, state: State) -> bool:
             return state[c] - off[state[b]] <= k
         case InCells(col=c, row=r, cells=cells):
             return (state[c], state[r]) in cells
-    raise TypeError(test)
+        case _:
+            assert_never(test)
 
 
 # ---------------------------------------------------------------- trees
@@ -136,7 +138,8 @@ def tree_size(tree: Tree) -> int:
             return 1 + sum(tree_size(t) for _, t in cases) + tree_size(d)
         case Table(entries=entries):
             return 1 + len(entries)
-    raise TypeError(tree)
+        case _:
+            assert_never(tree)
 
 
 Engine = Literal["cegis", "exact", "ranked", "symbolic"]

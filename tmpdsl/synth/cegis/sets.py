@@ -15,6 +15,7 @@ import numpy as np
 
 from tmpdsl import model
 from tmpdsl.game.game import State
+from tmpdsl.game.grid import window_filter
 from tmpdsl.synth.cegis.rank import Part
 
 
@@ -38,18 +39,7 @@ def dilate(arr: np.ndarray, step: int, axes: tuple[int, ...]) -> np.ndarray:
     """Cells within `step` along each of `axes` of a True cell (Chebyshev dilation)."""
     out = arr.copy()
     for ax in axes:
-        cur = out
-        acc = cur.copy()
-        n = cur.shape[ax]
-        for d in range(1, step + 1):
-            if d >= n:
-                break
-            lo = [slice(None)] * cur.ndim
-            hi = [slice(None)] * cur.ndim
-            lo[ax], hi[ax] = slice(0, n - d), slice(d, n)
-            acc[tuple(lo)] |= cur[tuple(hi)]
-            acc[tuple(hi)] |= cur[tuple(lo)]
-        out = acc
+        out = window_filter(out, ax, step, np.logical_or, False)
     return out
 
 

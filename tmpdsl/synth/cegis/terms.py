@@ -25,9 +25,9 @@ import z3
 
 from tmpdsl import model
 from tmpdsl.game.game import AgentMember, Game, State
-from tmpdsl.game.semantics import EPS
 from tmpdsl.game.support import Supports
 from tmpdsl.game.vectorize import Vectorizer
+from tmpdsl.model import EPS
 
 TABLE_CAP = 400_000  # largest product of component sizes an atom may be tabulated over
 

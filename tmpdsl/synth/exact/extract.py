@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.game import Game
 from tmpdsl.game.grid import window_filter
 from tmpdsl.synth import policy as P
@@ -69,7 +70,8 @@ def _test_mask(test: P.Test, vals: list[np.ndarray], sel: np.ndarray) -> np.ndar
             table = np.zeros(width * height, dtype=bool)
             table[[cc * width + rr for cc, rr in cells]] = True
             return table[cols.astype(np.int64) * width + rows]
-    raise TypeError(test)
+        case _:
+            assert_never(test)
 
 
 def evaluate_many(tree: P.Tree, vals: list[np.ndarray]) -> np.ndarray:
