@@ -94,7 +94,9 @@ def _build(rng: random.Random, name: str, max_grid: int = 3, max_step: int = 2,
         else:
             start = None
         count = None if n_chefs == 1 else 2
-        agents.append(m.Agent("chef", count, 0.3, m.Moves("prep", step), start, (), ()))
+        # Points, not discs: a solid chef that can walk onto the robot's road makes almost
+        # every random game unrealizable (bodies: tests/game/test_agent_bodies.py).
+        agents.append(m.Agent("chef", count, None, m.Moves("prep", step), start, (), ()))
         chef_positions = ([m.AgentPos("chef", None)] if count is None
                           else [m.AgentPos("chef", i) for i in range(count)])
 
