@@ -123,6 +123,12 @@ class Recurrence:
     ranks: list[list[Function]]
 
 
+def _unfair_step(pre: Callable[[Function], Function], reach: Function,
+                 assumption: Function) -> Callable[[Function], Function]:
+    """X -> reach ∨ (¬A ∧ pre X): wait where the environment does not meet A."""
+    return lambda x: reach | (~assumption & pre(x))
+
+
 def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
         within: Function) -> Recurrence:
     """νZ. ∧ᵢ μY. ∨ⱼ νX. within ∧ ((Gᵢ ∧ cpre Z) ∨ cpre Y ∨ (¬Aⱼ ∧ cpre X)): the states from
@@ -145,7 +151,7 @@ def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
                 reach = to_goal | pre(y)
                 y_next = false
                 for assumption in assumptions:
-                    y_next |= greatest(lambda x, a=assumption: reach | (~a & pre(x)), z)
+                    y_next |= greatest(_unfair_step(pre, reach, assumption), z)
                 if y_next == y:
                     break
                 y = y_next
