@@ -33,7 +33,7 @@ import math
 from pathlib import Path
 from typing import NoReturn, Protocol
 
-from tmpdsl import errors, model
+from tmpdsl import errors, limits, model
 from tmpdsl.motion.graph import Config, Edge, Node, PlacementGraph, planar_length
 from tmpdsl.source import CompileError, Diagnostic, Span
 
@@ -290,7 +290,10 @@ def _grid(spec: model.Spec, body: Body, rm: model.GridRoadmap, place_poses: list
     nodes: list[Node] = []
     cell_node: dict[tuple[int, int], int] = {}
     unnamed = 0
+    # About 400 bytes of Python objects per cell (node, pose, index entries, edges).
+    limits.need(rows * cols * 400, f"a grid roadmap of {cols:,} x {rows:,} cells")
     for r in range(rows):
+        limits.checkpoint("building the grid roadmap")
         for c in range(cols):
             if (c, r) in named_at:
                 i = named_at[(c, r)]
