@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 from typing_extensions import Self
 
 from tmpdsl import __version__
-from tmpdsl.source import Diagnostic, Source, render_json, render_pretty
+from tmpdsl.source import Diagnostic, Source, render_json, render_pretty, terminal_safe
 
 if TYPE_CHECKING:
     import types
@@ -111,7 +111,13 @@ def cmd_check(args: argparse.Namespace) -> int:
         return EXIT_SPEC_ERROR
     result = check_source(source, parse_overrides(args.define))
     print_diagnostics(result.diagnostics, source, args.format)
-    return EXIT_SPEC_ERROR if result.model is None else EXIT_OK
+    if result.model is None:
+        return EXIT_SPEC_ERROR
+    if args.format == "text":  # one line saying so, as `ruff check` does (JSON stays records)
+        warnings = sum(d.severity == "warning" for d in result.diagnostics)
+        counted = f" ({warnings} warning{'s' if warnings != 1 else ''})" if warnings else ""
+        print(f"{terminal_safe(args.spec)}: ok{counted}")
+    return EXIT_OK
 
 
 def cmd_fmt(args: argparse.Namespace) -> int:

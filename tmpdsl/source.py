@@ -156,9 +156,11 @@ def render_pretty(diag: Diagnostic, source: Source) -> str:
     path = terminal_safe(source.path)
     message = terminal_safe(diag.message)
     notes = [f"  note: {terminal_safe(n)}" for n in diag.notes]
+    # `error[E0202]`, as rustc and ruff show codes: the code to look up or to search for
+    severity = f"{diag.severity}[{terminal_safe(diag.code)}]" if diag.code else diag.severity
     if span.line <= 0:
-        return "\n".join([f"{path}: {diag.severity}: {message}", *notes])
-    head = f"{path}:{span.line}:{span.col}: {diag.severity}: {message}"
+        return "\n".join([f"{path}: {severity}: {message}", *notes])
+    head = f"{path}:{span.line}:{span.col}: {severity}: {message}"
     text = source.line_text(span.line).rstrip("\n")
     end_col = span.end_col if span.end_line == span.line else len(text) + 1
     width = max(1, min(end_col, len(text) + 1) - span.col)

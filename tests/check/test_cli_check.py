@@ -21,23 +21,23 @@ def tmpc(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=lambda p: p.stem)
-def test_good_specs_exit_0_silently(spec: Path) -> None:
+def test_good_specs_exit_0_with_one_line(spec: Path) -> None:
     r = tmpc("check", str(spec))
-    assert (r.returncode, r.stdout, r.stderr) == (0, "", "")
+    assert (r.returncode, r.stdout, r.stderr) == (0, f"{spec}: ok\n", "")  # one line
 
 
 def test_semantic_errors_exit_1_with_a_count() -> None:
     r = tmpc("check", str(BROKEN / "types.tmp"))
     assert r.returncode == 1 and r.stdout == ""
     lines = r.stderr.splitlines()
-    assert lines[0].startswith(f"{BROKEN / 'types.tmp'}:13:18: error: cannot compare place")
+    assert lines[0].startswith(f"{BROKEN / 'types.tmp'}:13:18: error[E0301]: cannot compare place")
     assert lines[-1] == "11 errors"
 
 
 def test_bad_override_exits_1() -> None:
     r = tmpc("check", "specs/kitchen.tmp", "-D", "NN=3")
     assert r.returncode == 1
-    assert r.stderr == "specs/kitchen.tmp: error: -D NN=3: the spec has no param 'NN'; " \
+    assert r.stderr == "specs/kitchen.tmp: error[E0305]: -D NN=3: the spec has no param 'NN'; " \
                        "did you mean 'N'?\n"
 
 
@@ -81,7 +81,7 @@ def test_check_path_does_not_import_heavy_dependencies() -> None:
             "print(rc, heavy)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                        timeout=60, check=False)
-    assert r.stdout.strip() == "0 []", r.stderr
+    assert r.stdout.splitlines()[-1] == "0 []", r.stderr
 
 
 def test_importing_the_checker_is_light() -> None:

@@ -53,7 +53,7 @@ def test_unknown_name_has_no_span_and_suggests() -> None:
     (d,) = result.diagnostics
     assert d.code == errors.BAD_OVERRIDE and d.span == NO_SPAN
     assert d.message == "-D Nn=3: the spec has no param 'Nn'; did you mean 'N'?"
-    assert render_pretty(d, source) == f"{KITCHEN}: error: {d.message}"
+    assert render_pretty(d, source) == f"{KITCHEN}: error[{d.code}]: {d.message}"
 
 
 def test_override_of_a_name_that_is_not_a_param() -> None:

@@ -71,7 +71,7 @@ def test_spec_errors_exit_1(tmp_path: Path) -> None:
     out = tmp_path / "controller.py"
     done = run_tmpc(spec, "-o", out, cwd=tmp_path)
     assert done.returncode == 1
-    assert re.search(r"broken\.tmp:\d+:\d+: error: ", done.stderr)
+    assert re.search(r"broken\.tmp:\d+:\d+: error\[E\d{4}\]: ", done.stderr)
     assert not out.exists()
     assert run_tmpc(tmp_path / "missing.tmp", cwd=tmp_path).returncode == 1
 

@@ -109,7 +109,7 @@ def test_spec_errors_are_diagnostics_with_exit_1(tmp_path, capsys):
         encoding="utf-8")
     assert main(["graph", str(path), "--no-cache", "--json", str(tmp_path / "x.json")]) == 1
     err = capsys.readouterr().err
-    assert f"{path}:13:3: error: link dock -- far is in collision" in err
+    assert f"{path}:13:3: error[E0405]: link dock -- far is in collision" in err
     assert "wall" in err and "^" in err
     assert not (tmp_path / "x.json").exists()
 
@@ -120,7 +120,7 @@ def test_urdf_errors_point_at_the_body_line(tmp_path, capsys):
     path.write_text(DISC.replace("body disc 0.3", 'body urdf "r.urdf"'), encoding="utf-8")
     assert main(["graph", str(path), "--no-cache"]) == 1
     err = capsys.readouterr().err
-    assert f"{path}:8:3: error: r.urdf:1:32: malformed URDF" in err
+    assert f"{path}:8:3: error[E0406]: r.urdf:1:32: malformed URDF" in err
     assert "Traceback" not in err
 
 
