@@ -134,27 +134,27 @@ def test_cegis_never_says_unrealizable(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("spec, status", [(DOOR, "realizable"), (PURSUIT, "unrealizable")])
-def test_auto_races_the_engines_on_large_games(monkeypatch: pytest.MonkeyPatch, spec: Path,
-                                               status: str) -> None:
+def test_auto_uses_the_symbolic_engine_on_large_games(monkeypatch: pytest.MonkeyPatch, spec: Path,
+                                                      status: str) -> None:
     from tmpdsl import synth
 
     monkeypatch.setattr(synth, "AUTO_EXACT_STATES", 0)  # treat every game as large
+    monkeypatch.setattr(synth, "_run_ranked", lambda *a: None)  # as if the fast path gave up
     game = compile_spec(Source.from_file(spec), CompileOptions(until="lower")).game
     assert game is not None
     progress: list[tuple[object, ...]] = []
     outcome = synth.synthesize(game, progress=lambda *a: progress.append(a))
-    assert outcome.stats["auto"].startswith("race")  # type: ignore[union-attr]
-    assert outcome.status == status
-    assert outcome.decided_by in ("exact", "cegis")
+    assert outcome.stats["auto"] == "symbolic"
+    assert outcome.status == status and outcome.decided_by == "symbolic"
     if status == "unrealizable":
-        assert outcome.decided_by == "exact" and outcome.explanation
+        assert outcome.explanation and outcome.explanation[0].startswith("from the initial state")
     else:
         assert outcome.policy is not None
         assert all(outcome.policy.in_region(s) for s in semantics.initial_states(game))
-    assert progress and {p[0] for p in progress} <= {"exact", "cegis"}
+    assert progress and {p[0] for p in progress} == {"symbolic"}
 
 
-def test_auto_race_respects_the_timeout(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_auto_respects_the_timeout(monkeypatch: pytest.MonkeyPatch) -> None:
     from tmpdsl import synth
 
     monkeypatch.setattr(synth, "AUTO_EXACT_STATES", 0)

@@ -189,7 +189,7 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
         return done(SynthOutcome(
             "limit", None, None, stats, (),
             f"CEGIS gave up ({stats.get('cegis_gave_up')}); it cannot prove a spec "
-            "unrealizable: try --engine symbolic"))
+            "unrealizable: try --engine symbolic or --engine exact"))
 
     if engine == "symbolic":
         return done(_run_symbolic(game, deadline, progress, stats))
@@ -200,7 +200,7 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
         return done(SynthOutcome(
             "limit", None, None, stats, (),
             f"the ranked engine gave up ({stats.get('ranked_gave_up')}); it cannot prove a "
-            "spec unrealizable: try --engine symbolic"))
+            "spec unrealizable: try --engine symbolic or --engine exact"))
 
     # auto: the ranked engine first. It is one backward pass, sound, and answers in well
     # under a second wherever the game has its shape (per-agent requirements, moving agents);

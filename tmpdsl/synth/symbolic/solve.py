@@ -71,7 +71,7 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
 
     def tick(k: int) -> None:
         if deadline is not None and time.monotonic() > deadline:
-            raise LimitExceeded("time", "the symbolic engine ran past its deadline")
+            raise LimitExceeded("time", "time limit reached: the symbolic engine ran past its deadline")
         if progress is not None:
             progress("solve", k, None)
 
