@@ -174,8 +174,26 @@ def _initial_choices(game: Game) -> dict[int, Sequence[int]]:
 
 
 def _assume_conjuncts(game: Game, kinds: tuple[str, ...]) -> list[_Conjunct]:
-    return [_Conjunct(c, f"assume `{a.name}`", a.span)
+    return [_Conjunct(_at_start(game, c), f"assume `{a.name}`", a.span)
             for a in game.assumes if a.kind in kinds for c in conjuncts(a.body)]
+
+
+def _at_start(game: Game, expr: model.Expr) -> model.Expr:
+    """`expr` with the robot's place fixed at its start (initial states only): the same truth
+    there, and its tables no longer span every place (distance tables over all places x
+    cells are most of this module's cost otherwise)."""
+    from tmpdsl.game.lower import substitute
+
+    start = model.PlaceLit(game.geometry.place_names[dict(game.init_robot)[game.at]])
+
+    def rewrite(node: object) -> object | None:
+        if isinstance(node, model.RobotPos):
+            return model.PlacePos(start, span=node.span)
+        if isinstance(node, model.At):
+            return start
+        return None
+
+    return substitute(expr, rewrite)  # type: ignore[arg-type]
 
 
 def _initial_checks(game: Game, tables: _Tables, diags: list[Diagnostic]) -> bool:
@@ -197,7 +215,8 @@ def _initial_checks(game: Game, tables: _Tables, diags: list[Diagnostic]) -> boo
     if not ok:
         return False
     for req in game.requires:
-        items = init + [_Conjunct(c, f"require `{req.name}`", req.span) for c in conjuncts(req.body)]
+        items = init + [_Conjunct(_at_start(game, c), f"require `{req.name}`", req.span)
+                        for c in conjuncts(req.body)]
         if _unsatisfiable_groups(tables, items, choices):
             diags.append(Diagnostic(
                 "error", errors.REQUIREMENT_NEVER_INITIAL,
@@ -434,6 +453,8 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
     for mv in game.robot_moves:
         mask = np.ones(shape, dtype=bool)
         for c in conjuncts(mv.guard):
+            if isinstance(c, model.BodyClear):
+                continue  # reads an agent's cell: taken as satisfiable (and costly to tabulate)
             arr = robot_only(tables.table(c))
             if arr is not None:
                 mask &= arr
