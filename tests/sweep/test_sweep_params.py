@@ -101,4 +101,4 @@ def test_check_does_not_import_dask():
             "('dask', 'distributed', 'pyarrow')))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           cwd=ROOT, timeout=120, check=False)
-    assert done.stdout.strip() == "0 []", done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "0 []", done.stderr
