@@ -17,14 +17,12 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 from tmpdsl.game.game import Game
 from tmpdsl.synth.policy import Policy
 
 if TYPE_CHECKING:
-    from multiprocessing.connection import Connection
-
     from tmpdsl.synth import exact
 
 Status = Literal["realizable", "unrealizable", "limit"]
@@ -218,132 +216,4 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     return done(_run_symbolic(game, deadline, progress, stats))
 
 
-# ---------------------------------------------------------------- the race
-
-
-class EngineFailure(RuntimeError):
-    """An engine's process failed with an internal error (a bug, reported as such)."""
-
-
-def _child(engine: str, game: Game, generalize: bool, remaining: float | None,
-           conn: Connection) -> None:
-    """Run one engine in a spawned process; send progress and the decision over `conn`."""
-    deadline = None if remaining is None else time.monotonic() + remaining
-
-    def send(*message: object) -> None:
-        try:
-            conn.send(message)
-        except (BrokenPipeError, OSError):
-            raise SystemExit(0) from None  # the parent has gone: stop quietly
-
-    try:
-        if engine == "exact":
-            from tmpdsl.synth import exact
-
-            try:
-                result = exact.solve(game, deadline=deadline,
-                                     progress=lambda stage, k, total: send("progress", "exact", stage, k, total))
-            except exact.LimitExceeded as e:
-                send("limit", str(e))
-                return
-            lines = () if result.realizable else tuple(exact.explain(game, result))
-            send("exact", result.realizable, result.policy, dict(result.stats), result.iterations,
-                 result.winning_count, lines)
-        else:
-            from tmpdsl.synth import cegis
-
-            def report(info: dict[str, object]) -> None:
-                send("progress", "cegis", f"case {info.get('case')}/{info.get('cases')}, iterations",
-                     info.get("iterations", 0), None)
-
-            res = cegis.synthesize(game, generalize=generalize, deadline=deadline, progress=report)
-            send("cegis", res.status, res.policy, dict(res.stats), res.iterations, res.reason)
-    except Exception as e:  # noqa: BLE001 - the parent reports it as an internal error
-        send("error", f"{type(e).__name__}: {e}")
-    finally:
-        conn.close()
-
-
-def _race(game: Game, generalize: bool, deadline: _Deadline, progress: Progress | None,
-          stats: dict[str, object]) -> SynthOutcome:
-    """CEGIS and the exact engine in two spawned processes (2 cores; spawn, not fork, so
-    no Z3 or numpy state is shared); the first decision wins and the other is stopped.
-    CEGIS's "gave up" is not a decision: the exact engine then decides alone."""
-    import multiprocessing as mp
-    from multiprocessing.connection import wait
-
-    ctx = mp.get_context("spawn")
-    procs: dict[str, tuple[object, Connection]] = {}
-    t0 = time.monotonic()
-    try:
-        for engine in ("exact", "cegis"):
-            parent, child = ctx.Pipe(duplex=False)
-            proc = ctx.Process(target=_child, args=(engine, game, generalize, deadline.remaining(), child),
-                               daemon=True, name=f"tmpc-{engine}")
-            proc.start()
-            child.close()
-            procs[engine] = (proc, parent)
-        failures: list[str] = []
-        errors: list[str] = []
-        while procs:
-            remaining = deadline.remaining()
-            if remaining is not None and remaining <= 0:
-                return SynthOutcome("limit", None, None, stats, (),
-                                    "time limit reached before either engine decided")
-            ready = wait([conn for _, conn in procs.values()], timeout=remaining)
-            for ready_conn in ready:
-                engine = next(e for e, (_, c) in procs.items() if c is ready_conn)
-                conn = procs[engine][1]
-                try:
-                    message: tuple[Any, ...] = conn.recv()
-                except EOFError:
-                    failures.append(f"the {engine} engine's process ended without an answer "
-                                    "(out of memory?)")
-                    _stop(procs.pop(engine))
-                    continue
-                kind = message[0]
-                if kind == "progress":
-                    if progress is not None:
-                        progress(*message[1:])
-                    continue
-                _stop(procs.pop(engine))
-                stats[f"{engine}_s"] = time.monotonic() - t0
-                if kind == "error":
-                    # A bug in one engine: let the other decide, and report it if none does.
-                    errors.append(f"the {engine} engine failed: {message[1]}")
-                    stats[f"{engine}_error"] = message[1]
-                    continue
-                if kind == "limit":
-                    failures.append(f"exact engine: {message[1]}")
-                elif kind == "exact":
-                    _, realizable, policy, engine_stats, iterations, winning, lines = message
-                    stats.update(exact=engine_stats, iterations=iterations, winning=winning)
-                    if realizable and policy is not None:
-                        return SynthOutcome("realizable", policy, "exact", stats)
-                    if not realizable:
-                        return SynthOutcome("unrealizable", None, "exact", stats, tuple(lines))
-                    failures.append("exact engine: realizable but no policy was extracted")
-                elif kind == "cegis":
-                    _, status, policy, engine_stats, iterations, reason = message
-                    stats.update(cegis=engine_stats, iterations=iterations)
-                    if status == "realizable" and policy is not None:
-                        return SynthOutcome("realizable", policy, "cegis", stats)
-                    stats["cegis_gave_up"] = reason
-                    failures.append(f"CEGIS gave up ({reason})")
-        if errors:
-            raise EngineFailure("; ".join(errors + failures))
-        return SynthOutcome("limit", None, None, stats, (), "; ".join(failures))
-    finally:
-        for entry in procs.values():
-            _stop(entry)
-
-
-def _stop(entry: tuple[object, Connection]) -> None:
-    proc, conn = entry
-    conn.close()
-    if proc.is_alive():  # type: ignore[attr-defined]
-        proc.terminate()  # type: ignore[attr-defined]
-    proc.join(timeout=5)  # type: ignore[attr-defined]
-
-
-__all__ = ["AUTO_EXACT_STATES", "EngineFailure", "SynthOutcome", "synthesize"]
+__all__ = ["AUTO_EXACT_STATES", "SynthOutcome", "synthesize"]
