@@ -592,7 +592,8 @@ def _cost_checks(game: Game, tables: _Tables, diags: list[Diagnostic]) -> None:
                 diags.append(Diagnostic(
                     "warning", errors.COST_BELOW_UNIT,
                     f"this changes `{name}` by as little as {low:.3g}, less than {what}: the new "
-                    f"value is rounded down, so each such change costs a whole step",
+                    f"value is rounded down, so each such change costs a whole "
+                    f"{'unit' if unit == 1.0 else 'step'}",
                     span, (f"declare a finer resolution, e.g. `var {name}: LO..HI step 0.1`, or "
                            "scale the cost",)))
 
