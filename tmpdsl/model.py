@@ -328,6 +328,16 @@ Expr = (
 TRUE = Const(True, BOOL)
 
 
+def conjoin(exprs: list[Expr]) -> Expr:
+    """`e1 and e2 and ...` (left-nested, each `and` at its right operand's span); TRUE if none."""
+    if not exprs:
+        return TRUE
+    out = exprs[0]
+    for e in exprs[1:]:
+        out = BoolOp("and", out, e, span=e.span)
+    return out
+
+
 # ---------------------------------------------------------------- declarations
 
 

@@ -58,7 +58,7 @@ class Node:
         """Every node of the given class(es) in this tree, in walk order."""
         for node in self.walk():
             if isinstance(node, cls):
-                yield node  # type: ignore[misc]
+                yield node
 
 
 def rebuild(node: N, rewrite: Callable[[Node], Node | None]) -> N:

@@ -375,7 +375,7 @@ class _UrdfBody:
 
 def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Game:
     """The game with every solid agent member's built-in requirement and move checks."""
-    from tmpdsl.game.lower import conjoin  # lower calls this pass: import it when it runs
+    conjoin = model.conjoin
 
     geo = game.geometry
     solid = [(agent, member, index) for agent in spec.agents if agent.body_radius is not None

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 from tmpdsl import errors, model
 from tmpdsl.exhaustive import assert_never
+from tmpdsl.game.bodies import add_agent_bodies
 from tmpdsl.game.game import (
     AgentAction,
     AgentMember,
@@ -24,8 +25,8 @@ from tmpdsl.game.game import (
     Outline,
     RobotMove,
 )
-from tmpdsl.game.bodies import add_agent_bodies
 from tmpdsl.game.outline import compile_outline
+from tmpdsl.model import conjoin
 from tmpdsl.motion.graph import PlacementGraph
 from tmpdsl.source import NO_SPAN, CompileError, Diagnostic, Span
 from tmpdsl.tree import Node, rebuild
@@ -33,15 +34,6 @@ from tmpdsl.tree import Node, rebuild
 
 def _error(code: str, message: str, span: Span) -> CompileError:
     return CompileError([Diagnostic("error", code, message, span)])
-
-
-def conjoin(exprs: list[model.Expr]) -> model.Expr:
-    if not exprs:
-        return model.TRUE
-    out = exprs[0]
-    for e in exprs[1:]:
-        out = model.BoolOp("and", out, e, span=e.span)
-    return out
 
 
 # ---------------------------------------------------------------- substitution
@@ -88,7 +80,8 @@ def _param_values(param: model.ParamSpec, place_names: tuple[str, ...]) -> tuple
     return tuple(range(t.lo, t.hi + 1))
 
 
-def _groundings(action: model.Action, place_names: tuple[str, ...]):
+def _groundings(action: model.Action, place_names: tuple[str, ...]
+                ) -> Iterator[tuple[tuple[str, object], ...]]:
     domains = [_param_values(p, place_names) for p in action.params]
     for values in itertools.product(*domains):
         yield tuple((p.name, v) for p, v in zip(action.params, values))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import z3
@@ -25,7 +26,7 @@ from tmpdsl.synth.cegis.terms import Encoder, StateVars, member_components
 
 SOLVER_LOGIC = "QF_FD"  # finite domains: Z3 bit-blasts to its SAT core (bounded Ints only)
 
-Tree = tuple  # ("leaf", move) | ("br", test index, yes, no)
+Tree = tuple[Any, ...]  # ("leaf", move) | ("br", test index, yes, no)
 
 
 class GiveUp(Exception):
