@@ -51,19 +51,20 @@ def write_file(path: str, data: str | bytes, inputs: Sequence[str] = ()) -> bool
     return True
 
 
-def check_output(path: str | None, inputs: Sequence[str] = ()) -> bool:
-    """Refuse an output path before the work that produces it (a device, a directory, the
-    input spec): print the error and return False."""
+def output_problem(path: str | None, inputs: Sequence[str] = ()) -> int | None:
+    """Check an output path before the work that produces it: None when it can be written,
+    else the exit status after printing why (2 for a refusal: a device, a directory, the
+    input spec; 1 for a failure: no such directory)."""
     from tmpdsl.outputs import STDOUT, OutputError, resolve_output
 
     if path is None or path == STDOUT:
-        return True
+        return None
     try:
         resolve_output(path, inputs)
     except OutputError as e:
         print(e, file=sys.stderr)
-        return False
-    return True
+        return EXIT_USAGE if e.refused else EXIT_SPEC_ERROR
+    return None
 
 
 def read_source(path: str) -> Source | None:
@@ -146,8 +147,9 @@ def cmd_graph(args: argparse.Namespace) -> int:
     from tmpdsl.driver import check_source
     from tmpdsl.source import CompileError
 
-    if not all(check_output(out, [args.spec]) for out in (args.json, args.plot)):
-        return EXIT_USAGE
+    for out in (args.json, args.plot):
+        if (status := output_problem(out, [args.spec])) is not None:
+            return status
     source = read_source(args.spec)
     if source is None:
         return EXIT_SPEC_ERROR
@@ -321,8 +323,8 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
     from tmpdsl.driver import compile_spec
 
-    if not check_output(args.output, [args.spec]):
-        return EXIT_USAGE
+    if (status := output_problem(args.output, [args.spec])) is not None:
+        return status
     source = read_source(args.spec)
     if source is None:
         return EXIT_SPEC_ERROR
@@ -420,8 +422,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"tmpc simulate: error: --render takes a .png or .gif file, not {args.render!r}",
               file=sys.stderr)
         return EXIT_USAGE
-    if not check_output(args.render, [args.spec, args.controller]):
-        return EXIT_USAGE
+    if (status := output_problem(args.render, [args.spec, args.controller])) is not None:
+        return status
     front = _front_end(args)
     if isinstance(front, int):
         return front
@@ -458,8 +460,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from tmpdsl.export import ExportError, export_omega, export_slugs
 
-    if not check_output(args.output, [args.spec]):
-        return EXIT_USAGE
+    if (status := output_problem(args.output, [args.spec])) is not None:
+        return status
     front = _front_end(args)
     if isinstance(front, int):
         return front

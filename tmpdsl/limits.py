@@ -100,7 +100,7 @@ class Budget:
 
     def time_message(self, what: str = "") -> str:
         during = f" while {what}" if what else ""
-        return f"time limit of {self.timeout:g} s reached{during} (--timeout)"
+        return f"time limit of {self.timeout:g} s reached{during}: the --timeout deadline passed"
 
     def need(self, nbytes: float, what: str) -> None:
         """Raise LimitExceeded("memory") if `nbytes` (an estimate) is over the budget."""
@@ -166,10 +166,11 @@ def unregister_child(pid: int) -> None:
 
 
 def parse_timeout(text: str) -> float:
-    """`--timeout S`: a finite number of seconds above 0 (ValueError otherwise)."""
+    """`--timeout S`: a finite number of seconds, at least 0 (0: stop at the first check,
+    exit 4); ValueError otherwise."""
     value = float(text)
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"--timeout takes a finite number of seconds above 0, not {text!r}")
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"--timeout takes a finite number of seconds, at least 0, not {text!r}")
     return value
 
 

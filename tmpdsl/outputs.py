@@ -41,7 +41,12 @@ class _PathError(OSError):
 
 
 class OutputError(_PathError):
-    """An output that tmpc refuses to write, or that failed."""
+    """An output that tmpc refuses to write (`refused`: a non-regular file or an input; a
+    usage error), or that failed (a missing directory, no permission, a full disk)."""
+
+    def __init__(self, path: str, reason: str, refused: bool = False):
+        super().__init__(path, reason)
+        self.refused = refused
 
 
 class InputError(_PathError):
@@ -78,14 +83,15 @@ def resolve_output(path: str | os.PathLike[str],
     if st is not None and not stat.S_ISREG(st.st_mode):
         hint = " (use `-o -` to write to standard output)" if not stat.S_ISDIR(st.st_mode) else ""
         raise OutputError(shown, f"refusing to write: it is {_kind(st.st_mode)}, "
-                          f"and tmpc writes only regular files{hint}")
+                          f"and tmpc writes only regular files{hint}", refused=True)
     for given in inputs:
         try:
             same = st is not None and os.path.samefile(given, target)
         except OSError:
             same = False
         if same or os.path.realpath(given) == str(target):
-            raise OutputError(shown, f"refusing to write over the input {os.fspath(given)}")
+            raise OutputError(shown, f"refusing to write over the input {os.fspath(given)}",
+                              refused=True)
     if not target.parent.is_dir():
         raise OutputError(shown, f"cannot write: no directory {target.parent}")
     return target

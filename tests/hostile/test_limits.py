@@ -24,7 +24,7 @@ def _tmpc(*args: str, timeout: float = 300) -> tuple[subprocess.CompletedProcess
     return done, time.monotonic() - t0
 
 
-@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "-1", "0", "abc"])
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "-1", "-0.5", "abc"])
 def test_bad_timeouts_are_usage_errors(value: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as e:
         main([str(ROOT / "specs" / "door.tmp"), f"--timeout={value}"])
