@@ -370,6 +370,31 @@ class _UrdfBody:
         return dataclasses.replace(window, hit=hit)
 
 
+class PlaceCellTable:
+    """A (place, col, row) bool table stored by the rows that differ: `cells[place_row[q]]`
+    is place q's (col, row) table, so the motion tables of a move, whose rows differ only at
+    the places adjacent to its target, cost (degree + 1) grids, not one per place. Indexed
+    like the dense array (`t[q, col, row]` with ints or broadcasting index arrays, `t[q]`)."""
+
+    __slots__ = ("cells", "place_row")
+
+    def __init__(self, place_row: np.ndarray, cells: np.ndarray):
+        self.place_row = place_row
+        self.cells = cells
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return (len(self.place_row), self.cells.shape[1], self.cells.shape[2])
+
+    def __getitem__(self, index):  # type: ignore[no-untyped-def]
+        if isinstance(index, tuple):
+            return self.cells[(self.place_row[index[0]], *index[1:])]
+        return self.cells[self.place_row[index]]
+
+    def dense(self) -> np.ndarray:
+        return self.cells[self.place_row]
+
+
 # ---------------------------------------------------------------- the pass
 
 
@@ -383,7 +408,7 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
     if not solid:
         return game
     body = _robot_body(spec, graph)
-    tables: dict[str, np.ndarray] = dict(geo.cell_tables)
+    tables: dict[str, np.ndarray | PlaceCellTable] = dict(geo.cell_tables)
     state_atoms: dict[str, list[model.Expr]] = {}
     sweep_atoms: dict[int, list[model.Expr]] = {}
     targets = sorted({m.target_place for m in game.robot_moves if m.target_place is not None})
@@ -405,15 +430,18 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
         # Members alike (same disc, region, step and allowed cells) share their sweeps.
         swept = sweeps.setdefault((r, region, m.step, allowed.tobytes()), {})
         for p in targets:
-            table = np.ones((len(graph.nodes), cols, rows), dtype=bool)
-            for q in neighbours[p]:
+            sources = neighbours[p]
+            cells = np.ones((len(sources) + 1, cols, rows), dtype=bool)  # row 0: no sweep
+            for k, q in enumerate(sources, 1):
                 key = (min(p, q), max(p, q))  # a sweep hits the same cells both ways
                 if key not in swept:
                     swept[key] = sweep_clear(body.along_edge(q, p, xs, ys, r), allowed, m.step)
                 (wc, wr), clear = swept[key]
-                table[q, wc, wr] = clear
+                cells[k, wc, wr] = clear
+            place_row = np.zeros(len(graph.nodes), dtype=np.int64)
+            place_row[list(sources)] = np.arange(1, len(sources) + 1)
             name = f"{member} to {geo.place_names[p]}"
-            tables[name] = table
+            tables[name] = PlaceCellTable(place_row, cells)
             sweep_atoms.setdefault(p, []).append(model.BodyClear(agent.name, index, name, span=agent.span))
     moves = tuple(
         dataclasses.replace(mv, guard=conjoin([mv.guard, *sweep_atoms[mv.target_place]]))
@@ -453,4 +481,4 @@ def _allowed_cells(game: Game, vec: Vectorizer, invariant: list[model.Expr], col
     return out
 
 
-__all__ = ["TOUCH", "add_agent_bodies", "box_dilate"]
+__all__ = ["TOUCH", "PlaceCellTable", "add_agent_bodies", "box_dilate"]

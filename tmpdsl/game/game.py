@@ -123,8 +123,9 @@ class Geometry:
     regions: dict[str, model.Rect]
     region_cells: dict[str, tuple[int, int]]  # region -> (columns, rows)
     member_region: dict[str, str]  # agent member -> region it moves in
-    # Built-in body tests (`model.BodyClear`): name -> bool array (place, col, row), made by
-    # tmpdsl.game.bodies; True where the robot's body is clear of the member's disc.
+    # Built-in body tests (`model.BodyClear`): name -> bool array (place, col, row), or a
+    # `tmpdsl.game.bodies.PlaceCellTable` indexed alike, made by tmpdsl.game.bodies; True
+    # where the robot's body is clear of the member's disc.
     cell_tables: dict[str, np.ndarray] = field(default_factory=dict, compare=False)
 
     def cell_xy(self, region: str, col: int, row: int) -> tuple[float, float]:
