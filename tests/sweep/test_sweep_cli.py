@@ -34,6 +34,8 @@ EXPECTED = {  # see test_sweep_cluster.py, where the same points are checked
      "one or two swept params"),
     (["-D", "N=5,6", "--plot", "m.pdf"], 2, ".png or .svg"),
     (["-D", "N=5", "--workers", "0"], 2, "--workers must be at least 1"),
+    (["-D", "N=5", "--timeout", "nan"], 2, "--timeout takes a finite number"),
+    (["-D", "N=5", "--memory", "lots"], 2, "--memory"),
     (["-D", "speed=1,2"], 1, "the spec has no param 'speed'"),
     (["-D", "N=5.5,6.5"], 1, "must be an integer"),
 ])

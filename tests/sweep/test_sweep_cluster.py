@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import sys
 import time
@@ -52,7 +53,7 @@ def client():
 
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
         cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                           memory_limit="1.5GiB", dashboard_address=None,
+                                           memory_limit="1.5GiB", dashboard_address=":0",
                                            silence_logs=50)
         c = distributed.Client(cluster)
         try:
@@ -247,3 +248,14 @@ def test_a_point_whose_spec_does_not_check_is_a_record_not_the_end(client, refer
     assert bad["status"] == "spec_error" and bad["point"] == "N=0,chef_step=2,clearance=1.2"
     assert bad["message"].startswith("12:57: E") and "cell count must be at least 1" in bad["message"]
     assert stable([good]) == stable([first.records[3]])
+
+
+def test_a_point_past_its_time_limit_is_a_limit_record(client, tmp_path):
+    """--timeout is each point's whole compile (tmpdsl.limits, as `tmpc SPEC --timeout`):
+    0 s stops every point at its first checkpoint, a verdict like any other."""
+    axes = (parse_axis("N=10"), parse_axis("chef_step=1"), parse_axis("clearance=1.2,1.4"))
+    result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path), timeout=0.0),
+                       store=JsonLinesStore(tmp_path / "r.jsonl"), client=client)
+    assert [r["status"] for r in result.records] == ["limit", "limit"]
+    for r in result.records:  # the stage that noticed says so in its own words
+        assert re.search(r"time limit|deadline", r["message"]) and r["timeout"] == 0.0

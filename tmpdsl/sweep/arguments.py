@@ -4,6 +4,22 @@ this module imports nothing but argparse)."""
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+
+
+def _limit(kind: type) -> Callable[[str], float | int]:
+    """argparse type of --timeout (float) and --memory (int): `tmpdsl.limits`' parsers, as
+    for `tmpc SPEC`, imported only when a sweep's arguments are parsed."""
+
+    def parse(text: str) -> float | int:
+        from tmpdsl import limits
+
+        try:
+            return limits.parse_timeout(text) if kind is float else limits.parse_memory(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+
+    return parse
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -16,8 +32,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="synthesis engine for every point (default: auto)")
     p.add_argument("--no-generalize", action="store_true",
                    help="CEGIS: do not generalize counterexamples by relative pose")
-    p.add_argument("--timeout", type=float, metavar="S",
-                   help="each point's synthesis gives up after S seconds (verdict 'limit')")
+    p.add_argument("--timeout", type=_limit(float), metavar="S",
+                   help="each point's compile, every stage, gives up after S seconds "
+                   "(verdict 'limit')")
+    p.add_argument("--memory", type=_limit(int), metavar="SIZE",
+                   help="each point's memory budget, e.g. 2G (verdict 'limit' past it)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on an existing Dask scheduler (tcp://host:8786)")

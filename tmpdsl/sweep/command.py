@@ -145,8 +145,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise SweepUsageError("--workers must be at least 1")
         if args.refine < 0:
             raise SweepUsageError("--refine must be at least 0")
-        if args.timeout is not None and not args.timeout > 0:
-            raise SweepUsageError("--timeout must be a positive number of seconds")
         if args.resume and args.output in (None, "-"):
             raise SweepUsageError("--resume needs -o FILE (the results to resume)")
         swept = [a for a in axes if a.swept]
@@ -164,7 +162,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     failed = _check_some_point(source, axes)
     if failed is not None:
         return failed
-    options = PointOptions(engine=args.engine, timeout=args.timeout,
+    options = PointOptions(engine=args.engine, timeout=args.timeout, memory=args.memory,
                            generalize=not args.no_generalize, cache_dir=args.cache_dir,
                            use_cache=not args.no_cache)
     cluster = ClusterOptions(scheduler=args.scheduler, workers=args.workers,

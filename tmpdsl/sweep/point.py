@@ -46,7 +46,8 @@ class PointOptions:
     """What every point is compiled with (the sweep's `tmpc SPEC` options)."""
 
     engine: str = "auto"
-    timeout: float | None = None
+    timeout: float | None = None  # seconds for the whole compile of one point, every stage
+    memory: int | None = None  # bytes: the point's budget for `tmpdsl.limits.need`
     generalize: bool = True
     cache_dir: str | None = None
     use_cache: bool = True
@@ -181,11 +182,14 @@ def compile_point(source_text: str, source_path: str, point_id: str, params: dic
                   shared_graph: tuple[str, PlacementGraph | None, float] | None = None,
                   ) -> dict[str, object]:
     """Compile one point and describe the outcome as a record (never raises)."""
+    from tmpdsl import limits
     from tmpdsl.driver import CompileOptions, compile_spec
     from tmpdsl.source import Source
 
     record = base_record(point_id, params, origin, source_text, options)
     record["worker"] = _worker_name()
+    memory = PeakMemory()
+    start = time.monotonic()
     try:
         if shared_graph is not None:
             key, graph, build_s = shared_graph
@@ -197,14 +201,25 @@ def compile_point(source_text: str, source_path: str, point_id: str, params: dic
             generalize=options.generalize, timeout=options.timeout,
             cache_dir=options.cache_dir, use_cache=options.use_cache)
         start = time.monotonic()
-        with PeakMemory() as memory:
+        # The point's own budget, as `tmpc SPEC --timeout/--memory` has for the command: the
+        # stages' checkpoints see it (one point at a time per worker process: --nthreads 1).
+        budget = limits.Budget.start(options.timeout, options.memory)
+        with memory, limits.active(budget):
             result = compile_spec(Source(source_text, source_path), compile_options)
-        record["total_s"] = round(time.monotonic() - start, 4)
+    except limits.LimitExceeded as e:  # a stage stopped at the point's limit: its verdict
+        record.update(status="limit", message=str(e), total_s=round(time.monotonic() - start, 4),
+                      peak_rss_mib=memory.peak_mib, memory_method=memory.method or None)
+        return record
+    except MemoryError:  # the worker's address space ran out: this point's memory limit
+        record.update(status="limit", message="out of memory while compiling this point",
+                      total_s=round(time.monotonic() - start, 4))
+        return record
     except Exception as e:  # noqa: BLE001 - a compiler fault is this point's report, not the sweep's end
         record.update(status="error",
                       message=f"internal error: {type(e).__name__}: {e}{_where(e)}")
         return record
-    record.update(peak_rss_mib=memory.peak_mib, memory_method=memory.method or None)
+    record.update(total_s=round(time.monotonic() - start, 4), peak_rss_mib=memory.peak_mib,
+                  memory_method=memory.method or None)
     describe_result(record, result, options)
     return record
 

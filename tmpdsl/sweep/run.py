@@ -126,8 +126,9 @@ def connect(cluster: ClusterOptions) -> Iterator[Client]:
     if cluster.memory_limit is not None:
         extra["memory_limit"] = cluster.memory_limit
     with _sigint_ignored():
+        # ":0": the scheduler's HTTP server on a free port (None would still try 8787)
         local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                             dashboard_address=None, silence_logs=logging.CRITICAL, **extra)
+                             dashboard_address=":0", silence_logs=logging.CRITICAL, **extra)
         client = Client(local)
     try:
         yield client
