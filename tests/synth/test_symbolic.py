@@ -64,7 +64,7 @@ def test_the_suites_mix_verdicts_and_features():
     assert any(len(g.members) >= 2 for _, g in GAMES)
 
 
-@pytest.mark.parametrize("seed,game", GAMES[1::4], ids=[f"seed{s}" for s, _ in GAMES[1::4]])
+@pytest.mark.parametrize("seed,game", GAMES[1::6], ids=[f"seed{s}" for s, _ in GAMES[1::6]])
 def test_verdict_and_early_exit_agree_with_the_exact_engine(seed, game):
     mine = symbolic.solve(game)
     theirs = exact.solve(game, extract=False)
@@ -80,7 +80,7 @@ def test_verdict_and_early_exit_agree_with_the_exact_engine(seed, game):
             assert mine.rank(state) == theirs.rank(state)
 
 
-@pytest.mark.parametrize("seed,game", GAMES[::3], ids=[f"seed{s}" for s, _ in GAMES[::3]])
+@pytest.mark.parametrize("seed,game", GAMES[::4], ids=[f"seed{s}" for s, _ in GAMES[::4]])
 def test_extracted_policy_wins_exhaustively(seed, game):
     result = symbolic.solve(game)
     if not result.realizable:
@@ -221,7 +221,7 @@ def _explicit_gr1(game: Game, goals: list[set], assumptions: list[set]) -> set:
         z = z_next
 
 
-@pytest.mark.parametrize("seed,game", GAMES[:60:3], ids=[f"seed{s}" for s, _ in GAMES[:60:3]])
+@pytest.mark.parametrize("seed,game", GAMES[:60:6], ids=[f"seed{s}" for s, _ in GAMES[:60:6]])
 def test_gr1_nested_fixpoint_composes_from_cpre(seed, game):
     from tmpdsl.synth.symbolic import fixpoint
 

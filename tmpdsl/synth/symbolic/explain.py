@@ -10,6 +10,7 @@ the agents have thousands of joint answers.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, cast
 
 from tmpdsl.game.game import Game, State
@@ -61,17 +62,23 @@ def successors(result: SymbolicResult, state: State, move: int) -> Function:
     return succ & g.invariant_next
 
 
-def answers_of(result: SymbolicResult, state: State, move: int) -> tuple[State | None, State | None, bool]:
-    """(the least losing answer, the least losing answer that breaks a requirement, whether
-    every answer loses) for one state and robot move."""
-    g = result.game
-    enc = g.enc
-    succ = successors(result, state, move)
+Answer = tuple[State | None, State | None, bool]
+
+
+def answers(result: SymbolicResult) -> Callable[[State, int], Answer]:
+    """(state, robot move) -> (the least losing answer, the least losing answer that breaks
+    a requirement, whether every answer loses)."""
+    enc = result.enc
     region_next = enc.prime(result.region)
-    losing = succ & ~region_next
-    unsafe = losing & ~enc.prime(g.safe)
-    every = (succ & region_next) == enc.bdd.false
-    return (_pick_next(result, losing), _pick_next(result, unsafe), every)
+    unsafe_next = ~enc.prime(result.game.safe)
+
+    def answer(state: State, move: int) -> Answer:
+        succ = successors(result, state, move)
+        losing = succ & ~region_next
+        every = (succ & region_next) == enc.bdd.false
+        return (_pick_next(result, losing), _pick_next(result, losing & unsafe_next), every)
+
+    return answer
 
 
 def _pick_next(result: SymbolicResult, u: Function) -> State | None:
@@ -88,8 +95,7 @@ def explain(game: Game, result: SymbolicResult) -> list[str]:
 
     if result.realizable:
         return []
-    return exact.explain(game, cast("ExactResult", _Membership(result)),
-                         answers_of=lambda state, move: answers_of(result, state, move))
+    return exact.explain(game, cast("ExactResult", _Membership(result)), answers_of=answers(result))
 
 
-__all__ = ["answers_of", "explain", "successors"]
+__all__ = ["answers", "explain", "successors"]
