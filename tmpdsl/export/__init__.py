@@ -56,6 +56,7 @@ from tmpdsl import model
 from tmpdsl.emit.filters import py_comment
 from tmpdsl.game.game import Game
 from tmpdsl.game.semantics import EvalError
+from tmpdsl.game.support import support
 from tmpdsl.game.vectorize import Vectorizer
 
 _T = TypeVar("_T")
@@ -328,45 +329,6 @@ def _as_shift(a: np.ndarray, source: VarRef, target: tuple[VarRef, int]) -> Form
     if not np.array_equal(a, want):
         return None
     return and_(Shift(tref, source, k), Range(tref, 0, tsize - 1))
-
-
-# ---------------------------------------------------------------- supports
-
-
-def _member_name(agent: str, index: int | None) -> str:
-    return agent if index is None else f"{agent}[{index}]"
-
-
-def support(game: Game, expr: object) -> set[int]:
-    """The component indices an expression reads."""
-    ci = game.component_index
-    out: set[int] = set()
-
-    def visit(node: object) -> None:
-        match node:
-            case model.At() | model.RobotPos() | model.Adjacent() | model.Length():
-                out.add(game.at)
-            case model.RobotVar(name=n):
-                out.add(ci[n])
-            case model.AgentVar(agent=a, index=i, name=n):
-                out.add(ci[f"{_member_name(a, i)}.{n}"])
-            case model.AgentCell(agent=a, index=i, axis=ax):
-                out.add(ci[f"{_member_name(a, i)}.{ax}"])
-            case model.AgentPos(agent=a, index=i):
-                name = _member_name(a, i)
-                if f"{name}.col" in ci:
-                    out.add(ci[f"{name}.col"])
-                    out.add(ci[f"{name}.row"])
-            case model.BodyClear(agent=a, index=i):
-                name = _member_name(a, i)
-                out.update((game.at, ci[f"{name}.col"], ci[f"{name}.row"]))
-        if hasattr(node, "__dataclass_fields__"):
-            for f in node.__dataclass_fields__:
-                if f not in ("span", "type"):
-                    visit(getattr(node, f))
-
-    visit(expr)
-    return out
 
 
 # ---------------------------------------------------------------- the GR(1) game
