@@ -593,7 +593,7 @@ class Lowerer:
         if not (isinstance(v, model.Const) and is_number(t)):
             self.diags.error(errors.NOT_CONSTANT,
                              f"{expr.func}(...) takes a constant number (a real assigned to "
-                             "an integer variable is rounded up by itself)", expr.args[0].span)
+                             "an integer variable is rounded down by itself)", expr.args[0].span)
             return BAD, None
         value = int(CONST_FUNCS[expr.func](v.value))  # type: ignore[arg-type]
         if not math.isfinite(value):
