@@ -118,7 +118,7 @@ def test_messy_input_becomes_canonical() -> None:
         "  action a(x: place, k: 0..N) { pre adjacent(x); eff at := x; energy -= 1 }\n"
         "}\n"
         "\n"
-        "goal g: eventually a and b or c\n"
+        "goal g: eventually (a and b) or c\n"  # the parentheses aid reading: kept
     )
 
 
@@ -309,3 +309,29 @@ def test_comments_anywhere_survive_in_order_and_formatting_is_idempotent() -> No
         assert again == spec
         assert [c.text for c in again.comments] == [c.text for c in spec.comments]
         assert format_spec(again) == out
+
+
+def test_parentheses_that_aid_reading_are_kept() -> None:
+    """`tmpc fmt` keeps the parentheses a user wrote around mixed and/or (and mixed
+    arithmetic), drops the ones that say nothing, and adds none (issue #11)."""
+    text = ("goal g: eventually (a and b) or c\n"
+            "require r: always (a or b) and c\n"
+            "require s: always ((a)) and (a and b) and x + (y * 2) > 1\n"
+            "require t: always a and b or c implies (d or e)\n")
+    assert assert_round_trip(text) == (
+        "goal g: eventually (a and b) or c\n"
+        "require r: always (a or b) and c\n"
+        "require s: always a and (a and b) and x + (y * 2) > 1\n"
+        "require t: always a and b or c implies (d or e)\n")
+
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("path", sorted([*(ROOT / "specs").glob("*.tmp"),
+                                         *(ROOT / "examples").glob("*.tmp")]),
+                         ids=lambda p: p.name)
+def test_specs_and_examples_are_fmt_clean(path: Path) -> None:
+    """Every spec users read is in `tmpc fmt`'s canonical form (`tmpc fmt --check`)."""
+    text = path.read_text(encoding="utf-8")
+    assert format_spec(parsed(text)) == text, f"run: tmpc fmt --write {path.relative_to(ROOT)}"

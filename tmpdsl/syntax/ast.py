@@ -84,6 +84,9 @@ class Binary(Node):
     left: Expr
     right: Expr
     span: Span = _span()
+    # Written in parentheses in the source: `tmpc fmt` keeps those that aid reading (mixed
+    # `and`/`or`). Not part of equality: `(a or b)` and `a or b` are the same tree.
+    parenthesized: bool = field(default=False, compare=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -422,7 +425,7 @@ class TypeDecl(Node):
 
 
 GoalKind = Literal["eventually", "always eventually"]
-AssumeKind = Literal["initially", "always"]
+AssumeKind = Literal["initially", "always", "always eventually"]
 
 
 @dataclass(frozen=True, slots=True)

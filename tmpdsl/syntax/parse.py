@@ -16,7 +16,7 @@ import math
 import os
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -497,6 +497,9 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
     def assume_always(self, meta: Any, ch: list[Any]) -> ast.AssumeDecl:
         return ast.AssumeDecl(ch[0], "always", ch[1], _meta_span(meta))
 
+    def assume_fairness(self, meta: Any, ch: list[Any]) -> ast.AssumeDecl:
+        return ast.AssumeDecl(ch[0], "always eventually", ch[1], _meta_span(meta))
+
     # -- expressions
     def binary(self, meta: Any, ch: list[Any]) -> ast.Binary:
         left, op, right = ch
@@ -532,6 +535,12 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
         func = ch[0]
         args = tuple(c for c in ch[1:] if c is not None)
         return ast.Call(str(func), args, _meta_span(meta), token_span(func))
+
+    def paren(self, meta: Any, ch: list[Any]) -> ast.Expr:
+        inner = next(c for c in ch if not isinstance(c, Token))
+        if isinstance(inner, ast.Binary):  # remembered for `tmpc fmt`; the tree is the same
+            return replace(inner, parenthesized=True)
+        return inner  # type: ignore[no-any-return]
 
     def at_name(self, meta: Any, ch: list[Any]) -> ast.Name:
         return ast.Name("at", _meta_span(meta))

@@ -75,6 +75,20 @@ def format_expr(e: ast.Expr, min_prec: int = 0) -> str:
     return f"({text})" if _precedence(e) < min_prec else text
 
 
+# Operators whose mix reads better with the parentheses a user wrote, though precedence
+# makes them unnecessary: `(a and b) or c`, `a + (b * c)`.
+_MIXED_READING = ({"implies", "or", "and"}, {"+", "-", "*", "/"})
+
+
+def _operand(e: ast.Expr, min_prec: int, parent_op: str) -> str:
+    """An operand of `parent_op`: parenthesized where precedence needs it, and where the
+    user parenthesized a different operator of the same family (kept for reading)."""
+    if isinstance(e, ast.Binary) and e.parenthesized and e.op != parent_op and any(
+            {e.op, parent_op} <= family for family in _MIXED_READING):
+        return f"({_expr(e)})"
+    return format_expr(e, min_prec)
+
+
 def _expr(e: ast.Expr) -> str:
     if isinstance(e, ast.Name):
         return e.ident
@@ -85,11 +99,11 @@ def _expr(e: ast.Expr) -> str:
     if isinstance(e, ast.Binary):
         p = _BINARY_PREC[e.op]
         if e.op == "implies":  # right-associative
-            left, right = format_expr(e.left, p + 1), format_expr(e.right, p)
+            left, right = _operand(e.left, p + 1, e.op), _operand(e.right, p, e.op)
         elif p == _COMPARE:  # non-associative
-            left, right = format_expr(e.left, p + 1), format_expr(e.right, p + 1)
+            left, right = _operand(e.left, p + 1, e.op), _operand(e.right, p + 1, e.op)
         else:
-            left, right = format_expr(e.left, p), format_expr(e.right, p + 1)
+            left, right = _operand(e.left, p, e.op), _operand(e.right, p + 1, e.op)
         return f"{left} {e.op} {right}"
     if isinstance(e, ast.Unary):
         if e.op == "not":
