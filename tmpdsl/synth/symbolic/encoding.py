@@ -369,23 +369,26 @@ class Encoding:
         return int(self.bdd.count(u, nvars=n)) if n else (1 if u == self.bdd.true else 0)
 
     def pick_state(self, u: Function) -> State | None:
-        """The least state (lexicographic in game order) of a non-empty set, else None."""
-        if u == self.bdd.false:
-            return None
+        """One state of a non-empty set inside the domain (else None): the least in the
+        variable order (low branches first, untested bits 0), so picks are deterministic."""
         b = self.bdd
+        if u == b.false:
+            return None
+        values: dict[str, bool] = {}
+        flip = False
+        while u != b.true and u != b.false:
+            flip ^= u.negated  # low/high belong to the regular node
+            low, high = u.low, u.high
+            low_empty = (low == b.true) if flip else (low == b.false)
+            values[u.var] = low_empty
+            u = high if low_empty else low
         state = []
-        for comp in range(len(self.game.components)):
-            if not self.bits[comp]:
-                state.append(0)
-                continue
-            for v in range(self.game.components[comp].size):
-                sub = b.let(self._cube_dict(comp, v), u)
-                if sub != b.false:
-                    state.append(v)
-                    u = sub
-                    break
-            else:  # pragma: no cover - u was not inside the domain
-                raise AssertionError("pick_state: a set outside the domain")
+        for comp, names in enumerate(self.var_names(c) for c in range(len(self.game.components))):
+            value = 0
+            for name in names:
+                value = 2 * value + int(values.get(name, False))
+            state.append(value)
+        assert all(v < c.size for v, c in zip(state, self.game.components)), "a set outside the domain"
         return tuple(state)
 
     def _cube_dict(self, comp: int, value: int) -> dict[str, bool]:

@@ -66,7 +66,7 @@ Answer = tuple[State | None, State | None, bool]
 
 
 def answers(result: SymbolicResult) -> Callable[[State, int], Answer]:
-    """(state, robot move) -> (the least losing answer, the least losing answer that breaks
+    """(state, robot move) -> (a losing answer, a losing answer that breaks
     a requirement, whether every answer loses)."""
     enc = result.enc
     region_next = enc.prime(result.region)

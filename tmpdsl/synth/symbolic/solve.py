@@ -25,7 +25,7 @@ class SymbolicResult:
     realizable: bool
     game: SymbolicGame = field(repr=False)
     attractor: fixpoint.Attractor = field(repr=False)
-    losing_initial: State | None  # the least safe losing initial state (else the least one)
+    losing_initial: State | None  # a safe losing initial state (else any losing one), picked deterministically
     stats: dict[str, object]
 
     @property
