@@ -165,3 +165,42 @@ def test_sampled_starts_are_initial_states_and_follow_the_seed() -> None:
 
     game, _, _ = corridor(energy=6)
     assert sample_initial_states(game, random.Random(0), 5) == semantics.initial_states(game)
+
+
+def test_workspace_labels_fit_their_shapes_and_the_picture() -> None:
+    """Obstacle labels stay inside their obstacle, region labels inside the workspace, and
+    the saved picture holds every label (issue #11: labels were clipped)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from tmpdsl.driver import check_source
+    from tmpdsl.motion.plot import draw_workspace
+    from tmpdsl.source import Source
+
+    spec = check_source(Source.from_file(ROOT / "specs" / "kitchen.tmp")).model
+    assert spec is not None
+    ws = spec.workspace
+    fig = Figure(figsize=(9.0, 6.0))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.set_aspect("equal")
+    ax.set_xlim(ws.bounds.x0 - 0.3, ws.bounds.x1 + 0.3)
+    ax.set_ylim(ws.bounds.y0 - 0.3, ws.bounds.y1 + 0.3)
+    draw_workspace(ax, ws)
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    texts = {t.get_text(): t.get_window_extent(renderer) for t in ax.texts}
+
+    def box(x0: float, y0: float, x1: float, y1: float):  # type: ignore[no-untyped-def]
+        (a, b), (c, d) = ax.transData.transform([(x0, y0), (x1, y1)])
+        return a, b, c, d
+
+    for ob in ws.obstacles:
+        r = ob.rect
+        extent = next(e for text, e in texts.items() if text.startswith(ob.name))
+        a, b, c, d = box(r.x0, r.y0, r.x1, r.y1)
+        assert a - 1 <= extent.x0 and extent.x1 <= c + 1, ob.name
+        assert b - 1 <= extent.y0 and extent.y1 <= d + 1, ob.name
+    a, b, c, d = box(ws.bounds.x0, ws.bounds.y0, ws.bounds.x1, ws.bounds.y1)
+    for region in ws.regions:
+        extent = texts[region.name]
+        assert a - 1 <= extent.x0 and extent.x1 <= c + 1, region.name

@@ -62,7 +62,9 @@ def plot_graph(spec: model.Spec, graph: PlacementGraph, *, dpi: int = 120) -> by
     ax.set_ylabel("y (m)")
     fig.tight_layout()
     out = io.BytesIO()
-    fig.savefig(out, format="png", dpi=dpi, metadata={"Software": None})
+    # `tight`: labels near the border are never cut off by the figure's edge.
+    fig.savefig(out, format="png", dpi=dpi, metadata={"Software": None}, bbox_inches="tight",
+                pad_inches=0.05)
     return out.getvalue()
 
 
@@ -73,6 +75,7 @@ MAX_DRAWN_CELLS = 2500
 def draw_workspace(ax: Any, ws: model.Workspace) -> None:
     """Regions (with their cell grids), obstacles and their labels on a matplotlib axes;
     shared by `tmpc graph --plot` and `tmpc simulate --render`."""
+    from matplotlib import patheffects
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Rectangle
 
@@ -88,15 +91,23 @@ def draw_workspace(ax: Any, ws: model.Workspace) -> None:
                      for j in range(1, rows)]
             ax.add_collection(LineCollection(grid, colors="#3a7bd5", linewidths=0.4,
                                              alpha=0.6, zorder=1))
-        ax.text(r.x0 + 0.02 * r.width, r.y1 - 0.02 * r.height, region.name, fontsize=7,
-                color="#1f4e8c", va="top", zorder=5)
+        # In the right half of the workspace a label runs leftwards from the region's right
+        # edge, so a region at the workspace's border keeps its label inside the picture.
+        right = (r.x0 + r.x1) / 2 > (ws.bounds.x0 + ws.bounds.x1) / 2
+        ax.text(r.x1 - 0.02 * r.width if right else r.x0 + 0.02 * r.width,
+                r.y1 - 0.02 * r.height, region.name, fontsize=7, color="#1f4e8c", va="top",
+                ha="right" if right else "left", zorder=5)
 
     for ob in ws.obstacles:
         r = ob.rect
         colour = "#555555" if ob.height is None else "#8d6e63"
         ax.add_patch(Rectangle((r.x0, r.y0), r.width, r.height, fc=colour, ec="black",
                                lw=0.8, zorder=2))
-        label = ob.name if ob.height is None else f"{ob.name} ({ob.height:g} m)"
+        # Name and height on two lines, along the obstacle's long side, outlined so that
+        # the part of a label wider than its obstacle stays legible.
+        label = ob.name if ob.height is None else f"{ob.name}\n{ob.height:g} m"
         ax.text((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, label, fontsize=6, color="white",
-                ha="center", va="center", zorder=6)
+                ha="center", va="center", multialignment="center", zorder=6,
+                rotation=90 if r.height > r.width else 0,
+                path_effects=[patheffects.withStroke(linewidth=1.5, foreground=colour)])
 

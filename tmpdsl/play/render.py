@@ -104,10 +104,11 @@ def render_png(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace
                     color=AGENT_COLOURS[j % len(AGENT_COLOURS)], lw=1.0, zorder=6)
     ax.set_title(_title(spec, trace), fontsize=9)
     handles, _ = ax.get_legend_handles_labels()
-    if handles:
-        ax.legend(fontsize=7, loc="upper right")
+    if handles:  # beside the plot, never over the workspace's labels
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None}, bbox_inches="tight",
+                pad_inches=0.05)
     return buf.getvalue()
 
 
@@ -131,6 +132,7 @@ def render_gif(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace
     dots = [ax.plot([], [], "o", color=AGENT_COLOURS[j % len(AGENT_COLOURS)], ms=9, zorder=8)[0]
             for j in range(len(agents))]
     title = ax.set_title("", fontsize=9)
+    fig.tight_layout()  # frames keep one size, so a layout instead of a tight bounding box
     writer = PillowWriter(fps=fps)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "play.gif"
