@@ -69,6 +69,8 @@ def test_the_documented_example_observation_keeps_the_assumptions(kitchen) -> No
         module.Controller().step({"chef[0]": (3, 4), "chef[1]": (7, 1)})
     assert info.value.assumption == "at_pass"
     assert "at_pass" in str(info.value) and "(3, 4)" in str(info.value)
+    assert info.value.state == {"at": "dock", "holding": False,
+                                "chef[0]": (3, 4), "chef[1]": (7, 1)}
     ctl = module.Controller()
     action = ctl.step({"chef[0]": (4, 4), "chef[1]": (5, 9)})  # docs/controller.md, README
     assert action is not None and action.name == "move"
