@@ -39,6 +39,7 @@ nav:
       - Games and synthesis: synthesis.md
       - Exact engine: exact.md
       - CEGIS engine: cegis.md
+      - Symbolic engine: symbolic.md
   - Using controllers:
       - The emitted controller: controller.md
       - Editors: editors.md
