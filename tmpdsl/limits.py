@@ -270,7 +270,10 @@ def run_limited(command: Callable[[], T], b: Budget, on_hard_stop: Callable[[str
     sys.setrecursionlimit(max(old_limit, RECURSION_LIMIT))
     try:
         with _memory_cap(b.memory):
-            old_size = threading.stack_size(STACK_BYTES)
+            try:
+                old_size = threading.stack_size(STACK_BYTES)
+            except (ValueError, RuntimeError):  # a platform without settable stacks
+                old_size = threading.stack_size()
             try:
                 worker = threading.Thread(target=body, name="tmpc-command", daemon=True)
                 worker.start()
