@@ -126,3 +126,65 @@ def test_decide_stays_the_pure_policy(kitchen) -> None:  # type: ignore[no-untyp
         module.Controller.decide(state)  # no assumption check: an answer or the region
     except module.OutsideWinningRegion:
         pass
+
+
+def _plays_accepted(game, module, policy, depth: int, budget: int) -> int:  # type: ignore[no-untyped-def]
+    """Drive `module.Controller()` along every closed-loop play of `policy` (to `depth`
+    rounds, at most `budget` observations): each observation the reference semantics allows
+    must be accepted by `step` (no AssumptionViolated). Returns how many were checked."""
+    import copy
+
+    robot = {c.name for c in game.components if c.owner in ("robot", "outline")}
+
+    def observe(state):  # type: ignore[no-untyped-def]
+        return {k: v for k, v in game.state_mapping(state).items() if k not in robot}
+
+    checked = 0
+    frontier = []
+    for s in semantics.initial_states(game):
+        if policy.in_region(s):
+            frontier.append((module.Controller(), s, 0))
+    while frontier and checked < budget:
+        ctl, s, k = frontier.pop()
+        checked += 1
+        if semantics.is_goal(game, s) or not semantics.is_safe(game, s):
+            continue
+        action = ctl.step(observe(s))  # raises AssumptionViolated on a false alarm
+        move = policy.decide_state(game, s)
+        if action is None or move is None or k >= depth:
+            continue
+        for t in semantics.successors(game, s, move):
+            frontier.append((copy.deepcopy(ctl), t, k + 1))
+    return checked
+
+
+def test_every_observation_the_semantics_allows_is_accepted(tmp_path: Path) -> None:
+    """No false alarms: along the plays of random games (agents on grids, door-like agents
+    with actions, `assume always`), step() accepts every successor the semantics allows."""
+    from tests.support.controllers import explicit_policy
+    from tests.support.random_games import random_spec
+    from tmpdsl import emit
+    from tmpdsl.game.lower import lower
+
+    checked = 0
+    for seed in range(16):
+        spec, graph = random_spec(seed, max_states=600)
+        game = lower(spec, graph)
+        policy = explicit_policy(game)
+        module = write_controller(tmp_path, emit.emit(game, policy, graph, spec), f"p{seed}")
+        checked += _plays_accepted(game, module, policy, depth=4, budget=400)
+    assert checked > 500
+
+
+def test_an_agent_variable_changed_by_no_enabled_action_is_refused(tmp_path: Path) -> None:
+    path = ROOT / "specs" / "door.tmp"
+    result = compile_spec(Source.from_file(path), CompileOptions())
+    assert result.controller is not None
+    module = write_controller(tmp_path, result.controller, "door")
+    closed = {"door.open": False, "door.locked": False, "door.propped": False}
+    ctl = module.Controller()
+    assert ctl.step(closed) is not None
+    with pytest.raises(module.AssumptionViolated) as info:  # `lock` needs a closed door,
+        ctl.step({**closed, "door.open": True, "door.locked": True})  # `swing` an unlocked one
+    assert info.value.assumption == "door"
+    assert ctl.step({**closed, "door.open": True}) is not None  # one swing: allowed

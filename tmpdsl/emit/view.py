@@ -47,6 +47,23 @@ class PredicateView:
 
 
 @dataclass(frozen=True)
+class AgentActionView:
+    label: str
+    guard_lines: tuple[str, ...]  # statements assigning `enabled`
+    effect_lines: tuple[str, ...]  # statements writing its effects into `n`
+
+
+@dataclass(frozen=True)
+class AgentMovesView:
+    """What one agent member's variables may become in a round: `step` checks it."""
+
+    name: str  # the member, e.g. "door"
+    function: str
+    variables: tuple[int, ...]  # its variables' components
+    actions: tuple[AgentActionView, ...]
+
+
+@dataclass(frozen=True)
 class ControllerView:
     """Everything the template prints, decided and sorted."""
 
@@ -79,6 +96,8 @@ class ControllerView:
     always_table: tuple[tuple[str, Code], ...]  # (name, function) of each
     initially_table: tuple[tuple[str, Code], ...]
     cell_steps: tuple[int, ...]  # each grid member's step, aligned with `cells`
+    agent_moves: tuple[AgentMovesView, ...]  # members with variables
+    agent_moves_table: tuple[tuple[str, tuple[int, ...], Code], ...]
     # (component, allowed index intervals (lo, hi) inclusive) of the agents' start
     starts: tuple[tuple[int, tuple[tuple[int, int], ...]], ...]
     decide: TreeView
@@ -108,11 +127,15 @@ def _domain(game: Game, comp: int) -> tuple[str, object]:
 
 
 def _effect_lines(
-    game: Game, move_index: int, compiler: ExprCompiler, const: Sequence[str]
+    game: Game,
+    effects: Sequence[tuple[int, model.Expr]],
+    compiler: ExprCompiler,
+    const: Sequence[str],
 ) -> tuple[str, ...]:
-    move = game.robot_moves[move_index]
+    """Statements writing effects (read from `s`) into `n`, indented for a `case` or a
+    `try` body; a value outside its domain raises InvalidState."""
     out = Lines(indent=12)
-    for comp, value in move.effects:
+    for comp, value in effects:
         target = f"n[{const[comp]}]"
         if comp == game.at:
             if isinstance(value, model.PlaceLit):
@@ -162,7 +185,7 @@ def build_view(
             m.action,
             m.args,
             -1 if m.target_place is None else m.target_place,
-            _effect_lines(game, i, compiler, const),
+            _effect_lines(game, m.effects, compiler, const),
         )
         for i, m in enumerate(game.robot_moves)
     )
@@ -186,6 +209,23 @@ def build_view(
         PredicateView(a.name, f"_assume_{k}", _predicate_lines(compiler, a.body, "holds"))
         for k, a in enumerate(game.assumes)
         if a.kind == "initially"
+    )
+    agent_moves = tuple(
+        AgentMovesView(
+            m.name,
+            f"_agent_values_{k}",
+            m.vars,
+            tuple(
+                AgentActionView(
+                    act.label,
+                    _predicate_lines(compiler, act.guard, "enabled"),
+                    _effect_lines(game, act.effects, compiler, const),
+                )
+                for act in m.actions
+            ),
+        )
+        for k, m in enumerate(game.members)
+        if m.vars
     )
 
     cells = tuple(
@@ -243,6 +283,8 @@ def build_view(
         always_table=tuple((p.name, Code(p.function)) for p in always),
         initially_table=tuple((p.name, Code(p.function)) for p in initially),
         cell_steps=tuple(m.step for m in game.members if m.col is not None and m.row is not None),
+        agent_moves=agent_moves,
+        agent_moves_table=tuple((a.name, a.variables, Code(a.function)) for a in agent_moves),
         starts=tuple((comp, _intervals(allowed)) for comp, allowed in game.init_members),
         decide=decide,
         region=region,
