@@ -124,16 +124,39 @@ class Le:
 @dataclass(frozen=True)
 class And:
     items: tuple[Formula, ...]
+    # Formulas are dict keys and set members all through the export: a dataclass's hash
+    # would rehash the whole subtree at every lookup (quadratic on large tables).
+    _hash: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_hash", hash(("and", self.items)))
+
+    def __hash__(self) -> int:
+        return self._hash
 
 
 @dataclass(frozen=True)
 class Or:
     items: tuple[Formula, ...]
+    _hash: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_hash", hash(("or", self.items)))
+
+    def __hash__(self) -> int:
+        return self._hash
 
 
 @dataclass(frozen=True)
 class Not:
     item: Formula
+    _hash: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_hash", hash(("not", self.item)))
+
+    def __hash__(self) -> int:
+        return self._hash
 
 
 Formula = Union[Const, Eq, Range, Shift, Le, And, Or, Not]  # noqa: UP007 (And/Or refer to it)
@@ -297,11 +320,8 @@ def _diagram(arr: np.ndarray, refs: list[VarRef], dims: list[int],
             if f is not None:
                 memo[key] = f
                 return f
-        groups: dict[bytes, list[int]] = {}
-        for v in range(a.shape[0]):
-            groups.setdefault(a[v].tobytes(), []).append(v)
         parts = []
-        for vals in groups.values():
+        for vals in _equal_rows(a):
             sub = go(a[vals[0]], depth + 1)
             if sub == FALSE:
                 continue
@@ -312,6 +332,20 @@ def _diagram(arr: np.ndarray, refs: list[VarRef], dims: list[int],
     if arr.ndim == 0:
         return leaf(int(arr))
     return go(arr, 0)
+
+
+def _equal_rows(a: np.ndarray) -> list[list[int]]:
+    """The indices along the first axis grouped by equal sub-table, in the order of their
+    first index (rows compared as raw bytes, read out in one call, not row by row)."""
+    if a.ndim == 1:
+        keys = a.tolist()
+    else:
+        rows = np.ascontiguousarray(a.reshape(a.shape[0], -1))
+        keys = rows.view(np.dtype((np.void, rows.shape[1] * rows.itemsize))).ravel().tolist()
+    groups: dict[object, list[int]] = {}
+    for v, k in enumerate(keys):
+        groups.setdefault(k, []).append(v)
+    return list(groups.values())
 
 
 def _as_shift(a: np.ndarray, source: VarRef, target: tuple[VarRef, int]) -> Formula | None:
@@ -406,22 +440,39 @@ class _Builder:
 
     # -------- predicates and effects
 
-    def expr_pred(self, expr: model.Expr, view: Callable[[int], Slot], vkey: object) -> Formula:
-        """An exact formula for a Boolean expression: connectives kept, atoms tabulated."""
+    def expr_pred(self, expr: model.Expr, view: Callable[[int], Slot], vkey: object,
+                  where: tuple[object, np.ndarray] | None = None) -> Formula:
+        """An exact formula for a Boolean expression: connectives kept, atoms tabulated.
+
+        `where` = (key, places): the formula is only ever conjoined with "the robot is at one
+        of `places`" (a bool per place; a move's roadmap edge), so atoms reading the place
+        are tabulated as false elsewhere: whatever the connectives, f(atoms) and m equals
+        f(atoms and m) and m, and the tables shrink to the places that matter."""
         match expr:
             case model.Const(value=v) if isinstance(v, bool):
                 return TRUE if v else FALSE
             case model.Not(operand=e):
-                return not_(self.expr_pred(e, view, vkey))
+                return not_(self.expr_pred(e, view, vkey, where))
             case model.BoolOp(op="and", left=l, right=r):
-                return and_(self.expr_pred(l, view, vkey), self.expr_pred(r, view, vkey))
+                return and_(self.expr_pred(l, view, vkey, where),
+                            self.expr_pred(r, view, vkey, where))
             case model.BoolOp(op="or", left=l, right=r):
-                return or_(self.expr_pred(l, view, vkey), self.expr_pred(r, view, vkey))
+                return or_(self.expr_pred(l, view, vkey, where),
+                           self.expr_pred(r, view, vkey, where))
             case model.BoolOp(op="implies", left=l, right=r):
-                return or_(not_(self.expr_pred(l, view, vkey)), self.expr_pred(r, view, vkey))
+                return or_(not_(self.expr_pred(l, view, vkey, where)),
+                           self.expr_pred(r, view, vkey, where))
         game = self.game
         comps = sorted(support(game, expr))
-        return self.tab.predicate(("expr", expr), lambda: self._vector(lambda: self.tab.vec.boolean(expr)),
+        at = game.at
+        if where is not None and at in comps and isinstance(view(at), VarRef):
+            places = where[1]
+            return self.tab.predicate(
+                ("expr", expr, where[0]),
+                lambda: self._vector(lambda: self.tab.vec.boolean(expr))
+                & self.tab.vec.along(at, places), comps, view, vkey)
+        return self.tab.predicate(("expr", expr),
+                                  lambda: self._vector(lambda: self.tab.vec.boolean(expr)),
                                   comps, view, vkey)
 
     def _vector(self, evaluate: Callable[[], _T]) -> _T:
@@ -464,16 +515,18 @@ class _Builder:
         at = game.at
         parts = []
         for mi, mv in enumerate(game.robot_moves):
-            conj: list[Formula] = [self.expr_pred(mv.guard, view, vkey)]
-            if mv.target_place is not None:
+            conj: list[Formula] = []
+            if mv.target_place is None:
+                conj.append(self.expr_pred(mv.guard, view, vkey))
+            else:
                 tp = mv.target_place
-
-                def on_edge(tp: int = tp) -> np.ndarray:
-                    adjacency = game.geometry.adjacency
-                    return self.tab.vec.along(at, np.array(
-                        [p == tp or (p, tp) in adjacency for p in range(self.sizes[at])]))
-
-                conj.append(self.tab.predicate(("edge", tp), on_edge, [at], view, vkey))
+                adjacency = game.geometry.adjacency
+                sources = np.array([p == tp or (p, tp) in adjacency
+                                    for p in range(self.sizes[at])])
+                conj.append(self.expr_pred(mv.guard, view, vkey, (("edge", tp), sources)))
+                conj.append(self.tab.predicate(
+                    ("edge", tp), lambda sources=sources: self.tab.vec.along(at, sources), [at],
+                    view, vkey))
             written = dict(mv.effects)
             for c in self.sys_comps:
                 if game.outline is not None and c == game.outline.component:
