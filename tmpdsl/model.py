@@ -643,7 +643,7 @@ class Require(Node):
 @dataclass(frozen=True, slots=True)
 class Assume(Node):
     name: str
-    kind: Literal["initially", "always"]
+    kind: Literal["initially", "always", "always eventually"]  # the last: fairness
     body: Expr
     span: Span = _span()
 

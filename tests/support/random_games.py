@@ -25,6 +25,7 @@ second per game).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import random
@@ -224,32 +225,74 @@ def _build(rng: random.Random, name: str, max_grid: int = 3, max_step: int = 2,
     return spec, graph
 
 
+def _gr1_objective(rng: random.Random, spec: m.Spec) -> m.Spec:
+    """Replace the one reach goal by a random GR(1) objective: 0-2 reach goals, 0-2
+    recurrence goals (at least one goal in all) and 0-2 fairness assumptions on the agents."""
+    places = [p.name for p in spec.robot.places]
+    holding = m.RobotVar("holding", BOOL)
+
+    def at(place: str) -> m.Expr:
+        return m.Compare("==", m.At(), m.PlaceLit(place))
+
+    candidates: list[m.Expr] = [holding, at("dock"), at("sink"),
+                                _and(holding, at("dock")), *(at(p) for p in places[2:3])]
+    goals: list[m.Goal] = []
+    for i in range(rng.choice([0, 1, 1, 2])):
+        goals.append(m.Goal(f"reach{i}", "eventually", rng.choice(candidates)))
+    for i in range(rng.choice([0, 1, 1, 2])):
+        goals.append(m.Goal(f"patrol{i}", "always eventually", rng.choice(candidates)))
+    if not goals:
+        goals.append(m.Goal("patrol0", "always eventually", rng.choice(candidates)))
+    rng.shuffle(goals)
+    fair: list[m.Expr] = []
+    for agent in spec.agents:
+        if agent.moves is not None:
+            pos = m.AgentPos(agent.name, None if agent.count is None else 0)
+            fair.append(m.Not(m.InRegion(pos, "zone")))
+            fair.append(m.Compare(">=", m.Distance(m.RobotPos(), pos), m.Const(1.0, REAL)))
+            fair.append(m.Compare("==", m.AgentCell(agent.name, None if agent.count is None else 0,
+                                                    "col"), m.Const(0, m.INT)))
+        if agent.name == "door":
+            fair.append(m.AgentVar("door", None, "open", BOOL))
+    assumes = list(spec.assumes)
+    if fair:
+        for j in range(rng.choice([0, 1, 1, 2])):
+            assumes.append(m.Assume(f"fair{j}", "always eventually", rng.choice(fair)))
+    return dataclasses.replace(spec, goals=tuple(goals), assumes=tuple(assumes))
+
+
 def random_spec(seed: int, *, max_states: int = 2500, max_grid: int = 3,
-                max_step: int = 2, extras: bool = False) -> tuple[m.Spec, PlacementGraph]:
+                max_step: int = 2, extras: bool = False,
+                gr1: bool = False) -> tuple[m.Spec, PlacementGraph]:
     """A random small spec and its placement graph, deterministic in `seed`, whose lowered
     game has at most `max_states` states; the chefs' grid has at most `max_grid` columns and
     rows, their step is at most `max_step` (larger values exercise wide windows). With
     `extras`, also effects across owners (the robot shuts the door, the door resets a robot
-    var), a door guard reading the robot's place, and a robot var set from a chef's cell."""
+    var), a door guard reading the robot's place, and a robot var set from a chef's cell.
+    With `gr1`, the goal is replaced by a random GR(1) objective (`_gr1_objective`, its own
+    random stream: the game is otherwise the one without `gr1`)."""
     for attempt in range(1000):
         rng = random.Random(seed * 1000 + attempt)
         xr = random.Random(seed * 7919 + attempt) if extras else None
         spec, graph = _build(rng, f"random{seed}", max_grid, max_step, xr)
+        if gr1:
+            spec = _gr1_objective(random.Random(seed * 15485863 + attempt), spec)
         if lower(spec, graph).state_count <= max_states:
             return spec, graph
     raise RuntimeError(f"no game of at most {max_states} states for seed {seed}")
 
 
 def random_game(seed: int, *, max_states: int = 2500, max_grid: int = 3, max_step: int = 2,
-                extras: bool = False) -> Game:
+                extras: bool = False, gr1: bool = False) -> Game:
     """The lowered game of `random_spec(seed, ...)`."""
     return lower(*random_spec(seed, max_states=max_states, max_grid=max_grid, max_step=max_step,
-                              extras=extras))
+                              extras=extras, gr1=gr1))
 
 
 def random_games(count: int, seed: int = 0, *, max_states: int = 2500, max_grid: int = 3,
-                 max_step: int = 2, extras: bool = False) -> Iterator[tuple[int, Game]]:
+                 max_step: int = 2, extras: bool = False,
+                 gr1: bool = False) -> Iterator[tuple[int, Game]]:
     """(seed, game) for seeds `seed`, `seed + 1`, ..., `count` games in all."""
     for s in range(seed, seed + count):
         yield s, random_game(s, max_states=max_states, max_grid=max_grid, max_step=max_step,
-                             extras=extras)
+                             extras=extras, gr1=gr1)

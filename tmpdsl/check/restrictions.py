@@ -50,6 +50,16 @@ def no_recurrence(state: CheckState) -> Iterator[Refusal]:
                           decl.span)
 
 
+def no_fairness(state: CheckState) -> Iterator[Refusal]:
+    """`assume NAME: always eventually E` is parsed, checked and lowered (Game.fairness, and
+    the reference `semantics.solve_gr1`), but the compile pipeline does not take it yet."""
+    for decl in state.tree.decls:
+        if isinstance(decl, ast.AssumeDecl) and decl.kind == "always eventually":
+            yield Refusal(errors.UNSUPPORTED,
+                          "`always eventually` (fairness) assumptions are not supported yet",
+                          decl.span)
+
+
 def one_outline(state: CheckState) -> Iterator[Refusal]:
     """The game tracks one outline automaton; several would need their product."""
     outlines = [d for d in state.tree.decls if isinstance(d, ast.OutlineDecl)]
@@ -62,6 +72,7 @@ def one_outline(state: CheckState) -> Iterator[Refusal]:
 RULES: tuple[Rule, ...] = (
     one_goal,
     no_recurrence,
+    no_fairness,
     one_outline,
 )
 

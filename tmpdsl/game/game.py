@@ -135,6 +135,36 @@ class Geometry:
 
 
 @dataclass(frozen=True)
+class Objective:
+    """What the robot must achieve. Every state satisfies the requirements, and either (a)
+    every reach goal holds in some state and every recurrence goal in infinitely many, or
+    (b) some fairness assumption holds in only finitely many states. Without recurrence
+    goals and fairness the play ends in the first state where every reach goal has held.
+
+    Reach goals are tracked as memory flags (one per goal, set in a state where its body
+    holds); "every flag set" is monotone, so on infinite plays it is one more recurrence
+    goal."""
+
+    reach: tuple[model.Goal, ...]  # `goal N: eventually E`
+    recurrence: tuple[model.Goal, ...]  # `goal N: always eventually E`
+    fairness: tuple[model.Assume, ...]  # `assume N: always eventually E`
+
+    @property
+    def infinite(self) -> bool:
+        """Plays go on forever (recurrence or fairness); else they end once every reach
+        goal has held."""
+        return bool(self.recurrence or self.fairness)
+
+    @property
+    def is_gr1(self) -> bool:
+        return len(self.reach) != 1 or self.infinite
+
+    @property
+    def flag_count(self) -> int:
+        return len(self.reach)
+
+
+@dataclass(frozen=True)
 class Game:
     spec_name: str
     components: tuple[Component, ...]
@@ -146,12 +176,29 @@ class Game:
     initially: model.Expr  # conjunction of `assume initially` bodies
     env_invariant: model.Expr  # conjunction of `assume always` bodies (env moves keep it)
     safety: model.Expr  # conjunction of `require` bodies
-    goal: model.Expr  # the `eventually` body
+    goal: model.Expr  # the `eventually` body (GR(1) games: the conjunction of the reach goals)
     goal_name: str
     geometry: Geometry
     requires: tuple[model.Require, ...] = ()
     assumes: tuple[model.Assume, ...] = ()
     goal_span: Span = field(default=NO_SPAN, compare=False)
+    # The whole objective (LANGUAGE.md "Several goals, recurrence and fairness"): every goal
+    # in spec order and the `assume always eventually` fairness assumptions. A game with one
+    # `eventually` goal and no fairness is the reach game of `goal` (`is_gr1` False); others
+    # are read through `objective()` and only by engines that decide GR(1).
+    goals: tuple[model.Goal, ...] = ()
+    fairness: tuple[model.Assume, ...] = ()
+
+    @property
+    def is_gr1(self) -> bool:
+        """Several goals, a recurrence goal or a fairness assumption."""
+        return self.objective().is_gr1
+
+    def objective(self) -> Objective:
+        goals = self.goals or (model.Goal(self.goal_name, "eventually", self.goal, self.goal_span),)
+        return Objective(tuple(g for g in goals if g.kind == "eventually"),
+                         tuple(g for g in goals if g.kind == "always eventually"),
+                         self.fairness)
 
     @cached_property
     def component_index(self) -> dict[str, int]:

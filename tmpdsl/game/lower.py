@@ -2,9 +2,9 @@
 
 Grounds every robot and agent action over its parameters' finite domains, instantiates agent
 templates per member, compiles the outline into a deterministic automaton over robot moves,
-and conjoins requirements and assumptions. What the game cannot express (several goals,
-recurrence goals, several outlines) the checker refuses (check/restrictions.py); here it is
-only asserted.
+and conjoins requirements and assumptions. Several goals, recurrence goals and fairness
+assumptions are lowered into `Game.goals`/`Game.fairness` (a GR(1) objective); what the
+compile pipeline cannot take yet the checker refuses (check/restrictions.py).
 """
 
 from __future__ import annotations
@@ -137,6 +137,9 @@ def lower(spec: model.Spec, graph: PlacementGraph) -> Game:
         requires=spec.requires,
         assumes=spec.assumes,
         goal_span=goal.span,
+        # Single-goal games keep today's Game (equal, hashed and emitted as before).
+        goals=spec.goals if _is_gr1(spec) else (),
+        fairness=tuple(a for a in spec.assumes if a.kind == "always eventually"),
     )
     _check_positions(game)
     return add_agent_bodies(game, spec, graph)
@@ -250,11 +253,21 @@ def lower_outline(spec: model.Spec, robot_moves: list[RobotMove],
 
 
 def the_goal(spec: model.Spec) -> model.Goal:
-    """The spec's one reachability goal (what the game can express today)."""
-    # The checker refuses what this cannot take (check/names.py: no goal;
-    # check/restrictions.py: several goals, recurrence), so `tmpc check` agrees with the compile.
-    assert len(spec.goals) == 1 and spec.goals[0].kind == "eventually", spec.goals
-    return spec.goals[0]
+    """The game's `goal`: the spec's one reachability goal, or for a GR(1) objective the
+    conjunction of its reach goals (named after the first goal; engines that decide GR(1)
+    read `Game.objective()` instead)."""
+    # check/names.py refuses a spec without a goal, so `tmpc check` agrees with the compile.
+    assert spec.goals, "the checker refuses a spec without a goal"
+    first = spec.goals[0]
+    if not _is_gr1(spec):
+        return first
+    reach = [g.body for g in spec.goals if g.kind == "eventually"]
+    return model.Goal(first.name, "eventually", conjoin(reach), first.span)
+
+
+def _is_gr1(spec: model.Spec) -> bool:
+    return (len(spec.goals) != 1 or spec.goals[0].kind != "eventually"
+            or any(a.kind == "always eventually" for a in spec.assumes))
 
 
 def initial_robot(spec: model.Spec, place_names: tuple[str, ...], components: list[Component],
@@ -334,7 +347,8 @@ def _check_positions(game: Game) -> None:
                         f"{name} has no position: give agent '{node.agent}' a `moves in REGION`",
                         node.span))
 
-    for expr in (game.initially, game.env_invariant, game.safety, game.goal):
+    for expr in (game.initially, game.env_invariant, game.safety, game.goal,
+                 *(g.body for g in game.goals), *(a.body for a in game.fairness)):
         visit(expr)
     for m in game.robot_moves:
         visit(m.guard)

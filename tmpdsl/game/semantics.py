@@ -18,7 +18,10 @@ Rules implemented (LANGUAGE.md "Semantics"):
   `assume always` invariant are not possible moves of the environment (if none is left,
   the environment has broken its assumptions and the robot wins the play);
 - requirements hold in every state up to and including the first goal state; a non-goal
-  state with no enabled robot move is lost for the robot.
+  state with no enabled robot move is lost for the robot;
+- GR(1) objectives (several goals, recurrence, fairness: `solve_gr1`) over the product with
+  one memory flag per reach goal; on infinite plays every state is checked and a state
+  with no enabled robot move is lost.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 
 from tmpdsl import model
 from tmpdsl.exhaustive import assert_never
@@ -342,3 +346,117 @@ def solve_explicit(game: Game, states: Iterable[State] | None = None) -> dict[St
         for s in added:
             rank[s] = k
         pending = [s for s in pending if s not in rank]
+
+
+# ---------------------------------------------------------------- GR(1) objectives
+
+# A state of the product with the reach goals' memory flags: (game state, bit i set when
+# reach goal i has held in some state so far, this one included).
+FlaggedState = tuple[State, int]
+
+
+def reach_flags(game: Game, state: State) -> int:
+    """The bits of the reach goals whose body holds in `state`."""
+    bits = 0
+    for i, goal in enumerate(game.objective().reach):
+        if holds(game, goal.body, state):
+            bits |= 1 << i
+    return bits
+
+
+@dataclass(frozen=True)
+class Gr1Solution:
+    """The reference GR(1) verdict: the winning product states and, per recurrence goal of
+    `goal_sets` (the spec's recurrence goals, then "every flag set" when there are reach
+    goals on infinite plays), the μY iterates of the last round of νZ (ranks toward it)."""
+
+    winning: frozenset[FlaggedState]
+    ranks: tuple[tuple[frozenset[FlaggedState], ...], ...]
+
+    def wins(self, game: Game, state: State) -> bool:
+        """An initial-like state (its flags are the goals holding in it) is winning."""
+        return (state, reach_flags(game, state)) in self.winning
+
+
+def solve_gr1(game: Game, states: Iterable[State] | None = None) -> Gr1Solution:
+    """The reference solver of a game's whole objective (`Game.objective()`), straight from
+    the definitions over the product with the reach flags: every state safe, and
+
+    - finite plays (no recurrence, no fairness): μY. (all flags ∧ safe) ∨ (safe ∧ Cpre Y);
+    - infinite plays: Z = νZ. ∧ᵢ μY. ∨ⱼ νX. (Gᵢ ∧ Cpre Z) ∨ Cpre Y ∨ (¬Aⱼ ∧ Cpre X) over
+      safe states, Gᵢ the recurrence goals (and "all flags set" when there are reach goals),
+      Aⱼ the fairness assumptions (`true` when there are none), each νX from every state.
+
+    Cpre is the concurrent one of this module: some enabled robot move whose every allowed
+    environment answer lands in the set (no answer at all: the environment broke its
+    assumptions, the robot wins). Enumerates the whole product: small games only."""
+    objective = game.objective()
+    universe = list(states) if states is not None else list(all_states(game))
+    full = (1 << objective.flag_count) - 1
+    state_flags = {s: reach_flags(game, s) for s in universe}
+    safe_states = [s for s in universe if is_safe(game, s)]
+    nodes: list[FlaggedState] = [(s, f) for s in safe_states for f in range(full + 1)
+                                 if f & state_flags[s] == state_flags[s]]
+    moves: dict[FlaggedState, list[list[FlaggedState]]] = {}
+
+    def flags_of(t: State) -> int:
+        if t not in state_flags:
+            state_flags[t] = reach_flags(game, t)
+        return state_flags[t]
+    succ_cache: dict[State, list[list[State]]] = {}
+    for s, f in nodes:
+        if s not in succ_cache:
+            succ_cache[s] = [successors(game, s, m) for m in enabled_moves(game, s)]
+        moves[(s, f)] = [[(t, f | flags_of(t)) for t in succ]
+                         for succ in succ_cache[s]]
+    node_set = frozenset(nodes)
+
+    def cpre(target: frozenset[FlaggedState]) -> frozenset[FlaggedState]:
+        return frozenset(n for n in nodes
+                         if any(all(t in target for t in succ) for succ in moves[n]))
+
+    all_flags = frozenset(n for n in nodes if n[1] == full)
+    if not objective.infinite:
+        layer: frozenset[FlaggedState] = frozenset()
+        layers = [layer]
+        while True:
+            grown = all_flags | cpre(layer)
+            if grown == layer:
+                return Gr1Solution(layer, (tuple(layers),))
+            layer = grown
+            layers.append(layer)
+
+    goal_sets = [frozenset(n for n in nodes if holds(game, g.body, n[0]))
+                 for g in objective.recurrence]
+    if objective.reach:
+        goal_sets.append(all_flags)
+    fairness = [frozenset(n for n in nodes if holds(game, a.body, n[0]))
+                for a in objective.fairness] or [node_set]
+    z = node_set
+    while True:
+        ranks = []
+        z_next = node_set
+        for goal in goal_sets:
+            to_goal = goal & cpre(z)
+            y: frozenset[FlaggedState] = frozenset()
+            iterates = [y]
+            while True:
+                reach = to_goal | cpre(y)
+                y_next: frozenset[FlaggedState] = frozenset()
+                for assumption in fairness:
+                    x = node_set
+                    while True:
+                        x_next = reach | ((node_set - assumption) & cpre(x))
+                        if x_next == x:
+                            break
+                        x = x_next
+                    y_next |= x
+                if y_next == y:
+                    break
+                y = y_next
+                iterates.append(y)
+            ranks.append(tuple(iterates))
+            z_next &= y
+        if z_next == z:
+            return Gr1Solution(z, tuple(ranks))
+        z = z_next
