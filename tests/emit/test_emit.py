@@ -297,3 +297,19 @@ def test_encoded_trees_decode_nodes_on_demand(tmp_path: Path) -> None:
         pass
     assert 0 < len(module._REGION_TREE.nodes) + len(module._DECIDE_TREE.nodes)
     assert len(module._DECIDE_TREE.nodes) < total
+
+
+def test_rounding_down_matches_the_reference_semantics(tmp_path: Path) -> None:
+    """The controller's `_floor` is the semantics' `Floor`, infinities included (a move whose
+    cost is infinite lands outside every domain; it must not crash the controller)."""
+    import math
+
+    from tmpdsl import model
+
+    game, graph, spec = corridor(energy=6)
+    module = write_controller(tmp_path, emit.emit(game, explicit_policy(game), graph, spec),  # type: ignore[arg-type]
+                              "rounding")
+    state = next(iter(semantics.initial_states(game)))
+    for x in (2.5, 2.9999999999, 3.0, -0.5, -1e-12, 7.0 - 1e-10, math.inf, -math.inf):
+        want = semantics.eval_expr(game, model.Floor(model.Const(x, model.REAL)), state)
+        assert module._floor(x) == want, x
