@@ -41,9 +41,10 @@ MAX_TABLE_BITS = 24
 SPLIT_PARTS = 64
 
 
-def _conjuncts(expr: model.Expr) -> list[model.Expr]:
+def conjuncts(expr: model.Expr) -> list[model.Expr]:
+    """The top-level conjuncts of an expression."""
     if isinstance(expr, model.BoolOp) and expr.op == "and":
-        return _conjuncts(expr.left) + _conjuncts(expr.right)
+        return conjuncts(expr.left) + conjuncts(expr.right)
     return [expr]
 
 
@@ -265,7 +266,7 @@ class Encoding:
             case model.Not(operand=e):
                 out = ~self.expr_bdd(e, primed)
             case model.BoolOp(op="and"):
-                out = self._conjunction(_conjuncts(expr), primed)
+                out = self._conjunction(conjuncts(expr), primed)
             case model.BoolOp(op="or", left=l, right=r):
                 out = self.expr_bdd(l, primed) | self.expr_bdd(r, primed)
             case model.BoolOp(op="implies", left=l, right=r):
@@ -276,49 +277,77 @@ class Encoding:
         return out
 
     def _conjunction(self, parts: list[model.Expr], primed: bool) -> Function:
-        """A conjunction; where its robot-only conjuncts (e.g. `adjacent(to)`) hold at only a
-        few robot parts, the conjuncts that also read agents are tabulated at those parts
-        alone (a move's guard with per-agent body checks: a few small tables, not one per
-        place)."""
+        """A conjunction (see `conjunctions`)."""
+        return self.conjunctions([parts], primed)[0]
+
+    def conjunctions(self, conjunctions: list[list[model.Expr]], primed: bool = False) -> list[Function]:
+        """Several conjunctions. Where the robot-only conjuncts of one (e.g. `adjacent(to)`)
+        hold at only a few robot parts, its conjuncts that also read agents are tabulated at
+        those parts alone (a move's guard with per-agent body checks: small tables, not one
+        per place), and the slices of every conjunction given are converted in one batch per
+        shape (one numpy pass per bit level for all the moves of a member)."""
+        n = len(self.game.components)
         robot = {c for c, comp in enumerate(self.game.components) if comp.owner != "agent"}
-        arrays = [self.vec.boolean(e) for e in parts]
-        reads = [{c for c in range(len(self.game.components)) if a.shape[c] > 1} for a in arrays]
-        local = [i for i, r in enumerate(reads) if r <= robot]
-        mixed = [i for i, r in enumerate(reads) if not r <= robot]
-        out = self.bdd.true
-        if local and mixed:
-            keys = sorted(set().union(*(reads[i] & robot for i in local + mixed)))
-            mask = np.ones([1] * len(self.game.components), dtype=bool)
-            for i in local:
-                mask = mask & arrays[i]
-            index = tuple(slice(None) if c in keys else 0 for c in range(len(self.game.components)))
-            where = np.argwhere(np.broadcast_to(mask, self.game.shape)[index].reshape(
-                [self.game.components[c].size for c in keys]))
-            if not len(where):  # a robot-only conjunct never holds
-                return self.bdd.false
-            if len(where) <= SPLIT_PARTS:
-                n = len(self.game.components)
-                parts_bdd = []
-                for values in where.tolist():
-                    cube = self.bdd.true
-                    for c, v in zip(keys, values):
-                        cube &= self.value_cube(c, v, primed)
-                    parts_bdd.append(cube)
-                for i in mixed:  # one batch per conjunct: its slice at every part
-                    a = np.moveaxis(arrays[i], keys, range(len(keys)))  # key axes first
-                    pick = tuple(where[:, k] if a.shape[k] > 1 else np.zeros(len(where), dtype=np.intp)
-                                 for k in range(len(keys)))
-                    stack = a[pick].reshape((len(where),) + tuple(
-                        1 if c in keys else arrays[i].shape[c] for c in range(n)))
-                    tables = self.tables_bdd(stack, [(c, primed) for c in range(n)])
-                    parts_bdd = [u & t for u, t in zip(parts_bdd, tables)]
-                union = self.bdd.false
-                for u in parts_bdd:
-                    union |= u
-                return union
-        for e in parts:
-            out &= self.expr_bdd(e, primed)
-        return out
+        out: list[Function | None] = []
+        cubes: dict[int, list[Function]] = {}  # conjunction -> per part: its robot cube
+        requests: dict[tuple[object, ...], list[tuple[int, np.ndarray]]] = {}
+        for index, parts in enumerate(conjunctions):
+            arrays = [self.vec.boolean(e) for e in parts]
+            reads = [{c for c in range(n) if a.shape[c] > 1} for a in arrays]
+            local = [i for i, r in enumerate(reads) if r <= robot]
+            mixed = [i for i, r in enumerate(reads) if not r <= robot]
+            where = np.zeros((SPLIT_PARTS + 1, 0), dtype=np.intp)
+            keys: list[int] = []
+            if local and mixed:
+                keys = sorted(set().union(*(reads[i] & robot for i in local + mixed)))
+                mask = np.ones([1] * n, dtype=bool)
+                for i in local:
+                    mask = mask & arrays[i]
+                pick_keys = tuple(slice(None) if c in keys else 0 for c in range(n))
+                where = np.argwhere(np.broadcast_to(mask, self.game.shape)[pick_keys].reshape(
+                    [self.game.components[c].size for c in keys]))
+            if local and mixed and not len(where):  # a robot-only conjunct never holds
+                out.append(self.bdd.false)
+                continue
+            if not (local and mixed) or len(where) > SPLIT_PARTS:
+                conj = self.bdd.true
+                for e in parts:
+                    conj &= self.expr_bdd(e, primed)
+                out.append(conj)
+                continue
+            out.append(None)
+            part_cubes = []
+            for values in where.tolist():
+                cube = self.bdd.true
+                for c, v in zip(keys, values):
+                    cube &= self.value_cube(c, v, primed)
+                part_cubes.append(cube)
+            cubes[index] = part_cubes
+            for i in mixed:  # the conjunct's slice at every part, queued by shape
+                a = np.moveaxis(arrays[i], keys, range(len(keys)))  # key axes first
+                pick = tuple(where[:, k] if a.shape[k] > 1 else np.zeros(len(where), dtype=np.intp)
+                             for k in range(len(keys)))
+                stack = a[pick].reshape((len(where),) + tuple(
+                    1 if c in keys else arrays[i].shape[c] for c in range(n)))
+                requests.setdefault(stack.shape[1:], []).append((index, stack))
+        for queued in requests.values():
+            tables = self.tables_bdd(np.concatenate([st for _, st in queued]),
+                                     [(c, primed) for c in range(n)])
+            at = 0
+            for index, st in queued:
+                chunk = tables[at:at + len(st)]
+                at += len(st)
+                cubes[index] = [u & t for u, t in zip(cubes[index], chunk)]
+        result: list[Function] = []
+        for index, got in enumerate(out):
+            if got is not None:
+                result.append(got)
+                continue
+            union = self.bdd.false
+            for u in cubes[index]:
+                union |= u
+            result.append(union)
+        return result
 
     def effect_relation(self, comp: int, expr: model.Expr) -> tuple[Function, Function]:
         """(where the effect `comp := expr` lands in range, next(comp) == its value there).
@@ -400,4 +429,4 @@ class Encoding:
         names = self._cube_dict(comp, value)
         return self.bdd.let(names, u) if names else u
 
-__all__ = ["MAX_TABLE_BITS", "Encoding", "Function", "bit_count"]
+__all__ = ["MAX_TABLE_BITS", "Encoding", "Function", "bit_count", "conjuncts"]

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmpdsl.game.game import Game
-from tmpdsl.synth.symbolic.encoding import Encoding, Function
+from tmpdsl.synth.symbolic.encoding import Encoding, Function, conjuncts
 
 
 @dataclass(frozen=True)
@@ -97,8 +97,9 @@ def build(game: Game, enc: Encoding | None = None) -> SymbolicGame:
     at = game.at
     moves: list[RobotMoveBdd] = []
     robot = enc.bdd.false
+    guards = enc.conjunctions([conjuncts(mv.guard) for mv in game.robot_moves])
     for mi, mv in enumerate(game.robot_moves):
-        en = enc.expr_bdd(mv.guard) & domain
+        en = guards[mi] & domain
         if mv.target_place is not None:
             here = np.arange(game.components[at].size)
             edge_ok = (here == mv.target_place) | vec._adj[here, mv.target_place]
