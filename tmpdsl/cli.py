@@ -487,7 +487,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from tmpdsl.sweep.command import cmd_sweep as sweep  # imports Dask only when run
 
-    return sweep(args)
+    return sweep(args, read_source, print_diagnostics)  # passed in: sweep never imports cli
 
 
 def cmd_lsp(args: argparse.Namespace) -> int:

@@ -22,7 +22,11 @@ from tmpdsl.sweep.point import STATUSES
 from tmpdsl.sweep.store import Record
 
 if TYPE_CHECKING:
-    from tmpdsl.source import Source
+    from collections.abc import Callable, Sequence
+
+    from tmpdsl.source import Diagnostic, Source
+
+    PrintDiagnostics = Callable[[Sequence[Diagnostic], Source], None]
 
 EXIT_OK, EXIT_SPEC_ERROR, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 70, 130
 CHECKED_BEFORE_START = 20
@@ -109,11 +113,11 @@ def _axes(defines: list[str]) -> tuple[Axis, ...]:
     return merge_axes([parse_axis(text) for text in defines])
 
 
-def _check_some_point(source: Source, axes: tuple[Axis, ...]) -> int | None:
+def _check_some_point(source: Source, axes: tuple[Axis, ...],
+                      print_diagnostics: PrintDiagnostics) -> int | None:
     """If none of the first points checks (a -D naming no param, a broken spec), print the
     first point's diagnostics and return the exit status; None when one checks (points that
     do not check become spec_error records)."""
-    from tmpdsl.cli import print_diagnostics
     from tmpdsl.driver import check_source
     from tmpdsl.sweep.params import grid
 
@@ -130,8 +134,10 @@ def _check_some_point(source: Source, axes: tuple[Axis, ...]) -> int | None:
     return EXIT_SPEC_ERROR
 
 
-def cmd_sweep(args: argparse.Namespace) -> int:
-    from tmpdsl.cli import read_source
+def cmd_sweep(args: argparse.Namespace, read_source: Callable[[str], Source | None],
+              print_diagnostics: PrintDiagnostics) -> int:
+    """`tmpc sweep`; tmpdsl.cli hands in its spec reader and diagnostic printer (so that this
+    module, which cli imports, never imports cli)."""
     from tmpdsl.sweep.point import PointOptions
     from tmpdsl.sweep.run import ClusterOptions, run_sweep
     from tmpdsl.sweep.store import open_store
@@ -159,7 +165,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     source = read_source(args.spec)
     if source is None:
         return EXIT_SPEC_ERROR
-    failed = _check_some_point(source, axes)
+    failed = _check_some_point(source, axes, print_diagnostics)
     if failed is not None:
         return failed
     options = PointOptions(engine=args.engine, timeout=args.timeout, memory=args.memory,
