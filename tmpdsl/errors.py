@@ -211,7 +211,8 @@ LIMIT = code("E0502", "a time or memory limit was reached (exit status 4)",
              "the engine's budget. Try another --engine, a coarser grid or fewer samples.")
 UNSUPPORTED = code("E0503", "a construct the compiler does not support yet",
                    "The language has the construct, but no engine takes it yet: today several "
-                   "goals and `always eventually` (recurrence) goals. `tmpc check` and the "
+                   "goals, `always eventually` (recurrence) goals and `always eventually` "
+                   "(fairness) assumptions. `tmpc check` and the "
                    "language server refuse it with the same span as the compile. "
                    "docs/language.md marks each such construct.")
 NO_INITIAL_STATE = code("E0504", "no initial state satisfies the assumptions",
