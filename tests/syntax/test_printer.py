@@ -317,12 +317,14 @@ def test_parentheses_that_aid_reading_are_kept() -> None:
     text = ("goal g: eventually (a and b) or c\n"
             "require r: always (a or b) and c\n"
             "require s: always ((a)) and (a and b) and x + (y * 2) > 1\n"
-            "require t: always a and b or c implies (d or e)\n")
+            "require t: always a and b or c implies (d or e)\n"
+            "require u: always not (x in r) and not (a == b) and not (a)\n")
     assert assert_round_trip(text) == (
         "goal g: eventually (a and b) or c\n"
         "require r: always (a or b) and c\n"
         "require s: always a and (a and b) and x + (y * 2) > 1\n"
-        "require t: always a and b or c implies (d or e)\n")
+        "require t: always a and b or c implies (d or e)\n"
+        "require u: always not (x in r) and not (a == b) and not a\n")
 
 
 ROOT = Path(__file__).resolve().parents[2]

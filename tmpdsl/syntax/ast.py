@@ -106,6 +106,8 @@ class InRegion(Node):
     subject: Expr
     region: Name
     span: Span = _span()
+    # As on Binary: `not (chef in pass)` keeps its parentheses in `tmpc fmt`.
+    parenthesized: bool = field(default=False, compare=False)
 
 
 Expr = Name | Index | Attr | Number | Bool | Unary | Binary | Call | InRegion

@@ -538,7 +538,7 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
 
     def paren(self, meta: Any, ch: list[Any]) -> ast.Expr:
         inner = next(c for c in ch if not isinstance(c, Token))
-        if isinstance(inner, ast.Binary):  # remembered for `tmpc fmt`; the tree is the same
+        if isinstance(inner, (ast.Binary, ast.InRegion)):  # for `tmpc fmt`; the same tree
             return replace(inner, parenthesized=True)
         return inner  # type: ignore[no-any-return]
 

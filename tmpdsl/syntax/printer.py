@@ -107,7 +107,10 @@ def _expr(e: ast.Expr) -> str:
         return f"{left} {e.op} {right}"
     if isinstance(e, ast.Unary):
         if e.op == "not":
-            return "not " + format_expr(e.operand, _NOT)
+            # `not (x in r)`, `not (a == b)`: kept as written, `not x in r` misleads
+            kept = isinstance(e.operand, (ast.Binary, ast.InRegion)) and \
+                e.operand.parenthesized and _precedence(e.operand) > _NOT
+            return "not " + (f"({_expr(e.operand)})" if kept else format_expr(e.operand, _NOT))
         operand = _expr(e.operand)
         # `-(2)` keeps a unary minus on a literal apart from the literal `-2`; `-(-x)`
         # keeps two minus signs from reading as `--`.
