@@ -16,7 +16,7 @@ from tmpdsl.source import Source
 from tmpdsl.syntax.parse import parse
 
 DOOR = (ROOT / "specs" / "door.tmp").read_text()
-GOAL = "goal    through: eventually at == far_end"
+GOAL = "goal through: eventually at == far_end"
 
 
 def _with(extra: str) -> str:
