@@ -115,6 +115,7 @@ def _safety_region(game: Game) -> set[sem.State]:
         z = keep
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(12))
 def test_one_reach_goal_is_the_attractor(seed: int) -> None:
     game = random_game(seed, max_states=100)
@@ -128,6 +129,7 @@ def test_one_reach_goal_is_the_attractor(seed: int) -> None:
     assert {s for s in sem.all_states(game) if sem.solve_gr1(twice).wins(twice, s)} == set(ref)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(12))
 def test_recurrence_of_true_and_unfair_environments_are_safety(seed: int) -> None:
     game = random_game(seed, max_states=100)
@@ -140,6 +142,7 @@ def test_recurrence_of_true_and_unfair_environments_are_safety(seed: int) -> Non
     assert {s for s in sem.all_states(game) if sem.solve_gr1(never_fair).wins(never_fair, s)} == safety
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(20))
 def test_fairness_and_goals_are_monotone(seed: int) -> None:
     """A fairness assumption only helps the robot; another goal only hurts it; recurrence
