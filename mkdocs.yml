@@ -40,6 +40,7 @@ nav:
       - Exact engine: exact.md
       - CEGIS engine: cegis.md
       - Symbolic engine: symbolic.md
+      - Several goals, recurrence, fairness: gr1.md
   - Using controllers:
       - The emitted controller: controller.md
       - Editors: editors.md
