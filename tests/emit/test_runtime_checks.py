@@ -71,9 +71,14 @@ def test_the_documented_example_observation_keeps_the_assumptions(kitchen) -> No
     assert "at_pass" in str(info.value) and "(3, 4)" in str(info.value)
     assert info.value.state == {"at": "dock", "holding": False,
                                 "chef[0]": (3, 4), "chef[1]": (7, 1)}
-    ctl = module.Controller()
-    action = ctl.step({"chef[0]": (4, 4), "chef[1]": (5, 9)})  # docs/controller.md, README
-    assert action is not None and action.name == "move"
+    import ast as python_ast
+    import re
+
+    for doc in ("README.md", "docs/controller.md", "docs/language.md"):  # the examples shown
+        text = (ROOT / doc).read_text(encoding="utf-8")
+        for literal in re.findall(r"ctl\.step\((\{.*?\})\)", text):
+            action = module.Controller().step(python_ast.literal_eval(literal))
+            assert action is not None and action.name == "move", (doc, literal)
 
 
 def test_agents_move_at_most_their_step_and_start_where_assumed(kitchen) -> None:  # type: ignore[no-untyped-def]
