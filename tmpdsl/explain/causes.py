@@ -1,0 +1,308 @@
+"""Cheap causes of unrealizability, found before any game is solved (Game, Source -> causes).
+
+The vacuity checks (`tmpdsl.game.vacuity`: no initial state, a cornered environment, a
+requirement false at the start, a goal no state satisfies or out of the robot's reach) are
+read as causes; to them this module adds what needs the robot alone, with no agent about:
+the robot's own part (place, variables, outline state) searched from the start, honouring
+every guard conjunct and every requirement conjunct that reads no agent (those that do are
+taken as true, so each cause below holds whatever the agents do):
+
+- `disconnected`: no path of the placement graph joins the start to a place of the goal
+  (the components and their places);
+- `energy`: the goal is reachable in the graph but the robot-only requirements (a battery
+  `require power: always energy > emin`) or the variables' ranges stop every way there; the
+  cheapest path (Dijkstra over the graph, each edge costing what the move takes from the
+  variable) against the budget the start leaves;
+- `outline`: the robot alone reaches the goal, but not along the outline.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+from tmpdsl import model
+from tmpdsl.game import semantics as sem
+from tmpdsl.game.game import Game, State
+from tmpdsl.game.vacuity import check_vacuity, conjuncts, graph_components
+from tmpdsl.source import Diagnostic, Source, Span
+
+ROBOT_PARTS_CAP = 400_000  # largest robot part searched state by state
+
+_AGENT_NODES = (model.AgentVar, model.AgentCell, model.AgentPos, model.BodyClear,
+                model.SelfVar, model.SelfCell, model.SelfPos)
+
+# vacuity codes read as causes, and the kind each one is
+_VACUITY_KINDS = {
+    "E0504": "no_initial_state",
+    "E0505": "environment_cornered",
+    "E0506": "requirement_false_initially",
+    "E0507": "goal_unsatisfiable",
+    "E0508": "goal_unreachable",
+}
+
+
+@dataclass(frozen=True)
+class Cause:
+    kind: str  # see the module docstring and _VACUITY_KINDS
+    message: str
+    spans: tuple[tuple[str, Span], ...]  # (statement, span) involved
+    places: tuple[str, ...] = ()
+    details: dict[str, object] = field(default_factory=dict, compare=False)
+
+
+def reads_agents(expr: object) -> bool:
+    stack = [expr]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, _AGENT_NODES):
+            return True
+        if isinstance(n, tuple):
+            stack.extend(n)
+        elif isinstance(n, model.Node):
+            stack.extend(getattr(n, f) for f in n.__dataclass_fields__)
+    return False
+
+
+def _robot_only(expr: model.Expr) -> list[model.Expr]:
+    return [c for c in conjuncts(expr) if not reads_agents(c)]
+
+
+class RobotAlone:
+    """The robot's own part of the game with no agent about (agents' conjuncts read true)."""
+
+    def __init__(self, game: Game, *, with_requirements: bool = True, with_outline: bool = True,
+                 frozen: frozenset[int] = frozenset(), teleport: bool = False):
+        self.game = game
+        self.teleport = teleport  # moves may leave from any place (the graph's edges ignored)
+        self.frozen = frozen  # components whose changes are ignored (a budget taken as endless)
+        self.robot = [i for i, c in enumerate(game.components) if c.owner != "agent"]
+        # Agents' values are never read here (their conjuncts are dropped): any will do.
+        self.base = [0] * len(game.components)
+        for comp, allowed in game.init_members:
+            self.base[comp] = allowed[0] if allowed else 0
+        for comp, idx in game.init_robot:
+            self.base[comp] = idx
+        self.guards = [_robot_only(m.guard) for m in game.robot_moves]
+        self.requires = ([c for r in game.requires for c in _robot_only(r.body)]
+                         if with_requirements else [])
+        self.goal = _robot_only(game.goal)
+        self.outline = game.outline if with_outline else None
+
+    def start(self) -> State:
+        return tuple(self.base)
+
+    def holds_all(self, exprs: list[model.Expr], state: State) -> bool:
+        try:
+            return all(sem.holds(self.game, e, state) for e in exprs)
+        except sem.EvalError:
+            return False
+
+    def step(self, state: State, k: int) -> State | None:
+        game, mv = self.game, self.game.robot_moves[k]
+        if self.outline is not None and (state[self.outline.component], k) not in self.outline.delta:
+            return None
+        here = state[game.at]
+        if not self.teleport and mv.target_place is not None and mv.target_place != here \
+                and (here, mv.target_place) not in game.geometry.adjacency:
+            return None
+        if not self.holds_all(self.guards[k], state):
+            return None
+        nxt = list(state)
+        try:
+            if not sem.apply_effects(game, [e for e in mv.effects if e[0] not in self.frozen], state, nxt):
+                return None
+        except sem.EvalError:
+            return None
+        if any(c not in self.robot for c, _ in mv.effects):
+            return None
+        if self.outline is not None:
+            nxt[self.outline.component] = self.outline.delta[(state[self.outline.component], k)]
+        out = tuple(nxt)
+        return out if self.holds_all(self.requires, out) else None
+
+    def reaches_goal(self) -> bool | None:
+        """Whether some sequence of robot moves reaches the goal (None: too large to search)."""
+        places = self.goal_places()
+        return None if places is None else bool(places)
+
+    def goal_places(self) -> set[int] | None:
+        """The places of the goal states some sequence of robot moves reaches (None: too
+        large to search)."""
+        if math.prod(self.game.components[c].size for c in self.robot) > ROBOT_PARTS_CAP:
+            return None
+        start = self.start()
+        if not self.holds_all(self.requires, start):
+            return set()
+        seen = {start}
+        queue = deque([start])
+        found: set[int] = set()
+        while queue:
+            s = queue.popleft()
+            if self.holds_all(self.goal, s):
+                found.add(s[self.game.at])
+                continue
+            for k in range(len(self.game.robot_moves)):
+                t = self.step(s, k)
+                if t is not None and t not in seen:
+                    seen.add(t)
+                    queue.append(t)
+        return found
+
+
+def _cheapest(game: Game, alone: RobotAlone, comp: int, goals: set[int]) -> tuple[float, list[int]] | None:
+    """Dijkstra over the placement graph: the least total decrease of component `comp` over
+    robot moves from the start place to a goal place (each move priced at its decrease from
+    the variable's largest value, so a range's floor does not hide the cost)."""
+    top = game.components[comp].size - 1
+    cost_of: dict[tuple[int, int], float] = {}
+    for k, mv in enumerate(game.robot_moves):
+        if mv.target_place is None:
+            continue
+        for a, b in game.geometry.adjacency:
+            if b != mv.target_place:
+                continue
+            s = list(alone.base)
+            s[game.at], s[comp] = a, top
+            nxt = list(s)
+            try:
+                sem.apply_effects(game, [e for e in mv.effects if e[0] == comp], tuple(s), nxt)
+            except sem.EvalError:
+                continue
+            drop = float(game.components[comp].labels[top]) - float(game.components[comp].labels[nxt[comp]])
+            if (a, b) not in cost_of or drop < cost_of[(a, b)]:
+                cost_of[(a, b)] = drop
+    start = alone.base[game.at]
+    dist = {start: 0.0}
+    prev: dict[int, int] = {}
+    heap = [(0.0, start)]
+    while heap:
+        d, p = heapq.heappop(heap)
+        if d > dist.get(p, math.inf):
+            continue
+        if p in goals:
+            path = [p]
+            while path[-1] in prev:
+                path.append(prev[path[-1]])
+            return d, path[::-1]
+        for (a, b), c in cost_of.items():
+            if a == p and d + c < dist.get(b, math.inf):
+                dist[b], prev[b] = d + c, p
+                heapq.heappush(heap, (d + c, b))
+    return None
+
+
+def _budget(game: Game, alone: RobotAlone, comp: int) -> float:
+    """How much of `comp` the start leaves before a robot-only requirement or the range
+    floor is hit: the start value minus the least value the requirements allow."""
+    labels = game.components[comp].labels
+    start_value = float(labels[alone.base[comp]])
+    allowed = []
+    for i in range(len(labels)):
+        s = list(alone.base)
+        s[comp] = i
+        if alone.holds_all(alone.requires, tuple(s)):
+            allowed.append(float(labels[i]))
+    return start_value - min(allowed) if allowed else -math.inf
+
+
+def _decreasing_vars(game: Game) -> list[int]:
+    """Numeric robot variables that a move to another place changes (a battery, a budget)."""
+    out = []
+    for comp, c in enumerate(game.components):
+        if c.owner != "robot" or comp == game.at or not c.labels or isinstance(c.labels[0], (bool, str)):
+            continue
+        if any(e[0] == comp for mv in game.robot_moves if mv.target_place is not None for e in mv.effects):
+            out.append(comp)
+    return out
+
+
+def _statement_span(game: Game, kind: str, name: str) -> Span:
+    pool = {"require": game.requires, "assume": game.assumes}[kind]
+    return next(s.span for s in pool if s.name == name)
+
+
+def robot_causes(game: Game) -> list[Cause]:
+    """The causes that need the robot alone (see the module docstring)."""
+    names = game.geometry.place_names
+    goal = (f"goal `{game.goal_name}`", game.goal_span)
+    alone = RobotAlone(game)
+    if alone.reaches_goal() is not False:
+        return []
+    comps = graph_components(game)
+    start = alone.base[game.at]
+    budgets = frozenset(_decreasing_vars(game))
+    anywhere = RobotAlone(game, with_requirements=False, with_outline=False, frozen=budgets,
+                          teleport=True).goal_places() or set()
+    goal_places = sorted(anywhere)
+    if goal_places and all(comps[p] != comps[start] for p in goal_places):
+        mine = sorted(names[p] for p in range(len(names)) if comps[p] == comps[start])
+        theirs = sorted({names[p] for p in goal_places})
+        return [Cause(
+            "disconnected",
+            f"goal `{game.goal_name}` needs the robot at {', '.join(f'`{n}`' for n in theirs[:6])}, "
+            f"but the placement graph joins no path from the start `{names[start]}` there: it has "
+            f"{len(set(comps))} components and the start's holds only {len(mine)} places "
+            f"({', '.join(mine[:8])}{', …' if len(mine) > 8 else ''})",
+            (goal,), tuple(theirs), {"start_component": mine, "goal_places": theirs,
+                                     "components": len(set(comps))})]
+    free = RobotAlone(game, with_requirements=False, frozen=budgets).goal_places()
+    if free:
+        out = []
+        for comp in sorted(budgets):
+            found = _cheapest(game, alone, comp, free)
+            budget = _budget(game, alone, comp)
+            if found is None:
+                continue
+            cost, path = found
+            if cost > budget + sem.EPS:
+                var = game.components[comp].name
+                reqs = [r for r in game.requires if any(
+                    isinstance(n, model.RobotVar) for n in _walk(r.body)) and not reads_agents(r.body)]
+                spans = tuple((f"require `{r.name}`", r.span) for r in reqs) + (goal,)
+                out.append(Cause(
+                    "energy",
+                    f"`{var}` is too small even with no agent about: the cheapest way to goal "
+                    f"`{game.goal_name}` ({' → '.join(names[p] for p in path)}) costs {cost:g} "
+                    f"and the start leaves {budget:g}",
+                    spans, tuple(names[p] for p in path),
+                    {"variable": var, "cost": cost, "budget": budget,
+                     "path": [names[p] for p in path]}))
+        if out:
+            return out
+        reqs = [r for r in game.requires if not reads_agents(r.body)]
+        return [Cause("robot_requirements",
+                      "with no agent about, the requirements that read only the robot stop "
+                      f"every way to goal `{game.goal_name}`",
+                      tuple((f"require `{r.name}`", r.span) for r in reqs) + (goal,))]
+    if game.outline is not None and RobotAlone(game, with_outline=False).reaches_goal():
+        return [Cause("outline",
+                      f"no sequence of robot actions that follows outline `{game.outline.name}` "
+                      f"reaches goal `{game.goal_name}`, even with no agent about",
+                      ((f"outline `{game.outline.name}`", game.outline.span), goal))]
+    return [Cause("goal_unreachable",
+                  f"with no agent about, no sequence of robot actions reaches goal `{game.goal_name}` "
+                  "(their `pre` conditions or the variables' ranges stop it)", (goal,))]
+
+
+def _walk(node: object):
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        yield n
+        if isinstance(n, tuple):
+            stack.extend(n)
+        elif isinstance(n, model.Node):
+            stack.extend(getattr(n, f) for f in n.__dataclass_fields__)
+
+
+def cheap_causes(game: Game, source: Source | None) -> tuple[list[Cause], list[Diagnostic]]:
+    """Every cheap cause, and the vacuity diagnostics they come from (the caller shows those)."""
+    diags = check_vacuity(game, source)
+    causes = [Cause(_VACUITY_KINDS[d.code], d.message, (("", d.span),))
+              for d in diags if d.code in _VACUITY_KINDS and d.code != "E0508"]
+    if not any(c.kind in ("no_initial_state", "goal_unsatisfiable") for c in causes):
+        causes += robot_causes(game)
+    return causes, diags

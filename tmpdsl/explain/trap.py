@@ -1,0 +1,222 @@
+"""The trap in the spec's terms (Game, a solved losing game -> Trap): one shortest losing play
+as a short numbered story, and for each agent member the cells it keeps to and the robot
+places it blocks.
+
+The play: from the engine's losing initial state, the robot makes its best effort (of its
+enabled moves, one no answer of the environment can turn into a broken requirement, the one
+whose place is fewest graph edges from a goal place; failing that, the closest move), the
+environment answers with its winning strategy (an answer that breaks a requirement, else one
+that keeps the state outside the winning region, the one nearest the robot). The play ends
+when a requirement breaks, the robot has no move, or a state repeats (a lasso).
+
+A place is *blocked* in a round when the robot has a move to it that is closer to the goal
+than where it is, and the environment has an answer that breaks a requirement or keeps the
+robot losing there; the member nearest that place in the answer is the one that blocks it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from tmpdsl.game import semantics as sem
+from tmpdsl.game.describe import describe_state, format_value
+from tmpdsl.game.game import Game, State
+
+MAX_ROUNDS = 12
+ANSWER_SCAN = 5000  # environment answers looked at per robot move
+
+
+@dataclass(frozen=True)
+class Round:
+    number: int
+    state: State
+    move: str | None  # the robot's move (None: the play ended in this round)
+    answer: State | None
+    text: str
+
+
+@dataclass(frozen=True)
+class Holding:
+    """What one agent member does in the trap."""
+
+    member: str
+    region: str | None
+    cells: tuple[tuple[int, int], ...]  # cells it occupies along the play, in order of first visit
+    blocks: tuple[tuple[str, tuple[str, ...]], ...]  # (robot place blocked, robot places it is blocked from)
+
+    @property
+    def text(self) -> str:
+        where = f" of {self.region}" if self.region else ""
+        cells = _cell_span(self.cells)
+        if not self.blocks:
+            return f"{self.member} keeps to cells {cells}{where}"
+        blocked = ", ".join(f"`{p}`" for p, _ in self.blocks[:6])
+        froms = sorted({f for _, fs in self.blocks for f in fs})
+        return (f"{self.member} keeps to cells {cells}{where} and blocks {blocked} whenever the "
+                f"robot is at {' or '.join(f'`{f}`' for f in froms[:6])}")
+
+
+@dataclass(frozen=True)
+class Trap:
+    initial: str
+    rounds: tuple[Round, ...]
+    ending: str  # "requirement" | "stuck" | "lasso" | "long"
+    holdings: tuple[Holding, ...]
+
+
+def _cell_span(cells: tuple[tuple[int, int], ...]) -> str:
+    if not cells:
+        return "none"
+    cols = [c for c, _ in cells]
+    rows = [r for _, r in cells]
+    lo, hi = (min(cols), min(rows)), (max(cols), max(rows))
+    if lo == hi:
+        return format_value(lo)
+    return f"{format_value(lo)}–{format_value(hi)}"
+
+
+def _hops_to(game: Game, goals: set[int]) -> dict[int, int]:
+    """Graph edges from each place to the nearest goal place."""
+    dist = {g: 0 for g in goals}
+    queue = deque(goals)
+    nbrs: dict[int, list[int]] = {}
+    for a, b in game.geometry.adjacency:
+        nbrs.setdefault(a, []).append(b)
+    while queue:
+        p = queue.popleft()
+        for q in nbrs.get(p, ()):
+            if q not in dist:
+                dist[q] = dist[p] + 1
+                queue.append(q)
+    return dist
+
+
+def _broken(game: Game, state: State) -> list[str]:
+    out = []
+    for req in game.requires:
+        try:
+            if not sem.holds(game, req.body, state):
+                out.append(req.name)
+        except sem.EvalError:
+            continue
+    return out
+
+
+def _member_xy(game: Game, state: State, k: int) -> tuple[float, float] | None:
+    m = game.members[k]
+    if m.col is None or m.row is None or m.region is None:
+        return None
+    return game.geometry.cell_xy(m.region, state[m.col], state[m.row])
+
+
+def _nearest_member(game: Game, state: State, place: int) -> int | None:
+    px, py = game.geometry.place_xy[place]
+    best, who = math.inf, None
+    for k in range(len(game.members)):
+        xy = _member_xy(game, state, k)
+        if xy is not None and math.dist(xy, (px, py)) < best:
+            best, who = math.dist(xy, (px, py)), k
+    return who
+
+
+def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_places: set[int]) -> Trap:
+    """The story of one losing play from `start` (see the module docstring). `losing(s)`:
+    s is outside the robot's winning region."""
+    hops = _hops_to(game, goal_places)
+    far = len(game.geometry.place_names) + 1
+    rounds: list[Round] = []
+    seen: dict[State, int] = {}
+    cells: dict[int, list[tuple[int, int]]] = {k: [] for k in range(len(game.members))}
+    blocks: dict[int, dict[str, set[str]]] = {k: {} for k in range(len(game.members))}
+    names = game.geometry.place_names
+    state, ending = start, "long"
+    for number in range(1, MAX_ROUNDS + 1):
+        for k, m in enumerate(game.members):
+            if m.col is not None and m.row is not None:
+                cell = (int(game.components[m.col].labels[state[m.col]]),
+                        int(game.components[m.row].labels[state[m.row]]))
+                if cell not in cells[k]:
+                    cells[k].append(cell)
+        broken = _broken(game, state)
+        if broken:
+            rounds.append(Round(number, state, None, None,
+                                f"{describe_state(game, state, 'inline')}: "
+                                + ", ".join(f"`{b}`" for b in broken) + " is broken"))
+            ending = "requirement"
+            break
+        if state in seen:
+            rounds.append(Round(number, state, None, None,
+                                f"the state of round {seen[state]} again: the environment repeats "
+                                f"its answers forever and `{game.goal_name}` never holds"))
+            ending = "lasso"
+            break
+        seen[state] = number
+        here = state[game.at]
+        options = []
+        for mi in sem.enabled_moves(game, state):
+            half = sem.robot_step(game, state, mi)
+            if half is None:
+                continue
+            unsafe = losing_answer = None
+            for n, t in enumerate(sem.env_successors(game, state, half)):
+                if not sem.is_safe(game, t):
+                    unsafe = t
+                    break
+                if losing_answer is None and losing(t):
+                    losing_answer = t
+                if n >= ANSWER_SCAN and losing_answer is not None:
+                    break
+            answer = unsafe if unsafe is not None else losing_answer
+            if answer is None:
+                continue  # a winning move (cannot happen outside the winning region)
+            target = half[game.at]
+            options.append((unsafe is not None, hops.get(target, far), mi, answer, target))
+            if target != here and hops.get(target, far) < hops.get(here, far):
+                who = _nearest_member(game, answer, target)
+                if who is not None:
+                    blocks[who].setdefault(names[target], set()).add(names[here])
+        if not options:
+            rounds.append(Round(number, state, None, None,
+                                f"at `{names[here]}` the robot has no move and "
+                                f"`{game.goal_name}` does not hold"))
+            ending = "stuck"
+            break
+        options.sort(key=lambda o: (o[0], o[1], o[2]))
+        lost_now, _, mi, answer, _ = options[0]
+        label = game.robot_moves[mi].label
+        moved = _moves(game, state, answer)
+        if lost_now:
+            text = (f"at `{names[here]}` every move loses; the robot does {label}, {moved}: "
+                    + ", ".join(f"`{b}`" for b in _broken(game, answer)) + " is broken")
+            rounds.append(Round(number, state, label, answer, text))
+            ending = "requirement"
+            break
+        rounds.append(Round(number, state, label, answer, f"at `{names[here]}` the robot does {label}; {moved}"))
+        state = answer
+    holdings = tuple(
+        Holding(m.name, m.region, tuple(cells[k]),
+                tuple((p, tuple(sorted(fs))) for p, fs in sorted(blocks[k].items())))
+        for k, m in enumerate(game.members))
+    return Trap(describe_state(game, start, "inline"), tuple(rounds), ending, holdings)
+
+
+def _moves(game: Game, before: State, after: State) -> str:
+    a, b = game.state_mapping(before), game.state_mapping(after)
+    parts = []
+    for m in game.members:
+        keys = [m.name] + [game.components[c].name for c in m.vars]
+        for key in keys:
+            if key in b and a.get(key) != b[key]:
+                parts.append(f"{key} → {format_value(b[key])}")
+    return ", ".join(parts) if parts else "the agents stay"
+
+
+def story(trap: Trap) -> list[str]:
+    """The trap as short lines: the members' holdings, then the numbered play."""
+    lines = [h.text for h in trap.holdings]
+    lines.append(f"a shortest losing play from {trap.initial}:")
+    lines += [f"  {r.number}. {r.text}" for r in trap.rounds]
+    return lines

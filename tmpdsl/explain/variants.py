@@ -1,0 +1,176 @@
+"""Modified specs and one cached engine verdict per modification (the oracle of the core and
+of the repairs).
+
+A *variant* is the checked AST with some statements left out and some numeric literals
+replaced; it is re-checked against the same source (spans stay valid), lowered onto the
+placement graph (built once per distinct workspace and robot), and decided by the complete
+engines of `tmpdsl.synth` (`auto`: ranked, exact or symbolic; "unrealizable" is always a
+decision of a complete engine).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Literal
+
+from tmpdsl.source import Source, Span
+from tmpdsl.syntax import ast
+
+Verdict = Literal["realizable", "unrealizable", "spec_error", "limit"]
+
+
+@dataclass(frozen=True)
+class Statement:
+    """A statement the core may leave out: a requirement, a goal, an agent or the outline."""
+
+    kind: str  # "require" | "goal" | "agent" | "outline"
+    name: str
+    span: Span
+    decl_index: int  # its position in `ast.Spec.decls`
+
+    @property
+    def label(self) -> str:
+        return f"{self.kind} `{self.name}`"
+
+
+def span_key(span: Span) -> tuple[int, int, int, int]:
+    return (span.line, span.col, span.end_line, span.end_col)
+
+
+def candidates(tree: ast.Spec) -> list[Statement]:
+    """The statements of the spec a core is made of, in source order. Goals are candidates
+    only when there are several (a spec needs one); assumptions never are: leaving one out
+    only helps the environment, so no minimal core needs one."""
+    out: list[Statement] = []
+    goals = [d for d in tree.decls if isinstance(d, ast.GoalDecl)]
+    for i, d in enumerate(tree.decls):
+        if isinstance(d, ast.RequireDecl):
+            out.append(Statement("require", d.name.ident, d.span, i))
+        elif isinstance(d, ast.GoalDecl) and len(goals) > 1:
+            out.append(Statement("goal", d.name.ident, d.span, i))
+        elif isinstance(d, ast.AgentDecl):
+            out.append(Statement("agent", d.name.ident, d.span, i))
+        elif isinstance(d, ast.OutlineDecl):
+            out.append(Statement("outline", d.name.ident, d.span, i))
+    return out
+
+
+def _children(node: object) -> Iterable[object]:
+    if isinstance(node, tuple):
+        yield from node
+    elif dataclasses.is_dataclass(node):
+        for f in dataclasses.fields(node):
+            yield getattr(node, f.name)
+
+
+def names_in(node: object) -> set[str]:
+    """Every identifier a subtree mentions."""
+    out: set[str] = set()
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, ast.Name):
+            out.add(n.ident)
+        stack.extend(c for c in _children(n) if isinstance(c, (tuple, ast.Node)))
+    return out
+
+
+def replace_numbers(node: object, values: dict[tuple[int, int, int, int], float]) -> object:
+    """`node` with each `ast.Number` whose span is a key of `values` given that value."""
+    if not values:
+        return node
+    if isinstance(node, ast.Number):
+        key = span_key(node.span)
+        if key in values:
+            v = values[key]
+            return dataclasses.replace(node, value=v, text=_number_text(v))
+        return node
+    if isinstance(node, tuple):
+        return tuple(replace_numbers(c, values) for c in node)
+    if dataclasses.is_dataclass(node) and isinstance(node, ast.Node):
+        changes = {}
+        for f in dataclasses.fields(node):
+            old = getattr(node, f.name)
+            if isinstance(old, (tuple, ast.Node)):
+                new = replace_numbers(old, values)
+                if new is not old:
+                    changes[f.name] = new
+        return dataclasses.replace(node, **changes) if changes else node
+    return node
+
+
+def _number_text(v: float) -> str:
+    return str(int(v)) if float(v).is_integer() else f"{v:g}"
+
+
+class Oracle:
+    """Engine verdicts of variants, cached by (statements kept, numbers replaced)."""
+
+    def __init__(self, source: Source, tree: ast.Spec, overrides: list[tuple[str, str]],
+                 statements: list[Statement], deadline: float | None = None):
+        self.source = source
+        self.tree = tree
+        self.overrides = overrides
+        self.statements = statements
+        self.deadline = deadline
+        self.cache: dict[tuple[frozenset[int], tuple[tuple[tuple[int, int, int, int], float], ...]], Verdict] = {}
+        self._graphs: dict[str, object] = {}
+        self.calls = 0
+
+    def out_of_time(self) -> bool:
+        return self.deadline is not None and time.monotonic() >= self.deadline
+
+    def variant(self, kept: frozenset[int], numbers: dict[tuple[int, int, int, int], float]) -> ast.Spec:
+        """The AST with the candidates not in `kept` left out, and with them every other
+        requirement, goal or assumption naming a left-out agent (it has no meaning without it)."""
+        dropped = {s.decl_index for k, s in enumerate(self.statements) if k not in kept}
+        gone_agents = {s.name for k, s in enumerate(self.statements) if k not in kept and s.kind == "agent"}
+        decls = []
+        for i, d in enumerate(self.tree.decls):
+            if i in dropped:
+                continue
+            if gone_agents and isinstance(d, (ast.RequireDecl, ast.AssumeDecl, ast.GoalDecl, ast.OutlineDecl)) \
+                    and names_in(d.body if not isinstance(d, ast.OutlineDecl) else d.regex) & gone_agents:
+                continue
+            decls.append(replace_numbers(d, numbers))
+        return dataclasses.replace(self.tree, decls=tuple(decls))
+
+    def verdict(self, kept: frozenset[int], numbers: dict[tuple[int, int, int, int], float] | None = None) -> Verdict:
+        numbers = numbers or {}
+        key = (kept, tuple(sorted(numbers.items())))
+        if key not in self.cache:
+            self.cache[key] = self._decide(self.variant(kept, numbers))
+        return self.cache[key]
+
+    def _decide(self, tree: ast.Spec) -> Verdict:
+        from tmpdsl.check import check
+        from tmpdsl.game.lower import lower
+        from tmpdsl.game.vacuity import check_vacuity
+        from tmpdsl.source import CompileError
+        from tmpdsl.synth import synthesize
+
+        self.calls += 1
+        spec, diags = check(tree, self.source, self.overrides)
+        if spec is None:
+            return "spec_error"
+        try:
+            game = lower(spec, self._graph(spec))
+        except CompileError:
+            return "spec_error"
+        # A variant that is vacuous (no initial state, a cornered environment) decides nothing.
+        if any(d.severity == "error" for d in check_vacuity(game, self.source)):
+            return "spec_error"
+        remaining = None if self.deadline is None else max(0.05, self.deadline - time.monotonic())
+        outcome = synthesize(game, engine="auto", timeout=remaining)
+        return outcome.status
+
+    def _graph(self, spec: object) -> object:
+        from tmpdsl.motion.roadmap import build_placement_graph
+
+        key = repr((spec.workspace, spec.robot))  # type: ignore[attr-defined]
+        if key not in self._graphs:
+            self._graphs[key] = build_placement_graph(spec)  # type: ignore[arg-type]
+        return self._graphs[key]
