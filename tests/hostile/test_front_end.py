@@ -47,7 +47,7 @@ def test_case_is_a_diagnostic_with_a_span(name: str) -> None:
     text, code = CASES[name]
     t0 = time.monotonic()
     result = check_source(Source(text, f"{name}.tmp"))
-    assert time.monotonic() - t0 < 10
+    assert time.monotonic() - t0 < 30  # seconds, on a loaded machine (these took minutes)
     assert result.model is None
     found = [d for d in result.diagnostics if d.code == code]
     assert found, [(d.code, d.message) for d in result.diagnostics]

@@ -101,7 +101,7 @@ def test_every_request_gets_an_answer(client: Client) -> None:
 
 
 def test_a_7_mb_document_does_not_block_the_server(client: Client) -> None:
-    big = DOOR + "\n" + "# padding padding padding padding padding padding padding\n" * 120_000
+    big = DOOR + "\n" + "# padding padding padding padding padding padding padding\n" * 130_000
     assert len(big) > 7_000_000
     client.send({"method": "textDocument/didOpen", "params": {"textDocument": {
         "uri": "file:///tmp/big.tmp", "languageId": "tmp", "version": 1, "text": big}}})
