@@ -69,7 +69,7 @@ def hostile_ranks(game: Game) -> Callable[[State], float]:
 
 
 ENUMERATE_STARTS = 20_000  # start products up to this size are enumerated exactly
-START_SAMPLES = 256  # initial states the greedy opponent draws to pick its start from
+START_SAMPLES = 64  # initial states the greedy opponent draws to pick its start from
 SAMPLE_TRIES = 200_000  # rejection-sampling draws before falling back to enumeration
 
 
