@@ -313,3 +313,15 @@ def test_rounding_down_matches_the_reference_semantics(tmp_path: Path) -> None:
     for x in (2.5, 2.9999999999, 3.0, -0.5, -1e-12, 7.0 - 1e-10, math.inf, -math.inf):
         want = semantics.eval_expr(game, model.Floor(model.Const(x, model.REAL)), state)
         assert module._floor(x) == want, x
+
+
+def test_templates_count_no_columns() -> None:
+    """Layout is measured in Python (`py_assignment` measures from the text before a
+    literal); the templates hold no column arithmetic or line-width constants (issue #10)."""
+    import re
+
+    for template in sorted((ROOT / "codegen").glob("*.j2")):
+        text = template.read_text(encoding="utf-8")
+        assert not re.search(r"lit\(\s*\d", text), template.name
+        assert not re.search(r"\b(88|100)\b", text), template.name
+        assert not re.search(r"\|\s*length\)\s*[+<>]", text), template.name
