@@ -131,7 +131,28 @@ def tulip_spec(game) -> dict:
 
 
 def child_tulip(path: str) -> dict:
-    """Runs under tulip's own interpreter: only the standard library and tulip."""
+    """Runs under tulip's own interpreter: only the standard library and tulip. tulip's
+    parser recurses once per operand of a long disjunction (the tabulated atoms), so it
+    runs with a deep recursion limit on a thread with a large stack (as slugs' compiler.py
+    raises its own limits)."""
+    import threading
+
+    answer: dict = {}
+
+    def run() -> None:
+        answer.update(_tulip_solve(path))
+
+    sys.setrecursionlimit(1_000_000)
+    threading.stack_size(1 << 29)
+    worker = threading.Thread(target=run)
+    worker.start()
+    worker.join()
+    if not answer:
+        raise SystemExit("tulip failed (see above)")
+    return answer
+
+
+def _tulip_solve(path: str) -> dict:
     from tulip import spec as tspec
     from tulip import synth
 
