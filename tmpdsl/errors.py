@@ -233,6 +233,14 @@ GOAL_UNREACHABLE = code("E0508", "a goal that holds only where the robot can nev
                         "ranges, the robot never reaches a state in which the goal can hold: "
                         "often a goal place in another component of the placement graph.")
 ACTION_NEVER_ENABLED = code("W0501", "a robot action never enabled where the robot can be")
+UNREALIZABLE_CAUSE = code("E0509", "why a spec is unrealizable, found with the robot alone (`tmpc explain`)",
+                          "Before any game is solved: the goal in another component of the "
+                          "placement graph, an energy budget below the cheapest path's cost, or "
+                          "an outline no action sequence follows to the goal.")
+UNREALIZABLE_CORE = code("E0510", "a statement of the minimal unrealizable core (`tmpc explain`)",
+                         "The core's statements, with every other requirement, goal, agent and "
+                         "outline left out, are unrealizable; leaving out any one of them makes "
+                         "them realizable. Shown as a note.")
 
 INTERNAL = code("E0700", "an internal error in tmpc (exit status 70)",
                 "A fault in tmpc, not in the spec: please report it with the spec.")

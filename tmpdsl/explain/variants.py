@@ -19,6 +19,7 @@ from typing import Literal
 from tmpdsl.source import Source, Span
 from tmpdsl.syntax import ast
 
+VACUOUS_CODES = frozenset({"E0504", "E0505", "E0507"})
 Verdict = Literal["realizable", "unrealizable", "spec_error", "limit"]
 
 
@@ -79,14 +80,15 @@ def names_in(node: object) -> set[str]:
 
 
 def replace_numbers(node: object, values: dict[tuple[int, int, int, int], float]) -> object:
-    """`node` with each `ast.Number` whose span is a key of `values` given that value."""
+    """`node` with each expression whose span is a key of `values` (a numeric literal, or a
+    param's whole value) replaced by that number."""
     if not values:
         return node
+    if isinstance(node, ast.Node) and not isinstance(node, ast.Spec) and hasattr(node, "span") \
+            and span_key(node.span) in values and not isinstance(node, ast.Decl.__args__):  # type: ignore[attr-defined]
+        v = values[span_key(node.span)]
+        return ast.Number(value=v, text=_number_text(v), span=node.span)
     if isinstance(node, ast.Number):
-        key = span_key(node.span)
-        if key in values:
-            v = values[key]
-            return dataclasses.replace(node, value=v, text=_number_text(v))
         return node
     if isinstance(node, tuple):
         return tuple(replace_numbers(c, values) for c in node)
@@ -119,6 +121,7 @@ class Oracle:
         self.cache: dict[tuple[frozenset[int], tuple[tuple[tuple[int, int, int, int], float], ...]], Verdict] = {}
         self._graphs: dict[str, object] = {}
         self.calls = 0
+        self.max_states: int | None = None  # variants larger than this are not decided
 
     def out_of_time(self) -> bool:
         return self.deadline is not None and time.monotonic() >= self.deadline
@@ -160,11 +163,21 @@ class Oracle:
             game = lower(spec, self._graph(spec))
         except CompileError:
             return "spec_error"
-        # A variant that is vacuous (no initial state, a cornered environment) decides nothing.
-        if any(d.severity == "error" for d in check_vacuity(game, self.source)):
+        if self.max_states is not None and game.state_count > self.max_states:
+            return "limit"
+        codes = {d.code for d in check_vacuity(game, self.source) if d.severity == "error"}
+        # A vacuous variant (no initial state, a cornered environment, a goal no state
+        # satisfies) decides nothing; a requirement false at the start or a goal out of the
+        # robot's reach is unrealizable.
+        if codes & VACUOUS_CODES:
             return "spec_error"
+        if codes:
+            return "unrealizable"
         remaining = None if self.deadline is None else max(0.05, self.deadline - time.monotonic())
-        outcome = synthesize(game, engine="auto", timeout=remaining)
+        try:
+            outcome = synthesize(game, engine="auto", timeout=remaining)
+        except (MemoryError, ValueError):  # numpy refusing a too-large array: undecided
+            return "limit"
         return outcome.status
 
     def _graph(self, spec: object) -> object:

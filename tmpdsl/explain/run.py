@@ -1,0 +1,150 @@
+"""`tmpc explain`'s pipeline (Source -> Explanation): check, graph, lower, cheap causes, the
+engine's verdict, then (unrealizable only) the core, the trap and the repairs, within a time
+budget shared by the engine calls. Never prints."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from tmpdsl import errors
+from tmpdsl.explain.causes import Cause, RobotAlone, cheap_causes
+from tmpdsl.explain.core import Core, minimal_core
+from tmpdsl.explain.repair import Repair, repairs
+from tmpdsl.explain.trap import Trap, losing_play
+from tmpdsl.explain.variants import Oracle, Statement, candidates
+from tmpdsl.source import Diagnostic, Source
+
+# Vacuity kinds that make the engine's verdict meaningless: explain stops at them.
+VACUOUS = ("no_initial_state", "environment_cornered", "goal_unsatisfiable")
+PARTS = ("causes", "core", "trap", "repair")
+
+
+@dataclass
+class Explanation:
+    status: str  # "spec_error" | "vacuous" | "realizable" | "unrealizable" | "limit"
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+    causes: list[Cause] = field(default_factory=list)
+    core: Core | None = None
+    trap: Trap | None = None
+    repairs: list[Repair] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+    message: str = ""
+    game: object = None  # the lowered game (for --render)
+    graph: object = None
+
+    def core_diagnostics(self) -> list[Diagnostic]:
+        """A note at each core member (E0510) and an error at each cheap cause (E0509)."""
+        out = []
+        for c in self.causes:
+            if c.kind in ("disconnected", "energy", "outline", "robot_requirements", "goal_unreachable"):
+                for _label, span in c.spans[:1]:
+                    out.append(Diagnostic("error", errors.UNREALIZABLE_CAUSE, c.message, span))
+        if self.core is not None:
+            for m in self.core.members:
+                out.append(Diagnostic("note", errors.UNREALIZABLE_CORE,
+                                      f"part of the unrealizable core: {m.label}", m.span))
+        return out
+
+
+def _robot_or_goal(decl: object) -> tuple[str, str]:
+    from tmpdsl.syntax import ast
+
+    if isinstance(decl, ast.RobotDecl):
+        return "robot", decl.name.ident
+    if isinstance(decl, ast.GoalDecl):
+        return "goal", decl.name.ident
+    return "", ""
+
+
+def _solve(game: object, deadline: float | None) -> object:
+    """The complete engines' answer with ranks: exact where it fits, else symbolic."""
+    from tmpdsl.synth import AUTO_EXACT_STATES, exact, symbolic
+
+    if game.state_count <= AUTO_EXACT_STATES and exact.estimate_bytes(game) <= 0.8 * exact.available_memory():  # type: ignore[attr-defined]
+        return exact.solve(game, deadline=deadline, extract=False)  # type: ignore[arg-type]
+    return symbolic.solve(game, deadline=deadline, early_exit=False)  # type: ignore[arg-type]
+
+
+def explain_source(source: Source, overrides: list[tuple[str, str]] | None = None, *,
+                   budget: float | None = 30.0, parts: tuple[str, ...] = PARTS) -> Explanation:
+    from tmpdsl.driver import check_source
+    from tmpdsl.game.lower import lower
+    from tmpdsl.motion.roadmap import build_placement_graph
+    from tmpdsl.source import CompileError
+    from tmpdsl.synth import exact, symbolic
+
+    overrides = list(overrides or [])
+    t0 = time.monotonic()
+    deadline = None if budget is None else t0 + budget
+    out = Explanation("spec_error")
+    checked = check_source(source, overrides)
+    out.diagnostics = list(checked.diagnostics)
+    if checked.model is None or checked.tree is None:
+        return out
+    spec = checked.model
+    try:
+        graph = build_placement_graph(spec)
+        game = lower(spec, graph)
+    except CompileError as e:
+        out.diagnostics += list(e.diagnostics)
+        return out
+    out.game, out.graph = game, graph
+    out.timings["front"] = time.monotonic() - t0
+
+    t = time.monotonic()
+    causes, vac = cheap_causes(game, source)
+    out.causes = causes
+    out.diagnostics += vac
+    out.timings["causes"] = time.monotonic() - t
+    if any(c.kind in VACUOUS for c in causes):
+        out.status = "vacuous"
+        return out
+    if parts == ("causes",):
+        out.status = "unrealizable" if any(c.kind not in VACUOUS for c in causes) else "unknown"
+        return out
+
+    t = time.monotonic()
+    try:
+        result = _solve(game, deadline)
+    except (exact.LimitExceeded, symbolic.LimitExceeded) as e:
+        out.status, out.message = "limit", str(e)
+        return out
+    out.timings["solve"] = time.monotonic() - t
+    if result.realizable:  # type: ignore[attr-defined]
+        out.status = "realizable"
+        return out
+    out.status = "unrealizable"
+
+    statements = candidates(checked.tree)
+    oracle = Oracle(source, checked.tree, overrides, statements, deadline)
+    everything = frozenset(range(len(statements)))
+    oracle.cache[(everything, ())] = "unrealizable"  # decided above
+    oracle.max_states = max(16 * game.state_count, 100_000)  # a repair may not blow the game up
+    if "core" in parts:
+        t = time.monotonic()
+        out.core = minimal_core(oracle)
+        out.timings["core"] = time.monotonic() - t
+    if "trap" in parts and result.losing_initial is not None:  # type: ignore[attr-defined]
+        t = time.monotonic()
+        goal_places = RobotAlone(game, with_requirements=False).goal_places() or set()
+        out.trap = losing_play(game, result.losing_initial,  # type: ignore[attr-defined]
+                               lambda s: result.rank(s) is None, goal_places)  # type: ignore[attr-defined]
+        if out.core is not None:
+            agents = {m.name for m in out.core.members if m.kind == "agent"}
+            if agents:
+                keep = tuple(h for h, m in zip(out.trap.holdings, game.members) if m.agent in agents)
+                out.trap = Trap(out.trap.initial, out.trap.rounds, out.trap.ending, keep)
+        out.timings["trap"] = time.monotonic() - t
+    if "repair" in parts:
+        t = time.monotonic()
+        members = out.core.members if out.core is not None else tuple(statements)
+        if not members:  # the robot alone fails: its own numbers (a budget) and the goal's
+            members = tuple(Statement(kind, name, d.span, i) for i, d in enumerate(checked.tree.decls)
+                            for kind, name in [_robot_or_goal(d)] if kind)
+        out.repairs = repairs(oracle, checked.tree, members, everything, dict(spec.params))
+        out.timings["repair"] = time.monotonic() - t
+    out.timings["engine_calls"] = float(oracle.calls)
+    if oracle.out_of_time():
+        out.message = f"the time budget ({budget:g} s) ran out: the core or the repairs may be incomplete"
+    return out
