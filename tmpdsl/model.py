@@ -24,7 +24,7 @@ from tmpdsl.tree import Node
 
 
 def _span() -> Span:
-    return field(default=NO_SPAN, compare=False, repr=False)  # type: ignore[return-value]
+    return field(default=NO_SPAN, compare=False, repr=False)
 
 
 # The language's tolerance for reals (LANGUAGE.md): comparisons of distances and lengths

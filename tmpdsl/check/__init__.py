@@ -60,7 +60,7 @@ def check(tree: ast.Spec, source: Source, overrides: list[tuple[str, str]]
 
 def _unique(diags: list[Diagnostic]) -> list[Diagnostic]:
     """Drop repeats (an expression checked once per member of an agent array)."""
-    seen: set[tuple] = set()
+    seen: set[tuple[object, ...]] = set()
     out = []
     for d in diags:
         key = (d.severity, d.code, d.message, d.span)

@@ -199,7 +199,7 @@ def check_var(state: CheckState, decl: ast.VarDecl) -> model.Var | None:
             value = on_grid
     if isinstance(domain, model.EnumT):
         state.register_enum(domain)
-    return model.Var(name, domain, value, decl.span)  # type: ignore[arg-type]
+    return model.Var(name, domain, value, decl.span)
 
 
 def check_signature(state: CheckState, decl: ast.ActionDecl, agent: AgentInfo | None = None
@@ -244,7 +244,7 @@ def lower_action(state: CheckState, decl: ast.ActionDecl, params: tuple[model.Pa
     lower = Lowerer(state)
     pre: model.Expr | None = None
     effects: list[model.Effect] = []
-    assigned: dict[tuple, ast.Assign] = {}
+    assigned: dict[tuple[object, ...], ast.Assign] = {}
     for item in decl.body:
         if isinstance(item, ast.Pre):
             cond = lower.condition(item.condition, scope, "a `pre` condition")
@@ -268,7 +268,7 @@ def lower_action(state: CheckState, decl: ast.ActionDecl, params: tuple[model.Pa
                         tuple(effects), decl.span)
 
 
-def _target_key(t: model.Target) -> tuple:
+def _target_key(t: model.Target) -> tuple[object, ...]:
     match t:
         case model.AtTarget():
             return ("at",)

@@ -131,9 +131,12 @@ def check_agents(state: CheckState) -> None:
                 elif r is not None:
                     info.body_radius = r
         if moves:
-            _moves(state, info, one_of(state, moves, "`moves`", owner, decl.name.span))
+            move = one_of(state, moves, "`moves`", owner, decl.name.span)
+            assert move is not None  # one_of gives None only for an empty list
+            _moves(state, info, move)
         if starts:
             start = one_of(state, starts, "a start", owner, decl.name.span)
+            assert start is not None  # one_of gives None only for an empty list
             if not moves:
                 state.diags.error(errors.MISSING_MEMBER,
                                   f"`start` places an agent on a grid, but {owner} has no "

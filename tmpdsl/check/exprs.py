@@ -604,7 +604,8 @@ class Lowerer:
 def robot_state_in(e: model.Expr) -> model.Expr | model.Position | None:
     """The first part of `e` that reads the robot's state (its place or variables)."""
     match e:
-        case model.At() | model.RobotVar() | model.Adjacent() | model.Length():
+        case (model.At() | model.RobotVar() | model.Adjacent() | model.Length()
+              | model.BodyClear()):
             return e
         case model.Not() | model.Neg() | model.Floor() | model.FloorStep():
             return robot_state_in(e.operand)

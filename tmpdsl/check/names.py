@@ -37,7 +37,8 @@ def declare(state: CheckState, name: ast.Name, kind: SymbolKind, decl: object) -
     return True
 
 
-def declare_local(state: CheckState, scope: dict, name: ast.Name, what: str, decl: object,
+def declare_local(state: CheckState, scope: dict[str, ast.VarDecl | ast.ActionDecl],
+                  name: ast.Name, what: str, decl: ast.VarDecl | ast.ActionDecl,
                   owner: str) -> bool:
     """Add a name to an agent's scope (its variables and actions share one)."""
     if name.ident in RESERVED:
@@ -90,7 +91,7 @@ def describe_enum(enum: model.EnumT) -> str:
     return f"type {enum.name} = {listing}" if enum.name else listing
 
 
-def _inline_enums(state: CheckState, items: tuple) -> None:
+def _inline_enums(state: CheckState, items: tuple[object, ...]) -> None:
     for item in items:
         if isinstance(item, ast.VarDecl) and isinstance(item.type, ast.EnumType):
             enum_from(state, item.type, None)
@@ -148,7 +149,7 @@ def collect_names(state: CheckState) -> None:
                     continue
                 info = AgentInfo(decl)
                 state.agents[decl.name.ident] = info
-                scope: dict[str, object] = {}
+                scope: dict[str, ast.VarDecl | ast.ActionDecl] = {}
                 owner = f"agent '{decl.name.ident}'"
                 for a_item in decl.items:
                     if isinstance(a_item, ast.VarDecl):

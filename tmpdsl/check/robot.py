@@ -5,6 +5,8 @@ centres, clear of obstacles).
 
 from __future__ import annotations
 
+from typing import Protocol, TypeVar
+
 from tmpdsl import errors, model
 from tmpdsl.check.constants import const
 from tmpdsl.check.geometry import check_place_geometry, fmt
@@ -13,7 +15,16 @@ from tmpdsl.source import Span
 from tmpdsl.syntax import ast
 
 
-def one_of(state: CheckState, items: list, what: str, owner: str, owner_span: Span):
+class _HasSpan(Protocol):
+    @property
+    def span(self) -> Span: ...
+
+
+_Spanned = TypeVar("_Spanned", bound=_HasSpan)
+
+
+def one_of(state: CheckState, items: list[_Spanned], what: str, owner: str,
+           owner_span: Span) -> _Spanned | None:
     """The single member of a kind (body, roadmap, start); report a missing or second one."""
     if not items:
         state.diags.error(errors.MISSING_MEMBER, f"{owner} needs {what}", owner_span)
@@ -139,7 +150,7 @@ def _distinct_places(state: CheckState) -> None:
     """Two names for one configuration would make one roadmap node twice (on a grid, one
     cell is one node whatever the heading)."""
     grid = isinstance(state.roadmap, model.GridRoadmap)
-    seen: dict[tuple, model.Place] = {}
+    seen: dict[tuple[object, ...], model.Place] = {}
     for place in state.places.values():
         key = (round(place.x, 9), round(place.y, 9)) + (() if grid else (place.facing,))
         first = seen.setdefault(key, place)
