@@ -72,6 +72,8 @@ class Encoding:
     _expr_cache: dict[tuple[model.Expr, bool], Function] = field(default_factory=dict, repr=False)
     _table_cache: dict[tuple[object, ...], tuple[list[Function], list[tuple[int, bool]]]] = field(
         default_factory=dict, repr=False)
+    _names: dict[tuple[int, bool], list[str]] = field(default_factory=dict, repr=False)
+    _current: list[str] | None = field(default=None, repr=False)
 
     @classmethod
     def of(cls, game: Game) -> Encoding:
@@ -102,15 +104,21 @@ class Encoding:
     # ------------------------------------------------------------ variables
 
     def var_names(self, comp: int, primed: bool = False) -> list[str]:
-        prefix = "t" if primed else "s"
-        return [f"{prefix}{comp}_{j}" for j in range(self.bits[comp])]
+        key = (comp, primed)
+        got = self._names.get(key)
+        if got is None:
+            prefix = "t" if primed else "s"
+            got = self._names[key] = [f"{prefix}{comp}_{j}" for j in range(self.bits[comp])]
+        return list(got)
 
     def vars_of(self, comps: Iterable[int], primed: bool = False) -> list[str]:
         return [v for c in comps for v in self.var_names(c, primed)]
 
     @property
     def current_vars(self) -> list[str]:
-        return self.vars_of(range(len(self.game.components)))
+        if self._current is None:
+            self._current = self.vars_of(range(len(self.game.components)))
+        return list(self._current)
 
     def prime(self, u: Function) -> Function:
         """u over the current variables, rewritten over the next ones."""
@@ -394,7 +402,7 @@ class Encoding:
 
     def count(self, u: Function) -> int:
         """States (over the current variables) in a set that lies inside the domain."""
-        n = len(self.current_vars)
+        n = sum(self.bits)
         return int(self.bdd.count(u, nvars=n)) if n else (1 if u == self.bdd.true else 0)
 
     def pick_state(self, u: Function) -> State | None:

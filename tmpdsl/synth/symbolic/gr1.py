@@ -25,6 +25,7 @@ tests/synth/test_symbolic_gr1.py cross-checks the two on random games.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from tmpdsl.game.game import Game, State
@@ -39,10 +40,18 @@ class Gr1Result:
     realizable: bool
     game: SymbolicGame = field(repr=False)
     levels: dict[int, Function] = field(repr=False)  # flag set -> W[F]
+    # Below the full flag set: the level's states, its escape set H_F and its μY iterates
+    # (the ranks a strategy plays down).
+    level_sets: dict[int, Function] = field(repr=False)
+    escapes: dict[int, Function] = field(repr=False)
+    level_ranks: dict[int, list[Function]] = field(repr=False)
     reach_sets: tuple[Function, ...] = field(repr=False)
     full_level: fixpoint.Recurrence | None = field(repr=False)  # ranks at every flag set
     losing_initial: State | None
     stats: dict[str, object]
+    infinite: bool = False
+    fairness: list[Function] = field(default_factory=list, repr=False)
+    recurrence: list[Function] = field(default_factory=list, repr=False)
 
     @property
     def enc(self) -> Encoding:
@@ -91,6 +100,9 @@ def solve_gr1(game: Game, *, deadline: float | None = None) -> Gr1Result:
         return fixpoint.cpre(g, x)
 
     levels: dict[int, Function] = {}
+    level_sets: dict[int, Function] = {}
+    escapes: dict[int, Function] = {}
+    level_ranks: dict[int, list[Function]] = {}
     full_level: fixpoint.Recurrence | None = None
     if objective.infinite:
         full_level = fixpoint.gr1(g, recurrence or [g.domain], fairness or [g.domain], g.safe)
@@ -114,6 +126,7 @@ def solve_gr1(game: Game, *, deadline: float | None = None) -> Gr1Result:
                     exact &= ~r
             escape |= exact
         y = false
+        iterates = [y]
         while True:
             to_y = level & cpre(escape | y)
             y_next = to_y
@@ -128,8 +141,11 @@ def solve_gr1(game: Game, *, deadline: float | None = None) -> Gr1Result:
             if y_next == y:
                 break
             y = y_next
+            iterates.append(y)
         levels[flags] = y
-    result = Gr1Result(False, g, levels, reach, full_level, None, {})
+        level_sets[flags], escapes[flags], level_ranks[flags] = level, escape, iterates
+    result = Gr1Result(False, g, levels, level_sets, escapes, level_ranks, reach, full_level,
+                       None, {}, objective.infinite, fairness, recurrence)
     losing_set = g.initial & ~result.region
     result.realizable = losing_set == false
     if not result.realizable:
@@ -138,3 +154,110 @@ def solve_gr1(game: Game, *, deadline: float | None = None) -> Gr1Result:
     result.stats = {"states": game.state_count, "levels": len(levels),
                     "bdd_nodes": len(enc.bdd), "total_s": time.monotonic() - t0}
     return result
+
+
+# ---------------------------------------------------------------- the strategy
+
+Memory = tuple[int, int]  # (reach flags of the states before this one, goal pursued)
+
+
+class Gr1Strategy:
+    """The winning strategy with memory read off a `Gr1Result` (the contract of the emitted
+    controller: `decide(state, memory) -> (move, next_memory)`, `INITIAL_MEMORY`).
+
+    Below the full flag set it plays the level's μY ranks down toward the escape set H_F,
+    and where it cannot, stays in the νX of the least fairness assumption j whose X holds
+    the state (j never grows while the rank stays: a play stuck there misses Aⱼ forever).
+    At the full flag set it is the classic GR(1) strategy over `fixpoint.gr1`'s ranks: in a
+    state of the goal pursued it moves into Z and pursues the next goal."""
+
+    INITIAL_MEMORY: Memory = (0, 0)
+
+    def __init__(self, result: Gr1Result):
+        self.result = result
+        self.g = result.game
+        self.full = (1 << len(result.reach_sets)) - 1
+        self._answers: dict[Function, Function] = {}
+        self._unfair: dict[tuple[int, int, int, int], Function] = {}
+        # The goals `fixpoint.gr1` was solved for, in its order (`true`: safety alone).
+        self.goal_sets = result.recurrence or [self.g.domain]
+
+    def _flags(self, state: State) -> int:
+        enc = self.g.enc
+        return sum(1 << i for i, r in enumerate(self.result.reach_sets) if enc.contains(r, state))
+
+    def _move_into(self, state: State, target: Function) -> int | None:
+        """The first robot move from `state` whose every environment answer is in target."""
+        if target not in self._answers:
+            self._answers[target] = fixpoint.env_answer(self.g, self.g.enc.prime(target))
+        phi = self._answers[target]
+        enc = self.g.enc
+        for move in self.g.moves:
+            if enc.contains(move.enabled, state) and enc.contains(
+                    fixpoint.move_pre(self.g, move.enabled & move.relation, phi), state):
+                return move.index
+        return None
+
+    @staticmethod
+    def _rank(enc: Encoding, iterates: list[Function], state: State) -> int:
+        return next(k for k, y in enumerate(iterates) if enc.contains(y, state))
+
+    def _unfair_set(self, key: tuple[int, int, int, int], reach: Function, within: Function,
+                    escape: Function, assumption: Function) -> Function:
+        """νX. within ∧ (reach ∨ (¬A ∧ cpre(escape ∨ X)))."""
+        if key not in self._unfair:
+            x = within
+            while True:
+                x_next = within & (reach | (~assumption & fixpoint.cpre(self.g, escape | x)))
+                if x_next == x:
+                    break
+                x = x_next
+            self._unfair[key] = x
+        return self._unfair[key]
+
+    def _toward(self, state: State, key: tuple[int, int], iterates: list[Function],
+                reach_of: Callable[[int], Function], within: Function,
+                escape: Function) -> int | None:
+        enc = self.g.enc
+        k = self._rank(enc, iterates, state)
+        move = self._move_into(state, escape | iterates[k - 1])
+        if move is not None:
+            return move
+        for j, a in enumerate(self.result.fairness):
+            x = self._unfair_set((*key, k, j), reach_of(k), within, escape, a)
+            if enc.contains(x, state):
+                return self._move_into(state, escape | x)
+        return None
+
+    def decide(self, state: State, memory: Memory) -> tuple[int, Memory] | None:
+        res = self.result
+        enc = self.g.enc
+        flags = memory[0] | self._flags(state)
+        mode = memory[1]
+        if not enc.contains(res.levels[flags], state):
+            return None
+        if flags != self.full:
+            level, escape = res.level_sets[flags], res.escapes[flags]
+            iterates = res.level_ranks[flags]
+
+            def level_reach(k: int) -> Function:
+                return level & fixpoint.cpre(self.g, escape | iterates[k - 1])
+
+            move = self._toward(state, (flags, -1), iterates, level_reach, level, escape)
+            return None if move is None else (move, (flags, 0))
+        if not res.infinite:
+            return None  # the play is over: every reach goal has held
+        assert res.full_level is not None
+        z = res.full_level.region
+        goals = self.goal_sets
+        if enc.contains(goals[mode], state):
+            move = self._move_into(state, z)
+            return None if move is None else (move, (flags, (mode + 1) % len(goals)))
+        iterates = res.full_level.ranks[mode]
+        to_goal = goals[mode] & self.g.safe & fixpoint.cpre(self.g, z)
+
+        def reach(k: int) -> Function:
+            return to_goal | (self.g.safe & fixpoint.cpre(self.g, iterates[k - 1]))
+
+        move = self._toward(state, (flags, mode), iterates, reach, z, enc.bdd.false)
+        return None if move is None else (move, (flags, mode))

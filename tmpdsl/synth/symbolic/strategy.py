@@ -101,14 +101,15 @@ def tree_sets(enc: Encoding, tree: P.Tree, labels: list[int]) -> dict[int, Funct
                 walk(y, where & s)
                 walk(n, where & ~s)
             case P.Switch(components=comps, cases=cases, default=d):
-                rest = where
                 for key, sub in cases:
                     cube = enc.bdd.true
                     for c, v in zip(comps, key):
                         cube &= enc.value_cube(c, v)
                     walk(sub, where & cube)
-                    rest &= ~cube
-                walk(d, rest)
+                keyed = np.zeros([enc.game.components[c].size for c in comps], dtype=bool)
+                if cases:
+                    keyed[tuple(np.array([key for key, _ in cases]).T)] = True
+                walk(d, where & ~enc.table_bdd(keyed, [(c, False) for c in comps]))
             case _:
                 raise TypeError(t)
 
