@@ -32,7 +32,7 @@ EXIT_LIMIT = 4
 EXIT_INTERNAL = 70
 
 SUBCOMMANDS = ("check", "fmt", "graph", "verify", "simulate", "export", "sweep", "lsp",
-               "explain-code")
+               "explain", "explain-code")
 
 
 # ---------------------------------------------------------------- helpers shared by handlers
@@ -345,6 +345,10 @@ def cmd_compile(args: argparse.Namespace) -> int:
               file=sys.stderr)
         for line in result.explanation:
             print(f"  {line}", file=sys.stderr)
+        from tmpdsl.explain.cli import short_form
+
+        for line in short_form(result, source, args.spec):
+            print(line, file=sys.stderr)
         return EXIT_UNREALIZABLE
     if result.status == "limit":
         print(f"{args.spec}: error: {result.message}", file=sys.stderr)
@@ -503,6 +507,12 @@ def cmd_lsp(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_explain(args: argparse.Namespace) -> int:
+    from tmpdsl.explain.cli import run_explain
+
+    return run_explain(args, read_source, print_diagnostics, parse_overrides, write_file)
+
+
 def cmd_explain_code(args: argparse.Namespace) -> int:
     from tmpdsl import errors
 
@@ -653,6 +663,14 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     add_sweep_arguments(p)
 
     sub("lsp", cmd_lsp, "Run the language server over stdio.")
+
+    p = sub("explain", cmd_explain, "Why a spec is unrealizable: causes, a minimal core, the "
+            "trap, checked repairs (docs/explain.md).")
+    _add_spec_options(p)
+    p.add_argument("--format", choices=("text", "json"), default="text")
+    p.add_argument("--render", metavar="OUT", help="draw the trap's losing play (.png or .gif)")
+    p.add_argument("--budget", type=float, default=60.0, metavar="S",
+                   help="seconds for the core and the repairs (default 60)")
 
     p = sub("explain-code", cmd_explain_code,
             "Explain a diagnostic code (the E0503 in `error[E0503]`).")

@@ -30,8 +30,9 @@ class Explanation:
     repairs: list[Repair] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     message: str = ""
-    game: object = None  # the lowered game (for --render)
+    game: object = None  # the lowered game, its placement graph and checked model (for --render)
     graph: object = None
+    model: object = None
 
     def core_diagnostics(self) -> list[Diagnostic]:
         """A note at each core member (E0510) and an error at each cheap cause (E0509)."""
@@ -89,7 +90,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     except CompileError as e:
         out.diagnostics += list(e.diagnostics)
         return out
-    out.game, out.graph = game, graph
+    out.game, out.graph, out.model = game, graph, spec
     out.timings["front"] = time.monotonic() - t0
 
     t = time.monotonic()

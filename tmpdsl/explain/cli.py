@@ -1,0 +1,79 @@
+"""`tmpc explain` and the short form a compile prints when it ends unrealizable. The command
+line itself lives in `tmpdsl.cli`; its helpers (reading, printing, writing) are handed in."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from tmpdsl.explain.report import text_lines, to_json_text
+from tmpdsl.explain.run import explain_source
+from tmpdsl.source import Diagnostic, Source
+
+EXIT_OK, EXIT_SPEC_ERROR, EXIT_USAGE, EXIT_UNREALIZABLE, EXIT_LIMIT = 0, 1, 2, 3, 4
+
+
+def short_form(result: object, source: Source, spec: str) -> list[str]:
+    """The cheap causes of a compile that ended unrealizable (its game is lowered already),
+    and where to look next."""
+    from tmpdsl.explain.causes import robot_causes
+
+    game = getattr(result, "game", None)
+    lines = []
+    if game is not None:
+        lines += [f"  cause: {c.message}" for c in robot_causes(game)]
+    lines.append(f"  (tmpc explain {spec} names the minimal unrealizable core, the trap and "
+                 "checked repairs)")
+    return lines
+
+
+def trace_of(trap: object, game: object) -> object:
+    """The trap's losing play as a `tmpdsl.play.simulate.Trace`, for the play renderer."""
+    from tmpdsl.play.simulate import Round, Trace
+
+    rounds = [Round(r.state, None) for r in trap.rounds]  # type: ignore[attr-defined]
+    last = trap.rounds[-1] if trap.rounds else None  # type: ignore[attr-defined]
+    if last is not None and last.answer is not None:
+        rounds.append(Round(last.answer, None))
+    outcome = "unsafe" if trap.ending == "requirement" else "steps"  # type: ignore[attr-defined]
+    return Trace("adversarial", 0, tuple(rounds), outcome, "the trap of tmpc explain")  # type: ignore[arg-type]
+
+
+def run_explain(args: argparse.Namespace, read_source: Callable[[str], Source | None],
+                print_diagnostics: Callable[[Sequence[Diagnostic], Source], None],
+                parse_overrides: Callable[[Sequence[str] | None], list[tuple[str, str]]],
+                write_file: Callable[..., bool]) -> int:
+    if args.render and Path(args.render).suffix.lower() not in (".png", ".gif"):
+        print(f"tmpc explain: error: --render takes a .png or .gif file, not {args.render!r}",
+              file=sys.stderr)
+        return EXIT_USAGE
+    source = read_source(args.spec)
+    if source is None:
+        return EXIT_SPEC_ERROR
+    e = explain_source(source, parse_overrides(args.define), budget=args.budget)
+    shown = [d for d in e.diagnostics if d.severity == "error"] if e.status == "unrealizable" else e.diagnostics
+    if args.format == "json":
+        sys.stdout.write(to_json_text(e, args.spec))
+    else:
+        print_diagnostics(list(shown) + e.core_diagnostics(), source)
+        for line in text_lines(e, args.spec):
+            print(line)
+    if e.status == "spec_error":
+        return EXIT_SPEC_ERROR
+    if e.status == "vacuous":
+        return EXIT_SPEC_ERROR
+    if e.status == "limit":
+        return EXIT_LIMIT
+    if e.status == "realizable":
+        return EXIT_OK
+    if args.render and e.trap is not None:
+        from tmpdsl.play.render import render_trace
+
+        data = render_trace(e.model, e.graph, e.game, trace_of(e.trap, e.game),  # type: ignore[arg-type]
+                            Path(args.render).suffix)
+        if not write_file(args.render, data, inputs=[args.spec]):
+            return EXIT_SPEC_ERROR
+    return EXIT_UNREALIZABLE
+
