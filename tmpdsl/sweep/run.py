@@ -31,7 +31,10 @@ from tmpdsl.sweep.store import Record, Store, replace_atomically
 if TYPE_CHECKING:
     from distributed import Client, Future
 
+    from tmpdsl.motion.graph import PlacementGraph
     from tmpdsl.source import Source
+
+    GraphBuild = tuple[PlacementGraph | None, float]  # what sweep.point.build_graph returns
 
 Task = Callable[..., Record]  # compile_point's signature; a custom task must be picklable
 VERDICTS = ("realizable", "unrealizable")
@@ -176,10 +179,10 @@ class _Runner:
         self.progress = progress
         self.task = task
         self.emit_dir = emit_dir
-        self.graphs: dict[str, Future] = {}  # graph-cache key -> the one build of it
+        self.graphs: dict[str, Future[GraphBuild]] = {}  # graph-cache key -> the one build of it
         self.computed = 0
 
-    def _graph_future(self, point: Point) -> tuple[str | None, Future | None]:
+    def _graph_future(self, point: Point) -> tuple[str | None, Future[GraphBuild] | None]:
         if not self.options.use_cache:
             return None, None
         # The key needs the checked model: ~10-50 ms a point, here on the client, while the
@@ -211,7 +214,7 @@ class _Runner:
         from distributed import TimeoutError as DaskTimeout
         from distributed import wait
 
-        futures: dict[Future, Point] = {}
+        futures: dict[Future[Record], Point] = {}
         submitted: set[str] = set()
         try:
             for point in points:
@@ -240,7 +243,7 @@ class _Runner:
             self.client.cancel(list(futures), force=True)
             raise
 
-    def _outcome(self, future: Future, point: Point, origin: str) -> Record:
+    def _outcome(self, future: Future[Record], point: Point, origin: str) -> Record:
         from distributed import KilledWorker
 
         params = dict(point.params)
@@ -256,7 +259,7 @@ class _Runner:
         assert isinstance(record, dict)
         return record
 
-    def _running(self, pending: set[Future]) -> int:
+    def _running(self, pending: set[Future[Record]]) -> int:
         try:
             processing = self.client.processing()
         except OSError:

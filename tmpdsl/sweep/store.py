@@ -16,7 +16,7 @@ import json
 import sys
 from collections.abc import Iterable
 from pathlib import Path
-from typing import IO, Protocol
+from typing import IO, Any, Protocol
 
 from tmpdsl.sweep.params import SweepUsageError
 from tmpdsl.sweep.point import FIELDS
@@ -235,7 +235,7 @@ class CsvStore:
         replace_atomically(self.path, self._text(records, self._columns(records)).encode("utf-8"))
 
 
-def _pyarrow():  # type: ignore[no-untyped-def]
+def _pyarrow() -> Any:  # pyarrow ships no type information
     try:
         import pyarrow
         import pyarrow.parquet

@@ -570,7 +570,7 @@ class _Failure(Exception):
         self.statement_start = statement_start
 
 
-def _parse_tree(parser: Lark, text: str) -> Tree:  # type: ignore[type-arg]
+def _parse_tree(parser: Lark, text: str) -> Tree[Token]:
     """Feed the laid-out tokens to the LALR parser; a syntax error raises `_Failure`."""
     interactive = parser.parse_interactive()
     prev: Token | None = None
@@ -594,7 +594,8 @@ def _parse_tree(parser: Lark, text: str) -> Tree:  # type: ignore[type-arg]
                 statement_start = tok.end_pos or 0
             prev = tok
         try:
-            return interactive.feed_eof(prev)
+            tree: Tree[Token] = interactive.feed_eof(prev)  # lark leaves it unannotated
+            return tree
         except UnexpectedToken as e:
             end = Token("$END", "", len(text))
             diag = describe_unexpected(end, _accepts(interactive, e), prev, open_braces)
@@ -770,7 +771,7 @@ def parse(source: Source) -> tuple[ast.Spec | None, list[Diagnostic]]:
     if text.startswith("\ufeff"):  # a byte-order mark: blank it, keeping every column
         text = " " + text[1:]
     diagnostics: list[Diagnostic] = []
-    tree: Tree | None = None  # type: ignore[type-arg]
+    tree: Tree[Token] | None = None
     try:
         tree = _parse_tree(parser, text)
     except _Failure as failure:
