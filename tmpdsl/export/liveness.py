@@ -13,27 +13,35 @@ moves, Moore semantics, qinit = \\A \\E), plus:
   when there are reach goals; environment liveness `[]<> A_j` per fairness assumption
   (omega's `<>[] ~A_j` persistence disjuncts).
 
-`omega_automaton` builds the omega automaton in process (tests cross-check it against the
-reference `semantics.solve_gr1`); the slugs rendering (ENV_LIVENESS / SYS_LIVENESS) and the
-standalone module are not written yet, and `tmpc export` never sees a GR(1) spec (the
-checker refuses them).
+`omega_automaton` builds the omega automaton in process; `export_slugs_gr1` writes the
+Mealy version (the reach export's `nx_*` commitment one round ahead) in structured slugs,
+one `[SYS_LIVENESS]` line per system goal and one `[ENV_LIVENESS]` line per assumption.
+Tests cross-check both against the reference `semantics.solve_gr1`. `tmpc export` never
+sees a GR(1) spec yet (the checker refuses them), and the standalone omega module is not
+written for them.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from tmpdsl.export import (
     GR1,
+    And,
     Eq,
     Formula,
     Range,
+    Shift,
+    Slot,
     Var,
     VarRef,
     _Builder,
     _dag,
     _omega_leaf,
+    _slugs,
+    _slugs_comment,
     and_,
     not_,
     or_,
@@ -140,3 +148,113 @@ def omega_realizable(game: Game) -> bool:
     z, _, _ = gr1.solve_streett_game(aut)
     with contextlib.redirect_stdout(io.StringIO()):
         return bool(gr1.is_realizable(z, aut))
+
+
+def to_gr1_objective_mealy(game: Game) -> Gr1Objective:
+    """The objective as a Mealy GR(1) game (slugs' semantics), the robot committing its next
+    half one round ahead in `nx_*` outputs as in `tmpdsl.export.to_gr1_mealy`."""
+    objective = game.objective()
+    b = _Builder(game)
+    committed = {c: f"nx_{b.names[c]}" for c in b.sys_comps}
+    committed.update({c: f"nx_{sh}" for c, sh in b.shadow.items()})
+    sh_commit = {c: f"nx_{sh}" for c, sh in b.shadow.items()}
+
+    def commit(view: Callable[[int], Slot], vkey: object, primed: bool) -> Formula:
+        return b.robot_moves(view, vkey, lambda c: VarRef(committed[c], primed),
+                             lambda c: VarRef(sh_commit[c], primed))
+
+    start = b.robot_start()
+
+    def init_view(c: int) -> Slot:
+        return VarRef(b.names[c]) if c in b.env_comps else start.get(c, 0)
+
+    flags = [VarRef(f"fl_{i}") for i in range(len(objective.reach))]
+    reach_cur = [b.expr_pred(g.body, b.cur, "cur") for g in objective.reach]
+    reach_nxt = [b.expr_pred(g.body, b.nxt, "nxt") for g in objective.reach]
+    reach_0 = [b.expr_pred(g.body, init_view, "init") for g in objective.reach]
+    met_cur = [or_(Eq(f, 1), r) for f, r in zip(flags, reach_cur)]
+    flag_next = [or_(and_(m, Eq(VarRef(f.name, True), 1)),
+                     and_(not_(m), Eq(VarRef(f.name, True), 0))) for f, m in zip(flags, met_cur)]
+    met_nxt = [or_(Eq(VarRef(f.name, True), 1), r) for f, r in zip(flags, reach_nxt)]
+    safe_n = b.expr_pred(game.safety, b.nxt, "nxt")
+    safe_0 = b.expr_pred(game.safety, init_view, "init")
+    doms: list[Formula] = []
+    for c in b.sys_comps:
+        doms.append(Range(VarRef(b.names[c], True), 0, b.sizes[c] - 1))
+        doms.append(Range(VarRef(committed[c], True), 0, b.sizes[c] - 1))
+    for c, sh in b.shadow.items():
+        doms.append(Range(VarRef(sh, True), 0, b.sizes[c]))
+        doms.append(Range(VarRef(sh_commit[c], True), 0, b.sizes[c]))
+    take = [Shift(VarRef(b.names[c], True), VarRef(committed[c]), 0) for c in b.sys_comps]
+    take += [Shift(VarRef(sh, True), VarRef(sh_commit[c]), 0) for c, sh in b.shadow.items()]
+    init_doms = [Range(VarRef(committed[c]), 0, b.sizes[c] - 1) for c in b.sys_comps]
+    init_doms += [Range(VarRef(sh_commit[c]), 0, b.sizes[c]) for c in b.shadow]
+    start_eqs: list[Formula] = [*[Eq(VarRef(b.names[c]), v) for c, v in start.items()],
+                 *[Eq(VarRef(sh), b.sizes[c]) for c, sh in b.shadow.items()], *init_doms,
+                 *[Eq(f, 0) for f in flags]]
+
+    def robot_next(c: int) -> Slot:
+        return VarRef(committed[c])
+
+    env_trans = b.env_moves(b.cur, "cur", robot_next, lambda c: VarRef(sh_commit[c]),
+                            b.nxt, "nxt-committed")
+    vars_ = b.base_vars()
+    for c in b.sys_comps:
+        vars_.append(Var(committed[c], b.sizes[c], "sys",
+                         f"the robot's committed next value of {game.components[c].name}"))
+    for c, sh in b.shadow.items():
+        vars_.append(Var(sh_commit[c], b.sizes[c] + 1, "sys", f"committed next {sh}"))
+    vars_ += [Var(f.name, 2, "sys", f"1: goal {g.name} held in an earlier state")
+              for f, g in zip(flags, objective.reach)]
+    if not objective.infinite:
+        won, won_n = VarRef("won"), VarRef("won", True)
+        reached_n = and_(*met_nxt, safe_n)
+        playing = and_(*take, *flag_next,
+                       or_(and_(reached_n, Eq(won_n, 1)),
+                           and_(not_(reached_n), Eq(won_n, 0), safe_n,
+                                commit(b.nxt, "nxt", True))))
+        sys_trans = and_(*doms, *(Range(VarRef(f.name, True), 0, 1) for f in flags),
+                         or_(and_(Eq(won, 1), Eq(won_n, 1)), and_(Eq(won, 0), playing)))
+        reached_0 = and_(*reach_0, safe_0)
+        sys_init = and_(*start_eqs, or_(and_(reached_0, Eq(won, 1)),
+                                        and_(not_(reached_0), Eq(won, 0), safe_0,
+                                             commit(init_view, "init", False))))
+        vars_.append(Var("won", 2, "sys", "1: every goal has held, every state satisfying "
+                                          "every requirement"))
+        base = GR1(game.spec_name, tuple(vars_), b.env_init(), sys_init, env_trans, sys_trans,
+                   Eq(won, 1), moore=False)
+        return Gr1Objective(base, (Eq(won, 1),), ())
+    sys_trans = and_(*doms, *(Range(VarRef(f.name, True), 0, 1) for f in flags), *take,
+                     *flag_next, safe_n, commit(b.nxt, "nxt", True))
+    sys_init = and_(*start_eqs, safe_0, commit(init_view, "init", False))
+    goals = [b.expr_pred(g.body, b.cur, "cur") for g in objective.recurrence]
+    if flags:
+        goals.append(and_(*met_cur))
+    fairness = tuple(b.expr_pred(a.body, b.cur, "cur") for a in objective.fairness)
+    base = GR1(game.spec_name, tuple(vars_), b.env_init(), sys_init, env_trans, sys_trans,
+               goals[0], moore=False)
+    return Gr1Objective(base, tuple(goals), fairness)
+
+
+def export_slugs_gr1(game: Game) -> str:
+    """The objective in structured slugs: ENV_INIT, SYS_INIT, ENV_TRANS, SYS_TRANS (one
+    conjunct a line), one SYS_LIVENESS line per system goal and one ENV_LIVENESS line per
+    fairness assumption (each line one GR(1) liveness condition)."""
+    g = to_gr1_objective_mealy(game)
+    memo: dict[Formula, str] = {}
+    out = [(f"# The game `{_slugs_comment(game.spec_name)}` exported by tmpc (structured "
+            "slugs, GR(1): several goals, recurrence, fairness). Variables:")]
+    out += [f"#   {v.name} ({'input' if v.owner == 'env' else 'output'}, 0...{v.size - 1}): "
+            f"{_slugs_comment(v.comment)}" for v in g.base.vars]
+
+    def declare(owner: str) -> list[str]:
+        return [f"{v.name}:0...{max(1, v.size - 1)}" for v in g.base.vars if v.owner == owner]
+
+    out += ["", "[INPUT]", *declare("env"), "", "[OUTPUT]", *declare("sys")]
+    for title, f in (("[ENV_INIT]", g.base.env_init), ("[SYS_INIT]", g.base.sys_init),
+                     ("[ENV_TRANS]", g.base.env_trans), ("[SYS_TRANS]", g.base.sys_trans)):
+        out += ["", title, *(_slugs(item, memo) for item in (f.items if isinstance(f, And) else (f,)))]
+    if g.env_liveness:
+        out += ["", "[ENV_LIVENESS]", *(_slugs(f, memo) for f in g.env_liveness)]
+    out += ["", "[SYS_LIVENESS]", *(_slugs(f, memo) for f in g.sys_liveness)]
+    return "\n".join(out) + "\n"
