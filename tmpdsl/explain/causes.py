@@ -85,7 +85,9 @@ class RobotAlone:
             self.base[comp] = allowed[0] if allowed else 0
         for comp, idx in game.init_robot:
             self.base[comp] = idx
-        self.guards = [_robot_only(m.guard) for m in game.robot_moves]
+        self.guards = [[c for c in _robot_only(m.guard)
+                        if not (teleport and any(isinstance(n, model.Adjacent) for n in _walk(c)))]
+                       for m in game.robot_moves]
         self.requires = ([c for r in game.requires for c in _robot_only(r.body)]
                          if with_requirements else [])
         self.goal = _robot_only(game.goal)
@@ -224,6 +226,13 @@ def _statement_span(game: Game, kind: str, name: str) -> Span:
     return next(s.span for s in pool if s.name == name)
 
 
+def goal_places_anywhere(game: Game) -> set[int]:
+    """The places where the goal can first hold, the graph's edges, the requirements, the
+    outline and the budgets set aside (empty when the robot's part is too large to search)."""
+    return RobotAlone(game, with_requirements=False, with_outline=False,
+                      frozen=frozenset(_decreasing_vars(game)), teleport=True).goal_places() or set()
+
+
 def robot_causes(game: Game) -> list[Cause]:
     """The causes that need the robot alone (see the module docstring)."""
     names = game.geometry.place_names
@@ -234,9 +243,7 @@ def robot_causes(game: Game) -> list[Cause]:
     comps = graph_components(game)
     start = alone.base[game.at]
     budgets = frozenset(_decreasing_vars(game))
-    anywhere = RobotAlone(game, with_requirements=False, with_outline=False, frozen=budgets,
-                          teleport=True).goal_places() or set()
-    goal_places = sorted(anywhere)
+    goal_places = sorted(goal_places_anywhere(game))
     if goal_places and all(comps[p] != comps[start] for p in goal_places):
         mine = sorted(names[p] for p in range(len(names)) if comps[p] == comps[start])
         theirs = sorted({names[p] for p in goal_places})

@@ -71,9 +71,11 @@ def knobs(tree: ast.Spec, core: tuple[Statement, ...], params: dict[str, float])
                   if robot is not None else set())
     for member in core:
         d = decls[member.decl_index]
-        if isinstance(d, ast.RobotDecl):  # its variables and actions, not its places' coordinates
+        literals: object = d
+        if isinstance(d, ast.RobotDecl):  # its actions' numbers (costs), its variables' params
+            literals = tuple(i for i in d.items if isinstance(i, ast.ActionDecl))
             d = tuple(i for i in d.items if isinstance(i, (ast.VarDecl, ast.ActionDecl)))
-        for num in _numbers(d):
+        for num in _numbers(literals):
             out.append(Knob(f"the number {num.text or num.value} in {member.label}", member.label,
                             num.span, float(num.value), isinstance(num.value, int)))
         names = names_in(d)

@@ -8,7 +8,7 @@ import time
 from dataclasses import dataclass, field
 
 from tmpdsl import errors
-from tmpdsl.explain.causes import Cause, RobotAlone, cheap_causes
+from tmpdsl.explain.causes import Cause, cheap_causes, goal_places_anywhere
 from tmpdsl.explain.core import Core, minimal_core
 from tmpdsl.explain.repair import Repair, repairs
 from tmpdsl.explain.trap import Trap, losing_play
@@ -128,7 +128,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         out.timings["core"] = time.monotonic() - t
     if "trap" in parts and result.losing_initial is not None:  # type: ignore[attr-defined]
         t = time.monotonic()
-        goal_places = RobotAlone(game, with_requirements=False).goal_places() or set()
+        goal_places = goal_places_anywhere(game)
         out.trap = losing_play(game, result.losing_initial,  # type: ignore[attr-defined]
                                lambda s: result.rank(s) is None, goal_places)  # type: ignore[attr-defined]
         if out.core is not None:

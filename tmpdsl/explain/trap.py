@@ -216,7 +216,7 @@ def _moves(game: Game, before: State, after: State) -> str:
 
 def story(trap: Trap) -> list[str]:
     """The trap as short lines: the members' holdings, then the numbered play."""
-    lines = [h.text for h in trap.holdings]
+    lines = [h.text for h in trap.holdings if h.cells or h.blocks]
     lines.append(f"a shortest losing play from {trap.initial}:")
     lines += [f"  {r.number}. {r.text}" for r in trap.rounds]
     return lines

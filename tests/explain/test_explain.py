@@ -1,0 +1,137 @@
+"""`tmpc explain` on a suite of small unrealizable specs, each with a known cause, written in
+its first line: `# expect: cause=KIND core=NAME,NAME repair=KNOB status=STATUS`.
+
+Checked for each: the cause named; the core holds the culprits and nothing removable (each
+member left out makes the core realizable again, re-decided by the engine); every repair is
+realizable (re-decided by the engine on the repaired spec)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tmpdsl.explain.run import explain_source
+from tmpdsl.explain.variants import Oracle, candidates, span_key
+from tmpdsl.source import Source
+from tmpdsl.syntax.parse import parse
+
+SPECS = sorted((Path(__file__).parent / "specs").glob("*.tmp"))
+
+
+def _expect(path: Path) -> dict[str, str]:
+    first = path.read_text().splitlines()[0]
+    assert first.startswith("# expect:"), path
+    return dict(item.split("=", 1) for item in first.removeprefix("# expect:").split())
+
+
+def test_the_suite_has_at_least_fifteen_unrealizable_specs():
+    assert len(SPECS) >= 15
+
+
+@pytest.fixture(scope="module")
+def explained() -> dict[str, object]:
+    return {p.name: explain_source(Source.from_file(str(p)), budget=60) for p in SPECS}
+
+
+@pytest.mark.parametrize("path", SPECS, ids=lambda p: p.stem)
+def test_cause_status_and_core(path: Path, explained: dict[str, object]):
+    want = _expect(path)
+    e = explained[path.name]
+    assert e.status == want.get("status", "unrealizable")
+    kinds = [c.kind for c in e.causes]
+    if want.get("cause"):
+        assert want["cause"] in kinds, (kinds, [c.message for c in e.causes])
+    else:
+        assert kinds == [], [c.message for c in e.causes]
+    if e.status != "unrealizable":
+        assert e.core is None
+        return
+    assert e.core is not None and e.core.minimal
+    names = sorted(m.name for m in e.core.members)
+    assert names == sorted(n for n in want.get("core", "").split(",") if n)
+
+
+@pytest.mark.parametrize("path", [p for p in SPECS if _expect(p).get("status", "unrealizable") == "unrealizable"],
+                         ids=lambda p: p.stem)
+def test_core_is_unrealizable_and_no_member_is_removable(path: Path, explained: dict[str, object]):
+    e = explained[path.name]
+    source = Source.from_file(str(path))
+    tree, _ = parse(source)
+    statements = candidates(tree)
+    oracle = Oracle(source, tree, [], statements)  # a fresh cache: every verdict re-decided
+    core = {statements.index(m) for m in e.core.members}
+    assert oracle.verdict(frozenset(core)) == "unrealizable"
+    for k in core:
+        assert oracle.verdict(frozenset(core - {k})) == "realizable", statements[k]
+
+
+@pytest.mark.parametrize("path", [p for p in SPECS if "repair" in _expect(p)], ids=lambda p: p.stem)
+def test_each_repair_is_realizable_and_the_expected_knob_is_among_them(path: Path,
+                                                                        explained: dict[str, object]):
+    e = explained[path.name]
+    assert e.repairs
+    knob = _expect(path)["repair"]
+    assert any(f"`{knob}`" in r.knob.label for r in e.repairs), [r.text for r in e.repairs]
+    source = Source.from_file(str(path))
+    tree, _ = parse(source)
+    statements = candidates(tree)
+    oracle = Oracle(source, tree, [], statements)
+    everything = frozenset(range(len(statements)))
+    for r in e.repairs:
+        assert oracle.verdict(everything, {span_key(r.knob.span): r.value}) == "realizable", r.text
+        assert r.value != r.knob.value
+
+
+def test_the_trap_names_the_blocking_agent_and_ends_the_play():
+    e = explain_source(Source.from_file(str(Path(__file__).parent / "specs" / "strict_distance.tmp")))
+    assert e.trap is not None
+    guard = next(h for h in e.trap.holdings if h.member == "guard")
+    assert "c" in dict(guard.blocks)  # the place the guard makes unsafe
+    assert e.trap.ending in ("lasso", "requirement", "stuck")
+    assert [r.number for r in e.trap.rounds] == list(range(1, len(e.trap.rounds) + 1))
+
+
+def test_energy_cause_reports_cost_and_budget():
+    e = explain_source(Source.from_file(str(Path(__file__).parent / "specs" / "energy.tmp")), budget=20)
+    cause = next(c for c in e.causes if c.kind == "energy")
+    assert cause.details["cost"] == 4 and cause.details["budget"] == 3
+    assert cause.details["path"] == ["a", "b", "c", "d", "e"]
+
+
+def _tmpc(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_cli_json_and_exit_status(tmp_path: Path):
+    spec = str(Path(__file__).parent / "specs" / "strict_distance.tmp")
+    run = _tmpc("explain", spec, "--format", "json", "--render", str(tmp_path / "why.png"))
+    assert run.returncode == 3, run.stderr
+    data = json.loads(run.stdout)
+    assert data["schema"] == 1 and data["status"] == "unrealizable"
+    assert sorted(m["name"] for m in data["core"]["members"]) == ["clear", "guard"]
+    assert all(r["verified"] for r in data["repairs"])
+    assert (tmp_path / "why.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_cli_text_notes_at_core_lines_and_compile_short_form(tmp_path: Path):
+    spec = str(Path(__file__).parent / "specs" / "two_guards.tmp")
+    run = _tmpc("explain", spec)
+    assert run.returncode == 3
+    assert "two_guards.tmp:24:1: note[E0510]: part of the unrealizable core: agent `guard`" in run.stderr
+    assert "idler" not in run.stderr.split("causes")[0]
+    compiled = _tmpc(spec, "-o", str(tmp_path / "c.py"), "--quiet")
+    assert compiled.returncode == 3
+    assert "tmpc explain " in compiled.stderr and "minimal unrealizable core" in compiled.stderr
+
+
+def test_realizable_spec_has_nothing_to_explain(tmp_path: Path):
+    text = (Path(__file__).parent / "specs" / "strict_distance.tmp").read_text().replace(">= 2.5", ">= 1.5")
+    path = tmp_path / "ok.tmp"
+    path.write_text(text)
+    run = _tmpc("explain", str(path))
+    assert run.returncode == 0 and "realizable" in run.stdout
