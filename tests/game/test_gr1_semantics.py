@@ -180,3 +180,14 @@ def test_patrol_needs_fairness_when_the_chef_can_block_the_middle() -> None:
     game = lower(fair, build_graph(fair))
     sol = sem.solve_gr1(game)
     assert all(sol.wins(game, s) for s in sem.initial_states(game))
+
+
+def test_the_reach_engines_never_answer_a_gr1_game() -> None:
+    """`synthesize` decides reach games: a GR(1) game (which the checker keeps from it)
+    is an internal error there, never a verdict on its reach goals' conjunction."""
+    from tmpdsl.synth import synthesize
+
+    game = random_game(1, max_states=100, gr1=True)
+    assert game.is_gr1
+    with pytest.raises(AssertionError, match="GR\\(1\\) game"):
+        synthesize(game, engine="auto")

@@ -170,6 +170,10 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
 
     `timeout` (seconds) bounds the whole call: past it the outcome is "limit". CEGIS's
     "gave up" is never turned into "unrealizable": only the exact engine says that."""
+    # The engines here decide reach games (`game.goal`); a GR(1) objective would be read as
+    # its reach goals' conjunction, wrongly. The checker refuses GR(1) specs until this
+    # pipeline takes them (check/restrictions.py); symbolic/gr1.py decides them.
+    assert not game.is_gr1, "a GR(1) game reached the reach-game engines"
     deadline = _Deadline(timeout)
     stats: dict[str, object] = {"states": game.state_count}
     t0 = time.monotonic()
