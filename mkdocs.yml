@@ -32,6 +32,7 @@ nav:
   - Overview: index.md
   - Language reference: language.md
   - Diagnostics: diagnostics.md
+  - Why unrealizable (tmpc explain): explain.md
   - Limits and refusals: limits.md
   - Architecture: architecture.md
   - Stages:
