@@ -30,12 +30,19 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn, Protocol
+from typing import TYPE_CHECKING, Any, NoReturn, Protocol
 
 from tmpdsl import errors, limits, model
 from tmpdsl.motion.graph import Config, Edge, Node, PlacementGraph, planar_length
 from tmpdsl.source import CompileError, Diagnostic, Span
+
+if TYPE_CHECKING:
+    from tmpdsl.motion.urdf import RobotModel
+
+# OMPL (nanobind) ships no type information: its states and samplers are `Any` here.
+OmplState = Any
 
 MAX_SAMPLE_FAILURES = 20000  # consecutive invalid samples before the free space counts as empty
 ON_GRID_TOLERANCE = 1e-6
@@ -93,7 +100,7 @@ class DiscMotion:
 class UrdfMotion:
     """A URDF robot: FCL checks of every link, certified motions (`world.UrdfChecker`)."""
 
-    def __init__(self, workspace: model.Workspace, robot):  # robot: urdf.RobotModel
+    def __init__(self, workspace: model.Workspace, robot: RobotModel):
         from tmpdsl.motion.world import CollisionWorld, UrdfChecker
 
         self.robot = robot
@@ -389,10 +396,10 @@ def _grow_prm(body: Body, rm: model.PrmRoadmap, place_poses: list[Config]
         space.addSubspace(joints, 1.0)
     width = 3 + dof
 
-    def read(state) -> Config:
+    def read(state: OmplState) -> Config:
         return tuple(space.getValueAddressAtIndex(state, i) for i in range(width))
 
-    def write(state, config: Config) -> None:
+    def write(state: OmplState, config: Config) -> None:
         base = state if dof == 0 else state[0]
         base.setXY(config[0], config[1])
         base.setYaw(config[2])
@@ -443,7 +450,9 @@ class _SamplingPlan:
     (last, so that each joins its nearest sampled neighbours, not just earlier places).
     Plain Python: it holds no OMPL object, so nothing here can close a cycle through C++."""
 
-    def __init__(self, count: int, places: list[Config], valid, read, write):
+    def __init__(self, count: int, places: list[Config], valid: Callable[[Config], bool],
+                 read: Callable[[OmplState], Config],
+                 write: Callable[[OmplState, Config], None]):
         self.count = count
         self.pending = places
         self.valid = valid
@@ -452,7 +461,7 @@ class _SamplingPlan:
         self.samples: list[Config] = []
         self.exhausted = False
 
-    def draw(self, uniform, state) -> bool:
+    def draw(self, uniform: OmplState, state: OmplState) -> bool:
         if len(self.samples) >= self.count and self.pending:
             self.write(state, self.pending.pop(0))
             self.samples.append(self.read(state))
@@ -512,30 +521,30 @@ def _ompl_distance(p: Config, q: Config) -> float:
 
 
 @functools.lru_cache(maxsize=1)
-def _ompl_classes():
+def _ompl_classes() -> tuple[type[Any], type[Any]]:
     """OMPL subclasses, made once (classes made per call sit in reference cycles that only
     a full garbage collection frees). Instances keep no SpaceInformation: a Python object
     that C++ owns and that points back at its owner is what nanobind reports as a leak."""
     from ompl import base as ob
 
-    class Motions(ob.MotionValidator):
-        def __init__(self, si, check):
+    class Motions(ob.MotionValidator):  # type: ignore[misc]  # ompl is untyped (nanobind)
+        def __init__(self, si: OmplState, check: Callable[[OmplState, OmplState], bool]):
             super().__init__(si)
             self.check = check
 
-        def checkMotion(self, a, b) -> bool:  # type: ignore[override]
+        def checkMotion(self, a: OmplState, b: OmplState) -> bool:
             return self.check(a, b)
 
-    class Sampler(ob.ValidStateSampler):
-        def __init__(self, si, plan: _SamplingPlan, uniform):
+    class Sampler(ob.ValidStateSampler):  # type: ignore[misc]  # ompl is untyped (nanobind)
+        def __init__(self, si: OmplState, plan: _SamplingPlan, uniform: OmplState):
             super().__init__(si)
             self.plan = plan
             self.uniform = uniform
 
-        def sample(self, state) -> bool:  # type: ignore[override]
+        def sample(self, state: OmplState) -> bool:
             return self.plan.draw(self.uniform, state)
 
-        def sampleNear(self, state, near, distance) -> bool:  # type: ignore[override]
+        def sampleNear(self, state: OmplState, near: OmplState, distance: float) -> bool:
             return False  # PRM's growth never asks for it
 
     return Motions, Sampler

@@ -21,6 +21,7 @@ import os
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import fcl
 import numpy as np
@@ -99,7 +100,8 @@ class RobotModel:  # not slotted: cached_property needs a __dict__
             value = q[:, 3 + j.dof] * j.multiplier + j.bias
             frames.append(frames[j.parent] @ _local(j, value))
         stacked = np.stack(frames, axis=1)  # (N, F, 4, 4)
-        return stacked[:, self.anchors] @ self.offsets[None]
+        world: Matrix = stacked[:, self.anchors] @ self.offsets[None]
+        return world
 
     @cached_property
     def anchors(self) -> Matrix:
@@ -113,9 +115,12 @@ class RobotModel:  # not slotted: cached_property needs a __dict__
 def _local(j: MovingJoint, value: Matrix) -> Matrix:
     """offset @ motion(value) for N values: (N, 4, 4)."""
     v = value[:, None, None]
+    local: Matrix
     if j.prismatic:
-        return j.a + v * j.b
-    return j.a + np.sin(v) * j.b + (1.0 - np.cos(v)) * j.c
+        local = j.a + v * j.b
+    else:
+        local = j.a + np.sin(v) * j.b + (1.0 - np.cos(v)) * j.c
+    return local
 
 
 def _expanded(offset: Matrix, axis: Matrix, prismatic: bool) -> tuple[Matrix, Matrix, Matrix]:
@@ -229,7 +234,7 @@ def _convex(vertices: Matrix, faces: Matrix) -> fcl.Convex:
     return fcl.Convex(np.asarray(vertices, dtype=float), len(faces), flat)
 
 
-def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
+def _geometry(collision: Any, urdf_dir: Path, where: str, files: list[str]
               ) -> tuple[fcl.CollisionGeometry, Matrix, float, Matrix]:
     g = collision.geometry
     if g is None:
@@ -277,8 +282,8 @@ def _geometry(collision, urdf_dir: Path, where: str, files: list[str]
 # ---------------------------------------------------------------- loading
 
 
-def _parse(path: str):
-    """(file, yourdfpy Robot) of a URDF path, or UrdfError."""
+def _parse(path: str) -> tuple[Path, Any]:
+    """(file, yourdfpy Robot) of a URDF path, or UrdfError (yourdfpy ships no types)."""
     import xml.etree.ElementTree as ET
 
     import yourdfpy
@@ -333,7 +338,7 @@ def load_robot(path: str) -> RobotModel:
         raise UrdfError(f"{file.name}: the URDF has no links")
     if len(links) != len(robot.links):
         raise UrdfError(f"{file.name}: a link name is declared twice")
-    children: dict[str, list] = {}
+    children: dict[str, list[Any]] = {}  # yourdfpy joints
     child_of: dict[str, str] = {}
     for j in robot.joints:
         for role, name in (("parent", j.parent), ("child", j.child)):

@@ -266,7 +266,8 @@ class UrdfChecker:
         gap = np.maximum(self.lo[None, None] - c, c - self.hi[None, None])  # (N, G, B, 3)
         sphere = np.linalg.norm(np.maximum(gap, 0.0), axis=-1) - self.radii[None, :, None]
         boxed = np.linalg.norm(np.maximum(gap - extent[:, :, None], 0.0), axis=-1)
-        return np.maximum(sphere, boxed)
+        bound: np.ndarray = np.maximum(sphere, boxed)
+        return bound
 
     def blocker(self, config: tuple[float, ...]) -> tuple[str, str] | None:
         """(link, obstacle) of a collision at `config`, or None when it is valid."""
@@ -286,7 +287,7 @@ class UrdfChecker:
         ((G,) or (N, G)); a value <= 0 means the geometry collides."""
         transforms = self.robot.forward(configs)
         per_box = self.sphere_bounds(transforms)
-        result = per_box.min(axis=-1)
+        result: np.ndarray = per_box.min(axis=-1)
         need = np.broadcast_to(need, result.shape)
         objects = self.world.objects
         for n, k in zip(*np.nonzero(result < need)):
