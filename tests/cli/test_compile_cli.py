@@ -29,7 +29,7 @@ def test_realizable_spec_writes_the_controller(tmp_path: Path) -> None:
     summary = done.stderr.strip().splitlines()[-1]
     assert re.fullmatch(
         r".*door\.tmp: realizable by exact: [\d,]+ states, \d+ iterations, winning region [\d,]+; "
-        r"check [\d.]+s, graph [\d.]+s, lower [\d.]+s, synth [\d.]+s, emit [\d.]+s", summary), summary
+        r"check [\d.]+s, graph [\d.]+s, lower [\d.]+s, vacuity [\d.]+s, synth [\d.]+s, emit [\d.]+s", summary), summary
     text = out.read_text()
     assert "SPEC_NAME = \"door\"" in text
     again = tmp_path / "again.py"
@@ -84,15 +84,18 @@ def test_unwritable_output_is_reported(tmp_path: Path) -> None:
     assert "cannot write" in done.stderr and "Traceback" not in done.stderr
 
 
+@pytest.mark.slow  # three compiles of kitchen N=5: ~30 s on a loaded machine
 def test_overrides_and_engines(tmp_path: Path) -> None:
+    # N=5, not 4: with an even N no cell centre of the chefs' grid lies in a serving pass, so
+    # `at_pass` admits no initial state and the compile refuses the spec as vacuous (E0504).
     out = tmp_path / "k.py"
-    done = run_tmpc(KITCHEN, "-D", "N=4", "--engine", "cegis", "-o", out, cwd=tmp_path)
+    done = run_tmpc(KITCHEN, "-D", "N=5", "--engine", "cegis", "-o", out, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert re.search(r"realizable by cegis: [\d,]+ states", done.stderr), done.stderr
-    assert '("chef[0].col", range(4)),' in out.read_text()
-    verified = run_tmpc("verify", KITCHEN, "-D", "N=4", out, cwd=tmp_path)
+    assert '("chef[0].col", range(5)),' in out.read_text()
+    verified = run_tmpc("verify", KITCHEN, "-D", "N=5", out, cwd=tmp_path)
     assert verified.returncode == 0, verified.stdout + verified.stderr
-    exact = run_tmpc(KITCHEN, "-D", "N=4", "--engine", "exact", "--no-generalize", "-o", out,
+    exact = run_tmpc(KITCHEN, "-D", "N=5", "--engine", "exact", "--no-generalize", "-o", out,
                   "--quiet", cwd=tmp_path)
     assert exact.returncode == 0, exact.stderr
     assert "# Proof: exact engine" in out.read_text()
@@ -108,9 +111,9 @@ def test_compile_spec_stages_and_timings() -> None:
     seen: list[str] = []
     result = compile_spec(source, CompileOptions(progress=lambda stage, _: seen.append(stage)))
     assert result.status == "realizable" and result.decided_by == "exact"
-    assert [name for name, _ in result.timings] == ["check", "graph", "lower", "synth", "emit"]
+    assert [name for name, _ in result.timings] == ["check", "graph", "lower", "vacuity", "synth", "emit"]
     assert all(seconds >= 0 for _, seconds in result.timings)
-    assert seen[:5] == ["check", "graph", "lower", "synth"] + seen[4:5] and "emit" in seen
+    assert seen[:5] == ["check", "graph", "lower", "vacuity", "synth"] and seen[-1] == "emit"
     assert result.controller is not None and result.policy is not None
     assert result.game is not None and result.stats["states"] == result.game.state_count
     stopped = compile_spec(source, CompileOptions(until="lower"))
