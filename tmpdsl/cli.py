@@ -157,6 +157,7 @@ def cmd_graph(args: argparse.Namespace) -> int:
     print_diagnostics(result.diagnostics, source)
     if result.model is None:
         return EXIT_SPEC_ERROR
+    spec = result.model  # bound here: the plot's lambda below needs it narrowed to a Spec
     from tmpdsl.motion.roadmap import build_placement_graph
 
     try:
@@ -172,7 +173,7 @@ def cmd_graph(args: argparse.Namespace) -> int:
     if args.plot:
         from tmpdsl.motion.plot import plot_graph
 
-        outputs.append((args.plot, lambda: plot_graph(result.model, graph)))
+        outputs.append((args.plot, lambda: plot_graph(spec, graph)))
     for path, render in outputs:
         if not write_file(path, render(), inputs=[args.spec]):
             return EXIT_SPEC_ERROR

@@ -48,7 +48,7 @@ import math
 import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import TypeVar, Union
+from typing import TypeVar, Union, cast
 
 import numpy as np
 
@@ -211,7 +211,7 @@ def in_set(var: VarRef, values: Sequence[int], size: int) -> Formula:
         return TRUE
     ranges: list[Formula] = []
     start = prev = vals[0]
-    for v in vals[1:] + [None]:  # type: ignore[list-item]
+    for v in vals[1:] + [None]:
         if v is not None and v == prev + 1:
             prev = v
             continue
@@ -243,7 +243,7 @@ class _Tabulator:
 
     game: Game
     sizes: tuple[int, ...]
-    cache: dict[tuple, Formula] = field(default_factory=dict)
+    cache: dict[tuple[object, ...], Formula] = field(default_factory=dict)
     vec: Vectorizer = field(init=False)
 
     def __post_init__(self) -> None:
@@ -524,9 +524,11 @@ class _Builder:
                 sources = np.array([p == tp or (p, tp) in adjacency
                                     for p in range(self.sizes[at])])
                 conj.append(self.expr_pred(mv.guard, view, vkey, (("edge", tp), sources)))
-                conj.append(self.tab.predicate(
-                    ("edge", tp), lambda sources=sources: self.tab.vec.along(at, sources), [at],
-                    view, vkey))
+
+                def along(sources: np.ndarray = sources) -> np.ndarray:
+                    return self.tab.vec.along(at, sources)
+
+                conj.append(self.tab.predicate(("edge", tp), along, [at], view, vkey))
             written = dict(mv.effects)
             for c in self.sys_comps:
                 if game.outline is not None and c == game.outline.component:
@@ -756,7 +758,7 @@ def to_gr1_mealy(game: Game) -> GR1:
 # ---------------------------------------------------------------- rendering
 
 
-def _dag(roots: Sequence[Formula]) -> tuple[list[tuple], list[int]]:
+def _dag(roots: Sequence[Formula]) -> tuple[list[tuple[str, object]], list[int]]:
     """Hash-consed nodes in dependency order: ("leaf", formula) | ("and"|"or", ids) |
     ("not", id) | ("const", bool)."""
     ids: dict[Formula, int] = {}
@@ -941,7 +943,8 @@ def export_omega(game: Game, file_name: str = "game_omega.py") -> str:
     lines = []
     for node in nodes:
         if node[0] == "leaf":
-            lines.append(f"    ('leaf', {_omega_leaf(node[1])!r}),\n")
+            leaf = cast(Formula, node[1])  # _dag's "leaf" nodes hold a formula
+            lines.append(f"    ('leaf', {_omega_leaf(leaf)!r}),\n")
         else:
             lines.append(f"    {(node[0], node[1])!r},\n")
     comments = "\n".join(_docstring_text(f"- {v.name} ({v.owner}, 0..{v.size - 1}): {v.comment}")
