@@ -9,9 +9,14 @@ agent wanders at most one cell per round and agent variables keep their values, 
 "actuators" just print the motion. Only the standard library and the generated module
 are used: tmpc itself need not be installed where this runs.
 
-What to do when the controller raises `OutsideWinningRegion` is the application's call;
-this loop does what a real robot should at least do: stop moving, report the state that
-was observed, and hand over (to an operator, a re-plan, a safe fallback).
+The controller raises one of two exceptions instead of guessing: `AssumptionViolated` when
+an observation breaks the spec's assumptions (an agent moved further than its step, left
+its region, or broke an `assume`: the environment, not the proof, is at fault), and
+`OutsideWinningRegion` when the state is one the proof does not cover although no
+assumption is seen broken (a perception error, or a robot that did not do what it was
+told). What to do then is the application's call; this loop does what a real robot should
+at least do in both cases: stop moving, report what was observed, and hand over (to an
+operator, a re-plan, a safe fallback).
 """
 
 from __future__ import annotations
@@ -79,7 +84,8 @@ def execute(action: Any) -> None:
 
 
 def run(controller: types.ModuleType, rounds: int, seed: int) -> str:
-    """The control loop; returns "goal", "outside" or "rounds"."""
+    """The control loop; returns "goal", "assumption" (an assumption broken), "outside" (the
+    winning region left) or "rounds"."""
     rng = random.Random(seed)
     world = ToyWorld(controller, rng)
     ctl = controller.Controller()
@@ -88,6 +94,9 @@ def run(controller: types.ModuleType, rounds: int, seed: int) -> str:
         print(f"round {k}: robot {ctl.state}, observed {observation}")
         try:
             action = ctl.step(observation)
+        except controller.AssumptionViolated as e:
+            print(f"  stop: the world broke {e.assumption!r} ({e}); handing over")
+            return "assumption"
         except controller.OutsideWinningRegion as e:
             print(f"  stop: outside the winning region at {e.state}; handing over")
             return "outside"

@@ -75,8 +75,8 @@ goal served: eventually holding
 """
 
 
-def test_embed_loop_stops_outside_the_winning_region(tmp_path: Path,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+def test_embed_loop_stops_when_the_world_breaks_an_assumption(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     import importlib.util
 
     spec = tmp_path / "guarded.tmp"
@@ -90,11 +90,19 @@ def test_embed_loop_stops_outside_the_winning_region(tmp_path: Path,
     example = importlib.util.module_from_spec(loaded)
     loaded.loader.exec_module(example)
     module = example.load_controller(str(controller))
-    assert example.run(module, 10, 0) == "goal"  # the chef stays where the spec says
+    # A world that keeps the spec's assumptions: the chef stays in column 1.
+    monkeypatch.setattr(example.ToyWorld, "sense", lambda self: {"chef": (1, 0)})
+    assert example.run(module, 10, 0) == "goal"
     # The world breaks the spec's assumption: the chef steps next to the dock.
     monkeypatch.setattr(example.ToyWorld, "sense", lambda self: {"chef": (0, 0)})
     monkeypatch.setattr(example.ToyWorld, "first_observation", lambda self, c: {"chef": (0, 0)})
-    assert example.run(module, 10, 0) == "outside"
+    capsys.readouterr()
+    # The controller reports the broken assumption (not OutsideWinningRegion: the world, not
+    # the proof, is at fault) and the loop stops and hands over.
+    assert example.run(module, 10, 0) == "assumption"
+    out = capsys.readouterr().out.splitlines()
+    assert out[-1].startswith("  stop: the world broke ") and "handing over" in out[-1], out
+    assert not any("execute" in line for line in out)  # it stopped before moving
 
 
 def test_embed_loop_uses_only_the_standard_library() -> None:
