@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 
@@ -232,7 +232,7 @@ class Game:
         flat = dict(mapping)
         for m in self.members:
             if m.col is not None and m.row is not None:
-                col, row = flat.pop(m.name)  # type: ignore[misc]
+                col, row = cast("tuple[object, object]", flat.pop(m.name))  # a member's cell
                 flat[self.components[m.col].name] = col
                 flat[self.components[m.row].name] = row
         values = []

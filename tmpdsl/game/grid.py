@@ -23,12 +23,14 @@ def window_filter(a: np.ndarray, axis: int, s: int, op: np.ufunc, identity: obje
     n = a.shape[axis]
     nd = a.ndim
     if s <= 0 or n == 1:
-        return a.copy()
+        same: np.ndarray = a.copy()
+        return same
     if s >= n - 1:  # the window always covers the whole axis
         red = op.reduce(a, axis=axis, keepdims=True)
-        return np.broadcast_to(red, a.shape).copy()
+        whole: np.ndarray = np.broadcast_to(red, a.shape).copy()
+        return whole
     if s <= 2:
-        out = a.copy()
+        out: np.ndarray = a.copy()
         for d in range(1, s + 1):
             lo, hi = out[_sl(nd, axis, None, -d)], out[_sl(nd, axis, d, None)]
             op(lo, a[_sl(nd, axis, d, None)], out=lo)

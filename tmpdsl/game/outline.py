@@ -163,7 +163,7 @@ def _minimize(delta: dict[tuple[int, int], int], states: list[int]
     order: dict[int, int] = {}
     queue = deque([block[0]])
     order[block[0]] = 0
-    representative = {}
+    representative: dict[int, int] = {}  # block -> its first state
     for q in states:
         representative.setdefault(block[q], q)
     while queue:

@@ -127,31 +127,36 @@ def eval_expr(game: Game, expr: model.Expr, state: State) -> object:
             return _component_value(game, f"{model.member_name(a, i)}.{ax}", state)
         case model.Not(operand=e):
             return not eval_expr(game, e, state)
-        case model.BoolOp(op="and", left=l, right=r):
-            return bool(eval_expr(game, l, state)) and bool(eval_expr(game, r, state))
-        case model.BoolOp(op="or", left=l, right=r):
-            return bool(eval_expr(game, l, state)) or bool(eval_expr(game, r, state))
-        case model.BoolOp(op="implies", left=l, right=r):
-            return (not eval_expr(game, l, state)) or bool(eval_expr(game, r, state))
+        case model.BoolOp(op=bool_op, left=l, right=r):
+            # One case per operator inside: mypy does not narrow a class pattern's literals.
+            match bool_op:
+                case "and":
+                    return bool(eval_expr(game, l, state)) and bool(eval_expr(game, r, state))
+                case "or":
+                    return bool(eval_expr(game, l, state)) or bool(eval_expr(game, r, state))
+                case "implies":
+                    return (not eval_expr(game, l, state)) or bool(eval_expr(game, r, state))
+                case _:
+                    assert_never(bool_op)
         case model.Compare(op=op, left=l, right=r):
             return compare(op, eval_expr(game, l, state), eval_expr(game, r, state))
         case model.Arith(op=op, left=l, right=r):
-            a = eval_expr(game, l, state)
-            b = eval_expr(game, r, state)
+            x = eval_expr(game, l, state)
+            y = eval_expr(game, r, state)
             if op == "+":
-                return a + b  # type: ignore[operator]
+                return x + y  # type: ignore[operator]
             if op == "-":
-                return a - b  # type: ignore[operator]
+                return x - y  # type: ignore[operator]
             if op == "*":
-                return a * b  # type: ignore[operator]
-            return a / b  # type: ignore[operator]
+                return x * y  # type: ignore[operator]
+            return x / y  # type: ignore[operator]
         case model.Neg(operand=e):
             return -eval_expr(game, e, state)  # type: ignore[operator]
         case model.Floor(operand=e):
-            v = eval_expr(game, e, state)
-            if isinstance(v, float) and math.isinf(v):
-                return v
-            return math.floor(v + EPS)  # type: ignore[operator]
+            value = eval_expr(game, e, state)
+            if isinstance(value, float) and math.isinf(value):
+                return value
+            return math.floor(value + EPS)  # type: ignore[operator]
         case model.FloorStep(operand=e, lo=lo, step=step, count=count):
             v = float(eval_expr(game, e, state))  # type: ignore[arg-type]
             k = expr.index(v) if math.isfinite(v) else -1
@@ -315,7 +320,7 @@ def initial_states(game: Game) -> list[State]:
 
 
 def all_states(game: Game) -> Iterator[State]:
-    return itertools.product(*(range(c.size) for c in game.components))  # type: ignore[return-value]
+    return itertools.product(*(range(c.size) for c in game.components))
 
 
 def solve_explicit(game: Game, states: Iterable[State] | None = None) -> dict[State, int]:
