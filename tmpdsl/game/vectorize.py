@@ -205,7 +205,8 @@ class Vectorizer:
         shape = tuple(self.game.components[c].size for c in comps)
         for c, grid in zip(comps, np.indices(shape) if comps else []):
             at[c] = grid
-        return np.broadcast_to(self.boolean_at(expr, at), shape).copy()
+        array: np.ndarray = np.broadcast_to(self.boolean_at(expr, at), shape).copy()
+        return array
 
     def _sub(self, expr: model.Expr, at: Indices | None) -> Val:
         """A subexpression: cached over the whole space, evaluated afresh at indices."""
@@ -308,7 +309,8 @@ class Vectorizer:
     def _truth(v: Val) -> np.ndarray:
         if v.kind == "bool":
             return v.arr
-        return v.arr != 0
+        array: np.ndarray = v.arr != 0
+        return array
 
     @staticmethod
     def _num(v: Val) -> np.ndarray:
@@ -330,9 +332,11 @@ class Vectorizer:
                 return compare_reals(op, a.arr.astype(np.float64), b.arr.astype(np.float64))
         x, y = a.arr, b.arr
         if op == "==":
-            return x == y
+            array: np.ndarray = x == y
+            return array
         if op == "!=":
-            return x != y
+            array = x != y
+            return array
         if op == "<":
             return x < y
         if op == "<=":
@@ -348,7 +352,8 @@ class Vectorizer:
         idx = self._place_of_code[v.arr]
         if np.any(idx < 0):
             raise EvalError("a name that is not a place was used as a place")
-        return idx
+        array: np.ndarray = idx
+        return array
 
     def _rect(self, pos: model.Position, at: Indices | None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -443,9 +448,11 @@ class Vectorizer:
 def compare_reals(op: str, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
     """`semantics.compare` on float arrays, elementwise: within EPS counts as equal."""
     if op == "==":
-        return np.abs(fa - fb) <= EPS
+        array: np.ndarray = np.abs(fa - fb) <= EPS
+        return array
     if op == "!=":
-        return np.abs(fa - fb) > EPS
+        array = np.abs(fa - fb) > EPS
+        return array
     if op == "<":
         return fa < fb - EPS
     if op == "<=":
@@ -463,8 +470,10 @@ def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     f = np.frompyfunc(math.hypot, 2, 1)
     if ux.size * uy.size <= max(math.prod(shape), 1):
         table = f(ux[:, None], uy[None, :]).astype(np.float64)
-        return table[ix.reshape(dx.shape), iy.reshape(dy.shape)]
-    return f(dx, dy).astype(np.float64).reshape(shape)
+        array: np.ndarray = table[ix.reshape(dx.shape), iy.reshape(dy.shape)]
+        return array
+    array = f(dx, dy).astype(np.float64).reshape(shape)
+    return array
 
 
 __all__ = ["Val", "Vectorizer", "game_expressions"]

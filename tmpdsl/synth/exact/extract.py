@@ -55,11 +55,14 @@ class PolicyCheckError(AssertionError):
 def _test_mask(test: P.Test, vals: list[np.ndarray], sel: np.ndarray) -> np.ndarray:
     match test:
         case P.Eq(component=c, value=v):
-            return vals[c][sel] == v
+            array: np.ndarray = vals[c][sel] == v
+            return array
         case P.Le(component=c, value=v):
-            return vals[c][sel] <= v
+            array = vals[c][sel] <= v
+            return array
         case P.RelLe(component=c, base=b, offset=off, bound=k):
-            return vals[c][sel] - np.asarray(off)[vals[b][sel]] <= k
+            array = vals[c][sel] - np.asarray(off)[vals[b][sel]] <= k
+            return array
         case P.InCells(col=c, row=r, cells=cells):
             cols = vals[c][sel]
             rows = vals[r][sel]
@@ -69,7 +72,8 @@ def _test_mask(test: P.Test, vals: list[np.ndarray], sel: np.ndarray) -> np.ndar
             height = max(int(cols.max(initial=0)), max(cc for cc, _ in cells)) + 1
             table = np.zeros(width * height, dtype=bool)
             table[[cc * width + rr for cc, rr in cells]] = True
-            return table[cols.astype(np.int64) * width + rows]
+            array = table[cols.astype(np.int64) * width + rows]
+            return array
         case _:
             assert_never(test)
 
@@ -159,7 +163,8 @@ class _Member:
     def cell_ids(self) -> np.ndarray | None:
         if self.col_vals is None or self.row_vals is None:
             return None
-        return self.col_vals * self.rows_size + self.row_vals
+        array: np.ndarray | None = self.col_vals * self.rows_size + self.row_vals
+        return array
 
 
 def _dedupe(goods: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -403,12 +408,14 @@ class _Case:
         """Inverse of `grouped`: (L_0, ..., L_k) -> (len(rows), n_cells)."""
         shape_t = tuple(self.tensor_shape[a] for a in self.order)
         inv = np.argsort(self.order)
-        return arr.reshape(shape_t).transpose(inv).reshape(len(self.rows), -1)
+        array: np.ndarray = arr.reshape(shape_t).transpose(inv).reshape(len(self.rows), -1)
+        return array
 
     def grouped(self, block: np.ndarray) -> np.ndarray:
         """(len(rows), n_cells) -> (L_0, ..., L_k) member-grouped."""
         t = block.reshape(self.tensor_shape).transpose(self.order)
-        return t.reshape(self.grouped_shape) if self.grouped_shape else t.reshape(())
+        array: np.ndarray = t.reshape(self.grouped_shape) if self.grouped_shape else t.reshape(())
+        return array
 
     def agent_values(self) -> list[np.ndarray]:
         """The free components' values at each state of a case (the same for every case)."""
@@ -616,8 +623,9 @@ def _membership(case: _Case, tree: P.Tree) -> np.ndarray:
     """Where a region subtree holds on the case's states, (len(rows), n_cells) bool."""
     boxes = _leaf_boxes(tree, case)
     if boxes is None:
-        return evaluate_many(tree, case.with_robot(case.agent_values())).reshape(
+        holds: np.ndarray = evaluate_many(tree, case.with_robot(case.agent_values())).reshape(
             len(case.rows), -1) != 0
+        return holds
     out = np.zeros(case.grouped_shape, dtype=bool)
     for value, box in boxes:
         if box:

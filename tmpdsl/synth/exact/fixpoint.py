@@ -95,7 +95,7 @@ def attractor(st: Structure, safe2: np.ndarray, W2: np.ndarray, rank2: np.ndarra
             if all(a.tgt_r is not None for a in mv.alts):
                 hit = np.zeros(n_rows, dtype=bool)
                 for a in mv.alts:
-                    hit |= dirty[a.tgt_r]  # type: ignore[index]
+                    hit |= dirty[a.tgt_r]
                 base &= hit
             rows_all = np.flatnonzero(base)
             for lo in range(0, len(rows_all), chunk):

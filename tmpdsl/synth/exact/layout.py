@@ -97,7 +97,8 @@ class Layout:
 
     def to_game_order(self, arr2: np.ndarray) -> np.ndarray:
         """A (rows, cells) array as a view with one axis per component in game order."""
-        return arr2.reshape(self.shape).transpose(self.axis_of)
+        array: np.ndarray = arr2.reshape(self.shape).transpose(self.axis_of)
+        return array
 
     def flat_of(self, state: State) -> tuple[int, int]:
         """(row, cell) of a game state."""
@@ -251,12 +252,15 @@ class Structure:
         """A broadcastable array restricted to `rows`: shape (len(rows), *C part of arr)."""
         zeros = np.zeros(len(rows), dtype=np.intp)
         idx = tuple(multi[j] if arr.shape[j] > 1 else zeros for j in range(self.nr_axes))
-        return arr[idx]
+        array: np.ndarray = arr[idx]
+        return array
 
     def full_rows(self, arr: np.ndarray, rows: np.ndarray, multi: tuple[np.ndarray, ...]) -> np.ndarray:
         """Like rows_of, broadcast and reshaped to (len(rows), n_cells) (a new array)."""
         sub = self.rows_of(arr, rows, multi)
-        return np.broadcast_to(sub, (len(rows),) + self.layout.shape_c).reshape(len(rows), -1).copy()
+        full = np.broadcast_to(sub, (len(rows),) + self.layout.shape_c)
+        array: np.ndarray = full.reshape(len(rows), -1).copy()
+        return array
 
     def multi(self, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         if self.nr_axes == 0:
@@ -268,7 +272,8 @@ class Structure:
         """table2 (n_rows, n_cells) read at the successor row of `alt` for each state of
         `rows`: shape (len(rows), n_cells), a new array."""
         if alt.tgt_r is not None:
-            return table2[alt.tgt_r[rows]]
+            array: np.ndarray = table2[alt.tgt_r[rows]]
+            return array
         shape_c = self.layout.shape_c
         assert alt.tgt is not None
         t = self.rows_of(alt.tgt, rows, multi)  # (len, *C part)
@@ -278,7 +283,8 @@ class Structure:
             shp[1 + j] = size
             cidx.append(np.arange(size).reshape(shp))
         nd = table2.reshape((table2.shape[0],) + shape_c)
-        return nd[(t,) + tuple(cidx)].reshape(len(rows), -1)
+        array = nd[(t,) + tuple(cidx)].reshape(len(rows), -1)
+        return array
 
     def erode_rows(self, block: np.ndarray) -> np.ndarray:
         """block (k, n_cells) bool -> ∀ cell moves (k, n_cells)."""
@@ -323,7 +329,8 @@ class ExactResult:
 
     def winning(self) -> np.ndarray:
         """The winning region as a bool array in game order (a new array)."""
-        return self.rank_array() != INF
+        array: np.ndarray = self.rank_array() != INF
+        return array
 
 
 def available_memory() -> int:
@@ -389,7 +396,8 @@ def or_not(st: Structure, block: np.ndarray, inv_b: np.ndarray, rows: np.ndarray
     """block | ~invariant on `rows` (block itself, uncopied, when the invariant is TRUE)."""
     if inv_b.size == 1 and bool(inv_b.reshape(-1)[0]):
         return block
-    return block | ~st.full_rows(inv_b, rows, mu)
+    array: np.ndarray = block | ~st.full_rows(inv_b, rows, mu)
+    return array
 
 
 def runs(idx: np.ndarray) -> list[tuple[int, int]]:
