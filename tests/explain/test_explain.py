@@ -135,3 +135,29 @@ def test_realizable_spec_has_nothing_to_explain(tmp_path: Path):
     path.write_text(text)
     run = _tmpc("explain", str(path))
     assert run.returncode == 0 and "realizable" in run.stdout
+
+
+def test_language_server_explainer_causes_on_change_core_on_save_and_cancel():
+    import threading
+
+    from tmpdsl.explain.lsp import Explainer
+
+    ready = threading.Event()
+    explainer = Explainer(lambda uri: ready.set())
+    spec = Path(__file__).parent / "specs"
+    source = Source.from_file(str(spec / "energy.tmp"))
+    explainer.submit("file:///e.tmp", 1, source, core=False)
+    assert ready.wait(60)
+    (cause,) = explainer.diagnostics("file:///e.tmp", 1)
+    assert cause.code == "E0509" and "costs 4" in cause.message
+    assert explainer.diagnostics("file:///e.tmp", 2) == []  # another version: not shown
+    ready.clear()
+    explainer.submit("file:///s.tmp", 1, Source.from_file(str(spec / "strict_distance.tmp")), core=True)
+    assert ready.wait(120)
+    notes = explainer.diagnostics("file:///s.tmp", 1)
+    assert sorted(d.message for d in notes) == ["part of the unrealizable core: agent `guard`",
+                                                 "part of the unrealizable core: require `clear`"]
+    explainer.submit("file:///s.tmp", 2, Source.from_file(str(spec / "two_guards.tmp")), core=True)
+    explainer.cancel("file:///s.tmp")  # the next change cancels it: version 2 never lands
+    explainer.shutdown()
+    assert explainer.diagnostics("file:///s.tmp", 2) == []

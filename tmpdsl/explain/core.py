@@ -70,4 +70,4 @@ def minimal_core(oracle: Oracle) -> Core:
                 current, changed = rest, True
                 break
     members = tuple(oracle.statements[k] for k in sorted(current))
-    return Core(members, complete, oracle.calls)
+    return Core(members, complete and not oracle.undecided, oracle.calls)

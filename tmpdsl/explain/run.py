@@ -4,6 +4,7 @@ budget shared by the engine calls. Never prints."""
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -68,7 +69,11 @@ def _solve(game: object, deadline: float | None) -> object:
 
 
 def explain_source(source: Source, overrides: list[tuple[str, str]] | None = None, *,
-                   budget: float | None = 30.0, parts: tuple[str, ...] = PARTS) -> Explanation:
+                   budget: float | None = 30.0, parts: tuple[str, ...] = PARTS,
+                   cancel: threading.Event | None = None, max_states: int | None = None
+                   ) -> Explanation:
+    """`parts`: which of causes, core, trap, repair to compute (the causes always are).
+    `cancel` stops the engine calls at the next one; `max_states` skips larger games."""
     from tmpdsl.driver import check_source
     from tmpdsl.game.lower import lower
     from tmpdsl.motion.roadmap import build_placement_graph
@@ -91,6 +96,9 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         out.diagnostics += list(e.diagnostics)
         return out
     out.game, out.graph, out.model = game, graph, spec
+    if max_states is not None and game.state_count > max_states:
+        out.status, out.message = "limit", f"{game.state_count:,} states: not explained here"
+        return out
     out.timings["front"] = time.monotonic() - t0
 
     t = time.monotonic()
@@ -101,7 +109,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     if any(c.kind in VACUOUS for c in causes):
         out.status = "vacuous"
         return out
-    if parts == ("causes",):
+    if not set(parts) - {"causes"} or (cancel is not None and cancel.is_set()):
         out.status = "unrealizable" if any(c.kind not in VACUOUS for c in causes) else "unknown"
         return out
 
@@ -118,7 +126,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     out.status = "unrealizable"
 
     statements = candidates(checked.tree)
-    oracle = Oracle(source, checked.tree, overrides, statements, deadline)
+    oracle = Oracle(source, checked.tree, overrides, statements, deadline, cancel)
     everything = frozenset(range(len(statements)))
     oracle.cache[(everything, ())] = "unrealizable"  # decided above
     oracle.max_states = max(16 * game.state_count, 100_000)  # a repair may not blow the game up

@@ -11,6 +11,7 @@ decision of a complete engine).
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -112,18 +113,23 @@ class Oracle:
     """Engine verdicts of variants, cached by (statements kept, numbers replaced)."""
 
     def __init__(self, source: Source, tree: ast.Spec, overrides: list[tuple[str, str]],
-                 statements: list[Statement], deadline: float | None = None):
+                 statements: list[Statement], deadline: float | None = None,
+                 cancel: threading.Event | None = None):
         self.source = source
         self.tree = tree
         self.overrides = overrides
         self.statements = statements
         self.deadline = deadline
+        self.cancel = cancel  # set by a newer request (the language server): stop asking
         self.cache: dict[tuple[frozenset[int], tuple[tuple[tuple[int, int, int, int], float], ...]], Verdict] = {}
         self._graphs: dict[str, object] = {}
         self.calls = 0
+        self.undecided = False  # some verdict was a limit: minimality is not shown
         self.max_states: int | None = None  # variants larger than this are not decided
 
     def out_of_time(self) -> bool:
+        if self.cancel is not None and self.cancel.is_set():
+            return True
         return self.deadline is not None and time.monotonic() >= self.deadline
 
     def variant(self, kept: frozenset[int], numbers: dict[tuple[int, int, int, int], float]) -> ast.Spec:
@@ -145,7 +151,12 @@ class Oracle:
         numbers = numbers or {}
         key = (kept, tuple(sorted(numbers.items())))
         if key not in self.cache:
+            if self.out_of_time():
+                self.undecided = True
+                return "limit"
             self.cache[key] = self._decide(self.variant(kept, numbers))
+            if self.cache[key] == "limit":
+                self.undecided = True
         return self.cache[key]
 
     def _decide(self, tree: ast.Spec) -> Verdict:

@@ -28,6 +28,7 @@ from pygls.workspace import TextDocument
 
 from tmpdsl import __version__, errors
 from tmpdsl.driver import CheckResult, check_source, format_source
+from tmpdsl.explain.lsp import Explainer
 from tmpdsl.lsp.index import (
     KEYWORDS,
     SpecIndex,
@@ -144,6 +145,7 @@ class TmpLanguageServer(LanguageServer):
         self.last_parsed: dict[str, Analysis] = {}  # the newest analysis with a tree
         self.pending: dict[str, asyncio.TimerHandle] = {}
         self.last_check: dict[str, float] = {}  # event-loop time of each document's last check
+        self.explainer: Explainer | None = None  # `tmpc explain` in the background, started lazily
 
     # -- analysis
 
@@ -186,14 +188,34 @@ class TmpLanguageServer(LanguageServer):
 
     # -- diagnostics
 
-    def publish(self, uri: str) -> None:
+    def publish(self, uri: str, explain: bool = True) -> None:
+        """Publish the check's diagnostics (and the explainer's for this version); with
+        `explain`, ask the explainer for the causes of this version too."""
         self.pending.pop(uri, None)
         doc = self.workspace.get_text_document(uri)
         analysis = self.analyse(uri)
-        diagnostics = [_diagnostic(d, doc) for d in analysis.result.diagnostics]
+        found = list(analysis.result.diagnostics)
+        if self.explainer is not None:
+            found += self.explainer.diagnostics(uri, analysis.version)
+        diagnostics = [_diagnostic(d, doc) for d in found]
         self.text_document_publish_diagnostics(types.PublishDiagnosticsParams(
             uri=uri, version=analysis.version, diagnostics=diagnostics))
         self.last_check[uri] = asyncio.get_running_loop().time()
+        if explain:
+            self.explain(uri, core=False)
+
+    def explain(self, uri: str, *, core: bool) -> None:
+        """The explain diagnostics of a spec without errors (causes; the core on save), in
+        the background: published again when they are ready (tmpdsl.explain.lsp)."""
+        analysis = self.analyse(uri)
+        if analysis.result.model is None:
+            if self.explainer is not None:
+                self.explainer.cancel(uri)
+            return
+        if self.explainer is None:
+            loop = asyncio.get_running_loop()
+            self.explainer = Explainer(lambda u: loop.call_soon_threadsafe(self.publish, u, False))
+        self.explainer.submit(uri, analysis.version, Source(analysis.text, _path_of(uri)), core=core)
 
     def publish_soon(self, uri: str) -> None:
         """Debounce: check now if nothing was checked lately, else after a quiet spell."""
@@ -212,6 +234,8 @@ class TmpLanguageServer(LanguageServer):
 
     def forget(self, uri: str) -> None:
         self.cancel(uri)
+        if self.explainer is not None:
+            self.explainer.forget(uri)
         self.analyses.pop(uri, None)
         self.last_parsed.pop(uri, None)
         self.last_check.pop(uri, None)
@@ -424,7 +448,8 @@ def make_server() -> TmpLanguageServer:
     @ls.feature(types.TEXT_DOCUMENT_DID_SAVE)
     def did_save(ls: TmpLanguageServer, params: types.DidSaveTextDocumentParams) -> None:
         ls.cancel(params.text_document.uri)
-        ls.publish(params.text_document.uri)
+        ls.publish(params.text_document.uri, explain=False)
+        ls.explain(params.text_document.uri, core=True)
 
     @ls.feature(types.TEXT_DOCUMENT_DID_CLOSE)
     def did_close(ls: TmpLanguageServer, params: types.DidCloseTextDocumentParams) -> None:
