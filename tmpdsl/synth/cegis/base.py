@@ -170,12 +170,13 @@ class CegisBase:
                 out.add(m)
         return out
 
-    def eval_tree(self, tree: tuple, part: Part, s: State) -> int:
+    def eval_tree(self, tree: Tree, part: Part, s: State) -> int:
         tests = self.tests[part]
         while tree[0] != "leaf":
             member, arr = tests[tree[1]]
             tree = tree[2] if arr[self.local(s, member)] else tree[3]
-        return tree[1]
+        move: int = tree[1]  # a leaf holds its move
+        return move
 
     def use(self, part: Part) -> None:
         """Switch the per-case counterexample bookkeeping to `part`."""

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import z3
 
-from tmpdsl.synth.cegis.base import CegisBase, GiveUp, Recheck
+from tmpdsl.synth.cegis.base import CegisBase, GiveUp, Recheck, Tree
 from tmpdsl.synth.cegis.rank import Part
 from tmpdsl.synth.cegis.sets import Cube
 from tmpdsl.synth.cegis.terms import And, Encoder, Not, Or, StateVars, as_bool
@@ -165,9 +165,9 @@ class Encoding(CegisBase):
             if mem.col is not None and mem.row is not None:
                 for c in (mem.col, mem.row):
                     size = g.components[c].size
-                    for v in range(size):
-                        near = range(max(0, v - mem.step), min(size - 1, v + mem.step) + 1)
-                        env.append(z3.Implies(S.lit(c, v), as_bool(T.in_values(c, near))))
+                    for cell in range(size):
+                        near = range(max(0, cell - mem.step), min(size - 1, cell + mem.step) + 1)
+                        env.append(z3.Implies(S.lit(c, cell), as_bool(T.in_values(c, near))))
             if mem.actions:
                 act = z3.Int(f"act.{mem.name}")
                 s.add(act >= -1)
@@ -200,8 +200,8 @@ class Encoding(CegisBase):
                 nxt_val: z3.ExprRef = S.var[comp]
                 for chosen, wv in robot_writes.get(comp, []):
                     nxt_val = z3.If(chosen, wv, nxt_val)
-                for chosen, v in writers.get(comp, []):
-                    nxt_val = z3.If(chosen, v, nxt_val)
+                for chosen, written in writers.get(comp, []):
+                    nxt_val = z3.If(chosen, written, nxt_val)
                 env.append(T.var[comp] == nxt_val)
         return env
 
@@ -289,7 +289,7 @@ class Encoding(CegisBase):
             raise GiveUp(f"Z3 answered unknown ({self.solver.reason_unknown()})")
         return None
 
-    def tree_formula(self, tree: tuple, tests: list[tuple[int, np.ndarray]]) -> object:
+    def tree_formula(self, tree: Tree, tests: list[tuple[int, np.ndarray]]) -> object:
         if tree[0] == "leaf":
             return self.mv[tree[1]]
         _, j, yes, no = tree

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from tmpdsl.game.game import State
+from tmpdsl.synth.cegis.base import Tree
 from tmpdsl.synth.cegis.generalization import Generalization
 from tmpdsl.synth.cegis.rank import Part
 from tmpdsl.synth.cegis.sets import Cube, intersect, subset
@@ -26,7 +27,7 @@ CONSISTENCY_ROUNDS = 3  # solver-free counterexample rounds before inducing from
 
 
 class Enumeration(Generalization):
-    def generate_consistent(self, part: Part, options: list[int]) -> tuple:
+    def generate_consistent(self, part: Part, options: list[int]) -> Tree:
         """Enumerate a candidate on the counterexample states; while it picks a move on a
         known wrong set (outside the removed states), add such a state and enumerate again.
         After a few rounds, induce a tree from the generalized sets themselves."""
@@ -51,7 +52,7 @@ class Enumeration(Generalization):
             return induced
         return tree
 
-    def induce(self, part: Part, options: list[int]) -> tuple | None:
+    def induce(self, part: Part, options: list[int]) -> Tree | None:
         """A tree that avoids every known wrong set: split the agents' space on the member
         sets of the wrong sets until one move is known right on each piece."""
         safe = self.safe_product(part)
@@ -66,7 +67,7 @@ class Enumeration(Generalization):
             assert j is not None
             return j
 
-        def build(region: list[np.ndarray | None], opts: list[int], depth: int) -> tuple:
+        def build(region: list[np.ndarray | None], opts: list[int], depth: int) -> Tree:
             if depth > 200 or any(subset(region, r) for r in removed) or not opts:
                 return ("leaf", (opts or options)[0])
             best = None
@@ -97,7 +98,7 @@ class Enumeration(Generalization):
 
         return build(list(safe), list(options), 0)
 
-    def find_violation(self, tree: tuple, part: Part) -> State | None:
+    def find_violation(self, tree: Tree, part: Part) -> State | None:
         """A state of inv where the tree picks a move known to be wrong there (no solver
         needed: the wrong sets are products, the tree's tests are member sets)."""
         safe = self.safe_product(part)
@@ -169,7 +170,7 @@ class Enumeration(Generalization):
         return tuple(state)
 
     def generate(self, part: Part, points: list[State], wrong_at: dict[State, set[int]],
-                 options: list[int]) -> tuple:
+                 options: list[int]) -> Tree:
         """The smallest tree (by bottom-up enumeration with observational equivalence)
         that avoids the known-wrong moves at every counterexample of this case."""
         if not points:
@@ -185,8 +186,8 @@ class Enumeration(Generalization):
         def consistent(sig: tuple[int, ...]) -> bool:
             return all(ok_matrix[i, opt_index[o]] for i, o in enumerate(sig))
 
-        seen: dict[tuple[int, ...], tuple] = {}
-        by_size: dict[int, list[tuple[tuple[int, ...], tuple]]] = {1: []}
+        seen: dict[tuple[int, ...], Tree] = {}
+        by_size: dict[int, list[tuple[tuple[int, ...], Tree]]] = {1: []}
         for o in options:
             sig = (o,) * n
             if sig in seen:
@@ -201,7 +202,7 @@ class Enumeration(Generalization):
             built = ENUM_BUDGET  # too many counterexamples to enumerate: induce the tree
         while size + 2 <= ENUM_MAX_SIZE and built < ENUM_BUDGET:
             size += 2
-            layer: list[tuple[tuple[int, ...], tuple]] = []
+            layer: list[tuple[tuple[int, ...], Tree]] = []
             for j in range(len(tests)):
                 mask = tv[j]
                 for a in range(1, size - 1, 2):
@@ -226,7 +227,7 @@ class Enumeration(Generalization):
         return self.greedy(part, list(range(n)), points, ok_matrix, options)
 
     def greedy(self, part: Part, idx: list[int], points: list[State], ok: np.ndarray,
-               options: list[int]) -> tuple:
+               options: list[int]) -> Tree:
         common = np.logical_and.reduce(ok[idx], axis=0)
         if common.any():
             return ("leaf", options[int(np.flatnonzero(common)[0])])

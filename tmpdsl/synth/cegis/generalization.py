@@ -288,7 +288,7 @@ class Generalization(Encoding):
             return dil
         shape = self.member_shape(k)
         grids = list(np.indices(shape))
-        vals: list[object] = list(s)
+        vals: list[int | np.ndarray] = list(s)
         for c, gr in zip(comps, grids):
             vals[c] = gr
         out = np.zeros(shape, dtype=bool)
@@ -314,7 +314,7 @@ class Generalization(Encoding):
             cube = next(c for c, m in self.wrong[part] if m == o and self.in_cube(c, s))
             for k, arr in enumerate(cube.sets):
                 if arr is not None:
-                    sets[k] = arr.copy() if sets[k] is None else sets[k] & arr  # type: ignore[operator]
+                    sets[k] = arr.copy() if sets[k] is None else sets[k] & arr
         cube = Cube(part, tuple(sets))
         assert self.in_cube(cube, s)
         return cube

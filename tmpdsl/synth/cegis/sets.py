@@ -37,7 +37,7 @@ def conjuncts(e: model.Expr) -> list[model.Expr]:
 
 def dilate(arr: np.ndarray, step: int, axes: tuple[int, ...]) -> np.ndarray:
     """Cells within `step` along each of `axes` of a True cell (Chebyshev dilation)."""
-    out = arr.copy()
+    out: np.ndarray = arr.copy()
     for ax in axes:
         out = window_filter(out, ax, step, np.logical_or, False)
     return out

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import z3
@@ -125,7 +126,7 @@ class StateVars:
                 self.ge[i] = [z3.Bool(f"{tag}.{comp.name}>={k}") for k in range(len(labels))]
                 self.base_kind[i] = "int" if isinstance(labels[0], int) else "enum"
                 self.kind[i] = self.base_kind[i]
-                vals = [int(v) if isinstance(v, int) else k for k, v in enumerate(labels)]  # type: ignore[arg-type]
+                vals = [int(v) if isinstance(v, int) else k for k, v in enumerate(labels)]
                 if self.kind[i] == "enum":
                     vals = list(range(len(labels)))
                 self.var[i] = z3.Sum([z3.If(b, v, 0) for b, v in zip(self.oh[i], vals)])
@@ -162,13 +163,13 @@ class StateVars:
     def value_bounds(self, comp: int) -> tuple[int, int]:
         labels = self.game.components[comp].labels
         if self.kind[comp] == "int":
-            return int(labels[0]), int(labels[-1])  # type: ignore[call-overload]
+            return int(cast(int, labels[0])), int(cast(int, labels[-1]))  # int labels
         return 0, len(labels) - 1
 
     def value_of(self, comp: int, idx: int) -> int:
         """The Z3-level value of index idx."""
         if self.kind[comp] == "int":
-            return int(self.game.components[comp].labels[idx])  # type: ignore[call-overload]
+            return int(cast(int, self.game.components[comp].labels[idx]))  # an int label
         return idx
 
     def lit(self, comp: int, idx: int) -> z3.BoolRef:
@@ -182,11 +183,11 @@ class StateVars:
         if hit is None:
             v = self.var[comp]
             if self.kind[comp] == "bool":
-                hit = v if idx == 1 else z3.Not(v)  # type: ignore[assignment]
+                hit = v if idx == 1 else z3.Not(v)
             else:
-                hit = v == self.value_of(comp, idx)  # type: ignore[assignment]
-            self._lits[key] = hit  # type: ignore[assignment]
-        return hit  # type: ignore[return-value]
+                hit = v == self.value_of(comp, idx)
+            self._lits[key] = hit
+        return hit
 
     def in_values(self, comp: int, idxs: Iterable[int]) -> z3.BoolRef | bool:
         """`state[comp]` is one of the indices `idxs` (as intervals of values)."""
@@ -242,14 +243,14 @@ class StateVars:
         out = []
         for i, comp in enumerate(self.game.components):
             if i == self.game.at:
-                out.append(m.eval(self.at_index, model_completion=True).as_long())  # type: ignore[attr-defined]
+                out.append(m.eval(self.at_index, model_completion=True).as_long())
             elif i in self.oh:
-                val = m.eval(self.var[i], model_completion=True).as_long()  # type: ignore[attr-defined]
+                val = m.eval(self.var[i], model_completion=True).as_long()
                 out.append(comp.index_of[val] if self.kind[i] == "int" else val)
             elif self.kind[i] == "bool":
                 out.append(1 if z3.is_true(m.eval(self.var[i], model_completion=True)) else 0)
             else:
-                val = m.eval(self.var[i], model_completion=True).as_long()  # type: ignore[attr-defined]
+                val = m.eval(self.var[i], model_completion=True).as_long()
                 if self.kind[i] == "int":
                     out.append(comp.index_of[val])
                 else:
@@ -264,7 +265,7 @@ def as_bool(x: object) -> z3.BoolRef:
     """A Python/numpy bool as a Z3 constant; a Z3 Boolean as itself."""
     if isinstance(x, (bool, np.bool_)):
         return z3.BoolVal(bool(x))
-    return x  # type: ignore[return-value]
+    return x
 
 
 def And(items: Sequence[object]) -> object:
@@ -296,7 +297,7 @@ def Or(items: Sequence[object]) -> object:
 def Not(x: object) -> object:
     if isinstance(x, (bool, np.bool_)):
         return not x
-    return z3.Not(x)  # type: ignore[arg-type]
+    return z3.Not(x)
 
 
 class Encoder:
@@ -501,7 +502,7 @@ class Encoder:
     def _var(self, comp: int, sv: StateVars) -> object:
         kind = sv.kind[comp]
         if kind == "enum":
-            return EnumRef(comp, sv.var[comp])  # type: ignore[arg-type]
+            return EnumRef(comp, sv.var[comp])
         return sv.var[comp]
 
     @staticmethod
@@ -509,14 +510,14 @@ class Encoder:
         if isinstance(v, Lin):
             return v
         if isinstance(v, z3.ArithRef):
-            return Lin(v, 0)  # type: ignore[arg-type]
+            return Lin(v, 0)
         return None
 
     @staticmethod
     def _mk(term: z3.ArithRef, const: object) -> object:
         if isinstance(const, float):
             return Lin(term, const)
-        return term + const if const else term  # type: ignore[operator]
+        return term + const if const else term
 
     def _arith(self, op: str, a: object, b: object) -> object:
         def is_num(x: object) -> bool:
@@ -545,8 +546,8 @@ class Encoder:
             else:
                 ref, const = (a, b) if isinstance(a, EnumRef) else (b, a)
                 assert isinstance(ref, EnumRef)
-                labels = self.game.components[ref.comp].labels  # type: ignore[union-attr]
-                eq = ref.term == labels.index(const) if const in labels else z3.BoolVal(False)  # type: ignore[union-attr]
+                labels = self.game.components[ref.comp].labels
+                eq = ref.term == labels.index(const) if const in labels else z3.BoolVal(False)
             if op == "==":
                 return eq
             if op == "!=":

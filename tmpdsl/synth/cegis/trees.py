@@ -12,7 +12,7 @@ from tmpdsl import model
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.game import State
 from tmpdsl.synth import policy as pol
-from tmpdsl.synth.cegis.base import CegisBase
+from tmpdsl.synth.cegis.base import CegisBase, Tree
 from tmpdsl.synth.cegis.rank import Part
 from tmpdsl.synth.cegis.sets import conjuncts
 
@@ -78,7 +78,7 @@ class PolicyTrees(CegisBase):
             out = pol.Switch(tuple(comps), tuple(cases), no)
         return out
 
-    def to_policy_tree(self, tree: tuple, part: Part) -> pol.Tree:
+    def to_policy_tree(self, tree: Tree, part: Part) -> pol.Tree:
         if tree[0] == "leaf":
             return pol.Leaf(tree[1])
         member, arr = self.tests[part][tree[1]]
