@@ -111,7 +111,8 @@ def _layout(game: Game) -> _Layout:
         if m.col is None or m.row is None:
             raise _GiveUp(f"agent {m.name} does not move on a grid")
     robot = [i for i, c in enumerate(game.components) if c.owner in ("robot", "outline")]
-    cells = [(m.col, m.row) for m in game.members]  # type: ignore[misc]
+    # Every member has a cell (checked above); the filter only tells mypy so.
+    cells = [(m.col, m.row) for m in game.members if m.col is not None and m.row is not None]
     return _Layout(game, Vectorizer(game), robot,
                    tuple(game.components[c].size for c in robot), cells)
 
@@ -267,8 +268,8 @@ def _cell_test(col: int, row: int, cells: np.ndarray, yes: pol.Tree, no: pol.Tre
     if len(inside) == 0:
         return no
     if len(outside) < len(inside):
-        return pol.Branch(pol.InCells(col, row, frozenset(map(tuple, outside.tolist()))), no, yes)
-    return pol.Branch(pol.InCells(col, row, frozenset(map(tuple, inside.tolist()))), yes, no)
+        return pol.Branch(pol.InCells(col, row, frozenset((c, r) for c, r in outside.tolist())), no, yes)
+    return pol.Branch(pol.InCells(col, row, frozenset((c, r) for c, r in inside.tolist())), yes, no)
 
 
 def _chain(lay: _Layout, products: list[tuple[int, tuple[np.ndarray, ...]]],
@@ -394,7 +395,7 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
         prods = products[r]
         if goal[r] or not prods:
             # Won here (or never entered: no initial state); any move keeps it well-defined.
-            decide = pol.Leaf(goal_move)
+            decide: pol.Tree = pol.Leaf(goal_move)
         else:
             decide = _chain(lay, prods, pol.Leaf(0), pol.Leaf(prods[-1][0]),
                             {m: pol.Leaf(m) for m, _ in prods})
@@ -411,7 +412,7 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
         "policy_parts": len(visited),
         "products": sum(len(products[r]) for r in visited),
     }
-    policy = pol.Policy(decide_tree, region_tree, "ranked", region_size, stats)  # type: ignore[arg-type]
+    policy = pol.Policy(decide_tree, region_tree, "ranked", region_size, stats)
     return RankedResult("realizable", policy, "", stats)
 
 

@@ -55,10 +55,10 @@ def _verdict_from_json(d: dict[str, object]) -> Verdict:
     if status not in ("verified", "failed", "limit"):
         raise ValueError(f"unknown status {status!r}")
     play = tuple(Step(tuple(int(x) for x in state), None if move is None else int(move))
-                 for state, move in d["play"])  # type: ignore[union-attr,misc]
+                 for state, move in d["play"])  # type: ignore[attr-defined]  # JSON
     details = d.get("details") or {}
     assert isinstance(details, dict)
-    return Verdict(status, int(d["states"]), int(d["initial"]),  # type: ignore[arg-type]
+    return Verdict(status, int(d["states"]), int(d["initial"]),  # type: ignore[call-overload]
                    d.get("failure"), str(d.get("message", "")), play,  # type: ignore[arg-type]
                    float(d.get("seconds", 0.0)), dict(details))  # type: ignore[arg-type]
 

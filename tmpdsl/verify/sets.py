@@ -85,7 +85,7 @@ class _Sets:
     def at_part(self, arr: np.ndarray, r: RobotPart) -> np.ndarray:
         """A broadcastable table over the whole state space, restricted to robot part r:
         an array of the agents' shape."""
-        idx: list[object] = [slice(None)] * arr.ndim
+        idx: list[slice | int] = [slice(None)] * arr.ndim
         for c, v in zip(self.robot_comps, r):
             idx[c] = v if arr.shape[c] > 1 else 0
         sub = arr[tuple(idx)]
@@ -416,7 +416,7 @@ def _decide(loop: _ClosedLoop, r: RobotPart, coords: tuple[np.ndarray, ...], n: 
             key = action_key(action)
             mv = cache.get(key) if key is not None else None
             if mv is None:
-                mv = checker.moves.get(key) if key is not None else None  # type: ignore[arg-type]
+                mv = checker.moves.get(key) if key is not None else None
                 if mv is None:
                     failure = "unknown_action"
                     message = f"the controller plays {action!r}, not a robot action of the spec"
@@ -424,6 +424,7 @@ def _decide(loop: _ClosedLoop, r: RobotPart, coords: tuple[np.ndarray, ...], n: 
                     cache[key] = mv
         if failure is not None:
             return loop.failed_at(failure, message, r, a, None)
+        assert mv is not None  # no failure means a move was found
         moves[i] = mv
     return moves
 
