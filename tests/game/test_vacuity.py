@@ -70,6 +70,15 @@ def test_two_assumptions_that_exclude_each_other_are_both_named():
     assert "`left` and assume `right`" in result.diagnostics[0].message
 
 
+def test_an_assumption_with_two_impossible_conjuncts_is_reported_once():
+    body = ("goal g: eventually holding\n"
+            "assume off: always guard.col >= 11 and guard.row >= 11\n")
+    result = _compile(body)
+    assert result.status == "spec_error"
+    assert [c for c in _codes(result) if c[1] == errors.NO_INITIAL_STATE] == [
+        ("error", errors.NO_INITIAL_STATE, _line(body, "assume off"))]
+
+
 LAMP = """
 agent lamp {
   var on: bool = false

@@ -36,7 +36,7 @@ import numpy as np
 from tmpdsl import errors, model
 from tmpdsl.game import semantics
 from tmpdsl.game.bodies import box_dilate
-from tmpdsl.game.game import Game, State
+from tmpdsl.game.game import AgentMember, Game, State
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.source import Diagnostic, Source, Span
 
@@ -100,8 +100,8 @@ def _groups(items: list[tuple[object, frozenset[int]]], always_together: Iterabl
         return c
 
     for comps in [c for _, c in items] + list(always_together):
-        comps = sorted(comps)
-        for a, b in zip(comps, comps[1:]):
+        ordered = sorted(comps)
+        for a, b in zip(ordered, ordered[1:]):
             parent[find(a)] = find(b)
     by_root: dict[int, tuple[list[object], set[int]]] = {}
     constant: list[object] = []
@@ -278,13 +278,13 @@ def _environment_checks(game: Game, tables: _Tables, source: Source | None,
     init = _assume_conjuncts(game, ("initially",))
     init_arrays = {id(c): _restrict(tables.table(c.expr), {k: v for k, v in choices.items() if k in robot})
                    for c in init}
-    member_comps = []
+    member_comps: list[frozenset[int]] = []
     for m in game.members:
-        comps = set(m.vars)
+        own = set(m.vars)
         if m.col is not None and m.row is not None:
-            comps |= {m.col, m.row}
-        member_comps.append(frozenset(comps))
-    coupling = []  # a member's own components, and what its actions read, move together
+            own |= {m.col, m.row}
+        member_comps.append(frozenset(own))
+    coupling: list[frozenset[int]] = []  # a member's own components, and what its actions read, move together
     for m, comps in zip(game.members, member_comps):
         reads = _reads_of(tables, [e for act in m.actions for e in (act.guard, *(v for _, v in act.effects))])
         coupling.append(comps | reads)
@@ -365,10 +365,11 @@ def _group_deadlock(game: Game, tables: _Tables, comps: list[int], k_members: li
 
 def _only_moves(game: Game, k: int, comps: list[int]) -> bool:
     member = game.members[k]
-    return not member.actions and member.col is not None and comps == sorted((member.col, member.row))
+    return (not member.actions and member.col is not None and member.row is not None
+            and comps == sorted((member.col, member.row)))
 
 
-def _grid_deadlock(game: Game, member, comps: list[int], ok: np.ndarray, start: np.ndarray,
+def _grid_deadlock(game: Game, member: AgentMember, comps: list[int], ok: np.ndarray, start: np.ndarray,
                    base: list[int]) -> State | None:
     """`_group_deadlock` for a member that only moves: reachability by box dilation."""
     if comps != [member.col, member.row]:
@@ -461,7 +462,7 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
         here = np.arange(game.components[game.at].size)
         if mv.target_place is not None:
             adj = np.array([h == mv.target_place or (h, mv.target_place) in game.geometry.adjacency
-                            for h in here])
+                            for h in here.tolist()])
             mask &= adj.reshape([-1 if c == game.at else 1 for c in robot])
         effs = []
         for comp, value in mv.effects:
@@ -530,9 +531,9 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
         goal_places = np.nonzero(goal_parts.any(axis=tuple(i for i in range(len(robot)) if i != at_axis)))[0]
         if graph_components is not None:
             start_comp = graph_components[dict(game.init_robot)[game.at]]
-            names = [game.geometry.place_names[p] for p in goal_places
+            names = [game.geometry.place_names[p] for p in goal_places.tolist()
                      if graph_components[p] != start_comp][:5]
-            if names and all(graph_components[p] != start_comp for p in goal_places):
+            if names and all(graph_components[p] != start_comp for p in goal_places.tolist()):
                 notes.append("the placement graph joins no path from the start "
                              f"`{game.geometry.place_names[dict(game.init_robot)[game.at]]}` to "
                              + ", ".join(f"`{n}`" for n in names)
@@ -611,8 +612,11 @@ def check_vacuity(game: Game, source: Source | None = None) -> list[Diagnostic]:
         _environment_checks(game, tables, source, diags)
     _robot_checks(game, tables, graph_components(game), diags, goal_ok)
     _cost_checks(game, tables, diags)
-    diags.sort(key=lambda d: (d.span.line, d.span.col))
-    return diags
+    # One assumption's conjuncts share its span and name: when several are unsatisfiable on
+    # their own, each would repeat the same diagnostic.
+    unique = list(dict.fromkeys(diags))
+    unique.sort(key=lambda d: (d.span.line, d.span.col))
+    return unique
 
 
 __all__ = ["PRAGMA_ALLOW_DEADLOCK", "check_vacuity", "conjuncts", "graph_components"]
