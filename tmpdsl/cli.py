@@ -672,6 +672,7 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     p.add_argument("--render", metavar="OUT", help="draw the trap's losing play (.png or .gif)")
     p.add_argument("--budget", type=float, default=60.0, metavar="S",
                    help="seconds for the core and the repairs (default 60)")
+    p.add_argument("--timings", action="store_true", help="print each part's seconds to stderr")
 
     p = sub("explain-code", cmd_explain_code,
             "Explain a diagnostic code (the E0503 in `error[E0503]`).")

@@ -60,6 +60,9 @@ def run_explain(args: argparse.Namespace, read_source: Callable[[str], Source | 
         print_diagnostics(list(shown) + e.core_diagnostics(), source)
         for line in text_lines(e, args.spec):
             print(line)
+    if getattr(args, "timings", False):  # wall-clock seconds: to stderr, outputs stay byte-identical
+        print("timings: " + ", ".join(f"{k} {v:.2f}" for k, v in e.timings.items() if k != "engine_calls")
+              + f"; {int(e.timings.get('engine_calls', 0))} engine calls", file=sys.stderr)
     if e.status == "spec_error":
         return EXIT_SPEC_ERROR
     if e.status == "vacuous":

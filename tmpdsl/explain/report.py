@@ -37,7 +37,7 @@ def to_json(e: Explanation, spec: str) -> dict[str, object]:
         "repairs": [{"knob": r.knob.label, "statement": r.knob.statement, "span": _span(r.knob.span),
                      "now": r.knob.value, "value": r.value, "verified": True, "text": r.text}
                     for r in e.repairs],
-        "timings": {k: round(v, 3) for k, v in e.timings.items()},
+        "engine_calls": int(e.timings.get("engine_calls", 0)),
     }
 
 
