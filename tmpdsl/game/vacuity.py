@@ -385,6 +385,7 @@ def _grid_deadlock(game: Game, member: AgentMember, comps: list[int], ok: np.nda
         return None
     col, row = (int(v) for v in np.argwhere(stuck)[0])
     state = list(base)
+    assert member.col is not None and member.row is not None  # _only_moves: a grid member
     state[member.col], state[member.row] = col, row
     return tuple(state)
 
