@@ -51,8 +51,12 @@ def test_correct_controller_is_verified(corridor_controller: tuple[object, str],
 
 
 def test_random_games_controllers_verify(tmp_path: Path) -> None:
+    # Realizable random games are about a third of the seeds (3 of the first 10 now): draw
+    # seeds until three are verified rather than at the edge of a fixed ten.
     verified = 0
-    for seed in range(10):
+    for seed in range(30):
+        if verified >= 3:
+            break
         spec, graph = random_spec(seed, max_states=500)
         game = lower(spec, graph)
         policy = explicit_policy(game)
