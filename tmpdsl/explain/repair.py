@@ -3,8 +3,8 @@ core statement names, directly or through the robot's declarations), the nearest
 makes the spec realizable, found by bisection with the engine between the current value and
 a realizable probe. Only values the engine decided realizable are ever reported.
 
-Probes, in order: 0, half, double, four times the value (an integer stays an integer); the
-first realizable one brackets the search. Bisection stops at the literal's own precision (one
+Probes, in order: 0 (half the value where 0 is not a valid spec), double, four times the
+value (an integer stays an integer); the first realizable one brackets the search. Bisection stops at the literal's own precision (one
 unit for integers, 1/100 of the value's magnitude otherwise, at least 0.01).
 """
 
@@ -95,16 +95,21 @@ def nearest_repair(oracle: Oracle, kept: frozenset[int], knob: Knob) -> Repair |
         return oracle.verdict(kept, {span_key(knob.span): v}) == "realizable"
 
     v0 = knob.value
-    probes = [0.0, v0 / 2, v0 * 2, v0 * 4] if v0 else [1.0, -1.0]
-    if knob.integer:
-        probes = [float(round(p)) for p in probes]
+    # 0 first; half only where 0 is not a valid spec (a monotone knob realizable at half is
+    # realizable at 0 too, so half would only cost an engine call)
+    probes = [0.0, v0 * 2, v0 * 4] if v0 else [1.0, -1.0]
     bound = None
-    for p in dict.fromkeys(probes):
+    k = 0
+    while k < len(probes):
+        p = float(round(probes[k])) if knob.integer else probes[k]
+        k += 1
         if p == v0 or oracle.out_of_time():
             continue
         if realizable(p):
             bound = p
             break
+        if p == 0.0 and oracle.verdict(kept, {span_key(knob.span): p}) == "spec_error":
+            probes.insert(k, v0 / 2)
     if bound is None:
         return None
     bad, good = v0, bound
