@@ -1,0 +1,48 @@
+"""The GR(1) kitchens (tests/synth/gr1_specs/, for specs/ once the compile takes GR(1)):
+decided by the symbolic GR(1) solve from the parsed spec (the checker's restriction pass
+left out), at N = 10.
+
+- patrol.tmp: two recurrence goals (fetch at the sink, deliver at the dock): realizable;
+- kitchen_fair.tmp: chefs free in FoodPrep, `assume breaks: always eventually chef in
+  corner`: realizable;
+- kitchen_unfair.tmp: the same without the assumption: unrealizable (a plain reach spec,
+  and the reach engine agrees).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tmpdsl.check import PASSES, build_model, run_passes
+from tmpdsl.check.restrictions import check_restrictions
+from tmpdsl.game.game import Game
+from tmpdsl.game.lower import lower
+from tmpdsl.motion.roadmap import build_placement_graph
+from tmpdsl.source import Source
+from tmpdsl.syntax.parse import parse
+from tmpdsl.synth.symbolic import solve as solve_reach
+from tmpdsl.synth.symbolic.gr1 import solve_gr1
+
+SPECS = Path(__file__).resolve().parent / "gr1_specs"
+
+
+def _game(name: str) -> Game:
+    source = Source.from_file(SPECS / name)
+    tree, diags = parse(source)
+    assert tree is not None, diags
+    state = run_passes(tree, source, [], tuple(p for p in PASSES if p is not check_restrictions))
+    assert not state.diags.has_errors, [d.message for d in state.diags.sorted()]
+    spec = build_model(state)
+    return lower(spec, build_placement_graph(spec))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "realizable"), [
+    ("patrol.tmp", True), ("kitchen_fair.tmp", True), ("kitchen_unfair.tmp", False)])
+def test_gr1_kitchens(name: str, realizable: bool) -> None:
+    game = _game(name)
+    assert solve_gr1(game).realizable == realizable
+    if not game.is_gr1:
+        assert solve_reach(game).realizable == realizable
