@@ -338,6 +338,11 @@ def cmd_compile(args: argparse.Namespace) -> int:
         result = compile_spec(source, replace(options, progress=display.update))
     print_diagnostics(result.diagnostics, source)
     if result.status == "spec_error":
+        if result.game is not None and any(d.code == "E0508" for d in result.diagnostics):
+            from tmpdsl.explain.cli import short_form  # the goal out of reach: say why
+
+            for line in short_form(result, source, args.spec):
+                print(line, file=sys.stderr)
         return EXIT_SPEC_ERROR
     if not args.quiet:
         print(_summary(args, result), file=sys.stderr)

@@ -161,3 +161,34 @@ def test_language_server_explainer_causes_on_change_core_on_save_and_cancel():
     explainer.cancel("file:///s.tmp")  # the next change cancels it: version 2 never lands
     explainer.shutdown()
     assert explainer.diagnostics("file:///s.tmp", 2) == []
+
+
+def test_a_compile_stopped_by_an_unreachable_goal_prints_the_cause(tmp_path: Path):
+    spec = str(Path(__file__).parent / "specs" / "energy.tmp")
+    run = _tmpc(spec, "-o", str(tmp_path / "c.py"), "--quiet")
+    assert run.returncode == 1
+    assert "cause: `battery` is too small even with no agent about" in run.stderr
+    assert "costs 4 and the start leaves 3" in run.stderr
+
+
+def test_json_output_is_byte_identical_across_runs():
+    spec = str(Path(__file__).parent / "specs" / "two_routes.tmp")
+    first, second = _tmpc("explain", spec, "--format", "json"), _tmpc("explain", spec, "--format", "json")
+    assert first.returncode == second.returncode == 3
+    assert first.stdout == second.stdout
+
+
+@pytest.mark.slow
+def test_kitchen_blocked_core_trap_and_a_checked_repair():
+    root = Path(__file__).resolve().parents[2]
+    source = Source.from_file(str(root / "specs" / "kitchen_blocked.tmp"))
+    e = explain_source(source, budget=120)
+    assert e.status == "unrealizable" and e.causes == []
+    assert [m.label for m in e.core.members] == ["agent `chef`"] and e.core.minimal
+    assert {h.member for h in e.trap.holdings} == {"chef[0]", "chef[1]"}
+    assert e.repairs
+    tree, _ = parse(source)
+    statements = candidates(tree)
+    oracle = Oracle(source, tree, [], statements)
+    for r in e.repairs:
+        assert oracle.verdict(frozenset(range(len(statements))), {span_key(r.knob.span): r.value}) == "realizable"
