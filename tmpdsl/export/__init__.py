@@ -48,7 +48,7 @@ import math
 import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import TypeVar, Union, cast
+from typing import Any, TypeVar, Union, cast
 
 import numpy as np
 
@@ -758,11 +758,11 @@ def to_gr1_mealy(game: Game) -> GR1:
 # ---------------------------------------------------------------- rendering
 
 
-def _dag(roots: Sequence[Formula]) -> tuple[list[tuple[str, object]], list[int]]:
+def _dag(roots: Sequence[Formula]) -> tuple[list[tuple[str, Any]], list[int]]:
     """Hash-consed nodes in dependency order: ("leaf", formula) | ("and"|"or", ids) |
     ("not", id) | ("const", bool)."""
     ids: dict[Formula, int] = {}
-    nodes: list[tuple[str, object]] = []
+    nodes: list[tuple[str, Any]] = []  # the payload's type follows the tag
 
     def visit(f: Formula) -> int:
         if f in ids:

@@ -12,8 +12,9 @@ Layers, bottom up:
 
 from __future__ import annotations
 
+from tmpdsl.limits import LimitExceeded
 from tmpdsl.synth.symbolic.explain import explain
-from tmpdsl.synth.symbolic.solve import LimitExceeded, SymbolicResult, solve
+from tmpdsl.synth.symbolic.solve import SymbolicResult, solve
 from tmpdsl.synth.symbolic.strategy import PolicyCheckError, extract_policy
 
 __all__ = ["LimitExceeded", "PolicyCheckError", "SymbolicResult", "explain", "extract_policy", "solve"]

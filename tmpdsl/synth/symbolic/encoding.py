@@ -398,7 +398,7 @@ class Encoding:
             # complements both.
             flip ^= u.negated
             u = u.high if values[u.var] else u.low
-        return (u == true) != flip
+        return bool((u == true) != flip)  # dd is untyped
 
     def count(self, u: Function) -> int:
         """States (over the current variables) in a set that lies inside the domain."""

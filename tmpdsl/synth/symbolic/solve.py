@@ -76,7 +76,7 @@ def solve(game: Game, *, deadline: float | None = None, progress: Progress | Non
             progress("solve", k, None)
 
     def all_initial_inside(w: Function) -> bool:
-        return (g.initial & ~w) == g.enc.bdd.false
+        return bool((g.initial & ~w) == g.enc.bdd.false)  # dd is untyped
 
     t1 = time.monotonic()
     attr = fixpoint.attractor(g, g.safe & g.goal, g.safe,
