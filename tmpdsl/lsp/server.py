@@ -31,6 +31,7 @@ from tmpdsl.driver import CheckResult, check_source, format_source
 from tmpdsl.explain.lsp import Explainer
 from tmpdsl.lsp.index import (
     KEYWORDS,
+    Reference,
     SpecIndex,
     Symbol,
     build_index,
@@ -294,7 +295,8 @@ def _diagnostic(d: Diagnostic, doc: TextDocument) -> types.Diagnostic:
 # ---------------------------------------------------------------- requests
 
 
-def _reference(ls: TmpLanguageServer, uri: str, position: types.Position):
+def _reference(ls: TmpLanguageServer, uri: str, position: types.Position
+               ) -> tuple[Reference | None, View | None]:
     """The identifier under the cursor and its view; from a stale index only when the text
     around both the identifier and its declaration is unchanged."""
     view = ls.view(uri)
