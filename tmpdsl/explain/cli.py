@@ -74,8 +74,11 @@ def run_explain(args: argparse.Namespace, read_source: Callable[[str], Source | 
     if args.render and e.trap is not None:
         from tmpdsl.play.render import render_trace
 
+        names = e.game.geometry.place_names  # type: ignore[union-attr]
+        blocked = sorted({p for h in e.trap.holdings if h.breaks for p, _ in h.blocks})
+        ringed = [e.game.geometry.place_xy[names.index(p)] for p in blocked]  # type: ignore[union-attr]
         data = render_trace(e.model, e.graph, e.game, trace_of(e.trap, e.game),  # type: ignore[arg-type]
-                            Path(args.render).suffix)
+                            Path(args.render).suffix, highlight=ringed)
         if not write_file(args.render, data, inputs=[args.spec]):
             return EXIT_SPEC_ERROR
     return EXIT_UNREALIZABLE

@@ -10,8 +10,9 @@ that keeps the state outside the winning region, the one nearest the robot). The
 when a requirement breaks, the robot has no move, or a state repeats (a lasso).
 
 A place is *blocked* in a round when the robot has a move to it that is closer to the goal
-than where it is, and the environment has an answer that breaks a requirement or keeps the
-robot losing there; the member nearest that place in the answer is the one that blocks it.
+than where it is, and the environment has an answer to that move that breaks a requirement;
+the member nearest that place in the answer is the one that blocks it. A member that blocks
+nothing so is reported with the moves towards the goal it answers with a losing state.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ class Holding:
     region: str | None
     cells: tuple[tuple[int, int], ...]  # cells it occupies along the play, in order of first visit
     blocks: tuple[tuple[str, tuple[str, ...]], ...]  # (robot place blocked, robot places it is blocked from)
+    breaks: bool = True  # the blocks break a requirement (else: answered with a losing state)
 
     @property
     def text(self) -> str:
@@ -55,8 +57,11 @@ class Holding:
             return f"{self.member} keeps to cells {cells}{where}"
         blocked = ", ".join(f"`{p}`" for p, _ in self.blocks[:6])
         froms = sorted({f for _, fs in self.blocks for f in fs})
-        return (f"{self.member} keeps to cells {cells}{where} and blocks {blocked} whenever the "
-                f"robot is at {' or '.join(f'`{f}`' for f in froms[:6])}")
+        at = " or ".join(f"`{f}`" for f in froms[:6])
+        if self.breaks:
+            return f"{self.member} keeps to cells {cells}{where} and blocks {blocked} whenever the robot is at {at}"
+        return (f"{self.member} keeps to cells {cells}{where} and answers the robot's moves to "
+                f"{blocked} with a losing state whenever it is at {at}")
 
 
 @dataclass(frozen=True)
@@ -131,6 +136,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
     seen: dict[State, int] = {}
     cells: dict[int, list[tuple[int, int]]] = {k: [] for k in range(len(game.members))}
     blocks: dict[int, dict[str, set[str]]] = {k: {} for k in range(len(game.members))}
+    keeps_losing: dict[int, dict[str, set[str]]] = {k: {} for k in range(len(game.members))}
     names = game.geometry.place_names
     state, ending = start, "long"
     for number in range(1, MAX_ROUNDS + 1):
@@ -177,7 +183,8 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
             if target != here and hops.get(target, far) < hops.get(here, far):
                 who = _nearest_member(game, answer, target)
                 if who is not None:
-                    blocks[who].setdefault(names[target], set()).add(names[here])
+                    table = blocks if unsafe is not None else keeps_losing
+                    table[who].setdefault(names[target], set()).add(names[here])
         if not options:
             rounds.append(Round(number, state, None, None,
                                 f"at `{names[here]}` the robot has no move and "
@@ -198,7 +205,8 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
         state = answer
     holdings = tuple(
         Holding(m.name, m.region, tuple(cells[k]),
-                tuple((p, tuple(sorted(fs))) for p, fs in sorted(blocks[k].items())))
+                tuple((p, tuple(sorted(fs))) for p, fs in sorted((blocks[k] or keeps_losing[k]).items())),
+                bool(blocks[k]) or not keeps_losing[k])
         for k, m in enumerate(game.members))
     return Trap(describe_state(game, start, "inline"), tuple(rounds), ending, holdings)
 

@@ -9,6 +9,7 @@ written with matplotlib's PillowWriter. No pyplot global state, no display neede
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +46,8 @@ def _robot_track(game: Game, trace: Trace) -> list[tuple[float, float]]:
     return pts
 
 
-def _base_axes(spec: model.Spec, graph: PlacementGraph, size: float = 8.0) -> tuple[Any, Any]:
+def _base_axes(spec: model.Spec, graph: PlacementGraph, size: float = 8.0,
+               highlight: Sequence[tuple[float, float]] = ()) -> tuple[Any, Any]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
@@ -71,6 +73,9 @@ def _base_axes(spec: model.Spec, graph: PlacementGraph, size: float = 8.0) -> tu
         if n.named:
             ax.annotate(n.name, (n.pose[0], n.pose[1]), fontsize=7, xytext=(3, 3),
                         textcoords="offset points", zorder=6)
+    if highlight:  # places to point out (the places an agent blocks, for `tmpc explain`)
+        ax.scatter([p[0] for p in highlight], [p[1] for p in highlight], s=160, facecolors="none",
+                   edgecolors="#d62728", linewidths=2.0, zorder=9, label="blocked")
     return fig, ax
 
 
@@ -80,11 +85,11 @@ def _title(spec: model.Spec, trace: Trace) -> str:
 
 
 def render_png(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace, *,
-               dpi: int = 110) -> bytes:
-    """The whole play in one picture."""
+               dpi: int = 110, highlight: Sequence[tuple[float, float]] = ()) -> bytes:
+    """The whole play in one picture (`highlight`: points ringed in red)."""
     import io
 
-    fig, ax = _base_axes(spec, graph)
+    fig, ax = _base_axes(spec, graph, highlight=highlight)
     track = _robot_track(game, trace)
     if track:
         ax.plot([p[0] for p in track], [p[1] for p in track], "-", color="#2ca02c", lw=2.0,
@@ -121,11 +126,11 @@ def _agent_tracks(game: Game, trace: Trace) -> dict[str, list[tuple[float, float
 
 
 def render_gif(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace, *,
-               dpi: int = 80, fps: int = 3) -> bytes:
+               dpi: int = 80, fps: int = 3, highlight: Sequence[tuple[float, float]] = ()) -> bytes:
     """The play animated, one frame per round (matplotlib's PillowWriter)."""
     from matplotlib.animation import PillowWriter
 
-    fig, ax = _base_axes(spec, graph, size=6.0)
+    fig, ax = _base_axes(spec, graph, size=6.0, highlight=highlight)
     (robot_line,) = ax.plot([], [], "-", color="#2ca02c", lw=2.0, zorder=7)
     (robot_dot,) = ax.plot([], [], "o", color="#2ca02c", ms=9, zorder=8)
     agents = [m for m in game.members if m.col is not None]
@@ -158,12 +163,12 @@ def render_gif(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace
 
 
 def render_trace(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace,
-                 suffix: str) -> bytes:
+                 suffix: str, highlight: Sequence[tuple[float, float]] = ()) -> bytes:
     """PNG or GIF bytes by file suffix (".png" / ".gif")."""
     if suffix.lower() == ".gif":
-        return render_gif(spec, graph, game, trace)
+        return render_gif(spec, graph, game, trace, highlight=highlight)
     if suffix.lower() == ".png":
-        return render_png(spec, graph, game, trace)
+        return render_png(spec, graph, game, trace, highlight=highlight)
     raise ValueError(f"cannot render to {suffix!r}: use .png or .gif")
 
 
