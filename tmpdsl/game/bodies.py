@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -74,7 +75,8 @@ class _DiscBody:
         px = np.array([n.pose[0] for n in self.graph.nodes])[:, None, None]
         py = np.array([n.pose[1] for n in self.graph.nodes])[:, None, None]
         d = np.hypot(xs[None, :, None] - px, ys[None, None, :] - py)
-        return d >= self.radius + r - TOUCH
+        clear: np.ndarray = d >= self.radius + r - TOUCH
+        return clear
 
     def along_edge(self, a: int, b: int, xs: np.ndarray, ys: np.ndarray, r: float) -> Window:
         """The cells (in a window) whose disc r the disc swept along the edge's path overlaps."""
@@ -157,14 +159,14 @@ class _UrdfBody:
         self.halves = np.stack([g.half for g in self.robot.geometries])
         self._discs: dict[float, fcl.CollisionObject] = {}
 
-    def _disc(self, r: float, x: float, y: float):
+    def _disc(self, r: float, x: float, y: float) -> Any:  # an fcl.CollisionObject (untyped)
         obj = self._discs.get(r)
         if obj is None:
             obj = self._discs[r] = self.fcl.CollisionObject(self.fcl.Cylinder(r, self.HEIGHT))
         obj.setTranslation(np.array([x, y, 0.0]))
         return obj
 
-    def _placed(self, k: int, transform: np.ndarray):
+    def _placed(self, k: int, transform: np.ndarray) -> Any:  # an fcl.CollisionObject
         obj = self.objects[k]
         obj.setRotation(transform[:3, :3])
         obj.setTranslation(transform[:3, 3])
@@ -190,146 +192,13 @@ class _UrdfBody:
         boxed = np.hypot(np.maximum(dx - half[:, :, 0, None, None], 0),
                          np.maximum(dy - half[:, :, 1, None, None], 0))
         # float32 rounding (1e-6 m here) is far below the pieces' margin
-        return np.maximum(sphere, boxed).astype(np.float64) - r - 1e-5
+        bound: np.ndarray = np.maximum(sphere, boxed).astype(np.float64) - r - 1e-5
+        return bound
 
     def _collides(self, k: int, transform: np.ndarray, r: float, x: float, y: float) -> bool:
         fcl = self.fcl
         return bool(fcl.collide(self._placed(k, transform), self._disc(r, x, y),
                                 fcl.CollisionRequest(), fcl.CollisionResult()))
-
-    def at_places(self, xs: np.ndarray, ys: np.ndarray, r: float) -> np.ndarray:
-        """Clear (place, col, row): the disc at each place against a disc r at each cell."""
-        px = np.array([n.pose[0] for n in self.graph.nodes])[:, None, None]
-        py = np.array([n.pose[1] for n in self.graph.nodes])[:, None, None]
-        d = np.hypot(xs[None, :, None] - px, ys[None, None, :] - py)
-        return d >= self.radius + r - TOUCH
-
-    def along_edge(self, a: int, b: int, xs: np.ndarray, ys: np.ndarray, r: float) -> Window:
-        """The cells (in a window) whose disc r the disc swept along the edge's path overlaps."""
-        path = np.array([p[:2] for p in self.graph.path(a, b)], dtype=float)
-        reach = self.radius + r
-        window = Window.around(xs, ys, path[:, 0].min() - reach, path[:, 1].min() - reach,
-                               path[:, 0].max() + reach, path[:, 1].max() + reach)
-        X, Y = xs[window.cols][:, None], ys[window.rows][None, :]
-        best = np.full((len(X), Y.shape[1]), math.inf)
-        for (ax, ay), (bx, by) in zip(path[:-1], path[1:]):
-            dx, dy = bx - ax, by - ay
-            length2 = dx * dx + dy * dy
-            t = np.zeros_like(best) if length2 == 0 else np.clip(((X - ax) * dx + (Y - ay) * dy) / length2, 0, 1)
-            best = np.minimum(best, np.hypot(X - (ax + t * dx), Y - (ay + t * dy)))
-        return dataclasses.replace(window, hit=best < reach - TOUCH)
-
-
-@dataclasses.dataclass(frozen=True)
-class Window:
-    """A rectangle of a member's grid (`cols`, `rows` slices) and the cells hit in it."""
-
-    cols: slice
-    rows: slice
-    hit: np.ndarray
-
-    @staticmethod
-    def around(xs: np.ndarray, ys: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> Window:
-        c0, c1 = np.searchsorted(xs, x0, "left"), np.searchsorted(xs, x1, "right")
-        r0, r1 = np.searchsorted(ys, y0, "left"), np.searchsorted(ys, y1, "right")
-        return Window(slice(int(c0), int(c1)), slice(int(r0), int(r1)), np.zeros((0, 0), dtype=bool))
-
-    def grown(self, step: int, cols: int, rows: int) -> tuple[slice, slice]:
-        """The window widened by `step` cells on every side, clipped to the grid."""
-        return (slice(max(0, self.cols.start - step), min(cols, self.cols.stop + step)),
-                slice(max(0, self.rows.start - step), min(rows, self.rows.stop + step)))
-
-
-def sweep_clear(window: Window, allowed: np.ndarray, step: int) -> tuple[tuple[slice, slice], np.ndarray]:
-    """Where a move is safe against a member whose disc the sweep hits in `window`: the
-    member's cell now, and every cell it may move to (`allowed`, within `step`), are clear.
-    Returns the grown window and its clear cells (everything outside it is clear)."""
-    cols, rows = allowed.shape
-    gc, gr = window.grown(step, cols, rows)
-    hit = np.zeros((gc.stop - gc.start, gr.stop - gr.start), dtype=bool)
-    hit[window.cols.start - gc.start:window.cols.stop - gc.start,
-        window.rows.start - gr.start:window.rows.stop - gr.start] = window.hit
-    return (gc, gr), ~hit & ~box_dilate(hit & allowed[gc, gr], step)
-
-
-class _UrdfBody:
-    """A URDF robot: each link's collision geometry against a vertical cylinder standing for
-    the agent's disc (taller than anything in the workspace).
-
-    At a place: a link whose bounding sphere or box is farther (in the plane) than r from
-    the cell's centre cannot touch the disc; the others are tested with FCL (exact). Along an
-    edge: the motion (linear in every coordinate between the path's configurations, theta the
-    short way round) is cut into pieces in which no point of a geometry moves more than PIECE
-    metres (`RobotModel.reach`); a piece is clear of a disc when lower bounds on the
-    geometry's clearance at its two ends (through its bounding sphere and its world-aligned
-    bounding box, vectorised) add up to more than that sweep, and counts as a hit otherwise.
-    That is conservative by the links' bounding volumes: exact FCL distances there cost a
-    minute at 40 x 40 cells (one Python call per piece, link and cell), bounds a second.
-    """
-
-    PIECE = 0.1
-    MARGIN = 1e-4
-    HEIGHT = 1000.0
-
-    def __init__(self, path: str, graph: PlacementGraph):
-        import fcl
-
-        from tmpdsl.motion.urdf import load_robot
-
-        self.fcl = fcl
-        self.robot = load_robot(path)
-        self.graph = graph
-        self.objects = [fcl.CollisionObject(g.shape) for g in self.robot.geometries]
-        self.centres = np.stack([g.centre for g in self.robot.geometries])
-        self.radii = np.array([g.radius for g in self.robot.geometries])
-        self.halves = np.stack([g.half for g in self.robot.geometries])
-        self._discs: dict[float, fcl.CollisionObject] = {}
-
-    def _disc(self, r: float, x: float, y: float):
-        obj = self._discs.get(r)
-        if obj is None:
-            obj = self._discs[r] = self.fcl.CollisionObject(self.fcl.Cylinder(r, self.HEIGHT))
-        obj.setTranslation(np.array([x, y, 0.0]))
-        return obj
-
-    def _placed(self, k: int, transform: np.ndarray):
-        obj = self.objects[k]
-        obj.setRotation(transform[:3, :3])
-        obj.setTranslation(transform[:3, 3])
-        return obj
-
-    def _bounds_of(self, transforms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each geometry's bounding sphere and world-aligned bounding box in the plane:
-        centres (N, G, 2) and box half sizes (N, G, 2)."""
-        rot = transforms[..., :3, :3]
-        centres = np.einsum("ngij,gj->ngi", rot, self.centres) + transforms[..., :3, 3]
-        halves = np.einsum("ngij,gj->ngi", np.abs(rot), self.halves)
-        return centres[..., :2], halves[..., :2]
-
-    def _lower_bounds(self, bounds: tuple[np.ndarray, np.ndarray], xs: np.ndarray, ys: np.ndarray,
-                      r: float) -> np.ndarray:
-        """Distance lower bounds (N, G, cols, rows) from each geometry to each cell's disc:
-        the larger of the bounds through its sphere and through its box (both contain it)."""
-        xy, half = bounds
-        xy, half = xy.astype(np.float32), half.astype(np.float32)
-        dx = np.abs(xs.astype(np.float32)[None, None, :, None] - xy[:, :, 0, None, None])
-        dy = np.abs(ys.astype(np.float32)[None, None, None, :] - xy[:, :, 1, None, None])
-        sphere = np.hypot(dx, dy) - self.radii.astype(np.float32)[None, :, None, None]
-        boxed = np.hypot(np.maximum(dx - half[:, :, 0, None, None], 0),
-                         np.maximum(dy - half[:, :, 1, None, None], 0))
-        # float32 rounding (1e-6 m here) is far below the pieces' margin
-        return np.maximum(sphere, boxed).astype(np.float64) - r - 1e-5
-
-    def _collides(self, k: int, transform: np.ndarray, r: float, x: float, y: float) -> bool:
-        fcl = self.fcl
-        return bool(fcl.collide(self._placed(k, transform), self._disc(r, x, y),
-                                fcl.CollisionRequest(), fcl.CollisionResult()))
-
-    def _distance(self, k: int, transform: np.ndarray, r: float, x: float, y: float) -> float:
-        """FCL's unsigned distance (<= 0 where they overlap, as UrdfChecker reads it)."""
-        fcl = self.fcl
-        return max(0.0, float(fcl.distance(self._placed(k, transform), self._disc(r, x, y),
-                                           self._request, fcl.DistanceResult())))
 
     def at_places(self, xs: np.ndarray, ys: np.ndarray, r: float) -> np.ndarray:
         configs = np.array([n.pose for n in self.graph.nodes], dtype=float)
@@ -388,11 +257,13 @@ class PlaceCellTable:
 
     def __getitem__(self, index):  # type: ignore[no-untyped-def]
         if isinstance(index, tuple):
-            return self.cells[(self.place_row[index[0]], *index[1:])]
+            key = (self.place_row[index[0]], *index[1:])
+            return self.cells[key]
         return self.cells[self.place_row[index]]
 
     def dense(self) -> np.ndarray:
-        return self.cells[self.place_row]
+        table: np.ndarray = self.cells[self.place_row]
+        return table
 
 
 # ---------------------------------------------------------------- the pass
@@ -460,7 +331,7 @@ def _robot_body(spec: model.Spec, graph: PlacementGraph) -> _DiscBody | _UrdfBod
     body = spec.robot.body
     if isinstance(body, model.DiscBody):
         return _DiscBody(body.radius, graph)
-    return _UrdfBody(body.path, graph)  # type: ignore[return-value]
+    return _UrdfBody(body.path, graph)
 
 
 def _allowed_cells(game: Game, vec: Vectorizer, invariant: list[model.Expr], col: int, row: int
@@ -470,7 +341,7 @@ def _allowed_cells(game: Game, vec: Vectorizer, invariant: list[model.Expr], col
     out = np.ones((cols, rows), dtype=bool)
     n = len(game.components)
     for c in invariant:
-        arr = np.asarray(vec.boolean(c))
+        arr: np.ndarray = np.asarray(vec.boolean(c))
         arr = arr.reshape((1,) * (n - arr.ndim) + arr.shape)
         reads = {i for i, k in enumerate(arr.shape) if k > 1}
         if reads and reads <= {col, row}:
