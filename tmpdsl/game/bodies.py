@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from tmpdsl import model
-from tmpdsl.game.game import Game
+from tmpdsl.game.game import CellTable, Game
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.motion.graph import PlacementGraph
 
@@ -255,7 +255,7 @@ class PlaceCellTable:
     def shape(self) -> tuple[int, int, int]:
         return (len(self.place_row), self.cells.shape[1], self.cells.shape[2])
 
-    def __getitem__(self, index):  # type: ignore[no-untyped-def]
+    def __getitem__(self, index: Any) -> Any:  # numpy indexing: an array or a bool
         if isinstance(index, tuple):
             key = (self.place_row[index[0]], *index[1:])
             return self.cells[key]
@@ -279,7 +279,7 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
     if not solid:
         return game
     body = _robot_body(spec, graph)
-    tables: dict[str, np.ndarray | PlaceCellTable] = dict(geo.cell_tables)
+    tables: dict[str, CellTable] = dict(geo.cell_tables)
     state_atoms: dict[str, list[model.Expr]] = {}
     sweep_atoms: dict[int, list[model.Expr]] = {}
     targets = sorted({m.target_place for m in game.robot_moves if m.target_place is not None})
@@ -343,7 +343,8 @@ def _allowed_cells(game: Game, vec: Vectorizer, invariant: list[model.Expr], col
     for c in invariant:
         arr: np.ndarray = np.asarray(vec.boolean(c))
         arr = arr.reshape((1,) * (n - arr.ndim) + arr.shape)
-        reads = {i for i, k in enumerate(arr.shape) if k > 1}
+        shape: tuple[int, ...] = arr.shape
+        reads = {i for i, k in enumerate(shape) if k > 1}
         if reads and reads <= {col, row}:
             index = tuple(slice(None) if i in (col, row) else 0 for i in range(n))
             local = np.broadcast_to(arr, tuple(game.components[i].size if i in (col, row) else 1

@@ -21,12 +21,22 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Literal, cast
+from typing import Any, Literal, Protocol, cast
 
 import numpy as np
 
 from tmpdsl import model
 from tmpdsl.source import NO_SPAN, Span
+
+
+class CellTable(Protocol):
+    """A bool table over (place, col, row), indexed like a numpy array: the dense array or
+    `tmpdsl.game.bodies.PlaceCellTable`."""
+
+    @property
+    def shape(self) -> tuple[int, ...]: ...
+
+    def __getitem__(self, index: Any) -> Any: ...
 
 Owner = Literal["robot", "agent", "outline"]
 State = tuple[int, ...]
@@ -126,7 +136,7 @@ class Geometry:
     # Built-in body tests (`model.BodyClear`): name -> bool array (place, col, row), or a
     # `tmpdsl.game.bodies.PlaceCellTable` indexed alike, made by tmpdsl.game.bodies; True
     # where the robot's body is clear of the member's disc.
-    cell_tables: dict[str, np.ndarray] = field(default_factory=dict, compare=False)
+    cell_tables: dict[str, CellTable] = field(default_factory=dict, compare=False)
 
     def cell_xy(self, region: str, col: int, row: int) -> tuple[float, float]:
         rect = self.regions[region]
