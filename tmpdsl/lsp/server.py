@@ -215,7 +215,11 @@ class TmpLanguageServer(LanguageServer):
             return
         if self.explainer is None:
             loop = asyncio.get_running_loop()
-            self.explainer = Explainer(lambda u: loop.call_soon_threadsafe(self.publish, u, False))
+
+            def publish_soon(u: str) -> None:  # from the explainer's thread
+                loop.call_soon_threadsafe(self.publish, u, False)
+
+            self.explainer = Explainer(publish_soon)
         self.explainer.submit(uri, analysis.version, Source(analysis.text, _path_of(uri)), core=core)
 
     def publish_soon(self, uri: str) -> None:
