@@ -104,7 +104,7 @@ def test_energy_cause_reports_cost_and_budget():
 
 def _tmpc(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "tmpdsl", *args], capture_output=True, text=True,
-                          timeout=300)
+                          timeout=300, check=False)
 
 
 def test_cli_json_and_exit_status(tmp_path: Path):

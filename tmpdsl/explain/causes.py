@@ -24,6 +24,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from tmpdsl import model
+from tmpdsl.explain.variants import tree_nodes
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.vacuity import check_vacuity, conjuncts, graph_components
@@ -54,16 +55,7 @@ class Cause:
 
 
 def reads_agents(expr: object) -> bool:
-    stack = [expr]
-    while stack:
-        n = stack.pop()
-        if isinstance(n, _AGENT_NODES):
-            return True
-        if isinstance(n, tuple):
-            stack.extend(n)
-        elif isinstance(n, model.Node):
-            stack.extend(getattr(n, f) for f in n.__dataclass_fields__)
-    return False
+    return any(isinstance(n, _AGENT_NODES) for n in tree_nodes(expr))
 
 
 def _robot_only(expr: model.Expr) -> list[model.Expr]:
@@ -86,7 +78,7 @@ class RobotAlone:
         for comp, idx in game.init_robot:
             self.base[comp] = idx
         self.guards = [[c for c in _robot_only(m.guard)
-                        if not (teleport and any(isinstance(n, model.Adjacent) for n in _walk(c)))]
+                        if not (teleport and any(isinstance(n, model.Adjacent) for n in tree_nodes(c)))]
                        for m in game.robot_moves]
         self.requires = ([c for r in game.requires for c in _robot_only(r.body)]
                          if with_requirements else [])
@@ -173,7 +165,7 @@ def _cheapest(game: Game, alone: RobotAlone, comp: int, goals: set[int]) -> tupl
                 sem.apply_effects(game, [e for e in mv.effects if e[0] == comp], tuple(s), nxt)
             except sem.EvalError:
                 continue
-            drop = float(game.components[comp].labels[top]) - float(game.components[comp].labels[nxt[comp]])
+            drop = _number(game.components[comp].labels[top]) - _number(game.components[comp].labels[nxt[comp]])
             if (a, b) not in cost_of or drop < cost_of[(a, b)]:
                 cost_of[(a, b)] = drop
     start = alone.base[game.at]
@@ -200,13 +192,13 @@ def _budget(game: Game, alone: RobotAlone, comp: int) -> float:
     """How much of `comp` the start leaves before a robot-only requirement or the range
     floor is hit: the start value minus the least value the requirements allow."""
     labels = game.components[comp].labels
-    start_value = float(labels[alone.base[comp]])
+    start_value = _number(labels[alone.base[comp]])
     allowed = []
     for i in range(len(labels)):
         s = list(alone.base)
         s[comp] = i
         if alone.holds_all(alone.requires, tuple(s)):
-            allowed.append(float(labels[i]))
+            allowed.append(_number(labels[i]))
     return start_value - min(allowed) if allowed else -math.inf
 
 
@@ -221,9 +213,9 @@ def _decreasing_vars(game: Game) -> list[int]:
     return out
 
 
-def _statement_span(game: Game, kind: str, name: str) -> Span:
-    pool = {"require": game.requires, "assume": game.assumes}[kind]
-    return next(s.span for s in pool if s.name == name)
+def _number(label: object) -> float:
+    assert isinstance(label, (int, float)), label  # _decreasing_vars keeps numeric variables only
+    return float(label)
 
 
 def goal_places_anywhere(game: Game) -> set[int]:
@@ -267,7 +259,7 @@ def robot_causes(game: Game) -> list[Cause]:
             if cost > budget + sem.EPS:
                 var = game.components[comp].name
                 reqs = [r for r in game.requires if any(
-                    isinstance(n, model.RobotVar) for n in _walk(r.body)) and not reads_agents(r.body)]
+                    isinstance(n, model.RobotVar) for n in tree_nodes(r.body)) and not reads_agents(r.body)]
                 spans = tuple((f"require `{r.name}`", r.span) for r in reqs) + (goal,)
                 out.append(Cause(
                     "energy",
@@ -292,17 +284,6 @@ def robot_causes(game: Game) -> list[Cause]:
     return [Cause("goal_unreachable",
                   f"with no agent about, no sequence of robot actions reaches goal `{game.goal_name}` "
                   "(their `pre` conditions or the variables' ranges stop it)", (goal,))]
-
-
-def _walk(node: object):
-    stack = [node]
-    while stack:
-        n = stack.pop()
-        yield n
-        if isinstance(n, tuple):
-            stack.extend(n)
-        elif isinstance(n, model.Node):
-            stack.extend(getattr(n, f) for f in n.__dataclass_fields__)
 
 
 def cheap_causes(game: Game, source: Source | None) -> tuple[list[Cause], list[Diagnostic]]:

@@ -7,10 +7,15 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tmpdsl.explain.report import text_lines, to_json_text
 from tmpdsl.explain.run import explain_source
 from tmpdsl.source import Diagnostic, Source
+
+if TYPE_CHECKING:
+    from tmpdsl.explain.trap import Trap
+    from tmpdsl.play.simulate import Trace
 
 EXIT_OK, EXIT_SPEC_ERROR, EXIT_USAGE, EXIT_UNREALIZABLE, EXIT_LIMIT = 0, 1, 2, 3, 4
 
@@ -29,16 +34,16 @@ def short_form(result: object, source: Source, spec: str) -> list[str]:
     return lines
 
 
-def trace_of(trap: object, game: object) -> object:
+def trace_of(trap: Trap) -> Trace:
     """The trap's losing play as a `tmpdsl.play.simulate.Trace`, for the play renderer."""
     from tmpdsl.play.simulate import Round, Trace
 
-    rounds = [Round(r.state, None) for r in trap.rounds]  # type: ignore[attr-defined]
-    last = trap.rounds[-1] if trap.rounds else None  # type: ignore[attr-defined]
+    rounds = [Round(r.state, None) for r in trap.rounds]
+    last = trap.rounds[-1] if trap.rounds else None
     if last is not None and last.answer is not None:
         rounds.append(Round(last.answer, None))
-    outcome = "unsafe" if trap.ending == "requirement" else "steps"  # type: ignore[attr-defined]
-    return Trace("adversarial", 0, tuple(rounds), outcome, "the trap of tmpc explain")  # type: ignore[arg-type]
+    return Trace("adversarial", 0, tuple(rounds), "unsafe" if trap.ending == "requirement" else "steps",
+                 "the trap of tmpc explain")
 
 
 def run_explain(args: argparse.Namespace, read_source: Callable[[str], Source | None],
@@ -71,13 +76,14 @@ def run_explain(args: argparse.Namespace, read_source: Callable[[str], Source | 
         return EXIT_LIMIT
     if e.status == "realizable":
         return EXIT_OK
-    if args.render and e.trap is not None:
+    if args.render and e.trap is not None and e.game is not None and e.graph is not None \
+            and e.model is not None:
         from tmpdsl.play.render import render_trace
 
-        names = e.game.geometry.place_names  # type: ignore[union-attr]
+        names = e.game.geometry.place_names
         blocked = sorted({p for h in e.trap.holdings if h.breaks for p, _ in h.blocks})
-        ringed = [e.game.geometry.place_xy[names.index(p)] for p in blocked]  # type: ignore[union-attr]
-        data = render_trace(e.model, e.graph, e.game, trace_of(e.trap, e.game),  # type: ignore[arg-type]
+        ringed = [e.game.geometry.place_xy[names.index(p)] for p in blocked]
+        data = render_trace(e.model, e.graph, e.game, trace_of(e.trap),
                             Path(args.render).suffix, highlight=ringed)
         if not write_file(args.render, data, inputs=[args.spec]):
             return EXIT_SPEC_ERROR

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from tmpdsl.explain.variants import Oracle, Statement, names_in, span_key
+from tmpdsl.explain.variants import Oracle, Statement, names_in, span_key, tree_nodes
 from tmpdsl.source import Span
 from tmpdsl.syntax import ast
 
@@ -43,21 +43,12 @@ class Repair:
 
 
 def _fmt(v: float, integer: bool) -> str:
-    return str(int(round(v))) if integer else f"{v:g}"
+    return str(round(v)) if integer else f"{v:g}"
 
 
 def _numbers(node: object) -> list[ast.Number]:
-    out = []
-    stack = [node]
-    while stack:
-        n = stack.pop()
-        if isinstance(n, ast.Number):
-            out.append(n)
-        elif isinstance(n, tuple):
-            stack.extend(n)
-        elif isinstance(n, ast.Node):
-            stack.extend(getattr(n, f) for f in n.__dataclass_fields__)
-    return sorted(out, key=lambda n: (n.span.line, n.span.col))
+    found = [n for n in tree_nodes(node) if isinstance(n, ast.Number)]
+    return sorted(found, key=lambda n: (n.span.line, n.span.col))
 
 
 def knobs(tree: ast.Spec, core: tuple[Statement, ...], params: dict[str, float]) -> list[Knob]:
@@ -70,7 +61,7 @@ def knobs(tree: ast.Spec, core: tuple[Statement, ...], params: dict[str, float])
     robot_vars = ({v.name.ident for v in robot.items if isinstance(v, ast.VarDecl)}
                   if robot is not None else set())
     for member in core:
-        d = decls[member.decl_index]
+        d: object = decls[member.decl_index]
         literals: object = d
         if isinstance(d, ast.RobotDecl):  # its actions' numbers (costs), its variables' params
             literals = tuple(i for i in d.items if isinstance(i, ast.ActionDecl))

@@ -7,6 +7,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from tmpdsl import errors
 from tmpdsl.explain.causes import Cause, cheap_causes, goal_places_anywhere
@@ -15,6 +16,13 @@ from tmpdsl.explain.repair import Repair, repairs
 from tmpdsl.explain.trap import Trap, losing_play
 from tmpdsl.explain.variants import Oracle, Statement, candidates
 from tmpdsl.source import Diagnostic, Source
+
+if TYPE_CHECKING:
+    from tmpdsl import model
+    from tmpdsl.game.game import Game
+    from tmpdsl.motion.graph import PlacementGraph
+    from tmpdsl.synth.exact import ExactResult
+    from tmpdsl.synth.symbolic.solve import SymbolicResult
 
 # Vacuity kinds that make the engine's verdict meaningless: explain stops at them.
 VACUOUS = ("no_initial_state", "environment_cornered", "goal_unsatisfiable")
@@ -31,9 +39,9 @@ class Explanation:
     repairs: list[Repair] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     message: str = ""
-    game: object = None  # the lowered game, its placement graph and checked model (for --render)
-    graph: object = None
-    model: object = None
+    game: Game | None = None  # the lowered game, its placement graph and checked model (for --render)
+    graph: PlacementGraph | None = None
+    model: model.Spec | None = None
 
     def core_diagnostics(self) -> list[Diagnostic]:
         """A note at each core member (E0510) and an error at each cheap cause (E0509)."""
@@ -59,13 +67,13 @@ def _robot_or_goal(decl: object) -> tuple[str, str]:
     return "", ""
 
 
-def _solve(game: object, deadline: float | None) -> object:
+def _solve(game: Game, deadline: float | None) -> ExactResult | SymbolicResult:
     """The complete engines' answer with ranks: exact where it fits, else symbolic."""
     from tmpdsl.synth import AUTO_EXACT_STATES, exact, symbolic
 
-    if game.state_count <= AUTO_EXACT_STATES and exact.estimate_bytes(game) <= 0.8 * exact.available_memory():  # type: ignore[attr-defined]
-        return exact.solve(game, deadline=deadline, extract=False)  # type: ignore[arg-type]
-    return symbolic.solve(game, deadline=deadline, early_exit=False)  # type: ignore[arg-type]
+    if game.state_count <= AUTO_EXACT_STATES and exact.estimate_bytes(game) <= 0.8 * exact.available_memory():
+        return exact.solve(game, deadline=deadline, extract=False)
+    return symbolic.solve(game, deadline=deadline, early_exit=False)
 
 
 def explain_source(source: Source, overrides: list[tuple[str, str]] | None = None, *,
@@ -120,7 +128,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         out.status, out.message = "limit", str(e)
         return out
     out.timings["solve"] = time.monotonic() - t
-    if result.realizable:  # type: ignore[attr-defined]
+    if result.realizable:
         out.status = "realizable"
         return out
     out.status = "unrealizable"
@@ -134,11 +142,11 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         t = time.monotonic()
         out.core = minimal_core(oracle)
         out.timings["core"] = time.monotonic() - t
-    if "trap" in parts and result.losing_initial is not None:  # type: ignore[attr-defined]
+    if "trap" in parts and result.losing_initial is not None:
         t = time.monotonic()
         goal_places = goal_places_anywhere(game)
-        out.trap = losing_play(game, result.losing_initial,  # type: ignore[attr-defined]
-                               lambda s: result.rank(s) is None, goal_places)  # type: ignore[attr-defined]
+        out.trap = losing_play(game, result.losing_initial,
+                               lambda s: result.rank(s) is None, goal_places)
         if out.core is not None:
             agents = {m.name for m in out.core.members if m.kind == "agent"}
             if agents:

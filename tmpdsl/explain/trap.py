@@ -142,8 +142,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
     for number in range(1, MAX_ROUNDS + 1):
         for k, m in enumerate(game.members):
             if m.col is not None and m.row is not None:
-                cell = (int(game.components[m.col].labels[state[m.col]]),
-                        int(game.components[m.row].labels[state[m.row]]))
+                cell = (state[m.col], state[m.row])  # a cell's labels are its indices
                 if cell not in cells[k]:
                     cells[k].append(cell)
         broken = _broken(game, state)

@@ -13,12 +13,16 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from tmpdsl.source import Source, Span
 from tmpdsl.syntax import ast
+
+if TYPE_CHECKING:
+    from tmpdsl import model
+    from tmpdsl.motion.graph import PlacementGraph
 
 VACUOUS_CODES = frozenset({"E0504", "E0505", "E0507"})
 Verdict = Literal["realizable", "unrealizable", "spec_error", "limit"]
@@ -60,24 +64,22 @@ def candidates(tree: ast.Spec) -> list[Statement]:
     return out
 
 
-def _children(node: object) -> Iterable[object]:
-    if isinstance(node, tuple):
-        yield from node
-    elif dataclasses.is_dataclass(node):
-        for f in dataclasses.fields(node):
-            yield getattr(node, f.name)
+def tree_nodes(node: object) -> Iterator[object]:
+    """Every node of an AST or model subtree (dataclasses and tuples of them), `node` first;
+    the one walker of this package."""
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        yield n
+        if isinstance(n, tuple):
+            stack.extend(reversed(n))
+        elif dataclasses.is_dataclass(n) and not isinstance(n, type):
+            stack.extend(reversed([getattr(n, f.name) for f in dataclasses.fields(n)]))
 
 
 def names_in(node: object) -> set[str]:
     """Every identifier a subtree mentions."""
-    out: set[str] = set()
-    stack = [node]
-    while stack:
-        n = stack.pop()
-        if isinstance(n, ast.Name):
-            out.add(n.ident)
-        stack.extend(c for c in _children(n) if isinstance(c, (tuple, ast.Node)))
-    return out
+    return {n.ident for n in tree_nodes(node) if isinstance(n, ast.Name)}
 
 
 def replace_numbers(node: object, values: dict[tuple[int, int, int, int], float]) -> object:
@@ -85,24 +87,32 @@ def replace_numbers(node: object, values: dict[tuple[int, int, int, int], float]
     param's whole value) replaced by that number."""
     if not values:
         return node
-    if isinstance(node, ast.Node) and not isinstance(node, ast.Spec) and hasattr(node, "span") \
-            and span_key(node.span) in values and not isinstance(node, ast.Decl.__args__):  # type: ignore[attr-defined]
-        v = values[span_key(node.span)]
-        return ast.Number(value=v, text=_number_text(v), span=node.span)
+    span = getattr(node, "span", None)
+    if isinstance(span, Span) and span_key(span) in values and _is_expression(node):
+        v = values[span_key(span)]
+        return ast.Number(value=v, text=_number_text(v), span=span)
     if isinstance(node, ast.Number):
         return node
     if isinstance(node, tuple):
         return tuple(replace_numbers(c, values) for c in node)
-    if dataclasses.is_dataclass(node) and isinstance(node, ast.Node):
+    if dataclasses.is_dataclass(node) and not isinstance(node, type):
         changes = {}
         for f in dataclasses.fields(node):
             old = getattr(node, f.name)
-            if isinstance(old, (tuple, ast.Node)):
+            if isinstance(old, tuple) or dataclasses.is_dataclass(old):
                 new = replace_numbers(old, values)
                 if new is not old:
                     changes[f.name] = new
         return dataclasses.replace(node, **changes) if changes else node
     return node
+
+
+_EXPRESSIONS = (ast.Name, ast.Index, ast.Attr, ast.Number, ast.Unary, ast.Binary, ast.Call)
+
+
+def _is_expression(node: object) -> bool:
+    """A numeric literal, or a param's value, that a number may replace (never a statement)."""
+    return isinstance(node, _EXPRESSIONS)
 
 
 def _number_text(v: float) -> str:
@@ -122,7 +132,7 @@ class Oracle:
         self.deadline = deadline
         self.cancel = cancel  # set by a newer request (the language server): stop asking
         self.cache: dict[tuple[frozenset[int], tuple[tuple[tuple[int, int, int, int], float], ...]], Verdict] = {}
-        self._graphs: dict[str, object] = {}
+        self._graphs: dict[str, PlacementGraph] = {}
         self.calls = 0
         self.undecided = False  # some verdict was a limit: minimality is not shown
         self.max_states: int | None = None  # variants larger than this are not decided
@@ -137,14 +147,14 @@ class Oracle:
         requirement, goal or assumption naming a left-out agent (it has no meaning without it)."""
         dropped = {s.decl_index for k, s in enumerate(self.statements) if k not in kept}
         gone_agents = {s.name for k, s in enumerate(self.statements) if k not in kept and s.kind == "agent"}
-        decls = []
+        decls: list[ast.Decl] = []
         for i, d in enumerate(self.tree.decls):
             if i in dropped:
                 continue
             if gone_agents and isinstance(d, (ast.RequireDecl, ast.AssumeDecl, ast.GoalDecl, ast.OutlineDecl)) \
                     and names_in(d.body if not isinstance(d, ast.OutlineDecl) else d.regex) & gone_agents:
                 continue
-            decls.append(replace_numbers(d, numbers))
+            decls.append(replace_numbers(d, numbers))  # type: ignore[arg-type]
         return dataclasses.replace(self.tree, decls=tuple(decls))
 
     def verdict(self, kept: frozenset[int], numbers: dict[tuple[int, int, int, int], float] | None = None) -> Verdict:
@@ -167,7 +177,7 @@ class Oracle:
         from tmpdsl.synth import synthesize
 
         self.calls += 1
-        spec, diags = check(tree, self.source, self.overrides)
+        spec, _ = check(tree, self.source, self.overrides)
         if spec is None:
             return "spec_error"
         try:
@@ -191,10 +201,10 @@ class Oracle:
             return "limit"
         return outcome.status
 
-    def _graph(self, spec: object) -> object:
+    def _graph(self, spec: model.Spec) -> PlacementGraph:
         from tmpdsl.motion.roadmap import build_placement_graph
 
-        key = repr((spec.workspace, spec.robot))  # type: ignore[attr-defined]
+        key = repr((spec.workspace, spec.robot))
         if key not in self._graphs:
-            self._graphs[key] = build_placement_graph(spec)  # type: ignore[arg-type]
+            self._graphs[key] = build_placement_graph(spec)
         return self._graphs[key]
