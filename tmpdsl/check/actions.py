@@ -376,7 +376,7 @@ def _effect(state: CheckState, lower: Lowerer, assign: ast.Assign, scope: Scope,
                     f"'{assign.op}' needs a number, but this is {type_name(vt)}", assign.value.span)
             return None
         vt = model.INT if isinstance(vt, model.IntT) and isinstance(tt, model.IntT) else model.REAL
-        value = model.Arith(assign.op[0], target, value, vt, assign.span)  # type: ignore
+        value = model.Arith(assign.op[0], target, value, vt, assign.span)  # type: ignore[arg-type]
     if isinstance(tt, model.StepT):
         if not is_number(vt):
             d.error(errors.TYPE_MISMATCH,

@@ -293,11 +293,11 @@ class Lowerer:
         result: model.Type = (model.INT if isinstance(lt, model.IntT)
                               and isinstance(rt, model.IntT) and expr.op != "/" else model.REAL)
         if isinstance(left, model.Const) and isinstance(right, model.Const):
-            value = const(self.state).arith(expr.op, left.value, right.value,  # type: ignore
+            value = const(self.state).arith(expr.op, left.value, right.value,  # type: ignore[arg-type]
                                             expr.right.span)
             if value is not None:
                 return model.Const(value, result, expr.span), result
-        return model.Arith(expr.op, left, right, result, expr.span), result  # type: ignore
+        return model.Arith(expr.op, left, right, result, expr.span), result  # type: ignore[arg-type]
 
     def _neg(self, expr: ast.Unary, scope: Scope) -> Typed:
         e, t = self.expr(expr.operand, scope)
@@ -470,7 +470,7 @@ class Lowerer:
             axis = expr.attr
             if is_self:
                 return model.SelfCell(axis, expr.span), model.INT  # type: ignore[arg-type]
-            return model.AgentCell(info.name, index, axis, expr.span), model.INT  # type: ignore
+            return model.AgentCell(info.name, index, axis, expr.span), model.INT  # type: ignore[arg-type]
         if expr.attr not in info.var_decls:
             fields = list(info.var_decls) + (["col", "row"] if info.has_cell else [])
             self.diags.error(errors.UNKNOWN_FIELD,
@@ -552,7 +552,7 @@ class Lowerer:
             ok = False
         if not ok:
             return BAD, model.BOOL
-        return model.InRegion(subject, region.ident, expr.span), model.BOOL  # type: ignore
+        return model.InRegion(subject, region.ident, expr.span), model.BOOL  # type: ignore[arg-type]
 
     # ---------------------------------------------------------------- calls
 

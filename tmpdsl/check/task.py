@@ -91,7 +91,7 @@ class OutlineChecker:
             if isinstance(value, model.Const) and t == expected:
                 return value
         elif isinstance(value, model.Const) and isinstance(t, (model.IntT, model.RealT)):
-            n = const(state).as_integer(value.value, arg.span, "an outline argument")  # type: ignore
+            n = const(state).as_integer(value.value, arg.span, "an outline argument")  # type: ignore[arg-type]
             if n is None:
                 return None
             assert expected.lo is not None and expected.hi is not None
