@@ -104,6 +104,11 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         out.diagnostics += list(e.diagnostics)
         return out
     out.game, out.graph, out.model = game, graph, spec
+    if game.is_gr1:  # the trap and the engines here are the single reach goal's
+        out.status = "limit"
+        out.message = ("several goals, recurrence or fairness: tmpc explain takes a single "
+                       "`eventually` goal only (yet)")
+        return out
     if max_states is not None and game.state_count > max_states:
         out.status, out.message = "limit", f"{game.state_count:,} states: not explained here"
         return out
