@@ -110,6 +110,11 @@ def _broken(game: Game, state: State) -> list[str]:
     return out
 
 
+def _broken_text(names: list[str]) -> str:
+    listed = " and ".join(f"`{n}`" for n in names)
+    return listed + (" are broken" if len(names) > 1 else " is broken")
+
+
 def _member_xy(game: Game, state: State, k: int) -> tuple[float, float] | None:
     m = game.members[k]
     if m.col is None or m.row is None or m.region is None:
@@ -149,7 +154,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
         if broken:
             rounds.append(Round(number, state, None, None,
                                 f"{describe_state(game, state, 'inline')}: "
-                                + ", ".join(f"`{b}`" for b in broken) + " is broken"))
+                                + _broken_text(broken)))
             ending = "requirement"
             break
         if state in seen:
@@ -196,7 +201,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
         moved = _moves(game, state, answer)
         if lost_now:
             text = (f"at `{names[here]}` every move loses; the robot does {label}, {moved}: "
-                    + ", ".join(f"`{b}`" for b in _broken(game, answer)) + " is broken")
+                    + _broken_text(_broken(game, answer)))
             rounds.append(Round(number, state, label, answer, text))
             ending = "requirement"
             break
