@@ -113,13 +113,13 @@ def _load_game(spec: str, defines: list[tuple[str, str]], cache_dir: str):
 
 def tulip_spec(game) -> dict:
     """The exported Moore game as the pieces of a tulip `GRSpec` (its syntax is slugs-like)."""
-    from tmpdsl.export import And, _slugs, to_gr1_moore
+    from tmpdsl.export import And, slugs_formula, to_gr1_moore
 
     g = to_gr1_moore(game)
     memo: dict = {}
 
     def conjuncts(f) -> list[str]:
-        return [_slugs(i, memo) for i in (f.items if isinstance(f, And) else (f,))]
+        return [slugs_formula(i, memo) for i in (f.items if isinstance(f, And) else (f,))]
 
     return {
         "env_vars": {v.name: (0, max(1, v.size - 1)) for v in g.vars if v.owner == "env"},

@@ -412,7 +412,7 @@ def _names(game: Game) -> list[str]:
     return out
 
 
-class _Builder:
+class FormulaBuilder:
     """The pieces common to both encodings."""
 
     def __init__(self, game: Game):
@@ -670,7 +670,7 @@ class _Builder:
 
 def to_gr1_moore(game: Game) -> GR1:
     """The game as a Moore GR(1) game (omega: moore, plus_one, qinit = \\A \\E)."""
-    b = _Builder(game)
+    b = FormulaBuilder(game)
     won = VarRef("won")
     won_n = VarRef("won", True)
     safe = b.expr_pred(game.safety, b.cur, "cur")
@@ -695,7 +695,7 @@ def to_gr1_moore(game: Game) -> GR1:
 def to_gr1_mealy(game: Game) -> GR1:
     """The game as a Mealy GR(1) game (slugs' semantics: the system sees the inputs' next
     values), with the robot's next half committed one round ahead in `nx_*` outputs."""
-    b = _Builder(game)
+    b = FormulaBuilder(game)
     committed = {c: f"nx_{b.names[c]}" for c in b.sys_comps}
     committed.update({c: f"nx_{sh}" for c, sh in b.shadow.items()})
     sh_commit = {c: f"nx_{sh}" for c, sh in b.shadow.items()}
@@ -758,7 +758,7 @@ def to_gr1_mealy(game: Game) -> GR1:
 # ---------------------------------------------------------------- rendering
 
 
-def _dag(roots: Sequence[Formula]) -> tuple[list[tuple[str, Any]], list[int]]:
+def formula_dag(roots: Sequence[Formula]) -> tuple[list[tuple[str, Any]], list[int]]:
     """Hash-consed nodes in dependency order: ("leaf", formula) | ("and"|"or", ids) |
     ("not", id) | ("const", bool)."""
     ids: dict[Formula, int] = {}
@@ -801,7 +801,7 @@ def _ref(v: VarRef) -> str:
     return v.name + ("'" if v.primed else "")
 
 
-def _omega_leaf(f: Formula) -> str:
+def omega_leaf(f: Formula) -> str:
     match f:
         case Eq(var=v, value=k):
             return f"{_ref(v)} = {k}"
@@ -927,7 +927,7 @@ def _docstring_text(text: str) -> str:
     return py_comment(text).replace("\\", "\\\\").replace('"', '\\"')
 
 
-def _slugs_comment(text: str) -> str:
+def slugs_comment(text: str) -> str:
     """Spec text made safe inside a slugs `#` comment line (no line break can start a
     section)."""
     return py_comment(text)
@@ -939,12 +939,12 @@ def export_omega(game: Game, file_name: str = "game_omega.py") -> str:
     from tmpdsl import __version__
 
     g = to_gr1_moore(game)
-    nodes, roots = _dag([g.env_init, g.sys_init, g.env_trans, g.sys_trans, g.goal])
+    nodes, roots = formula_dag([g.env_init, g.sys_init, g.env_trans, g.sys_trans, g.goal])
     lines = []
     for node in nodes:
         if node[0] == "leaf":
-            leaf = cast(Formula, node[1])  # _dag's "leaf" nodes hold a formula
-            lines.append(f"    ('leaf', {_omega_leaf(leaf)!r}),\n")
+            leaf = cast(Formula, node[1])  # formula_dag's "leaf" nodes hold a formula
+            lines.append(f"    ('leaf', {omega_leaf(leaf)!r}),\n")
         else:
             lines.append(f"    {(node[0], node[1])!r},\n")
     comments = "\n".join(_docstring_text(f"- {v.name} ({v.owner}, 0..{v.size - 1}): {v.comment}")
@@ -958,7 +958,7 @@ def export_omega(game: Game, file_name: str = "game_omega.py") -> str:
         nodes="".join(lines), roots=tuple(roots))
 
 
-def _slugs(f: Formula, memo: dict[Formula, str]) -> str:
+def slugs_formula(f: Formula, memo: dict[Formula, str]) -> str:
     if f in memo:
         return memo[f]
     match f:
@@ -978,11 +978,11 @@ def _slugs(f: Formula, memo: dict[Formula, str]) -> str:
         case Le():
             s = "(" + _le_text(f) + ")"
         case And(items=items):
-            s = "(" + " & ".join(_slugs(i, memo) for i in items) + ")"
+            s = "(" + " & ".join(slugs_formula(i, memo) for i in items) + ")"
         case Or(items=items):
-            s = "(" + " | ".join(_slugs(i, memo) for i in items) + ")"
+            s = "(" + " | ".join(slugs_formula(i, memo) for i in items) + ")"
         case Not(item=i):
-            s = "!(" + _slugs(i, memo) + ")"
+            s = "!(" + slugs_formula(i, memo) + ")"
         case _:
             raise AssertionError(f)
     memo[f] = s
@@ -996,8 +996,8 @@ def export_slugs(game: Game, file_name: str = "game.slugs") -> str:
 
     g = to_gr1_mealy(game)
     memo: dict[Formula, str] = {}
-    file = _slugs_comment(file_name)
-    out = [(f"# The game `{_slugs_comment(game.spec_name)}` exported by tmpc {__version__} "
+    file = slugs_comment(file_name)
+    out = [(f"# The game `{slugs_comment(game.spec_name)}` exported by tmpc {__version__} "
             "(structured slugs, GR(1))."),
            "#",
            "# Run it with slugs (github.com/VerifiableRobotics/slugs; `make` in its src/):",
@@ -1011,7 +1011,7 @@ def export_slugs(game: Game, file_name: str = "game.slugs") -> str:
            "# Mealy semantics (slugs' own); the robot commits its next move one round ahead",
            "# in the nx_* outputs, which makes this the concurrent game of tmpc. Variables:"]
     out += [f"#   {v.name} ({'input' if v.owner == 'env' else 'output'}, 0...{v.size - 1}): "
-            f"{_slugs_comment(v.comment)}" for v in g.vars]
+            f"{slugs_comment(v.comment)}" for v in g.vars]
 
     def section(title: str, f: Formula | None) -> None:
         out.append("")
@@ -1020,7 +1020,7 @@ def export_slugs(game: Game, file_name: str = "game.slugs") -> str:
             return
         items = f.items if isinstance(f, And) else (f,)
         for item in items:
-            out.append(_slugs(item, memo))
+            out.append(slugs_formula(item, memo))
 
     def declare(owner: str) -> list[str]:
         return [f"{v.name}:0...{max(1, v.size - 1)}" for v in g.vars if v.owner == owner]

@@ -32,19 +32,19 @@ from tmpdsl.export import (
     And,
     Eq,
     Formula,
+    FormulaBuilder,
     Range,
     Shift,
     Slot,
     Var,
     VarRef,
-    _Builder,
-    _dag,
-    _omega_leaf,
-    _slugs,
-    _slugs_comment,
     and_,
+    formula_dag,
     not_,
+    omega_leaf,
     or_,
+    slugs_comment,
+    slugs_formula,
 )
 from tmpdsl.game.game import Game
 
@@ -60,7 +60,7 @@ class Gr1Objective:
 
 def to_gr1_objective(game: Game) -> Gr1Objective:
     objective = game.objective()
-    b = _Builder(game)
+    b = FormulaBuilder(game)
     safe = b.expr_pred(game.safety, b.cur, "cur")
     reach = [b.expr_pred(g.body, b.cur, "cur") for g in objective.reach]
     flags = [VarRef(f"fl_{i}") for i in range(len(reach))]
@@ -107,7 +107,7 @@ def omega_automaton(objective: Gr1Objective) -> Any:
     g = objective.base
     roots = [g.env_init, g.sys_init, g.env_trans, g.sys_trans,
              *objective.sys_liveness, *objective.env_liveness]
-    nodes, ids = _dag(roots)
+    nodes, ids = formula_dag(roots)
     aut = trl.Automaton()
     aut.declare_variables(**{v.name: (0, max(1, v.size - 1)) for v in g.vars})
     aut.varlist.update(env=[v.name for v in g.vars if v.owner == "env"],
@@ -116,7 +116,7 @@ def omega_automaton(objective: Gr1Objective) -> Any:
     for node in nodes:
         kind = node[0]
         if kind == "leaf":
-            u = aut.add_expr(_omega_leaf(node[1]))
+            u = aut.add_expr(omega_leaf(node[1]))
         elif kind in ("and", "or"):
             u = aut.true if kind == "and" else aut.false
             for i in node[1]:
@@ -154,7 +154,7 @@ def to_gr1_objective_mealy(game: Game) -> Gr1Objective:
     """The objective as a Mealy GR(1) game (slugs' semantics), the robot committing its next
     half one round ahead in `nx_*` outputs as in `tmpdsl.export.to_gr1_mealy`."""
     objective = game.objective()
-    b = _Builder(game)
+    b = FormulaBuilder(game)
     committed = {c: f"nx_{b.names[c]}" for c in b.sys_comps}
     committed.update({c: f"nx_{sh}" for c, sh in b.shadow.items()})
     sh_commit = {c: f"nx_{sh}" for c, sh in b.shadow.items()}
@@ -242,10 +242,10 @@ def export_slugs_gr1(game: Game) -> str:
     fairness assumption (each line one GR(1) liveness condition)."""
     g = to_gr1_objective_mealy(game)
     memo: dict[Formula, str] = {}
-    out = [(f"# The game `{_slugs_comment(game.spec_name)}` exported by tmpc (structured "
+    out = [(f"# The game `{slugs_comment(game.spec_name)}` exported by tmpc (structured "
             "slugs, GR(1): several goals, recurrence, fairness). Variables:")]
     out += [f"#   {v.name} ({'input' if v.owner == 'env' else 'output'}, 0...{v.size - 1}): "
-            f"{_slugs_comment(v.comment)}" for v in g.base.vars]
+            f"{slugs_comment(v.comment)}" for v in g.base.vars]
 
     def declare(owner: str) -> list[str]:
         return [f"{v.name}:0...{max(1, v.size - 1)}" for v in g.base.vars if v.owner == owner]
@@ -253,8 +253,8 @@ def export_slugs_gr1(game: Game) -> str:
     out += ["", "[INPUT]", *declare("env"), "", "[OUTPUT]", *declare("sys")]
     for title, f in (("[ENV_INIT]", g.base.env_init), ("[SYS_INIT]", g.base.sys_init),
                      ("[ENV_TRANS]", g.base.env_trans), ("[SYS_TRANS]", g.base.sys_trans)):
-        out += ["", title, *(_slugs(item, memo) for item in (f.items if isinstance(f, And) else (f,)))]
+        out += ["", title, *(slugs_formula(item, memo) for item in (f.items if isinstance(f, And) else (f,)))]
     if g.env_liveness:
-        out += ["", "[ENV_LIVENESS]", *(_slugs(f, memo) for f in g.env_liveness)]
-    out += ["", "[SYS_LIVENESS]", *(_slugs(f, memo) for f in g.sys_liveness)]
+        out += ["", "[ENV_LIVENESS]", *(slugs_formula(f, memo) for f in g.env_liveness)]
+    out += ["", "[SYS_LIVENESS]", *(slugs_formula(f, memo) for f in g.sys_liveness)]
     return "\n".join(out) + "\n"
