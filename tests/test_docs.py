@@ -208,6 +208,8 @@ def test_readme_controller_example_runs(tmp_path: Path, monkeypatch: pytest.Monk
     assert result.status == "realizable" and result.controller is not None
     (tmp_path / "controller.py").write_text(result.controller, encoding="utf-8")
     monkeypatch.syspath_prepend(str(tmp_path))
+    # Another test may have imported a module named `controller` from its own folder.
+    monkeypatch.delitem(sys.modules, "controller", raising=False)
     text = README.read_text(encoding="utf-8")
     example = re.search(r"^```python\n(.*?)^```$", text, flags=re.MULTILINE | re.DOTALL)
     assert example is not None
