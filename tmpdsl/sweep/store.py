@@ -100,7 +100,27 @@ class JsonLinesStore:
             replace_atomically(self.path, self._text(records).encode("utf-8"))
 
 
-class JsonArrayStore:
+class _RewrittenStore:
+    """A store whose file is rewritten whole after every point (`_write` says how)."""
+
+    records: list[Record]
+
+    def _write(self, records: list[Record]) -> None:
+        raise NotImplementedError
+
+    def begin(self, records: list[Record]) -> None:
+        self.records = list(records)
+        self._write(self.records)
+
+    def add(self, record: Record) -> None:
+        self.records.append(record)
+        self._write(self.records)
+
+    def finish(self, records: list[Record]) -> None:
+        self._write(records)
+
+
+class JsonArrayStore(_RewrittenStore):
     """A JSON array of records, rewritten whole after every point."""
 
     def __init__(self, path: Path):
@@ -122,16 +142,6 @@ class JsonArrayStore:
         text = json.dumps([_ordered(r) for r in records], indent=1) + "\n"
         replace_atomically(self.path, text.encode("utf-8"))
 
-    def begin(self, records: list[Record]) -> None:
-        self.records = list(records)
-        self._write(self.records)
-
-    def add(self, record: Record) -> None:
-        self.records.append(record)
-        self._write(self.records)
-
-    def finish(self, records: list[Record]) -> None:
-        self._write(records)
 
 
 # ---------------------------------------------------------------- tables (CSV, Parquet)
@@ -245,7 +255,7 @@ def _pyarrow() -> Any:  # pyarrow ships no type information
     return pyarrow
 
 
-class ParquetStore:
+class ParquetStore(_RewrittenStore):
     """A Parquet table (the CSV's columns, typed), rewritten whole after every point."""
 
     def __init__(self, path: Path, param_names: list[str]):
@@ -281,16 +291,6 @@ class ParquetStore:
         pa.parquet.write_table(pa.Table.from_pylist(rows, schema=schema), sink)
         replace_atomically(self.path, sink.getvalue().to_pybytes())
 
-    def begin(self, records: list[Record]) -> None:
-        self.records = list(records)
-        self._write(self.records)
-
-    def add(self, record: Record) -> None:
-        self.records.append(record)
-        self._write(self.records)
-
-    def finish(self, records: list[Record]) -> None:
-        self._write(records)
 
 
 class MemoryStore:
