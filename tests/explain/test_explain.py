@@ -143,7 +143,7 @@ def test_language_server_explainer_causes_on_change_core_on_save_and_cancel():
     from tmpdsl.explain.lsp import Explainer
 
     ready = threading.Event()
-    explainer = Explainer(lambda uri: ready.set())
+    explainer = Explainer(lambda uri, version: ready.set())
     spec = Path(__file__).parent / "specs"
     source = Source.from_file(str(spec / "energy.tmp"))
     explainer.submit("file:///e.tmp", 1, source, core=False)

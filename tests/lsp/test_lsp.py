@@ -275,7 +275,9 @@ async def test_positions_follow_the_clients_encoding(any_client: LanguageClient)
 async def test_diagnostics_are_debounced_to_the_last_change(client: LanguageClient):
     """A burst of changes is checked at most at its start and once after its end, and the
     last publication is of the newest text."""
-    await open_doc(client, DEMO_URI, DEMO)
+    # Opened with an error, so that no background explanation (of a valid version) competes
+    # with the burst for the server's time.
+    await open_doc(client, DEMO_URI, DEMO.replace("start dock", "start dock1"))
     seen: list[types.PublishDiagnosticsParams] = []
 
     def record(params: types.PublishDiagnosticsParams) -> None:

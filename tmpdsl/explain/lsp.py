@@ -16,9 +16,10 @@ CHEAP_MAX_STATES = 5_000_000  # larger games: no causes while typing (lowering a
 
 
 class Explainer:
-    def __init__(self, republish: Callable[[str], None]):
-        """`republish(uri)` is called (from the worker thread) when new diagnostics are ready;
-        the server schedules its publish on its own loop."""
+    def __init__(self, republish: Callable[[str, int | None], None]):
+        """`republish(uri, version)` is called (from the worker thread) when new diagnostics
+        for that version of the document are ready; the server schedules its publish on its
+        own loop (and drops it if the document has moved on meanwhile)."""
         self.republish = republish
         self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tmpc-explain")
         self.results: dict[str, tuple[int, list[Diagnostic]]] = {}
@@ -70,7 +71,7 @@ class Explainer:
             before = self.results.get(uri)
             self.results[uri] = (version if version is not None else -1, found)
         if found or (before is not None and before[1]):  # nothing new to show: no publication
-            self.republish(uri)
+            self.republish(uri, version)
 
     def shutdown(self) -> None:
         for uri in list(self.cancels):

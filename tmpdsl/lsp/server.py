@@ -205,6 +205,13 @@ class TmpLanguageServer(LanguageServer):
         if explain:
             self.explain(uri, core=False)
 
+    def publish_explained(self, uri: str, version: int | None) -> None:
+        """The explainer's diagnostics for `version` are ready: publish them, unless the
+        document changed since (the newer version's own check is published or pending)."""
+        doc = self.workspace.text_documents.get(uri)
+        if doc is not None and doc.version == version:
+            self.publish(uri, False)
+
     def explain(self, uri: str, *, core: bool) -> None:
         """The explain diagnostics of a spec without errors (causes; the core on save), in
         the background: published again when they are ready (tmpdsl.explain.lsp)."""
@@ -216,8 +223,8 @@ class TmpLanguageServer(LanguageServer):
         if self.explainer is None:
             loop = asyncio.get_running_loop()
 
-            def publish_soon(u: str) -> None:  # from the explainer's thread
-                loop.call_soon_threadsafe(self.publish, u, False)
+            def publish_soon(u: str, version: int | None) -> None:  # the explainer's thread
+                loop.call_soon_threadsafe(self.publish_explained, u, version)
 
             self.explainer = Explainer(publish_soon)
         self.explainer.submit(uri, analysis.version, Source(analysis.text, _path_of(uri)), core=core)
