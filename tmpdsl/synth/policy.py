@@ -7,6 +7,11 @@ proven to win from). Both follow the paper's grammar
 with `Switch` as a compact multi-way `if` on a few components (e.g. the robot's place) and
 `Table` as an explicit lookup where a tree would be larger. `decide_state` and
 `in_region` are the pure functions the emitted controller mirrors.
+
+A `MemoryPolicy` is the same for GR(1) games (several goals, recurrence, fairness): one
+decide/region pair per memory mode, the memory being (reach flags met, recurrence goal
+pursued) and its update plain data (`MemoryMode.advance`), so that every engine can produce
+it and the emitter and checkers read it without knowing the engine.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from tmpdsl.exhaustive import assert_never
+from tmpdsl.game import semantics
 from tmpdsl.game.game import Game, State
 
 # ---------------------------------------------------------------- tests
@@ -161,3 +167,90 @@ class Policy:
 
     def in_region(self, state: State) -> bool:
         return bool(evaluate(self.region, state))
+
+
+# ---------------------------------------------------------------- policies with memory
+
+# The memory of a GR(1) policy, engine-neutral: (flags, pursued).
+# - flags: a bitmask over `Game.objective().reach` (spec order): bit i is set once reach
+#   goal i has held in some state of the play so far (the current state included when the
+#   memory is the one a decision returns);
+# - pursued: the index into `Game.objective().recurrence` of the recurrence goal the policy
+#   is heading for (0 when there are none).
+# The emitted controller shows it by name (docs/controller.md): ((met reach goals), pursued
+# goal or None).
+Memory = tuple[int, int]
+INITIAL_MEMORY: Memory = (0, 0)
+
+
+@dataclass(frozen=True)
+class MemoryMode:
+    """The policy while its memory is `memory` (flags including the current state's goals):
+    a decide tree (move indices) and a region tree (0/1) over game states, like a `Policy`.
+
+    `advance` is the memory update: when True and the pursued recurrence goal holds in the
+    state, the next memory pursues the next goal (cyclically); otherwise `pursued` stays."""
+
+    memory: Memory
+    decide: Tree
+    region: Tree
+    advance: bool
+
+
+@dataclass(frozen=True)
+class MemoryPolicy:
+    """A winning policy with memory for a GR(1) game (several goals, recurrence, fairness),
+    one decision tree per reachable memory mode.
+
+    A decision in `state` with memory m = (flags, pursued): the current flags are
+    flags | (the reach goals holding in `state`); the mode is (current flags, pursued); the
+    state must be in that mode's region; the move is the mode's decide tree; the next memory
+    is (current flags, pursued advanced if the mode says so and goal `pursued` holds).
+    On finite plays (no recurrence goals, no fairness) the play is over once every flag is
+    set: there is nothing left to decide. Every engine that decides GR(1) produces this."""
+
+    modes: tuple[MemoryMode, ...]  # sorted by memory
+    engine: Engine
+    reach_goals: tuple[str, ...]  # names, `Objective.reach` order (the flag bits)
+    recurrence_goals: tuple[str, ...]  # names, `Objective.recurrence` order
+    infinite: bool  # plays go on forever (recurrence or fairness)
+    region_size: int  # states won from the start of a play (flags: the goals holding there)
+    stats: dict[str, object] = field(default_factory=dict, compare=False)
+    initial_memory: Memory = INITIAL_MEMORY
+
+    @property
+    def full_flags(self) -> int:
+        return (1 << len(self.reach_goals)) - 1
+
+    def mode(self, memory: Memory) -> MemoryMode | None:
+        for m in self.modes:
+            if m.memory == memory:
+                return m
+        return None
+
+    def decide_state(self, game: Game, state: State, memory: Memory) -> tuple[int, Memory] | None:
+        """The move to play in `state` with `memory` and the memory after it, or None
+        outside the current mode's region or once a finite play is over."""
+        objective = game.objective()
+        flags = memory[0] | semantics.reach_flags(game, state)
+        if not self.infinite and flags == self.full_flags:
+            return None
+        mode = self.mode((flags, memory[1]))
+        if mode is None or not evaluate(mode.region, state):
+            return None
+        pursued = memory[1]
+        recurrence = objective.recurrence
+        if mode.advance and recurrence and semantics.holds(game, recurrence[pursued].body, state):
+            pursued = (pursued + 1) % len(recurrence)
+        return evaluate(mode.decide, state), (flags, pursued)
+
+    def starts_in_region(self, game: Game, state: State) -> bool:
+        """Whether a play starting in `state` (with the initial memory) is won."""
+        flags = self.initial_memory[0] | semantics.reach_flags(game, state)
+        if not self.infinite and flags == self.full_flags:
+            return True
+        mode = self.mode((flags, self.initial_memory[1]))
+        return mode is not None and bool(evaluate(mode.region, state))
+
+
+AnyPolicy = Policy | MemoryPolicy
