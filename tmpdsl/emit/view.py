@@ -254,7 +254,8 @@ def build_view(
         spec_path=spec.source_path,
         spec_sha256=spec.source_sha256,
         goal=f"{game.goal_name}: eventually {expr_text(game.goal, robot)}",
-        requirements=tuple(f"{r.name}: always {expr_text(r.body, robot)}" for r in spec.requires),
+        requirements=tuple(f"{r.name}: always {expr_text(r.body, robot)}" for r in spec.requires)
+        + _built_in_requirements(game, spec, robot),
         assumptions=tuple(f"{a.name}: {a.kind} {expr_text(a.body, robot)}" for a in spec.assumes),
         agents=tuple(agents),
         engine=policy.engine,
@@ -323,3 +324,12 @@ def _initial_robot(game: Game) -> tuple[int, ...]:
     for comp, value in game.init_robot:
         state[comp] = value
     return tuple(state)
+
+
+def _built_in_requirements(game: Game, spec: model.Spec, robot: str) -> tuple[str, ...]:
+    """The requirements the proof covered that the spec does not write: each solid agent's
+    body (tmpdsl.game.bodies adds them to `game.requires`, and its sweeps to the moves)."""
+    written = {id(r) for r in spec.requires}  # the lowering passes the spec's own objects on
+    return tuple(f"{r.name}'s body (built in): always {expr_text(r.body, robot)}, "
+                 "and along every move"
+                 for r in game.requires if id(r) not in written)
