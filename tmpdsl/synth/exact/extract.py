@@ -892,6 +892,53 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
     return P.Policy(decide, region, "exact", region_states, stats)
 
 
+def learn_trees(st: Structure, choices: list[tuple[int, np.ndarray]], region2: np.ndarray
+                ) -> tuple[P.Tree, P.Tree]:
+    """(decide, region) trees from sets: `choices` are (move index, (rows, cells) mask of
+    the states where that move may be played), `region2` the states the region tree holds
+    on. The decide tree picks an allowed move in every region state that has one; the
+    region tree is exactly `region2`. Both are checked state by state with `evaluate_many`
+    (PolicyCheckError otherwise). The same Switch and learner as `extract_policy`; used
+    for the memory modes of GR(1) policies (`tmpdsl.synth.exact.gr1_policy`)."""
+    game = st.game
+    key_comps, free_robot = switch_and_free(st)
+    key_sizes = tuple(game.components[c].size for c in key_comps)
+    decide_cases: list[tuple[tuple[int, ...], P.Tree]] = []
+    region_cases: list[tuple[tuple[int, ...], P.Tree]] = []
+    for rho in range(math.prod(key_sizes)):
+        key = tuple(int(v) for v in np.unravel_index(rho, key_sizes)) if key_comps else ()
+        case = _Case(st, key_comps, free_robot, key)
+        win = region2[case.rows]
+        if not win.any():
+            continue
+        labels = [m for m, allowed in choices if (allowed[case.rows] & win).any()]
+        goods2 = np.array([allowed[case.rows] & win for m, allowed in choices if m in labels])
+        vals = case.with_robot(case.agent_values())
+        region_sub = _w_region(case, win, case.grouped(win))
+        if not np.array_equal(evaluate_many(region_sub, vals).reshape(win.shape) != 0, win):
+            raise PolicyCheckError(f"region tree differs from the region in robot case {key}")
+        region_cases.append((key, region_sub))
+        if not labels:
+            continue
+        decide_sub = _learn(case, np.array([case.grouped(g) for g in goods2]), labels)
+        chosen = evaluate_many(decide_sub, vals).reshape(win.shape)
+        ok = np.zeros(win.shape, dtype=bool)
+        for j, m in enumerate(labels):
+            ok |= (chosen == m) & goods2[j]
+        if not np.array_equal(ok, goods2.any(axis=0)):
+            raise PolicyCheckError(f"decide tree picks a move not allowed in robot case {key}")
+        decide_cases.append((key, decide_sub))
+    decide = _switch(key_comps, decide_cases, P.Leaf(0))
+    region = _switch(key_comps, region_cases, P.Leaf(0))
+    for key, _ in region_cases:  # the Switch routes each case to its checked subtree
+        state = [0] * len(game.components)
+        for c, v in zip(key_comps, key):
+            state[c] = v
+        if P.evaluate(region, tuple(state)) != P.evaluate(dict(region_cases)[key], tuple(state)):
+            raise PolicyCheckError(f"region switch misroutes robot case {key}")
+    return decide, region
+
+
 def _switch(comps: tuple[int, ...], cases: list[tuple[tuple[int, ...], P.Tree]],
             default: P.Tree) -> P.Tree:
     if not comps:
@@ -899,4 +946,4 @@ def _switch(comps: tuple[int, ...], cases: list[tuple[tuple[int, ...], P.Tree]],
     return P.Switch(comps, tuple(sorted(cases, key=lambda kv: kv[0])), default)
 
 
-__all__ = ["PolicyCheckError", "evaluate_many", "extract_policy"]
+__all__ = ["PolicyCheckError", "evaluate_many", "extract_policy", "learn_trees"]
