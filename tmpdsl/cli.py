@@ -133,7 +133,7 @@ def cmd_fmt(args: argparse.Namespace) -> int:
         return EXIT_SPEC_ERROR
     if args.check:
         if formatted != source.text:
-            print(f"{args.spec}: would reformat", file=sys.stderr)
+            print(f"{terminal_safe(args.spec)}: would reformat", file=sys.stderr)
             return 1
         return EXIT_OK
     if args.write:
@@ -181,7 +181,8 @@ def cmd_graph(args: argparse.Namespace) -> int:
         return EXIT_OK if write_file("-", graph.to_json()) else EXIT_SPEC_ERROR
     else:
         named = sum(1 for n in graph.nodes if n.named)
-        print(f"{args.spec}: placement graph of {len(graph.nodes)} nodes ({named} named) and "
+        print(f"{terminal_safe(args.spec)}: placement graph of {len(graph.nodes)} nodes "
+              f"({named} named) and "
               f"{len(graph.edges)} edges")
     return EXIT_OK
 
@@ -258,7 +259,7 @@ def _summary(args: argparse.Namespace, result: CompileResult) -> str:
         parts.append(f"winning region {result.policy.region_size:,}")
     times = ", ".join(f"{name} {seconds:.2f}s" for name, seconds in result.timings)
     engine = f" by {result.decided_by}" if result.decided_by else ""
-    return f"{args.spec}: {result.status}{engine}: {', '.join(parts)}; {times}"
+    return f"{terminal_safe(args.spec)}: {result.status}{engine}: {', '.join(parts)}; {times}"
 
 
 def _front_end(args: argparse.Namespace) -> tuple[Source, CompileResult] | int:
@@ -291,14 +292,14 @@ def _front_end(args: argparse.Namespace) -> tuple[Source, CompileResult] | int:
             given = [name for name, _ in options.overrides]
             plan = reconcile(recorded, dict(checked.model.params), given)
             for message in plan.conflicts:
-                print(f"{args.controller}: error: {message}", file=sys.stderr)
+                print(f"{terminal_safe(args.controller)}: error: {message}", file=sys.stderr)
             if plan.conflicts:
                 return EXIT_USAGE
             options = replace(options, overrides=plan.overrides + options.overrides)
     result = compile_spec(source, options)
     print_diagnostics(result.diagnostics, source)
     if result.status == "limit":
-        print(f"{args.spec}: error: {result.message}", file=sys.stderr)
+        print(f"{terminal_safe(args.spec)}: error: {result.message}", file=sys.stderr)
         return EXIT_LIMIT
     if result.game is None:
         return EXIT_SPEC_ERROR
@@ -314,7 +315,8 @@ def _load_controller_module(path: str) -> types.ModuleType | None:
         print(f"error: {e}", file=sys.stderr)
         return None
     except SystemExit as e:  # `raise SystemExit(0)` at import must not end tmpc with 0
-        print(f"error: {path}: cannot import: the module exited (SystemExit {e.code!r})",
+        print(f"error: {terminal_safe(path)}: cannot import: the module exited "
+              f"(SystemExit {e.code!r})",
               file=sys.stderr)
         return None
 
@@ -334,7 +336,7 @@ def cmd_compile(args: argparse.Namespace) -> int:
     except argparse.ArgumentTypeError as e:
         print(f"tmpc: error: {e}", file=sys.stderr)
         return EXIT_USAGE
-    with _ProgressDisplay(not args.quiet, f"tmpc {args.spec}") as display:
+    with _ProgressDisplay(not args.quiet, f"tmpc {terminal_safe(args.spec)}") as display:
         result = compile_spec(source, replace(options, progress=display.update))
     print_diagnostics(result.diagnostics, source)
     if result.status == "spec_error":
@@ -347,7 +349,8 @@ def cmd_compile(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(_summary(args, result), file=sys.stderr)
     if result.status == "unrealizable":
-        print(f"{args.spec}: error: the spec is unrealizable: no policy wins every play",
+        print(f"{terminal_safe(args.spec)}: error: the spec is unrealizable: "
+              "no policy wins every play",
               file=sys.stderr)
         for line in result.explanation:
             print(f"  {line}", file=sys.stderr)
@@ -357,7 +360,7 @@ def cmd_compile(args: argparse.Namespace) -> int:
             print(line, file=sys.stderr)
         return EXIT_UNREALIZABLE
     if result.status == "limit":
-        print(f"{args.spec}: error: {result.message}", file=sys.stderr)
+        print(f"{terminal_safe(args.spec)}: error: {result.message}", file=sys.stderr)
         return EXIT_LIMIT
     assert result.controller is not None
     ok = write_file(args.output or "-", result.controller, inputs=[args.spec])
@@ -377,9 +380,10 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     if getattr(args, "method", "auto") == "sets" and not applicable(result.game):
         print(f"tmpc verify: error: --method sets needs agents that move on grids without variables "
-              f"or actions, which {args.spec} does not have (use --method states)", file=sys.stderr)
+              f"or actions, which {terminal_safe(args.spec)} does not have "
+              "(use --method states)", file=sys.stderr)
         return EXIT_USAGE
-    with _ProgressDisplay(True, f"tmpc verify {args.controller}") as display:
+    with _ProgressDisplay(True, f"tmpc verify {terminal_safe(args.controller)}") as display:
         # In a child process: a controller that exits or crashes is a failure, not a pass.
         report = verify_file(
             result.game, args.controller,
@@ -391,18 +395,21 @@ def cmd_verify(args: argparse.Namespace) -> int:
         print(f"error: {report.load_error}", file=sys.stderr)
         return EXIT_SPEC_ERROR
     if report.spec_sha256 is not None and report.spec_sha256 != result.model.source_sha256:
-        print(f"{args.controller}: note: generated from a different source text than "
-              f"{args.spec} (SPEC_SHA256 differs); checking it against {args.spec}",
+        spec = terminal_safe(args.spec)
+        print(f"{terminal_safe(args.controller)}: note: generated from a different source "
+              f"text than {spec} (SPEC_SHA256 differs); checking it against {spec}",
               file=sys.stderr)
     if report.verdict is None:
-        print(f"{args.controller} against {args.spec}: FAILED: {report.problem}")
+        print(f"{terminal_safe(args.controller)} against {terminal_safe(args.spec)}: FAILED: "
+              f"{report.problem}")
         return EXIT_UNREALIZABLE
     verdict = report.verdict
     how = ("set-based, exhaustive" if verdict.details.get("method") == "set-based"
            else "state by state, exhaustive")
-    where = f"{args.controller} against {args.spec}"
+    where = f"{terminal_safe(args.controller)} against {terminal_safe(args.spec)}"
     if verdict.status == "verified" and verdict.initial == 0:
-        print(f"{args.spec}: warning: the spec has no initial state (its start and `initially` "
+        print(f"{terminal_safe(args.spec)}: warning: the spec has no initial state (its start "
+              "and `initially` "
               "assumptions exclude every state), so there is no play to check", file=sys.stderr)
     if verdict.status == "verified":
         print(f"{where}: verified: every play from each of the {verdict.initial:,} initial "
@@ -452,7 +459,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             rank = hostile_ranks(result.game)
         except LimitExceeded:
             rank = None
-    with _ProgressDisplay(True, f"tmpc simulate {args.controller}") as display:
+    with _ProgressDisplay(True, f"tmpc simulate {terminal_safe(args.controller)}") as display:
         trace = simulate(result.game, module, env=args.env, steps=args.steps, seed=args.seed,
                          rank=rank, progress=lambda k: display.update("play", f"round {k}"))
     for line in describe_trace(result.game, trace):
@@ -483,14 +490,16 @@ def cmd_export(args: argparse.Namespace) -> int:
         else:
             text = export_slugs(result.game, Path(args.output).name)
     except ExportError as e:
-        print(f"{args.spec}: error: cannot export to {args.to}: {e}", file=sys.stderr)
+        print(f"{terminal_safe(args.spec)}: error: cannot export to {args.to}: {e}",
+              file=sys.stderr)
         return EXIT_SPEC_ERROR
     if not write_file(args.output, text, inputs=[args.spec]):
         return EXIT_SPEC_ERROR
     if args.output == "-":
         return EXIT_OK
-    print(f"{args.spec}: wrote the game ({result.game.state_count:,} states) for {args.to} "
-          f"to {args.output}", file=sys.stderr)
+    print(f"{terminal_safe(args.spec)}: wrote the game ({result.game.state_count:,} states) "
+          f"for {args.to} "
+          f"to {terminal_safe(args.output)}", file=sys.stderr)
     return EXIT_OK
 
 
