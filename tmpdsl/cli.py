@@ -369,7 +369,7 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
 def cmd_verify(args: argparse.Namespace) -> int:
     from tmpdsl.verify.isolated import verify_file
-    from tmpdsl.verify.states import describe_play
+    from tmpdsl.verify.report import checked_what, failure_lines, verified_claim
 
     front = _front_end(args)
     if isinstance(front, int):
@@ -404,8 +404,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
               f"{report.problem}")
         return EXIT_UNREALIZABLE
     verdict = report.verdict
-    how = ("set-based, exhaustive" if verdict.details.get("method") == "set-based"
-           else "state by state, exhaustive")
+    how = checked_what(verdict)
     where = f"{terminal_safe(args.controller)} against {terminal_safe(args.spec)}"
     if verdict.status == "verified" and verdict.initial == 0:
         print(f"{terminal_safe(args.spec)}: warning: the spec has no initial state (its start "
@@ -413,15 +412,14 @@ def cmd_verify(args: argparse.Namespace) -> int:
               "assumptions exclude every state), so there is no play to check", file=sys.stderr)
     if verdict.status == "verified":
         print(f"{where}: verified: every play from each of the {verdict.initial:,} initial "
-              f"states stays safe and reaches the goal ({verdict.states:,} closed-loop states "
+              f"states {verified_claim(result.game, verdict)} ({verdict.states:,} closed-loop states "
               f"checked, {how}, {verdict.seconds:.2f}s)")
         return EXIT_OK
     if verdict.status == "limit":
         print(f"{where}: error: {verdict.message}", file=sys.stderr)
         return EXIT_LIMIT
     print(f"{where}: FAILED: {verdict.message}")
-    print("first losing play (state -> the controller's action):")
-    for line in describe_play(result.game, verdict.play):
+    for line in failure_lines(result.game, verdict):
         print(line)
     return EXIT_UNREALIZABLE
 

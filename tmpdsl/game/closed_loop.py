@@ -12,8 +12,10 @@ play goes on, and
   fairness assumption) and misses a goal (a recurrence goal, or "every reach goal held").
 
 The reach flags are tracked here, from the states, independently of the policy's memory.
-A failure comes with the losing lasso (a prefix and a cycle of states). Slow and explicit:
-for tests and `verify` on small games.
+A failure comes with the losing lasso (a prefix and a cycle of states, with the policy's
+moves and memory along it). Explicit, node by node (with a node budget and a deadline): the
+engines' tests, and `tmpc verify`'s state-by-state check of GR(1) controllers
+(`tmpdsl.verify.gr1`, which reports a controller's own faults by raising `PolicyFault`).
 
 `reference_strategy(game, solution)` plays the winning region of `semantics.solve_gr1`
 with memory (reach flags, the recurrence goal pursued): the classic GR(1) strategy, ranked
@@ -22,6 +24,7 @@ per goal by (the μY iterate, the least fairness index j of the νX it sits in).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import Any, cast
@@ -35,22 +38,62 @@ Decide = Callable[[State, Memory], "tuple[int, Memory] | None"]
 Node = tuple[State, Memory, int]  # game state, policy memory, reach flags so far
 
 
+class PolicyFault(Exception):
+    """Raised by a `decide` handed to `check_closed_loop` for a fault of the policy in a
+    state that is not a wrong move (`verify`'s adapter of a controller module: it raised,
+    answered something that is not a robot action, mis-tracked its state): the verdict
+    names `kind`, `message` and the move it played there, if any."""
+
+    def __init__(self, kind: str, message: str, move: int | None = None):
+        super().__init__(message)
+        self.kind = kind
+        self.message = message
+        self.move = move
+
+
+class ClosedLoopLimit(Exception):
+    """The closed loop grew past `max_nodes` or the deadline passed: no verdict."""
+
+    def __init__(self, message: str, explored: int):
+        super().__init__(message)
+        self.message = message
+        self.explored = explored
+
+
 @dataclass(frozen=True)
 class Verdict:
+    """`wins`, or why not: `failure` ("unsafe", "no_move", "disabled", "loop", or a
+    `PolicyFault`'s kind), the play from an initial state to the failing node (`prefix`,
+    its last state the failing one) and, for a lasso, the `cycle` repeated from the last
+    state of `prefix` on (`cycle[0] == prefix[-1]`) and the goal or goals it misses.
+    `moves` and `memories` give, for each state of `prefix` then of `cycle[1:]`, the
+    policy's move there (None where it has none) and its memory on arrival; the last
+    state's move leads back to `cycle[0]`."""
+
     wins: bool
     reason: str = ""
     prefix: tuple[State, ...] = ()
     cycle: tuple[State, ...] = ()  # empty for a failure that is not a lasso
     goal: str | None = None  # the goal the cycle misses
     explored: int = field(default=0, compare=False)
+    failure: str | None = field(default=None, compare=False)
+    moves: tuple[int | None, ...] = field(default=(), compare=False)
+    memories: tuple[Memory, ...] = field(default=(), compare=False)
 
 
-def check_closed_loop(game: Game, decide: Decide, initial_memory: Memory) -> Verdict:
+def check_closed_loop(game: Game, decide: Decide, initial_memory: Memory, *,
+                      max_nodes: int | None = None, deadline: float | None = None,
+                      progress: Callable[[int], None] | None = None) -> Verdict:
+    """The closed loop of `decide` from every initial state (see the module doc). Past
+    `max_nodes` closed-loop nodes (state, memory, flags) or the `deadline`
+    (`time.monotonic()`) it raises `ClosedLoopLimit`; `progress(nodes)` is called every
+    1,000 nodes. `decide` may raise `PolicyFault` to report a fault of its own."""
     objective = game.objective()
     full = (1 << objective.flag_count) - 1
     infinite = objective.infinite
     edges: dict[Node, list[Node]] = {}
     parent: dict[Node, Node | None] = {}
+    chosen: dict[Node, int] = {}
     stack: list[Node] = []
     for s in sem.initial_states(game):
         n = (s, initial_memory, sem.reach_flags(game, s))
@@ -58,29 +101,40 @@ def check_closed_loop(game: Game, decide: Decide, initial_memory: Memory) -> Ver
             parent[n] = None
             stack.append(n)
 
-    def path_to(n: Node) -> tuple[State, ...]:
-        out: list[State] = []
+    def path_to(n: Node) -> list[Node]:
+        out: list[Node] = []
         cur: Node | None = n
         while cur is not None:
-            out.append(cur[0])
+            out.append(cur)
             cur = parent[cur]
-        return tuple(reversed(out))
+        return list(reversed(out))
+
+    def failed(reason: str, failure: str, n: Node, move: int | None = None) -> Verdict:
+        path = path_to(n)
+        return Verdict(False, reason, tuple(p[0] for p in path), explored=len(parent),
+                       failure=failure,
+                       moves=tuple(chosen.get(p) for p in path[:-1]) + (move,),
+                       memories=tuple(p[1] for p in path))
 
     while stack:
         n = stack.pop()
         state, memory, flags = n
         if not sem.is_safe(game, state):
-            return Verdict(False, "a requirement is broken", path_to(n), explored=len(parent))
+            return failed("a requirement is broken", "unsafe", n)
         if not infinite and flags == full:
             edges[n] = []  # the play ends: every reach goal has held
             continue
-        choice = decide(state, memory)
+        try:
+            choice = decide(state, memory)
+        except PolicyFault as fault:
+            return failed(fault.message, fault.kind, n, fault.move)
         if choice is None:
-            return Verdict(False, "the policy has no move", path_to(n), explored=len(parent))
+            return failed("the policy has no move", "no_move", n)
         move, next_memory = choice
         if move not in sem.enabled_moves(game, state):
-            return Verdict(False, f"the policy's move {game.robot_moves[move].label} is not "
-                           "enabled", path_to(n), explored=len(parent))
+            return failed(f"the policy's move {game.robot_moves[move].label} is not "
+                          "enabled", "disabled", n, move)
+        chosen[n] = move
         succ = []
         for t in sem.successors(game, state, move):
             m = (t, next_memory, flags | sem.reach_flags(game, t))
@@ -88,27 +142,47 @@ def check_closed_loop(game: Game, decide: Decide, initial_memory: Memory) -> Ver
             if m not in parent:
                 parent[m] = n
                 stack.append(m)
+                if len(parent) % 1000 == 0:
+                    if progress is not None:
+                        progress(len(parent))
+                    if deadline is not None and time.monotonic() > deadline:
+                        raise ClosedLoopLimit("the time limit was reached", len(parent))
+                if max_nodes is not None and len(parent) > max_nodes:
+                    raise ClosedLoopLimit(f"the closed loop has more than {max_nodes:,} states, "
+                                          "the exhaustive check's budget", len(parent))
         edges[n] = succ
     nodes = list(edges)
+
+    def lasso(reason: str, cycle: list[Node], goal: str | None) -> Verdict:
+        stem = path_to(cycle[0])
+        path = stem + cycle[1:]
+        return Verdict(False, reason, tuple(p[0] for p in stem), tuple(c[0] for c in cycle),
+                       goal, explored=len(nodes), failure="loop",
+                       moves=tuple(chosen.get(p) for p in path),
+                       memories=tuple(p[1] for p in path))
+
+    def missing_reach(n: Node) -> str:
+        return ", ".join(g.name for i, g in enumerate(objective.reach) if not n[2] >> i & 1)
+
     if not infinite:
         for component in _components(nodes, edges, lambda n: n[2] != full):
             cycle = _fair_cycle(component, edges, [])
-            return Verdict(False, "a play never meets every goal", path_to(cycle[0]),
-                           tuple(c[0] for c in cycle), explored=len(nodes))
+            names = missing_reach(cycle[0])
+            return lasso(f"a play goes round a cycle and never meets goal {names}",
+                         cycle, names)
         return Verdict(True, explored=len(nodes))
-    goals: list[tuple[str, Callable[[Node], bool]]] = [
+    goals: list[tuple[str | None, Callable[[Node], bool]]] = [
         (g.name, _holds_in(game, g.body)) for g in objective.recurrence]
     if objective.reach:
-        names = ", ".join(g.name for g in objective.reach)
-        goals.append((names, lambda n: n[2] == full))
+        goals.append((None, lambda n: n[2] == full))  # named by the flags the cycle lacks
     fair = [_holds_in(game, a.body) for a in objective.fairness]
     for name, met in goals:
         for component in _components(nodes, edges, _negated(met)):
             if all(any(f(n) for n in component) for f in fair):
                 cycle = _fair_cycle(component, edges, fair)
-                return Verdict(False, f"a play fair for the environment misses goal {name} "
-                               "forever", path_to(cycle[0]), tuple(c[0] for c in cycle),
-                               name, explored=len(nodes))
+                missed = name if name is not None else missing_reach(cycle[0])
+                how = "a play fair for the environment" if fair else "a play"
+                return lasso(f"{how} misses goal {missed} forever", cycle, missed)
     return Verdict(True, explored=len(nodes))
 
 

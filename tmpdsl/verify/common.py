@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib.util
 import sys
 import types
+from collections.abc import Hashable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -32,6 +33,7 @@ class Step:
 
     state: State
     move: int | None
+    memory: str | None = None  # the controller's memory on arrival (repr), with memory only
 
 
 @dataclass(frozen=True)
@@ -98,6 +100,10 @@ class Checker:
         self.moves = move_index(game)
         self.check_step = check_step
         self.robot_names = [c.name for c in game.components if c.owner in ("robot", "outline")]
+        # The contract: INITIAL_MEMORY None for a memoryless controller, whose decide(state)
+        # returns the action alone; else decide(state, memory) -> (action, next_memory).
+        self.initial_memory: Hashable = getattr(self.controller, "INITIAL_MEMORY", None)
+        self.has_memory = self.initial_memory is not None
 
     def choose(self, state: State) -> tuple[int | None, Failure | None, str]:
         """The controller's move in a non-goal state, or the failure it makes there."""
@@ -111,6 +117,44 @@ class Checker:
             return None, "error", f"decide raised {type(e).__name__}: {e}"
         if action is None:
             return None, "no_action", "the controller plays nothing, but the goal does not hold"
+        return self.judge(state, mapping, action)
+
+    def choose_with_memory(self, state: State, memory: Hashable
+                           ) -> tuple[int | None, Hashable, Failure | None, str]:
+        """The move and next memory of a controller with memory (or of a memoryless one,
+        whose memory stays None) in a state where the play goes on, or the failure it
+        makes there."""
+        game = self.game
+        mapping = game.state_mapping(state)
+        try:
+            answer = self.controller.decide(mapping, memory) if self.has_memory \
+                else self.controller.decide(mapping)
+        except Exception as e:  # noqa: BLE001 - a controller's fault is a verdict
+            if self.outside is not None and isinstance(e, self.outside):
+                return None, memory, "outside", ("the controller says the state is outside its "
+                                                 "winning region")
+            return None, memory, "error", f"decide raised {type(e).__name__}: {e}"
+        next_memory: Hashable = None
+        action = answer
+        if self.has_memory:
+            if not (isinstance(answer, tuple) and len(answer) == 2):
+                return None, memory, "error", (f"decide(state, memory) returned {answer!r}, not "
+                                               "(action, next_memory)")
+            action, next_memory = answer
+            try:
+                hash(next_memory)
+            except TypeError:
+                return None, memory, "error", f"the next memory {next_memory!r} is not hashable"
+        if action is None:
+            return None, memory, "no_action", "the controller plays nothing, but the play goes on"
+        move, failure, message = self.judge(state, mapping, action, memory, next_memory)
+        return move, next_memory, failure, message
+
+    def judge(self, state: State, mapping: dict[str, object], action: object,
+              memory: Hashable = None, next_memory: Hashable = None
+              ) -> tuple[int | None, Failure | None, str]:
+        """The controller's `action` in `state`: its move, or the failure it is."""
+        game = self.game
         key = action_key(action)
         if key is None or key not in self.moves:
             return None, "unknown_action", f"the controller plays {action!r}, not a robot action of the spec"
@@ -118,18 +162,24 @@ class Checker:
         if semantics.robot_step(game, state, move) is None:
             return move, "disabled", f"the controller plays {game.robot_moves[move].label}, which is not enabled here"
         if self.check_step:
-            problem = self.check_tracking(state, mapping, move)
+            problem = self.check_tracking(state, mapping, move, memory, next_memory)
             if problem:
                 return move, "tracking", problem
         return move, None, ""
 
-    def check_tracking(self, state: State, mapping: dict[str, object], move: int) -> str:
+    def check_tracking(self, state: State, mapping: dict[str, object], move: int,
+                       memory: Hashable = None, next_memory: Hashable = None) -> str:
+        """What is wrong with `Controller(robot).step(observation)` in `state` (started
+        with `memory` for a controller with memory): its action is not `move`, its tracked
+        state is not the move's effects, its memory is not `next_memory`; "" if nothing."""
         game = self.game
         robot = {k: mapping[k] for k in self.robot_names if k in mapping}
         observation = {k: v for k, v in mapping.items() if k not in robot}
         try:
             ctl = self.controller(robot)
-        except TypeError:
+            if self.has_memory:
+                ctl.memory = memory  # resume with this memory, as after a restart
+        except (TypeError, AttributeError):
             self.check_step = False  # this module cannot start from a given state
             return ""
         try:
@@ -139,6 +189,9 @@ class Checker:
             return f"step raised {type(e).__name__}: {e}"
         if action_key(action) != action_key_of_move(game, move):
             return f"step plays {action!r} where decide plays {game.robot_moves[move].label}"
+        if self.has_memory and getattr(ctl, "memory", None) != next_memory:
+            return (f"after {game.robot_moves[move].label} the controller's memory is "
+                    f"{getattr(ctl, 'memory', None)!r}, where decide gives {next_memory!r}")
         half = semantics.robot_step(game, state, move)
         assert half is not None
         expected = game.state_mapping(tuple(half))

@@ -45,7 +45,8 @@ class ChildReport:
 def _verdict_to_json(v: Verdict) -> dict[str, object]:
     return {"status": v.status, "states": v.states, "initial": v.initial, "failure": v.failure,
             "message": v.message, "seconds": v.seconds,
-            "play": [[list(s.state), s.move] for s in v.play],
+            "play": [[list(s.state), s.move] + ([s.memory] if s.memory is not None else [])
+                     for s in v.play],
             "details": {k: val for k, val in v.details.items()
                         if isinstance(val, (str, int, float, bool)) or val is None}}
 
@@ -54,8 +55,9 @@ def _verdict_from_json(d: dict[str, object]) -> Verdict:
     status = d["status"]
     if status not in ("verified", "failed", "limit"):
         raise ValueError(f"unknown status {status!r}")
-    play = tuple(Step(tuple(int(x) for x in state), None if move is None else int(move))
-                 for state, move in d["play"])  # type: ignore[attr-defined]  # JSON
+    play = tuple(Step(tuple(int(x) for x in step[0]), None if step[1] is None else int(step[1]),
+                      None if len(step) < 3 else str(step[2]))
+                 for step in d["play"])  # type: ignore[attr-defined]  # JSON
     details = d.get("details") or {}
     assert isinstance(details, dict)
     return Verdict(status, int(d["states"]), int(d["initial"]),  # type: ignore[call-overload]

@@ -55,8 +55,12 @@ def verify_controller(game: Game, module: types.ModuleType, *, max_states: int |
     measured) and the state-by-state one elsewhere. `step_every_state=False` lets the
     set-based check test `step()` tracking once per (robot part, move, successor robot
     part) rather than at every state."""
+    from tmpdsl.verify import gr1 as verify_gr1
     from tmpdsl.verify import sets as verify_sets
 
+    if verify_gr1.needs_gr1_check(game, module):
+        return verify_gr1.verify_gr1(game, module, max_states=max_states, deadline=deadline,
+                                     check_step=check_step, progress=progress)
     if method == "sets" or (method == "auto" and verify_sets.applicable(game)):
         if not verify_sets.applicable(game):
             raise ValueError("the set-based check needs agents that move on grids without "
@@ -139,14 +143,24 @@ def _verify_states(game: Game, module: types.ModuleType, *, max_states: int,
     return result("verified")
 
 
-def describe_play(game: Game, play: tuple[Step, ...]) -> list[str]:
-    """A play in the spec's names: one line per round."""
+def describe_play(game: Game, play: tuple[Step, ...], cycle_start: int | None = None
+                  ) -> list[str]:
+    """A play in the spec's names: one line per round (with the controller's memory on
+    arrival where it has memory). For a lasso (`cycle_start`: the index of the state the
+    cycle starts from), a line marks where the cycle starts and the last line says it goes
+    back there."""
     lines = []
     for k, step in enumerate(play):
+        if k == cycle_start:
+            lines.append(f"  cycle, repeated forever from round {k}:")
         text = f"  {k}: {describe_state(game, step.state)}"
+        if step.memory is not None:
+            text += f"  [memory {step.memory}]"
         if step.move is not None:
             text += f"  -> {game.robot_moves[step.move].label}"
         lines.append(text)
+    if cycle_start is not None and play:
+        lines.append(f"  ... and back to round {cycle_start}")
     return lines
 
 

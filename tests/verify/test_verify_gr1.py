@@ -1,0 +1,213 @@
+"""`verify` on GR(1) objectives and controllers with memory (tmpdsl/verify/gr1.py): winning
+controllers pass, and a controller that stops pursuing a goal, breaks a requirement,
+relies on an unfairness the spec does not grant, or mis-tracks its memory fails with the
+losing lasso (a stem from an initial state, then a cycle) in the spec's names; every
+reported lasso is replayed against the reference semantics."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from pathlib import Path
+
+import pytest
+
+from tests.game.test_gr1_semantics import PATROL, _model
+from tests.support.memory_controllers import write_table_controller
+from tests.support.random_games import random_game
+from tmpdsl import model
+from tmpdsl.game import semantics as sem
+from tmpdsl.game.closed_loop import reference_strategy
+from tmpdsl.game.game import Game
+from tmpdsl.game.lower import lower
+from tmpdsl.motion.roadmap import build_graph_uncached
+from tmpdsl.synth.symbolic.gr1 import Gr1Strategy, solve_gr1
+from tmpdsl.verify.common import Verdict
+from tmpdsl.verify.isolated import verify_file
+from tmpdsl.verify.report import failure_lines, verified_claim
+from tmpdsl.verify.states import load_controller, verify_controller
+
+LEAVES = "assume leaves: always eventually chef.row == 2\n"
+
+
+def _game(text: str) -> Game:
+    spec = _model(text)
+    return lower(spec, build_graph_uncached(spec))
+
+
+@pytest.fixture(scope="module")
+def fair() -> Game:
+    return _game(PATROL + LEAVES)
+
+
+def _verify(game: Game, decide, memory, tmp_path: Path, name: str, **kw: object) -> Verdict:  # type: ignore[no-untyped-def]
+    path = write_table_controller(tmp_path / f"{name}.py", game, decide, memory)
+    return verify_controller(game, load_controller(path), **kw)  # type: ignore[arg-type]
+
+
+def _replay(game: Game, verdict: Verdict) -> None:
+    """The reported play is a play of the game under the controller's moves, from an
+    initial state; a lasso's last move leads back to the start of its cycle."""
+    play = verdict.play
+    assert play[0].state in sem.initial_states(game)
+    for a, b in itertools.pairwise(play):
+        assert a.move is not None
+        assert b.state in sem.successors(game, a.state, a.move)
+    start = verdict.details.get("cycle_start")
+    if isinstance(start, int):
+        last = play[-1]
+        assert last.move is not None
+        assert play[start].state in sem.successors(game, last.state, last.move)
+
+
+def _move(game: Game, label: str) -> int:
+    return next(i for i, m in enumerate(game.robot_moves) if m.label == label)
+
+
+def test_the_reference_strategy_with_memory_is_verified(fair: Game, tmp_path: Path) -> None:
+    decide, memory = reference_strategy(fair)
+    verdict = _verify(fair, decide, memory, tmp_path, "ok")
+    assert verdict.ok, verdict.message
+    assert verdict.initial == 3 and verdict.states >= 10
+    assert verdict.details == {"step_checked": True, "method": "states", "memory": True}
+    assert verified_claim(fair, verdict) == (
+        "stays safe forever and meets a and b again and again whenever the environment is fair "
+        "(leaves again and again)")
+
+
+def test_the_symbolic_strategy_with_memory_is_verified(fair: Game, tmp_path: Path) -> None:
+    strategy = Gr1Strategy(solve_gr1(fair))
+    verdict = _verify(fair, strategy.decide, strategy.INITIAL_MEMORY, tmp_path, "sym")
+    assert verdict.ok, verdict.message
+
+
+def test_a_controller_that_stops_pursuing_a_goal_fails_naming_it(fair: Game, tmp_path: Path) -> None:
+    only_a = dataclasses.replace(fair, goals=fair.goals[:1])  # it never goes for b
+    decide, memory = reference_strategy(only_a)
+    verdict = _verify(fair, decide, memory, tmp_path, "only_a")
+    assert verdict.status == "failed" and verdict.failure == "loop"
+    assert verdict.details["goal"] == "b"
+    assert verdict.message == "a play fair for the environment misses goal b forever"
+    _replay(fair, verdict)
+    start = verdict.details["cycle_start"]
+    assert isinstance(start, int)
+    cycle = [s.state for s in verdict.play[start:]]
+    assert not any(fair.state_mapping(s)["at"] == "table" for s in cycle)
+    assert any(fair.state_mapping(s)["chef"][1] == 2 for s in cycle)  # type: ignore[index]
+    lines = failure_lines(fair, verdict)
+    assert lines[0].endswith("then a cycle it repeats forever without meeting b:")
+    assert lines[1].startswith("  0: at = dock, chef = (0, ") and "[memory (0, 0)]" in lines[1]
+    assert f"  cycle, repeated forever from round {start}:" in lines
+    assert lines[-1] == f"  ... and back to round {start}"
+
+
+def test_a_controller_that_breaks_a_requirement_fails_naming_it(fair: Game, tmp_path: Path) -> None:
+    decide, memory = reference_strategy(fair)
+    to_mid = _move(fair, "move(mid)")
+
+    def reckless(state, memory):  # type: ignore[no-untyped-def]
+        choice = decide(state, memory)
+        if fair.state_mapping(state)["at"] == "dock" and choice is not None:
+            return to_mid, choice[1]  # whether or not the chef is at the crossing
+        return choice
+
+    verdict = _verify(fair, reckless, memory, tmp_path, "reckless")
+    assert verdict.failure == "unsafe"
+    assert verdict.message == "requirement clear is violated"
+    _replay(fair, verdict)
+    assert fair.state_mapping(verdict.play[-1].state)["at"] == "mid"
+    assert "cycle_start" not in verdict.details
+
+
+def test_a_controller_that_counts_on_an_unfair_environment_fails(fair: Game, tmp_path: Path) -> None:
+    """Solved as if the chef were never fair, the robot only stays safe; under the spec's
+    fairness that play misses the patrol on a fair cycle."""
+    never = dataclasses.replace(fair, fairness=(
+        model.Assume("never", "always eventually", model.Const(False, model.BOOL)),))
+    lazy, memory = reference_strategy(never)
+    verdict = _verify(fair, lazy, memory, tmp_path, "lazy")
+    assert verdict.failure == "loop" and verdict.details["goal"] in ("a", "b")
+    assert "fair for the environment" in verdict.message
+    _replay(fair, verdict)
+
+
+def test_fairness_is_what_makes_the_fair_controller_win(fair: Game, tmp_path: Path) -> None:
+    """The controller that wins under `assume leaves` loses without it: the chef may sit
+    on the crossing forever."""
+    decide, memory = reference_strategy(fair)
+    path = write_table_controller(tmp_path / "fair.py", fair, decide, memory)
+    plain = _game(PATROL)
+    verdict = verify_controller(plain, load_controller(path))
+    assert verdict.failure == "loop"
+    assert verdict.message.startswith("a play misses goal ")
+    _replay(plain, verdict)
+
+
+def test_a_controller_whose_step_forgets_its_memory_fails(fair: Game, tmp_path: Path) -> None:
+    decide, memory = reference_strategy(fair)
+    path = write_table_controller(tmp_path / "forget.py", fair, decide, memory)
+    path.write_text(path.read_text().replace("self.memory = next_memory",
+                                             "self.memory = INITIAL_MEMORY"))
+    verdict = verify_controller(fair, load_controller(path))
+    assert verdict.failure == "tracking"
+    assert "memory" in verdict.message
+
+
+def test_a_controller_that_answers_without_its_memory_fails(fair: Game, tmp_path: Path) -> None:
+    decide, memory = reference_strategy(fair)
+    path = write_table_controller(tmp_path / "bare.py", fair, decide, memory)
+    path.write_text(path.read_text().replace("if INITIAL_MEMORY is None:", "if True:"))
+    verdict = verify_controller(fair, load_controller(path))
+    assert verdict.failure == "error"
+    assert "not (action, next_memory)" in verdict.message
+
+
+def test_a_memoryless_controller_of_a_gr1_game_is_checked_against_its_objective(tmp_path: Path) -> None:
+    """One recurrence goal needs no memory: `INITIAL_MEMORY = None`, `decide(state)`."""
+    game = _game(PATROL.replace("goal b: always eventually at == table\n", "") + LEAVES)
+    decide, memory = reference_strategy(game)
+
+    def memoryless(state, _):  # type: ignore[no-untyped-def]
+        choice = decide(state, memory)  # one goal: the reference's memory never changes
+        return None if choice is None else (choice[0], None)
+
+    verdict = _verify(game, memoryless, None, tmp_path, "memoryless")
+    assert verdict.ok, verdict.message
+    assert verdict.details["memory"] is False
+    assert all(s.memory is None for s in verdict.play)
+
+
+def test_the_budget_is_a_limit_never_a_pass(fair: Game, tmp_path: Path) -> None:
+    decide, memory = reference_strategy(fair)
+    verdict = _verify(fair, decide, memory, tmp_path, "lim", max_states=3)
+    assert verdict.status == "limit"
+    assert "more than 3 states" in verdict.message
+
+
+def test_the_isolated_child_reports_the_lasso_with_memory(fair: Game, tmp_path: Path) -> None:
+    only_a = dataclasses.replace(fair, goals=fair.goals[:1])
+    decide, memory = reference_strategy(only_a)
+    path = write_table_controller(tmp_path / "child.py", fair, decide, memory)
+    in_process = verify_controller(fair, load_controller(path))
+    report = verify_file(fair, str(path))
+    assert report.verdict is not None
+    assert report.verdict.play == in_process.play
+    assert report.verdict.details["cycle_start"] == in_process.details["cycle_start"]
+    assert report.verdict.details["goal"] == "b"
+
+
+def test_reference_controllers_verify_exactly_on_realizable_random_games(tmp_path: Path) -> None:
+    outcomes = []
+    for seed in range(10):
+        game = random_game(seed, max_states=80, gr1=True)
+        solution = sem.solve_gr1(game)
+        realizable = all(solution.wins(game, s) for s in sem.initial_states(game))
+        if not sem.initial_states(game):
+            continue
+        decide, memory = reference_strategy(game, solution)
+        verdict = _verify(game, decide, memory, tmp_path, f"r{seed}", check_step=False)
+        assert verdict.ok == realizable, (seed, verdict.message)
+        if not verdict.ok:
+            _replay(game, verdict)
+        outcomes.append(realizable)
+    assert any(outcomes) and not all(outcomes), outcomes
