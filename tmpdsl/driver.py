@@ -18,7 +18,7 @@ from tmpdsl.syntax import ast
 if TYPE_CHECKING:
     from tmpdsl.game.game import Game
     from tmpdsl.motion.graph import PlacementGraph
-    from tmpdsl.synth.policy import Policy
+    from tmpdsl.synth.policy import MemoryPolicy, Policy
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ class CompileResult:
     model: model.Spec | None = None
     graph: PlacementGraph | None = None
     game: Game | None = None
-    policy: Policy | None = None
+    policy: Policy | MemoryPolicy | None = None  # MemoryPolicy: a GR(1) spec
     decided_by: str | None = None
 
 

@@ -207,13 +207,13 @@ UNREALIZABLE = code("E0501", "no policy wins every play (exit status 3)",
                     "make it break a requirement, within its assumptions. The compile prints "
                     "the environment's counter-play in the spec's names.")
 LIMIT = code("E0502", "a time or memory limit was reached (exit status 4)",
-             "The engine gave up before deciding: --timeout passed, or the game is larger than "
-             "the engine's budget. Try another --engine, a coarser grid or fewer samples.")
+             "The engine gave up before deciding: --timeout passed, the game is larger than "
+             "the engine's budget, or the engine asked for with --engine does not decide the "
+             "spec's objective (GR(1): several goals, `always eventually`; docs/gr1.md). Try "
+             "another --engine, a coarser grid or fewer samples.")
 UNSUPPORTED = code("E0503", "a construct the compiler does not support yet",
-                   "The language has the construct, but no engine takes it yet: today several "
-                   "goals, `always eventually` (recurrence) goals and `always eventually` "
-                   "(fairness) assumptions. `tmpc check` and the "
-                   "language server refuse it with the same span as the compile. "
+                   "The language has the construct, but no engine takes it yet. `tmpc check` "
+                   "and the language server refuse it with the same span as the compile. "
                    "docs/language.md marks each such construct.")
 NO_INITIAL_STATE = code("E0504", "no initial state satisfies the assumptions",
                         "The robot's start, the agents' starts and the `assume ... initially` "
@@ -232,6 +232,10 @@ GOAL_UNREACHABLE = code("E0508", "a goal that holds only where the robot can nev
                         "From its start, along the placement graph and within its variables' "
                         "ranges, the robot never reaches a state in which the goal can hold: "
                         "often a goal place in another component of the placement graph.")
+FAIRNESS_UNSATISFIABLE = code("E0511", "a fairness assumption that no state satisfies",
+                              "`assume NAME: always eventually E` with E false in every state: "
+                              "every play is unfair, so every play counts as won by the robot "
+                              "and \"realizable\" would hold vacuously.")
 ACTION_NEVER_ENABLED = code("W0501", "a robot action never enabled where the robot can be")
 UNREALIZABLE_CAUSE = code("E0509", "why a spec is unrealizable, found with the robot alone (`tmpc explain`)",
                           "Before any game is solved: the goal in another component of the "

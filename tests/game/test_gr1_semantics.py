@@ -2,8 +2,8 @@
 
 `assume NAME: always eventually E` parses, prints and checks; several goals, recurrence and
 fairness are lowered into `Game.goals`/`Game.fairness`; `semantics.solve_gr1` decides the
-whole objective on small explicit games. The compile pipeline does not take GR(1) specs
-yet, and the checker says so (E0503), so `tmpc check` and the compile agree.
+whole objective on small explicit games. The compile takes GR(1) specs, so `tmpc check`
+accepts them (no E0503).
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def _model(text: str) -> model.Spec:
     return build_model(state)
 
 
-def test_fairness_assumption_parses_prints_and_is_refused_by_the_checker() -> None:
+def test_fairness_assumption_parses_prints_and_is_accepted_by_the_checker() -> None:
     text = PATROL + "assume leaves: always eventually chef.row == 0\n"
     source = Source(text, "t.tmp")
     tree, _ = parse(source)
@@ -71,17 +71,10 @@ def test_fairness_assumption_parses_prints_and_is_refused_by_the_checker() -> No
     assert format_spec(tree).endswith("assume leaves: always eventually chef.row == 0\n")
     kinds = [d.kind for d in tree.decls if hasattr(d, "kind")]
     assert "always eventually" in kinds
-    spec, diags = check(tree, source, [])
-    assert spec is None
-    refused = [d for d in diags if d.code == errors.UNSUPPORTED]
-    assert sorted(d.message for d in refused) == [
-        "`always eventually` (fairness) assumptions are not supported yet",
-        "`always eventually` (recurrence) goals are not supported yet",
-        "`always eventually` (recurrence) goals are not supported yet",
-        "several goals are not supported yet: conjoin them, or order them with robot variables",
-    ]
-    fairness = next(d for d in refused if "fairness" in d.message)
-    assert text.splitlines()[fairness.span.line - 1].startswith("assume leaves")
+    spec, diags = check(tree, source, [])  # the compile takes GR(1) (issue 14): no E0503
+    assert spec is not None, [d.message for d in diags]
+    assert not [d for d in diags if d.code == errors.UNSUPPORTED]
+    assert [a.name for a in spec.assumes if a.kind == "always eventually"] == ["leaves"]
 
 
 def test_lowering_keeps_single_goal_games_and_carries_the_objective() -> None:
@@ -183,11 +176,22 @@ def test_patrol_needs_fairness_when_the_chef_can_block_the_middle() -> None:
 
 
 def test_the_reach_engines_never_answer_a_gr1_game() -> None:
-    """`synthesize` decides reach games: a GR(1) game (which the checker keeps from it)
-    is an internal error there, never a verdict on its reach goals' conjunction."""
+    """`synthesize` hands a GR(1) game only to engines that decide GR(1): `auto` (the
+    symbolic GR(1) engine) agrees with the reference, and an engine that does not decide
+    GR(1) yet answers "limit" with its reason, never a verdict on the reach goals'
+    conjunction."""
     from tmpdsl.synth import synthesize
 
-    game = random_game(1, max_states=100, gr1=True)
-    assert game.is_gr1
-    with pytest.raises(AssertionError, match="GR\\(1\\) game"):
-        synthesize(game, engine="auto")
+    for seed in range(1, 4):
+        game = random_game(seed, max_states=100, gr1=True)
+        assert game.is_gr1
+        sol = sem.solve_gr1(game)
+        realizable = all(sol.wins(game, s) for s in sem.initial_states(game))
+        verdict = "realizable" if realizable else "unrealizable"
+        assert synthesize(game, engine="auto").status == verdict
+        for engine in ("exact", "ranked", "cegis"):
+            outcome = synthesize(game, engine=engine)
+            if outcome.status == "limit":
+                assert "GR(1)" in outcome.message or "gave up" in outcome.message
+            else:
+                assert outcome.status == verdict and outcome.decided_by == engine

@@ -1,4 +1,4 @@
-"""The GR(1) kitchens (tests/synth/gr1_specs/, for specs/ once the compile takes GR(1)):
+"""The GR(1) kitchens of specs/ (patrol, kitchen_fair, kitchen_unfair, patrol_energy):
 decided by the symbolic GR(1) solve from the parsed spec (the checker's restriction pass
 left out), at N = 10.
 
@@ -27,7 +27,7 @@ from tmpdsl.syntax.parse import parse
 from tmpdsl.synth.symbolic import solve as solve_reach
 from tmpdsl.synth.symbolic.gr1 import solve_gr1
 
-SPECS = Path(__file__).resolve().parent / "gr1_specs"
+SPECS = Path(__file__).resolve().parents[2] / "specs"
 
 
 def _game(name: str, edit: tuple[str, str] = ("", "")) -> Game:

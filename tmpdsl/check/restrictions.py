@@ -1,4 +1,5 @@
-"""Pass: what the language allows but the compiler does not take yet (E0503 and kin).
+"""Pass: what the language allows but the compiler does not take yet (E0503 and kin; today one
+outline per spec, E0308).
 
 These restrictions belong to the checker, not to the game lowering, so that `tmpc check`, the
 language server and the compile always agree on which specs are refused, with the same span.
@@ -32,34 +33,6 @@ class Refusal:
 Rule = Callable[[CheckState], Iterator[Refusal]]
 
 
-def one_goal(state: CheckState) -> Iterator[Refusal]:
-    """The game has one reach objective: a second goal is refused (lifted by GR(1) goals)."""
-    goals = [d for d in state.tree.decls if isinstance(d, ast.GoalDecl)]
-    if len(goals) > 1:
-        yield Refusal(errors.UNSUPPORTED,
-                      "several goals are not supported yet: conjoin them, or order them with "
-                      "robot variables", goals[1].span)
-
-
-def no_recurrence(state: CheckState) -> Iterator[Refusal]:
-    """`goal NAME: always eventually E` needs a GR(1) engine (lifted by recurrence goals)."""
-    for decl in state.tree.decls:
-        if isinstance(decl, ast.GoalDecl) and decl.kind != "eventually":
-            yield Refusal(errors.UNSUPPORTED,
-                          "`always eventually` (recurrence) goals are not supported yet",
-                          decl.span)
-
-
-def no_fairness(state: CheckState) -> Iterator[Refusal]:
-    """`assume NAME: always eventually E` is parsed, checked and lowered (Game.fairness, and
-    the reference `semantics.solve_gr1`), but the compile pipeline does not take it yet."""
-    for decl in state.tree.decls:
-        if isinstance(decl, ast.AssumeDecl) and decl.kind == "always eventually":
-            yield Refusal(errors.UNSUPPORTED,
-                          "`always eventually` (fairness) assumptions are not supported yet",
-                          decl.span)
-
-
 def one_outline(state: CheckState) -> Iterator[Refusal]:
     """The game tracks one outline automaton; several would need their product."""
     outlines = [d for d in state.tree.decls if isinstance(d, ast.OutlineDecl)]
@@ -69,10 +42,11 @@ def one_outline(state: CheckState) -> Iterator[Refusal]:
                       outlines[1].span)
 
 
+# GR(1) (several goals, `always eventually` goals and assumptions) was refused here until the
+# compile took it (issue 14): its rules are gone. Whether an engine asked for with --engine
+# decides GR(1) is not a matter of the spec but of the engine: `tmpdsl.synth.synthesize`
+# answers "limit" (exit 4) with the reason for an engine that does not.
 RULES: tuple[Rule, ...] = (
-    one_goal,
-    no_recurrence,
-    no_fairness,
     one_outline,
 )
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -228,13 +228,32 @@ def _initial_checks(game: Game, tables: _Tables, diags: list[Diagnostic]) -> boo
 # ---------------------------------------------------------------- goals
 
 
-def _goal_checks(game: Game, tables: _Tables, diags: list[Diagnostic]) -> bool:
-    goal = [_Conjunct(c, f"goal `{game.goal_name}`", game.goal_span) for c in conjuncts(game.goal)]
-    if _unsatisfiable_groups(tables, goal, {}):
-        diags.append(Diagnostic("error", errors.GOAL_UNSATISFIABLE,
-                                f"no state satisfies goal `{game.goal_name}`", game.goal_span))
-        return False
-    return True
+def _goals(game: Game) -> tuple[model.Goal, ...]:
+    """Every goal in spec order (a single-goal game keeps its one goal in `game.goal`)."""
+    return game.goals or game.objective().reach
+
+
+def _goal_checks(game: Game, tables: _Tables, diags: list[Diagnostic]) -> list[model.Goal]:
+    """E0507 for each goal (reach or recurrence) no state satisfies, and E0511 for each
+    fairness assumption no state satisfies (every play would be unfair: won vacuously).
+    Each goal is judged alone: GR(1) goals need not hold at the same time. Returns the
+    goals that some state satisfies."""
+    satisfiable = []
+    for goal in _goals(game):
+        items = [_Conjunct(c, f"goal `{goal.name}`", goal.span) for c in conjuncts(goal.body)]
+        if _unsatisfiable_groups(tables, items, {}):
+            diags.append(Diagnostic("error", errors.GOAL_UNSATISFIABLE,
+                                    f"no state satisfies goal `{goal.name}`", goal.span))
+        else:
+            satisfiable.append(goal)
+    for fair in game.fairness:
+        items = [_Conjunct(c, f"assume `{fair.name}`", fair.span) for c in conjuncts(fair.body)]
+        if _unsatisfiable_groups(tables, items, {}):
+            diags.append(Diagnostic(
+                "error", errors.FAIRNESS_UNSATISFIABLE,
+                f"no state satisfies assumption `{fair.name}`: every play would be unfair, so "
+                "the robot would win every play vacuously", fair.span))
+    return satisfiable
 
 
 # ---------------------------------------------------------------- the environment
@@ -431,7 +450,7 @@ def _describe(game: Game, state: State, k_members: list[int]) -> str:
 
 
 def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] | None,
-                  diags: list[Diagnostic], goal_ok: bool) -> None:
+                  diags: list[Diagnostic], goals: Sequence[model.Goal]) -> None:
     """Where the robot's own part (place, variables, outline) can go, over-approximated by
     reading every guard conjunct that mentions an agent as true: actions never enabled there
     (warning) and a goal out of its reach (error)."""
@@ -519,10 +538,17 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
             diags.append(Diagnostic(
                 "warning", errors.ACTION_NEVER_ENABLED,
                 f"action `{action}` is never enabled: {why}", mv.span))
-    if not goal_ok:
-        return
+    for goal in goals:
+        _goal_reachable(game, tables, robot_only, seen, robot, shape, graph_components, goal, diags)
+
+
+def _goal_reachable(game: Game, tables: _Tables, robot_only: Callable[[np.ndarray], np.ndarray | None],
+                    seen: np.ndarray, robot: list[int], shape: tuple[int, ...],
+                    graph_components: Sequence[int] | None, goal: model.Goal,
+                    diags: list[Diagnostic]) -> None:
+    """E0508 when `goal` holds only in robot parts the robot never reaches from its start."""
     goal_parts = np.ones(shape, dtype=bool)
-    for c in conjuncts(game.goal):
+    for c in conjuncts(goal.body):
         arr = robot_only(tables.table(c))
         if arr is not None:
             goal_parts &= arr
@@ -546,8 +572,8 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
                          "stop it first)")
         diags.append(Diagnostic(
             "error", errors.GOAL_UNREACHABLE,
-            f"goal `{game.goal_name}` holds only where the robot can never be, whatever the "
-            "agents do", game.goal_span, tuple(notes)))
+            f"goal `{goal.name}` holds only where the robot can never be, whatever the "
+            "agents do", goal.span, tuple(notes)))
 
 
 def graph_components(game: Game) -> list[int]:
@@ -608,10 +634,10 @@ def check_vacuity(game: Game, source: Source | None = None) -> list[Diagnostic]:
     tables = _Tables(game)
     diags: list[Diagnostic] = []
     has_initial = _initial_checks(game, tables, diags)
-    goal_ok = _goal_checks(game, tables, diags)
+    goals = _goal_checks(game, tables, diags)
     if has_initial:
         _environment_checks(game, tables, source, diags)
-    _robot_checks(game, tables, graph_components(game), diags, goal_ok)
+    _robot_checks(game, tables, graph_components(game), diags, goals)
     _cost_checks(game, tables, diags)
     # One assumption's conjuncts share its span and name: when several are unsatisfiable on
     # their own, each would repeat the same diagnostic.

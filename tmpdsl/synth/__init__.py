@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 from tmpdsl.game.game import Game
-from tmpdsl.synth.policy import Policy
+from tmpdsl.limits import LimitExceeded
+from tmpdsl.synth.policy import MemoryPolicy, Policy
 
 if TYPE_CHECKING:
     from tmpdsl.synth import exact
@@ -39,7 +40,7 @@ AUTO_EXACT_STATES = 2_000_000
 @dataclass(frozen=True)
 class SynthOutcome:
     status: Status
-    policy: Policy | None
+    policy: Policy | MemoryPolicy | None  # MemoryPolicy: GR(1) games
     decided_by: str | None  # "exact" / "cegis"; None for a limit
     stats: dict[str, object] = field(default_factory=dict)
     explanation: tuple[str, ...] = ()  # why unrealizable, in the spec's names
@@ -158,6 +159,51 @@ def _run_symbolic(game: Game, deadline: _Deadline, progress: Progress | None,
     return SynthOutcome("realizable", policy, "symbolic", stats)
 
 
+def _run_symbolic_gr1(game: Game, deadline: _Deadline, stats: dict[str, object]) -> SynthOutcome:
+    """The symbolic GR(1) engine's decision (complete), with a policy with memory."""
+    from tmpdsl.synth.symbolic import gr1, gr1_trees
+
+    t0 = time.monotonic()
+    try:
+        result = gr1.solve_gr1(game, deadline=deadline.at)
+    except LimitExceeded as e:
+        stats["symbolic_s"] = time.monotonic() - t0
+        return SynthOutcome("limit", None, None, stats, (), f"symbolic engine: {e}")
+    stats["symbolic"] = dict(result.stats)
+    if not result.realizable:
+        stats["symbolic_s"] = time.monotonic() - t0
+        return SynthOutcome("unrealizable", None, "symbolic", stats,
+                            tuple(gr1_trees.explain_gr1(game, result)))
+    policy = gr1_trees.extract_memory_policy(game, result)
+    stats["symbolic_s"] = time.monotonic() - t0
+    stats["winning"] = policy.region_size
+    stats["memory_modes"] = len(policy.modes)
+    return SynthOutcome("realizable", policy, "symbolic", stats)
+
+
+# What each engine does with a GR(1) game today (docs/gr1.md "What each engine does"): the
+# symbolic engine decides it; the others answer "limit" (exit 4) with this reason, never a
+# reach engine's answer to a different objective.
+GR1_NOT_YET = {
+    "exact": "the exact engine does not decide GR(1) specs (several goals, `always eventually` "
+             "goals or assumptions) yet; use --engine symbolic (or auto)",
+    "ranked": "the ranked engine does not decide GR(1) specs (several goals, `always "
+              "eventually` goals or assumptions) yet; use --engine symbolic (or auto)",
+    "cegis": "the CEGIS engine does not decide GR(1) specs (several goals, `always eventually` "
+             "goals or assumptions) yet; use --engine symbolic (or auto)",
+}
+
+
+def _synthesize_gr1(game: Game, engine: EngineChoice, deadline: _Deadline,
+                    progress: Progress | None, stats: dict[str, object]) -> SynthOutcome:
+    """GR(1) games: `auto` and `symbolic` run the symbolic GR(1) engine (complete)."""
+    if engine in ("auto", "symbolic"):
+        if engine == "auto":
+            stats["auto"] = "symbolic (GR(1))"
+        return _run_symbolic_gr1(game, deadline, stats)
+    return SynthOutcome("limit", None, None, stats, (), GR1_NOT_YET[engine])
+
+
 def _exact_fits(game: Game) -> bool:
     from tmpdsl.synth import exact
 
@@ -170,10 +216,6 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
 
     `timeout` (seconds) bounds the whole call: past it the outcome is "limit". CEGIS's
     "gave up" is never turned into "unrealizable": only the exact engine says that."""
-    # The engines here decide reach games (`game.goal`); a GR(1) objective would be read as
-    # its reach goals' conjunction, wrongly. The checker refuses GR(1) specs until this
-    # pipeline takes them (check/restrictions.py); symbolic/gr1.py decides them.
-    assert not game.is_gr1, "a GR(1) game reached the reach-game engines"
     deadline = _Deadline(timeout)
     stats: dict[str, object] = {"states": game.state_count}
     t0 = time.monotonic()
@@ -181,6 +223,11 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     def done(outcome: SynthOutcome) -> SynthOutcome:
         outcome.stats["synth_s"] = time.monotonic() - t0
         return outcome
+
+    if game.is_gr1:
+        # Several goals, recurrence or fairness: the reach engines below would read the
+        # objective as its reach goals' conjunction, wrongly; only GR(1) engines see it.
+        return done(_synthesize_gr1(game, engine, deadline, progress, stats))
 
     if engine == "exact":
         return done(_run_exact(game, deadline, progress, stats))
@@ -220,4 +267,4 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     return done(_run_symbolic(game, deadline, progress, stats))
 
 
-__all__ = ["AUTO_EXACT_STATES", "SynthOutcome", "synthesize"]
+__all__ = ["AUTO_EXACT_STATES", "GR1_NOT_YET", "SynthOutcome", "synthesize"]

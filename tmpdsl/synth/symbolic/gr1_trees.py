@@ -1,0 +1,175 @@
+"""The symbolic GR(1) strategy as a `MemoryPolicy` (Gr1Result -> one tree pair per memory mode).
+
+`gr1.Gr1Strategy` answers one state at a time; the controller needs the whole function. For
+each memory mode (flags F, recurrence goal pursued) this module builds, per robot move m, the
+set G_m of states where m is a move the strategy may play, exactly as `Gr1Strategy` chooses
+it: a state s of rank k (its first μY iterate) plays into T = escape ∪ Y_{k-1} when some move
+is answered inside T, and otherwise into escape ∪ X_{k,j} for the least fairness assumption j
+whose νX holds s. `Gr1Strategy` plays the first such move in the game's move order, and
+`trees.TreeBuilder` reads a vector of sets as "the first set that holds": the tree built
+from (G_m in move order) therefore plays the same move as `Gr1Strategy` in every state of
+the mode's region (tests/synth/test_gr1_trees.py checks it state by state).
+
+Modes: below the full flag set, (F, 0) for every level F the solve won somewhere, with the
+level W[F] as region and no advance; at the full flag set on infinite plays, (full, i) for
+each recurrence goal i (one mode when there are none: safety, or "every flag", alone), with
+Z as region and the pursued goal advancing when goal i holds (the state then plays into Z).
+Finite plays have no mode at the full flag set: the play is over there.
+
+Only `Gr1Result`'s public fields are read; the X sets are recomputed here as `Gr1Strategy`
+computes them (the same formula, so the same sets).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+from tmpdsl.game.game import Game
+from tmpdsl.synth import policy as P
+from tmpdsl.synth.symbolic import fixpoint
+from tmpdsl.synth.symbolic.encoding import Function
+from tmpdsl.synth.symbolic.gr1 import Gr1Result
+from tmpdsl.synth.symbolic.transitions import SymbolicGame
+from tmpdsl.synth.symbolic.trees import TreeBuilder
+
+
+class _Moves:
+    """Per robot move, the states from which it is enabled and answered inside a target."""
+
+    def __init__(self, g: SymbolicGame):
+        self.g = g
+        self._answers: dict[Function, Function] = {}
+
+    def into(self, target: Function) -> list[Function]:
+        """[en_m ∧ pre_m(target) for m in g.moves] (the game's move order)."""
+        g = self.g
+        phi = self._answers.get(target)
+        if phi is None:
+            phi = self._answers[target] = fixpoint.env_answer(g, g.enc.prime(target))
+        return [mv.enabled & fixpoint.move_pre(g, mv.enabled & mv.relation, phi) for mv in g.moves]
+
+
+def _unfair(g: SymbolicGame, reach: Function, within: Function, escape: Function,
+            assumption: Function) -> Function:
+    """νX. within ∧ (reach ∨ (¬A ∧ cpre(escape ∨ X))), as `Gr1Strategy` computes it."""
+    x = within
+    while True:
+        x_next = within & (reach | (~assumption & fixpoint.cpre(g, escape | x)))
+        if x_next == x:
+            return x
+        x = x_next
+
+
+def _ranked_choices(moves: _Moves, region: Function, iterates: list[Function], escape: Function,
+                    reach_of: list[Function], within: Function, fairness: list[Function],
+                    good: list[Function]) -> None:
+    """Add to `good` (per move) the strategy's moves in the states of `region` ranked by
+    `iterates`: down a rank (into escape ∪ Y_{k-1}), else into the νX of the least fairness
+    assumption j holding the state (into escape ∪ X_{k,j})."""
+    g = moves.g
+    false = g.enc.bdd.false
+    for k in range(1, len(iterates)):
+        fresh = region & iterates[k] & ~iterates[k - 1]
+        if fresh == false:
+            continue
+        direct = moves.into(escape | iterates[k - 1])
+        some = false
+        for m, d in enumerate(direct):
+            chosen = fresh & d
+            good[m] |= chosen
+            some |= chosen
+        waiting = fresh & ~some
+        for a in fairness:
+            if waiting == false:
+                break
+            x = _unfair(g, reach_of[k], within, escape, a)
+            here = waiting & x
+            if here == false:
+                continue
+            for m, d in enumerate(moves.into(escape | x)):
+                good[m] |= here & d
+            waiting &= ~x
+
+
+def _mode_sets(game: Game, result: Gr1Result) -> Iterator[tuple[P.Memory, Function, list[Function], bool]]:
+    """(memory, region, per-move choice sets, advance) of each memory mode, sorted."""
+    g = result.game
+    false = g.enc.bdd.false
+    moves = _Moves(g)
+    full = (1 << len(result.reach_sets)) - 1
+    for flags in sorted(result.levels):
+        if flags == full:
+            continue
+        region = result.levels[flags]
+        if region == false:
+            continue
+        level, escape = result.level_sets[flags], result.escapes[flags]
+        iterates = result.level_ranks[flags]
+        reach_of = [false] + [level & fixpoint.cpre(g, escape | iterates[k - 1])
+                              for k in range(1, len(iterates))]
+        good = [false] * len(g.moves)
+        _ranked_choices(moves, region, iterates, escape, reach_of, level, result.fairness, good)
+        yield (flags, 0), region, good, False
+    if not result.infinite or result.full_level is None:
+        return
+    z = result.full_level.region
+    if z == false:
+        return
+    goals = result.recurrence or [g.domain]
+    into_z = moves.into(z)
+    for i, goal in enumerate(goals):
+        iterates = result.full_level.ranks[i]
+        at_goal = z & goal
+        good = [at_goal & d for d in into_z]
+        to_goal = goal & g.safe & fixpoint.cpre(g, z)
+        reach_of = [false] + [to_goal | (g.safe & fixpoint.cpre(g, iterates[k - 1]))
+                              for k in range(1, len(iterates))]
+        _ranked_choices(moves, z & ~goal, iterates, false, reach_of, z, result.fairness, good)
+        yield (full, i), z, good, True
+
+
+def extract_memory_policy(game: Game, result: Gr1Result) -> P.MemoryPolicy:
+    """The strategy of a realizable `Gr1Result` as a MemoryPolicy (decide and region trees
+    per memory mode)."""
+    t0 = time.monotonic()
+    g = result.game
+    enc = g.enc
+    labels = [mv.index for mv in g.moves]
+    decide_builder = TreeBuilder(enc, labels)
+    region_builder = TreeBuilder(enc, [1, 0])
+    modes = []
+    for memory, region, good, advance in _mode_sets(game, result):
+        decide = decide_builder.build(good) or P.Leaf(labels[0] if labels else 0)
+        region_tree = region_builder.build([region, g.domain & ~region]) or P.Leaf(0)
+        modes.append(P.MemoryMode(memory, decide, region_tree, advance))
+    objective = game.objective()
+    stats: dict[str, object] = {"extract_s": time.monotonic() - t0, "modes": len(modes)}
+    return P.MemoryPolicy(tuple(modes), "symbolic", tuple(goal.name for goal in objective.reach),
+                          tuple(goal.name for goal in objective.recurrence), objective.infinite,
+                          enc.count(result.region), stats)
+
+
+def explain_gr1(game: Game, result: Gr1Result) -> list[str]:
+    """Why a GR(1) spec is unrealizable, in the spec's names: a losing initial state and what
+    the environment keeps from the robot there (the fuller explanation is `tmpc explain`)."""
+    objective = game.objective()
+    lines = []
+    state = result.losing_initial
+    if state is not None:
+        shown = ", ".join(f"{name} = {value!r}" for name, value in game.state_mapping(state).items())
+        lines.append(f"the environment wins from the initial state {shown}")
+    safe = state is not None and result.enc.contains(result.game.safe, state)
+    if state is not None and not safe:
+        lines.append("a requirement is already broken there")
+    else:
+        wanted = [f"`{goal.name}` once" for goal in objective.reach]
+        wanted += [f"`{goal.name}` again and again" for goal in objective.recurrence]
+        fair = " and ".join(f"`{a.name}`" for a in objective.fairness)
+        what = ", ".join(wanted) if wanted else "the goals"
+        lines.append(
+            "whatever the robot does, the environment can keep it from meeting " + what
+            + " or make it break a requirement"
+            + (f", while meeting {fair} again and again" if fair else ""))
+    lines.append("run `tmpc explain` for the environment's counter-play")
+    return lines
