@@ -1,0 +1,98 @@
+"""The symbolic GR(1) strategy as trees per memory mode (tmpdsl/synth/symbolic/gr1_trees.py).
+
+On random small GR(1) games (tests/support/random_games.py, reach goals, recurrence,
+fairness, energy, doors, outlines) the extracted `MemoryPolicy`:
+- plays exactly `Gr1Strategy`'s move and memory in every state of every memory mode (the
+  state's own goals within the mode's flags), and answers None exactly where it does;
+- wins every play of the reference closed loop (`check_closed_loop`).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.support.random_games import random_game
+from tmpdsl.game import semantics as sem
+from tmpdsl.game.closed_loop import check_closed_loop
+from tmpdsl.game.game import Game
+from tmpdsl.synth.policy import MemoryPolicy
+from tmpdsl.synth.symbolic.gr1 import Gr1Strategy, solve_gr1
+from tmpdsl.synth.symbolic.gr1_trees import extract_memory_policy
+
+
+def _policy(game: Game) -> tuple[MemoryPolicy, Gr1Strategy] | None:
+    result = solve_gr1(game)
+    if not result.realizable:
+        return None
+    return extract_memory_policy(game, result), Gr1Strategy(result)
+
+
+def _same_as_strategy(game: Game, policy: MemoryPolicy, strategy: Gr1Strategy) -> int:
+    """Compare state by state in every mode (and at every flag set and goal index, modes
+    or not); returns how many decisions were compared."""
+    full = policy.full_flags
+    goals = max(1, len(policy.recurrence_goals))
+    compared = 0
+    for state in sem.all_states(game):
+        own = sem.reach_flags(game, state)
+        for flags in range(full + 1):
+            if own & ~flags:
+                continue
+            for pursued in range(goals if flags == full else 1):
+                memory = (flags, pursued)
+                want = strategy.decide(state, memory)
+                got = policy.decide_state(game, state, memory)
+                assert got == want, (state, memory, got, want)
+                compared += want is not None
+    return compared
+
+
+def _check(seed: int, *, extras: bool = False) -> bool | None:
+    game = random_game(seed, max_states=150, gr1=seed % 5 != 0, extras=extras)
+    made = _policy(game)
+    if made is None:
+        return None
+    policy, strategy = made
+    assert _same_as_strategy(game, policy, strategy) > 0
+    verdict = check_closed_loop(game, lambda s, m: policy.decide_state(game, s, m),  # type: ignore[arg-type]
+                                policy.initial_memory)
+    assert verdict.wins, (seed, verdict.reason, verdict.prefix, verdict.cycle)
+    return True
+
+
+def test_trees_play_the_strategy_and_win_default_sample() -> None:
+    results = [_check(seed) for seed in range(25)]
+    assert sum(r is True for r in results) >= 5, results
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(25, 225))
+def test_trees_play_the_strategy_and_win(seed: int) -> None:
+    _check(seed)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(40))
+def test_trees_play_the_strategy_and_win_with_extras(seed: int) -> None:
+    _check(seed, extras=True)
+
+
+def test_modes_and_memory_are_data() -> None:
+    """A realizable game with recurrence: the modes are sorted memories, the full flag
+    set has one advancing mode per recurrence goal, the levels below none."""
+    for seed in range(60):
+        game = random_game(seed, max_states=150, gr1=True)
+        if not game.objective().recurrence:
+            continue
+        made = _policy(game)
+        if made is None:
+            continue
+        policy, _ = made
+        memories = [m.memory for m in policy.modes]
+        assert memories == sorted(memories)
+        at_full = [m for m in policy.modes if m.memory[0] == policy.full_flags]
+        assert [m.memory[1] for m in at_full] == list(range(len(policy.recurrence_goals)))
+        assert all(m.advance for m in at_full)
+        assert not any(m.advance for m in policy.modes if m.memory[0] != policy.full_flags)
+        return
+    pytest.fail("no realizable random game with recurrence in 60 seeds")
