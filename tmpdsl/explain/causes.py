@@ -66,7 +66,8 @@ class RobotAlone:
     """The robot's own part of the game with no agent about (agents' conjuncts read true)."""
 
     def __init__(self, game: Game, *, with_requirements: bool = True, with_outline: bool = True,
-                 frozen: frozenset[int] = frozenset(), teleport: bool = False):
+                 frozen: frozenset[int] = frozenset(), teleport: bool = False,
+                 goal: model.Expr | None = None):
         self.game = game
         self.teleport = teleport  # moves may leave from any place (the graph's edges ignored)
         self.frozen = frozen  # components whose changes are ignored (a budget taken as endless)
@@ -82,7 +83,7 @@ class RobotAlone:
                        for m in game.robot_moves]
         self.requires = ([c for r in game.requires for c in _robot_only(r.body)]
                          if with_requirements else [])
-        self.goal = _robot_only(game.goal)
+        self.goal = _robot_only(game.goal if goal is None else goal)
         self.outline = game.outline if with_outline else None
 
     def start(self) -> State:
@@ -218,11 +219,13 @@ def _number(label: object) -> float:
     return float(label)
 
 
-def goal_places_anywhere(game: Game) -> set[int]:
-    """The places where the goal can first hold, the graph's edges, the requirements, the
-    outline and the budgets set aside (empty when the robot's part is too large to search)."""
+def goal_places_anywhere(game: Game, goal: model.Expr | None = None) -> set[int]:
+    """The places where the goal (`game.goal`, or `goal`) can first hold, the graph's edges,
+    the requirements, the outline and the budgets set aside (empty when the robot's part is
+    too large to search)."""
     return RobotAlone(game, with_requirements=False, with_outline=False,
-                      frozen=frozenset(_decreasing_vars(game)), teleport=True).goal_places() or set()
+                      frozen=frozenset(_decreasing_vars(game)), teleport=True,
+                      goal=goal).goal_places() or set()
 
 
 def robot_causes(game: Game) -> list[Cause]:

@@ -70,6 +70,10 @@ class Trap:
     rounds: tuple[Round, ...]
     ending: str  # "requirement" | "stuck" | "lasso" | "long"
     holdings: tuple[Holding, ...]
+    cycle_from: int | None = None  # a lasso: the round its cycle starts at
+    goal: str | None = None  # the goal the play misses (GR(1) lassos)
+    fair: tuple[str, ...] = ()  # the fairness assumptions the cycle meets (GR(1) lassos)
+    checked: bool = False  # the lasso was replayed on the game's rules (GR(1) lassos)
 
 
 def _cell_span(cells: tuple[tuple[int, int], ...]) -> str:
@@ -83,7 +87,7 @@ def _cell_span(cells: tuple[tuple[int, int], ...]) -> str:
     return f"{format_value(lo)}–{format_value(hi)}"
 
 
-def _hops_to(game: Game, goals: set[int]) -> dict[int, int]:
+def hops_to(game: Game, goals: set[int]) -> dict[int, int]:
     """Graph edges from each place to the nearest goal place."""
     dist = {g: 0 for g in goals}
     queue = deque(goals)
@@ -99,7 +103,7 @@ def _hops_to(game: Game, goals: set[int]) -> dict[int, int]:
     return dist
 
 
-def _broken(game: Game, state: State) -> list[str]:
+def broken(game: Game, state: State) -> list[str]:
     out = []
     for req in game.requires:
         try:
@@ -110,7 +114,7 @@ def _broken(game: Game, state: State) -> list[str]:
     return out
 
 
-def _broken_text(names: list[str]) -> str:
+def broken_text(names: list[str]) -> str:
     listed = " and ".join(f"`{n}`" for n in names)
     return listed + (" are broken" if len(names) > 1 else " is broken")
 
@@ -122,7 +126,7 @@ def _member_xy(game: Game, state: State, k: int) -> tuple[float, float] | None:
     return game.geometry.cell_xy(m.region, state[m.col], state[m.row])
 
 
-def _nearest_member(game: Game, state: State, place: int) -> int | None:
+def nearest_member(game: Game, state: State, place: int) -> int | None:
     px, py = game.geometry.place_xy[place]
     best, who = math.inf, None
     for k in range(len(game.members)):
@@ -135,7 +139,7 @@ def _nearest_member(game: Game, state: State, place: int) -> int | None:
 def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_places: set[int]) -> Trap:
     """The story of one losing play from `start` (see the module docstring). `losing(s)`:
     s is outside the robot's winning region."""
-    hops = _hops_to(game, goal_places)
+    hops = hops_to(game, goal_places)
     far = len(game.geometry.place_names) + 1
     rounds: list[Round] = []
     seen: dict[State, int] = {}
@@ -144,17 +148,18 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
     keeps_losing: dict[int, dict[str, set[str]]] = {k: {} for k in range(len(game.members))}
     names = game.geometry.place_names
     state, ending = start, "long"
+    cycle_from: int | None = None
     for number in range(1, MAX_ROUNDS + 1):
         for k, m in enumerate(game.members):
             if m.col is not None and m.row is not None:
                 cell = (state[m.col], state[m.row])  # a cell's labels are its indices
                 if cell not in cells[k]:
                     cells[k].append(cell)
-        broken = _broken(game, state)
-        if broken:
+        now_broken = broken(game, state)
+        if now_broken:
             rounds.append(Round(number, state, None, None,
                                 f"{describe_state(game, state, 'inline')}: "
-                                + _broken_text(broken)))
+                                + broken_text(now_broken)))
             ending = "requirement"
             break
         if state in seen:
@@ -162,6 +167,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
                                 f"the state of round {seen[state]} again: the environment repeats "
                                 f"its answers forever and `{game.goal_name}` never holds"))
             ending = "lasso"
+            cycle_from = seen[state]
             break
         seen[state] = number
         here = state[game.at]
@@ -185,7 +191,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
             target = half[game.at]
             options.append((unsafe is not None, hops.get(target, far), mi, answer, target))
             if target != here and hops.get(target, far) < hops.get(here, far):
-                who = _nearest_member(game, answer, target)
+                who = nearest_member(game, answer, target)
                 if who is not None:
                     table = blocks if unsafe is not None else keeps_losing
                     table[who].setdefault(names[target], set()).add(names[here])
@@ -198,10 +204,10 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
         options.sort(key=lambda o: (o[0], o[1], o[2]))
         lost_now, _, mi, answer, _ = options[0]
         label = game.robot_moves[mi].label
-        moved = _moves(game, state, answer)
+        moved = moves_text(game, state, answer)
         if lost_now:
             text = (f"at `{names[here]}` every move loses; the robot does {label}, {moved}: "
-                    + _broken_text(_broken(game, answer)))
+                    + broken_text(broken(game, answer)))
             rounds.append(Round(number, state, label, answer, text))
             ending = "requirement"
             break
@@ -212,10 +218,10 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
                 tuple((p, tuple(sorted(fs))) for p, fs in sorted((blocks[k] or keeps_losing[k]).items())),
                 bool(blocks[k]) or not keeps_losing[k])
         for k, m in enumerate(game.members))
-    return Trap(describe_state(game, start, "inline"), tuple(rounds), ending, holdings)
+    return Trap(describe_state(game, start, "inline"), tuple(rounds), ending, holdings, cycle_from)
 
 
-def _moves(game: Game, before: State, after: State) -> str:
+def moves_text(game: Game, before: State, after: State) -> str:
     a, b = game.state_mapping(before), game.state_mapping(after)
     parts = []
     for m in game.members:
