@@ -433,6 +433,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.steps < 0:
         print("tmpc simulate: error: --steps must be at least 0", file=sys.stderr)
         return EXIT_USAGE
+    if args.fair_within < 1:
+        print("tmpc simulate: error: --fair-within must be at least 1", file=sys.stderr)
+        return EXIT_USAGE
     if args.render and Path(args.render).suffix.lower() not in (".png", ".gif"):
         print(f"tmpc simulate: error: --render takes a .png or .gif file, not {args.render!r}",
               file=sys.stderr)
@@ -449,7 +452,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         return EXIT_SPEC_ERROR
     rank = None
     # Exact ranks need a full solve: only where that is quick; else the greedy opponent.
-    if args.env == "adversarial" and result.game.state_count <= EXACT_RANKS_UP_TO:
+    if args.env == "adversarial" and result.game.state_count <= EXACT_RANKS_UP_TO \
+            and not result.game.is_gr1:  # the exact ranks are a reach game's
         from tmpdsl.play.simulate import hostile_ranks
         from tmpdsl.synth.exact import LimitExceeded
 
@@ -459,7 +463,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             rank = None
     with _ProgressDisplay(True, f"tmpc simulate {terminal_safe(args.controller)}") as display:
         trace = simulate(result.game, module, env=args.env, steps=args.steps, seed=args.seed,
-                         rank=rank, progress=lambda k: display.update("play", f"round {k}"))
+                         rank=rank, progress=lambda k: display.update("play", f"round {k}"),
+                         fair_within=args.fair_within)
     for line in describe_trace(result.game, trace):
         print(line)
     if args.render:
@@ -655,10 +660,15 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     p = sub("simulate", cmd_simulate, "Play a controller against an environment.")
     _add_spec_options(p)
     p.add_argument("controller", metavar="CONTROLLER")
-    p.add_argument("--env", choices=("random", "adversarial"), default="random",
+    p.add_argument("--env", choices=("random", "adversarial", "fair"), default="random",
                    help="the agents: random (seeded), or adversarial: maximizing the exact "
                         "engine's rank on games of up to 1,000,000 states, else greedy (a broken "
-                        "requirement, a state the controller refuses, agents close to the robot)")
+                        "requirement, a state the controller refuses, agents close to the robot); "
+                        "fair: random, but an `always eventually` assumption that has not held for "
+                        "--fair-within states is forced (adversarial plays obey that rule too)")
+    p.add_argument("--fair-within", type=int, default=10, metavar="K",
+                   help="fair and adversarial environments: force an assumption not held in the "
+                        "last K states (default 10)")
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--render", metavar="OUT", help="draw the play (.png) or animate it (.gif)")

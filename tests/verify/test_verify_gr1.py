@@ -96,7 +96,7 @@ def test_a_controller_that_stops_pursuing_a_goal_fails_naming_it(fair: Game, tmp
     assert any(fair.state_mapping(s)["chef"][1] == 2 for s in cycle)  # type: ignore[index]
     lines = failure_lines(fair, verdict)
     assert lines[0].endswith("then a cycle it repeats forever without meeting b:")
-    assert lines[1].startswith("  0: at = dock, chef = (0, ") and "[memory (0, 0)]" in lines[1]
+    assert lines[1].startswith("  0: at = dock, chef = (0, ") and "[memory (0, 0): pursuing a]" in lines[1]
     assert f"  cycle, repeated forever from round {start}:" in lines
     assert lines[-1] == f"  ... and back to round {start}"
 

@@ -4,6 +4,11 @@ The PNG shows the workspace (bounds, regions with their grids, obstacles), the r
 robot's path over the whole play (along the edges' motions) and each agent's cells over
 time, fading from its start to its end. The GIF animates the same play, one frame per round,
 written with matplotlib's PillowWriter. No pyplot global state, no display needed.
+
+For a GR(1) objective (several goals, recurrence, fairness) the PNG also marks where the
+robot was when each goal held (one marker style per goal, its count in the legend) and its
+caption tallies the goals; each GIF frame's caption names the goals holding in that round
+and the controller's memory (the goal it pursues).
 """
 
 from __future__ import annotations
@@ -17,9 +22,11 @@ from tmpdsl import model
 from tmpdsl.game.game import Game, State
 from tmpdsl.motion.graph import PlacementGraph
 from tmpdsl.motion.plot import draw_workspace
-from tmpdsl.play.simulate import Trace
+from tmpdsl.play.simulate import Trace, goals_holding
+from tmpdsl.verify.common import describe_memory
 
 AGENT_COLOURS = ("#d62728", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+GOAL_MARKERS = (("*", "#1f77b4"), ("P", "#bcbd22"), ("X", "#17becf"), ("D", "#7f7f7f"))
 
 
 def _agent_xy(game: Game, state: State) -> list[tuple[str, float, float]]:
@@ -79,9 +86,34 @@ def _base_axes(spec: model.Spec, graph: PlacementGraph, size: float = 8.0,
     return fig, ax
 
 
-def _title(spec: model.Spec, trace: Trace) -> str:
-    return (f"{spec.name}: {trace.env} environment, seed {trace.seed}, "
-            f"{len(trace.rounds) - 1} rounds: {trace.outcome}")
+def _title(spec: model.Spec, trace: Trace, game: Game | None = None) -> str:
+    title = (f"{spec.name}: {trace.env} environment, seed {trace.seed}, "
+             f"{len(trace.rounds) - 1} rounds: {trace.outcome}")
+    if game is not None and game.is_gr1:
+        tally = _goal_rounds(game, trace)
+        title += "\n" + ", ".join(f"{name} held {len(ks)}x" for name, ks in tally.items())
+    return title
+
+
+def _goal_rounds(game: Game, trace: Trace) -> dict[str, list[int]]:
+    """Each goal of a GR(1) objective -> the rounds in which it holds."""
+    objective = game.objective()
+    out: dict[str, list[int]] = {g.name: [] for g in objective.recurrence + objective.reach}
+    for k, r in enumerate(trace.rounds):
+        for name in goals_holding(game, r.state):
+            out[name].append(k)
+    return out
+
+
+def _mark_goals(ax: Any, game: Game, trace: Trace) -> None:
+    """Where the robot was when each goal held (GR(1) objectives)."""
+    for j, (name, ks) in enumerate(_goal_rounds(game, trace).items()):
+        if not ks:
+            continue
+        marker, colour = GOAL_MARKERS[j % len(GOAL_MARKERS)]
+        pts = [game.geometry.place_xy[trace.rounds[k].state[game.at]] for k in ks]
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker, color=colour, ms=11,
+                mec="black", mew=0.6, zorder=9, linestyle="none", label=f"{name} ({len(ks)}x)")
 
 
 def render_png(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace, *,
@@ -107,7 +139,9 @@ def render_png(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace
         if len(pts) > 1:
             ax.plot([p[0] for p in pts], [p[1] for p in pts], ":",
                     color=AGENT_COLOURS[j % len(AGENT_COLOURS)], lw=1.0, zorder=6)
-    ax.set_title(_title(spec, trace), fontsize=9)
+    if game.is_gr1:
+        _mark_goals(ax, game, trace)
+    ax.set_title(_title(spec, trace, game), fontsize=9)
     handles, _ = ax.get_legend_handles_labels()
     if handles:  # beside the plot, never over the workspace's labels
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
@@ -152,8 +186,14 @@ def render_gif(spec: model.Spec, graph: PlacementGraph, game: Game, trace: Trace
                 for dot, (_, x, y) in zip(dots, _agent_xy(game, r.state)):
                     dot.set_data([x], [y])
                 last = k == len(trace.rounds) - 1
-                title.set_text(f"{spec.name}: round {k}" + (f" ({trace.outcome})" if last else "")
-                               + (f"  {game.robot_moves[r.move].label}" if r.move is not None else ""))
+                caption = (f"{spec.name}: round {k}" + (f" ({trace.outcome})" if last else "")
+                           + (f"  {game.robot_moves[r.move].label}" if r.move is not None else ""))
+                if game.is_gr1 or r.memory is not None:
+                    held = goals_holding(game, r.state) if game.is_gr1 else []
+                    caption += "\n" + ("goals: " + ", ".join(held) if held else "no goal holds")
+                    if r.memory is not None:
+                        caption += f"; memory {describe_memory(game, r.memory)}"
+                title.set_text(caption)
                 writer.grab_frame()
                 if r.path:
                     track.extend((c[0], c[1]) for c in r.path)

@@ -203,6 +203,27 @@ class Checker:
         return ""
 
 
+def describe_memory(game: Game, memory: Hashable) -> str:
+    """A controller's memory as shown in traces: its value, and what it means where it has
+    the form of tmpc's controllers, (reach flags, index of the recurrence goal pursued)
+    (`tmpdsl.synth.policy.MemoryPolicy`): the goal pursued and the reach goals met."""
+    text = repr(memory)
+    objective = game.objective()
+    if not (isinstance(memory, tuple) and len(memory) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in memory)):
+        return text
+    flags, pursued = memory
+    if not 0 <= flags < 1 << objective.flag_count:
+        return text
+    parts = []
+    if objective.recurrence and 0 <= pursued < len(objective.recurrence):
+        parts.append(f"pursuing {objective.recurrence[pursued].name}")
+    met = [g.name for i, g in enumerate(objective.reach) if flags >> i & 1]
+    if met:
+        parts.append(f"met {', '.join(met)}")
+    return f"{text}: {'; '.join(parts)}" if parts else text
+
+
 def action_key_of_move(game: Game, move: int) -> tuple[str, tuple[tuple[str, object], ...]]:
     m = game.robot_moves[move]
     return m.action, tuple(sorted(m.args))
@@ -216,6 +237,7 @@ __all__ = [
     "Verdict",
     "action_key",
     "action_key_of_move",
+    "describe_memory",
     "load_controller",
     "move_index",
 ]

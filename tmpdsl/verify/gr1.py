@@ -26,7 +26,7 @@ from collections.abc import Callable, Hashable
 
 from tmpdsl.game import closed_loop
 from tmpdsl.game.game import Game, State
-from tmpdsl.verify.common import Checker, Failure, Step, Verdict
+from tmpdsl.verify.common import Checker, Failure, Step, Verdict, describe_memory
 
 DEFAULT_MAX_STATES = 1_000_000
 
@@ -73,7 +73,7 @@ def verify_gr1(game: Game, module: types.ModuleType, *, max_states: int | None =
     if verdict.wins:
         return result("verified", verdict.explored)
     states = verdict.prefix + verdict.cycle[1:]
-    play = tuple(Step(s, move, repr(memory) if checker.has_memory else None)
+    play = tuple(Step(s, move, describe_memory(game, memory) if checker.has_memory else None)
                  for s, move, memory in zip(states, verdict.moves, verdict.memories))
     extra: dict[str, object] = {}
     if verdict.cycle:
