@@ -18,6 +18,7 @@ taken as true, so each cause below holds whatever the agents do):
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 from collections import deque
@@ -42,6 +43,7 @@ _VACUITY_KINDS = {
     "E0506": "requirement_false_initially",
     "E0507": "goal_unsatisfiable",
     "E0508": "goal_unreachable",
+    "E0511": "fairness_unsatisfiable",
 }
 
 
@@ -289,11 +291,24 @@ def robot_causes(game: Game) -> list[Cause]:
                   "(their `pre` conditions or the variables' ranges stop it)", (goal,))]
 
 
+def goal_causes(game: Game) -> list[Cause]:
+    """`robot_causes` of each goal alone (a GR(1) spec: every goal, reach or recurrence,
+    must be reachable by the robot alone at least once), else of the game's one goal."""
+    if not game.is_gr1:
+        return robot_causes(game)
+    objective = game.objective()
+    out: list[Cause] = []
+    for goal in (*objective.reach, *objective.recurrence):
+        out += robot_causes(dataclasses.replace(game, goal=goal.body, goal_name=goal.name,
+                                                goal_span=goal.span))
+    return out
+
+
 def cheap_causes(game: Game, source: Source | None) -> tuple[list[Cause], list[Diagnostic]]:
     """Every cheap cause, and the vacuity diagnostics they come from (the caller shows those)."""
     diags = check_vacuity(game, source)
     causes = [Cause(_VACUITY_KINDS[d.code], d.message, (("", d.span),))
               for d in diags if d.code in _VACUITY_KINDS and d.code != "E0508"]
     if not any(c.kind in ("no_initial_state", "goal_unsatisfiable") for c in causes):
-        causes += robot_causes(game)
+        causes += goal_causes(game)
     return causes, diags

@@ -23,12 +23,12 @@ EXIT_OK, EXIT_SPEC_ERROR, EXIT_USAGE, EXIT_UNREALIZABLE, EXIT_LIMIT = 0, 1, 2, 3
 def short_form(result: object, source: Source, spec: str) -> list[str]:
     """The cheap causes of a compile that ended unrealizable (its game is lowered already),
     and where to look next."""
-    from tmpdsl.explain.causes import robot_causes
+    from tmpdsl.explain.causes import goal_causes
 
     game = getattr(result, "game", None)
     lines = []
     if game is not None:
-        lines += [f"  cause: {c.message}" for c in robot_causes(game)]
+        lines += [f"  cause: {c.message}" for c in goal_causes(game)]
     lines.append(f"  (tmpc explain {spec} names the minimal unrealizable core, the trap and "
                  "checked repairs)")
     return lines

@@ -3,7 +3,8 @@ environment's winning strategy (`tmpdsl.synth.symbolic.gr1_counter`) against the
 effort, told in the spec's names, and replayed on the game's own rules before it is told.
 
 The robot's best effort, in each state: of its enabled moves, one the environment's strategy
-does not answer by breaking a requirement, then one whose answer meets the goal the
+does not answer by breaking a requirement, then one after which it can stay safe forever
+whatever the environment does, then one whose answer meets the goal the
 environment is keeping from holding, then the one whose place is fewest graph edges from a
 place of that goal. The environment answers with its strategy (an answer it has already
 played first, then one where the agents stay), so the play soon repeats a state of both
@@ -95,6 +96,7 @@ def counter_lasso(game: Game, counter: Gr1Counter, start: State, max_rounds: int
         here = state[game.at]
         options = []
         played = frozenset(states)
+        keeps_safe = counter.safe_moves(state)
         for mi in sem.enabled_moves(game, state):
             answer = counter.answer(state, flags, memory, mi, prefer=played)
             if answer is None:
@@ -102,17 +104,18 @@ def counter_lasso(game: Game, counter: Gr1Counter, start: State, max_rounds: int
             target = game.robot_moves[mi].target_place
             place = here if target is None else target
             meets = pursued is not None and sem.holds(game, pursued.body, answer.state)
-            options.append((answer.target == "unsafe", not meets, distance.get(place, far), mi, answer))
+            options.append((answer.target == "unsafe", mi not in keeps_safe, not meets,
+                            distance.get(place, far), mi, answer))
             if answer.target == "unsafe" and place != here and distance.get(place, far) < distance.get(here, far):
                 blocked.append((place, here, answer.state))
         if not options:
             return Lasso(tuple(states), tuple(moves), "stuck", None, tuple(g.name for g in missed),
                          tuple(blocked))
-        options.sort(key=lambda o: o[:4])
-        _, _, _, mi, answer = options[0]
+        options.sort(key=lambda o: o[:5])
+        mi, answer = options[0][4], options[0][5]
         if choose is not None:
-            mi = choose(state, sorted(o[3] for o in options))
-            answer = next(o[4] for o in options if o[3] == mi)
+            mi = choose(state, sorted(o[4] for o in options))
+            answer = next(o[5] for o in options if o[4] == mi)
         moves.append(mi)
         state = answer.state
         states.append(state)

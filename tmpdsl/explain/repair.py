@@ -3,8 +3,9 @@ core statement names, directly or through the robot's declarations), the nearest
 makes the spec realizable, found by bisection with the engine between the current value and
 a realizable probe. Only values the engine decided realizable are ever reported.
 
-Probes, in order: 0 (half the value where 0 is not a valid spec), double, four times the
-value (an integer stays an integer); the first realizable one brackets the search. Bisection stops at the literal's own precision (one
+Probes, in order: 0, double, four times the value (an integer stays an integer); a probe
+that is not a valid spec (0 in a divisor, no initial state left) is followed by the point
+halfway to the current value. The first realizable one brackets the search. Bisection stops at the literal's own precision (one
 unit for integers, 1/100 of the value's magnitude otherwise, at least 0.01).
 """
 
@@ -99,8 +100,11 @@ def nearest_repair(oracle: Oracle, kept: frozenset[int], knob: Knob) -> Repair |
         if realizable(p):
             bound = p
             break
-        if p == 0.0 and oracle.verdict(kept, {span_key(knob.span): p}) == "spec_error":
-            probes.insert(k, v0 / 2)
+        if oracle.verdict(kept, {span_key(knob.span): p}) == "spec_error":
+            # not a valid spec there (0 in a divisor, no initial state left): halfway
+            middle = v0 / 2 if p == 0.0 else (v0 + p) / 2
+            if middle not in probes and len(probes) < 6:
+                probes.insert(k, middle)
     if bound is None:
         return None
     bad, good = v0, bound

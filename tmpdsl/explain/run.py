@@ -6,26 +6,32 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from tmpdsl import errors
+from tmpdsl.limits import LimitExceeded
 from tmpdsl.explain.causes import Cause, cheap_causes, goal_places_anywhere
 from tmpdsl.explain.core import Core, minimal_core
 from tmpdsl.explain.repair import Repair, repairs
+from tmpdsl.explain.fairness import FairnessRepair, fairness_repairs
+from tmpdsl.explain.initial import Initial, initial_analysis
+from tmpdsl.explain.lasso import Lasso, check_lasso, counter_lasso, lasso_trap, with_agents
 from tmpdsl.explain.trap import Trap, losing_play
 from tmpdsl.explain.variants import Oracle, Statement, candidates
 from tmpdsl.source import Diagnostic, Source
 
 if TYPE_CHECKING:
     from tmpdsl import model
-    from tmpdsl.game.game import Game
+    from tmpdsl.game.game import Game, State
     from tmpdsl.motion.graph import PlacementGraph
     from tmpdsl.synth.exact import ExactResult
+    from tmpdsl.synth.symbolic.gr1 import Gr1Result
     from tmpdsl.synth.symbolic.solve import SymbolicResult
 
 # Vacuity kinds that make the engine's verdict meaningless: explain stops at them.
-VACUOUS = ("no_initial_state", "environment_cornered", "goal_unsatisfiable")
+VACUOUS = ("no_initial_state", "environment_cornered", "goal_unsatisfiable", "fairness_unsatisfiable")
 PARTS = ("causes", "core", "trap", "repair")
 
 
@@ -37,6 +43,9 @@ class Explanation:
     core: Core | None = None
     trap: Trap | None = None
     repairs: list[Repair] = field(default_factory=list)
+    initial: Initial | None = None
+    fairness: list[FairnessRepair] = field(default_factory=list)
+    fairness_tried: int = 0
     timings: dict[str, float] = field(default_factory=dict)
     message: str = ""
     game: Game | None = None  # the lowered game, its placement graph and checked model (for --render)
@@ -54,6 +63,10 @@ class Explanation:
             for m in self.core.members:
                 out.append(Diagnostic("note", errors.UNREALIZABLE_CORE,
                                       f"part of the unrealizable core: {m.label}", m.span))
+        if self.initial is not None and self.initial.restrictable:
+            for name, span, _ in self.initial.assumptions:
+                out.append(Diagnostic("note", errors.UNREALIZABLE_CORE,
+                                      f"restrict `initially` here: {self.initial.text}", span))
         return out
 
 
@@ -67,13 +80,48 @@ def _robot_or_goal(decl: object) -> tuple[str, str]:
     return "", ""
 
 
-def _solve(game: Game, deadline: float | None) -> ExactResult | SymbolicResult:
-    """The complete engines' answer with ranks: exact where it fits, else symbolic."""
+def _solve(game: Game, deadline: float | None) -> ExactResult | SymbolicResult | Gr1Result:
+    """The complete engines' answer with ranks: exact where it fits, else symbolic; GR(1)
+    games: the symbolic GR(1) engine."""
     from tmpdsl.synth import AUTO_EXACT_STATES, exact, symbolic
+    from tmpdsl.synth.symbolic.gr1 import solve_gr1
 
+    if game.is_gr1:
+        return solve_gr1(game, deadline=deadline)
     if game.state_count <= AUTO_EXACT_STATES and exact.estimate_bytes(game) <= 0.8 * exact.available_memory():
         return exact.solve(game, deadline=deadline, extract=False)
     return symbolic.solve(game, deadline=deadline, early_exit=False)
+
+
+def _wins(result: ExactResult | SymbolicResult | Gr1Result) -> Callable[[State], bool]:
+    from tmpdsl.synth.symbolic.gr1 import Gr1Result
+
+    if isinstance(result, Gr1Result):
+        return result.wins
+    rank = result.rank
+    return lambda s: rank(s) is not None
+
+
+def _counter_lasso(game: Game, result: ExactResult | SymbolicResult | Gr1Result, start: State,
+                   deadline: float | None, out: Explanation) -> Lasso | None:
+    """The environment's winning play from `start` (GR(1) games: the trap; reach games: the
+    cycle the fairness candidates are read from), replayed on the game's rules. None when
+    it could not be made in time, or (never expected) when the replay refutes it."""
+    from tmpdsl.synth.symbolic.gr1 import Gr1Result, solve_gr1
+    from tmpdsl.synth.symbolic.gr1_counter import Gr1Counter
+
+    try:
+        gr1 = result if isinstance(result, Gr1Result) else solve_gr1(game, deadline=deadline)
+        if gr1.realizable:
+            return None
+        lasso = counter_lasso(game, Gr1Counter(game, gr1, deadline=deadline), start)
+    except LimitExceeded:
+        return None
+    problems = check_lasso(game, lasso)
+    if problems:
+        out.message = "the environment's play failed its replay: " + "; ".join(problems)
+        return None
+    return lasso
 
 
 def explain_source(source: Source, overrides: list[tuple[str, str]] | None = None, *,
@@ -104,11 +152,6 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         out.diagnostics += list(e.diagnostics)
         return out
     out.game, out.graph, out.model = game, graph, spec
-    if game.is_gr1:  # the trap and the engines here are the single reach goal's
-        out.status = "limit"
-        out.message = ("several goals, recurrence or fairness: tmpc explain takes a single "
-                       "`eventually` goal only (yet)")
-        return out
     if max_states is not None and game.state_count > max_states:
         out.status, out.message = "limit", f"{game.state_count:,} states: not explained here"
         return out
@@ -129,7 +172,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     t = time.monotonic()
     try:
         result = _solve(game, deadline)
-    except (exact.LimitExceeded, symbolic.LimitExceeded) as e:
+    except (exact.LimitExceeded, symbolic.LimitExceeded, LimitExceeded) as e:
         out.status, out.message = "limit", str(e)
         return out
     out.timings["solve"] = time.monotonic() - t
@@ -147,23 +190,42 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         t = time.monotonic()
         out.core = minimal_core(oracle)
         out.timings["core"] = time.monotonic() - t
+    if result.losing_initial is not None:
+        t = time.monotonic()
+        wins = _wins(result)
+        out.initial = initial_analysis(game, checked.tree, result.losing_initial, wins)
+        out.timings["initial"] = time.monotonic() - t
+    agents = ({m.name for m in out.core.members if m.kind == "agent"} if out.core is not None else set())
+    lasso: Lasso | None = None
+    if ("trap" in parts or "repair" in parts) and result.losing_initial is not None:
+        t = time.monotonic()
+        lasso = _counter_lasso(game, result, result.losing_initial, deadline, out)
+        out.timings["lasso"] = time.monotonic() - t
     if "trap" in parts and result.losing_initial is not None:
         t = time.monotonic()
-        goal_places = goal_places_anywhere(game)
-        out.trap = losing_play(game, result.losing_initial,
-                               lambda s: result.rank(s) is None, goal_places)
-        if out.core is not None:
-            agents = {m.name for m in out.core.members if m.kind == "agent"}
+        if game.is_gr1:
+            if lasso is not None:
+                out.trap = lasso_trap(game, lasso, agents or None, checked=True)
+        else:
+            rank = getattr(result, "rank")
+            goal_places = goal_places_anywhere(game)
+            out.trap = losing_play(game, result.losing_initial, lambda s: rank(s) is None, goal_places)
             if agents:
-                keep = tuple(h for h, m in zip(out.trap.holdings, game.members) if m.agent in agents)
-                out.trap = Trap(out.trap.initial, out.trap.rounds, out.trap.ending, keep)
+                out.trap = with_agents(out.trap, game, agents)
         out.timings["trap"] = time.monotonic() - t
     if "repair" in parts:
+        if lasso is not None and lasso.ending == "lasso" and lasso.cycle_from is not None:
+            # the environment's cycle breaks no fairness assumption: one that it would break
+            t = time.monotonic()
+            out.fairness, out.fairness_tried = fairness_repairs(oracle, game, lasso.states[lasso.cycle_from:-1])
+            out.timings["fairness"] = time.monotonic() - t
         t = time.monotonic()
         members = out.core.members if out.core is not None else tuple(statements)
         if not members:  # the robot alone fails: its own numbers (a budget) and the goal's
             members = tuple(Statement(kind, name, d.span, i) for i, d in enumerate(checked.tree.decls)
                             for kind, name in [_robot_or_goal(d)] if kind)
+        if out.initial is not None and out.initial.restrictable:  # restricting `initially` helps
+            members += tuple(Statement("initially", n, sp, i) for n, sp, i in out.initial.assumptions)
         out.repairs = repairs(oracle, checked.tree, members, everything, dict(spec.params))
         out.timings["repair"] = time.monotonic() - t
     out.timings["engine_calls"] = float(oracle.calls)

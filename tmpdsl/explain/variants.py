@@ -17,14 +17,16 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
+from tmpdsl.limits import LimitExceeded
 from tmpdsl.source import Source, Span
 from tmpdsl.syntax import ast
 
 if TYPE_CHECKING:
     from tmpdsl import model
+    from tmpdsl.game.game import Game
     from tmpdsl.motion.graph import PlacementGraph
 
-VACUOUS_CODES = frozenset({"E0504", "E0505", "E0507"})
+VACUOUS_CODES = frozenset({"E0504", "E0505", "E0507", "E0511"})
 Verdict = Literal["realizable", "unrealizable", "spec_error", "limit"]
 
 
@@ -170,36 +172,60 @@ class Oracle:
         return self.cache[key]
 
     def _decide(self, tree: ast.Spec) -> Verdict:
+        return self.decide(tree, self.source)[0]
+
+    def decide(self, tree: ast.Spec, source: Source) -> tuple[Verdict, Game | None]:
+        """The complete engines' verdict on a spec (a variant of this one, or `source`'s own
+        tree with a statement added), and its lowered game."""
         from tmpdsl.check import check
         from tmpdsl.game.lower import lower
         from tmpdsl.game.vacuity import check_vacuity
         from tmpdsl.source import CompileError
         from tmpdsl.synth import synthesize
+        from tmpdsl.synth.symbolic.gr1 import solve_gr1
 
         self.calls += 1
-        spec, _ = check(tree, self.source, self.overrides)
+        spec, _ = check(tree, source, self.overrides)
         if spec is None:
-            return "spec_error"
+            return "spec_error", None
         try:
             game = lower(spec, self._graph(spec))
         except CompileError:
-            return "spec_error"
+            return "spec_error", None
         if self.max_states is not None and game.state_count > self.max_states:
-            return "limit"
-        codes = {d.code for d in check_vacuity(game, self.source) if d.severity == "error"}
+            return "limit", game
+        codes = {d.code for d in check_vacuity(game, source) if d.severity == "error"}
         # A vacuous variant (no initial state, a cornered environment, a goal no state
-        # satisfies) decides nothing; a requirement false at the start or a goal out of the
-        # robot's reach is unrealizable.
+        # satisfies, an unsatisfiable fairness assumption) decides nothing; a requirement
+        # false at the start or a goal out of the robot's reach is unrealizable.
         if codes & VACUOUS_CODES:
-            return "spec_error"
+            return "spec_error", game
         if codes:
-            return "unrealizable"
+            return "unrealizable", game
         remaining = None if self.deadline is None else max(0.05, self.deadline - time.monotonic())
+        if game.is_gr1:  # the GR(1) engine decides; no policy is extracted from it here
+            try:
+                result = solve_gr1(game, deadline=None if remaining is None else time.monotonic() + remaining)
+            except LimitExceeded:
+                return "limit", game
+            return ("realizable" if result.realizable else "unrealizable"), game
         try:
             outcome = synthesize(game, engine="auto", timeout=remaining)
         except (MemoryError, ValueError):  # numpy refusing a too-large array: undecided
-            return "limit"
-        return outcome.status
+            return "limit", game
+        return outcome.status, game
+
+    def decide_text(self, text: str) -> tuple[Verdict, Game | None]:
+        """The verdict on the spec with `text` appended (a statement added: its own spans
+        follow the spec's, whose spans are unchanged)."""
+        from tmpdsl.syntax.parse import parse
+
+        source = Source(self.source.text.rstrip("\n") + "\n" + text, self.source.path)
+        tree, _ = parse(source)
+        if tree is None:
+            self.calls += 1
+            return "spec_error", None
+        return self.decide(tree, source)
 
     def _graph(self, spec: model.Spec) -> PlacementGraph:
         from tmpdsl.motion.roadmap import build_placement_graph

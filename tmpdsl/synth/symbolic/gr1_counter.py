@@ -83,6 +83,7 @@ class Gr1Counter:
         self._levels: dict[int, _Level] = {}
         self._full = _Full()
         self.false = self.enc.bdd.false
+        self._safe_answers: Function | None = None
 
     # ------------------------------------------------------------ sets
 
@@ -201,6 +202,18 @@ class Gr1Counter:
             a = self.fairness[j]
             f.x[key] = self._least(lambda x: unsafe | (stay & (a | self.epre(x))))
         return f.x[key]
+
+    def safe_moves(self, state: State) -> frozenset[int]:
+        """The robot's moves from `state` after which it can stay safe forever whatever the
+        environment does (every answer in νX. safe ∧ cpre X): the robot's best effort in a
+        told play prefers them, so that a requirement breaks only where it must."""
+        if self._safe_answers is None:
+            g = self.g
+            keep = fixpoint.greatest(lambda x: g.safe & fixpoint.cpre(g, x), g.safe)
+            self._safe_answers = fixpoint.env_answer(g, self.enc.prime(keep))
+        phi = self._safe_answers
+        return frozenset(m.index for m in self.g.moves if self.enc.contains(m.enabled, state)
+                         and self.enc.contains(fixpoint.move_pre(self.g, m.enabled & m.relation, phi), state))
 
     # ------------------------------------------------------------ the strategy
 
