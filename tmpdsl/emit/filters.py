@@ -44,6 +44,8 @@ def py_string(text: str) -> str:
     """A Python string literal as ruff format writes it: double quotes unless single quotes
     need fewer escapes; every non-printable or non-ASCII character escaped."""
     quote = "'" if text.count('"') > text.count("'") else '"'
+    if text.isascii() and text.isprintable():  # the encoded tables: only \ and the quote
+        return quote + text.replace("\\", "\\\\").replace(quote, "\\" + quote) + quote
     return quote + "".join(_escape_char(ch, quote) for ch in text) + quote
 
 

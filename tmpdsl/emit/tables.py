@@ -3,8 +3,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import math
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 from tmpdsl.emit.filters import WIDTH, Joined
 from tmpdsl.game.game import Game
@@ -32,10 +35,53 @@ def _dense_key(key: Sequence[int], sizes: Sequence[int]) -> int:
     return k
 
 
+# Dense keys below this bound fit numpy's int64 (with room for `key + 1`); larger tables
+# (never met in practice) take the exact pure-Python path, and so do small ones (numpy's
+# overhead per call is larger there).
+_NUMPY_KEYS = 2**62
+_SMALL_RUNS = 64
+
+
 def encode_runs(entries: Iterable[tuple[tuple[int, ...], int]], sizes: Sequence[int]) -> str:
     """Entries of a table over components of the given sizes as runs of consecutive dense
     keys with one value: `gap length value` triples (gap from the previous run's end)."""
-    dense = sorted((_dense_key(k, sizes), v) for k, v in entries)
+    items = list(entries)
+    if len(items) < _SMALL_RUNS or math.prod(sizes) >= _NUMPY_KEYS:
+        return _encode_runs_exact(items, sizes)
+    keys, values = zip(*items)
+    return _encode_runs_arrays(np.array(keys, dtype=np.int64).reshape(len(items), len(sizes)),
+                               np.array(values, dtype=np.int64), sizes)
+
+
+def encode_cells(cells: Collection[tuple[int, int]], sizes: Sequence[int]) -> str:
+    """A set of grid cells (col, row) as runs of value 1 over `col * rows + row`."""
+    if len(cells) < _SMALL_RUNS or math.prod(sizes) >= _NUMPY_KEYS:
+        return _encode_runs_exact([(cell, 1) for cell in cells], sizes)
+    return _encode_runs_arrays(np.array(list(cells), dtype=np.int64).reshape(len(cells), 2),
+                               np.ones(len(cells), dtype=np.int64), sizes)
+
+
+def _encode_runs_arrays(keys: np.ndarray, values: np.ndarray, sizes: Sequence[int]) -> str:
+    # Vectorized (policy tables hold ~10^5 entries at kitchen N = 40): the same runs as
+    # sorting (dense key, value) pairs and merging neighbours, without a Python loop per entry.
+    dense = np.zeros(len(values), dtype=np.int64)
+    for column, size in enumerate(sizes):
+        dense = dense * size + keys[:, column]
+    order = np.lexsort((values, dense))
+    dense, values = dense[order], values[order]
+    starts_run = np.ones(len(dense), dtype=bool)
+    starts_run[1:] = (dense[1:] != dense[:-1] + 1) | (values[1:] != values[:-1])
+    first = np.flatnonzero(starts_run)
+    lengths = np.diff(np.append(first, len(dense)))
+    starts = dense[first]
+    ends = starts + lengths
+    gaps = starts - np.concatenate(([0], ends[:-1]))
+    triples = np.stack((gaps, lengths, values[first]), axis=1).tolist()
+    return " ".join(f"{g} {n} {v}" for g, n, v in triples)
+
+
+def _encode_runs_exact(items: list[tuple[tuple[int, ...], int]], sizes: Sequence[int]) -> str:
+    dense = sorted((_dense_key(k, sizes), v) for k, v in items)
     runs: list[list[int]] = []
     for key, value in dense:
         if runs and runs[-1][0] + runs[-1][1] == key and runs[-1][2] == value:
@@ -103,7 +149,7 @@ def encode_tree(tree: pol.Tree, game: Game) -> str:
                         # The cells as runs over col * rows + row (a region of the grid
                         # is a few runs per column, not a list of every cell).
                         sizes = [game.components[c].size, game.components[r].size]
-                        runs = encode_runs(((cell, 1) for cell in cells), sizes)
+                        runs = encode_cells(cells, sizes)
                         nodes[index] = f"4 {c} {r} {yes} {no} {runs}".rstrip()
                     case _:
                         raise TypeError(test)

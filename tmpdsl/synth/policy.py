@@ -134,18 +134,30 @@ def evaluate(tree: Tree, state: State) -> int:
 
 
 def tree_size(tree: Tree) -> int:
-    """Number of nodes (a Table counts its entries), the size the paper's enumeration orders by."""
-    match tree:
-        case Leaf():
-            return 1
-        case Branch(yes=y, no=n):
-            return 1 + tree_size(y) + tree_size(n)
-        case Switch(cases=cases, default=d):
-            return 1 + sum(tree_size(t) for _, t in cases) + tree_size(d)
-        case Table(entries=entries):
-            return 1 + len(entries)
-        case _:
-            assert_never(tree)
+    """Number of nodes (a Table counts its entries), the size the paper's enumeration orders by.
+    A subtree shared by several parents (policies can be DAGs) counts once per parent; each
+    is measured once, so the cost follows the DAG, not the tree it unfolds to."""
+    sizes: dict[int, int] = {}
+
+    def size(t: Tree) -> int:
+        known = sizes.get(id(t))
+        if known is not None:
+            return known
+        match t:
+            case Leaf():
+                n = 1
+            case Branch(yes=y, no=no):
+                n = 1 + size(y) + size(no)
+            case Switch(cases=cases, default=d):
+                n = 1 + sum(size(sub) for _, sub in cases) + size(d)
+            case Table(entries=entries):
+                n = 1 + len(entries)
+            case _:
+                assert_never(t)
+        sizes[id(t)] = n
+        return n
+
+    return size(tree)
 
 
 Engine = Literal["cegis", "exact", "ranked", "symbolic"]
