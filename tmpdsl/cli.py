@@ -269,6 +269,7 @@ def _front_end(args: argparse.Namespace) -> tuple[Source, CompileResult] | int:
     error."""
     from dataclasses import replace
 
+    from tmpdsl import limits
     from tmpdsl.driver import check_source, compile_spec
     from tmpdsl.emit.recorded import reconcile, recorded_params
 
@@ -297,6 +298,7 @@ def _front_end(args: argparse.Namespace) -> tuple[Source, CompileResult] | int:
                 return EXIT_USAGE
             options = replace(options, overrides=plan.overrides + options.overrides)
     result = compile_spec(source, options)
+    limits.enter_stage("")  # what runs next (verify, simulate, export) is no compile stage
     print_diagnostics(result.diagnostics, source)
     if result.status == "limit":
         print(f"{terminal_safe(args.spec)}: error: {result.message}", file=sys.stderr)
@@ -748,8 +750,10 @@ def _run(argv: Sequence[str] | None) -> int:
         print(f"tmpc: error: {e}", file=sys.stderr)
         return EXIT_LIMIT
     except DeadlineInterrupt:
+        from tmpdsl.limits import current_stage
+
         assert budget is not None
-        print(f"tmpc: error: {budget.time_message()}", file=sys.stderr)
+        print(f"tmpc: error: {budget.time_message(current_stage())}", file=sys.stderr)
         return EXIT_LIMIT
     except MemoryError:
         from tmpdsl.limits import format_bytes

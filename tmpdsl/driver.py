@@ -96,6 +96,17 @@ class CompileResult:
     decided_by: str | None = None
 
 
+# The compile's stages as limit messages say them ("time limit of 4 s reached while ...").
+STAGE_WORDS = {
+    "check": "checking the spec",
+    "graph": "building the placement graph",
+    "lower": "lowering the spec to a game",
+    "vacuity": "checking that no verdict holds vacuously",
+    "synth": "synthesizing a policy",
+    "emit": "emitting the controller",
+}
+
+
 def _synth_timeout(timeout: float | None) -> float | None:
     """The engine's own timeout: what is left of the command's deadline (`tmpdsl.limits`),
     so that it stops by itself before the watchdog has to stop it."""
@@ -122,6 +133,7 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
     timings: list[tuple[str, float]] = []
 
     def stage(name: str) -> float:
+        limits.enter_stage(STAGE_WORDS[name])  # what a limit's message says was running
         if opts.progress is not None:
             opts.progress(name, "")
         return time.monotonic()

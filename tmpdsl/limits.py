@@ -114,6 +114,7 @@ UNLIMITED = Budget()
 _current = UNLIMITED
 _children: set[int] = set()
 _critical = [0]  # depth of `critical()` blocks in the command's thread
+_stage = [""]  # what the command is doing now (`enter_stage`), for the watchdog's messages
 
 
 def budget() -> Budget:
@@ -129,6 +130,16 @@ def checkpoint(what: str = "") -> None:
 def need(nbytes: float, what: str) -> None:
     """`budget().need(nbytes, what)`: before an allocation sized by the spec."""
     _current.need(nbytes, what)
+
+
+def enter_stage(what: str) -> None:
+    """Say what the command does from now on ("building the placement graph"): when the
+    watchdog has to stop it, its message names that stage as a checkpoint's would."""
+    _stage[0] = what
+
+
+def current_stage() -> str:
+    return _stage[0]
 
 
 @contextlib.contextmanager
@@ -268,6 +279,7 @@ def run_limited(command: Callable[[], T], b: Budget, on_hard_stop: Callable[[str
 
     old_limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(old_limit, RECURSION_LIMIT))
+    _stage[0] = ""
     try:
         with _memory_cap(b.memory):
             try:
@@ -311,7 +323,9 @@ def _hard_stop(b: Budget, on_hard_stop: Callable[[str], None]) -> None:
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)
     with contextlib.suppress(BaseException):
-        on_hard_stop(b.time_message("a stage was stuck in native code"))
+        stuck = (f"{_stage[0]} (stuck in native code)" if _stage[0]
+                 else "a stage was stuck in native code")
+        on_hard_stop(b.time_message(stuck))
     with contextlib.suppress(BaseException):
         sys.stdout.flush()
     with contextlib.suppress(BaseException):

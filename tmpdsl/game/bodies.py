@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from tmpdsl import model
+from tmpdsl import limits, model
 from tmpdsl.game.game import CellTable, Game
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.motion.graph import PlacementGraph
@@ -269,6 +269,9 @@ class PlaceCellTable:
 # ---------------------------------------------------------------- the pass
 
 
+BODIES = "lowering the agents' bodies (swept-motion tables)"  # in limit messages
+
+
 def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Game:
     """The game with every solid agent member's built-in requirement and move checks."""
     conjoin = model.conjoin
@@ -288,6 +291,7 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
     invariant = _conjuncts(game.env_invariant)
     sweeps: dict[tuple[float, str, int, bytes], dict[tuple[int, int], tuple[tuple[slice, slice], np.ndarray]]] = {}
     for agent, member, index in solid:
+        limits.checkpoint(BODIES)
         region = geo.member_region[member]
         cols, rows = geo.region_cells[region]
         xs = np.array([geo.cell_xy(region, c, 0)[0] for c in range(cols)])
@@ -301,6 +305,7 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
         # Members alike (same disc, region, step and allowed cells) share their sweeps.
         swept = sweeps.setdefault((r, region, m.step, allowed.tobytes()), {})
         for p in targets:
+            limits.checkpoint(BODIES)
             sources = neighbours[p]
             cells = np.ones((len(sources) + 1, cols, rows), dtype=bool)  # row 0: no sweep
             for k, q in enumerate(sources, 1):

@@ -13,7 +13,7 @@ import dataclasses
 import itertools
 from collections.abc import Callable, Iterator
 
-from tmpdsl import errors, model
+from tmpdsl import errors, limits, model
 from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.bodies import add_agent_bodies
 from tmpdsl.game.game import (
@@ -30,6 +30,9 @@ from tmpdsl.model import conjoin
 from tmpdsl.motion.graph import PlacementGraph
 from tmpdsl.source import NO_SPAN, CompileError, Diagnostic, Span
 from tmpdsl.tree import Node, rebuild
+
+
+LOWERING = "lowering the spec to a game"  # the stage, in limit messages (tmpdsl.limits)
 
 
 def _error(code: str, message: str, span: Span) -> CompileError:
@@ -194,6 +197,7 @@ def ground_robot_moves(spec: model.Spec, place_names: tuple[str, ...],
     robot_moves: list[RobotMove] = []
     for action in spec.robot.actions:
         for binding in _groundings(action, place_names):
+            limits.checkpoint(LOWERING)  # a parameter of 0..10^7 is 10^7 groundings
             b = dict(binding)
             guard = _bind_args(action.pre, b)
             effects = []
@@ -222,6 +226,7 @@ def ground_agent_members(layout: _StateLayout, place_names: tuple[str, ...],
         actions = []
         for action in agent.actions:
             for binding in _groundings(action, place_names):
+                limits.checkpoint(LOWERING)
                 b = dict(binding)
                 guard = _instantiate_self(_bind_args(action.pre, b), agent.name, m.index)
                 effects = tuple(

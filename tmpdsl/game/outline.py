@@ -12,7 +12,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from tmpdsl import model
+from tmpdsl import limits, model
 from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.game import RobotMove
 
@@ -88,6 +88,9 @@ def _match(letter: model.OAction, move: RobotMove, binding: Binding,
     return tuple(new)
 
 
+OUTLINE = "lowering the outline to an automaton"  # the stage, in limit messages
+
+
 def compile_outline(outline: model.Outline, moves: Sequence[RobotMove]
                     ) -> tuple[dict[tuple[int, int], int], int]:
     """(delta, number of states): delta[(q, move index)] = q'; state 0 is initial."""
@@ -112,6 +115,7 @@ def compile_outline(outline: model.Outline, moves: Sequence[RobotMove]
     raw: dict[tuple[int, int], int] = {}
     queue = deque([initial])
     while queue:
+        limits.checkpoint(OUTLINE)
         current = queue.popleft()
         for mi, move in enumerate(moves):
             nxt: set[tuple[int, Binding]] = set()
@@ -154,6 +158,7 @@ def _minimize(delta: dict[tuple[int, int], int], states: list[int]
         out[q].append((m, q2))
     block = {q: 0 for q in states}
     while True:
+        limits.checkpoint(OUTLINE)
         signature = {q: (block[q], tuple((m, block[q2]) for m, q2 in out[q])) for q in states}
         ids: dict[object, int] = {}
         new_block = {q: ids.setdefault(signature[q], len(ids)) for q in states}

@@ -323,6 +323,9 @@ def _grid(spec: model.Spec, body: Body, rm: model.GridRoadmap, place_poses: list
     return nodes, edges
 
 
+GROWING_PRM = "growing the probabilistic roadmap (PRM)"  # the stage, in limit messages
+
+
 def _ompl_seed(seed: int) -> int:
     return seed % (2**32 - 1) + 1
 
@@ -426,9 +429,13 @@ def _grow_prm(body: Body, rm: model.PrmRoadmap, place_poses: list[Config]
     prm.setProblemDefinition(ob.ProblemDefinition(si))  # PRM's setup needs one
     prm.setup()
     target = len(place_poses) + rm.count
+    budget = limits.budget()
+    # The deadline ends the growth from inside OMPL's loop (a clock read per milestone);
+    # the checkpoint below then reports it: raising from a C++ callback is no way out.
     done = ob.PlannerTerminationCondition(
-        lambda: prm.milestoneCount() >= target or plan.exhausted)
+        lambda: prm.milestoneCount() >= target or plan.exhausted or budget.expired())
     prm.growRoadmapPtc(done)
+    limits.checkpoint(GROWING_PRM)
 
     data = ob.PlannerData(si)
     prm.getPlannerData(data)
@@ -437,6 +444,8 @@ def _grow_prm(body: Body, rm: model.PrmRoadmap, place_poses: list[Config]
     vertex = [index[read(data.getVertex(v).getState())] for v in range(data.numVertices())]
     pairs = set()
     for v in range(data.numVertices()):
+        if v % 1024 == 0:
+            limits.checkpoint(GROWING_PRM)
         for w in data.getEdges(v):
             a, b = vertex[v], vertex[w]
             if a != b:

@@ -38,7 +38,7 @@ from typing import Literal
 
 import numpy as np
 
-from tmpdsl import model
+from tmpdsl import limits, model
 from tmpdsl.game.game import Game
 from tmpdsl.game.grid import window_filter
 from tmpdsl.game.vectorize import Vectorizer
@@ -128,6 +128,7 @@ def _per_member(lay: _Layout, expr: model.Expr, what: str) -> tuple[np.ndarray, 
     for k, (c, r) in enumerate(lay.cells):
         member_of[c] = member_of[r] = k
     for conj in _conjuncts(expr):
+        limits.checkpoint(RANKED)
         arr = lay.vec.boolean(conj)
         touched = {member_of[c] for c in lay.reads(arr) if c in member_of}
         if len(touched) > 1:
@@ -191,6 +192,7 @@ def _distance_to_goal(lay: _Layout, nxt: np.ndarray, goal: np.ndarray) -> np.nda
     place = np.unravel_index(np.arange(n_robot), lay.robot_shape)[at_pos]
     preds: list[list[tuple[int, float]]] = [[] for _ in range(n_robot)]
     for mi in range(nxt.shape[0]):
+        limits.checkpoint(RANKED)
         for r in np.nonzero(nxt[mi] >= 0)[0].tolist():
             r2 = int(nxt[mi, r])
             a, b = int(place[r]), int(place[r2])
@@ -285,6 +287,9 @@ def _chain(lay: _Layout, products: list[tuple[int, tuple[np.ndarray, ...]]],
     return tree
 
 
+RANKED = "synthesizing with the ranked engine"  # the stage, in limit messages (tmpdsl.limits)
+
+
 def synthesize(game: Game, *, deadline: float | None = None) -> RankedResult:
     t0 = time.monotonic()
     try:
@@ -345,6 +350,7 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
     products: dict[int, list[tuple[int, tuple[np.ndarray, ...]]]] = {}
     eroded: dict[int, list[tuple[np.ndarray, ...]]] = {}
     for r in order:
+        limits.checkpoint(RANKED)  # the command's deadline: exit 4 (`deadline` is the engine's)
         if deadline is not None and time.monotonic() > deadline:
             raise _GiveUp("time limit")
         if not safe_robot[r]:
@@ -391,6 +397,7 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
     coords = np.unravel_index(np.arange(n_robot), lay.robot_shape)
     goal_move = next((i for i, m in enumerate(game.robot_moves)), 0)
     for r in sorted(visited):
+        limits.checkpoint(RANKED)
         key = tuple(int(coords[j][r]) for j in range(len(lay.robot)))
         prods = products[r]
         if goal[r] or not prods:
