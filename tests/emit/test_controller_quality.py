@@ -1,6 +1,7 @@
 """Generated controllers pass `ruff check`, `ruff format --check` and `mypy --strict` as
 written, for readable and table-encoded policies, hand-built trees of every node kind,
-outlines, agents with variables, and a real spec compiled end to end."""
+outlines, agents with variables, GR(1) policies with memory, and a real spec compiled end
+to end."""
 
 from __future__ import annotations
 
@@ -60,6 +61,20 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
         if result.policy is not None:
             write(f"exact_{seed}", emit.emit(rgame, result.policy, rgraph, rspec,
                                              readable_size=0 if seed % 3 == 0 else 10_000))
+    from tmpdsl.synth.symbolic.gr1 import solve_gr1
+    from tmpdsl.synth.symbolic.gr1_trees import extract_memory_policy
+
+    gr1 = 0
+    for seed in range(40):  # GR(1): controllers with memory (readable and encoded trees)
+        rspec, rgraph = random_spec(seed, max_states=400, gr1=True)
+        rgame = lower(rspec, rgraph)
+        solved = solve_gr1(rgame)
+        if rgame.is_gr1 and solved.realizable:
+            memory_policy = extract_memory_policy(rgame, solved)
+            write(f"gr1_{seed}", emit.emit(rgame, memory_policy, rgraph, rspec,
+                                           readable_size=0 if seed % 2 else 10_000))
+            gr1 += 1
+    assert gr1 >= 4
     out_door = out / "door.py"
     done = subprocess.run([sys.executable, "-m", "tmpdsl", str(ROOT / "specs" / "door.tmp"), "-o",
                            str(out_door), "--quiet"], capture_output=True, text=True, check=False)

@@ -47,22 +47,25 @@ def _same_as_strategy(game: Game, policy: MemoryPolicy, strategy: Gr1Strategy) -
     return compared
 
 
-def _check(seed: int, *, extras: bool = False) -> bool | None:
+def _check(seed: int, *, extras: bool = False) -> int | None:
+    """Decisions compared on a realizable game (0 when every play is over at once: all
+    reach goals hold initially), None for an unrealizable one."""
     game = random_game(seed, max_states=150, gr1=seed % 5 != 0, extras=extras)
     made = _policy(game)
     if made is None:
         return None
     policy, strategy = made
-    assert _same_as_strategy(game, policy, strategy) > 0
+    compared = _same_as_strategy(game, policy, strategy)
     verdict = check_closed_loop(game, lambda s, m: policy.decide_state(game, s, m),  # type: ignore[arg-type]
                                 policy.initial_memory)
     assert verdict.wins, (seed, verdict.reason, verdict.prefix, verdict.cycle)
-    return True
+    return compared
 
 
 def test_trees_play_the_strategy_and_win_default_sample() -> None:
     results = [_check(seed) for seed in range(25)]
-    assert sum(r is True for r in results) >= 5, results
+    assert sum(r is not None for r in results) >= 5, results
+    assert sum(r or 0 for r in results) > 100, results  # not vacuous: many decisions compared
 
 
 @pytest.mark.slow

@@ -77,5 +77,4 @@ def emit(
     readable_size: int = READABLE_TREE_SIZE,
 ) -> str:
     """The controller module's text: byte-identical for identical inputs."""
-    assert isinstance(policy, pol.Policy), "the controller with memory is emitted from step 4"
     return render(build_view(game, policy, graph, spec, readable_size=readable_size))

@@ -266,9 +266,13 @@ def tree_view(
     *,
     region: bool,
     readable_size: int = READABLE_TREE_SIZE,
+    mode: int | None = None,
 ) -> TreeView:
-    function = "_in_region" if region else "_decide"
-    prefix = "REGION" if region else "DECIDE"
+    """How one tree is written; `mode` numbers the tree pair of one memory mode of a GR(1)
+    policy (`_decide_3`, `_REGION_3_TREE`, ...)."""
+    suffix = "" if mode is None else f"_{mode}"
+    function = ("_in_region" if region else "_decide") + suffix
+    prefix = ("REGION" if region else "DECIDE") + suffix
     tree = simplify(tree)
     if pol.tree_size(tree) <= readable_size and _tree_depth(tree) <= 10:
         ctx = _TreeContext(game, const, prefix, region)

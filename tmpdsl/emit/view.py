@@ -64,6 +64,36 @@ class AgentMovesView:
 
 
 @dataclass(frozen=True)
+class ModeView:
+    """One memory mode of a GR(1) policy: its memory key, trees and update."""
+
+    index: int
+    flags: int
+    pursued: int
+    decide: TreeView
+    region: TreeView
+    advance: bool
+
+
+@dataclass(frozen=True)
+class MemoryView:
+    """What a controller with memory adds (docs/controller.md): the goals' tests, the modes,
+    and the memory as the user sees it: (met reach goals' names, pursued goal's name)."""
+
+    reach: tuple[PredicateView, ...]  # `eventually` goals, flag bit order
+    recurrence: tuple[PredicateView, ...]  # `always eventually` goals, pursued order
+    reach_names: tuple[str, ...]
+    recurrence_names: tuple[str, ...]
+    modes: tuple[ModeView, ...]
+    infinite: bool
+    full_flags: int
+    initial: tuple[tuple[str, ...], str | None]  # INITIAL_MEMORY
+    mode_table: dict[tuple[int, int], Code]  # (flags, pursued) -> its mode
+    reach_table: tuple[tuple[str, Code], ...]  # (name, test) of each reach goal
+    recurrence_table: tuple[tuple[str, Code], ...]
+
+
+@dataclass(frozen=True)
 class ControllerView:
     """Everything the template prints, decided and sorted."""
 
@@ -100,14 +130,15 @@ class ControllerView:
     agent_moves_table: tuple[tuple[str, tuple[int, ...], Code], ...]
     # (component, allowed index intervals (lo, hi) inclusive) of the agents' start
     starts: tuple[tuple[int, tuple[tuple[int, int], ...]], ...]
-    decide: TreeView
-    region: TreeView
+    decide: TreeView | None  # None with memory: one pair per mode, in `memory`
+    region: TreeView | None
     uses_runs: bool
     uses_trees: bool
     at_const: str
     component_table: tuple[tuple[str, object], ...]
     move_table: tuple[tuple[str, tuple[tuple[str, object], ...], int], ...]
     initial: tuple[int, ...]  # the robot's start (agent components 0)
+    memory: MemoryView | None = None  # a GR(1) policy's memory; None: memoryless
 
 
 def _domain(game: Game, comp: int) -> tuple[str, object]:
@@ -162,7 +193,7 @@ def _effect_lines(
 
 def build_view(
     game: Game,
-    policy: pol.Policy,
+    policy: pol.Policy | pol.MemoryPolicy,
     graph: PlacementGraph,
     spec: model.Spec,
     *,
@@ -240,9 +271,17 @@ def build_view(
             what += " actions " + ", ".join(act.name for act in a.actions)
         agents.append(what)
 
-    decide = tree_view(policy.decide, game, const, region=False, readable_size=readable_size)
-    region = tree_view(policy.region, game, const, region=True, readable_size=readable_size)
-    uses_runs = any(t.runs for t in decide.tables + region.tables)
+    memory: MemoryView | None = None
+    decide: TreeView | None = None
+    region: TreeView | None = None
+    if isinstance(policy, pol.MemoryPolicy):
+        memory = _memory_view(game, policy, compiler, const, readable_size)
+        trees = [t for m in memory.modes for t in (m.decide, m.region)]
+    else:
+        decide = tree_view(policy.decide, game, const, region=False, readable_size=readable_size)
+        region = tree_view(policy.region, game, const, region=True, readable_size=readable_size)
+        trees = [decide, region]
+    uses_runs = any(t.runs for tree in trees for t in tree.tables)
 
     outline: tuple[tuple[tuple[int, int], int], ...] = ()
     if game.outline is not None:
@@ -253,7 +292,11 @@ def build_view(
         spec_name=spec.name,
         spec_path=spec.source_path,
         spec_sha256=spec.source_sha256,
-        goal=f"{game.goal_name}: eventually {expr_text(game.goal, robot)}",
+        goal=(
+            f"{game.goal_name}: eventually {expr_text(game.goal, robot)}"
+            if memory is None
+            else "; ".join(f"{g.name}: {g.kind} {expr_text(g.body, robot)}" for g in game.goals)
+        ),
         requirements=tuple(f"{r.name}: always {expr_text(r.body, robot)}" for r in spec.requires)
         + _built_in_requirements(game, spec, robot),
         assumptions=tuple(f"{a.name}: {a.kind} {expr_text(a.body, robot)}" for a in spec.assumes),
@@ -290,11 +333,60 @@ def build_view(
         decide=decide,
         region=region,
         uses_runs=uses_runs,
-        uses_trees=not (decide.readable and region.readable),
+        uses_trees=not all(t.readable for t in trees),
         at_const=const[game.at],
         component_table=tuple((c.name, c.domain) for c in components),
         move_table=tuple((m.action, m.args, m.target) for m in moves),
         initial=_initial_robot(game),
+        memory=memory,
+    )
+
+
+def _memory_view(
+    game: Game,
+    policy: pol.MemoryPolicy,
+    compiler: ExprCompiler,
+    const: Sequence[str],
+    readable_size: int,
+) -> MemoryView:
+    objective = game.objective()
+    reach = tuple(
+        PredicateView(g.name, f"_reach_{k}", _predicate_lines(compiler, g.body, "holds"))
+        for k, g in enumerate(objective.reach)
+    )
+    recurrence = tuple(
+        PredicateView(g.name, f"_recurrence_{k}", _predicate_lines(compiler, g.body, "holds"))
+        for k, g in enumerate(objective.recurrence)
+    )
+    modes = tuple(
+        ModeView(
+            k,
+            m.memory[0],
+            m.memory[1],
+            tree_view(m.decide, game, const, region=False, readable_size=readable_size, mode=k),
+            tree_view(m.region, game, const, region=True, readable_size=readable_size, mode=k),
+            m.advance,
+        )
+        for k, m in enumerate(policy.modes)
+    )
+    flags, pursued = policy.initial_memory
+    names = policy.recurrence_goals
+    initial = (
+        tuple(n for i, n in enumerate(policy.reach_goals) if flags >> i & 1),
+        names[pursued] if names else None,
+    )
+    return MemoryView(
+        reach,
+        recurrence,
+        policy.reach_goals,
+        names,
+        modes,
+        policy.infinite,
+        policy.full_flags,
+        initial,
+        {(m.flags, m.pursued): Code(f"_MODE_{m.index}") for m in modes},
+        tuple((p.name, Code(p.function)) for p in reach),
+        tuple((p.name, Code(p.function)) for p in recurrence),
     )
 
 
