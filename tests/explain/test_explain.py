@@ -15,8 +15,9 @@ from pathlib import Path
 import pytest
 
 from tmpdsl.explain.run import explain_source
-from tmpdsl.explain.variants import Oracle, candidates, span_key
+from tmpdsl.explain.variants import Oracle, candidates, names_in, span_key
 from tmpdsl.source import Source
+from tmpdsl.syntax import ast
 from tmpdsl.syntax.parse import parse
 
 SPECS = sorted((Path(__file__).parent / "specs").glob("*.tmp"))
@@ -64,9 +65,18 @@ def test_core_is_unrealizable_and_no_member_is_removable(path: Path, explained: 
     statements = candidates(tree)
     oracle = Oracle(source, tree, [], statements)  # a fresh cache: every verdict re-decided
     core = {statements.index(m) for m in e.core.members}
+    robot = next(d for d in tree.decls if isinstance(d, ast.RobotDecl))
     assert oracle.verdict(frozenset(core)) == "unrealizable"
     for k in core:
-        assert oracle.verdict(frozenset(core - {k})) == "realizable", statements[k]
+        rest = core - {k}
+        verdict = oracle.verdict(frozenset(rest))
+        if statements[k].kind == "goal" and not any(statements[j].kind == "goal" for j in rest):
+            assert verdict in ("realizable", "spec_error"), statements[k]  # a spec needs a goal
+        elif statements[k].kind == "agent" and statements[k].name in names_in(robot):
+            # the robot's own actions read it (unfair_door's `door.open`): not leavable
+            assert verdict in ("realizable", "spec_error"), statements[k]
+        else:
+            assert verdict == "realizable", statements[k]
 
 
 @pytest.mark.parametrize("path", [p for p in SPECS if "repair" in _expect(p)], ids=lambda p: p.stem)
@@ -84,6 +94,53 @@ def test_each_repair_is_realizable_and_the_expected_knob_is_among_them(path: Pat
     for r in e.repairs:
         assert oracle.verdict(everything, {span_key(r.knob.span): r.value}) == "realizable", r.text
         assert r.value != r.knob.value
+
+
+@pytest.mark.parametrize("path", [p for p in SPECS if "goal" in _expect(p)], ids=lambda p: p.stem)
+def test_gr1_trap_is_a_checked_lasso_missing_the_named_goal(path: Path, explained: dict[str, object]):
+    """GR(1) specs: the trap is the environment's lasso, replayed on the reference rules
+    (`checked`), its cycle missing the goal named in the expectation."""
+    e = explained[path.name]
+    assert e.trap is not None and e.trap.checked
+    assert e.trap.ending == "lasso" and e.trap.goal == _expect(path)["goal"]
+    assert e.trap.cycle_from is not None and 1 <= e.trap.cycle_from < len(e.trap.rounds)
+    assert f"`{e.trap.goal}` never holds" in e.trap.rounds[-1].text
+
+
+@pytest.mark.parametrize("path", [p for p in SPECS if "fair" in _expect(p)], ids=lambda p: p.stem)
+def test_fairness_candidate_is_realizable_once_added(path: Path, explained: dict[str, object]):
+    """The suggested fairness assumption is the expected one and, added to the spec, is
+    realizable (re-decided here by a fresh oracle); the spec without it is not."""
+    e = explained[path.name]
+    assert [f.name for f in e.fairness] == [_expect(path)["fair"]], [f.text for f in e.fairness]
+    source = Source.from_file(str(path))
+    tree, _ = parse(source)
+    statements = candidates(tree)
+    oracle = Oracle(source, tree, [], statements)
+    assert oracle.verdict(frozenset(range(len(statements)))) == "unrealizable"
+    verdict, game = oracle.decide_text(e.fairness[0].statement + "\n")
+    assert verdict == "realizable" and game is not None and game.fairness
+
+
+def test_a_fairness_candidate_is_not_suggested_when_it_does_not_repair():
+    """patrol_blocked: the guard leaving the table's cell is what its cycle breaks first, but
+    the guard steps back in the round the robot does: not realizable, so not suggested."""
+    path = Path(__file__).parent / "specs" / "patrol_blocked.tmp"
+    source = Source.from_file(str(path))
+    tree, _ = parse(source)
+    oracle = Oracle(source, tree, [], candidates(tree))
+    verdict, _ = oracle.decide_text("assume leaves: always eventually not (guard in tablezone)\n")
+    assert verdict == "unrealizable"
+
+
+@pytest.mark.parametrize("path", [p for p in SPECS if "initial" in _expect(p) or "goal" in _expect(p)],
+                         ids=lambda p: p.stem)
+def test_initial_states_restrictable_only_when_some_is_won(path: Path, explained: dict[str, object]):
+    e = explained[path.name]
+    assert e.initial is not None and e.initial.total is not None
+    assert e.initial.restrictable == (_expect(path).get("initial") == "restrictable")
+    notes = [d for d in e.core_diagnostics() if "restrict `initially`" in d.message]
+    assert len(notes) == (len(e.initial.assumptions) if e.initial.restrictable else 0)
 
 
 def test_the_trap_names_the_blocking_agent_and_ends_the_play():
@@ -112,10 +169,23 @@ def test_cli_json_and_exit_status(tmp_path: Path):
     run = _tmpc("explain", spec, "--format", "json", "--render", str(tmp_path / "why.png"))
     assert run.returncode == 3, run.stderr
     data = json.loads(run.stdout)
-    assert data["schema"] == 1 and data["status"] == "unrealizable"
+    assert data["schema"] == 2 and data["status"] == "unrealizable"
     assert sorted(m["name"] for m in data["core"]["members"]) == ["clear", "guard"]
     assert all(r["verified"] for r in data["repairs"])
     assert (tmp_path / "why.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_cli_json_of_a_gr1_spec(tmp_path: Path):
+    spec = str(Path(__file__).parent / "specs" / "unfair_door.tmp")
+    run = _tmpc("explain", spec, "--format", "json", "--render", str(tmp_path / "why.gif"))
+    assert run.returncode == 3, run.stderr
+    data = json.loads(run.stdout)
+    trap = data["trap"]
+    assert trap["goal"] == "visit_room" and trap["ending"] == "lasso" and trap["checked"]
+    assert trap["play"][trap["cycle_from"] - 1]["state"] == trap["play"][-1]["state"]
+    assert [f["statement"] for f in data["fairness"]] == ["assume door_open_on: always eventually door.open"]
+    assert data["initial"]["states"] == 1 and not data["initial"]["restrictable"]
+    assert (tmp_path / "why.gif").read_bytes().startswith(b"GIF8")
 
 
 def test_cli_text_notes_at_core_lines_and_compile_short_form(tmp_path: Path):

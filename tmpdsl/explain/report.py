@@ -7,7 +7,7 @@ import json
 from tmpdsl.explain.run import Explanation
 from tmpdsl.source import Span
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 
 def _span(span: Span) -> dict[str, int]:
@@ -27,16 +27,29 @@ def to_json(e: Explanation, spec: str) -> dict[str, object]:
         "core": None if e.core is None else {
             "minimal": e.core.minimal,
             "members": [{"kind": m.kind, "name": m.name, "span": _span(m.span)} for m in e.core.members]},
+        "initial": None if e.initial is None else {
+            "states": e.initial.total, "losing": e.initial.losing, "example": e.initial.example,
+            "restrictable": e.initial.restrictable,
+            "assumptions": [{"name": n, "span": _span(sp)} for n, sp, _ in e.initial.assumptions],
+            "text": e.initial.text},
         "trap": None if e.trap is None else {
             "initial": e.trap.initial,
             "ending": e.trap.ending,
+            "goal": e.trap.goal,
+            "cycle_from": e.trap.cycle_from,
+            "fair": list(e.trap.fair),
+            "checked": e.trap.checked,
             "agents": [{"member": h.member, "region": h.region, "cells": [list(c) for c in h.cells],
                         "blocks": [{"place": p, "when_robot_at": list(fs)} for p, fs in h.blocks],
                         "text": h.text} for h in e.trap.holdings],
-            "play": [{"round": r.number, "move": r.move, "text": r.text} for r in e.trap.rounds]},
+            "play": [{"round": r.number, "move": r.move, "text": r.text,
+                      "state": None if e.game is None else e.game.state_mapping(r.state)}
+                     for r in e.trap.rounds]},
         "repairs": [{"knob": r.knob.label, "statement": r.knob.statement, "span": _span(r.knob.span),
                      "now": r.knob.value, "value": r.value, "verified": True, "text": r.text}
                     for r in e.repairs],
+        "fairness": [{"name": f.name, "expression": f.expression, "statement": f.statement,
+                      "verified": f.realizable, "text": f.text} for f in e.fairness],
         "engine_calls": int(e.timings.get("engine_calls", 0)),
     }
 
@@ -64,14 +77,17 @@ def text_lines(e: Explanation, spec: str, short: bool = False) -> list[str]:
         else:
             out.append("minimal unrealizable core: the goal and the robot alone (no requirement, "
                        "agent or outline needed)")
+    if e.initial is not None:
+        out.append(f"initial states: {e.initial.text}")
     if e.trap is not None:
         out.append("the trap:")
         from tmpdsl.explain.trap import story
 
         out += [f"  {line}" for line in story(e.trap)]
-    if e.repairs:
+    if e.repairs or e.fairness:
         out.append("checked repairs (each decided realizable by the engine):")
         out += [f"  - {r.text}" for r in e.repairs]
+        out += [f"  - {f.text}" for f in e.fairness]
     elif e.status == "unrealizable":
         out.append("checked repairs: none found among the core's numbers")
     if e.message:

@@ -225,7 +225,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
             members = tuple(Statement(kind, name, d.span, i) for i, d in enumerate(checked.tree.decls)
                             for kind, name in [_robot_or_goal(d)] if kind)
         if out.initial is not None and out.initial.restrictable:  # restricting `initially` helps
-            members += tuple(Statement("initially", n, sp, i) for n, sp, i in out.initial.assumptions)
+            members += tuple(Statement("assume", n, sp, i) for n, sp, i in out.initial.assumptions)
         out.repairs = repairs(oracle, checked.tree, members, everything, dict(spec.params))
         out.timings["repair"] = time.monotonic() - t
     out.timings["engine_calls"] = float(oracle.calls)

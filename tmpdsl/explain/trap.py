@@ -234,7 +234,14 @@ def moves_text(game: Game, before: State, after: State) -> str:
 
 def story(trap: Trap) -> list[str]:
     """The trap as short lines: the members' holdings, then the numbered play."""
-    lines = [h.text for h in trap.holdings if h.cells or h.blocks]
-    lines.append(f"a shortest losing play from {trap.initial}:")
+    lines = []
+    if trap.goal is not None and trap.ending == "lasso":
+        fair = (f", meeting every fairness assumption ({', '.join(f'`{a}`' for a in trap.fair)})"
+                if trap.fair else "")
+        lines.append(f"the environment keeps `{trap.goal}` from holding with the cycle from round "
+                     f"{trap.cycle_from}{fair}" + (" (replayed on the game's rules)" if trap.checked else ""))
+    lines += [h.text for h in trap.holdings if h.cells or h.blocks]
+    lines.append(f"a shortest losing play from {trap.initial}:" if trap.goal is None
+                 else f"a losing play from {trap.initial}:")
     lines += [f"  {r.number}. {r.text}" for r in trap.rounds]
     return lines

@@ -32,9 +32,10 @@ Verdict = Literal["realizable", "unrealizable", "spec_error", "limit"]
 
 @dataclass(frozen=True)
 class Statement:
-    """A statement the core may leave out: a requirement, a goal, an agent or the outline."""
+    """A statement the core may leave out: a requirement, a goal, an agent or the outline
+    (or, as a repair's home only, an `assume initially`)."""
 
-    kind: str  # "require" | "goal" | "agent" | "outline"
+    kind: str  # "require" | "goal" | "agent" | "outline" (| "assume": repairs only)
     name: str
     span: Span
     decl_index: int  # its position in `ast.Spec.decls`
