@@ -13,6 +13,7 @@ energy and outlines:
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
 
 import pytest
 
@@ -22,6 +23,18 @@ from tmpdsl.game import semantics as sem
 from tmpdsl.game.game import Game, State
 from tmpdsl.synth.symbolic.gr1 import solve_gr1
 from tmpdsl.synth.symbolic.gr1_counter import Gr1Counter
+
+
+def _memoryless(seed: int) -> Callable[[State, list[int]], int]:
+    """A memoryless robot policy: a seeded choice per state, kept."""
+    picks = random.Random(seed)
+    table: dict[State, int] = {}
+
+    def choose(state: State, moves: list[int]) -> int:
+        if state not in table:
+            table[state] = picks.choice(moves)
+        return table[state] if table[state] in moves else moves[0]
+    return choose
 
 
 def _complement_and_lassos(game: Game, policies: int = 4) -> list[Lasso]:
@@ -48,15 +61,7 @@ def _complement_and_lassos(game: Game, policies: int = 4) -> list[Lasso]:
         assert check_lasso(game, lasso) == [], (start, lasso)
         out.append(lasso)
         for p in range(policies):
-            picks = random.Random(p)
-            table: dict[State, int] = {}
-
-            def choose(state: State, moves: list[int]) -> int:
-                if state not in table:
-                    table[state] = picks.choice(moves)
-                return table[state] if table[state] in moves else moves[0]
-
-            other = counter_lasso(game, counter, start, max_rounds=400, choose=choose)
+            other = counter_lasso(game, counter, start, max_rounds=400, choose=_memoryless(p))
             assert other.ending != "long"
             assert check_lasso(game, other) == [], (start, p, other)
     return out

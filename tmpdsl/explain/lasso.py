@@ -25,8 +25,16 @@ from dataclasses import dataclass
 
 from tmpdsl import model
 from tmpdsl.explain.causes import goal_places_anywhere
-from tmpdsl.explain.trap import (Holding, Round, Trap, broken, broken_text, hops_to, moves_text,
-                                 nearest_member)
+from tmpdsl.explain.trap import (
+    Holding,
+    Round,
+    Trap,
+    broken,
+    broken_text,
+    hops_to,
+    moves_text,
+    nearest_member,
+)
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.describe import describe_state
 from tmpdsl.game.game import Game, State

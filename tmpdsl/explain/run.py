@@ -11,15 +11,15 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from tmpdsl import errors
-from tmpdsl.limits import LimitExceeded
 from tmpdsl.explain.causes import Cause, cheap_causes, goal_places_anywhere
 from tmpdsl.explain.core import Core, minimal_core
-from tmpdsl.explain.repair import Repair, repairs
 from tmpdsl.explain.fairness import FairnessRepair, fairness_repairs
 from tmpdsl.explain.initial import Initial, initial_analysis
 from tmpdsl.explain.lasso import Lasso, check_lasso, counter_lasso, lasso_trap, with_agents
+from tmpdsl.explain.repair import Repair, repairs
 from tmpdsl.explain.trap import Trap, losing_play
 from tmpdsl.explain.variants import Oracle, Statement, candidates
+from tmpdsl.limits import LimitExceeded
 from tmpdsl.source import Diagnostic, Source
 
 if TYPE_CHECKING:
@@ -135,6 +135,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     from tmpdsl.motion.roadmap import build_placement_graph
     from tmpdsl.source import CompileError
     from tmpdsl.synth import exact, symbolic
+    from tmpdsl.synth.symbolic.gr1 import Gr1Result
 
     overrides = list(overrides or [])
     t0 = time.monotonic()
@@ -207,7 +208,8 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
             if lasso is not None:
                 out.trap = lasso_trap(game, lasso, agents or None, checked=True)
         else:
-            rank = getattr(result, "rank")
+            assert not isinstance(result, Gr1Result)  # a reach game's ranks
+            rank = result.rank
             goal_places = goal_places_anywhere(game)
             out.trap = losing_play(game, result.losing_initial, lambda s: rank(s) is None, goal_places)
             if agents:

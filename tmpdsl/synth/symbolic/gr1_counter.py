@@ -112,21 +112,22 @@ class Gr1Counter:
                 stay = self.epre(not_h & y)
                 y_next = d
                 for a in self.fairness:
-                    y_next &= self._least(lambda x: outside | (stay & (a | self.epre(not_h & x))))[-1]
+                    y_next &= self._attract(outside, stay, a, not_h)[-1]
                 if y_next == y:
                     break
                 y = y_next
-            iterates = [self._least(lambda x, a=a: outside | (stay & (a | self.epre(not_h & x))))
-                        for a in self.fairness]
+            stay = self.epre(not_h & y)
+            iterates = [self._attract(outside, stay, a, not_h) for a in self.fairness]
             self._levels[flags] = _Level(y, not_h, iterates)
         return self._levels[flags]
 
-    def _least(self, step: object) -> list[Function]:
-        """The iterates ∅, step(∅), step²(∅), … of a least fixpoint, up to it."""
-        assert callable(step)
+    def _attract(self, base: Function, stay: Function, assumption: Function,
+                 within: Function) -> list[Function]:
+        """The iterates ∅ ⊆ X₁ ⊆ … of μX. base ∨ (stay ∧ (A ∨ epre(within ∧ X))): the
+        environment's attractor to A, keeping to `stay` (or `base`, where it has won)."""
         out = [self.false]
         while True:
-            nxt = step(out[-1])
+            nxt = base | (stay & (assumption | self.epre(within & out[-1])))
             if nxt == out[-1]:
                 return out
             out.append(nxt)
@@ -140,7 +141,7 @@ class Gr1Counter:
             stay = avoid & self.epre(y)
             y_next = d
             for a in self.fairness:
-                y_next &= self._least(lambda x, a=a: unsafe | (stay & (a | self.epre(x))))[-1]
+                y_next &= self._attract(unsafe, stay, a, d)[-1]
             if y_next == y:
                 return y
             y = y_next
@@ -199,8 +200,7 @@ class Gr1Counter:
             unsafe = d & ~self.g.safe
             y = f.y[k - 1][i]
             stay = ((d & ~self.goals[i]) | self.epre(f.ranks[k - 1])) & self.epre(y)
-            a = self.fairness[j]
-            f.x[key] = self._least(lambda x: unsafe | (stay & (a | self.epre(x))))
+            f.x[key] = self._attract(unsafe, stay, self.fairness[j], d)
         return f.x[key]
 
     def safe_moves(self, state: State) -> frozenset[int]:
