@@ -275,7 +275,7 @@ def parse_slugs(text: str) -> dict:
             assert d, f"bad declaration {line!r}"
             assert d.group(1) not in decls
             decls[d.group(1)] = (kind, int(d.group(2)), int(d.group(3)))
-    for kind in ("ENV_INIT", "SYS_INIT", "ENV_TRANS", "SYS_TRANS", "SYS_LIVENESS"):
+    for kind in ("ENV_INIT", "SYS_INIT", "ENV_TRANS", "SYS_TRANS", "ENV_LIVENESS", "SYS_LIVENESS"):
         for line in sections.get(kind, []):
             depth = 0
             pos = 0
@@ -468,19 +468,29 @@ def test_cli_export_reports_a_bad_spec(tmp_path, capsys):
     assert not (tmp_path / "x.slugs").exists()
 
 
+def bench_module():
+    """benchmarks/kitchen.py as a module (its tulip encoding and finder)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "kitchen.py"
+    spec = importlib.util.spec_from_file_location("bench_kitchen", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = bench  # its dataclasses look their module up while defined
+    spec.loader.exec_module(bench)
+    return bench
+
+
 @pytest.mark.slow
 def test_tulip_verdicts_equal_reference(tmp_path):
     """tulip (in its own environment, see docs/benchmark.md) on the exported game: skipped
     when it is not installed."""
-    import importlib.util
     import json
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
-    spec = importlib.util.spec_from_file_location("bench_kitchen", root / "benchmarks" / "kitchen.py")
-    assert spec is not None and spec.loader is not None
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = bench_module()
     tp = bench.tulip_python()
     if tp is None:
         pytest.skip("tulip is not installed")

@@ -54,7 +54,7 @@ import numpy as np
 
 from tmpdsl import model
 from tmpdsl.emit.filters import py_comment
-from tmpdsl.game.game import Game
+from tmpdsl.game.game import Game, Objective
 from tmpdsl.game.semantics import EvalError
 from tmpdsl.game.support import support
 from tmpdsl.game.vectorize import Vectorizer
@@ -379,7 +379,8 @@ class Var:
 @dataclass(frozen=True)
 class GR1:
     """A GR(1) game over bounded integers: realizable iff for every env-initial state the
-    system wins `[]<> goal` (no environment liveness), under the stated semantics."""
+    system wins: `[]<> G` for every system goal G unless `<>[] ~A` for some environment
+    liveness A, under the stated semantics."""
 
     name: str
     vars: tuple[Var, ...]
@@ -387,8 +388,14 @@ class GR1:
     sys_init: Formula
     env_trans: Formula
     sys_trans: Formula
-    goal: Formula
+    sys_liveness: tuple[Formula, ...]  # []<> each
     moore: bool  # True: the system's next values may not depend on the env's next values
+    env_liveness: tuple[Formula, ...] = ()  # []<> each: the fairness assumptions
+
+    @property
+    def is_reach(self) -> bool:
+        """One system goal and no environment liveness: the single-goal reach game."""
+        return len(self.sys_liveness) == 1 and not self.env_liveness
 
 
 _RESERVED = {"X", "F", "G", "U", "W", "TRUE", "FALSE", "next", "won", "true", "false",
@@ -652,6 +659,11 @@ class FormulaBuilder:
         fixed = dict(self.game.init_robot)
         return {c: fixed.get(c, 0) for c in self.sys_comps}
 
+    def start_equations(self) -> list[Formula]:
+        """The robot's fixed start, and no pending write in any shadow."""
+        return [*[Eq(VarRef(self.names[c]), v) for c, v in self.robot_start().items()],
+                *[Eq(VarRef(sh), self.sizes[c]) for c, sh in self.shadow.items()]]
+
     def base_vars(self) -> list[Var]:
         out = []
         for c in self.env_comps + self.sys_comps:
@@ -668,47 +680,122 @@ class FormulaBuilder:
         return out
 
 
+@dataclass(frozen=True)
+class ReachFlags:
+    """The memory of the reach goals, as system variables: `fl_i` = "goal i held in an
+    earlier state" (`fl_i' = fl_i \\/ R_i`), so goal i has held by the current state when
+    `fl_i \\/ R_i`. One reach goal on finite plays needs no flag (the `won` latch is its
+    memory), which keeps the single-goal export exactly what it was before GR(1)."""
+
+    refs: tuple[VarRef, ...]
+    vars: tuple[Var, ...]
+
+    @staticmethod
+    def of(objective: Objective) -> ReachFlags:
+        if len(objective.reach) == 1 and not objective.infinite:
+            return ReachFlags((), ())
+        refs = tuple(VarRef(f"fl_{i}") for i in range(len(objective.reach)))
+        return ReachFlags(refs, tuple(
+            Var(f.name, 2, "sys", f"1: goal {g.name} held in an earlier state")
+            for f, g in zip(refs, objective.reach)))
+
+    def met(self, reach: Sequence[Formula], primed: bool = False) -> list[Formula]:
+        """Per reach goal (its body `reach[i]` read in the state the flags describe): it has
+        held by that state."""
+        if not self.refs:
+            return list(reach)
+        return [or_(Eq(VarRef(f.name, primed), 1), r) for f, r in zip(self.refs, reach)]
+
+    def update(self, met_now: Sequence[Formula]) -> list[Formula]:
+        """fl_i' = "goal i has held by the current state"."""
+        return [or_(and_(m, Eq(VarRef(f.name, True), 1)), and_(not_(m), Eq(VarRef(f.name, True), 0)))
+                for f, m in zip(self.refs, met_now)]
+
+    def domains(self) -> list[Formula]:
+        return [Range(VarRef(f.name, True), 0, 1) for f in self.refs]
+
+    def initial(self) -> list[Formula]:
+        return [Eq(f, 0) for f in self.refs]
+
+
+def _won_var(objective: Objective) -> Var:
+    if len(objective.reach) == 1:
+        return Var("won", 2, "sys", "1: a goal state satisfying every requirement was reached")
+    return Var("won", 2, "sys", "1: every goal has held, every state satisfying every requirement")
+
+
+def _liveness(b: FormulaBuilder, objective: Objective, met_now: Sequence[Formula]
+              ) -> tuple[tuple[Formula, ...], tuple[Formula, ...]]:
+    """Infinite plays: the system's `[]<>` goals (each recurrence goal, then "every reach goal
+    has held" when there are reach goals) and the environment's (each fairness assumption)."""
+    goals = [b.expr_pred(g.body, b.cur, "cur") for g in objective.recurrence]
+    if objective.reach:
+        goals.append(and_(*met_now))
+    fairness = tuple(b.expr_pred(a.body, b.cur, "cur") for a in objective.fairness)
+    return tuple(goals), fairness
+
+
 def to_gr1_moore(game: Game) -> GR1:
-    """The game as a Moore GR(1) game (omega: moore, plus_one, qinit = \\A \\E)."""
+    """The game as a Moore GR(1) game (omega: moore, plus_one, qinit = \\A \\E).
+
+    Finite plays (no recurrence, no fairness): the `won` latch of "every reach goal has held
+    in a state satisfying every requirement", one system goal `[]<> (won \\/ ...)`. Infinite
+    plays: every state satisfies the requirements and the robot takes an enabled move; one
+    `[]<>` per recurrence goal (and one for the reach flags), one environment `[]<>` per
+    fairness assumption."""
+    objective = game.objective()
     b = FormulaBuilder(game)
-    won = VarRef("won")
-    won_n = VarRef("won", True)
+    flags = ReachFlags.of(objective)
     safe = b.expr_pred(game.safety, b.cur, "cur")
-    goal_reached = or_(Eq(won, 1), and_(b.expr_pred(game.goal, b.cur, "cur"), safe))
-    sys_dom = [Range(VarRef(b.names[c], True), 0, b.sizes[c] - 1) for c in b.sys_comps]
+    met = flags.met([b.expr_pred(g.body, b.cur, "cur") for g in objective.reach])
+    sys_dom: list[Formula] = [Range(VarRef(b.names[c], True), 0, b.sizes[c] - 1)
+                              for c in b.sys_comps]
     sys_dom += [Range(VarRef(sh, True), 0, b.sizes[c]) for c, sh in b.shadow.items()]
+    sys_dom += flags.domains()
     moves = b.robot_moves(b.cur, "cur", lambda c: VarRef(b.names[c], True),
                           lambda c: VarRef(b.shadow[c], True))
-    sys_trans = and_(*sys_dom, or_(and_(goal_reached, Eq(won_n, 1)),
-                                   and_(not_(goal_reached), safe, Eq(won_n, 0), moves)))
     env_trans = b.env_moves(b.cur, "cur", b.nxt, lambda c: VarRef(b.shadow[c], True),
                             b.nxt, "nxt")
-    start = b.robot_start()
-    sys_init = and_(*[Eq(VarRef(b.names[c]), v) for c, v in start.items()],
-                    *[Eq(VarRef(sh), b.sizes[c]) for c, sh in b.shadow.items()], Eq(won, 0))
-    vars_ = b.base_vars() + [Var("won", 2, "sys", "1: a goal state satisfying every requirement "
-                                                  "was reached")]
-    return GR1(game.spec_name, tuple(vars_), b.env_init(), sys_init, env_trans, sys_trans,
-               goal_reached, moore=True)
+    init = [*b.start_equations(), *flags.initial()]
+    vars_ = b.base_vars() + list(flags.vars)
+    if not objective.infinite:
+        won, won_n = VarRef("won"), VarRef("won", True)
+        goal_reached = or_(Eq(won, 1), and_(*met, safe))
+        sys_trans = and_(*sys_dom, or_(and_(goal_reached, Eq(won_n, 1)),
+                                       and_(not_(goal_reached), safe, Eq(won_n, 0), moves,
+                                            *flags.update(met))))
+        return GR1(game.spec_name, (*vars_, _won_var(objective)), b.env_init(),
+                   and_(*init, Eq(won, 0)), env_trans, sys_trans, (goal_reached,), moore=True)
+    sys_trans = and_(*sys_dom, safe, moves, *flags.update(met))
+    goals, fairness = _liveness(b, objective, met)
+    return GR1(game.spec_name, tuple(vars_), b.env_init(), and_(*init), env_trans, sys_trans,
+               goals, moore=True, env_liveness=fairness)
 
 
 def to_gr1_mealy(game: Game) -> GR1:
     """The game as a Mealy GR(1) game (slugs' semantics: the system sees the inputs' next
-    values), with the robot's next half committed one round ahead in `nx_*` outputs."""
+    values), with the robot's next half committed one round ahead in `nx_*` outputs; the
+    objective as in `to_gr1_moore`."""
+    objective = game.objective()
     b = FormulaBuilder(game)
+    flags = ReachFlags.of(objective)
     committed = {c: f"nx_{b.names[c]}" for c in b.sys_comps}
     committed.update({c: f"nx_{sh}" for c, sh in b.shadow.items()})
     sh_commit = {c: f"nx_{sh}" for c, sh in b.shadow.items()}
-    won = VarRef("won")
-    won_n = VarRef("won", True)
 
     def commit(view: Callable[[int], Slot], vkey: object, primed: bool) -> Formula:
         return b.robot_moves(view, vkey, lambda c: VarRef(committed[c], primed),
                              lambda c: VarRef(sh_commit[c], primed))
 
+    start = b.robot_start()
+
+    def init_view(c: int) -> Slot:
+        return VarRef(b.names[c]) if c in b.env_comps else start.get(c, 0)
+
     # The state at the next step, and at the first step.
     safe_n = b.expr_pred(game.safety, b.nxt, "nxt")
-    goal_n = b.expr_pred(game.goal, b.nxt, "nxt")
+    safe_0 = b.expr_pred(game.safety, init_view, "init")
+    met = flags.met([b.expr_pred(g.body, b.cur, "cur") for g in objective.reach])
     doms: list[Formula] = []
     for c in b.sys_comps:
         doms.append(Range(VarRef(b.names[c], True), 0, b.sizes[c] - 1))
@@ -716,28 +803,14 @@ def to_gr1_mealy(game: Game) -> GR1:
     for c, sh in b.shadow.items():
         doms.append(Range(VarRef(sh, True), 0, b.sizes[c]))
         doms.append(Range(VarRef(sh_commit[c], True), 0, b.sizes[c]))
-    take = [and_(Shift(VarRef(b.names[c], True), VarRef(committed[c]), 0)) for c in b.sys_comps]
+    doms += flags.domains()
+    take: list[Formula] = [Shift(VarRef(b.names[c], True), VarRef(committed[c]), 0)
+                           for c in b.sys_comps]
     take += [Shift(VarRef(sh, True), VarRef(sh_commit[c]), 0) for c, sh in b.shadow.items()]
-    reached_n = and_(goal_n, safe_n)
-    playing = and_(*take,
-                   or_(and_(reached_n, Eq(won_n, 1)),
-                       and_(not_(reached_n), Eq(won_n, 0), safe_n, commit(b.nxt, "nxt", True))))
-    sys_trans = and_(*doms, or_(and_(Eq(won, 1), Eq(won_n, 1)), and_(Eq(won, 0), playing)))
-
-    start = b.robot_start()
-
-    def init_view(c: int) -> Slot:
-        return VarRef(b.names[c]) if c in b.env_comps else start.get(c, 0)
-
-    safe_0 = b.expr_pred(game.safety, init_view, "init")
-    reached_0 = and_(b.expr_pred(game.goal, init_view, "init"), safe_0)
+    take += flags.update(met)
     init_doms = [Range(VarRef(committed[c]), 0, b.sizes[c] - 1) for c in b.sys_comps]
     init_doms += [Range(VarRef(sh_commit[c]), 0, b.sizes[c]) for c in b.shadow]
-    sys_init = and_(*[Eq(VarRef(b.names[c]), v) for c, v in start.items()],
-                    *[Eq(VarRef(sh), b.sizes[c]) for c, sh in b.shadow.items()], *init_doms,
-                    or_(and_(reached_0, Eq(won, 1)),
-                        and_(not_(reached_0), Eq(won, 0), safe_0,
-                             commit(init_view, "init", False))))
+    init = [*b.start_equations(), *init_doms, *flags.initial()]
 
     def robot_next(c: int) -> Slot:
         return VarRef(committed[c])
@@ -750,9 +823,28 @@ def to_gr1_mealy(game: Game) -> GR1:
                          f"the robot's committed next value of {game.components[c].name}"))
     for c, sh in b.shadow.items():
         vars_.append(Var(sh_commit[c], b.sizes[c] + 1, "sys", f"committed next {sh}"))
-    vars_.append(Var("won", 2, "sys", "1: a goal state satisfying every requirement was reached"))
+    vars_ += flags.vars
+    if not objective.infinite:
+        won, won_n = VarRef("won"), VarRef("won", True)
+        reach_n = [b.expr_pred(g.body, b.nxt, "nxt") for g in objective.reach]
+        reach_0 = [b.expr_pred(g.body, init_view, "init") for g in objective.reach]
+        reached_n = and_(*flags.met(reach_n, primed=True), safe_n)
+        playing = and_(*take,
+                       or_(and_(reached_n, Eq(won_n, 1)),
+                           and_(not_(reached_n), Eq(won_n, 0), safe_n,
+                                commit(b.nxt, "nxt", True))))
+        sys_trans = and_(*doms, or_(and_(Eq(won, 1), Eq(won_n, 1)), and_(Eq(won, 0), playing)))
+        reached_0 = and_(*reach_0, safe_0)  # every flag is 0 at the start
+        sys_init = and_(*init, or_(and_(reached_0, Eq(won, 1)),
+                                   and_(not_(reached_0), Eq(won, 0), safe_0,
+                                        commit(init_view, "init", False))))
+        return GR1(game.spec_name, (*vars_, _won_var(objective)), b.env_init(), sys_init,
+                   env_trans, sys_trans, (Eq(won, 1),), moore=False)
+    sys_trans = and_(*doms, *take, safe_n, commit(b.nxt, "nxt", True))
+    sys_init = and_(*init, safe_0, commit(init_view, "init", False))
+    goals, fairness = _liveness(b, objective, met)
     return GR1(game.spec_name, tuple(vars_), b.env_init(), sys_init, env_trans, sys_trans,
-               Eq(won, 1), moore=False)
+               goals, moore=False, env_liveness=fairness)
 
 
 # ---------------------------------------------------------------- rendering
@@ -834,8 +926,7 @@ _OMEGA_MODULE = '''\
 Run `python {file}`: prints `realizable` or `unrealizable` (exit status 0 or 3) and the
 times to build and to solve. Semantics (match tmpc's reference semantics):
 moore=True, plus_one=True (both players choose from the current state; the environment's
-next values may depend on the system's), qinit = \\\\A \\\\E, one system goal
-`[]<> GOAL`, no environment liveness (`<>[] FALSE`).
+next values may depend on the system's), qinit = \\\\A \\\\E, {objective}
 
 Variables are bounded integers (indices into each component's domain):
 {comments}
@@ -857,7 +948,7 @@ SYS = {sys_!r}
 # ("and", [node ids]), ("or", [node ids]), ("not", node id), ("const", bool).
 NODES = [
 {nodes}]
-ENV_INIT, SYS_INIT, ENV_ACTION, SYS_ACTION, GOAL = {roots!r}
+{roots}
 
 
 def build():
@@ -886,9 +977,7 @@ def build():
     aut.init["sys"] = bdds[SYS_INIT]
     aut.action["env"] = bdds[ENV_ACTION]
     aut.action["sys"] = bdds[SYS_ACTION]
-    aut.win["[]<>"] = [bdds[GOAL]]
-    aut.win["<>[]"] = [aut.false]
-    aut.moore = True
+{win}    aut.moore = True
     aut.plus_one = True
     aut.qinit = "\\\\A \\\\E"
     return aut
@@ -939,7 +1028,8 @@ def export_omega(game: Game, file_name: str = "game_omega.py") -> str:
     from tmpdsl import __version__
 
     g = to_gr1_moore(game)
-    nodes, roots = formula_dag([g.env_init, g.sys_init, g.env_trans, g.sys_trans, g.goal])
+    nodes, roots = formula_dag([g.env_init, g.sys_init, g.env_trans, g.sys_trans,
+                                *g.sys_liveness, *g.env_liveness])
     lines = []
     for node in nodes:
         if node[0] == "leaf":
@@ -949,13 +1039,30 @@ def export_omega(game: Game, file_name: str = "game_omega.py") -> str:
             lines.append(f"    {(node[0], node[1])!r},\n")
     comments = "\n".join(_docstring_text(f"- {v.name} ({v.owner}, 0..{v.size - 1}): {v.comment}")
                          for v in g.vars)
+    if g.is_reach:
+        objective = "one system goal\n`[]<> GOAL`, no environment liveness (`<>[] FALSE`)."
+        roots_text = f"ENV_INIT, SYS_INIT, ENV_ACTION, SYS_ACTION, GOAL = {tuple(roots)!r}"
+        win = ('    aut.win["[]<>"] = [bdds[GOAL]]\n'
+               '    aut.win["<>[]"] = [aut.false]\n')
+    else:
+        n_sys = len(g.sys_liveness)
+        fair = ("unless the environment breaks\none of its assumptions `[]<> A` (ENV_LIVENESS, "
+                "omega's `<>[] ~A` disjuncts)" if g.env_liveness
+                else "(no environment\nliveness)")
+        objective = ("GR(1)\nliveness: every system goal `[]<> G` (SYS_LIVENESS) "
+                     f"{fair}; the fl_*\nflags remember the reach goals met so far.")
+        roots_text = (f"ENV_INIT, SYS_INIT, ENV_ACTION, SYS_ACTION = {tuple(roots[:4])!r}\n"
+                      f"SYS_LIVENESS = {roots[4:4 + n_sys]!r}  # []<> each\n"
+                      f"ENV_LIVENESS = {roots[4 + n_sys:]!r}  # []<> each (assumptions)")
+        win = ('    aut.win["[]<>"] = [bdds[i] for i in SYS_LIVENESS]\n'
+               '    aut.win["<>[]"] = [~bdds[i] for i in ENV_LIVENESS] or [aut.false]\n')
     return _OMEGA_MODULE.format(
         name=_docstring_text(game.spec_name), version=__version__,
-        file=_docstring_text(file_name), comments=comments,
+        file=_docstring_text(file_name), comments=comments, objective=objective,
         variables={v.name: v.size for v in g.vars},
         env=[v.name for v in g.vars if v.owner == "env"],
         sys_=[v.name for v in g.vars if v.owner == "sys"],
-        nodes="".join(lines), roots=tuple(roots))
+        nodes="".join(lines), roots=roots_text, win=win)
 
 
 def slugs_formula(f: Formula, memo: dict[Formula, str]) -> str:
@@ -1010,6 +1117,11 @@ def export_slugs(game: Game, file_name: str = "game.slugs") -> str:
            "#",
            "# Mealy semantics (slugs' own); the robot commits its next move one round ahead",
            "# in the nx_* outputs, which makes this the concurrent game of tmpc. Variables:"]
+    if not g.is_reach:
+        out[-1:] = [out[-1].removesuffix(" Variables:"),
+                    "# GR(1): the system must meet every SYS_LIVENESS line infinitely often unless",
+                    "# the environment meets some ENV_LIVENESS line only finitely often; the fl_*",
+                    "# outputs remember the reach goals met so far. Variables:"]
     out += [f"#   {v.name} ({'input' if v.owner == 'env' else 'output'}, 0...{v.size - 1}): "
             f"{slugs_comment(v.comment)}" for v in g.vars]
 
@@ -1031,7 +1143,9 @@ def export_slugs(game: Game, file_name: str = "game.slugs") -> str:
     section("[SYS_INIT]", g.sys_init)
     section("[ENV_TRANS]", g.env_trans)
     section("[SYS_TRANS]", g.sys_trans)
-    section("[SYS_LIVENESS]", g.goal)
+    if g.env_liveness:  # one liveness condition a line: a conjunction is never split here
+        out += ["", "[ENV_LIVENESS]", *(slugs_formula(f, memo) for f in g.env_liveness)]
+    out += ["", "[SYS_LIVENESS]", *(slugs_formula(f, memo) for f in g.sys_liveness)]
     return "\n".join(out) + "\n"
 
 
