@@ -199,6 +199,14 @@ def test_cli_text_notes_at_core_lines_and_compile_short_form(tmp_path: Path):
     assert "tmpc explain " in compiled.stderr and "minimal unrealizable core" in compiled.stderr
 
 
+def test_compile_short_form_of_a_gr1_spec_tells_the_cycle(tmp_path: Path):
+    spec = str(Path(__file__).parent / "specs" / "patrol_blocked.tmp")
+    compiled = _tmpc(spec, "-o", str(tmp_path / "c.py"), "--quiet")
+    assert compiled.returncode == 3
+    assert ("the environment keeps `visit_table` from holding by repeating: at `b` the robot does "
+            "wait; the agents stay") in compiled.stderr
+
+
 def test_realizable_spec_has_nothing_to_explain(tmp_path: Path):
     text = (Path(__file__).parent / "specs" / "strict_distance.tmp").read_text().replace(">= 2.5", ">= 1.5")
     path = tmp_path / "ok.tmp"
@@ -262,3 +270,34 @@ def test_kitchen_blocked_core_trap_and_a_checked_repair():
     oracle = Oracle(source, tree, [], statements)
     for r in e.repairs:
         assert oracle.verdict(frozenset(range(len(statements))), {span_key(r.knob.span): r.value}) == "realizable"
+
+
+@pytest.mark.slow
+def test_kitchen_unfair_fairness_candidate_is_the_fair_kitchens_assumption():
+    """specs/kitchen_unfair.tmp (chefs free in FoodPrep, no fairness) at N = 10: the core is
+    the chefs, some initial states are won (the chefs start far from every pass), and the
+    fairness candidate read off the environment's cycle is kitchen_fair's `chef in corner`,
+    realizable once added (re-decided by a fresh oracle)."""
+    root = Path(__file__).resolve().parents[2]
+    source = Source.from_file(str(root / "specs" / "kitchen_unfair.tmp"))
+    e = explain_source(source, budget=300)
+    assert e.status == "unrealizable"
+    assert [m.label for m in e.core.members] == ["agent `chef`"]
+    assert e.initial is not None and e.initial.restrictable
+    assert [f.expression for f in e.fairness] == ["chef in corner"]
+    tree, _ = parse(source)
+    oracle = Oracle(source, tree, [], candidates(tree))
+    verdict, game = oracle.decide_text(e.fairness[0].statement + "\n")
+    assert verdict == "realizable" and [a.name for a in game.fairness] == ["chef_visit_corner"]
+
+
+@pytest.mark.slow
+def test_free_chef_patrol_lasso_at_kitchen_scale():
+    """specs/patrol.tmp without `at_pass` (chefs free in FoodPrep) at N = 10: unrealizable; the
+    trap is the environment's lasso, replayed on the reference rules, missing a patrol goal."""
+    root = Path(__file__).resolve().parents[2]
+    text = "\n".join(line for line in (root / "specs" / "patrol.tmp").read_text().splitlines()
+                     if not line.startswith("assume at_pass"))
+    e = explain_source(Source(text + "\n", "patrol_free.tmp"), budget=300, parts=("causes", "trap"))
+    assert e.status == "unrealizable" and e.trap is not None and e.trap.checked
+    assert e.trap.ending == "lasso" and e.trap.goal in ("fetch", "deliver")
