@@ -40,6 +40,12 @@ def fair() -> Game:
     return _game(PATROL + LEAVES)
 
 
+@pytest.fixture(params=["states", "sets"])
+def method(request: pytest.FixtureRequest) -> str:
+    """Both exhaustive checks: node by node (verify/gr1.py) and set-based (verify/gr1_sets.py)."""
+    return str(request.param)
+
+
 def _verify(game: Game, decide, memory, tmp_path: Path, name: str, **kw: object) -> Verdict:  # type: ignore[no-untyped-def]
     path = write_table_controller(tmp_path / f"{name}.py", game, decide, memory)
     return verify_controller(game, load_controller(path), **kw)  # type: ignore[arg-type]
@@ -64,27 +70,28 @@ def _move(game: Game, label: str) -> int:
     return next(i for i, m in enumerate(game.robot_moves) if m.label == label)
 
 
-def test_the_reference_strategy_with_memory_is_verified(fair: Game, tmp_path: Path) -> None:
+def test_the_reference_strategy_with_memory_is_verified(fair: Game, tmp_path: Path, method: str) -> None:
     decide, memory = reference_strategy(fair)
-    verdict = _verify(fair, decide, memory, tmp_path, "ok")
+    verdict = _verify(fair, decide, memory, tmp_path, "ok", method=method)
     assert verdict.ok, verdict.message
     assert verdict.initial == 3 and verdict.states >= 10
-    assert verdict.details == {"step_checked": True, "method": "states", "memory": True}
+    assert verdict.details["memory"] is True and verdict.details["step_checked"] is True
+    assert verdict.details["method"] == {"states": "states", "sets": "set-based"}[method]
     assert verified_claim(fair, verdict) == (
         "stays safe forever and meets a and b again and again whenever the environment is fair "
         "(leaves again and again)")
 
 
-def test_the_symbolic_strategy_with_memory_is_verified(fair: Game, tmp_path: Path) -> None:
+def test_the_symbolic_strategy_with_memory_is_verified(fair: Game, tmp_path: Path, method: str) -> None:
     strategy = Gr1Strategy(solve_gr1(fair))
-    verdict = _verify(fair, strategy.decide, strategy.INITIAL_MEMORY, tmp_path, "sym")
+    verdict = _verify(fair, strategy.decide, strategy.INITIAL_MEMORY, tmp_path, "sym", method=method)
     assert verdict.ok, verdict.message
 
 
-def test_a_controller_that_stops_pursuing_a_goal_fails_naming_it(fair: Game, tmp_path: Path) -> None:
+def test_a_controller_that_stops_pursuing_a_goal_fails_naming_it(fair: Game, tmp_path: Path, method: str) -> None:
     only_a = dataclasses.replace(fair, goals=fair.goals[:1])  # it never goes for b
     decide, memory = reference_strategy(only_a)
-    verdict = _verify(fair, decide, memory, tmp_path, "only_a")
+    verdict = _verify(fair, decide, memory, tmp_path, "only_a", method=method)
     assert verdict.status == "failed" and verdict.failure == "loop"
     assert verdict.details["goal"] == "b"
     assert verdict.message == "a play fair for the environment misses goal b forever"
@@ -101,7 +108,7 @@ def test_a_controller_that_stops_pursuing_a_goal_fails_naming_it(fair: Game, tmp
     assert lines[-1] == f"  ... and back to round {start}"
 
 
-def test_a_controller_that_breaks_a_requirement_fails_naming_it(fair: Game, tmp_path: Path) -> None:
+def test_a_controller_that_breaks_a_requirement_fails_naming_it(fair: Game, tmp_path: Path, method: str) -> None:
     decide, memory = reference_strategy(fair)
     to_mid = _move(fair, "move(mid)")
 
@@ -111,7 +118,7 @@ def test_a_controller_that_breaks_a_requirement_fails_naming_it(fair: Game, tmp_
             return to_mid, choice[1]  # whether or not the chef is at the crossing
         return choice
 
-    verdict = _verify(fair, reckless, memory, tmp_path, "reckless")
+    verdict = _verify(fair, reckless, memory, tmp_path, "reckless", method=method)
     assert verdict.failure == "unsafe"
     assert verdict.message == "requirement clear is violated"
     _replay(fair, verdict)
@@ -119,50 +126,50 @@ def test_a_controller_that_breaks_a_requirement_fails_naming_it(fair: Game, tmp_
     assert "cycle_start" not in verdict.details
 
 
-def test_a_controller_that_counts_on_an_unfair_environment_fails(fair: Game, tmp_path: Path) -> None:
+def test_a_controller_that_counts_on_an_unfair_environment_fails(fair: Game, tmp_path: Path, method: str) -> None:
     """Solved as if the chef were never fair, the robot only stays safe; under the spec's
     fairness that play misses the patrol on a fair cycle."""
     never = dataclasses.replace(fair, fairness=(
         model.Assume("never", "always eventually", model.Const(False, model.BOOL)),))
     lazy, memory = reference_strategy(never)
-    verdict = _verify(fair, lazy, memory, tmp_path, "lazy")
+    verdict = _verify(fair, lazy, memory, tmp_path, "lazy", method=method)
     assert verdict.failure == "loop" and verdict.details["goal"] in ("a", "b")
     assert "fair for the environment" in verdict.message
     _replay(fair, verdict)
 
 
-def test_fairness_is_what_makes_the_fair_controller_win(fair: Game, tmp_path: Path) -> None:
+def test_fairness_is_what_makes_the_fair_controller_win(fair: Game, tmp_path: Path, method: str) -> None:
     """The controller that wins under `assume leaves` loses without it: the chef may sit
     on the crossing forever."""
     decide, memory = reference_strategy(fair)
     path = write_table_controller(tmp_path / "fair.py", fair, decide, memory)
     plain = _game(PATROL)
-    verdict = verify_controller(plain, load_controller(path))
+    verdict = verify_controller(plain, load_controller(path), method=method)
     assert verdict.failure == "loop"
     assert verdict.message.startswith("a play misses goal ")
     _replay(plain, verdict)
 
 
-def test_a_controller_whose_step_forgets_its_memory_fails(fair: Game, tmp_path: Path) -> None:
+def test_a_controller_whose_step_forgets_its_memory_fails(fair: Game, tmp_path: Path, method: str) -> None:
     decide, memory = reference_strategy(fair)
     path = write_table_controller(tmp_path / "forget.py", fair, decide, memory)
     path.write_text(path.read_text().replace("self.memory = next_memory",
                                              "self.memory = INITIAL_MEMORY"))
-    verdict = verify_controller(fair, load_controller(path))
+    verdict = verify_controller(fair, load_controller(path), method=method)
     assert verdict.failure == "tracking"
     assert "memory" in verdict.message
 
 
-def test_a_controller_that_answers_without_its_memory_fails(fair: Game, tmp_path: Path) -> None:
+def test_a_controller_that_answers_without_its_memory_fails(fair: Game, tmp_path: Path, method: str) -> None:
     decide, memory = reference_strategy(fair)
     path = write_table_controller(tmp_path / "bare.py", fair, decide, memory)
     path.write_text(path.read_text().replace("if INITIAL_MEMORY is None:", "if True:"))
-    verdict = verify_controller(fair, load_controller(path))
+    verdict = verify_controller(fair, load_controller(path), method=method)
     assert verdict.failure == "error"
     assert "not (action, next_memory)" in verdict.message
 
 
-def test_a_memoryless_controller_of_a_gr1_game_is_checked_against_its_objective(tmp_path: Path) -> None:
+def test_a_memoryless_controller_of_a_gr1_game_is_checked_against_its_objective(tmp_path: Path, method: str) -> None:
     """One recurrence goal needs no memory: `INITIAL_MEMORY = None`, `decide(state)`."""
     game = _game(PATROL.replace("goal b: always eventually at == table\n", "") + LEAVES)
     decide, memory = reference_strategy(game)
@@ -171,15 +178,15 @@ def test_a_memoryless_controller_of_a_gr1_game_is_checked_against_its_objective(
         choice = decide(state, memory)  # one goal: the reference's memory never changes
         return None if choice is None else (choice[0], None)
 
-    verdict = _verify(game, memoryless, None, tmp_path, "memoryless")
+    verdict = _verify(game, memoryless, None, tmp_path, "memoryless", method=method)
     assert verdict.ok, verdict.message
     assert verdict.details["memory"] is False
     assert all(s.memory is None for s in verdict.play)
 
 
-def test_the_budget_is_a_limit_never_a_pass(fair: Game, tmp_path: Path) -> None:
+def test_the_budget_is_a_limit_never_a_pass(fair: Game, tmp_path: Path, method: str) -> None:
     decide, memory = reference_strategy(fair)
-    verdict = _verify(fair, decide, memory, tmp_path, "lim", max_states=3)
+    verdict = _verify(fair, decide, memory, tmp_path, "lim", max_states=3, method=method)
     assert verdict.status == "limit"
     assert "more than 3 states" in verdict.message
 
@@ -211,3 +218,58 @@ def test_reference_controllers_verify_exactly_on_realizable_random_games(tmp_pat
             _replay(game, verdict)
         outcomes.append(realizable)
     assert any(outcomes) and not all(outcomes), outcomes
+
+
+def _mutated(game: Game, decide, rate: float, seed: int):  # type: ignore[no-untyped-def]
+    """`decide` with a seeded fraction of its answers replaced by another enabled move."""
+    import random
+
+    def wrong(state, memory):  # type: ignore[no-untyped-def]
+        choice = decide(state, memory)
+        rng = random.Random(hash((seed, state, memory)))
+        if choice is None or rng.random() >= rate:
+            return choice
+        return rng.choice(sem.enabled_moves(game, state)), choice[1]
+
+    return wrong
+
+
+def _cross_check(seed: int, tmp_path: Path) -> tuple[bool, bool]:
+    """Both methods and the reference closed loop agree on a (mutated) reference controller
+    of a random GR(1) game whose agents move on grids; verified closed loops have the same
+    size; every failure's play is a real play."""
+    from tmpdsl.game.closed_loop import check_closed_loop
+    from tmpdsl.verify.sets import applicable
+
+    game = random_game(seed, max_states=80, gr1=True)
+    if not applicable(game) or not sem.initial_states(game):
+        return False, False
+    decide, memory = reference_strategy(game)
+    if seed % 2:
+        decide = _mutated(game, decide, 0.2, seed)
+    reference = check_closed_loop(game, decide, memory)
+    path = write_table_controller(tmp_path / f"x{seed}.py", game, decide, memory)
+    module = load_controller(path)
+    by_states = verify_controller(game, module, method="states")
+    by_sets = verify_controller(game, module, method="sets")
+    assert by_states.ok == by_sets.ok, (seed, by_states.message, by_sets.message)
+    if reference.wins or reference.failure in ("unsafe", "loop", "disabled"):
+        assert by_states.ok == reference.wins, (seed, reference.reason, by_states.message)
+    if by_states.ok:
+        assert by_states.states == by_sets.states, seed
+    else:
+        _replay(game, by_states)
+        _replay(game, by_sets)
+    return True, by_states.ok
+
+
+def test_both_methods_agree_with_the_reference_on_random_games(tmp_path: Path) -> None:
+    results = [_cross_check(seed, tmp_path) for seed in range(24)]
+    checked = [ok for applies, ok in results if applies]
+    assert len(checked) >= 6 and any(checked) and not all(checked), results
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(24, 224))
+def test_both_methods_agree_on_more_random_games(seed: int, tmp_path: Path) -> None:
+    _cross_check(seed, tmp_path)

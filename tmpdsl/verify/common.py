@@ -204,21 +204,25 @@ class Checker:
 
 
 def describe_memory(game: Game, memory: Hashable) -> str:
-    """A controller's memory as shown in traces: its value, and what it means where it has
-    the form of tmpc's controllers, (reach flags, index of the recurrence goal pursued)
-    (`tmpdsl.synth.policy.MemoryPolicy`): the goal pursued and the reach goals met."""
+    """A controller's memory as shown in traces: its value, and what it means where it is
+    the engines' (reach flags, index of the recurrence goal pursued;
+    `tmpdsl.synth.policy.MemoryPolicy`). The emitted controller's memory (the names of
+    the reach goals met, the name of the goal pursued) reads as it is."""
     text = repr(memory)
     objective = game.objective()
     if not (isinstance(memory, tuple) and len(memory) == 2
             and all(isinstance(v, int) and not isinstance(v, bool) for v in memory)):
         return text
-    flags, pursued = memory
-    if not 0 <= flags < 1 << objective.flag_count:
+    recurrence = [g.name for g in objective.recurrence]
+    reach = [g.name for g in objective.reach]
+    flags, index = memory
+    if not 0 <= flags < 1 << len(reach):
         return text
+    met = [name for i, name in enumerate(reach) if flags >> i & 1]
+    pursued = recurrence[index] if recurrence and 0 <= index < len(recurrence) else None
     parts = []
-    if objective.recurrence and 0 <= pursued < len(objective.recurrence):
-        parts.append(f"pursuing {objective.recurrence[pursued].name}")
-    met = [g.name for i, g in enumerate(objective.reach) if flags >> i & 1]
+    if pursued is not None:
+        parts.append(f"pursuing {pursued}")
     if met:
         parts.append(f"met {', '.join(met)}")
     return f"{text}: {'; '.join(parts)}" if parts else text

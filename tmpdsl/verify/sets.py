@@ -53,7 +53,11 @@ def applicable(game: Game) -> bool:
                for m in game.members)
 
 
-class _Sets:
+class SetTables:
+    """The vectorized tables of a game for the set-based checks (this module's and
+    `tmpdsl.verify.gr1_sets`'): expressions, invariants and robot successors at a robot
+    part, over the agents' joint cells, and the environment's dilation."""
+
     def __init__(self, game: Game, module: types.ModuleType, check_step: bool):
         self.game = game
         self.checker = Checker(game, module, check_step)
@@ -181,7 +185,7 @@ class _ClosedLoop:
     """The closed loop explored so far, robot part by robot part, and how to replay the play
     that reaches any of its states (for a failure's counterexample)."""
 
-    def __init__(self, S: _Sets, t0: float):
+    def __init__(self, S: SetTables, t0: float):
         self.S = S
         self.t0 = t0
         self.parts: dict[RobotPart, _Part] = {}
@@ -260,7 +264,7 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
     move, successor robot part) instead of at every state (about 2.5 times faster on the
     kitchen)."""
     assert applicable(game)
-    loop = _ClosedLoop(_Sets(game, module, check_step), time.monotonic())
+    loop = _ClosedLoop(SetTables(game, module, check_step), time.monotonic())
     frontier = _initial_frontier(loop)
     verdict = _explore(loop, frontier, deadline=deadline, max_states=max_states,
                        progress=progress, step_every_state=step_every_state)
@@ -269,10 +273,10 @@ def verify_sets(game: Game, module: types.ModuleType, *, deadline: float | None 
     return verdict if verdict is not None else loop.result("verified")
 
 
-def _initial_frontier(loop: _ClosedLoop) -> dict[RobotPart, np.ndarray]:
-    """θ: robot components fixed (or the choices `init_members` allows), agents' allowed
-    cells, the initial condition and the invariant; recorded as reached in round 0."""
-    S = loop.S
+def initial_cells(S: SetTables) -> dict[RobotPart, np.ndarray]:
+    """θ per robot part: robot components fixed (or the choices `init_members` allows),
+    agents' allowed cells, the initial condition and the invariant (only the robot parts
+    with an initial state)."""
     game, shape = S.game, S.shape
     fixed = dict(game.init_robot)
     allowed = dict(game.init_members)
@@ -290,18 +294,26 @@ def _initial_frontier(loop: _ClosedLoop) -> dict[RobotPart, np.ndarray]:
         sh = [1] * len(shape)
         sh[S.agent_axis[c]] = len(mask)
         agent_allowed = agent_allowed & mask.reshape(sh)
-    frontier: dict[RobotPart, np.ndarray] = {}
+    out: dict[RobotPart, np.ndarray] = {}
     for choice in itertools.product(*robot_choices):
         r = tuple(int(v) for v in choice)
         x = agent_allowed & S.table(game.initially, r) & S.invariant(r)
         if x.any():
-            p = loop.part(r)
-            p.reached |= x
-            p.layer[x] = 0
-            frontier[r] = x.copy()
-            n = int(x.sum())
-            loop.initial += n
-            loop.count += n
+            out[r] = x
+    return out
+
+
+def _initial_frontier(loop: _ClosedLoop) -> dict[RobotPart, np.ndarray]:
+    """θ (`initial_cells`), recorded as reached in round 0."""
+    frontier: dict[RobotPart, np.ndarray] = {}
+    for r, x in initial_cells(loop.S).items():
+        p = loop.part(r)
+        p.reached |= x
+        p.layer[x] = 0
+        frontier[r] = x.copy()
+        n = int(x.sum())
+        loop.initial += n
+        loop.count += n
     return frontier
 
 
@@ -482,7 +494,7 @@ def _check_liveness(loop: _ClosedLoop, deadline: float | None) -> Verdict | None
     return None
 
 
-def _step_mismatch(S: _Sets, r: RobotPart, move: int, rp: RobotPart, coords: list[np.ndarray],
+def _step_mismatch(S: SetTables, r: RobotPart, move: int, rp: RobotPart, coords: list[np.ndarray],
                    base: dict[str, object], *, every_state: bool) -> tuple[int, ...] | None:
     """The first of the given states (agent coordinates) where `Controller(robot).step(obs)`
     does not play `move` or does not track the robot part `rp`, or None. The first state is
@@ -522,4 +534,4 @@ def closed_loop_bound(game: Game) -> int:
     return math.prod(game.shape)
 
 
-__all__ = ["applicable", "closed_loop_bound", "verify_sets"]
+__all__ = ["RobotPart", "SetTables", "applicable", "closed_loop_bound", "initial_cells", "verify_sets"]

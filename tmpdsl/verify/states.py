@@ -59,6 +59,15 @@ def verify_controller(game: Game, module: types.ModuleType, *, max_states: int |
     from tmpdsl.verify import sets as verify_sets
 
     if verify_gr1.needs_gr1_check(game, module):
+        if method == "sets" or (method == "auto" and verify_sets.applicable(game)):
+            if not verify_sets.applicable(game):
+                raise ValueError("the set-based check needs agents that move on grids without "
+                                 "variables or actions")
+            from tmpdsl.verify.gr1_sets import verify_gr1_sets
+
+            return verify_gr1_sets(game, module, deadline=deadline, check_step=check_step,
+                                   max_states=max_states, progress=progress,
+                                   step_every_state=step_every_state)
         return verify_gr1.verify_gr1(game, module, max_states=max_states, deadline=deadline,
                                      check_step=check_step, progress=progress)
     if method == "sets" or (method == "auto" and verify_sets.applicable(game)):
