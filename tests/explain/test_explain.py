@@ -301,3 +301,20 @@ def test_free_chef_patrol_lasso_at_kitchen_scale():
     e = explain_source(Source(text + "\n", "patrol_free.tmp"), budget=300, parts=("causes", "trap"))
     assert e.status == "unrealizable" and e.trap is not None and e.trap.checked
     assert e.trap.ending == "lasso" and e.trap.goal in ("fetch", "deliver")
+
+
+def test_language_server_explainer_on_a_gr1_spec():
+    """The editor's core on save for a GR(1) spec: the same notes as `tmpc explain`."""
+    import threading
+
+    from tmpdsl.explain.lsp import Explainer
+
+    ready = threading.Event()
+    explainer = Explainer(lambda uri, version: ready.set())
+    source = Source.from_file(str(Path(__file__).parent / "specs" / "unfair_door.tmp"))
+    explainer.submit("file:///d.tmp", 1, source, core=True)
+    assert ready.wait(120)
+    notes = explainer.diagnostics("file:///d.tmp", 1)
+    explainer.shutdown()
+    assert sorted(d.message for d in notes) == ["part of the unrealizable core: agent `door`",
+                                                 "part of the unrealizable core: goal `visit_room`"]

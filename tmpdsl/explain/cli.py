@@ -111,6 +111,9 @@ def run_explain(args: argparse.Namespace, read_source: Callable[[str], Source | 
         names = e.game.geometry.place_names
         blocked = sorted({p for h in e.trap.holdings if h.breaks for p, _ in h.blocks})
         ringed = [e.game.geometry.place_xy[names.index(p)] for p in blocked]
+        if not ringed and e.trap.cycle_from is not None:  # a lasso blocking nothing: ring its cycle
+            cycle = e.trap.rounds[e.trap.cycle_from - 1:]
+            ringed = [e.game.geometry.place_xy[i] for i in sorted({r.state[e.game.at] for r in cycle})]
         data = render_trace(e.model, e.graph, e.game, trace_of(e.trap),
                             Path(args.render).suffix, highlight=ringed)
         if not write_file(args.render, data, inputs=[args.spec]):
