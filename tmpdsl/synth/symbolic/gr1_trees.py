@@ -8,7 +8,11 @@ is answered inside T, and otherwise into escape ∪ X_{k,j} for the least fairne
 whose νX holds s. `Gr1Strategy` plays the first such move in the game's move order, and
 `trees.TreeBuilder` reads a vector of sets as "the first set that holds": the tree built
 from (G_m in move order) therefore plays the same move as `Gr1Strategy` in every state of
-the mode's region (tests/synth/test_gr1_trees.py checks it state by state).
+the mode's region (tests/synth/test_gr1_trees.py checks it state by state). Each G_m is
+first restricted to the region states no earlier move takes (`_first_of`): the same first
+move there, far smaller trees (patrol at N = 10: 3.7 k decide nodes per mode instead of
+21 k). A mode's region tree is exact only where the mode is consulted (the state's own
+reach goals within its flags).
 
 Modes: below the full flag set, (F, 0) for every level F the solve won somewhere, with the
 level W[F] as region and no advance; at the full flag set on infinite plays, (full, i) for
@@ -24,6 +28,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+
+from dd import cudd
 
 from tmpdsl.game.game import Game
 from tmpdsl.synth import policy as P
@@ -129,6 +135,25 @@ def _mode_sets(game: Game, result: Gr1Result) -> Iterator[tuple[P.Memory, Functi
         yield (full, i), z, good, True
 
 
+def _first_of(region: Function, good: list[Function]) -> list[Function]:
+    """The decision "the first move m whose G_m holds" on `region` with smaller sets: each
+    G_m restricted (CUDD's `restrict`) to the region states no earlier move takes, the rest
+    being don't-care. On the region the first set that holds is unchanged (a state no
+    earlier move takes keeps every set's value), so the tree still plays `Gr1Strategy`'s
+    move; outside it, the decide tree may answer anything (the region tree says no)."""
+    remaining = region
+    false = region.bdd.false
+    out = []
+    for g in good:
+        chosen = g & remaining
+        if chosen == false:
+            out.append(false)
+            continue
+        out.append(cudd.restrict(chosen, remaining))
+        remaining &= ~chosen
+    return out
+
+
 def extract_memory_policy(game: Game, result: Gr1Result) -> P.MemoryPolicy:
     """The strategy of a realizable `Gr1Result` as a MemoryPolicy (decide and region trees
     per memory mode)."""
@@ -140,8 +165,13 @@ def extract_memory_policy(game: Game, result: Gr1Result) -> P.MemoryPolicy:
     region_builder = TreeBuilder(enc, [1, 0])
     modes = []
     for memory, region, good, advance in _mode_sets(game, result):
-        decide = decide_builder.build(good) or P.Leaf(labels[0] if labels else 0)
-        region_tree = region_builder.build([region, g.domain & ~region]) or P.Leaf(0)
+        decide = decide_builder.build(_first_of(region, good)) or P.Leaf(labels[0] if labels else 0)
+        # A mode (F, p) is consulted only in states whose own reach goals are within F.
+        care = g.domain
+        for i, r in enumerate(result.reach_sets):
+            if not memory[0] >> i & 1:
+                care &= ~r
+        region_tree = region_builder.build([region, care & ~region]) or P.Leaf(0)
         modes.append(P.MemoryMode(memory, decide, region_tree, advance))
     objective = game.objective()
     stats: dict[str, object] = {"extract_s": time.monotonic() - t0, "modes": len(modes)}
