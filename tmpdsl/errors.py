@@ -244,7 +244,9 @@ UNREALIZABLE_CAUSE = code("E0509", "why a spec is unrealizable, found with the r
 UNREALIZABLE_CORE = code("E0510", "a statement of the minimal unrealizable core (`tmpc explain`)",
                          "The core's statements, with every other requirement, goal, agent and "
                          "outline left out, are unrealizable; leaving out any one of them makes "
-                         "them realizable. Shown as a note.")
+                         "them realizable. Shown as a note. Also at each `assume initially` "
+                         "when some initial state is won, so restricting the initial states "
+                         "repairs the spec.")
 
 INTERNAL = code("E0700", "an internal error in tmpc (exit status 70)",
                 "A fault in tmpc, not in the spec: please report it with the spec.")
