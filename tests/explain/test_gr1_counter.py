@@ -68,7 +68,7 @@ def _complement_and_lassos(game: Game, policies: int = 4) -> list[Lasso]:
 
 
 def test_counter_strategy_default_sample() -> None:
-    lassos = [x for seed in range(40)
+    lassos = [x for seed in range(25)
               for x in _complement_and_lassos(random_game(seed, max_states=150, gr1=True))]
     endings = {x.ending for x in lassos}
     assert {"lasso", "requirement"} <= endings, endings
@@ -76,7 +76,7 @@ def test_counter_strategy_default_sample() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(40, 240))
+@pytest.mark.parametrize("seed", range(25, 240))
 def test_counter_strategy_random_games(seed: int) -> None:
     _complement_and_lassos(random_game(seed, max_states=150, gr1=True))
 

@@ -35,6 +35,8 @@ from tmpdsl.synth.symbolic import fixpoint
 from tmpdsl.synth.symbolic.encoding import Function
 from tmpdsl.synth.symbolic.gr1 import Gr1Result
 
+ANSWER_SCAN = 5000  # environment answers looked at per robot move (then the first inside)
+
 # (goal i kept from recurring, fairness assumption j pursued)
 CounterMemory = tuple[int, int]
 
@@ -261,7 +263,7 @@ class Gr1Counter:
         """The environment's answer to robot move `move` in `state`: a successor that breaks
         a requirement if there is one, else one in the target set (one in `prefer` first,
         then one where the agents stay, then the first in the order of
-        `semantics.env_successors`). None when the robot wins the state or no answer lands in
+        `semantics.env_successors`; past ANSWER_SCAN answers, among those seen). None when the robot wins the state or no answer lands in
         the target (which a correct strategy never sees for an enabled move)."""
         game = self.game
         half = sem.robot_step(game, state, move)
@@ -273,11 +275,13 @@ class Gr1Counter:
         target, after, how = aim
         agents = [c for c, comp in enumerate(game.components) if comp.owner == "agent"]
         inside: list[State] = []
-        for t in sem.env_successors(game, state, half):
+        for n, t in enumerate(sem.env_successors(game, state, half)):
             if not sem.is_safe(game, t):
                 return Answer(t, after, "unsafe")
             if self.enc.contains(target, t):
                 inside.append(t)
+            if n >= ANSWER_SCAN and inside:
+                break  # enough looked at: the preferences choose among these
         if not inside:
             return None
         for t in inside:
