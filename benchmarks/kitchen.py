@@ -31,7 +31,12 @@ Each family knows its expected verdict; a system that answers otherwise is flagg
 Families (`--families`, default all): kitchen, kitchen_blocked, kitchen_energy,
 kitchen_energy_unreal (emin = 4), room1 / room2 (an open 8 m room, one / two chefs),
 kitchen_three (three chefs; skipped while specs/kitchen_three.tmp does not exist), small
-(pursuit.tmp, a grid of about 40 places and one hunter: start-up time).
+(pursuit.tmp, a grid of about 40 places and one hunter: start-up time), and the GR(1)
+families patrol (specs/patrol.tmp: two recurrence goals) and kitchen_fair
+(specs/kitchen_fair.tmp: a reach goal under a fairness assumption on the chefs), exported
+with their liveness sections (slugs' ENV_LIVENESS/SYS_LIVENESS, omega's `[]<>`, tulip's
+env_prog/sys_prog). `--stop-above 60` runs larger N of a family for a system only while
+its median stays under 60 s.
 
 Writes `benchmarks/results/families.json` (one row per family, system and N),
 `families.md` (per family: times, memory, verdicts, and each peer's time divided by
@@ -55,10 +60,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
+GR1_FIXTURES = ROOT / "tests" / "synth" / "gr1_specs"  # where the GR(1) specs were before specs/
 RESULTS = ROOT / "benchmarks" / "results"
 TULIP_DEFAULT = Path.home() / ".cache" / "tmpc" / "tulip-venv" / "bin" / "python"
 KITCHEN_SIZES = (10, 16, 20, 30, 40, 50, 60, 80, 100)
 ROOM_SIZES = (8, 16, 24, 32, 48, 64, 80, 100)
+GR1_SIZES = (10, 20, 30, 40, 50, 60, 80, 100)
 
 
 @dataclass(frozen=True)
@@ -93,6 +100,11 @@ FAMILIES = {f.name: f for f in (
            "kitchen with three chefs"),
     Family("small", "pursuit.tmp", "size", (), (6, 7, 8), "unrealizable",
            "small grid games (pursuit.tmp, size x size places, one hunter): start-up"),
+    # GR(1) (issue #14): recurrence goals, and a fairness assumption on the chefs.
+    Family("patrol", "patrol.tmp", "N", (), GR1_SIZES, "realizable",
+           "patrol(N): fetch at the sink, deliver at the dock, forever (two recurrence goals)"),
+    Family("kitchen_fair", "kitchen_fair.tmp", "N", (), GR1_SIZES, "realizable",
+           "kitchen_fair(N): chefs anywhere in FoodPrep, fair (always eventually in the corner)"),
 )}
 PEERS = ("slugs", "omega", "tulip")
 
@@ -126,7 +138,9 @@ def tulip_spec(game) -> dict:
         "sys_vars": {v.name: (0, max(1, v.size - 1)) for v in g.vars if v.owner == "sys"},
         "env_init": conjuncts(g.env_init), "sys_init": conjuncts(g.sys_init),
         "env_safety": conjuncts(g.env_trans), "sys_safety": conjuncts(g.sys_trans),
-        "sys_prog": conjuncts(g.goal),
+        # One progress formula per GR(1) liveness condition, never split at a conjunction.
+        "sys_prog": [slugs_formula(f, memo) for f in g.sys_liveness],
+        "env_prog": [slugs_formula(f, memo) for f in g.env_liveness],
     }
 
 
@@ -161,7 +175,7 @@ def _tulip_solve(path: str) -> dict:
                      sys_vars={k: tuple(v) for k, v in data["sys_vars"].items()},
                      env_init=data["env_init"], sys_init=data["sys_init"],
                      env_safety=data["env_safety"], sys_safety=data["sys_safety"],
-                     env_prog=[], sys_prog=data["sys_prog"])
+                     env_prog=data["env_prog"], sys_prog=data["sys_prog"])
     s.moore = True
     s.plus_one = True
     s.qinit = r"\A \E"
@@ -364,6 +378,14 @@ def machine() -> dict:
 # ---------------------------------------------------------------- the parent
 
 
+def spec_path(fam: Family) -> Path:
+    """specs/<spec>, or the GR(1) test fixture of that name while it is not in specs/."""
+    spec = SPECS / fam.spec
+    if not spec.exists() and (GR1_FIXTURES / fam.spec).exists():
+        return GR1_FIXTURES / fam.spec
+    return spec
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--families", help=f"comma-separated subset of {','.join(FAMILIES)}")
@@ -372,6 +394,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-n", type=int, default=None, help="drop default sizes above this")
     p.add_argument("--reps", type=int, default=3, help="runs per system and N (median)")
     p.add_argument("--cap", type=float, default=600.0, help="per-run cap, seconds")
+    p.add_argument("--stop-above", type=float, default=None, metavar="S",
+                   help="do not run a system at larger N of a family once its median is over "
+                        "S seconds (default: only a timeout stops it)")
     p.add_argument("--budget", type=float, default=900.0,
                    help="stop repeating a system at one N after this many seconds")
     p.add_argument("--systems", help="comma-separated subset of tmpc,slugs,omega,tulip "
@@ -432,7 +457,7 @@ def main(argv: list[str] | None = None) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     for fam in families:
-        spec = SPECS / fam.spec
+        spec = spec_path(fam)
         if not spec.exists():
             log(f"{fam.name}: {spec.relative_to(ROOT)} does not exist: skipped")
             rows.append({"family": fam.name, "system": "-", "N": None, "status": "skipped",
@@ -442,6 +467,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.max_n:
             sizes = [n for n in sizes if n <= args.max_n]
         given_up: dict[str, int] = {}
+        slow: dict[str, int] = {}  # over --stop-above at that N
         for n in sizes:
             defines = [*fam.defines, (fam.param, str(n))]
             dflags = [x for name, value in defines for x in ("-D", f"{name}={value}")]
@@ -473,6 +499,9 @@ def main(argv: list[str] | None = None) -> int:
                              "graph_s": graph_s}
                 if system in given_up:
                     row.update(status="skipped", message=f"timed out at N={given_up[system]}")
+                elif system in slow:
+                    row.update(status="skipped", message=f"over {args.stop_above:g} s at "
+                                                         f"N={slow[system]}")
                 elif system == "tmpc" or system.startswith("tmpc-"):
                     engine = args.engine if system == "tmpc" else system[5:]
                     flags = []
@@ -526,6 +555,9 @@ def main(argv: list[str] | None = None) -> int:
                     raise SystemExit(f"unknown system {system}")
                 if row["status"] == "timeout":
                     given_up[system] = n
+                elif args.stop_above is not None and row["median_s"] is not None \
+                        and row["median_s"] > args.stop_above:
+                    slow[system] = n
                 if row.get("verdict") and row["verdict"] != fam.expected:
                     row["wrong_verdict"] = True
                 if row.get("export_s") is not None:
@@ -634,7 +666,7 @@ def markdown(rows: list[dict], meta: dict) -> str:
         notes = [f"- {r['system']} at {fam.param}={r['N']}: {r['status']} ({r['message']})"
                  for r in frows if r["status"] not in ("ok", "skipped") and r.get("message")]
         skipped = sorted({f"{r['system']}: {r['message']}" for r in frows
-                          if r["status"] == "skipped" and not r["message"].startswith("timed out")})
+                          if r["status"] == "skipped" and not r["message"].startswith(("timed out", "over "))})
         if notes:
             lines += ["", "Not measured:"] + notes
         if skipped:
