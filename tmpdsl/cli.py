@@ -13,13 +13,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from typing_extensions import Self
-
 from tmpdsl import __version__
 from tmpdsl.source import Diagnostic, Source, render_json, render_pretty, terminal_safe
 
 if TYPE_CHECKING:
     import types
+
+    from typing_extensions import Self  # an annotation only: 30 ms of start-up to import
 
     from tmpdsl.driver import CompileOptions, CompileResult
     from tmpdsl.limits import Budget

@@ -16,11 +16,11 @@ member performing the action; elsewhere `AgentVar`/`AgentCell` name a member by 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import Literal
 
 from tmpdsl.source import NO_SPAN, Span
-from tmpdsl.tree import Node
+from tmpdsl.tree import Node, Record, record
 
 
 def _span() -> Span:
@@ -43,25 +43,25 @@ def member_name(agent: str, index: int | None) -> str:
 # Types annotate nodes; they are not `Node`s themselves, so a walk never enters them.
 
 
-@dataclass(frozen=True, slots=True)
-class BoolT:
+@record
+class BoolT(Record):
     pass
 
 
-@dataclass(frozen=True, slots=True)
-class IntT:
+@record
+class IntT(Record):
     """An integer; `lo`/`hi` bound a variable's range (None in intermediate arithmetic)."""
 
     lo: int | None = None
     hi: int | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class RealT:
+@record
+class RealT(Record):
     pass
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class StepT(RealT):
     """A real variable on a grid: `var battery: 0..10 step 0.1` takes lo, lo + step, ..., hi
     (`count` values). Reading it is a real; assigning it rounds down to the grid
@@ -82,14 +82,14 @@ def step_value(lo: float, step: float, k: int) -> float:
     return round(lo + k * step, 9)
 
 
-@dataclass(frozen=True, slots=True)
-class EnumT:
+@record
+class EnumT(Record):
     name: str | None  # None for an anonymous `{a, b}`
     values: tuple[str, ...]
 
 
-@dataclass(frozen=True, slots=True)
-class PlaceT:
+@record
+class PlaceT(Record):
     pass
 
 
@@ -103,7 +103,7 @@ PLACE = PlaceT()
 # ---------------------------------------------------------------- expressions
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Const(Node):
     """A literal or folded parameter: bool, int, float, or an enum value (str)."""
 
@@ -112,27 +112,27 @@ class Const(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class PlaceLit(Node):
     name: str
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class At(Node):
     """The robot's current place."""
 
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class RobotVar(Node):
     name: str
     type: Type
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class AgentVar(Node):
     agent: str
     index: int | None
@@ -141,7 +141,7 @@ class AgentVar(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class AgentCell(Node):
     """`chef[0].col` / `.row`: the member's cell coordinate in its region's grid."""
 
@@ -151,7 +151,7 @@ class AgentCell(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class SelfVar(Node):
     """Inside an agent's action: a variable of the member performing it."""
 
@@ -160,13 +160,13 @@ class SelfVar(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class SelfCell(Node):
     axis: Literal["col", "row"]
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class ArgRef(Node):
     """An action's parameter inside its pre/eff."""
 
@@ -175,13 +175,13 @@ class ArgRef(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Not(Node):
     operand: Expr
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class BoolOp(Node):
     op: Literal["and", "or", "implies"]
     left: Expr
@@ -189,7 +189,7 @@ class BoolOp(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Compare(Node):
     op: Literal["==", "!=", "<", "<=", ">", ">="]
     left: Expr
@@ -197,7 +197,7 @@ class Compare(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Arith(Node):
     """`+ - *` and `/` by a nonzero constant; `type` is IntT() or RealT()."""
 
@@ -208,14 +208,14 @@ class Arith(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Neg(Node):
     operand: Expr
     type: Type
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Floor(Node):
     """A real assigned to an integer variable is rounded down (LANGUAGE.md: a cost is never
     free): `floor(v + EPS)`, so a value a rounding error below an integer still counts as it."""
@@ -224,7 +224,7 @@ class Floor(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class FloorStep(Node):
     """A value assigned to a stepped variable, rounded down to its grid: the value of index
     `floor((v - lo) / step + EPS)` (outside 0..count-1: outside the domain)."""
@@ -240,24 +240,24 @@ class FloorStep(Node):
 
 
 # Positions that `distance` and `in` take.
-@dataclass(frozen=True, slots=True)
+@record
 class RobotPos(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class AgentPos(Node):
     agent: str
     index: int | None
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class SelfPos(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class PlacePos(Node):
     """A place given by a place expression (a literal, an action argument, or `at`)."""
 
@@ -265,7 +265,7 @@ class PlacePos(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class RegionArea(Node):
     """A region: `distance` measures to its nearest point."""
 
@@ -276,21 +276,21 @@ class RegionArea(Node):
 Position = RobotPos | AgentPos | SelfPos | PlacePos | RegionArea
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class InRegion(Node):
     subject: Position
     region: str
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Distance(Node):
     a: Position
     b: Position
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Adjacent(Node):
     """A roadmap edge joins `at` and `place`."""
 
@@ -298,7 +298,7 @@ class Adjacent(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Length(Node):
     """The length of the roadmap edge from `at` to `place`."""
 
@@ -306,7 +306,7 @@ class Length(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class BodyClear(Node):
     """Built in, never written: the robot's body is clear of agent member `agent[index]`'s
     body (LANGUAGE.md, *Agents*). Made by `tmpdsl.game.bodies` for agents with a `body`;
@@ -341,7 +341,7 @@ def conjoin(exprs: list[Expr]) -> Expr:
 # ---------------------------------------------------------------- declarations
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Rect(Node):
     x0: float
     y0: float
@@ -360,7 +360,7 @@ class Rect(Node):
         return self.x0 - eps <= x <= self.x1 + eps and self.y0 - eps <= y <= self.y1 + eps
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Region(Node):
     name: str
     rect: Rect
@@ -375,7 +375,7 @@ class Region(Node):
         return (self.rect.x0 + (col + 0.5) * w, self.rect.y0 + (row + 0.5) * h)
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Obstacle(Node):
     name: str
     rect: Rect
@@ -383,7 +383,7 @@ class Obstacle(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Workspace(Node):
     bounds: Rect
     regions: tuple[Region, ...]
@@ -397,7 +397,7 @@ class Workspace(Node):
 Domain = BoolT | IntT | EnumT | StepT  # IntT with both bounds set
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Var(Node):
     name: str
     domain: Domain
@@ -417,7 +417,7 @@ class Var(Node):
         return tuple(range(d.lo, d.hi + 1))
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class ParamSpec(Node):
     """An action parameter: `to: place`, `m: Mode`, `k: 0..3`."""
 
@@ -426,7 +426,7 @@ class ParamSpec(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class AtTarget(Node):
     """`at := p`: move along the roadmap edge to `p`."""
 
@@ -436,7 +436,7 @@ class AtTarget(Node):
 Target = AtTarget | RobotVar | AgentVar | SelfVar
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Effect(Node):
     """`target := value` (`+=`/`-=` already normalised), reading the old state."""
 
@@ -445,7 +445,7 @@ class Effect(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Action(Node):
     name: str
     params: tuple[ParamSpec, ...]
@@ -454,13 +454,13 @@ class Action(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class DiscBody(Node):
     radius: float
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class UrdfBody(Node):
     path: str  # absolute, resolved against the spec's directory
     span: Span = _span()
@@ -469,7 +469,7 @@ class UrdfBody(Node):
 Body = DiscBody | UrdfBody
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class PrmRoadmap(Node):
     count: int
     seed: int
@@ -478,14 +478,14 @@ class PrmRoadmap(Node):
     max_length: float | None = None  # `range R`: no edge longer than R metres (None: any)
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class GridRoadmap(Node):
     size: float
     connect: Literal[4, 8]  # default 8
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class NoRoadmap(Node):
     span: Span = _span()
 
@@ -493,7 +493,7 @@ class NoRoadmap(Node):
 Roadmap = PrmRoadmap | GridRoadmap | NoRoadmap
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Place(Node):
     name: str
     x: float
@@ -502,14 +502,14 @@ class Place(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Link(Node):
     a: str
     b: str
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Robot(Node):
     name: str
     body: Body
@@ -529,27 +529,27 @@ class Robot(Node):
         return next(p for p in self.places if p.name == name)
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Moves(Node):
     region: str
     step: int  # cells per round along each axis
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class StartIn(Node):
     region: str
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class StartAt(Node):
     col: int
     row: int
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Agent(Node):
     name: str
     count: int | None  # members of an array; None for a lone agent
@@ -574,7 +574,7 @@ class Agent(Node):
 # ---------------------------------------------------------------- outlines
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class UnknownArg(Node):
     """`?x`: chosen by the policy on first use, then fixed."""
 
@@ -582,7 +582,7 @@ class UnknownArg(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class OAction(Node):
     """An outline letter: action `name` with each argument a constant, an unknown, or
     None (any value); `args is None` when written without parentheses."""
@@ -592,19 +592,19 @@ class OAction(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class OSeq(Node):
     items: tuple[Regex, ...]
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class OAlt(Node):
     items: tuple[Regex, ...]
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class ORepeat(Node):
     body: Regex
     op: Literal["*", "+", "?"]
@@ -614,7 +614,7 @@ class ORepeat(Node):
 Regex = OAction | OSeq | OAlt | ORepeat
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Outline(Node):
     name: str
     regex: Regex
@@ -625,7 +625,7 @@ class Outline(Node):
 # ---------------------------------------------------------------- task
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Goal(Node):
     name: str
     kind: Literal["eventually", "always eventually"]
@@ -633,14 +633,14 @@ class Goal(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Require(Node):
     name: str
     body: Expr  # must hold in every state (`always`)
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Assume(Node):
     name: str
     kind: Literal["initially", "always", "always eventually"]  # the last: fairness
@@ -648,7 +648,7 @@ class Assume(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Spec(Node):
     name: str  # the spec file's stem
     source_path: str

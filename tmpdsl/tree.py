@@ -9,10 +9,88 @@ types are never walked into; every pass that visits or rebuilds a tree goes thro
 from __future__ import annotations
 
 import dataclasses
+import operator
 from collections.abc import Callable, Iterator
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
+
+if TYPE_CHECKING:  # tells the type checker `@record` makes dataclasses; nothing at run time
+    from typing_extensions import dataclass_transform
+else:
+
+    def dataclass_transform(**_: object) -> Callable[[T], T]:
+        return lambda decorated: decorated
+
 
 N = TypeVar("N", bound="Node")
+T = TypeVar("T")
+C = TypeVar("C", bound=type)
+
+# ---------------------------------------------------------------- records
+
+
+@dataclass_transform(frozen_default=True, eq_default=True, field_specifiers=(dataclasses.field,))
+def record(cls: C) -> C:
+    """`@dataclass(frozen=True, slots=True)` for the IR classes (syntax tree, model, types),
+    at a third of the import cost: equality, hash and repr are `Record`'s, written once from
+    the fields, instead of three methods generated and compiled per class (the front end
+    defines ~115 classes, and their construction was most of `tmpc check`'s start-up). The
+    class must derive from `Record`; fields, `field(compare=False, repr=False)` and
+    `dataclasses.replace`/`fields` work as for any dataclass."""
+    if cls.__doc__ is None:  # else dataclass builds one from inspect.signature (slow)
+        cls.__doc__ = f"{cls.__name__}: see its fields."
+    made: C = dataclasses.dataclass(frozen=True, slots=True, eq=False, repr=False)(cls)  # type: ignore[assignment]
+    return made
+
+
+_COMPARE_KEYS: dict[type, Callable[[Any], tuple[Any, ...]]] = {}
+_REPR_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
+def _compare_key(cls: type) -> Callable[[Any], tuple[Any, ...]]:
+    """The tuple of a record's compared fields, as the generated `__eq__`/`__hash__` of a
+    dataclass build it (always a tuple, so `(nan,) == (nan,)` behaves the same)."""
+    key = _COMPARE_KEYS.get(cls)
+    if key is None:
+        names = tuple(f.name for f in dataclasses.fields(cls) if f.compare)
+        if len(names) >= 2:
+            key = operator.attrgetter(*names)
+        elif len(names) == 1:
+            one = operator.attrgetter(names[0])
+            key = lambda obj: (one(obj),)
+        else:
+            key = lambda obj: ()
+        _COMPARE_KEYS[cls] = key
+    return key
+
+
+class Record:
+    """Base of `@record` classes: `==`, `hash` and `repr` exactly as a frozen dataclass's
+    (same class and equal compared fields; the hash of that tuple; `Name(field=value, ...)`
+    over the repr fields)."""
+
+    __slots__ = ()
+
+    def __eq__(self, other: object) -> bool:
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        key = _compare_key(self.__class__)
+        result: bool = key(self) == key(other)
+        return result
+
+    def __hash__(self) -> int:
+        return hash(_compare_key(self.__class__)(self))
+
+    def __repr__(self) -> str:
+        cls = self.__class__
+        fields = ", ".join(f"{name}={getattr(self, name)!r}" for name in _repr_fields(cls))
+        return f"{cls.__qualname__}({fields})"
+
+
+def _repr_fields(cls: type) -> tuple[str, ...]:
+    names = _REPR_FIELDS.get(cls)
+    if names is None:
+        names = _REPR_FIELDS[cls] = tuple(f.name for f in dataclasses.fields(cls) if f.repr)
+    return names
 
 _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
 
@@ -24,8 +102,8 @@ def _field_names(cls: type) -> tuple[str, ...]:
     return names
 
 
-class Node:
-    """A frozen dataclass tree node (subclasses are `@dataclass(frozen=True, slots=True)`)."""
+class Node(Record):
+    """A frozen dataclass tree node (subclasses are `@record` classes)."""
 
     __slots__ = ()
 
@@ -85,4 +163,4 @@ def rebuild(node: N, rewrite: Callable[[Node], Node | None]) -> N:
     return go(node)  # type: ignore[return-value]
 
 
-__all__ = ["Node", "rebuild"]
+__all__ = ["Node", "Record", "rebuild", "record"]

@@ -9,11 +9,11 @@ formatted texts compare equal when they mean the same.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import Literal
 
 from tmpdsl.source import NO_SPAN, Span
-from tmpdsl.tree import Node
+from tmpdsl.tree import Node, record
 
 
 def _span() -> Span:
@@ -23,7 +23,7 @@ def _span() -> Span:
 # ---------------------------------------------------------------- expressions
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Name(Node):
     """A bare identifier: a param, var, place, region, agent, enum value, action param, `at`."""
 
@@ -31,7 +31,7 @@ class Name(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Index(Node):
     """`chef[i]`: one member of an agent array."""
 
@@ -40,7 +40,7 @@ class Index(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Attr(Node):
     """`door.open`, `chef[0].col`: a field of an agent (var, `col`, `row`)."""
 
@@ -50,7 +50,7 @@ class Attr(Node):
     attr_span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Number(Node):
     """A numeric literal; `text` keeps its spelling for the printer."""
 
@@ -59,7 +59,7 @@ class Number(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Bool(Node):
     value: bool
     span: Span = _span()
@@ -71,14 +71,14 @@ BinaryOp = Literal[
 ]
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Unary(Node):
     op: UnaryOp
     operand: Expr
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Binary(Node):
     op: BinaryOp
     left: Expr
@@ -89,7 +89,7 @@ class Binary(Node):
     parenthesized: bool = field(default=False, compare=False)
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Call(Node):
     """`distance(a, b)`, `adjacent(p)`, `length(p)`."""
 
@@ -99,7 +99,7 @@ class Call(Node):
     func_span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class InRegion(Node):
     """`A in REGION`."""
 
@@ -116,26 +116,26 @@ Expr = Name | Index | Attr | Number | Bool | Unary | Binary | Call | InRegion
 # ---------------------------------------------------------------- shared pieces
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Point(Node):
     x: Expr
     y: Expr
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Rect(Node):
     lo: Point
     hi: Point
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class BoolType(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class RangeType(Node):
     lo: Expr
     hi: Expr
@@ -143,13 +143,13 @@ class RangeType(Node):
     step: Expr | None = None  # `LO..HI step S`: a real variable on a grid (variables only)
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class EnumType(Node):
     values: tuple[Name, ...]
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class NamedType(Node):
     """`place`, or the name of a `type NAME = {...}` declaration."""
 
@@ -160,7 +160,7 @@ class NamedType(Node):
 TypeExpr = BoolType | RangeType | EnumType | NamedType
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class VarDecl(Node):
     name: Name
     type: TypeExpr
@@ -168,7 +168,7 @@ class VarDecl(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class ActionParam(Node):
     name: Name
     type: TypeExpr
@@ -178,7 +178,7 @@ class ActionParam(Node):
 AssignOp = Literal[":=", "+=", "-="]
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Assign(Node):
     """`x := e`, `x += e`, `x -= e`; target is `at`, a var, or `agent.var`."""
 
@@ -188,13 +188,13 @@ class Assign(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Pre(Node):
     condition: Expr
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Eff(Node):
     """One `eff a; b; c` clause: every assignment after `eff` in the body is an effect."""
 
@@ -205,7 +205,7 @@ class Eff(Node):
 ActionItem = Pre | Eff
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class ActionDecl(Node):
     name: Name
     params: tuple[ActionParam, ...]
@@ -213,13 +213,13 @@ class ActionDecl(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class BodyDisc(Node):
     radius: Expr
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class BodyUrdf(Node):
     path: str
     span: Span = _span()
@@ -231,13 +231,13 @@ Body = BodyDisc | BodyUrdf
 # ---------------------------------------------------------------- workspace
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Bounds(Node):
     rect: Rect
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class RegionDecl(Node):
     name: Name
     rect: Rect
@@ -245,7 +245,7 @@ class RegionDecl(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class ObstacleDecl(Node):
     name: Name
     rect: Rect
@@ -256,7 +256,7 @@ class ObstacleDecl(Node):
 WorkspaceItem = Bounds | RegionDecl | ObstacleDecl
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Workspace(Node):
     items: tuple[WorkspaceItem, ...]
     span: Span = _span()
@@ -265,7 +265,7 @@ class Workspace(Node):
 # ---------------------------------------------------------------- robot
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class RoadmapPrm(Node):
     count: Expr
     seed: Expr
@@ -274,14 +274,14 @@ class RoadmapPrm(Node):
     range: Expr | None = None  # extension: `range R`, no edge longer than R metres
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class RoadmapGrid(Node):
     size: Expr
     connect: Expr | None
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class RoadmapNone(Node):
     span: Span = _span()
 
@@ -289,7 +289,7 @@ class RoadmapNone(Node):
 Roadmap = RoadmapPrm | RoadmapGrid | RoadmapNone
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class PlaceDecl(Node):
     name: Name
     point: Point
@@ -297,14 +297,14 @@ class PlaceDecl(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class LinkDecl(Node):
     a: Name
     b: Name
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class StartPlace(Node):
     """Robot `start PLACE`."""
 
@@ -315,7 +315,7 @@ class StartPlace(Node):
 RobotItem = Body | Roadmap | PlaceDecl | LinkDecl | StartPlace | VarDecl | ActionDecl
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class RobotDecl(Node):
     name: Name
     items: tuple[RobotItem, ...]
@@ -325,20 +325,20 @@ class RobotDecl(Node):
 # ---------------------------------------------------------------- agents
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Moves(Node):
     region: Name
     step: Expr
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class StartIn(Node):
     region: Name
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class StartAt(Node):
     col: Expr
     row: Expr
@@ -348,7 +348,7 @@ class StartAt(Node):
 AgentItem = BodyDisc | BodyUrdf | Moves | StartIn | StartAt | VarDecl | ActionDecl
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class AgentDecl(Node):
     name: Name
     count: Expr | None  # `agent chef[2]`; None for a lone agent
@@ -359,7 +359,7 @@ class AgentDecl(Node):
 # ---------------------------------------------------------------- task
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Unknown(Node):
     """`?x` in an outline: a parameter the policy chooses, the same at every use."""
 
@@ -370,7 +370,7 @@ class Unknown(Node):
 OutlineArg = Expr | Unknown
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class OAction(Node):
     """An action in an outline, with optional arguments: `move`, `pick(sink)`, `a(?x)`."""
 
@@ -379,19 +379,19 @@ class OAction(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class OSeq(Node):
     items: tuple[Regex, ...]
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class OAlt(Node):
     items: tuple[Regex, ...]
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class ORepeat(Node):
     """`r*`, `r+`, `r?`."""
 
@@ -403,21 +403,21 @@ class ORepeat(Node):
 Regex = OAction | OSeq | OAlt | ORepeat
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class OutlineDecl(Node):
     name: Name
     regex: Regex
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class ParamDecl(Node):
     name: Name
     value: Expr
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class TypeDecl(Node):
     """Extension: `type Mode = {idle, busy}`, a named enum for vars and action params."""
 
@@ -430,7 +430,7 @@ GoalKind = Literal["eventually", "always eventually"]
 AssumeKind = Literal["initially", "always", "always eventually"]
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class GoalDecl(Node):
     name: Name
     kind: GoalKind
@@ -438,14 +438,14 @@ class GoalDecl(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class RequireDecl(Node):
     name: Name
     body: Expr  # `always E`
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class AssumeDecl(Node):
     name: Name
     kind: AssumeKind
@@ -459,7 +459,7 @@ Decl = (
 )
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Comment(Node):
     """A `# ...` comment (text from `#` to the end of the line, without the newline).
 
@@ -470,7 +470,7 @@ class Comment(Node):
     span: Span = _span()
 
 
-@dataclass(frozen=True, slots=True)
+@record
 class Spec(Node):
     decls: tuple[Decl, ...]
     span: Span = _span()

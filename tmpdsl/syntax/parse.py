@@ -15,10 +15,22 @@ import hashlib
 import math
 import os
 import re
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
+
+# lark imports `interegular` (an optional dependency of its) whenever it is installed, only to
+# check terminals for collisions while building a lexer: 50 ms of every start-up, which
+# the cached parser never needs. Hide it while lark loads; `build_parser(strict=True)`, the
+# grammar's own test, turns the check back on.
+if "lark" not in sys.modules and "interegular" not in sys.modules:
+    sys.modules["interegular"] = None  # type: ignore[assignment]  # makes the import fail
+    try:
+        import lark.lexer  # noqa: F401 - imported for its side effect: lark loaded
+    finally:
+        del sys.modules["interegular"]
 
 from lark import Lark, Token, Tree, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
@@ -65,6 +77,8 @@ def _cache_file(text: str) -> str | bool:
 
 def build_parser(*, strict: bool = False, cache: bool = True) -> Lark:
     """The LALR parser of grammar/tmp.lark (strict=True turns any conflict into an error)."""
+    if strict:
+        _check_collisions()
     text = grammar_text()
     return Lark(
         text,
@@ -75,6 +89,15 @@ def build_parser(*, strict: bool = False, cache: bool = True) -> Lark:
         strict=strict,
         cache=_cache_file(text) if cache and not strict else False,
     )
+
+
+def _check_collisions() -> None:
+    """Give lark back the `interegular` that the import above hid (strict mode needs it)."""
+    import interegular
+    import lark.lexer
+
+    lark.lexer.interegular = interegular  # type: ignore[attr-defined]
+    lark.lexer.has_interegular = True
 
 
 @functools.lru_cache(maxsize=1)
