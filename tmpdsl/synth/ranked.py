@@ -33,6 +33,7 @@ from __future__ import annotations
 import heapq
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -53,7 +54,7 @@ STAY_WEIGHT = 1e-3
 @dataclass(frozen=True)
 class RankedResult:
     status: Literal["realizable", "gave_up"]
-    policy: pol.Policy | None
+    policy: pol.Policy | pol.MemoryPolicy | None  # MemoryPolicy: `synthesize_gr1`
     reason: str = ""
     stats: dict[str, object] = field(default_factory=dict)
 
@@ -224,18 +225,27 @@ def _erode(sets: np.ndarray, step: int, allowed: np.ndarray) -> np.ndarray:
 
 def _prune(products: list[tuple[int, tuple[np.ndarray, ...]]]) -> list[tuple[int, tuple[np.ndarray, ...]]]:
     """Drop empty, duplicate and dominated products; keep the MAX_PRODUCTS largest."""
+    if not products:
+        return []
     sized = []
-    for move, sets in products:
-        counts = [int(s.sum()) for s in sets]
-        if counts and min(counts) == 0:
+    members = len(products[0][1])
+    counts = np.zeros((members, len(products)), dtype=np.int64)  # cells per member and product
+    for k in range(members):
+        counts[k] = np.stack([sets[k] for _, sets in products]).reshape(len(products), -1).sum(axis=1)
+    for j, (move, sets) in enumerate(products):
+        if members and counts[:, j].min() == 0:
             continue
-        sized.append((sum(math.log(c) for c in counts), move, sets))
+        sized.append((sum(math.log(int(c)) for c in counts[:, j]), move, sets))
     sized.sort(key=lambda t: -t[0])
     kept: list[tuple[float, int, tuple[np.ndarray, ...]]] = []
+    # A product lies inside another iff its members' cells, laid end to end, do.
+    flat = np.zeros((0, 0), dtype=bool)
     for size, move, sets in sized:
-        if any(all(not np.any(s & ~k) for s, k in zip(sets, ksets)) for _, _, ksets in kept):
+        row = np.concatenate([s.reshape(-1) for s in sets]) if sets else np.zeros(0, dtype=bool)
+        if len(kept) and not np.any(row[None, :] & ~flat, axis=1).all():
             continue  # inside a product already kept
         kept.append((size, move, sets))
+        flat = row[None, :] if len(kept) == 1 else np.vstack([flat, row[None, :]])
         if len(kept) >= MAX_PRODUCTS:
             break
     return [(move, sets) for _, move, sets in kept]
@@ -247,16 +257,22 @@ def _covered(initial: list[np.ndarray], products: list[tuple[int, tuple[np.ndarr
         return not all(s.any() for s in initial)
     if not initial:
         return True
+    if not all(s.any() for s in initial):
+        return True  # the empty product
+    for _, sets in products:  # the common case: inside one product
+        if all(not np.any(a & ~k) for a, k in zip(initial, sets)):
+            return True
     if len(initial) == 1:
         union = np.zeros_like(initial[0])
         for _, (a,) in products:
             union |= a
         return not np.any(initial[0] & ~union)
-    first = initial[0].reshape(-1)
-    rest = initial[1:]
-    for cell in np.nonzero(first)[0].tolist():
-        sub = [(m, sets[1:]) for m, sets in products if sets[0].reshape(-1)[cell]]
-        if not _covered(rest, sub):
+    # The first member's cells grouped by the products holding them: one check per group.
+    cells = np.flatnonzero(initial[0].reshape(-1))
+    inside = np.stack([sets[0].reshape(-1)[cells] for _, sets in products])  # (products, cells)
+    for signature in np.unique(inside.T, axis=0):
+        sub = [(m, sets[1:]) for (m, sets), holds in zip(products, signature) if holds]
+        if not _covered(initial[1:], sub):
             return False
     return True
 
@@ -290,6 +306,131 @@ def _chain(lay: _Layout, products: list[tuple[int, tuple[np.ndarray, ...]]],
 RANKED = "synthesizing with the ranked engine"  # the stage, in limit messages (tmpdsl.limits)
 
 
+def _initial(lay: _Layout, allowed_cells: list[np.ndarray]) -> tuple[int, list[np.ndarray]]:
+    """The initial robot part and, per member, its initial cells (agents' starts,
+    `initially` and `assume always` assumptions)."""
+    game = lay.game
+    start = dict(game.init_robot)
+    r0 = int(np.ravel_multi_index(tuple(start.get(c, 0) for c in lay.robot), lay.robot_shape))
+    init_robot, init_members = _per_member(lay, game.initially, "an `initially` assumption")
+    if not init_robot[r0]:
+        raise _GiveUp("the `initially` assumptions exclude every initial state")
+    allowed = dict(game.init_members)
+    initial = []
+    for k, (col, row) in enumerate(lay.cells):
+        cells = init_members[k][r0].copy()
+        mask_c = np.zeros(cells.shape[0], dtype=bool)
+        mask_c[list(allowed.get(col, range(cells.shape[0])))] = True
+        mask_r = np.zeros(cells.shape[1], dtype=bool)
+        mask_r[list(allowed.get(row, range(cells.shape[1])))] = True
+        initial.append(cells & mask_c[:, None] & mask_r[None, :] & allowed_cells[k])
+    return r0, initial
+
+
+Products = list[tuple[int, tuple[np.ndarray, ...]]]
+# Rounds of a waiting set's greatest fixpoint (`Waiting.extend`) before it is left out.
+MAX_WAIT_ROUNDS = 8
+
+
+@dataclass
+class Waiting:
+    """Fairness assumptions A_j (conjunctions of robot-only and one-member conditions):
+    where the robot may stay in its part, rank kept, while the environment misses A_j."""
+
+    unfair: list[list[list[tuple[np.ndarray, ...]]]]  # [j][robot part]: ¬A_j as products
+    loops: list[list[int]]  # [robot part]: the moves that keep the robot part
+    guard_cells: list[list[np.ndarray] | None]
+    safe_members: list[np.ndarray]
+    steps: list[int]
+    allowed_cells: list[np.ndarray]
+
+    def narrowed(self, mi: int, r: int, sets: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+        """A product cut to the safe cells where move mi's guard holds at part r."""
+        cells = self.guard_cells[mi]
+        return tuple(s[r] & q if cells is None else s[r] & q & cells[k][r]
+                     for k, (s, q) in enumerate(zip(self.safe_members, sets)))
+
+    def extend(self, r: int, reach: Products) -> Products:
+        """reach, then per assumption j in order the waiting products of
+        νX. reach ∪ (¬A_j ∩ safe ∩ guard(m) ∩ E(X)) over the moves m keeping part r.
+        A fixpoint is used only once its every product lies in the next round's (then each
+        waiting product's answers stay in the set). The order is the policy's priority: a
+        play waiting for A_j never moves on to wait for a later assumption (j never grows),
+        so a play that waits forever misses that A_j forever."""
+        out = list(reach)
+        if not self.loops[r]:
+            return out
+        for unfair in self.unfair:
+            if not unfair[r]:
+                continue
+            x = reach + _prune([(m, self.narrowed(m, r, q)) for m in self.loops[r] for q in unfair[r]])
+            for _ in range(MAX_WAIT_ROUNDS):
+                er = _erode_all(x, self.steps, self.allowed_cells)
+                wait = _prune([(m, self.narrowed(m, r, tuple(a & b for a, b in zip(q, e))))
+                               for m in self.loops[r] for q in unfair[r] for e in er])
+                if all(_covered(list(sets), reach + wait) for _, sets in x):
+                    out += wait
+                    break
+                x = reach + wait
+        return out
+
+
+def _erode_all(products: Products, steps: list[int], allowed_cells: list[np.ndarray]
+               ) -> list[tuple[np.ndarray, ...]]:
+    """Per product, the cells from which every environment answer stays in it."""
+    if not products or not steps:
+        return [sets for _, sets in products]
+    stacks = [np.stack([sets[k] for _, sets in products]) for k in range(len(steps))]
+    er = [_erode(stack, steps[k], allowed_cells[k]) for k, stack in enumerate(stacks)]
+    return [tuple(er[k][j] for k in range(len(steps))) for j in range(len(products))]
+
+
+def _pass(lay: _Layout, order: list[int], goal: np.ndarray, decreasing: np.ndarray,
+          nxt: np.ndarray, guard_cells: list[list[np.ndarray] | None], safe_robot: np.ndarray,
+          safe_members: list[np.ndarray], steps: list[int], allowed_cells: list[np.ndarray],
+          targets: dict[int, Products], deadline: float | None,
+          waiting: Waiting | None = None) -> dict[int, Products]:
+    """The backward pass in increasing rank (`order`): at a goal part its `targets`, at
+    another part the products won by a rank-decreasing move into a product of its
+    successor part (erosion by the members' steps), and with `waiting` (fairness) the
+    states that may keep their rank while the environment is unfair (`Waiting.extend`)."""
+    products: dict[int, Products] = {}
+    eroded: dict[int, list[tuple[np.ndarray, ...]]] = {}
+    for r in order:
+        limits.checkpoint(RANKED)
+        if deadline is not None and time.monotonic() > deadline:
+            raise _GiveUp("time limit")
+        if not safe_robot[r]:
+            products[r] = []
+        elif goal[r]:
+            products[r] = targets.get(r, [])
+        else:
+            found = []
+            for mi in np.nonzero(decreasing[:, r])[0].tolist():
+                r2 = int(nxt[mi, r])
+                cells = guard_cells[mi]
+                for sets in eroded.get(r2, ()):
+                    found.append((mi, tuple(s[r] & e if cells is None else s[r] & e & cells[k][r]
+                                            for k, (s, e) in enumerate(zip(safe_members, sets)))))
+            products[r] = _prune(found)
+            if waiting is not None:
+                products[r] = waiting.extend(r, products[r])
+        if products[r]:
+            eroded[r] = _erode_all(products[r], steps, allowed_cells)
+    return products
+
+
+def _safety(lay: _Layout) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+    """The requirements split per member (robot-only table, per-member cells) and, per
+    member, the cells the `assume always` invariant allows it."""
+    game = lay.game
+    safe_robot, safe_members = _per_member(lay, game.safety, "a requirement")
+    inv_robot, inv_members = _per_member(lay, game.env_invariant, "an `assume always`")
+    if not inv_robot.all() or any((t != t[:1]).any() for t in inv_members):
+        raise _GiveUp("an `assume always` is not a constraint on one agent's cell at a time")
+    return safe_robot, safe_members, [t[0] for t in inv_members]
+
+
 def synthesize(game: Game, *, deadline: float | None = None) -> RankedResult:
     t0 = time.monotonic()
     try:
@@ -304,32 +445,14 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
     goal_robot, goal_members = _per_member(lay, game.goal, "the goal")
     if any(not g.all() for g in goal_members):
         raise _GiveUp("the goal reads an agent")
-    safe_robot, safe_members = _per_member(lay, game.safety, "a requirement")
-    inv_robot, inv_members = _per_member(lay, game.env_invariant, "an `assume always`")
-    if not inv_robot.all() or any((t != t[:1]).any() for t in inv_members):
-        raise _GiveUp("an `assume always` is not a constraint on one agent's cell at a time")
-    allowed_cells = [t[0] for t in inv_members]
+    safe_robot, safe_members, allowed_cells = _safety(lay)
     nxt, guard_cells = _robot_transitions(lay)
     goal = goal_robot & safe_robot
     rank = _distance_to_goal(lay, nxt, goal)
 
-    # The initial robot part and the agents' initial cells.
-    start = dict(game.init_robot)
-    r0 = int(np.ravel_multi_index(tuple(start.get(c, 0) for c in lay.robot), lay.robot_shape))
+    r0, initial = _initial(lay, allowed_cells)
     if not math.isfinite(rank[r0]):
         raise _GiveUp("no goal is reachable from the start, even with the agents ignored")
-    init_robot, init_members = _per_member(lay, game.initially, "an `initially` assumption")
-    if not init_robot[r0]:
-        raise _GiveUp("the `initially` assumptions exclude every initial state")
-    allowed = dict(game.init_members)
-    initial = []
-    for k, (col, row) in enumerate(lay.cells):
-        cells = init_members[k][r0].copy()
-        mask_c = np.zeros(cells.shape[0], dtype=bool)
-        mask_c[list(allowed.get(col, range(cells.shape[0])))] = True
-        mask_r = np.zeros(cells.shape[1], dtype=bool)
-        mask_r[list(allowed.get(row, range(cells.shape[1])))] = True
-        initial.append(cells & mask_c[:, None] & mask_r[None, :] & allowed_cells[k])
 
     # Robot parts reachable from the start by rank-decreasing moves, in increasing rank.
     decreasing = (nxt >= 0) & (rank[np.maximum(nxt, 0)] < rank[None, :] - 1e-12)
@@ -347,33 +470,9 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
     order = sorted(reachable, key=lambda r: (rank[r], r))
 
     steps = [m.step for m in game.members]
-    products: dict[int, list[tuple[int, tuple[np.ndarray, ...]]]] = {}
-    eroded: dict[int, list[tuple[np.ndarray, ...]]] = {}
-    for r in order:
-        limits.checkpoint(RANKED)  # the command's deadline: exit 4 (`deadline` is the engine's)
-        if deadline is not None and time.monotonic() > deadline:
-            raise _GiveUp("time limit")
-        if not safe_robot[r]:
-            products[r] = []
-        elif goal[r]:
-            products[r] = [(-1, tuple(s[r] for s in safe_members))]
-        else:
-            found = []
-            for mi in np.nonzero(decreasing[:, r])[0].tolist():
-                r2 = int(nxt[mi, r])
-                cells = guard_cells[mi]
-                for sets in eroded.get(r2, ()):
-                    found.append((mi, tuple(s[r] & e if cells is None else s[r] & e & cells[k][r]
-                                            for k, (s, e) in enumerate(zip(safe_members, sets)))))
-            products[r] = _prune(found)
-        if products[r] and not goal[r] and steps:
-            stacks = [np.stack([sets[k] for _, sets in products[r]]) for k in range(len(steps))]
-            er = [_erode(stack, steps[k], allowed_cells[k]) for k, stack in enumerate(stacks)]
-            eroded[r] = [tuple(er[k][j] for k in range(len(steps))) for j in range(len(products[r]))]
-        elif products[r]:
-            eroded[r] = [tuple(_erode(s[None], steps[k], allowed_cells[k])[0]
-                               for k, s in enumerate(sets))
-                         for _, sets in products[r]]
+    targets = {r: [(-1, tuple(s[r] for s in safe_members))] for r in order if goal[r]}
+    products = _pass(lay, order, goal, decreasing, nxt, guard_cells, safe_robot, safe_members,
+                     steps, allowed_cells, targets, deadline)
 
     if not _covered(initial, products[r0]):
         raise _GiveUp("some initial states lie outside the ranked winning region it found")
@@ -444,3 +543,183 @@ def _union_size(products: list[tuple[int, tuple[np.ndarray, ...]]]) -> int:
         sub = [(m, sets[1:]) for (m, sets), inside in zip(products, signature) if inside]
         total += count * _union_size(sub)
     return total
+
+
+
+
+# ---------------------------------------------------------------- GR(1)
+
+# Rounds of the shared invariant's greatest fixpoint before the engine gives up.
+MAX_INVARIANT_ROUNDS = 12
+
+
+def synthesize_gr1(game: Game, *, deadline: float | None = None) -> RankedResult:
+    """A GR(1) game by the paper's proof rule, per goal (docs/synthesis.md):
+
+    - recurrence goals: one shared invariant Z (a union of products per robot part) and,
+      for each goal i, a well-founded `round` toward it (the DistanceToGoal rank of the
+      robot's part) whose pass (`_pass`) wins A_i, the states from which rank-decreasing
+      moves reach a state of goal i in Z with a move into Z. Z starts as the safe states
+      and shrinks to Z ∩ A_0 ∩ ... until every product of Z lies in every A_i; the policy
+      plays A_i's moves while pursuing goal i and, in goal i, its move into Z (Z ⊆ A_{i+1});
+    - fairness: a state may keep its rank, waiting in its robot part, while the environment
+      misses an assumption (`Waiting`);
+    - reach goals: one level per set of goals met (largest first, as the exact engine): a
+      pass toward the parts where a new goal holds, into the region of the level above.
+
+    Sound (every set is a union of products of per-member cells, eroded exactly; each
+    fixpoint is used only once checked), incomplete: it gives up, never "unrealizable",
+    where the rule does not apply (goals or assumptions reading two agents at once, goals
+    reading an agent, the invariant not settling, an initial state outside what it won)."""
+    t0 = time.monotonic()
+    try:
+        return _synthesize_gr1(game, deadline, t0)
+    except _GiveUp as e:
+        return RankedResult("gave_up", None, str(e), {"ranked_s": time.monotonic() - t0})
+
+
+def _intersect(a: Products, b: Products) -> Products:
+    """The products of two unions of products, pairwise (labels of `a`), pruned."""
+    return _prune([(m, tuple(x & y for x, y in zip(sa, sb))) for m, sa in a for _, sb in b])
+
+
+def _robot_goal(lay: _Layout, goal: model.Goal, safe_robot: np.ndarray) -> np.ndarray:
+    goal_robot, goal_members = _per_member(lay, goal.body, f"goal {goal.name}")
+    if any(not m.all() for m in goal_members):
+        raise _GiveUp(f"goal {goal.name} reads an agent")
+    parts: np.ndarray = goal_robot & safe_robot
+    return parts
+
+
+def _unfair_products(lay: _Layout, assumption: model.Assume) -> list[list[tuple[np.ndarray, ...]]]:
+    """Per robot part, ¬A as products: A is robot-only conditions and one-member cell sets
+    (a conjunction), so its negation is one product per member (or every cell where the
+    robot part alone breaks A)."""
+    robot_ok, members = _per_member(lay, assumption.body, f"assumption {assumption.name}")
+    out = []
+    for r in range(len(robot_ok)):
+        if not robot_ok[r]:
+            out.append([tuple(np.ones_like(m[r]) for m in members)])
+            continue
+        prods = []
+        for k, m in enumerate(members):
+            if not m[r].all():
+                prods.append(tuple(~m[r] if j == k else np.ones_like(o[r]) for j, o in enumerate(members)))
+        out.append(prods)
+    return out
+
+
+def _synthesize_gr1(game: Game, deadline: float | None, t0: float) -> RankedResult:
+    objective = game.objective()
+    lay = _layout(game)
+    n_robot = int(np.prod(lay.robot_shape))
+    safe_robot, safe_members, allowed_cells = _safety(lay)
+    nxt, guard_cells = _robot_transitions(lay)
+    steps = [m.step for m in game.members]
+    reach_parts = [_robot_goal(lay, g, np.ones(n_robot, dtype=bool)) for g in objective.reach]
+    flags_of = np.zeros(n_robot, dtype=np.int64)
+    for i, part in enumerate(reach_parts):
+        flags_of |= part.astype(np.int64) << i
+    full = (1 << len(reach_parts)) - 1
+    waiting = None
+    if objective.fairness:
+        loops = [[mi for mi in range(nxt.shape[0]) if nxt[mi, r] == r] for r in range(n_robot)]
+        waiting = Waiting([_unfair_products(lay, a) for a in objective.fairness], loops,
+                          guard_cells, safe_members, steps, allowed_cells)
+    r0, initial = _initial(lay, allowed_cells)
+
+    def toward(goal: np.ndarray, targets: dict[int, Products],
+               within: np.ndarray = safe_robot) -> dict[int, Products]:
+        """A pass toward the goal parts (their targets), over the parts of finite rank
+        (none won outside `within`, safe parts by default)."""
+        rank = _distance_to_goal(lay, nxt, goal)
+        order = sorted((r for r in range(n_robot) if math.isfinite(rank[r])), key=lambda r: (rank[r], r))
+        decreasing = (nxt >= 0) & (rank[np.maximum(nxt, 0)] < rank[None, :] - 1e-12)
+        return _pass(lay, order, goal, decreasing, nxt, guard_cells, within, safe_members,
+                     steps, allowed_cells, targets, deadline, waiting)
+
+    safe_products = {r: [(-1, tuple(s[r] for s in safe_members))] for r in range(n_robot) if safe_robot[r]}
+    levels: dict[int, dict[int, Products]] = {}  # flag set -> its region, per robot part
+    mode_regions: list[tuple[tuple[int, int], dict[int, Products]]] = []
+    rounds = 0
+    if objective.infinite:
+        goals = [_robot_goal(lay, g, safe_robot) for g in objective.recurrence] or [safe_robot.copy()]
+        wins, rounds = _recurrence(goals, dict(safe_products), toward, nxt, guard_cells, steps,
+                                   allowed_cells)
+        levels[full] = wins[0]
+        mode_regions += [((full, i), w) for i, w in enumerate(wins)]
+    else:
+        levels[full] = safe_products  # the play is over: no decision left
+    for flags in range(full - 1, -1, -1):
+        escape = np.zeros(n_robot, dtype=bool)
+        targets: dict[int, Products] = {}
+        for r in range(n_robot):
+            higher = flags | int(flags_of[r])
+            if higher != flags and levels[higher].get(r):
+                escape[r] = True
+                targets[r] = levels[higher][r]
+        # A part where a goal of no escape holds lifts the play to a level lost there.
+        inside = (flags_of & ~flags) == 0
+        won = toward(escape, targets, safe_robot & (inside | escape))
+        levels[flags] = {r: p for r, p in won.items() if inside[r] and p}
+        mode_regions.append(((flags, 0), levels[flags]))
+    if not _covered(initial, levels[int(flags_of[r0])].get(r0, [])):
+        raise _GiveUp("some initial states lie outside the ranked winning region it found")
+
+    coords = np.unravel_index(np.arange(n_robot), lay.robot_shape)
+    modes = []
+    for memory, region in sorted(mode_regions, key=lambda mr: mr[0]):
+        decide_cases, region_cases = [], []
+        for r in sorted(region):
+            prods = region[r]
+            if not prods:
+                continue
+            key = tuple(int(coords[j][r]) for j in range(len(lay.robot)))
+            decide_cases.append((key, _chain(lay, prods, pol.Leaf(0), pol.Leaf(prods[-1][0]),
+                                             {m: pol.Leaf(m) for m, _ in prods})))
+            region_cases.append((key, _chain(lay, prods, pol.Leaf(1), pol.Leaf(0), None)))
+        if region_cases:
+            modes.append(pol.MemoryMode(
+                memory, pol.Switch(tuple(lay.robot), tuple(decide_cases), pol.Leaf(0)),
+                pol.Switch(tuple(lay.robot), tuple(region_cases), pol.Leaf(0)),
+                memory[0] == full and bool(objective.recurrence)))
+    region_size = sum(_union_size(p) for f, level in levels.items() for r, p in level.items()
+                      if int(flags_of[r]) == f)
+    stats: dict[str, object] = {
+        "ranked_s": time.monotonic() - t0, "robot_parts": n_robot, "invariant_rounds": rounds,
+        "modes": len(modes), "products": sum(len(p) for _, w in mode_regions for p in w.values())}
+    policy = pol.MemoryPolicy(tuple(modes), "ranked", tuple(g.name for g in objective.reach),
+                              tuple(g.name for g in objective.recurrence), objective.infinite,
+                              region_size, stats)
+    return RankedResult("realizable", policy, "", stats)
+
+
+def _recurrence(goals: list[np.ndarray], z: dict[int, Products],
+                toward: Callable[[np.ndarray, dict[int, Products]], dict[int, Products]],
+                nxt: np.ndarray, guard_cells: list[list[np.ndarray] | None], steps: list[int],
+                allowed_cells: list[np.ndarray]) -> tuple[list[dict[int, Products]], int]:
+    """The shared invariant Z's greatest fixpoint (from the safe states `z`): per goal the
+    region A_i won toward it, once every product of Z lies in every A_i; and the rounds."""
+    for rounds in range(1, MAX_INVARIANT_ROUNDS + 1):
+        eroded_z = {r: _erode_all(p, steps, allowed_cells) for r, p in z.items() if p}
+        wins = []
+        for goal in goals:
+            # At a part of goal i: the states of Z with a move keeping every answer in Z.
+            targets: dict[int, Products] = {}
+            for r in np.flatnonzero(goal).tolist():
+                if not z.get(r):
+                    continue
+                keep = []  # where a move keeps every answer in Z, then cut to Z itself
+                for mi in np.nonzero(nxt[:, r] >= 0)[0].tolist():
+                    cells = guard_cells[mi]
+                    for er in eroded_z.get(int(nxt[mi, r]), ()):
+                        keep.append((mi, er if cells is None else tuple(e & cells[k][r] for k, e in enumerate(er))))
+                targets[r] = _intersect(_prune(keep), z[r])
+            wins.append(toward(goal, targets))
+        if all(_covered(list(sets), w.get(r, [])) for r, prods in z.items()
+               for _, sets in prods for w in wins):
+            return wins, rounds
+        for r in list(z):
+            for w in wins:
+                z[r] = _intersect(z[r], w.get(r, []))
+    raise _GiveUp(f"the shared invariant did not settle within {MAX_INVARIANT_ROUNDS} rounds")
