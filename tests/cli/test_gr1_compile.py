@@ -83,17 +83,17 @@ def _memory_value(policy: MemoryPolicy, memory: tuple[int, int]) -> Any:
     return met, policy.recurrence_goals[pursued] if policy.recurrence_goals else None
 
 
-def test_patrol_controller_plays_the_policy(patrol: tuple[CompileResult, ModuleType]) -> None:
-    result, module = patrol
+def _play(result: CompileResult, module: ModuleType, rng: random.Random, starts: int,
+          rounds: int) -> set[str]:
+    """Random plays of the environment against the emitted controller: every round it plays
+    the compiled MemoryPolicy's move and memory. Returns the goals seen holding."""
     game, policy = result.game, result.policy
     assert game is not None and isinstance(policy, MemoryPolicy)
-    assert module.Controller.INITIAL_MEMORY == ((), "fetch")
-    rng = random.Random(7)
     seen_goals: set[str] = set()
-    for start in _initial_states(game, 3, rng):
+    for start in _initial_states(game, starts, rng):
         ctl = module.Controller()
         state, memory = start, policy.initial_memory
-        for _ in range(25):
+        for _ in range(rounds):
             decided = policy.decide_state(game, state, memory)
             assert decided is not None
             move, memory = decided
@@ -103,7 +103,14 @@ def test_patrol_controller_plays_the_policy(patrol: tuple[CompileResult, ModuleT
             assert ctl.memory == _memory_value(policy, memory)
             seen_goals.update(module.Controller.goals_holding(game.state_mapping(state)))
             state = rng.choice(sem.successors(game, state, move))
-    assert seen_goals == {"fetch", "deliver"}  # both recurrence goals held along the plays
+    return seen_goals
+
+
+def test_patrol_controller_plays_the_policy(patrol: tuple[CompileResult, ModuleType]) -> None:
+    result, module = patrol
+    assert module.Controller.INITIAL_MEMORY == ((), "fetch")
+    # both recurrence goals held along the plays
+    assert _play(result, module, random.Random(7), 3, 25) == {"fetch", "deliver"}
 
 
 def test_patrol_decide_is_pure_and_checks_its_input(patrol: tuple[CompileResult, ModuleType]) -> None:
@@ -185,17 +192,12 @@ def test_patrol_compile_is_deterministic(patrol: tuple[CompileResult, ModuleType
 
 @pytest.mark.slow
 def test_kitchen_fair_compiles_realizable(tmp_path: Path) -> None:
-    result = _compile("kitchen_fair.tmp", N=6)
+    result = _compile("kitchen_fair.tmp")  # N = 10: coarser grids are unrealizable
     assert result.status == "realizable", (result.message, result.explanation)
     assert result.controller is not None
     module = _load(result.controller, tmp_path / "fair_controller.py", "fair_controller")
-    assert module.Controller.INITIAL_MEMORY[1] is None or isinstance(
-        module.Controller.INITIAL_MEMORY[1], str)
-    ctl = module.Controller()
-    game = result.game
-    assert game is not None
-    state = _initial_states(game, 1, random.Random(5))[0]
-    assert ctl.step(_observation(game, state)) is not None
+    assert module.Controller.INITIAL_MEMORY == ((), None)  # a reach goal, no recurrence goal
+    _play(result, module, random.Random(5), 2, 15)
 
 
 def test_kitchen_unfair_is_unrealizable_exit_3(tmpc: Any, tmp_path: Path) -> None:
@@ -205,7 +207,7 @@ def test_kitchen_unfair_is_unrealizable_exit_3(tmpc: Any, tmp_path: Path) -> Non
 
 
 def test_engine_without_gr1_is_a_limit_exit_4(tmpc: Any, tmp_path: Path) -> None:
-    done = tmpc(str(SPECS / "patrol.tmp"), "-D", f"N={PATROL_N}", "--engine", "ranked",
+    done = tmpc(str(SPECS / "patrol.tmp"), "-D", f"N={PATROL_N}", "--engine", "cegis",
                 "-o", str(tmp_path / "c.py"))
     assert done.returncode == 4, done.stderr
     assert "GR(1)" in done.stderr

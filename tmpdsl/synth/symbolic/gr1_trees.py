@@ -31,6 +31,7 @@ from collections.abc import Iterator
 
 from dd import cudd
 
+from tmpdsl.game.describe import describe_state
 from tmpdsl.game.game import Game
 from tmpdsl.synth import policy as P
 from tmpdsl.synth.symbolic import fixpoint
@@ -187,7 +188,7 @@ def explain_gr1(game: Game, result: Gr1Result) -> list[str]:
     lines = []
     state = result.losing_initial
     if state is not None:
-        shown = ", ".join(f"{name} = {value!r}" for name, value in game.state_mapping(state).items())
+        shown = describe_state(game, state, "inline")
         lines.append(f"the environment wins from the initial state {shown}")
     safe = state is not None and result.enc.contains(result.game.safe, state)
     if state is not None and not safe:
@@ -201,5 +202,4 @@ def explain_gr1(game: Game, result: Gr1Result) -> list[str]:
             "whatever the robot does, the environment can keep it from meeting " + what
             + " or make it break a requirement"
             + (f", while meeting {fair} again and again" if fair else ""))
-    lines.append("run `tmpc explain` for the environment's counter-play")
     return lines
