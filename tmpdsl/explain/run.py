@@ -103,25 +103,28 @@ def _wins(result: ExactResult | SymbolicResult | Gr1Result) -> Callable[[State],
 
 
 def _counter_lasso(game: Game, result: ExactResult | SymbolicResult | Gr1Result, start: State,
-                   deadline: float | None, out: Explanation) -> Lasso | None:
+                   deadline: float | None, out: Explanation
+                   ) -> tuple[Lasso | None, Callable[[State], frozenset[int]] | None]:
     """The environment's winning play from `start` (GR(1) games: the trap; reach games: the
-    cycle the fairness candidates are read from), replayed on the game's rules. None when
-    it could not be made in time, or (never expected) when the replay refutes it."""
+    cycle the fairness candidates are read from), replayed on the game's rules, and the
+    robot's moves that keep it safe forever (the reach trap's best effort). None when it
+    could not be made in time, or (never expected) when the replay refutes it."""
     from tmpdsl.synth.symbolic.gr1 import Gr1Result, solve_gr1
     from tmpdsl.synth.symbolic.gr1_counter import Gr1Counter
 
     try:
         gr1 = result if isinstance(result, Gr1Result) else solve_gr1(game, deadline=deadline)
         if gr1.realizable:
-            return None
-        lasso = counter_lasso(game, Gr1Counter(game, gr1, deadline=deadline), start)
+            return None, None
+        counter = Gr1Counter(game, gr1, deadline=deadline)
+        lasso = counter_lasso(game, counter, start)
     except LimitExceeded:
-        return None
+        return None, None
     problems = check_lasso(game, lasso)
     if problems:
         out.message = "the environment's play failed its replay: " + "; ".join(problems)
-        return None
-    return lasso
+        return None, counter.safe_moves
+    return lasso, counter.safe_moves
 
 
 def explain_source(source: Source, overrides: list[tuple[str, str]] | None = None, *,
@@ -198,9 +201,10 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         out.timings["initial"] = time.monotonic() - t
     agents = ({m.name for m in out.core.members if m.kind == "agent"} if out.core is not None else set())
     lasso: Lasso | None = None
+    keeps_safe: Callable[[State], frozenset[int]] | None = None
     if ("trap" in parts or "repair" in parts) and result.losing_initial is not None:
         t = time.monotonic()
-        lasso = _counter_lasso(game, result, result.losing_initial, deadline, out)
+        lasso, keeps_safe = _counter_lasso(game, result, result.losing_initial, deadline, out)
         out.timings["lasso"] = time.monotonic() - t
     if "trap" in parts and result.losing_initial is not None:
         t = time.monotonic()
@@ -211,7 +215,8 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
             assert not isinstance(result, Gr1Result)  # a reach game's ranks
             rank = result.rank
             goal_places = goal_places_anywhere(game)
-            out.trap = losing_play(game, result.losing_initial, lambda s: rank(s) is None, goal_places)
+            out.trap = losing_play(game, result.losing_initial, lambda s: rank(s) is None, goal_places,
+                                   keeps_safe)
             if agents:
                 out.trap = with_agents(out.trap, game, agents)
         out.timings["trap"] = time.monotonic() - t

@@ -3,8 +3,9 @@ as a short numbered story, and for each agent member the cells it keeps to and t
 places it blocks.
 
 The play: from the engine's losing initial state, the robot makes its best effort (of its
-enabled moves, one no answer of the environment can turn into a broken requirement, the one
-whose place is fewest graph edges from a goal place; failing that, the closest move), the
+enabled moves, one no answer of the environment can turn into a broken requirement, then one
+after which it can stay safe forever when that is known, then the one whose place is fewest
+graph edges from a goal place; failing that, the closest move), the
 environment answers with its winning strategy (an answer that breaks a requirement, else one
 that keeps the state outside the winning region, the one nearest the robot). The play ends
 when a requirement breaks, the robot has no move, or a state repeats (a lasso).
@@ -136,9 +137,12 @@ def nearest_member(game: Game, state: State, place: int) -> int | None:
     return who
 
 
-def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_places: set[int]) -> Trap:
+def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_places: set[int],
+                keeps_safe: Callable[[State], frozenset[int]] | None = None) -> Trap:
     """The story of one losing play from `start` (see the module docstring). `losing(s)`:
-    s is outside the robot's winning region."""
+    s is outside the robot's winning region. `keeps_safe(s)`, when given, are the moves
+    after which the robot can stay safe forever: the robot prefers them (so it walks into a
+    broken requirement only where it must)."""
     hops = hops_to(game, goal_places)
     far = len(game.geometry.place_names) + 1
     rounds: list[Round] = []
@@ -172,6 +176,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
         seen[state] = number
         here = state[game.at]
         options = []
+        safe_now = keeps_safe(state) if keeps_safe is not None else frozenset()
         for mi in sem.enabled_moves(game, state):
             half = sem.robot_step(game, state, mi)
             if half is None:
@@ -189,7 +194,8 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
             if answer is None:
                 continue  # a winning move (cannot happen outside the winning region)
             target = half[game.at]
-            options.append((unsafe is not None, hops.get(target, far), mi, answer, target))
+            unsafe_later = keeps_safe is not None and mi not in safe_now
+            options.append((unsafe is not None, unsafe_later, hops.get(target, far), mi, answer, target))
             if target != here and hops.get(target, far) < hops.get(here, far):
                 who = nearest_member(game, answer, target)
                 if who is not None:
@@ -201,8 +207,8 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
                                 f"`{game.goal_name}` does not hold"))
             ending = "stuck"
             break
-        options.sort(key=lambda o: (o[0], o[1], o[2]))
-        lost_now, _, mi, answer, _ = options[0]
+        options.sort(key=lambda o: (o[0], o[1], o[2], o[3]))
+        lost_now, _, _, mi, answer, _ = options[0]
         label = game.robot_moves[mi].label
         moved = moves_text(game, state, answer)
         if lost_now:
