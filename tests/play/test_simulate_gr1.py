@@ -131,13 +131,20 @@ def test_the_trace_shows_goals_memory_and_the_fairness_rule(patrol, tmp_path: Pa
     assert lines[-1].startswith("steps: 30 rounds played: a held ")
 
 
-def test_the_gr1_renderings(patrol, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_the_gr1_picture(patrol, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     spec, graph, game = patrol
     module = _controller(game, tmp_path, "ref")
     trace = simulate(game, module, env="fair", steps=6, seed=0)
     png = render_png(spec, graph, game, trace)
     assert png.startswith(b"\x89PNG\r\n\x1a\n")
     assert render_png(spec, graph, game, trace) == png
+
+
+@pytest.mark.slow
+def test_the_gr1_animation(patrol, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    spec, graph, game = patrol
+    module = _controller(game, tmp_path, "ref")
+    trace = simulate(game, module, env="fair", steps=6, seed=0)
     gif = render_gif(spec, graph, game, trace)
     from PIL import Image
 

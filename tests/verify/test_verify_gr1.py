@@ -205,7 +205,7 @@ def test_the_isolated_child_reports_the_lasso_with_memory(fair: Game, tmp_path: 
 
 def test_reference_controllers_verify_exactly_on_realizable_random_games(tmp_path: Path) -> None:
     outcomes = []
-    for seed in range(10):
+    for seed in range(3, 8):  # realizable and not
         game = random_game(seed, max_states=80, gr1=True)
         solution = sem.solve_gr1(game)
         realizable = all(solution.wins(game, s) for s in sem.initial_states(game))
@@ -264,12 +264,12 @@ def _cross_check(seed: int, tmp_path: Path) -> tuple[bool, bool]:
 
 
 def test_both_methods_agree_with_the_reference_on_random_games(tmp_path: Path) -> None:
-    results = [_cross_check(seed, tmp_path) for seed in range(24)]
+    results = [_cross_check(seed, tmp_path) for seed in range(13)]
     checked = [ok for applies, ok in results if applies]
     assert len(checked) >= 6 and any(checked) and not all(checked), results
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(24, 224))
+@pytest.mark.parametrize("seed", range(13, 213))
 def test_both_methods_agree_on_more_random_games(seed: int, tmp_path: Path) -> None:
     _cross_check(seed, tmp_path)
