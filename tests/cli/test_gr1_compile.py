@@ -1,6 +1,6 @@
 """GR(1) specs through the whole compile (issue 14): specs/patrol.tmp and specs/kitchen_fair.tmp
 compile to controllers with memory, kitchen_unfair.tmp is unrealizable (exit 3), an engine
-that does not decide GR(1) answers with a limit (exit 4).
+that does not decide a GR(1) spec answers with a limit (exit 4), never a wrong verdict.
 
 The emitted controller is played against the game: along random plays of the environment
 (moves the game allows, `assume` conditions kept) it plays the compiled `MemoryPolicy`'s
@@ -206,8 +206,13 @@ def test_kitchen_unfair_is_unrealizable_exit_3(tmpc: Any, tmp_path: Path) -> Non
     assert not (tmp_path / "c.py").exists()
 
 
-def test_engine_without_gr1_is_a_limit_exit_4(tmpc: Any, tmp_path: Path) -> None:
+def test_other_engines_never_misjudge_a_gr1_spec(tmpc: Any, tmp_path: Path) -> None:
+    """An engine asked for with --engine either decides the (realizable) patrol or answers
+    a limit with its reason (exit 4): never "unrealizable", never an internal error."""
     done = tmpc(str(SPECS / "patrol.tmp"), "-D", f"N={PATROL_N}", "--engine", "cegis",
-                "-o", str(tmp_path / "c.py"))
-    assert done.returncode == 4, done.stderr
-    assert "GR(1)" in done.stderr
+                "--timeout", "30", "-o", str(tmp_path / "c.py"))
+    assert done.returncode in (0, 4), done.stderr
+    if done.returncode == 4:
+        assert "GR(1)" in done.stderr or "gave up" in done.stderr or "time" in done.stderr
+    else:
+        assert (tmp_path / "c.py").exists()

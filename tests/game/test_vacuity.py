@@ -130,6 +130,39 @@ def test_goal_no_state_satisfies():
     assert ("error", errors.GOAL_UNSATISFIABLE, _line(body, "goal g")) in _codes(result)
 
 
+def test_each_gr1_goal_is_judged_alone():
+    """Several goals (GR(1)): E0507 on the goal no state satisfies, none on the others,
+    although no state satisfies all of them at once (they need not hold together)."""
+    body = ("goal g: eventually holding\n"
+            "goal back: always eventually at == a and not holding\n"
+            "goal never: always eventually holding and not holding\n")
+    result = _compile(body)
+    assert result.status == "spec_error"
+    unsatisfiable = [d.span.line for d in result.diagnostics if d.code == errors.GOAL_UNSATISFIABLE]
+    assert unsatisfiable == [_line(body, "goal never")]
+
+
+def test_each_gr1_goal_out_of_reach_is_reported():
+    body = ("goal g: eventually holding\n"
+            "goal far: always eventually at == c\n")
+    result = _compile(body)
+    assert result.status == "spec_error"
+    (d,) = [d for d in result.diagnostics if d.code == errors.GOAL_UNREACHABLE]
+    assert d.span.line == _line(body, "goal far") and "`far`" in d.message
+
+
+def test_a_fairness_assumption_no_state_satisfies_is_an_error():
+    """Every play would be unfair, so every play won: realizable vacuously (E0511)."""
+    body = ("goal g: always eventually holding\n"
+            "assume never: always eventually guard.col > 20\n")
+    result = _compile(body, engine="symbolic")
+    assert result.status == "spec_error"
+    assert ("error", errors.FAIRNESS_UNSATISFIABLE, _line(body, "assume never")) in _codes(result)
+    fair = _compile("goal g: always eventually holding\n"
+                    "assume sometimes: always eventually guard.col > 5\n", engine="symbolic")
+    assert not [d for d in fair.diagnostics if d.code == errors.FAIRNESS_UNSATISFIABLE]
+
+
 def test_goal_place_in_another_component_of_the_placement_graph():
     body = "goal g: eventually at == c\n"
     result = _compile(body)
