@@ -87,6 +87,12 @@ class RobotAlone:
                          if with_requirements else [])
         self.goal = _robot_only(game.goal if goal is None else goal)
         self.outline = game.outline if with_outline else None
+        # per place, the moves that may leave it (the rest fail the edge test in `step`)
+        adjacency = game.geometry.adjacency
+        self.moves_from = [[k for k, mv in enumerate(game.robot_moves)
+                            if teleport or mv.target_place is None or mv.target_place == p
+                            or (p, mv.target_place) in adjacency]
+                           for p in range(len(game.geometry.place_names))]
 
     def start(self) -> State:
         return tuple(self.base)
@@ -125,6 +131,25 @@ class RobotAlone:
         places = self.goal_places()
         return None if places is None else bool(places)
 
+    def reachable(self) -> set[State] | None:
+        """Every robot part some sequence of robot moves reaches, goals set aside (None: too
+        large to search)."""
+        if math.prod(self.game.components[c].size for c in self.robot) > ROBOT_PARTS_CAP:
+            return None
+        start = self.start()
+        if not self.holds_all(self.requires, start):
+            return set()
+        seen = {start}
+        queue = deque([start])
+        while queue:
+            s = queue.popleft()
+            for k in self.moves_from[s[self.game.at]]:
+                t = self.step(s, k)
+                if t is not None and t not in seen:
+                    seen.add(t)
+                    queue.append(t)
+        return seen
+
     def goal_places(self) -> set[int] | None:
         """The places of the goal states some sequence of robot moves reaches (None: too
         large to search)."""
@@ -141,7 +166,7 @@ class RobotAlone:
             if self.holds_all(self.goal, s):
                 found.add(s[self.game.at])
                 continue
-            for k in range(len(self.game.robot_moves)):
+            for k in self.moves_from[s[self.game.at]]:
                 t = self.step(s, k)
                 if t is not None and t not in seen:
                     seen.add(t)
@@ -297,8 +322,12 @@ def goal_causes(game: Game) -> list[Cause]:
     if not game.is_gr1:
         return robot_causes(game)
     objective = game.objective()
+    reached = RobotAlone(game).reachable()  # one search for every goal
     out: list[Cause] = []
     for goal in (*objective.reach, *objective.recurrence):
+        alone = RobotAlone(game, goal=goal.body)
+        if reached is not None and any(alone.holds_all(alone.goal, s) for s in reached):
+            continue  # the robot alone meets it: no cause (only goals it misses are diagnosed)
         out += robot_causes(dataclasses.replace(game, goal=goal.body, goal_name=goal.name,
                                                 goal_span=goal.span))
     return out

@@ -190,22 +190,23 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     everything = frozenset(range(len(statements)))
     oracle.cache[(everything, ())] = "unrealizable"  # decided above
     oracle.max_states = max(16 * game.state_count, 100_000)  # a repair may not blow the game up
-    if "core" in parts:
-        t = time.monotonic()
-        out.core = minimal_core(oracle)
-        out.timings["core"] = time.monotonic() - t
     if result.losing_initial is not None:
         t = time.monotonic()
         wins = _wins(result)
         out.initial = initial_analysis(game, checked.tree, result.losing_initial, wins)
         out.timings["initial"] = time.monotonic() - t
-    agents = ({m.name for m in out.core.members if m.kind == "agent"} if out.core is not None else set())
     lasso: Lasso | None = None
     keeps_safe: Callable[[State], frozenset[int]] | None = None
     if ("trap" in parts or "repair" in parts) and result.losing_initial is not None:
+        # before the core: the trap must not wait for the budget the core may use up
         t = time.monotonic()
         lasso, keeps_safe = _counter_lasso(game, result, result.losing_initial, deadline, out)
         out.timings["lasso"] = time.monotonic() - t
+    if "core" in parts:
+        t = time.monotonic()
+        out.core = minimal_core(oracle)
+        out.timings["core"] = time.monotonic() - t
+    agents = ({m.name for m in out.core.members if m.kind == "agent"} if out.core is not None else set())
     if "trap" in parts and result.losing_initial is not None:
         t = time.monotonic()
         if game.is_gr1:
