@@ -77,3 +77,27 @@ def test_memory_budget_is_a_limit() -> None:
 
     with pytest.raises(LimitExceeded):
         solve_gr1(random_game(1, max_states=150, gr1=True), memory_budget=1)
+
+
+def test_synthesize_dispatches_gr1_games_to_the_exact_engine() -> None:
+    """`--engine exact` and, on small games, `auto` decide GR(1) games with the exact engine:
+    a MemoryPolicy when realizable, the explanation naming the losing initial state when not."""
+    from tmpdsl.synth import AUTO_EXACT_GR1_STATES, synthesize
+
+    seen = set()
+    for seed in range(12):
+        game = random_game(seed, max_states=150, gr1=True)
+        if not game.is_gr1:
+            continue
+        realizable = solve_gr1(game).realizable
+        for engine in ("exact", "auto"):
+            outcome = synthesize(game, engine=engine)
+            assert game.state_count <= AUTO_EXACT_GR1_STATES
+            assert outcome.decided_by == "exact"
+            assert outcome.status == ("realizable" if realizable else "unrealizable")
+            if realizable:
+                assert outcome.policy is not None and outcome.policy.engine == "exact"
+            else:
+                assert outcome.explanation[0].startswith("the environment wins from the initial state")
+        seen.add(realizable)
+    assert seen == {True, False}

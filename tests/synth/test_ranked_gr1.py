@@ -60,3 +60,21 @@ def test_gives_up_on_agents_with_variables() -> None:
             assert result.status == "gave_up" and "variables or actions" in result.reason
             return
     pytest.fail("no random game with a door in the first 40 seeds")
+
+
+def test_engine_ranked_gives_a_limit_never_unrealizable() -> None:
+    from tmpdsl.synth import synthesize
+
+    statuses = set()
+    for seed in range(20):
+        game = random_game(seed, max_states=300, gr1=True)
+        if not game.is_gr1:
+            continue
+        outcome = synthesize(game, engine="ranked")
+        assert outcome.status in ("realizable", "limit")
+        if outcome.status == "limit":
+            assert "the ranked engine gave up" in outcome.message
+        else:
+            assert outcome.decided_by == "ranked"
+        statuses.add(outcome.status)
+    assert statuses == {"realizable", "limit"}

@@ -17,7 +17,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from tmpdsl.game.game import Game
 from tmpdsl.limits import LimitExceeded
@@ -121,12 +121,14 @@ def _run_cegis(game: Game, generalize: bool, budget: float | None, progress: Pro
     return None
 
 
-def _run_ranked(game: Game, deadline: _Deadline, stats: dict[str, object]) -> SynthOutcome | None:
-    """The ranked engine's decision, or None when it gave up."""
+def _run_ranked(game: Game, deadline: _Deadline, stats: dict[str, object],
+                gr1: bool = False) -> SynthOutcome | None:
+    """The ranked engine's decision (`gr1`: on a GR(1) game), or None when it gave up."""
     from tmpdsl.synth import ranked
 
     t0 = time.monotonic()
-    result = ranked.synthesize(game, deadline=deadline.at)
+    run = ranked.synthesize_gr1 if gr1 else ranked.synthesize
+    result = run(game, deadline=deadline.at)
     stats["ranked_s"] = time.monotonic() - t0
     stats["ranked"] = dict(result.stats)
     if result.status == "realizable" and result.policy is not None:
@@ -159,49 +161,71 @@ def _run_symbolic(game: Game, deadline: _Deadline, progress: Progress | None,
     return SynthOutcome("realizable", policy, "symbolic", stats)
 
 
-def _run_symbolic_gr1(game: Game, deadline: _Deadline, stats: dict[str, object]) -> SynthOutcome:
-    """The symbolic GR(1) engine's decision (complete), with a policy with memory."""
-    from tmpdsl.synth.symbolic import gr1, gr1_trees
+def _gr1_engine(engine: Literal["exact", "symbolic"]
+                ) -> tuple[Callable[..., Any], Callable[..., list[str]], Callable[..., MemoryPolicy]]:
+    """A complete GR(1) engine's (solve, explain, extract); each has its own result type."""
+    if engine == "symbolic":
+        from tmpdsl.synth.symbolic import gr1, gr1_trees
 
+        return gr1.solve_gr1, gr1_trees.explain_gr1, gr1_trees.extract_memory_policy
+    from tmpdsl.synth.exact import gr1 as exact_gr1
+    from tmpdsl.synth.exact import gr1_policy
+
+    return exact_gr1.solve_gr1, exact_gr1.explain_gr1, gr1_policy.memory_policy
+
+
+def _run_complete_gr1(game: Game, engine: Literal["exact", "symbolic"], deadline: _Deadline,
+                      stats: dict[str, object]) -> SynthOutcome:
+    """A complete engine's GR(1) decision (exact or symbolic), with a policy with memory."""
+    solve, explain, extract = _gr1_engine(engine)
     t0 = time.monotonic()
     try:
-        result = gr1.solve_gr1(game, deadline=deadline.at)
+        result = solve(game, deadline=deadline.at)
     except LimitExceeded as e:
-        stats["symbolic_s"] = time.monotonic() - t0
-        return SynthOutcome("limit", None, None, stats, (), f"symbolic engine: {e}")
-    stats["symbolic"] = dict(result.stats)
+        stats[f"{engine}_s"] = time.monotonic() - t0
+        return SynthOutcome("limit", None, None, stats, (), f"{engine} engine: {e}")
+    stats[engine] = dict(result.stats)
     if not result.realizable:
-        stats["symbolic_s"] = time.monotonic() - t0
-        return SynthOutcome("unrealizable", None, "symbolic", stats,
-                            tuple(gr1_trees.explain_gr1(game, result)))
-    policy = gr1_trees.extract_memory_policy(game, result)
-    stats["symbolic_s"] = time.monotonic() - t0
+        stats[f"{engine}_s"] = time.monotonic() - t0
+        return SynthOutcome("unrealizable", None, engine, stats, tuple(explain(game, result)))
+    policy = extract(game, result)
+    stats[f"{engine}_s"] = time.monotonic() - t0
     stats["winning"] = policy.region_size
     stats["memory_modes"] = len(policy.modes)
-    return SynthOutcome("realizable", policy, "symbolic", stats)
+    return SynthOutcome("realizable", policy, engine, stats)
 
 
-# What each engine does with a GR(1) game today (docs/gr1.md "What each engine does"): the
-# symbolic engine decides it; the others answer "limit" (exit 4) with this reason, never a
-# reach engine's answer to a different objective.
-GR1_NOT_YET = {
-    "exact": "the exact engine does not decide GR(1) specs (several goals, `always eventually` "
-             "goals or assumptions) yet; use --engine symbolic (or auto)",
-    "ranked": "the ranked engine does not decide GR(1) specs (several goals, `always "
-              "eventually` goals or assumptions) yet; use --engine symbolic (or auto)",
-    "cegis": "the CEGIS engine does not decide GR(1) specs (several goals, `always eventually` "
-             "goals or assumptions) yet; use --engine symbolic (or auto)",
-}
+# Below this many states `auto` decides a GR(1) game with the exact engine (its nested
+# fixpoint and per-mode trees answer in well under a second on the random games of a few
+# thousand states); above, the symbolic engine is faster (patrol N = 4, 46,592 states:
+# exact 0.5 s solve + 7 s trees, symbolic 0.7 s solve). The ranked engine is not in `auto`
+# for GR(1): on patrol N = 10 it proves the spec in 19 s where the symbolic engine needs 3 s.
+AUTO_EXACT_GR1_STATES = 20_000
+
 
 
 def _synthesize_gr1(game: Game, engine: EngineChoice, deadline: _Deadline,
                     progress: Progress | None, stats: dict[str, object]) -> SynthOutcome:
-    """GR(1) games: `auto` and `symbolic` run the symbolic GR(1) engine (complete)."""
+    """GR(1) games: the exact, symbolic and ranked engines decide them (ranked: or give
+    up); `auto` runs the exact engine on small games, else the symbolic one."""
+    if engine == "exact":
+        return _run_complete_gr1(game, "exact", deadline, stats)
+    if engine == "ranked":
+        return _run_ranked(game, deadline, stats, gr1=True) or SynthOutcome(
+            "limit", None, None, stats, (),
+            f"the ranked engine gave up ({stats.get('ranked_gave_up')}); it cannot prove a "
+            "spec unrealizable: try --engine symbolic or --engine exact")
+    if engine == "auto" and game.state_count <= AUTO_EXACT_GR1_STATES:
+        stats["auto"] = "exact (small GR(1) game)"
+        return _run_complete_gr1(game, "exact", deadline, stats)
     if engine in ("auto", "symbolic"):
         if engine == "auto":
             stats["auto"] = "symbolic (GR(1))"
-        return _run_symbolic_gr1(game, deadline, stats)
-    return SynthOutcome("limit", None, None, stats, (), GR1_NOT_YET[engine])
+        return _run_complete_gr1(game, "symbolic", deadline, stats)
+    # CEGIS: a clean refusal naming the construct and its place (docs/cegis.md), exit 4.
+    from tmpdsl.synth import cegis
+
+    return SynthOutcome("limit", None, None, stats, (), cegis.gr1.refusal(game))
 
 
 def _exact_fits(game: Game) -> bool:
@@ -267,4 +291,4 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     return done(_run_symbolic(game, deadline, progress, stats))
 
 
-__all__ = ["AUTO_EXACT_STATES", "GR1_NOT_YET", "SynthOutcome", "synthesize"]
+__all__ = ["AUTO_EXACT_GR1_STATES", "AUTO_EXACT_STATES", "SynthOutcome", "synthesize"]

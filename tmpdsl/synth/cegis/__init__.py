@@ -45,12 +45,17 @@ Wang et al., ICAPS 2016, "Policy Synthesis", as implemented here:
 The answer is never "unrealizable": "gave_up" means no policy relative to the ranking (an
 initial state left inv), a size or time bound, or an unsupported construct (`reason`).
 
+GR(1) games (several goals, recurrence, fairness) are refused (`gr1.refusal`: the construct
+and its place in the spec), never answered as a reach game.
+
 The package, bottom up: `terms` (expressions as Z3 terms over a state copy), `rank` (the
 ranking), `sets` (products of member sets), `base` (the search's shared state), `encoding`
-(Formula 1), `generalization`, `enumeration`, `trees` (the Policy), `loop` (`synthesize`).
+(Formula 1), `generalization`, `enumeration`, `trees` (the Policy), `loop` (`synthesize`),
+`gr1` (the refusal of GR(1) games).
 """
 
 
+from tmpdsl.synth.cegis import gr1
 from tmpdsl.synth.cegis.base import GiveUp
 from tmpdsl.synth.cegis.loop import Cegis, CegisResult, synthesize
 from tmpdsl.synth.cegis.sets import Cube
@@ -59,4 +64,4 @@ from tmpdsl.synth.cegis.sets import Cube
 _Cegis = Cegis
 _GiveUp = GiveUp
 
-__all__ = ["Cegis", "CegisResult", "Cube", "GiveUp", "synthesize"]
+__all__ = ["Cegis", "CegisResult", "Cube", "GiveUp", "gr1", "synthesize"]

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tmpdsl.game.describe import describe_state
 from tmpdsl.game.game import Game, State
 from tmpdsl.synth.exact.layout import (
     Layout,
@@ -193,6 +194,10 @@ class Gr1ExactResult:
     flag_count: int
     losing_initial: State | None
     stats: dict[str, object]
+    arrays: Arrays | None = field(default=None, repr=False)  # the structure, for explanations
+    recurrence: list[np.ndarray] = field(default_factory=list, repr=False)
+    fairness: list[np.ndarray] = field(default_factory=list, repr=False)
+    safe: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def full(self) -> int:
@@ -296,9 +301,48 @@ def solve_gr1(game: Game, *, deadline: float | None = None,
         "rounds": full_level.rounds if full_level is not None else 0,
         "initial": int(np.count_nonzero(init2)), "total_s": time.monotonic() - t0}
     result = Gr1ExactResult(losing is None, layout, flags2, levels, level_ranks, full_level,
-                            objective.infinite, len(reach), losing, stats)
+                            objective.infinite, len(reach), losing, stats, arrays,
+                            recurrence, fairness, safe)
     stats["winning"] = result.winning_count
     return result
+
+
+def explain_gr1(game: Game, result: Gr1ExactResult) -> list[str]:
+    """Why a GR(1) spec is unrealizable, in the spec's names: the least losing initial
+    state and the goal the environment keeps from the robot there — a recurrence goal
+    that loses even alone, else the reach goals not met yet (the fuller explanation, with
+    the environment's counter-play, is `tmpc explain`). [] if realizable."""
+    state = result.losing_initial
+    if state is None:
+        return []
+    objective = game.objective()
+    at = result.layout.flat_of(state)
+    lines = [f"the environment wins from the initial state {describe_state(game, state, 'inline')}"]
+    fair = " and ".join(f"`{a.name}`" for a in objective.fairness)
+    while_fair = f", while meeting {fair} again and again" if fair else ""
+    if result.safe is not None and not result.safe[at]:
+        lines.append("a requirement is already broken there")
+    else:
+        flags = result.flags_of(state)
+        alone = []
+        if result.arrays is not None and result.safe is not None:
+            for goal, g in zip(objective.recurrence, result.recurrence):
+                if not gr1_fixpoint(result.arrays, result.safe, [g], result.fairness).region[at]:
+                    alone.append(f"`{goal.name}`")
+        missing = [f"`{goal.name}`" for i, goal in enumerate(objective.reach) if not flags >> i & 1]
+        if alone:
+            lines.append("whatever the robot does, the environment can keep " + " and ".join(alone)
+                         + " from holding again and again"
+                         + (" (even with no other goal)" if len(objective.reach) + len(objective.recurrence) > 1
+                            else "") + while_fair)
+        elif missing and flags != result.full:
+            lines.append("whatever the robot does, the environment can keep it from meeting "
+                         + ", ".join(missing) + " or make it break a requirement" + while_fair)
+        else:
+            lines.append("whatever the robot does, the environment can keep it from meeting its "
+                         "goals together or make it break a requirement" + while_fair)
+    lines.append("run `tmpc explain` for the environment's counter-play")
+    return lines
 
 
 class Gr1ExactStrategy:
@@ -359,4 +403,5 @@ class Gr1ExactStrategy:
         return None if move == NO_MOVE else (move, (flags, mode))
 
 
-__all__ = ["NO_MOVE", "Gr1ExactResult", "Gr1ExactStrategy", "cpre", "estimate_bytes", "solve_gr1"]
+__all__ = ["NO_MOVE", "Gr1ExactResult", "Gr1ExactStrategy", "cpre", "estimate_bytes", "explain_gr1",
+           "solve_gr1"]
