@@ -184,6 +184,17 @@ def _unsafe_variants(game: Game, state: State) -> list[State]:
     return out
 
 
+def test_patrol_emit_is_deterministic(patrol: tuple[CompileResult, ModuleType]) -> None:
+    from tmpdsl.emit import emit
+
+    result, _ = patrol
+    assert result.game is not None and result.graph is not None and result.model is not None
+    assert result.policy is not None
+    again = emit(result.game, result.policy, result.graph, result.model)
+    assert again == result.controller
+
+
+@pytest.mark.slow
 def test_patrol_compile_is_deterministic(patrol: tuple[CompileResult, ModuleType]) -> None:
     result, _ = patrol
     again = _compile("patrol.tmp", N=PATROL_N)
@@ -206,6 +217,7 @@ def test_kitchen_unfair_is_unrealizable_exit_3(tmpc: Any, tmp_path: Path) -> Non
     assert not (tmp_path / "c.py").exists()
 
 
+@pytest.mark.slow
 def test_other_engines_never_misjudge_a_gr1_spec(tmpc: Any, tmp_path: Path) -> None:
     """An engine asked for with --engine either decides the (realizable) patrol or answers
     a limit with its reason (exit 4): never "unrealizable", never an internal error."""
