@@ -13,7 +13,10 @@ taken as true, so each cause below holds whatever the agents do):
   `require power: always energy > emin`) or the variables' ranges stop every way there; the
   cheapest path (Dijkstra over the graph, each edge costing what the move takes from the
   variable) against the budget the start leaves;
-- `outline`: the robot alone reaches the goal, but not along the outline.
+- `outline`: the robot alone reaches the goal, but not along the outline;
+- `no_cycle` (GR(1), no fairness assumption): the robot alone meets each recurrence goal,
+  but no cycle of its moves (a strongly connected component of its reachable parts) meets
+  them all: a battery that only runs down, a one-way road.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from dataclasses import dataclass, field
 from tmpdsl import model
 from tmpdsl.explain.variants import tree_nodes
 from tmpdsl.game import semantics as sem
-from tmpdsl.game.game import Game, State
+from tmpdsl.game.game import Game, RobotMove, State
 from tmpdsl.game.vacuity import check_vacuity, conjuncts, graph_components
 from tmpdsl.source import Diagnostic, Source, Span
 
@@ -131,24 +134,27 @@ class RobotAlone:
         places = self.goal_places()
         return None if places is None else bool(places)
 
-    def reachable(self) -> set[State] | None:
-        """Every robot part some sequence of robot moves reaches, goals set aside (None: too
-        large to search)."""
+    def reachable(self) -> dict[State, set[State]] | None:
+        """Every robot part some sequence of robot moves reaches, goals set aside, with its
+        successors (None: too large to search)."""
         if math.prod(self.game.components[c].size for c in self.robot) > ROBOT_PARTS_CAP:
             return None
         start = self.start()
         if not self.holds_all(self.requires, start):
-            return set()
-        seen = {start}
+            return {}
+        edges: dict[State, set[State]] = {start: set()}
         queue = deque([start])
         while queue:
             s = queue.popleft()
             for k in self.moves_from[s[self.game.at]]:
                 t = self.step(s, k)
-                if t is not None and t not in seen:
-                    seen.add(t)
+                if t is None:
+                    continue
+                edges[s].add(t)
+                if t not in edges:
+                    edges[t] = set()
                     queue.append(t)
-        return seen
+        return edges
 
     def goal_places(self) -> set[int] | None:
         """The places of the goal states some sequence of robot moves reaches (None: too
@@ -330,7 +336,84 @@ def goal_causes(game: Game) -> list[Cause]:
             continue  # the robot alone meets it: no cause (only goals it misses are diagnosed)
         out += robot_causes(dataclasses.replace(game, goal=goal.body, goal_name=goal.name,
                                                 goal_span=goal.span))
+    if not out and reached and objective.recurrence and not game.fairness:
+        out += _no_cycle(game, reached, objective.recurrence)
     return out
+
+
+def _cycles(edges: dict[State, set[State]]) -> list[list[State]]:
+    """The strongly connected components of a graph that hold a cycle (Tarjan, iterative)."""
+    index: dict[State, int] = {}
+    low: dict[State, int] = {}
+    on_stack: set[State] = set()
+    stack: list[State] = []
+    out: list[list[State]] = []
+    for root in edges:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(edges[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            v, children = work[-1]
+            advanced = False
+            for w in children:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(sorted(edges[w]))))
+                    advanced = True
+                    break
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            if advanced:
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                component = []
+                while True:
+                    w = stack.pop()
+                    on_stack.discard(w)
+                    component.append(w)
+                    if w == v:
+                        break
+                if len(component) > 1 or v in edges[v]:
+                    out.append(component)
+    return out
+
+
+def _no_cycle(game: Game, edges: dict[State, set[State]], recurrence: tuple[model.Goal, ...]) -> list[Cause]:
+    """`no_cycle`: the robot alone meets each recurrence goal, but no cycle of its moves meets
+    all of them again and again (a battery that only runs down, a one-way road). Only
+    without fairness assumptions (an unfair environment would let the robot win)."""
+    tests = [RobotAlone(game, goal=g.body) for g in recurrence]
+    for component in _cycles(edges):
+        if all(any(t.holds_all(t.goal, s) for s in component) for t in tests):
+            return []
+    names = " and ".join(f"`{g.name}`" for g in recurrence)
+    draining = [game.components[c].name for c in _decreasing_vars(game)
+                if not any(_raises(game, mv, c) for mv in game.robot_moves)]
+    why = (f": {', '.join(f'`{v}`' for v in draining)} only "
+           f"{'decreases' if len(draining) == 1 else 'decrease'}") if draining else ""
+    return [Cause("no_cycle",
+                  f"with no agent about, the robot meets {names} but no cycle of its moves "
+                  f"meets {'it' if len(recurrence) == 1 else 'them all'} again and again{why}",
+                  tuple((f"goal `{g.name}`", g.span) for g in recurrence),
+                  details={"goals": [g.name for g in recurrence], "draining": draining})]
+
+
+def _raises(game: Game, move: RobotMove, comp: int) -> bool:
+    """A robot move that may raise the variable (an effect on it that is not `x -= …`): the
+    cause's wording only, never its verdict."""
+    def lowers(expr: model.Expr) -> bool:
+        if isinstance(expr, (model.Floor, model.FloorStep)):  # rounded into the variable
+            return lowers(expr.operand)
+        return isinstance(expr, model.Arith) and expr.op == "-"
+    return any(c == comp and not lowers(expr) for c, expr in move.effects)
 
 
 def cheap_causes(game: Game, source: Source | None) -> tuple[list[Cause], list[Diagnostic]]:

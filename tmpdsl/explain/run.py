@@ -56,7 +56,8 @@ class Explanation:
         """A note at each core member (E0510) and an error at each cheap cause (E0509)."""
         out = []
         for c in self.causes:
-            if c.kind in ("disconnected", "energy", "outline", "robot_requirements", "goal_unreachable"):
+            if c.kind in ("disconnected", "energy", "outline", "robot_requirements", "goal_unreachable",
+                          "no_cycle"):
                 for _label, span in c.spans[:1]:
                     out.append(Diagnostic("error", errors.UNREALIZABLE_CAUSE, c.message, span))
         if self.core is not None:
