@@ -348,10 +348,10 @@ def _cycles(edges: dict[State, set[State]]) -> list[list[State]]:
     on_stack: set[State] = set()
     stack: list[State] = []
     out: list[list[State]] = []
-    for root in edges:
+    for root, successors in edges.items():
         if root in index:
             continue
-        work = [(root, iter(sorted(edges[root])))]
+        work = [(root, iter(sorted(successors)))]
         index[root] = low[root] = len(index)
         stack.append(root)
         on_stack.add(root)
