@@ -249,8 +249,9 @@ def test_a_compile_stopped_by_an_unreachable_goal_prints_the_cause(tmp_path: Pat
     assert "costs 4 and the start leaves 3" in run.stderr
 
 
-def test_json_output_is_byte_identical_across_runs():
-    spec = str(Path(__file__).parent / "specs" / "two_routes.tmp")
+@pytest.mark.parametrize("name", ["two_routes.tmp", "patrol_blocked.tmp"])
+def test_json_output_is_byte_identical_across_runs(name: str):
+    spec = str(Path(__file__).parent / "specs" / name)
     first, second = _tmpc("explain", spec, "--format", "json"), _tmpc("explain", spec, "--format", "json")
     assert first.returncode == second.returncode == 3
     assert first.stdout == second.stdout

@@ -20,6 +20,7 @@ import pytest
 from tests.support.random_games import random_game
 from tmpdsl.explain.lasso import Lasso, check_lasso, counter_lasso
 from tmpdsl.game import semantics as sem
+from tmpdsl.game.closed_loop import check_closed_loop
 from tmpdsl.game.game import Game, State
 from tmpdsl.synth.symbolic.gr1 import solve_gr1
 from tmpdsl.synth.symbolic.gr1_counter import Gr1Counter
@@ -85,6 +86,32 @@ def test_counter_strategy_random_games(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(40))
 def test_counter_strategy_random_games_with_extras(seed: int) -> None:
     _complement_and_lassos(random_game(seed, max_states=150, gr1=True, extras=True))
+
+
+def test_the_reference_closed_loop_agrees_the_lasso_beats_its_robot_moves() -> None:
+    """The robot's moves along a lasso, as a memoryless policy (its first enabled move
+    elsewhere), lose in the reference closed loop (`check_closed_loop`, every environment):
+    the environment's play is one it really has against that policy."""
+    checked = 0
+    for seed in range(25):
+        game = random_game(seed, max_states=150, gr1=True)
+        res = solve_gr1(game)
+        if res.realizable or res.losing_initial is None:
+            continue
+        lasso = counter_lasso(game, Gr1Counter(game, res), res.losing_initial)
+        policy: dict[State, int] = {}
+        if any(policy.setdefault(s, m) != m for s, m in zip(lasso.states, lasso.moves)):
+            continue  # the robot's best effort read the environment's memory: not memoryless
+
+        def decide(state: State, memory: object) -> tuple[int, object] | None:
+            moves = sem.enabled_moves(game, state)
+            move = policy.get(state, moves[0] if moves else None)
+            return None if move is None else (move, memory)
+
+        verdict = check_closed_loop(game, decide, None)
+        assert not verdict.wins, (seed, lasso)
+        checked += 1
+    assert checked >= 5
 
 
 def test_check_lasso_refuses_a_play_that_is_not_one() -> None:
