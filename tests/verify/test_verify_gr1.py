@@ -273,3 +273,15 @@ def test_both_methods_agree_with_the_reference_on_random_games(tmp_path: Path) -
 @pytest.mark.parametrize("seed", range(13, 213))
 def test_both_methods_agree_on_more_random_games(seed: int, tmp_path: Path) -> None:
     _cross_check(seed, tmp_path)
+
+
+def test_running_out_of_memory_is_a_limit_not_a_verdict(fair: Game, tmp_path: Path) -> None:
+    """A MemoryError in the check (here raised from inside `decide`, as an allocation past
+    `--memory` would) ends the isolated check with "limit", never with a pass or a fail."""
+    decide, memory = reference_strategy(fair)
+    path = write_table_controller(tmp_path / "oom.py", fair, decide, memory)
+    path.write_text(path.read_text().replace("        entry = TABLE.get((_key(state), memory))\n",
+                                             "        raise MemoryError\n"))
+    report = verify_file(fair, str(path))
+    assert report.verdict is not None and report.verdict.status == "limit"
+    assert "out of memory" in report.verdict.message

@@ -209,6 +209,8 @@ def _controller_round(game: Game, ctl: object, state: State, module: types.Modul
     outside = getattr(module, "OutsideWinningRegion", None)
     try:
         action = ctl.step(observation)  # type: ignore[attr-defined]
+    except MemoryError:
+        raise  # the memory budget (exit 4), not the controller's fault
     except Exception as e:  # noqa: BLE001 - a controller's fault is an outcome
         if outside is not None and isinstance(e, outside):
             return -1, (), "outside", "the controller says the state is outside its winning region"

@@ -111,6 +111,8 @@ class Checker:
         mapping = game.state_mapping(state)
         try:
             action = self.controller.decide(mapping)
+        except MemoryError:
+            raise  # the memory budget, not the controller's fault
         except Exception as e:  # noqa: BLE001 - a controller's fault is a verdict
             if self.outside is not None and isinstance(e, self.outside):
                 return None, "outside", "the controller says the state is outside its winning region"
@@ -129,6 +131,8 @@ class Checker:
         try:
             answer = self.controller.decide(mapping, memory) if self.has_memory \
                 else self.controller.decide(mapping)
+        except MemoryError:
+            raise  # the memory budget, not the controller's fault
         except Exception as e:  # noqa: BLE001 - a controller's fault is a verdict
             if self.outside is not None and isinstance(e, self.outside):
                 return None, memory, "outside", ("the controller says the state is outside its "
@@ -185,6 +189,8 @@ class Checker:
         try:
             action = ctl.step(observation)
             tracked = dict(ctl.state)
+        except MemoryError:
+            raise  # the memory budget, not the controller's fault
         except Exception as e:  # noqa: BLE001
             return f"step raised {type(e).__name__}: {e}"
         if action_key(action) != action_key_of_move(game, move):

@@ -313,6 +313,8 @@ class _Gr1Loop:
                 mapping[name] = (S.labels[ca][a[ca]], S.labels[ra][a[ra]])
             try:
                 answer = decide(mapping, memory) if checker.has_memory else decide(mapping)
+            except MemoryError:
+                raise  # the memory budget, not the controller's fault
             except Exception as e:  # noqa: BLE001 - a controller's fault is a verdict
                 if outside is not None and isinstance(e, outside):
                     raise self.fail("outside", "the controller says the state is outside its "

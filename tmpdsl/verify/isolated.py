@@ -87,7 +87,11 @@ def _child(fd: int, game: Game, controller_path: str, options: dict[str, object]
     def progress(states: int) -> None:
         _send(fd, {"kind": "progress", "states": int(states)})
 
-    verdict = verify_controller(game, module, progress=progress, **options)  # type: ignore[arg-type]
+    try:
+        verdict = verify_controller(game, module, progress=progress, **options)  # type: ignore[arg-type]
+    except MemoryError:  # the check's own sets outgrew the memory budget: a limit, not a fault
+        verdict = Verdict("limit", 0, 0, None, "out of memory: the closed loop's sets outgrew the "
+                          "memory budget (--memory)")
     _send(fd, {"kind": "verdict", "verdict": _verdict_to_json(verdict)})
     return 0
 

@@ -415,6 +415,8 @@ def _decide(loop: _ClosedLoop, r: RobotPart, coords: tuple[np.ndarray, ...], n: 
         failure: Failure | None = None
         try:
             action = decide(mapping)
+        except MemoryError:
+            raise  # the memory budget, not the controller's fault
         except Exception as e:  # noqa: BLE001 - a controller's fault is a verdict
             if outside is not None and isinstance(e, outside):
                 failure, message = "outside", "the controller says the state is outside its winning region"
