@@ -88,6 +88,15 @@ def test_counter_strategy_random_games_with_extras(seed: int) -> None:
     _complement_and_lassos(random_game(seed, max_states=150, gr1=True, extras=True))
 
 
+def _table_policy(game: Game, table: dict[State, int]) -> Callable[[State, object], tuple[int, object] | None]:
+    """A memoryless policy: the table's move, else the first enabled one."""
+    def decide(state: State, memory: object) -> tuple[int, object] | None:
+        moves = sem.enabled_moves(game, state)
+        move = table.get(state, moves[0] if moves else None)
+        return None if move is None else (move, memory)
+    return decide
+
+
 def test_the_reference_closed_loop_agrees_the_lasso_beats_its_robot_moves() -> None:
     """The robot's moves along a lasso, as a memoryless policy (its first enabled move
     elsewhere), lose in the reference closed loop (`check_closed_loop`, every environment):
@@ -103,12 +112,7 @@ def test_the_reference_closed_loop_agrees_the_lasso_beats_its_robot_moves() -> N
         if any(policy.setdefault(s, m) != m for s, m in zip(lasso.states, lasso.moves)):
             continue  # the robot's best effort read the environment's memory: not memoryless
 
-        def decide(state: State, memory: object) -> tuple[int, object] | None:
-            moves = sem.enabled_moves(game, state)
-            move = policy.get(state, moves[0] if moves else None)
-            return None if move is None else (move, memory)
-
-        verdict = check_closed_loop(game, decide, None)
+        verdict = check_closed_loop(game, _table_policy(game, policy), None)
         assert not verdict.wins, (seed, lasso)
         checked += 1
     assert checked >= 5
