@@ -56,10 +56,25 @@ def env_answer(g: SymbolicGame, target_next: Function) -> Function:
     return phi
 
 
+def union(parts: list[Function], empty: Function) -> Function:
+    """OR of many sets, pairwise (a balanced tree: no operand grows with the count)."""
+    while len(parts) > 1:
+        parts = [parts[i] | parts[i + 1] if i + 1 < len(parts) else parts[i]
+                 for i in range(0, len(parts), 2)]
+    return parts[0] if parts else empty
+
+
+def robot_step(g: SymbolicGame, phi: Function) -> Function:
+    """∃t. Rob(s, t) ∧ Φ(s, t), one part of the robot relation at a time: each part's
+    relation is a few nodes (its effect), so its product with Φ is nearly a cofactor, and
+    the guards (with their body checks) are only conjoined, never quantified."""
+    return union([en & cudd.and_exists(rel, phi, g.robot_vars) for rel, en in g.step_parts],
+                 g.enc.bdd.false)
+
+
 def cpre(g: SymbolicGame, target: Function) -> Function:
     """Controllable predecessor of a set over the current variables."""
-    phi = env_answer(g, g.enc.prime(target))
-    return cudd.and_exists(g.robot, phi, g.robot_vars)
+    return robot_step(g, env_answer(g, g.enc.prime(target)))
 
 
 def move_pre(g: SymbolicGame, move_relation: Function, phi: Function) -> Function:
@@ -96,7 +111,7 @@ def attractor(g: SymbolicGame, target: Function, within: Function, *,
             tick(len(layers))
         phi = env_answer(g, g.enc.prime(w))
         answers.append(phi)
-        new = w | (within & cudd.and_exists(g.robot, phi, g.robot_vars))
+        new = w | (within & robot_step(g, phi))
         if new == w:
             answers.pop()
             return Attractor(layers, answers, True)
@@ -130,28 +145,63 @@ def _unfair_step(pre: Callable[[Function], Function], reach: Function,
 
 
 def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
-        within: Function) -> Recurrence:
+        within: Function, *, tick: Callable[[], None] | None = None) -> Recurrence:
     """νZ. ∧ᵢ μY. ∨ⱼ νX. within ∧ ((Gᵢ ∧ cpre Z) ∨ cpre Y ∨ (¬Aⱼ ∧ cpre X)): the states from
     which the robot, staying `within`, meets every goal Gᵢ again and again unless the
-    environment stops meeting some assumption Aⱼ (`always eventually` on both sides)."""
+    environment stops meeting some assumption Aⱼ (`always eventually` on both sides).
+    `tick()` is called before every cpre (deadlines).
+
+    The same sets as the literal three loops (`ranks` are the μY iterates of the last Z
+    round, the one that confirms the fixpoint), with fewer cpres:
+    - goals that hold everywhere `within` leave safety alone: νZ. within ∧ cpre Z, and
+      each goal's iterates are [∅, Z];
+    - an assumption that holds everywhere `within` makes νX = (Gᵢ ∧ cpre Z) ∨ cpre Y (the
+      waiting term is empty);
+    - μY stops as soon as (Gᵢ ∧ cpre Z) ∨ cpre Y repeats (every νX, so Y, would repeat);
+    - Z shrinks goal by goal (goal i+1 is solved within Z ∧ Y₁ ∧ … ∧ Yᵢ, still a superset
+      of the fixpoint, so the sets are unchanged and the last round is the literal one);
+    - νX starts from the X of the previous Z round at the same μY round and assumption
+      (fixed-point recycling, as slugs' and Browne et al.'s): every operand has only shrunk
+      since, so that X is a superset of the new one that the step maps into itself."""
     false = g.enc.bdd.false
 
     def pre(x: Function) -> Function:
+        if tick is not None:
+            tick()
         return within & cpre(g, x)
 
+    if goals and assumptions and all(within & ~goal == false for goal in goals):
+        z = greatest(pre, within)
+        return Recurrence(z, [[false, z] for _ in goals])
+    everywhere = [within & ~a == false for a in assumptions]
+    previous: dict[tuple[int, int], list[Function]] = {}  # (goal, assumption) -> X per μY round
     z = within
     while True:
         ranks: list[list[Function]] = []
         z_next = within
-        for goal in goals:
-            to_goal = goal & pre(z)
+        current: dict[tuple[int, int], list[Function]] = {}
+        for i, goal in enumerate(goals):
+            z_goal = z & z_next  # Z ∧ the Y of the goals before this one
+            to_goal = goal & pre(z_goal)
             y = false
             iterates = [y]
+            last_reach: Function | None = None
             while True:
                 reach = to_goal | pre(y)
+                if last_reach is not None and reach == last_reach:
+                    break
+                last_reach = reach
                 y_next = false
-                for assumption in assumptions:
-                    y_next |= greatest(_unfair_step(pre, reach, assumption), z)
+                for j, assumption in enumerate(assumptions):
+                    if everywhere[j]:
+                        y_next |= reach
+                        continue
+                    earlier = previous.get((i, j), [])
+                    k = len(iterates) - 1
+                    start = earlier[min(k, len(earlier) - 1)] if earlier else z_goal
+                    x = greatest(_unfair_step(pre, reach, assumption), start)
+                    current.setdefault((i, j), []).append(x)
+                    y_next |= x
                 if y_next == y:
                     break
                 y = y_next
@@ -161,4 +211,4 @@ def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
         if z_next == z:
             return Recurrence(z, ranks)
         z = z_next
-
+        previous = current

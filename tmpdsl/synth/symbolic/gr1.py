@@ -15,7 +15,9 @@ holding now are within F:
 - F below: the robot must escape to a higher level it wins, H_F (t with goals(t) ⊄ F and t
   in W[F ∪ goals(t)]), or keep the environment unfair forever inside the level:
   W[F] = μY. ∨ⱼ νX. level_F ∧ (cpre(H_F ∨ Y) ∨ (¬Aⱼ ∧ cpre(H_F ∨ X))), with no
-  fairness: μY. level_F ∧ cpre(H_F ∨ Y).
+  fairness: μY. level_F ∧ cpre(H_F ∨ Y). It is computed by alternating an attractor and
+  the "wait where Aⱼ fails" safety sets (`_level_region`), which gives the same region
+  with one νX per waiting rank instead of one per μY round.
 
 A state s is won from the start of a play when s ∈ W[goals(s)]. The reference is
 `tmpdsl.game.semantics.solve_gr1` (the literal nested fixpoint over the explicit product):
@@ -52,6 +54,10 @@ class Gr1Result:
     infinite: bool = False
     fairness: list[Function] = field(default_factory=list, repr=False)
     recurrence: list[Function] = field(default_factory=list, repr=False)
+    # (flags, k, j) -> the νX of fairness assumption j at rank k of a level below the full
+    # flag set, νX. level ∧ (cpre(H_F ∨ Y_{k-1}) ∨ (¬A_j ∧ cpre(H_F ∨ X))), for the ranks
+    # whose states wait for the environment (`_level_region`: there it is Y_{k-1} ∪ S_j).
+    level_waits: dict[tuple[int, int, int], Function] = field(default_factory=dict, repr=False)
 
     @property
     def enc(self) -> Encoding:
@@ -74,6 +80,55 @@ class Gr1Result:
 
     def wins(self, state: State) -> bool:
         return self.enc.contains(self.region, state)
+
+
+def _level_region(level: Function, escape: Function, fairness: list[Function],
+                  cpre: Callable[[Function], Function], waits: dict[tuple[int, int, int], Function],
+                  flags: int) -> tuple[Function, list[Function]]:
+    """W[F] = μY. ∨ⱼ νX. level ∧ (cpre(H ∨ Y) ∨ (¬Aⱼ ∧ cpre(H ∨ X))) and its ranks, computed
+    as Zielonka's algorithm solves this co-Büchi game (reach H, or end up avoiding some Aⱼ
+    forever), alternating two fixpoints until the second is empty:
+
+    - attractor: R := R ∪ (level ∧ cpre(H ∨ R)), one rank per round, until it stops growing;
+    - waiting: Sⱼ = νS. (level ∖ R) ∧ ¬Aⱼ ∧ cpre(H ∨ R ∨ S) (stay where Aⱼ fails, or enter
+      R or H); R := R ∪ ⋃ⱼ Sⱼ as one rank.
+
+    The same region as the nested fixpoint: R only ever holds winning states, and when every
+    Sⱼ is empty R is a fixpoint of the μY step (its νX adds a subset of some Sⱼ), so it holds
+    the least one. It is cheaper because the νX runs once per waiting rank, not once per
+    μY round (kitchen_fair at N = 40: 2 waiting ranks, 43 cpres instead of 143). The ranks
+    keep the strategy's contract (`Gr1Strategy`, `gr1_trees`): an attractor rank's states
+    move down a rank; at a waiting rank k, cpre(H ∨ Y_{k-1}) ∩ level = Y_{k-1} (R is closed),
+    so the νX of assumption j is exactly Y_{k-1} ∪ Sⱼ (kept in `waits`) and lies in Y_k."""
+    false = level & ~level
+    won = false
+    ranks = [won]
+    while True:
+        while True:
+            grown = won | (level & cpre(escape | won))
+            if grown == won:
+                break
+            won = grown
+            ranks.append(won)
+        stay: list[Function] = []
+        for a in fairness:
+            outside = level & ~won & ~a
+            s = outside
+            while s != false:
+                s_next = outside & cpre(escape | won | s)
+                if s_next == s:
+                    break
+                s = s_next
+            stay.append(s)
+        waiting = false
+        for s in stay:
+            waiting |= s
+        if waiting == false:
+            return won, ranks
+        for j, s in enumerate(stay):
+            waits[(flags, len(ranks), j)] = won | s
+        won |= waiting
+        ranks.append(won)
 
 
 def solve_gr1(game: Game, *, deadline: float | None = None) -> Gr1Result:
@@ -103,9 +158,11 @@ def solve_gr1(game: Game, *, deadline: float | None = None) -> Gr1Result:
     level_sets: dict[int, Function] = {}
     escapes: dict[int, Function] = {}
     level_ranks: dict[int, list[Function]] = {}
+    waits: dict[tuple[int, int, int], Function] = {}
     full_level: fixpoint.Recurrence | None = None
     if objective.infinite:
-        full_level = fixpoint.gr1(g, recurrence or [g.domain], fairness or [g.domain], g.safe)
+        full_level = fixpoint.gr1(g, recurrence or [g.domain], fairness or [g.domain], g.safe,
+                                  tick=tick)
         levels[full] = full_level.region
     else:
         levels[full] = g.safe
@@ -125,27 +182,11 @@ def solve_gr1(game: Game, *, deadline: float | None = None) -> Gr1Result:
                 elif not higher >> i & 1:
                     exact &= ~r
             escape |= exact
-        y = false
-        iterates = [y]
-        while True:
-            to_y = level & cpre(escape | y)
-            y_next = to_y
-            for a in fairness:
-                x = level
-                while True:
-                    x_next = to_y | (level & ~a & cpre(escape | x))
-                    if x_next == x:
-                        break
-                    x = x_next
-                y_next |= x
-            if y_next == y:
-                break
-            y = y_next
-            iterates.append(y)
-        levels[flags] = y
+        won, iterates = _level_region(level, escape, fairness, cpre, waits, flags)
+        levels[flags] = won
         level_sets[flags], escapes[flags], level_ranks[flags] = level, escape, iterates
     result = Gr1Result(False, g, levels, level_sets, escapes, level_ranks, reach, full_level,
-                       None, {}, objective.infinite, fairness, recurrence)
+                       None, {}, objective.infinite, fairness, recurrence, waits)
     losing_set = g.initial & ~result.region
     result.realizable = losing_set == false
     if not result.realizable:
@@ -178,7 +219,9 @@ class Gr1Strategy:
         self.g = result.game
         self.full = (1 << len(result.reach_sets)) - 1
         self._answers: dict[Function, Function] = {}
-        self._unfair: dict[tuple[int, int, int, int], Function] = {}
+        # The νX sets the solve already knows (waiting ranks below the full flag set).
+        self._unfair: dict[tuple[int, int, int, int], Function] = {
+            (flags, -1, k, j): x for (flags, k, j), x in result.level_waits.items()}
         # The goals `fixpoint.gr1` was solved for, in its order (`true`: safety alone).
         self.goal_sets = result.recurrence or [self.g.domain]
 

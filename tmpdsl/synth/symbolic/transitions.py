@@ -5,9 +5,10 @@ choose from the current state s, all effects read s, a member's action overwrite
 robot's move wrote (members in order, the last writer wins), and successors that break
 `assume always` are not possible answers.
 
-- `robot`: one relation Rob(s, t) = OR over moves m of en_m(s) AND t = f_m(s) on every
-  non-cell component (cells are the agents'). en_m is the guard, every effect in range, a
-  roadmap edge for `at := p`, and the outline's permission.
+- `step_parts`: the robot relation Rob(s, t) = OR over moves m of en_m(s) AND t = f_m(s) on
+  every non-cell component (cells are the agents'), kept apart per effect: (t = f(s), OR of
+  the en_m of the moves with that effect). en_m is the guard, every effect in range, a
+  roadmap edge for `at := p`, and the outline's permission. `robot` is their union.
 - `members`: per member, its grid step as one relation per axis (|cell - cell'| <= step, the
   next cell inside the grid) and its actions as (enabled(s), relation over the components it
   writes). The environment's answer is quantified one member at a time (see
@@ -16,6 +17,7 @@ robot's move wrote (members in order, the last writer wins), and successors that
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,9 +57,21 @@ class SymbolicGame:
     invariant_next: Function  # `assume always` over the successor (next variables)
     initial: Function
     moves: tuple[RobotMoveBdd, ...]
-    robot: Function  # OR of en_m AND relation_m
     robot_vars: tuple[str, ...]  # next variables of the non-cell components
     members: tuple[MemberStep, ...]
+    # The robot relation partitioned by effect: (relation, OR of the guards of the moves that
+    # have it), in move order. Rob = OR of en AND relation over the parts; `fixpoint.cpre`
+    # takes the relational product one part at a time (a relation without the guards' body
+    # checks is a handful of nodes, where the monolithic Rob is tens of thousands).
+    step_parts: tuple[tuple[Function, Function], ...] = ()
+
+    @functools.cached_property
+    def robot(self) -> Function:
+        """Rob(s, t) = OR over moves of en_m AND relation_m (built on first use)."""
+        out = self.enc.bdd.false
+        for relation, enabled in self.step_parts:
+            out |= enabled & relation
+        return out
 
 
 def _cell_window(enc: Encoding, comp: int, step: int) -> Function:
@@ -96,7 +110,7 @@ def build(game: Game, enc: Encoding | None = None) -> SymbolicGame:
     outline = game.outline
     at = game.at
     moves: list[RobotMoveBdd] = []
-    robot = enc.bdd.false
+    parts: dict[Function, Function] = {}  # relation -> OR of the guards having it
     guards = enc.conjunctions([conjuncts(mv.guard) for mv in game.robot_moves])
     for mi, mv in enumerate(game.robot_moves):
         en = guards[mi] & domain
@@ -130,7 +144,7 @@ def build(game: Game, enc: Encoding | None = None) -> SymbolicGame:
             if c not in written:
                 rel &= equal[c]
         moves.append(RobotMoveBdd(mi, en, rel))
-        robot |= en & rel
+        parts[rel] = parts.get(rel, enc.bdd.false) | en
 
     # Members.
     members: list[MemberStep] = []
@@ -157,5 +171,6 @@ def build(game: Game, enc: Encoding | None = None) -> SymbolicGame:
             if en != enc.bdd.false:
                 actions.append(MemberAction(en, rel, tuple(enc.vars_of(sorted(set(comps)), True))))
         members.append(MemberStep(mem.name, tuple(axes), tuple(actions), ~any_enabled))
-    return SymbolicGame(enc, domain, safe, goal, invariant_next, initial, tuple(moves), robot,
-                        tuple(enc.vars_of(noncell, True)), tuple(members))
+    return SymbolicGame(enc, domain, safe, goal, invariant_next, initial, tuple(moves),
+                        tuple(enc.vars_of(noncell, True)), tuple(members),
+                        tuple((rel, en) for rel, en in parts.items()))
