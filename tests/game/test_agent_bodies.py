@@ -202,3 +202,18 @@ def test_urdf_sweep_is_conservative_against_sampled_motions():
                         checked += 1
                         break
     assert checked > 0
+
+
+def test_hypot32_is_numpy_hypot_bit_for_bit() -> None:
+    """The swept-motion bounds' fast hypot (squares before broadcasting) must equal
+    np.hypot exactly, or the URDF tables (and the controllers) would change."""
+    import numpy as np
+
+    from tmpdsl.game.bodies import hypot32
+
+    rng = np.random.default_rng(7)
+    for scale in (1e-3, 0.1, 1.0, 10.0):
+        dx = (rng.random((3, 5, 200, 1)) * scale).astype(np.float32)
+        dy = (rng.random((3, 5, 1, 300)) * scale).astype(np.float32)
+        dx[0, 0, :10] = 0
+        assert np.array_equal(hypot32(dx, dy), np.hypot(dx, dy))

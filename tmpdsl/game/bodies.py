@@ -54,6 +54,21 @@ def box_dilate(mask: np.ndarray, step: int) -> np.ndarray:
     return out
 
 
+def hypot32(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """`np.hypot` of float32 arrays that broadcast against each other (a column of x
+    distances, a row of y distances), bit for bit: glibc's hypotf is the float32 rounding of
+    the square root of the exact sum of the double squares, which this computes with the
+    squares taken before broadcasting (np.hypot's scalar libm loop was most of the PR2's
+    swept-motion tables)."""
+    x, y = dx.astype(np.float64), dy.astype(np.float64)
+    x *= x
+    y *= y
+    total = x + y  # the one full-size double array: rooted in place
+    np.sqrt(total, out=total)
+    root: np.ndarray = total.astype(np.float32)
+    return root
+
+
 def _conjuncts(expr: model.Expr) -> list[model.Expr]:
     if isinstance(expr, model.BoolOp) and expr.op == "and":
         return _conjuncts(expr.left) + _conjuncts(expr.right)
@@ -188,11 +203,16 @@ class _UrdfBody:
         xy, half = xy.astype(np.float32), half.astype(np.float32)
         dx = np.abs(xs.astype(np.float32)[None, None, :, None] - xy[:, :, 0, None, None])
         dy = np.abs(ys.astype(np.float32)[None, None, None, :] - xy[:, :, 1, None, None])
-        sphere = np.hypot(dx, dy) - self.radii.astype(np.float32)[None, :, None, None]
-        boxed = np.hypot(np.maximum(dx - half[:, :, 0, None, None], 0),
-                         np.maximum(dy - half[:, :, 1, None, None], 0))
-        # float32 rounding (1e-6 m here) is far below the pieces' margin
-        bound: np.ndarray = np.maximum(sphere, boxed).astype(np.float64) - r - 1e-5
+        sphere = hypot32(dx, dy)
+        sphere -= self.radii.astype(np.float32)[None, :, None, None]
+        boxed = hypot32(np.maximum(dx - half[:, :, 0, None, None], 0),
+                        np.maximum(dy - half[:, :, 1, None, None], 0))
+        # float32 rounding (1e-6 m here) is far below the pieces' margin. In place: these
+        # arrays are ~10^6 entries per edge at 40 x 40 cells.
+        np.maximum(sphere, boxed, out=sphere)
+        bound: np.ndarray = sphere.astype(np.float64)
+        bound -= r
+        bound -= 1e-5
         return bound
 
     def _collides(self, k: int, transform: np.ndarray, r: float, x: float, y: float) -> bool:
@@ -232,7 +252,8 @@ class _UrdfBody:
         window = Window.around(xs, ys, xy[..., 0].min() - reach, xy[..., 1].min() - reach,
                                xy[..., 0].max() + reach, xy[..., 1].max() + reach)
         wx, wy = xs[window.cols], ys[window.rows]
-        lb = np.maximum(self._lower_bounds(boxes, wx, wy, r), 0.0)  # (samples, G, cols, rows)
+        lb = self._lower_bounds(boxes, wx, wy, r)  # (samples, G, cols, rows)
+        np.maximum(lb, 0.0, out=lb)
         need = sweep + self.MARGIN  # (pieces, G)
         open_ = lb[:-1] + lb[1:] <= need[:, :, None, None]
         hit = open_.any(axis=(0, 1))
