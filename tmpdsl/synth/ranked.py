@@ -363,6 +363,10 @@ class Waiting:
         for unfair in self.unfair:
             if not unfair[r]:
                 continue
+            exact = self.extend_dense(r, reach, unfair[r])
+            if exact is not None:
+                out += exact
+                continue
             x = reach + _prune([(m, self.narrowed(m, r, q)) for m in self.loops[r] for q in unfair[r]])
             for _ in range(MAX_WAIT_ROUNDS):
                 er = _erode_all(x, self.steps, self.allowed_cells)
@@ -373,6 +377,92 @@ class Waiting:
                     break
                 x = reach + wait
         return out
+
+
+    def extend_dense(self, r: int, reach: Products, unfair: list[tuple[np.ndarray, ...]]
+                     ) -> Products | None:
+        """The waiting products of one assumption computed exactly on the joint cells of
+        the members (a dense array, when small): νX. reach ∪ (¬A ∩ safe ∩ guard(m) ∩ E(X))
+        with E the erosion by every member's step box at once (the union of products is
+        not eroded product by product), then split back into products, each exact; None
+        when the cells are too many or the split too large (the caller's products then)."""
+        if not self.safe_members:
+            return None
+        shape = tuple(n for m in self.safe_members for n in m.shape[1:])
+        if math.prod(shape) > DENSE_MAX_CELLS:
+            return None
+        full = tuple(np.ones(m.shape[1:], dtype=bool) for m in self.safe_members)
+        held = _dense([sets for _, sets in reach], shape)
+        not_a = _dense(unfair, shape)
+        stay = [(m, not_a & _dense([self.narrowed(m, r, full)], shape)) for m in self.loops[r]]
+        x = held.copy()
+        for _, cells in stay:
+            x |= cells
+        allowed = _dense([tuple(self.allowed_cells)], shape)
+        while True:
+            answered = ~allowed | x
+            for k, step in enumerate(self.steps):
+                for axis in (2 * k, 2 * k + 1):
+                    answered = window_filter(answered, axis, step, np.logical_and, True)
+            x_next = held.copy()
+            for _, cells in stay:
+                x_next |= cells & answered
+            if np.array_equal(x_next, x):
+                break
+            x = x_next
+        out: Products = []
+        taken = held.copy()
+        for m, cells in stay:
+            wait = cells & answered & ~taken
+            taken |= wait
+            split = _split(wait, [ms.shape[1:] for ms in self.safe_members])
+            if split is None:
+                return None
+            out += [(m, sets) for sets in split]
+        return out
+
+
+# Joint cells of the members up to which waiting is computed exactly (`Waiting.extend_dense`),
+# and the products one waiting set may split into.
+DENSE_MAX_CELLS = 1 << 18
+MAX_SPLIT = 64
+
+
+def _dense(products: list[tuple[np.ndarray, ...]], shape: tuple[int, ...]) -> np.ndarray:
+    """A union of products as one bool array over the members' joint cells."""
+    out = np.zeros(shape, dtype=bool)
+    for sets in products:
+        term = np.ones((), dtype=bool)
+        for s in sets:
+            term = np.multiply.outer(term, s)
+        out |= term
+    return out
+
+
+def _split(dense: np.ndarray, shapes: list[tuple[int, ...]]) -> list[tuple[np.ndarray, ...]] | None:
+    """A joint-cell set as disjoint products (member by member, the first member's cells
+    grouped by the rest they allow); None past MAX_SPLIT products."""
+    sizes = [math.prod(sh) for sh in shapes]
+    out: list[tuple[np.ndarray, ...]] = []
+
+    def walk(t: np.ndarray, depth: int, prefix: tuple[np.ndarray, ...]) -> bool:
+        if depth == len(sizes) - 1:
+            if t.any():
+                out.append(prefix + (t.reshape(shapes[depth]),))
+            return len(out) <= MAX_SPLIT
+        flat = t.reshape(sizes[depth], -1)
+        rows = np.flatnonzero(flat.any(axis=1))
+        if len(rows) == 0:
+            return True
+        unique, inverse = np.unique(flat[rows], axis=0, return_inverse=True)
+        for u, rest in enumerate(unique):
+            group = np.zeros(sizes[depth], dtype=bool)
+            group[rows[np.asarray(inverse).reshape(-1) == u]] = True
+            if not walk(rest.reshape(sizes[depth + 1:]), depth + 1, prefix + (group.reshape(shapes[depth]),)):
+                return False
+        return True
+
+    return out if walk(dense.reshape(sizes), 0, ()) else None
 
 
 def _erode_all(products: Products, steps: list[int], allowed_cells: list[np.ndarray]
