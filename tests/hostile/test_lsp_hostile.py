@@ -27,6 +27,7 @@ class Client:
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.DEVNULL)
         self.buffer = b""
+        self.answered: dict[Any, dict[str, Any]] = {}
 
     def send(self, message: dict[str, Any]) -> None:
         body = json.dumps({"jsonrpc": "2.0", **message}).encode()
@@ -55,9 +56,16 @@ class Client:
                 self.buffer += chunk
 
     def response(self, msg_id: int, seconds: float) -> dict[str, Any]:
+        """The response to request `msg_id`; responses to others that come first are kept
+        for their own call (the server may answer requests out of order)."""
+        if msg_id in self.answered:
+            return self.answered.pop(msg_id)
         for message in self.messages(seconds):
-            if message.get("id") == msg_id and "method" not in message:
+            if "method" in message or "id" not in message:
+                continue
+            if message["id"] == msg_id:
                 return message
+            self.answered[message["id"]] = message
         raise AssertionError(f"no response to request {msg_id} within {seconds} s")
 
     def close(self) -> None:

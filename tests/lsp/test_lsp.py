@@ -17,6 +17,7 @@ from pytest_lsp import ClientServerConfig, LanguageClient, client_capabilities
 
 from tests.support import SEMANTIC_ERRORS, SYNTAX_ERRORS
 from tmpdsl.driver import check_source, format_source
+from tmpdsl.lsp.server import CHECK_THREAD
 from tmpdsl.source import Source
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -536,11 +537,20 @@ async def test_formatting_a_spec_with_a_syntax_error_changes_nothing(client: Lan
 
 
 def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time the main thread of a process has used so far (Linux /proc):
-    the server's event loop, which checks and publishes (background explain work runs on
-    other threads)."""
-    fields = Path(f"/proc/{pid}/task/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """User + system CPU time the server has used so far for checking and publishing (Linux
+    /proc): its main thread (the event loop) and the threads that check documents for it
+    (named CHECK_THREAD); background explain work runs on other threads."""
+    total = 0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            comm = (task / "comm").read_text().strip()
+            stat = (task / "stat").read_text()
+        except OSError:  # the thread ended meanwhile
+            continue
+        if task.name == str(pid) or comm == CHECK_THREAD:
+            fields = stat.rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])
+    return total / os.sysconf("SC_CLK_TCK")
 
 
 def _slowdown(text: str) -> float:

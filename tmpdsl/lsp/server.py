@@ -11,6 +11,7 @@ that convert. Importing this module imports pygls (~0.5 s): only `tmpc lsp` does
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import os
 import re
 import sys
@@ -50,6 +51,10 @@ DEBOUNCE_SECONDS = 0.025
 # A document larger than this is not analysed (one diagnostic says so): checking it would
 # block the server for seconds; real specs are a few kB.
 MAX_DOCUMENT_CHARS = 1_000_000
+
+# The worker threads that check documents and format, named so at the OS level too (`ps -L`,
+# /proc/PID/task/*/comm: the tests read their CPU time there).
+CHECK_THREAD = "tmpc-lsp-check"
 
 _SEVERITY = {
     "error": types.DiagnosticSeverity.Error,
@@ -147,36 +152,62 @@ class TmpLanguageServer(LanguageServer):
         self.pending: dict[str, asyncio.TimerHandle] = {}
         self.last_check: dict[str, float] = {}  # event-loop time of each document's last check
         self.explainer: Explainer | None = None  # `tmpc explain` in the background, started lazily
+        # Requests' long work (a new version's analysis, formatting) runs off the event loop,
+        # so that the loop reads `$/cancelRequest` meanwhile and answers RequestCancelled.
+        self.workers = concurrent.futures.ThreadPoolExecutor(2, thread_name_prefix=CHECK_THREAD,
+                                                             initializer=_name_thread)
+        self.in_flight: dict[tuple[str, int | None], asyncio.Future[Analysis]] = {}
 
     # -- analysis
 
     def analyse(self, uri: str) -> Analysis:
-        """The analysis of the document's current text, computed at most once per version."""
+        """The analysis of the document's current text, computed at most once per version
+        (here, on the event loop, only when no worker has made it: requests and checks
+        wait for `analysed` first)."""
         doc = self.workspace.get_text_document(uri)
-        cached = self.analyses.get(uri)
-        if cached is not None and cached.version == doc.version and cached.text == doc.source:
+        cached = self.current(uri)
+        if cached is not None:
             return cached
-        source = Source(doc.source, _path_of(uri))
-        if len(doc.source) > MAX_DOCUMENT_CHARS:
-            message = (f"this document is too large for the language server ({len(doc.source):,} "
-                       f"characters; at most {MAX_DOCUMENT_CHARS:,}): run `tmpc check` on it")
-            result = CheckResult(None, None, (
-                Diagnostic("error", errors.LIMIT, message, Span(1, 1, 1, 1)),))
-            analysis = Analysis(doc.version, doc.source, result, None)
+        return self.store(uri, analyse_text(uri, doc.version, doc.source))
+
+    def current(self, uri: str) -> Analysis | None:
+        """The cached analysis of the document's current version, if any."""
+        doc = self.workspace.text_documents.get(uri)
+        cached = self.analyses.get(uri)
+        if doc is None or cached is None or cached.version != doc.version or \
+                cached.text != doc.source:
+            return None
+        return cached
+
+    def store(self, uri: str, analysis: Analysis) -> Analysis:
+        if uri in self.workspace.text_documents:  # not closed while it was being analysed
             self.analyses[uri] = analysis
-            return analysis
-        try:
-            result = check_source(source)
-        except Exception as e:  # noqa: BLE001 - a checker fault becomes a visible report
-            message = f"internal error in tmpc: {type(e).__name__}: {e} (please report)"
-            result = CheckResult(None, None, (
-                Diagnostic("error", errors.INTERNAL, message, Span(1, 1, 1, 1)),))
-        index = build_index(result.tree, source) if result.tree is not None else None
-        analysis = Analysis(doc.version, doc.source, result, index)
-        self.analyses[uri] = analysis
-        if index is not None:
-            self.last_parsed[uri] = analysis
+            if analysis.index is not None:
+                self.last_parsed[uri] = analysis
         return analysis
+
+    def analysed(self, uri: str) -> asyncio.Future[Analysis] | None:
+        """None when the current version is analysed; else the analysis under way in a
+        worker thread (shared by every request and check of that version), so that the
+        event loop stays free to read changes and `$/cancelRequest`. Cancelling a request
+        that waits for it leaves it running: the next request or check finds it cached."""
+        if self.current(uri) is not None:
+            return None
+        doc = self.workspace.get_text_document(uri)
+        key = (uri, doc.version)
+        running = self.in_flight.get(key)
+        if running is None:
+            work = self.workers.submit(analyse_text, uri, doc.version, doc.source)
+            running = asyncio.wrap_future(work)
+            self.in_flight[key] = running
+
+            def done(future: asyncio.Future[Analysis]) -> None:
+                self.in_flight.pop(key, None)
+                if not future.cancelled() and future.exception() is None:
+                    self.store(uri, future.result())
+
+            running.add_done_callback(done)
+        return running
 
     def view(self, uri: str) -> View | None:
         analysis = self.analyse(uri)
@@ -194,6 +225,18 @@ class TmpLanguageServer(LanguageServer):
         `explain`, ask the explainer for the causes of this version too."""
         self.pending.pop(uri, None)
         doc = self.workspace.get_text_document(uri)
+        running = self.analysed(uri)
+        if running is not None:  # analysed in a worker: publish then, if still current
+            version = doc.version
+            self.last_check[uri] = asyncio.get_running_loop().time()  # a check has begun
+
+            def then(_: asyncio.Future[Analysis]) -> None:
+                now = self.workspace.text_documents.get(uri)
+                if now is not None and now.version == version:
+                    self.publish(uri, explain)
+
+            running.add_done_callback(then)
+            return
         analysis = self.analyse(uri)
         found = list(analysis.result.diagnostics)
         if self.explainer is not None:
@@ -253,6 +296,35 @@ class TmpLanguageServer(LanguageServer):
         self.last_check.pop(uri, None)
         self.text_document_publish_diagnostics(types.PublishDiagnosticsParams(uri=uri,
                                                                               diagnostics=[]))
+
+
+def _name_thread() -> None:
+    """Give the calling thread the OS name CHECK_THREAD (Linux prctl; elsewhere nothing)."""
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).prctl(15, CHECK_THREAD.encode(), 0, 0, 0)  # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
+
+
+def analyse_text(uri: str, version: int | None, text: str) -> Analysis:
+    """Check and index one version of a document (pure: runs in a worker thread)."""
+    source = Source(text, _path_of(uri))
+    if len(text) > MAX_DOCUMENT_CHARS:
+        message = (f"this document is too large for the language server ({len(text):,} "
+                   f"characters; at most {MAX_DOCUMENT_CHARS:,}): run `tmpc check` on it")
+        result = CheckResult(None, None, (
+            Diagnostic("error", errors.LIMIT, message, Span(1, 1, 1, 1)),))
+        return Analysis(version, text, result, None)
+    try:
+        result = check_source(source)
+    except Exception as e:  # noqa: BLE001 - a checker fault becomes a visible report
+        message = f"internal error in tmpc: {type(e).__name__}: {e} (please report)"
+        result = CheckResult(None, None, (
+            Diagnostic("error", errors.INTERNAL, message, Span(1, 1, 1, 1)),))
+    index = build_index(result.tree, source) if result.tree is not None else None
+    return Analysis(version, text, result, index)
 
 
 def _path_of(uri: str) -> str:
@@ -475,19 +547,29 @@ def make_server() -> TmpLanguageServer:
     ls.feature(types.TEXT_DOCUMENT_COMPLETION,
                types.CompletionOptions(trigger_characters=[".", "?"]))(
         _open_only(completion, lambda: types.CompletionList(is_incomplete=False, items=[])))
-    ls.feature(types.TEXT_DOCUMENT_FORMATTING)(_open_only(formatting, list))
+    ls.feature(types.TEXT_DOCUMENT_FORMATTING)(_open_only(formatting, list, off_loop=True))
     return ls
 
 
-def _open_only(handler: Callable[[TmpLanguageServer, Any], Any],
-               empty: Callable[[], Any]) -> Callable[[TmpLanguageServer, Any], Any]:
+def _open_only(handler: Callable[[TmpLanguageServer, Any], Any], empty: Callable[[], Any],
+               *, off_loop: bool = False) -> Callable[[TmpLanguageServer, Any], Any]:
     """A request about a document the client has not opened gets the empty answer: pygls
-    would read the URI from disk (which blocks forever on a FIFO), or fail."""
+    would read the URI from disk (which blocks forever on a FIFO), or fail. The answer is a
+    coroutine: it waits for the document's analysis off the event loop (and with `off_loop`
+    runs the whole handler there), so `$/cancelRequest` ends a long request at once with a
+    RequestCancelled error (pygls cancels the request's task)."""
 
-    def answer(ls: TmpLanguageServer, params: Any) -> Any:
+    async def answer(ls: TmpLanguageServer, params: Any) -> Any:
         uri = params.text_document.uri
         if unquote(uri) not in ls.workspace.text_documents:
             return empty()
+        await asyncio.sleep(0)  # a cancel that came with the request is read first
+        if off_loop:
+            loop = asyncio.get_running_loop()
+            return await loop.run_in_executor(ls.workers, handler, ls, params)
+        running = ls.analysed(uri)
+        if running is not None:
+            await asyncio.shield(running)
         return handler(ls, params)
 
     answer.__name__ = handler.__name__
