@@ -58,9 +58,12 @@ class _Moves:
 
 
 def _unfair(g: SymbolicGame, reach: Function, within: Function, escape: Function,
-            assumption: Function) -> Function:
-    """νX. within ∧ (reach ∨ (¬A ∧ cpre(escape ∨ X))), as `Gr1Strategy` computes it."""
-    x = within
+            assumption: Function, start: Function) -> Function:
+    """νX. within ∧ (reach ∨ (¬A ∧ cpre(escape ∨ X))), the set `Gr1Strategy` computes,
+    iterated down from `start`: `within`, or the same set for a larger `reach` (it holds
+    this one's, and the map sends it inside itself, so the iterates fall to the same
+    greatest fixpoint in fewer rounds)."""
+    x = start
     while True:
         x_next = within & (reach | (~assumption & fixpoint.cpre(g, escape | x)))
         if x_next == x:
@@ -76,7 +79,10 @@ def _ranked_choices(moves: _Moves, region: Function, iterates: list[Function], e
     assumption j holding the state (into escape ∪ X_{k,j})."""
     g = moves.g
     false = g.enc.bdd.false
-    for k in range(1, len(iterates)):
+    # Ranks from the top: reach_of grows with k, so X_{k,j} ⊆ X_{k+1,j} and each X starts
+    # from the last one computed for its j.
+    upper: dict[int, Function] = {}
+    for k in range(len(iterates) - 1, 0, -1):
         fresh = region & iterates[k] & ~iterates[k - 1]
         if fresh == false:
             continue
@@ -87,10 +93,10 @@ def _ranked_choices(moves: _Moves, region: Function, iterates: list[Function], e
             good[m] |= chosen
             some |= chosen
         waiting = fresh & ~some
-        for a in fairness:
+        for j, a in enumerate(fairness):
             if waiting == false:
                 break
-            x = _unfair(g, reach_of[k], within, escape, a)
+            x = upper[j] = _unfair(g, reach_of[k], within, escape, a, upper.get(j, within))
             here = waiting & x
             if here == false:
                 continue
