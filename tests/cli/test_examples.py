@@ -77,7 +77,7 @@ goal served: eventually holding
 
 def test_embed_loop_stops_when_the_world_breaks_an_assumption(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    import importlib.util
+    from tests.support.controllers import load_module
 
     spec = tmp_path / "guarded.tmp"
     spec.write_text(GUARDED)
@@ -85,10 +85,7 @@ def test_embed_loop_stops_when_the_world_breaks_an_assumption(
     done = subprocess.run([sys.executable, "-m", "tmpdsl", str(spec), "-o", str(controller),
                            "--quiet", "--no-cache"], capture_output=True, text=True, check=False, cwd=ROOT)
     assert done.returncode == 0, done.stderr
-    loaded = importlib.util.spec_from_file_location("embed_loop", EXAMPLES / "embed_loop.py")
-    assert loaded is not None and loaded.loader is not None
-    example = importlib.util.module_from_spec(loaded)
-    loaded.loader.exec_module(example)
+    example = load_module(EXAMPLES / "embed_loop.py")
     module = example.load_controller(str(controller))
     # A world that keeps the spec's assumptions: the chef stays in column 1.
     monkeypatch.setattr(example.ToyWorld, "sense", lambda self: {"chef": (1, 0)})

@@ -4,12 +4,10 @@ evaluators, the Z3 encoding and the emitted controller."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-
 import numpy as np
 import pytest
 
+from tests.support.controllers import stepped_values
 from tmpdsl.driver import CompileOptions, compile_spec
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.vectorize import Vectorizer
@@ -93,16 +91,6 @@ def test_six_short_moves_need_six_units(engine):
 def test_emitted_controller_rounds_down(tmp_path):
     result = _compile(7)
     assert result.status == "realizable" and result.controller is not None
-    path = tmp_path / "chain_controller.py"
-    path.write_text(result.controller)
-    spec = importlib.util.spec_from_file_location("chain_controller", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["chain_controller"] = module
-    spec.loader.exec_module(module)
-    ctl = module.Controller()
-    levels = []
-    for _ in range(6):
-        ctl.step({})
-        levels.append(ctl.state["battery"])
+    levels, ctl = stepped_values(tmp_path, result.controller, "chain_controller", "battery", 6)
     assert levels == [6, 5, 4, 3, 2, 1]
     assert ctl.state["at"] == "p6"

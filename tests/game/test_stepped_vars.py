@@ -4,12 +4,10 @@ semantics, numpy evaluators, engines and the emitted controller."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-
 import pytest
 
 from tests.game.test_energy_rounding import CHAIN
+from tests.support.controllers import stepped_values
 from tmpdsl import errors, model
 from tmpdsl.driver import CompileOptions, check_source, compile_spec, format_source
 from tmpdsl.game import semantics as sem
@@ -88,17 +86,7 @@ def test_cegis_says_it_does_not_take_stepped_variables():
 
 def test_the_emitted_controller_tracks_tenths(tmp_path):
     result = _compile(_text("4"))
-    path = tmp_path / "stepped_controller.py"
-    path.write_text(result.controller)
-    spec = importlib.util.spec_from_file_location("stepped_controller", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["stepped_controller"] = module
-    spec.loader.exec_module(module)
-    ctl = module.Controller()
-    levels = []
-    for _ in range(6):
-        ctl.step({})
-        levels.append(ctl.state["battery"])
+    levels, _ = stepped_values(tmp_path, result.controller, "stepped_controller", "battery", 6)
     assert levels == [3.4, 2.8, 2.2, 1.6, 1.0, 0.4]
 
 

@@ -191,7 +191,10 @@ def _dense_disc_check(g, text_spec, radius: float, step: float = 0.002) -> int:
     return checked
 
 
-def test_no_disc_edge_passes_through_an_obstacle():
+# Every edge sampled every 1 cm by default; the slow run samples every 2 mm.
+@pytest.mark.parametrize("step, at_least", [(0.01, 2000),
+                                            pytest.param(0.002, 10000, marks=pytest.mark.slow)])
+def test_no_disc_edge_passes_through_an_obstacle(step, at_least):
     # A cluttered kitchen with narrow gaps, where a careless check would cut corners.
     clutter = "\n".join(
         f"  obstacle b{i}{j} = box ({1 + 2 * i}, {0.6 + 1.5 * j}) .. "
@@ -211,12 +214,14 @@ robot r {{
     spec = spec_of(text)
     g = build_graph_uncached(spec)
     assert len(g.edges) > 100
-    assert _dense_disc_check(g, spec, 0.25) > 10000
+    assert _dense_disc_check(g, spec, 0.25, step) > at_least
 
 
-def test_no_urdf_edge_passes_through_an_obstacle():
-    """Every link at configurations spaced so that no point moves more than 5 mm, checked
-    with FCL's broadphase manager (not the checker's own sphere broadphase)."""
+# No point of the arm moves more than 2 cm between checks by default, 5 mm in the slow run.
+@pytest.mark.parametrize("spacing", [0.02, pytest.param(0.005, marks=pytest.mark.slow)])
+def test_no_urdf_edge_passes_through_an_obstacle(spacing):
+    """Every link at configurations spaced so that no point moves more than `spacing`,
+    checked with FCL's broadphase manager (not the checker's own sphere broadphase)."""
     spec = spec_of(robot('urdf "robots/arm3.urdf"', "prm 30 seed 2 connect 6", """
         place dock = (1, 1)
         start dock
@@ -229,7 +234,7 @@ def test_no_urdf_edge_passes_through_an_obstacle():
     objects = [fcl.CollisionObject(geo.shape) for geo in model.geometries]
     for e in g.edges:
         a, b = np.array(e.path[0]), np.array(e.path[-1])
-        n = max(2, math.ceil(float((model.reach @ np.abs(b - a)).max()) / 0.005))
+        n = max(2, math.ceil(float((model.reach @ np.abs(b - a)).max()) / spacing))
         configs = a[None] + np.linspace(0, 1, n + 1)[:, None] * (b - a)[None]
         for transforms in model.forward(configs):
             for obj, t in zip(objects, transforms):

@@ -60,6 +60,18 @@ def write_controller(tmp_path: Path, text: str, name: str = "controller") -> typ
     return load_module(path)
 
 
+def stepped_values(tmp_path: Path, text: str, name: str, variable: str, steps: int
+                   ) -> tuple[list[object], object]:
+    """Load an emitted controller, step it `steps` times with an empty observation and give
+    `variable`'s value after each step, and the controller."""
+    ctl = write_controller(tmp_path, text, name).Controller()
+    values = []
+    for _ in range(steps):
+        ctl.step({})
+        values.append(ctl.state[variable])
+    return values, ctl
+
+
 def assert_matches_policy(game: Game, policy: P.Policy, module: types.ModuleType) -> int:
     """decide() agrees with the policy on every state; step() tracks like robot_step."""
     robot = [c.name for c in game.components if c.owner in ("robot", "outline")]

@@ -66,7 +66,8 @@ def _check_policy(game, res, ref) -> None:
 # ---------------------------------------------------------------- agreement
 
 
-@pytest.mark.parametrize("chunk", range(4))
+# 30 games by default (both answers); 120 in the slow run.
+@pytest.mark.parametrize("chunk", [0, *(pytest.param(c, marks=pytest.mark.slow) for c in (1, 2, 3))])
 def test_agrees_with_the_reference_on_random_games(chunk):
     outcomes = set()
     for _, game in random_games(30, seed=30 * chunk):
