@@ -285,3 +285,71 @@ def test_running_out_of_memory_is_a_limit_not_a_verdict(fair: Game, tmp_path: Pa
     report = verify_file(fair, str(path))
     assert report.verdict is not None and report.verdict.status == "limit"
     assert "out of memory" in report.verdict.message
+
+
+def _emitted_check(seed: int, tmp_path: Path) -> bool | None:
+    """The controller tmpc emits for a random realizable GR(1) spec verifies by both
+    methods, `step` and its memory tracking included; the same controller edited never to
+    move on to the next goal gets the reference closed loop's verdict. None: not GR(1) or
+    not realizable."""
+    from tests.support.random_games import random_spec
+    from tmpdsl import emit
+    from tmpdsl.game.closed_loop import check_closed_loop
+    from tmpdsl.synth.symbolic.gr1_trees import extract_memory_policy
+    from tmpdsl.verify.sets import applicable
+
+    spec, graph = random_spec(seed, max_states=150, gr1=True)
+    game = lower(spec, graph)
+    result = solve_gr1(game)
+    if not game.is_gr1 or not result.realizable:
+        return None
+    text = emit.emit(game, extract_memory_policy(game, result), graph, spec)
+    module = load_controller(_write_text(tmp_path / f"emitted{seed}.py", text))
+    methods = ["states", "sets"] if applicable(game) else ["states"]
+    for method in methods:
+        verdict = verify_controller(game, module, method=method)  # type: ignore[arg-type]
+        assert verdict.ok, (seed, method, verdict.message)
+        assert verdict.details["step_checked"] is True and verdict.details["memory"] is True
+    advance = "        pursued = (pursued + 1) % len(_RECURRENCE_GOALS)\n"
+    if advance not in text:
+        return True
+    stuck = load_controller(_write_text(tmp_path / f"stuck{seed}.py",
+                                        text.replace(advance, "        pursued = pursued\n")))
+    outside = stuck.OutsideWinningRegion
+
+    def decide(state, memory):  # type: ignore[no-untyped-def]
+        try:
+            answer = stuck.Controller.decide(game.state_mapping(state), memory)
+        except outside:
+            return None
+        if answer is None:
+            return None
+        action, next_memory = answer
+        move = next(i for i, m in enumerate(game.robot_moves)
+                    if m.action == action.name and dict(m.args) == dict(action.args))
+        return move, next_memory
+
+    reference = check_closed_loop(game, decide, stuck.Controller.INITIAL_MEMORY)
+    for method in methods:
+        verdict = verify_controller(game, stuck, method=method)  # type: ignore[arg-type]
+        assert verdict.ok == reference.wins, (seed, method, verdict.message, reference.reason)
+        if not verdict.ok:
+            _replay(game, verdict)
+    return reference.wins
+
+
+def _write_text(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def test_emitted_controllers_verify_and_edited_ones_get_the_reference_verdict(tmp_path: Path) -> None:
+    # Seeds 25 and 55 have two recurrence goals: the edited controller loses there.
+    outcomes = [_emitted_check(seed, tmp_path) for seed in (0, 3, 25, 55)]
+    assert outcomes == [True, True, False, False], outcomes
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [s for s in range(1, 112) if s not in (3, 25, 55)])
+def test_more_emitted_controllers(seed: int, tmp_path: Path) -> None:
+    _emitted_check(seed, tmp_path)
