@@ -91,6 +91,33 @@ class Arrays:
         return out
 
 
+    def worst_successor(self, rank: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """Per robot move: (move index, where it is enabled, 1 + the largest `rank` (>= 0)
+        over its environment answers keeping `assume always`; 0 where it has none)."""
+        st = self.st
+        shape = rank.shape
+        kept = np.where(self.full(self.inv_b), rank + 1, 0).astype(np.int64)
+        worst_cells = st.dilate_rows(kept)
+        out = []
+        for mv in st.moves:
+            rows = np.flatnonzero(mv.en_rows)
+            if len(rows) == 0:
+                continue
+            mu = st.multi(rows)
+            worst = np.zeros((len(rows), shape[1]), dtype=np.int64)
+            for a in mv.alts:
+                g = st.gather(worst_cells, a, rows, mu)
+                if a.chen is not None:
+                    g = np.where(st.full_rows(a.chen, rows, mu), g, 0)
+                np.maximum(worst, g, out=worst)
+            enabled = np.zeros(shape, dtype=bool)
+            enabled[rows] = st.full_rows(mv.en, rows, mu) if mv.en_cells else True
+            full = np.zeros(shape, dtype=np.int64)
+            full[rows] = worst
+            out.append((mv.index, enabled, full))
+        return out
+
+
 def cpre(arrays: Arrays, target: np.ndarray) -> np.ndarray:
     """Cpre(target): the states with a robot move forcing the next state into target."""
     array: np.ndarray = arrays.moves_into(target) != NO_MOVE
