@@ -101,3 +101,23 @@ def test_synthesize_dispatches_gr1_games_to_the_exact_engine() -> None:
                 assert outcome.explanation[0].startswith("the environment wins from the initial state")
         seen.add(realizable)
     assert seen == {True, False}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "realizable"), [("patrol.tmp", True), ("kitchen_fair.tmp", False)])
+def test_gr1_kitchens_agree_with_the_symbolic_engine(name: str, realizable: bool) -> None:
+    """specs/patrol.tmp and specs/kitchen_fair.tmp at N = 6 (235,872 states; the fair
+    kitchen needs N = 10 to be realizable): the exact and symbolic GR(1) solves give the same
+    verdict and the same won initial states; the exact policy has a mode per goal."""
+    from tests.synth.test_gr1_specs import _game
+    from tmpdsl.synth.symbolic import gr1 as symbolic_gr1
+
+    game = _game(name, ("param N = 10", "param N = 6"))
+    res = solve_gr1(game)
+    sym = symbolic_gr1.solve_gr1(game)
+    assert res.realizable == sym.realizable == realizable
+    for s in sem.initial_states(game):
+        assert res.wins(s) == sym.wins(s), s
+    if realizable:
+        policy = memory_policy(game, res)
+        assert [m.memory for m in policy.modes] == [(0, 0), (0, 1)]
