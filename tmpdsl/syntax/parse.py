@@ -10,6 +10,7 @@ text parsed again, so one run reports several independent errors, positions unch
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import math
@@ -58,8 +59,8 @@ def grammar_text() -> str:
 def _cache_file(text: str) -> str | bool:
     """A cache file in the user's cache directory, or False when that is not writable.
 
-    Lark checks the grammar's hash stored inside the file; the hash in the name keeps
-    checkouts with different grammars from overwriting each other's cache.
+    The grammar's hash and lark's version in the name pick the entry, so checkouts with
+    different grammars (or lark versions) never load each other's parser.
     """
     import lark
 
@@ -76,19 +77,42 @@ def _cache_file(text: str) -> str | bool:
 
 
 def build_parser(*, strict: bool = False, cache: bool = True) -> Lark:
-    """The LALR parser of grammar/tmp.lark (strict=True turns any conflict into an error)."""
+    """The LALR parser of grammar/tmp.lark (strict=True turns any conflict into an error).
+
+    With `cache`, the built parser is kept in the user's cache directory (`_cache_file`):
+    building it takes about a second, loading it a few milliseconds. The cache is only an
+    optimisation: an unreadable, corrupt or unwritable cache never fails a parse, and it is
+    written whole or not at all (a temporary file renamed over it), so processes sharing it
+    never read half a file.
+    """
     if strict:
         _check_collisions()
     text = grammar_text()
-    return Lark(
-        text,
-        parser="lalr",
-        lexer="basic",
-        propagate_positions=True,
-        maybe_placeholders=True,
-        strict=strict,
-        cache=_cache_file(text) if cache and not strict else False,
-    )
+    path = _cache_file(text) if cache and not strict else False
+    if isinstance(path, str):
+        # missing or damaged (a disk error, another lark's file): build it again
+        with contextlib.suppress(Exception), open(path, "rb") as f:
+            return Lark.load(f)
+    parser = Lark(text, parser="lalr", lexer="basic", propagate_positions=True,
+                  maybe_placeholders=True, strict=strict)
+    if isinstance(path, str):
+        _save_atomically(parser, path)
+    return parser
+
+
+def _save_atomically(parser: Lark, path: str) -> None:
+    import tempfile
+
+    directory = os.path.dirname(path)
+    try:
+        with tempfile.NamedTemporaryFile("wb", dir=directory, prefix=".grammar-",
+                                         delete=False) as f:
+            temporary = f.name
+            parser.save(f)
+        os.replace(temporary, path)
+    except Exception:  # noqa: BLE001 - a cache we cannot write is no error of the parse
+        with contextlib.suppress(OSError, UnboundLocalError):
+            os.unlink(temporary)
 
 
 def _check_collisions() -> None:
