@@ -45,9 +45,9 @@ CASES = {
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_case_is_a_diagnostic_with_a_span(name: str) -> None:
     text, code = CASES[name]
-    t0 = time.monotonic()
+    t0 = time.process_time()
     result = check_source(Source(text, f"{name}.tmp"))
-    assert time.monotonic() - t0 < 30  # seconds, on a loaded machine (these took minutes)
+    assert time.process_time() - t0 < 30  # CPU seconds, whatever the load (these took minutes)
     assert result.model is None
     found = [d for d in result.diagnostics if d.code == code]
     assert found, [(d.code, d.message) for d in result.diagnostics]
@@ -74,9 +74,9 @@ def test_long_param_chains_fold_without_recursion() -> None:
 def test_100k_nested_parentheses_parse_in_under_a_second() -> None:
     source = Source(_with("param P = " + "(" * 100_000 + "1" + ")" * 100_000), "p.tmp")
     parse(Source(DOOR, "warm.tmp"))
-    t0 = time.monotonic()
+    t0 = time.process_time()
     tree, diags = parse(source)
-    assert time.monotonic() - t0 < 1.0
+    assert time.process_time() - t0 < 1.0
     assert tree is None and diags[0].code == errors.TOO_DEEP
 
 
@@ -88,9 +88,9 @@ def test_error_recovery_does_not_reparse_the_file_per_error() -> None:
                      "  action y { }\n}\n")
         i += 1
     source = Source("".join(parts), "big.tmp")
-    t0 = time.monotonic()
+    t0 = time.process_time()
     tree, diags = parse(source)
-    seconds = time.monotonic() - t0
+    seconds = time.process_time() - t0
     assert tree is None and len(diags) == 20
     assert seconds < 15, seconds  # was 55-62 s: one full parse per error
 

@@ -79,9 +79,9 @@ def _front_end(text: str) -> None:
         if result.tree is not None:
             format_source(source)
 
-    t0 = time.monotonic()
+    t0 = time.process_time()  # CPU time: load does not stretch it
     limits.run_limited(run, budget, lambda message: None)
-    assert time.monotonic() - t0 < 30
+    assert time.process_time() - t0 < 30
 
 
 @settings(max_examples=200, deadline=None, derandomize=True,

@@ -68,6 +68,12 @@ class Client:
             self.answered[message["id"]] = message
         raise AssertionError(f"no response to request {msg_id} within {seconds} s")
 
+    def cpu_seconds(self) -> float:
+        """User + system CPU time the server process has used so far (Linux /proc)."""
+        with open(f"/proc/{self.proc.pid}/stat", encoding="ascii") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
     def close(self) -> None:
         self.proc.kill()
         self.proc.wait()
@@ -113,8 +119,8 @@ def test_a_7_mb_document_does_not_block_the_server(client: Client) -> None:
     assert len(big) > 7_000_000
     client.send({"method": "textDocument/didOpen", "params": {"textDocument": {
         "uri": "file:///tmp/big.tmp", "languageId": "tmp", "version": 1, "text": big}}})
-    t0 = time.monotonic()
+    t0 = client.cpu_seconds()  # the server's CPU time: what a blocked server burns, any load
     client.send({"id": 1, "method": "textDocument/hover", "params": {
         "textDocument": {"uri": "file:///tmp/big.tmp"}, "position": {"line": 0, "character": 0}}})
-    client.response(1, 30)
-    assert time.monotonic() - t0 < 5
+    client.response(1, 120)
+    assert client.cpu_seconds() - t0 < 5

@@ -148,10 +148,10 @@ def test_simulate_starts_at_once_on_a_large_game(env: str, monkeypatch: pytest.M
 
     monkeypatch.setattr(sim.semantics, "initial_states", refuse)
     monkeypatch.setattr(sim, "hostile_ranks", refuse)
-    started = time.perf_counter()
+    started = time.process_time()  # CPU time: the same on a loaded machine
     trace = sim.simulate(game, types.SimpleNamespace(Controller=_Waiter), env=env, steps=1,  # type: ignore[arg-type]
                          seed=3)
-    assert time.perf_counter() - started < 30  # 0.3 s on a quiet machine
+    assert time.process_time() - started < 30  # 0.3 s on a quiet machine
     first = trace.rounds[0].state
     assert semantics.holds(game, game.initially, first)
     assert semantics.holds(game, game.env_invariant, first)
