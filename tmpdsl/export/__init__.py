@@ -34,6 +34,14 @@ variable that a robot action may write):
 - **Initial states**: the robot's start is fixed (sys init); env init is the agents'
   starts with `assume initially` and `assume always`, and realizability requires every
   such state to be winning (`qinit = \\A \\E`).
+- **GR(1) objectives** (several goals, `always eventually` goals or assumptions:
+  `Game.objective()`): one system flag `fl_i` per reach goal, "goal i held in an earlier
+  state" (`ReachFlags`); without recurrence or fairness, `won` latches "every reach goal has
+  held, every state so far satisfying every requirement"; otherwise every state must satisfy
+  them and the robot take an enabled move, with one system liveness `[]<> G` per
+  recurrence goal (and one for "every reach goal has held") and one environment liveness
+  `[]<> A` per fairness assumption (`GR1.sys_liveness`, `GR1.env_liveness`). One reach goal
+  and no fairness is the reach game above, written exactly as before GR(1).
 
 Structured slugs is Mealy (the system sees the inputs' next values before choosing its
 outputs'), so the slugs file makes the robot *commit* its next half one round ahead in
@@ -1149,4 +1157,5 @@ def export_slugs(game: Game, file_name: str = "game.slugs") -> str:
     return "\n".join(out) + "\n"
 
 
-__all__ = ["GR1", "ExportError", "export_omega", "export_slugs", "to_gr1_mealy", "to_gr1_moore"]
+__all__ = ["GR1", "ExportError", "ReachFlags", "export_omega", "export_slugs", "to_gr1_mealy",
+           "to_gr1_moore"]
