@@ -151,6 +151,10 @@ def test_patrol_controller_deepcopies(patrol: tuple[CompileResult, ModuleType]) 
     kept = twin.memory
     ctl.memory = ((), None)  # the copy is independent of the original
     assert twin.memory == kept
+    state_before = ctl.state
+    with pytest.raises(module.InvalidState):  # not a memory of this spec: nothing changes
+        ctl.step(_observation(game, state))
+    assert ctl.state == state_before and ctl.memory == ((), None)
 
 
 def test_patrol_outside_the_region_raises(patrol: tuple[CompileResult, ModuleType]) -> None:
