@@ -56,20 +56,12 @@ def env_answer(g: SymbolicGame, target_next: Function) -> Function:
     return phi
 
 
-def union(parts: list[Function], empty: Function) -> Function:
-    """OR of many sets, pairwise (a balanced tree: no operand grows with the count)."""
-    while len(parts) > 1:
-        parts = [parts[i] | parts[i + 1] if i + 1 < len(parts) else parts[i]
-                 for i in range(0, len(parts), 2)]
-    return parts[0] if parts else empty
-
-
 def robot_step(g: SymbolicGame, phi: Function) -> Function:
-    """∃t. Rob(s, t) ∧ Φ(s, t), one part of the robot relation at a time: each part's
-    relation is a few nodes (its effect), so its product with Φ is nearly a cofactor, and
-    the guards (with their body checks) are only conjoined, never quantified."""
-    return union([en & cudd.and_exists(rel, phi, g.robot_vars) for rel, en in g.step_parts],
-                 g.enc.bdd.false)
+    """∃t. Rob(s, t) ∧ Φ(s, t): one relational product (CUDD's and-exists) with the whole
+    robot relation. Taking it one part at a time and uniting the parts was measured no
+    faster (kitchen_fair) or 10-20 % slower (patrol) at N = 40: the unions redo, one pair
+    at a time, the disjunctions that the product does in one pass."""
+    return cudd.and_exists(g.robot, phi, g.robot_vars)
 
 
 def cpre(g: SymbolicGame, target: Function) -> Function:
@@ -154,7 +146,7 @@ def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
     The same sets as the literal three loops (`ranks` are the μY iterates of the last Z
     round, the one that confirms the fixpoint), with fewer cpres:
     - goals that hold everywhere `within` leave safety alone: νZ. within ∧ cpre Z, and
-      each goal's iterates are [∅, Z];
+      each goal's iterates are [∅, Z] ([∅] when Z is empty);
     - an assumption that holds everywhere `within` makes νX = (Gᵢ ∧ cpre Z) ∨ cpre Y (the
       waiting term is empty);
     - μY stops as soon as (Gᵢ ∧ cpre Z) ∨ cpre Y repeats (every νX, so Y, would repeat);
@@ -162,7 +154,9 @@ def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
       of the fixpoint, so the sets are unchanged and the last round is the literal one);
     - νX starts from the X of the previous Z round at the same μY round and assumption
       (fixed-point recycling, as slugs' and Browne et al.'s): every operand has only shrunk
-      since, so that X is a superset of the new one that the step maps into itself."""
+      since, so that X is a superset of the new one that the step maps into itself; in
+      the first Z round from `within` (the top: a true greatest fixpoint, which the
+      recycled start preserves)."""
     false = g.enc.bdd.false
 
     def pre(x: Function) -> Function:
@@ -172,7 +166,7 @@ def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
 
     if goals and assumptions and all(within & ~goal == false for goal in goals):
         z = greatest(pre, within)
-        return Recurrence(z, [[false, z] for _ in goals])
+        return Recurrence(z, [[false, z] if z != false else [false] for _ in goals])
     everywhere = [within & ~a == false for a in assumptions]
     previous: dict[tuple[int, int], list[Function]] = {}  # (goal, assumption) -> X per μY round
     z = within
@@ -198,7 +192,7 @@ def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
                         continue
                     earlier = previous.get((i, j), [])
                     k = len(iterates) - 1
-                    start = earlier[min(k, len(earlier) - 1)] if earlier else z_goal
+                    start = earlier[min(k, len(earlier) - 1)] if earlier else within
                     x = greatest(_unfair_step(pre, reach, assumption), start)
                     current.setdefault((i, j), []).append(x)
                     y_next |= x

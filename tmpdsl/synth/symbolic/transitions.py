@@ -60,9 +60,7 @@ class SymbolicGame:
     robot_vars: tuple[str, ...]  # next variables of the non-cell components
     members: tuple[MemberStep, ...]
     # The robot relation partitioned by effect: (relation, OR of the guards of the moves that
-    # have it), in move order. Rob = OR of en AND relation over the parts; `fixpoint.cpre`
-    # takes the relational product one part at a time (a relation without the guards' body
-    # checks is a handful of nodes, where the monolithic Rob is tens of thousands).
+    # have it), in move order; Rob = OR of en AND relation over the parts (`robot`).
     step_parts: tuple[tuple[Function, Function], ...] = ()
 
     @functools.cached_property
