@@ -33,7 +33,7 @@ import numpy as np
 
 from tmpdsl.game.game import Game, State
 from tmpdsl.verify.common import Failure, Step, Verdict, action_key, describe_memory
-from tmpdsl.verify.sets import RobotPart, SetTables, initial_cells
+from tmpdsl.verify.sets import RobotPart, SetTables, initial_cells, step_mismatch
 
 Key = tuple[RobotPart, Hashable, int]  # robot part, the controller's memory, reach flags
 Half = tuple[RobotPart, Hashable]  # the robot part and the memory a move leads to
@@ -353,19 +353,20 @@ class _Gr1Loop:
                        cells: list[np.ndarray]) -> None:
         """`Controller(robot).step(observation)`, resumed with the key's memory, plays `move`,
         tracks robot part rp and remembers `next_memory`: at the first of the given states,
-        or at each where `step_every_state`."""
-        game = self.game
+        or at each where `step_every_state` (`tmpdsl.verify.sets.step_mismatch`)."""
+        S, game = self.S, self.game
         r, memory, _ = key
-        count = len(cells[0]) if self.step_every_state else 1
-        for i in range(count):
-            a = tuple(int(c[i]) for c in cells)
-            state = self.S.full_state(r, a)
-            problem = self.checker.check_tracking(state, game.state_mapping(state), move,
-                                                  memory, next_memory)
-            if problem:
-                raise self.fail("tracking", problem, (key, a), move)
-            if not self.checker.check_step:
-                return  # the module cannot start from a given state
+        base = {name: game.components[c].labels[v]
+                for name, c, v in zip(S.robot_names, S.robot_comps, r)}
+        bad = step_mismatch(S, r, move, rp, cells, base, every_state=self.step_every_state,
+                            memory=memory, next_memory=next_memory)
+        if bad is None:
+            return
+        state = S.full_state(r, bad)
+        problem = self.checker.check_tracking(state, game.state_mapping(state), move, memory,
+                                              next_memory)
+        if problem:
+            raise self.fail("tracking", problem, (key, bad), move)
 
     # ---------------------------------------------------------------- liveness
 

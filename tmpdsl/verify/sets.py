@@ -31,7 +31,7 @@ import itertools
 import math
 import time
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -367,7 +367,7 @@ def _explore(loop: _ClosedLoop, frontier: dict[RobotPart, np.ndarray], *, deadli
                     src = np.zeros(S.shape, dtype=bool)
                     src[tuple(c[pick] for c in sub)] = True
                     if checker.check_step:
-                        bad_at = _step_mismatch(S, r, mv, rp, [c[pick] for c in sub], base,
+                        bad_at = step_mismatch(S, r, mv, rp, [c[pick] for c in sub], base,
                                                 every_state=step_every_state)
                         if bad_at is not None:
                             state = S.full_state(r, bad_at)
@@ -496,17 +496,19 @@ def _check_liveness(loop: _ClosedLoop, deadline: float | None) -> Verdict | None
     return None
 
 
-def _step_mismatch(S: SetTables, r: RobotPart, move: int, rp: RobotPart, coords: list[np.ndarray],
-                   base: dict[str, object], *, every_state: bool) -> tuple[int, ...] | None:
+def step_mismatch(S: SetTables, r: RobotPart, move: int, rp: RobotPart, coords: list[np.ndarray],
+                  base: dict[str, object], *, every_state: bool, memory: Hashable = None,
+                  next_memory: Hashable = None) -> tuple[int, ...] | None:
     """The first of the given states (agent coordinates) where `Controller(robot).step(obs)`
-    does not play `move` or does not track the robot part `rp`, or None. The first state is
-    always handed to `Checker.check_tracking` (which also handles modules that cannot start
-    from a given state); the others are compared here, quickly."""
+    (resumed with `memory` for a controller with memory) does not play `move`, does not
+    track the robot part `rp` or does not remember `next_memory`, or None. The first state
+    is always handed to `Checker.check_tracking` (which also handles modules that cannot
+    start from a given state); the others are compared here, quickly."""
     checker = S.checker
     game = S.game
     first = tuple(int(c[0]) for c in coords)
     state = S.full_state(r, first)
-    if checker.check_tracking(state, game.state_mapping(state), move):
+    if checker.check_tracking(state, game.state_mapping(state), move, memory, next_memory):
         return first
     if not every_state or not checker.check_step:
         return None
@@ -516,17 +518,24 @@ def _step_mismatch(S: SetTables, r: RobotPart, move: int, rp: RobotPart, coords:
     want = {name: game.components[c].labels[v] for name, c, v in zip(S.robot_names, S.robot_comps, rp)}
     want = {n: want[n] for n in names}
     ctl_class = checker.controller
+    has_memory = checker.has_memory
     cols = [c.tolist() for c in coords]
     for i in range(1, len(cols[0])):
         a = tuple(col[i] for col in cols)
         obs = {name: (S.labels[ca][a[ca]], S.labels[ra][a[ra]]) for name, ca, ra in S.members_axes}
         try:
             ctl = ctl_class(dict(robot))
+            if has_memory:
+                ctl.memory = memory
             action = ctl.step(obs)
             tracked = ctl.state
+        except MemoryError:
+            raise  # the memory budget, not the controller's fault
         except Exception:  # noqa: BLE001 - reported by check_tracking
             return a
         if action_key(action) != want_key or any(tracked.get(n) != want[n] for n in names):
+            return a
+        if has_memory and ctl.memory != next_memory:
             return a
     return None
 
@@ -536,4 +545,5 @@ def closed_loop_bound(game: Game) -> int:
     return math.prod(game.shape)
 
 
-__all__ = ["RobotPart", "SetTables", "applicable", "closed_loop_bound", "initial_cells", "verify_sets"]
+__all__ = ["RobotPart", "SetTables", "applicable", "closed_loop_bound", "initial_cells", "step_mismatch",
+           "verify_sets"]
