@@ -142,7 +142,36 @@ def _per_member(lay: _Layout, expr: model.Expr, what: str) -> tuple[np.ndarray, 
     return robot_ok, members
 
 
-def _robot_transitions(lay: _Layout) -> tuple[np.ndarray, list[list[np.ndarray] | None]]:
+class _PartCells:
+    """A (robot parts, cols, rows) bool table stored once per combination of the robot
+    components it reads: `t[r]` is part r's (cols, rows) table. A move's guard reads the
+    place only (the agents' swept-motion checks), so storing it per robot part (times the
+    energy, the flags, ...) held ~1.4 GB at kitchen_energy N = 40."""
+
+    __slots__ = ("part_row", "rows")
+
+    def __init__(self, lay: _Layout, dense: np.ndarray):
+        shaped = dense.reshape(*lay.robot_shape, *dense.shape[1:])
+        pick: list[slice | int] = []
+        for axis in range(len(lay.robot_shape)):
+            first = shaped[(slice(None),) * axis + (slice(0, 1),)]
+            pick.append(0 if bool((shaped == first).all()) else slice(None))
+        self.rows = np.ascontiguousarray(shaped[tuple(pick)]).reshape(-1, *dense.shape[1:])
+        coords = np.unravel_index(np.arange(dense.shape[0]), lay.robot_shape)
+        read = [axis for axis, p in enumerate(pick) if not isinstance(p, int)]
+        self.part_row = (np.ravel_multi_index(tuple(coords[a] for a in read),
+                                              tuple(lay.robot_shape[a] for a in read))
+                         if read else np.zeros(dense.shape[0], dtype=np.int64))
+
+    def __getitem__(self, part: int) -> np.ndarray:
+        row: np.ndarray = self.rows[self.part_row[part]]
+        return row
+
+    def all(self) -> bool:
+        return bool(self.rows.all())
+
+
+def _robot_transitions(lay: _Layout) -> tuple[np.ndarray, list[list[_PartCells] | None]]:
     """next[m, r]: the robot part after move m from robot part r, or -1 if not enabled; and
     per move, the member cells (robot parts, cols, rows) its guard allows, one table per
     member (None when the guard reads no agent: agents' bodies make such guards)."""
@@ -152,11 +181,13 @@ def _robot_transitions(lay: _Layout) -> tuple[np.ndarray, list[list[np.ndarray] 
     idx = np.arange(n_robot)
     coords = np.unravel_index(idx, lay.robot_shape)
     nxt = np.full((len(game.robot_moves), n_robot), -1, dtype=np.int64)
-    guard_cells: list[list[np.ndarray] | None] = []
+    guard_cells: list[list[_PartCells] | None] = []
     at_pos = lay.robot.index(game.at)
     for mi, move in enumerate(game.robot_moves):
         guard_robot, guard_members = _per_member(lay, move.guard, f"the guard of {move.label}")
-        guard_cells.append(None if all(g.all() for g in guard_members) else guard_members)
+        compact = [_PartCells(lay, g) for g in guard_members]
+        del guard_members
+        guard_cells.append(None if all(g.all() for g in compact) else compact)
         ok = guard_robot.copy()
         new = [c.copy() for c in coords]
         for comp, value in move.effects:
@@ -339,7 +370,7 @@ class Waiting:
 
     unfair: list[list[list[tuple[np.ndarray, ...]]]]  # [j][robot part]: ¬A_j as products
     loops: list[list[int]]  # [robot part]: the moves that keep the robot part
-    guard_cells: list[list[np.ndarray] | None]
+    guard_cells: list[list[_PartCells] | None]
     safe_members: list[np.ndarray]
     steps: list[int]
     allowed_cells: list[np.ndarray]
@@ -476,7 +507,7 @@ def _erode_all(products: Products, steps: list[int], allowed_cells: list[np.ndar
 
 
 def _pass(lay: _Layout, order: list[int], goal: np.ndarray, decreasing: np.ndarray,
-          nxt: np.ndarray, guard_cells: list[list[np.ndarray] | None], safe_robot: np.ndarray,
+          nxt: np.ndarray, guard_cells: list[list[_PartCells] | None], safe_robot: np.ndarray,
           safe_members: list[np.ndarray], steps: list[int], allowed_cells: list[np.ndarray],
           targets: dict[int, Products], deadline: float | None,
           waiting: Waiting | None = None) -> dict[int, Products]:
@@ -786,7 +817,7 @@ def _synthesize_gr1(game: Game, deadline: float | None, t0: float) -> RankedResu
 
 def _recurrence(goals: list[np.ndarray], z: dict[int, Products],
                 toward: Callable[[np.ndarray, dict[int, Products]], dict[int, Products]],
-                nxt: np.ndarray, guard_cells: list[list[np.ndarray] | None], steps: list[int],
+                nxt: np.ndarray, guard_cells: list[list[_PartCells] | None], steps: list[int],
                 allowed_cells: list[np.ndarray]) -> tuple[list[dict[int, Products]], int]:
     """The shared invariant Z's greatest fixpoint (from the safe states `z`): per goal the
     region A_i won toward it, once every product of Z lies in every A_i; and the rounds."""
