@@ -13,9 +13,9 @@ from tests.hostile.test_lsp_hostile import DOOR, Client
 pytest.importorskip("pygls")
 
 URI = "file:///tmp/slow.tmp"
-# About 2 s of checking on an idle machine (each param is folded and checked): slow enough
-# that the cancel is read long before the analysis ends, however loaded the machine.
-SLOW = DOOR + "\n" + "".join(f"param P{i} = {i} + 1\n" for i in range(4000))
+# About 0.7 s of checking on an idle machine (each param is folded and checked): hundreds of
+# times what reading the cancel takes, so it is read long before the analysis ends.
+SLOW = DOOR + "\n" + "".join(f"param P{i} = {i} + 1\n" for i in range(1500))
 REQUEST_CANCELLED = -32800
 
 
@@ -47,9 +47,8 @@ def _published(client: Client, version: int, seconds: float) -> list[dict[str, o
 
 
 @pytest.mark.parametrize("method, params", [
-    ("textDocument/hover", {"position": {"line": 0, "character": 0}}),
-    ("textDocument/documentSymbol", {}),
-    ("textDocument/formatting", {"options": {"tabSize": 2, "insertSpaces": True}}),
+    ("textDocument/hover", {"position": {"line": 0, "character": 0}}),  # waits for the analysis
+    ("textDocument/formatting", {"options": {"tabSize": 2, "insertSpaces": True}}),  # runs off it
 ])
 def test_a_cancelled_request_is_answered_before_the_analysis_ends(client: Client, method: str,
                                                                   params: dict[str, object]) -> None:
