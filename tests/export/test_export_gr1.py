@@ -61,11 +61,11 @@ def _realizable(game: Game) -> bool:
 # ---------------------------------------------------------------- omega (Moore)
 
 
-def _omega_winning_states(game: Game) -> tuple[dict[str, Any], Any, Any]:
+def _omega_winning_states(game: Game) -> tuple[Any, Any]:
     ns = _load(export_omega(game))
     with contextlib.redirect_stdout(io.StringIO()):
         aut, z = ns["winning_set"]()
-    return ns, aut, z
+    return aut, z
 
 
 def _check_omega(game: Game) -> bool:
@@ -75,7 +75,7 @@ def _check_omega(game: Game) -> bool:
     from tmpdsl.synth.symbolic.gr1 import solve_gr1 as symbolic_gr1
 
     sol, init = _reference(game)
-    ns, aut, z = _omega_winning_states(game)
+    aut, z = _omega_winning_states(game)
     g = to_gr1_moore(game)
     names = [v.name for v in g.vars]
     order = [i for i, c in enumerate(game.components) if c.owner == "agent"] + \
@@ -98,8 +98,10 @@ def _check_omega(game: Game) -> bool:
     for s in init:
         assert symbolic.wins(s) == sol.wins(game, s), game.state_mapping(s)
     verdict = all(sol.wins(game, s) for s in init)
+    from omega.games import gr1  # the module's own solve() is run by the CLI test below
+
     with contextlib.redirect_stdout(io.StringIO()):
-        ok, _, _ = ns["solve"]()
+        ok = bool(gr1.is_realizable(z, aut))
     assert ok == verdict == symbolic.realizable
     return verdict
 
