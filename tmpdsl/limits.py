@@ -115,6 +115,7 @@ _current = UNLIMITED
 _children: set[int] = set()
 _critical = [0]  # depth of `critical()` blocks in the command's thread
 _stage = [""]  # what the command is doing now (`enter_stage`), for the watchdog's messages
+_stage_observers: list[Callable[[str], None]] = []
 
 
 def budget() -> Budget:
@@ -136,6 +137,14 @@ def enter_stage(what: str) -> None:
     """Say what the command does from now on ("building the placement graph"): when the
     watchdog has to stop it, its message names that stage as a checkpoint's would."""
     _stage[0] = what
+    for observer in _stage_observers:
+        observer(what)
+
+
+def observe_stages(observer: Callable[[str], None]) -> None:
+    """Call `observer(stage)` at every `enter_stage`, in the stage's thread, before it goes
+    on: a sweep point's child tells its parent the stage before a native call can block."""
+    _stage_observers.append(observer)
 
 
 def current_stage() -> str:

@@ -135,7 +135,7 @@ def spec(robot_items: str = "", goal: str = "holding") -> str:
 
 def test_kitchen_model() -> None:
     m = kitchen()
-    assert m.params == (("N", 10), ("chef_step", 1))
+    assert m.params == (("clearance", 0.8), ("N", 10), ("chef_step", 1))
     assert m.robot.name == "pr2" and m.robot.start == "dock"
     assert m.robot.body == model.DiscBody(0.35)
     assert m.robot.roadmap == model.PrmRoadmap(80, 1, 8, max_length=1.5)
@@ -352,7 +352,7 @@ def test_passes_are_data_and_can_stop_early() -> None:
     tree, _ = parse(source)
     assert tree is not None
     state = run_passes(tree, source, [], PASSES[:2])
-    assert state.params == {"N": 10, "chef_step": 1}
+    assert state.params == {"clearance": 0.8, "N": 10, "chef_step": 1}
     assert state.robot_actions == [] and not state.diags.has_errors
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from tests.support import ROOT, SPECS
 
-KITCHEN = str(SPECS / "kitchen_clearance.tmp")
+KITCHEN = str(SPECS / "kitchen.tmp")
 GRID = ["-D", "N=5,10", "-D", "chef_step=1", "-D", "clearance=1.4,1.6"]
 EXPECTED = {  # see test_sweep_cluster.py, where the same points are checked
     "N=5,chef_step=1,clearance=1.4": "realizable",

@@ -24,9 +24,9 @@ from tmpdsl.sweep.store import JsonLinesStore
 
 distributed = pytest.importorskip("distributed")
 
-KITCHEN = Source.from_file(SPECS / "kitchen_clearance.tmp")
+KITCHEN = Source.from_file(SPECS / "kitchen.tmp")
 AXES = (parse_axis("N=5,10"), parse_axis("chef_step=1:2:1"), parse_axis("clearance=1.2:1.6:0.2"))
-# Checked one by one with `tmpc specs/kitchen_clearance.tmp -D ...` (exit 0 / 3). At N = 5 (cells
+# Checked one by one with `tmpc specs/kitchen.tmp -D ...` (exit 0 / 3). At N = 5 (cells
 # of 1.04 m) a chef of step 2 always reaches the robot's pass first, whatever the clearance; at
 # N = 10 a clearance of 1.6 m around both chefs leaves no way through.
 EXPECTED = {
@@ -230,7 +230,7 @@ def test_tmpc_sweep_runs_on_a_named_scheduler(client, reference, tmp_path, tmpc)
     """`--scheduler ADDRESS`: the command line on this fixture's running cluster."""
     first, _ = reference
     out = tmp_path / "r.json"
-    done = tmpc("sweep", str(SPECS / "kitchen_clearance.tmp"), "-D", "N=5", "-D", "chef_step=2",
+    done = tmpc("sweep", str(SPECS / "kitchen.tmp"), "-D", "N=5", "-D", "chef_step=2",
                 "-D", "clearance=1.2", "--scheduler", client.scheduler.address, "-o", str(out),
                 "--cache-dir", str(tmp_path / "cache"), "--quiet", timeout=600)
     assert done.returncode == 0, done.stderr
@@ -246,7 +246,7 @@ def test_a_point_whose_spec_does_not_check_is_a_record_not_the_end(client, refer
                        store=JsonLinesStore(tmp_path / "r.jsonl"), client=client)
     bad, good = result.records
     assert bad["status"] == "spec_error" and bad["point"] == "N=0,chef_step=2,clearance=1.2"
-    assert bad["message"].startswith("12:57: E") and "cell count must be at least 1" in bad["message"]
+    assert bad["message"].startswith("24:57: E") and "cell count must be at least 1" in bad["message"]
     assert stable([good]) == stable([first.records[3]])
 
 

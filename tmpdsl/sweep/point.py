@@ -3,9 +3,11 @@
 The record is a flat dict of JSON values (see `FIELDS`); it never raises: a fault in the
 compiler becomes a record with status "error". The placement graph arrives from the sweep's
 one build per geometry (`build_graph`) and is written into the worker's own disk cache
-before the compile, so `compile_spec` reads it there instead of building it again.
+before the compile, so `compile_spec` reads it there instead of building it again. The
+compile itself runs in a child process of the worker (`tmpdsl.sweep.isolate`), so that a
+point ends within its --timeout and --memory whatever a stage does.
 
-Peak memory is the worker process's peak resident set size during the point: on Linux the
+Peak memory is the point's process's peak resident set size during the point: on Linux the
 kernel's high-water mark (VmHWM), reset before the point through /proc/self/clear_refs;
 elsewhere the largest RSS psutil sees, sampled every 10 ms. Either includes the worker's
 own baseline (~100-200 MiB for Python, Dask, Z3 and OMPL): compare points, not programs.
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -30,7 +33,7 @@ if TYPE_CHECKING:
 # Every record has these keys, in this order (CSV columns and JSON key order).
 FIELDS = (
     "point", "params", "origin", "status", "decided_by", "states", "controller_bytes",
-    "controller_sha256", "explanation", "message", "check_s", "graph_s", "lower_s", "synth_s",
+    "controller_sha256", "memory_modes", "explanation", "message", "check_s", "graph_s", "lower_s", "synth_s",
     "emit_s", "total_s", "graph_build_s", "peak_rss_mib", "memory_method", "worker",
     "spec_sha256", "engine", "timeout",
 )
@@ -181,59 +184,107 @@ def compile_point(source_text: str, source_path: str, point_id: str, params: dic
                   origin: str, options: PointOptions,
                   shared_graph: tuple[str, PlacementGraph | None, float] | None = None,
                   ) -> dict[str, object]:
-    """Compile one point and describe the outcome as a record (never raises)."""
+    """Compile one point and describe the outcome as a record (never raises). The compile
+    runs in a child process under the point's budget with a hard stop (`sweep.isolate`): a
+    point past its --timeout or --memory is a "limit" record naming the stage, however it
+    was stuck, and the worker goes on with its other points."""
     from tmpdsl import limits
-    from tmpdsl.driver import CompileOptions, compile_spec
-    from tmpdsl.source import Source
+    from tmpdsl.sweep.isolate import run_in_child
 
+    preload()
     record = base_record(point_id, params, origin, source_text, options)
     record["worker"] = _worker_name()
-    memory = PeakMemory()
-    start = time.monotonic()
     try:
         if shared_graph is not None:
             key, graph, build_s = shared_graph
             record["graph_build_s"] = round(build_s, 4)
             if graph is not None and options.use_cache:
                 _install_graph(graph, key, options)
-        compile_options = CompileOptions(
-            overrides=tuple(params.items()), engine=options.engine,
-            generalize=options.generalize, timeout=options.timeout,
-            cache_dir=options.cache_dir, use_cache=options.use_cache)
-        start = time.monotonic()
-        # The point's own budget, as `tmpc SPEC --timeout/--memory` has for the command: the
-        # stages' checkpoints see it (one point at a time per worker process: --nthreads 1).
-        budget = limits.Budget.start(options.timeout, options.memory)
-        with memory, limits.active(budget):
-            result = compile_spec(Source(source_text, source_path), compile_options)
-    except limits.LimitExceeded as e:  # a stage stopped at the point's limit: its verdict
-        record.update(status="limit", message=str(e), total_s=round(time.monotonic() - start, 4),
-                      peak_rss_mib=memory.peak_mib, memory_method=memory.method or None)
-        return record
-    except MemoryError:  # the worker's address space ran out: this point's memory limit
-        record.update(status="limit", message="out of memory while compiling this point",
-                      total_s=round(time.monotonic() - start, 4))
-        return record
-    except Exception as e:  # noqa: BLE001 - a compiler fault is this point's report, not the sweep's end
+    except Exception as e:  # noqa: BLE001 - a cache fault is this point's report
         record.update(status="error",
                       message=f"internal error: {type(e).__name__}: {e}{_where(e)}")
         return record
-    record.update(total_s=round(time.monotonic() - start, 4), peak_rss_mib=memory.peak_mib,
-                  memory_method=memory.method or None)
-    describe_result(record, result, options)
+    # The point's own budget, as `tmpc SPEC --timeout/--memory` has for the command: the
+    # stages' checkpoints see it, and the child's watchdog and the parent enforce it.
+    budget = limits.Budget.start(options.timeout, options.memory)
+    outcome = run_in_child(lambda: compile_fields(source_text, source_path, params, options),
+                           budget)
+    if outcome.result is not None:
+        record.update(outcome.result)
+    elif outcome.limit is not None:
+        record.update(status="limit", message=outcome.limit, total_s=round(outcome.seconds, 4))
+    else:
+        record.update(status="error", message=outcome.problem)
     return record
+
+
+# What a compile imports on its way (compile_spec and synthesize import lazily): imported by
+# the worker before its first fork, so that no point's budget pays for them.
+PRELOAD = ("tmpdsl.driver", "tmpdsl.emit.controller", "tmpdsl.game.lower", "tmpdsl.game.vacuity",
+           "tmpdsl.motion.roadmap", "tmpdsl.synth", "tmpdsl.synth.exact", "tmpdsl.synth.ranked",
+           "tmpdsl.synth.cegis", "tmpdsl.synth.symbolic", "tmpdsl.synth.exact.gr1",
+           "tmpdsl.synth.exact.gr1_policy", "tmpdsl.synth.symbolic.gr1",
+           "tmpdsl.synth.symbolic.gr1_trees")
+
+
+def preload() -> None:
+    import importlib
+
+    for name in PRELOAD:
+        if name not in sys.modules:
+            importlib.import_module(name)
+
+
+def compile_fields(source_text: str, source_path: str, params: dict[str, str],
+                   options: PointOptions) -> dict[str, object]:
+    """The compile of one point under the running budget (in `compile_point`'s child): the
+    record's verdict, size, time and memory fields."""
+    from tmpdsl import limits
+    from tmpdsl.driver import CompileOptions, compile_spec
+    from tmpdsl.source import Source
+
+    fields: dict[str, object] = {}
+    memory = PeakMemory()
+    compile_options = CompileOptions(
+        overrides=tuple(params.items()), engine=options.engine, generalize=options.generalize,
+        timeout=options.timeout, cache_dir=options.cache_dir, use_cache=options.use_cache)
+    start = time.monotonic()
+    try:
+        with memory:
+            result = compile_spec(Source(source_text, source_path), compile_options)
+    except limits.LimitExceeded as e:  # a stage stopped at the point's limit: its verdict
+        fields.update(status="limit", message=str(e), total_s=round(time.monotonic() - start, 4),
+                      peak_rss_mib=memory.peak_mib, memory_method=memory.method or None)
+        return fields
+    except MemoryError:  # the point's memory cap (RLIMIT_DATA) was reached
+        fields.update(status="limit", total_s=round(time.monotonic() - start, 4),
+                      message="out of memory: the point's memory budget (--memory) ran out "
+                              f"while {limits.current_stage() or 'starting'}")
+        return fields
+    except Exception as e:  # noqa: BLE001 - a compiler fault is this point's report, not the sweep's end
+        fields.update(status="error",
+                      message=f"internal error: {type(e).__name__}: {e}{_where(e)}")
+        return fields
+    fields.update(total_s=round(time.monotonic() - start, 4), peak_rss_mib=memory.peak_mib,
+                  memory_method=memory.method or None)
+    describe_result(fields, result, options)
+    return fields
 
 
 def describe_result(record: dict[str, object], result: CompileResult,
                     options: PointOptions) -> None:
     """Fill a record's verdict fields from a compile's result."""
+    from tmpdsl.synth.policy import MemoryPolicy
+
     record["status"] = result.status
     record["decided_by"] = result.decided_by
     for stage, seconds in result.timings:
-        if f"{stage}_s" in record:
+        if f"{stage}_s" in FIELDS:
             record[f"{stage}_s"] = round(seconds, 4)
     states = result.stats.get("states")
     record["states"] = int(states) if isinstance(states, int) else None
+    if isinstance(result.policy, MemoryPolicy):  # a GR(1) spec: one decide tree per mode
+        record["memory_modes"] = len(result.policy.modes)
     if result.controller is not None:
         data = result.controller.encode("utf-8")
         record["controller_bytes"] = len(data)

@@ -23,7 +23,7 @@ from tmpdsl.sweep.point import FIELDS
 
 Record = dict[str, object]
 PARAM_PREFIX = "param."  # CSV and Parquet columns of the swept values: param.N, param.safe
-_INT_FIELDS = frozenset({"states", "controller_bytes"})
+_INT_FIELDS = frozenset({"states", "controller_bytes", "memory_modes"})
 _FLOAT_FIELDS = frozenset({"check_s", "graph_s", "lower_s", "synth_s", "emit_s", "total_s",
                            "graph_build_s", "peak_rss_mib", "timeout"})
 SUFFIXES = (".jsonl", ".ndjson", ".json", ".csv", ".parquet")
