@@ -172,6 +172,20 @@ class Encoding:
         per bit level for all of them, and their common nodes built once."""
         b = self.bdd
         count = stack.shape[0]
+        if count > 1:
+            # Equal tables are common (a move's body check at many places): build each once.
+            index: dict[bytes, int] = {}  # packed table -> its position among the distinct
+            first: list[int] = []  # per distinct table, the first k holding it
+            which: list[int] = []  # per table k, its distinct position
+            for k, row in enumerate(np.packbits(stack.reshape(count, -1), axis=1)):
+                key = row.tobytes()
+                if key not in index:
+                    index[key] = len(first)
+                    first.append(k)
+                which.append(index[key])
+            if len(first) < count:
+                built = self._build_tables(stack[first], axes)
+                return [built[i] for i in which]
         # Pad to whole bit patterns and split each axis into its bits (MSB first).
         pad = [(0, 0)] + [(0, (1 << self.bits[c]) - stack.shape[1 + i]) for i, (c, _) in enumerate(axes)]
         full = np.pad(stack, pad, constant_values=False)
