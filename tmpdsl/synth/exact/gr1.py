@@ -52,6 +52,20 @@ NO_MOVE = -1
 Memory = tuple[int, int]  # (reach flags of the states so far, index of the goal pursued)
 
 
+# Earlier `Arrays.moves_into` calls kept to answer the next one incrementally.
+MEMO_SIZE = 4
+
+
+@dataclass
+class Memo:
+    """One `Arrays.moves_into` call: its target, rows computed, eroded target and answer."""
+
+    target: np.ndarray
+    row_mask: np.ndarray
+    answered: np.ndarray
+    out: np.ndarray
+
+
 @dataclass
 class Arrays:
     """The (rows, cells) view of one game: its structure and every state at once."""
@@ -61,21 +75,53 @@ class Arrays:
     multi: tuple[np.ndarray, ...]
     inv_b: np.ndarray
     tick: Callable[[], None]
+    memo: list[Memo] = field(default_factory=list, repr=False)
 
     def full(self, arr: np.ndarray) -> np.ndarray:
         """A broadcastable array of the layout as (rows, cells)."""
         return self.st.full_rows(arr, self.rows, self.multi)
 
-    def moves_into(self, target: np.ndarray) -> np.ndarray:
+    def moves_into(self, target: np.ndarray, within: np.ndarray | None = None) -> np.ndarray:
         """For each state the least robot move (index into `game.robot_moves`) whose every
-        environment answer keeping `assume always` is in `target`, NO_MOVE where none is."""
+        environment answer keeping `assume always` is in `target`, NO_MOVE where none is
+        (and, with `within`, in the rows that hold no state of it: not computed).
+
+        The fixpoints call this on sets that change in few rows from one call to a similar
+        earlier one, so the last calls are kept (`memo`) and only the rows whose successor
+        rows changed are recomputed (the answer is the same as from scratch)."""
         self.tick()
         st = self.st
         n_rows, n_cells = target.shape
-        answered = st.erode_rows(or_not(st, target, self.inv_b, self.rows, self.multi))
-        out = np.full((n_rows, n_cells), NO_MOVE, dtype=np.int32)
+        row_mask = np.ones(n_rows, dtype=bool)
+        if within is not None:
+            row_mask = np.asarray(within.any(axis=1))
+        best: tuple[int, Memo, np.ndarray] | None = None
+        for entry in self.memo:
+            if np.array_equal(entry.row_mask, row_mask):
+                changed = (entry.target != target).any(axis=1)
+                count = int(np.count_nonzero(changed))
+                if best is None or count < best[0]:
+                    best = (count, entry, changed)
+        if best is None or best[0] > n_rows // 2:
+            answered = st.erode_rows(or_not(st, target, self.inv_b, self.rows, self.multi))
+            out = np.full((n_rows, n_cells), NO_MOVE, dtype=np.int32)
+            todo = row_mask
+        else:
+            _, entry, changed = best
+            answered = entry.answered.copy()
+            rows_c = np.flatnonzero(changed)
+            if len(rows_c):
+                answered[rows_c] = st.erode_rows(or_not(st, target[rows_c], self.inv_b, rows_c,
+                                                        st.multi(rows_c)))
+            affected = np.zeros(n_rows, dtype=bool)
+            for mv in st.moves:
+                for a in mv.alts:
+                    affected |= changed[a.tgt_r] if a.tgt_r is not None else mv.en_rows
+            out = entry.out.copy()
+            out[affected] = NO_MOVE
+            todo = row_mask & affected
         for mv in reversed(st.moves):  # the least index written last wins
-            rows = np.flatnonzero(mv.en_rows)
+            rows = np.flatnonzero(mv.en_rows & todo)
             if len(rows) == 0:
                 continue
             mu = st.multi(rows)
@@ -88,8 +134,10 @@ class Arrays:
             block = out[rows]
             block[q] = mv.index
             out[rows] = block
-        return out
-
+        self.memo.append(Memo(target.copy(), row_mask, answered, out))
+        del self.memo[:-MEMO_SIZE]
+        answer: np.ndarray = out.copy()
+        return answer
 
     def worst_successor(self, rank: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Per robot move: (move index, where it is enabled, 1 + the largest `rank` (>= 0)
@@ -156,7 +204,7 @@ def rank_down(arrays: Arrays, within: np.ndarray, reach_of: Callable[[np.ndarray
         for assumption in fairness:
             x = within.copy()
             while True:
-                x_move = arrays.moves_into(escape | x)
+                x_move = arrays.moves_into(escape | x, within)
                 x_next = reach | (within & ~assumption & (x_move != NO_MOVE))
                 if np.array_equal(x_next, x):
                     break
@@ -191,14 +239,14 @@ def gr1_fixpoint(arrays: Arrays, safe: np.ndarray, goals: list[np.ndarray],
     rounds = 0
     while True:
         rounds += 1
-        into_z = arrays.moves_into(z)
+        into_z = arrays.moves_into(z, safe)
         z_next = safe.copy()
         toward: list[Ranked] = []
         for goal in goals:
             to_goal = goal & safe & (into_z != NO_MOVE)
 
             def reach_of(y: np.ndarray, to_goal: np.ndarray = to_goal) -> tuple[np.ndarray, np.ndarray]:
-                into_y = arrays.moves_into(y)
+                into_y = arrays.moves_into(y, safe)
                 return to_goal | (into_y != NO_MOVE), into_y
 
             ranked = rank_down(arrays, safe, reach_of, nothing, fairness)
@@ -302,8 +350,9 @@ def solve_gr1(game: Game, *, deadline: float | None = None,
             if higher & flags == flags:
                 escape |= levels[higher] & ((flags2 | flags) == higher)
 
-        def reach_of(y: np.ndarray, escape: np.ndarray = escape) -> tuple[np.ndarray, np.ndarray]:
-            into = arrays.moves_into(escape | y)
+        def reach_of(y: np.ndarray, escape: np.ndarray = escape,
+                     level: np.ndarray = level) -> tuple[np.ndarray, np.ndarray]:
+            into = arrays.moves_into(escape | y, level)
             return into != NO_MOVE, into
 
         ranked = rank_down(arrays, level, reach_of, escape, fairness)
