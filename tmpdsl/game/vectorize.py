@@ -34,7 +34,7 @@ import numpy as np
 
 from tmpdsl import model
 from tmpdsl.exhaustive import assert_never
-from tmpdsl.game.game import Game
+from tmpdsl.game.game import CellTable, Game
 from tmpdsl.game.semantics import EvalError
 from tmpdsl.model import EPS
 
@@ -137,6 +137,22 @@ class Vectorizer:
             dtype = np.float64 if isinstance(first, float) else np.int64
             return Val(np.array(labels, dtype=dtype), "num")
         return Val(np.array([self.code_of(str(v)) for v in labels], dtype=np.int64), "cat")
+
+    def _whole_table(self, table: CellTable, comps: tuple[int, int, int]) -> np.ndarray:
+        """`table[index(at), index(col), index(row)]` over the whole space, without a
+        gather per state (that gather was most of the lowering of the open room): the
+        table's rows (a fresh array) with its three axes laid on the components' axes."""
+        sizes = [self.game.components[c].size for c in comps]
+        if tuple(table.shape) != tuple(sizes):
+            return np.asarray(table[tuple(self.index(c) for c in comps)])
+        dense = np.asarray(table[np.arange(sizes[0])])  # (places, cols, rows), a copy
+        axes = [self.axis_of[c] for c in comps]
+        order = sorted(range(3), key=lambda k: axes[k])
+        shape = [1] * self.ndim
+        for c, n in zip(comps, sizes):
+            shape[self.axis_of[c]] = n
+        laid: np.ndarray = dense.transpose(order).reshape(shape)
+        return laid
 
     def _component_value(self, comp: int, at: Indices | None) -> Val:
         labels = self._labels[comp]
@@ -290,9 +306,10 @@ class Vectorizer:
             case model.BodyClear(agent=a, index=i, table=name):
                 member = model.member_name(a, i)
                 table = self.game.geometry.cell_tables[name]
-                return Val(table[self._index(self.game.at, at),
-                                 self._index(self._comp(f"{member}.col"), at),
-                                 self._index(self._comp(f"{member}.row"), at)], "bool")
+                comps = (self.game.at, self._comp(f"{member}.col"), self._comp(f"{member}.row"))
+                if at is None:
+                    return Val(self._whole_table(table, comps), "bool")
+                return Val(table[tuple(self._index(c, at) for c in comps)], "bool")
             case model.Length(place=p):
                 target = self._place_index(p, at)
                 return Val(self._length[self._index(self.game.at, at), target], "num")

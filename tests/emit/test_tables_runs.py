@@ -1,0 +1,33 @@
+"""The vectorized run encoding of policy tables writes the same text as the exact loop."""
+
+from __future__ import annotations
+
+import itertools
+import random
+
+from tmpdsl.emit import tables
+from tmpdsl.emit.filters import _escape_char, py_string
+
+
+def test_vectorized_runs_equal_the_exact_encoding() -> None:
+    rng = random.Random(3)
+    for _ in range(400):
+        sizes = [rng.randint(1, 9) for _ in range(rng.randint(0, 3))]
+        keys = list(itertools.product(*[range(n) for n in sizes]))
+        chosen = rng.sample(keys, rng.randint(0, len(keys)))
+        entries = [(k, rng.randint(0, 2)) for k in chosen]
+        exact = tables._encode_runs_exact(entries, sizes)
+        assert tables.encode_runs(entries, sizes) == exact
+        if len(sizes) == 2:
+            cells = frozenset(chosen)
+            expected = tables._encode_runs_exact([(c, 1) for c in cells], sizes)
+            assert tables.encode_cells(cells, sizes) == expected
+
+
+def test_string_literal_fast_path_equals_the_escaping_loop() -> None:
+    rng = random.Random(4)
+    alphabet = [chr(c) for c in range(128)] + ["é", "\u2028", "\U0001f600"]
+    for _ in range(3000):
+        text = "".join(rng.choice(alphabet) for _ in range(rng.randint(0, 10)))
+        quote = "'" if text.count('"') > text.count("'") else '"'
+        assert py_string(text) == quote + "".join(_escape_char(c, quote) for c in text) + quote
