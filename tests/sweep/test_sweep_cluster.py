@@ -1,7 +1,8 @@
 """`run_sweep` on a real Dask LocalCluster of two worker processes: known verdicts over a
 12-point kitchen grid, one graph build for the whole grid, determinism, a worker killed in
 the middle of a point (retried, nothing lost), a point that kills every worker it runs on
-(reported as an error, the sweep goes on) and `--refine` bisection."""
+(reported as an error, the sweep goes on), a point stuck in native code (a limit record at
+its timeout, no worker lost), `--refine` bisection and a GR(1) sweep (patrol)."""
 
 from __future__ import annotations
 
@@ -259,3 +260,65 @@ def test_a_point_past_its_time_limit_is_a_limit_record(client, tmp_path):
     assert [r["status"] for r in result.records] == ["limit", "limit"]
     for r in result.records:  # the stage that noticed says so in its own words
         assert re.search(r"time limit|deadline", r["message"]) and r["timeout"] == 0.0
+
+
+# ---------------------------------------------------------------- a point stuck in native code
+
+
+def stuck_in_native_check(source_text, source_path, point_id, params, origin, options, shared):
+    """A task whose one point blocks in C (libc's sleep, holding the interpreter lock) at
+    the check stage; the other points compile as usual on the same workers."""
+    import ctypes
+
+    import tmpdsl.driver
+
+    if point_id != "N=5,chef_step=1,clearance=1.4":
+        return compile_point(source_text, source_path, point_id, params, origin, options, shared)
+    real = tmpdsl.driver.check_source
+    tmpdsl.driver.check_source = lambda *_, **__: ctypes.PyDLL(None).sleep(600)
+    try:
+        return compile_point(source_text, source_path, point_id, params, origin, options, shared)
+    finally:
+        tmpdsl.driver.check_source = real
+
+
+@pytest.mark.slow  # the stuck point waits for its 30 s timeout
+def test_a_point_stuck_in_native_code_ends_at_its_timeout(client, reference, tmp_path, by_value):
+    first, _ = reference
+    workers = set(client.scheduler_info()["workers"])
+    axes = (parse_axis("N=5"), parse_axis("chef_step=1"), AXES[2])
+    start = time.monotonic()
+    result = run_sweep(KITCHEN, axes, PointOptions(cache_dir=str(tmp_path), timeout=30.0),
+                       store=JsonLinesStore(tmp_path / "r.jsonl"), client=client,
+                       task=stuck_in_native_check)
+    assert time.monotonic() - start < 30 * 1.1 + 1 + 30  # the hard stop, plus the others
+    assert [r["status"] for r in result.records] == ["realizable", "limit", "realizable"]
+    stuck = result.records[1]
+    assert "reached while checking the spec (stuck in native code" in stuck["message"]
+    assert stuck["total_s"] < 30 * 1.1 + 1 + 1
+    assert set(client.scheduler_info()["workers"]) == workers  # no worker was lost
+    assert [r["worker"].split()[0] in workers for r in result.records] == [True] * 3
+    assert stable([result.records[0], result.records[2]]) == stable(
+        [{**r, "timeout": 30.0} for r in (first.records[0], first.records[2])])
+
+
+# ---------------------------------------------------------------- GR(1) specs
+
+
+@pytest.mark.slow  # two GR(1) compiles of about 10 s each
+def test_a_sweep_of_patrol_records_its_memory_modes(client, tmp_path):
+    """specs/patrol.tmp (two recurrence goals): at N = 5 a chef of one cell a round leaves a
+    patrol between the sink and the dock, one of two cells does not (both checked with
+    `tmpc specs/patrol.tmp -D N=5 -D chef_step=...`, exit 0 / 3)."""
+    patrol = Source.from_file(SPECS / "patrol.tmp")
+    axes = (parse_axis("N=5"), parse_axis("chef_step=1,2"))
+    result = run_sweep(patrol, axes, PointOptions(cache_dir=str(tmp_path)),
+                       store=JsonLinesStore(tmp_path / "r.jsonl"), client=client)
+    won, lost = result.records
+    assert (won["status"], lost["status"]) == ("realizable", "unrealizable")
+    for r in result.records:  # auto: exact below 20,000 states, else symbolic
+        assert r["decided_by"] == ("exact" if r["states"] < 20_000 else "symbolic")
+    assert won["memory_modes"] >= 2 and won["controller_bytes"] > 1000
+    assert len(won["controller_sha256"]) == 64 and won["explanation"] is None
+    assert lost["memory_modes"] is None and lost["controller_sha256"] is None
+    assert lost["explanation"].startswith("the environment wins from the initial state at=dock")
