@@ -197,9 +197,11 @@ def _run_complete_gr1(game: Game, engine: Literal["exact", "symbolic"], deadline
 
 # Below this many states `auto` decides a GR(1) game with the exact engine (its nested
 # fixpoint and per-mode trees answer in well under a second on the random games of a few
-# thousand states); above, the symbolic engine is faster (patrol N = 4, 46,592 states:
-# exact 0.5 s solve + 7 s trees, symbolic 0.7 s solve). The ranked engine is not in `auto`
-# for GR(1): on patrol N = 10 it proves the spec in 19 s where the symbolic engine needs 3 s.
+# thousand states); above, the symbolic engine is faster (patrol N = 4, 46,592 states, CPU:
+# exact 0.1 s solve + 1.7 s trees, symbolic 0.2 s solve). The ranked engine is not tried
+# first on GR(1): it saves a quarter where it proves the spec (patrol N = 10: 1.4 s against
+# the symbolic engine's 1.9 s, CPU) and costs double where it gives up (kitchen_fair N = 10:
+# 3.3 s lost before the symbolic engine's 3.0 s).
 AUTO_EXACT_GR1_STATES = 20_000
 
 
