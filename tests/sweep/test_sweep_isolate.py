@@ -94,3 +94,22 @@ def test_the_hard_stop_is_within_ten_percent_and_a_second():
     b = limits.Budget(deadline=100.0, memory=None, timeout=20.0)
     assert hard_stop_at(b) == 103.0
     assert hard_stop_at(limits.Budget.start(None, None)) is None
+
+
+def test_the_shared_graph_build_runs_in_a_child_too(monkeypatch, tmp_path):
+    """The one build per geometry: its graph comes back through the cache; a build stuck in
+    native code is stopped at the sweep's timeout and leaves the points to report it."""
+    import tmpdsl.motion.roadmap
+    from tmpdsl.driver import check_source
+    from tmpdsl.source import Source
+    from tmpdsl.sweep.point import build_graph
+
+    options = PointOptions(timeout=60.0, cache_dir=str(tmp_path))
+    graph, seconds = build_graph(KITCHEN, "kitchen.tmp", (("N", "5"),), options)
+    spec = check_source(Source(KITCHEN, "kitchen.tmp"), [("N", "5")]).model
+    assert graph == tmpdsl.motion.roadmap.build_graph_uncached(spec) and seconds > 0
+
+    monkeypatch.setattr(tmpdsl.motion.roadmap, "build_graph_uncached", sleep_holding_the_gil)
+    stuck = PointOptions(timeout=1.0, cache_dir=str(tmp_path / "other"))
+    graph, seconds = build_graph(KITCHEN, "kitchen.tmp", (("N", "5"),), stuck)
+    assert graph is None and seconds < 1.0 * 1.1 + 1.0 + 3.0  # the hard stop, the check, slack

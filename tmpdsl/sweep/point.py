@@ -151,23 +151,38 @@ def _worker_name() -> str:
 def build_graph(source_text: str, source_path: str, overrides: tuple[tuple[str, str], ...],
                 options: PointOptions) -> tuple[PlacementGraph | None, float]:
     """The placement graph of one geometry (through the worker's disk cache) and the seconds
-    it took; None when the point's spec does not check or the graph cannot be built (the
-    points' own compiles then report why)."""
+    it took; None when the point's spec does not check or the graph cannot be built within
+    the sweep's per-point budget (the points' own compiles then report why). The build runs
+    in a child process like a point's compile (`sweep.isolate`), so one stuck in native code
+    is stopped; the child leaves the graph in the cache, where this process reads it."""
+    from tmpdsl import limits
     from tmpdsl.driver import check_source
+    from tmpdsl.motion import cache
     from tmpdsl.motion.roadmap import build_placement_graph
     from tmpdsl.source import CompileError, Source
+    from tmpdsl.sweep.isolate import run_in_child
 
     start = time.monotonic()
     checked = check_source(Source(source_text, source_path), list(overrides))
-    if checked.model is None:
+    spec = checked.model
+    if spec is None:
         return None, time.monotonic() - start
     try:
-        graph = build_placement_graph(
-            checked.model, cache_dir=Path(options.cache_dir) if options.cache_dir else None,
-            use_cache=options.use_cache)
-    except CompileError:
+        key = cache.graph_key(spec)
+    except cache.CacheKeyError:
         return None, time.monotonic() - start
-    return graph, time.monotonic() - start
+    directory = Path(options.cache_dir) if options.cache_dir else cache.default_cache_dir()
+
+    def build() -> dict[str, object]:
+        try:
+            build_placement_graph(spec, cache_dir=directory, use_cache=True)
+        except CompileError:
+            return {"built": False}
+        return {"built": True}
+
+    outcome = run_in_child(build, limits.Budget.start(options.timeout, options.memory))
+    built = outcome.result is not None and outcome.result.get("built") is True
+    return (cache.load(directory, key) if built else None), time.monotonic() - start
 
 
 def _install_graph(graph: PlacementGraph, key: str, options: PointOptions) -> None:
