@@ -282,11 +282,9 @@ def _geometry(collision: Any, urdf_dir: Path, where: str, files: list[str]
 # ---------------------------------------------------------------- loading
 
 
-def _parse(path: str) -> tuple[Path, Any]:
-    """(file, yourdfpy Robot) of a URDF path, or UrdfError (yourdfpy ships no types)."""
+def _parse_xml(path: str) -> tuple[Path, Any]:
+    """(file, XML root element) of a URDF path, or UrdfError."""
     import xml.etree.ElementTree as ET
-
-    import yourdfpy
 
     file = resolve_urdf_path(path)
     if not file.is_file():
@@ -302,6 +300,14 @@ def _parse(path: str) -> tuple[Path, Any]:
     if root.tag != "robot":
         raise UrdfError(f"{file.name}: malformed URDF: the root element is <{root.tag}>, "
                         "not <robot>")
+    return file, root
+
+
+def _parse(path: str) -> tuple[Path, Any]:
+    """(file, yourdfpy Robot) of a URDF path, or UrdfError (yourdfpy ships no types)."""
+    import yourdfpy
+
+    file, _ = _parse_xml(path)
     try:
         parsed = yourdfpy.URDF.load(
             str(file), build_scene_graph=False, load_meshes=False,
@@ -314,18 +320,23 @@ def _parse(path: str) -> tuple[Path, Any]:
 
 
 def urdf_dependencies(path: str) -> tuple[str, ...]:
-    """The URDF file and every collision mesh it uses (for the cache key); no mesh is read."""
-    file, robot = _parse(path)
+    """The URDF file and every collision mesh it uses (for the cache key); no mesh is read.
+    Read from the XML alone: yourdfpy imports trimesh and scipy (over a second of CPU), which
+    a compile whose placement graph is cached never needs otherwise; `load_robot` checks the
+    rest of the file when the robot is built."""
+    file, root = _parse_xml(path)
     files = [str(file)]
-    for link in robot.links:
-        for k, col in enumerate(link.collisions):
-            mesh = col.geometry.mesh if col.geometry is not None else None
-            if mesh is not None:
-                found = resolve_resource(mesh.filename, file.resolve().parent)
+    for link in root.findall("link"):
+        for k, col in enumerate(link.findall("collision")):
+            geometry = col.find("geometry")
+            mesh = geometry.find("mesh") if geometry is not None else None
+            filename = mesh.get("filename") if mesh is not None else None
+            if filename is not None:
+                found = resolve_resource(filename, file.resolve().parent)
                 if found is None:
-                    raise UrdfError(f"{file.name}: link {link.name!r} collision {k}: mesh file "
-                                    f"{mesh.filename!r} not found"
-                                    + _install_hint(mesh.filename))
+                    raise UrdfError(f"{file.name}: link {link.get('name')!r} collision {k}: "
+                                    f"mesh file {filename!r} not found"
+                                    + _install_hint(filename))
                 files.append(str(found))
     return tuple(files)
 
