@@ -39,6 +39,10 @@ class TreeBuilder:
     _memo: dict[tuple[int, Exit], P.Tree | None] = field(default_factory=dict)
     _exits: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
     _groups: dict[int, tuple[list[str], np.ndarray]] = field(default_factory=dict)
+    # (group's first variable, node) -> the node's exit ids below its own level, shared by
+    # every exit table of the group (the decision sets share most of their nodes).
+    _below: dict[tuple[str, Function], np.ndarray] = field(default_factory=dict)
+    _filled: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)  # (width, id)
 
     def _id(self, u: Function) -> int:
         got = self._ids.get(u)
@@ -53,20 +57,27 @@ class TreeBuilder:
         the order), for each of their 2^n patterns (first name = most significant)."""
         pos_of = {v: i for i, v in enumerate(names)}
         n = len(names)
-        memo: dict[Function, np.ndarray] = {}
+        memo = self._below
+        filled = self._filled
+        first = names[0] if names else ""
         true, false = self.enc.bdd.true, self.enc.bdd.false
 
         def table(v: Function, pos: int) -> np.ndarray:
             # patterns of names[pos:], with v reached after fixing names[:pos]
+            # The arrays are shared (memo, filled) and never written to.
             vpos = None if v == true or v == false else pos_of.get(v.var)
             if vpos is None:  # a constant or a node below the group
-                return np.full(1 << (n - pos), self._id(v), dtype=np.int64)
-            got = memo.get(v)
+                key = (n - pos, self._id(v))
+                fill = filled.get(key)
+                if fill is None:
+                    fill = filled[key] = np.full(1 << (n - pos), key[1], dtype=np.int64)
+                return fill
+            got = memo.get((first, v))
             if got is None:
                 lo, hi = _children(v)
                 got = np.concatenate([table(lo, vpos + 1), table(hi, vpos + 1)])
-                memo[v] = got
-            return np.tile(got, 1 << (vpos - pos))
+                memo[(first, v)] = got
+            return got if vpos == pos else np.tile(got, 1 << (vpos - pos))
 
         return table(u, 0)
 
