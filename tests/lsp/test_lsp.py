@@ -684,7 +684,7 @@ async def test_kitchen_symbols(client: LanguageClient, kitchen: str):
         return [(s.name, tree(s.children)) if s.children else s.name for s in syms]
 
     assert tree(symbols) == [
-        "N", "chef_step",
+        "clearance", "N", "chef_step",
         ("workspace", ["charge", "foodprep", "pass_lo", "pass_mid", "pass_hi", "dishwasher",
                        "counter0", "counter1", "counter2", "counter3", "washer"]),
         ("pr2", ["dock", "sink", "front_lo", "door_lo", "back_lo", "front_mid", "door_mid",
@@ -716,7 +716,7 @@ async def test_kitchen_completion(client: LanguageClient, kitchen: str):
     assert {"pre", "eff", "holding"} <= set(items)
     assert "moves" not in items
 
-    dotted = kitchen.replace(">= 0.8", ">= chef[0].")
+    dotted = kitchen.replace(">= clearance", ">= chef[0].")
     await change_doc(client, KITCHEN_URI, 4, dotted)
     items = await complete(client, KITCHEN_URI, position(dotted, "chef[0].", offset=8))
     assert set(items) == {"col", "row"}
