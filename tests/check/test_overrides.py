@@ -33,7 +33,7 @@ def test_kitchen_family(n: int) -> None:
 def test_override_keeps_declaration_order_and_feeds_dependents() -> None:
     _, result = run([("N", "25")])
     assert result.model is not None
-    assert result.model.params == (("N", 25), ("chef_step", 3))
+    assert result.model.params == (("clearance", 0.8), ("N", 25), ("chef_step", 3))
 
 
 def test_a_derived_param_can_be_overridden_itself() -> None:
