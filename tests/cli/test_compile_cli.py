@@ -182,7 +182,9 @@ def test_progress_display_only_on_a_terminal_after_a_delay(monkeypatch: pytest.M
         fast.update("check", "")  # a run that ends before the delay shows nothing
     assert fast._status is None
     with cli._ProgressDisplay(True, "tmpc x") as slow:
-        time.sleep(0.3)
+        time.sleep(0.1)  # past the delay: the timer has fired; wait for it to show the status
+        assert slow._timer is not None
+        slow._timer.join(60)  # (it imports rich first: seconds on a loaded machine)
         slow.update("synth", "cegis case 1/2, iterations 4")
         assert slow._status is not None
     assert slow._status is None  # stopped on exit
