@@ -70,7 +70,7 @@ class TreeBuilder:
                 key = (n - pos, self._id(v))
                 fill = filled.get(key)
                 if fill is None:
-                    fill = filled[key] = np.full(1 << (n - pos), key[1], dtype=np.int64)
+                    fill = filled[key] = np.full(1 << (n - pos), key[1], dtype=np.int32)  # node ids: far below 2^31
                 return fill
             got = memo.get((first, v))
             if got is None:
