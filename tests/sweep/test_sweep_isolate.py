@@ -83,7 +83,11 @@ def test_the_memory_budget_caps_the_child():
         block = bytearray(4 << 30)
         return {"size": len(block)}
 
+    # The worker's own heap (here 1 GiB of untouched address space, as a long-running test
+    # process or a worker with big caches holds) is not charged to the point.
+    held = bytearray(1 << 30)
     outcome = run_in_child(allocate, limits.Budget.start(None, 256 << 20))
+    del held
     assert outcome.result is None
     assert outcome.limit == ("out of memory: the point's memory budget (--memory) ran out "
                              "while synthesizing a policy")

@@ -34,7 +34,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from tmpdsl import limits
 
@@ -133,6 +133,18 @@ def _die_with_parent(parent: int) -> None:
         os._exit(70)
 
 
+def _data_bytes() -> int:
+    """This process's data segment (what RLIMIT_DATA counts), 0 where /proc does not say."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("VmData:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
 def _child(fd: int, work: Callable[[], Result], budget: limits.Budget,
            imported: frozenset[str]) -> int:
     parent = os.getppid()
@@ -150,6 +162,11 @@ def _child(fd: int, work: Callable[[], Result], budget: limits.Budget,
     def on_hard_stop(message: str) -> None:  # the child's own watchdog, just before exit 4
         send({"kind": "limit", "message": message})
 
+    # The memory budget is the point's own: what the worker already held when it forked (its
+    # imports, its caches, a test runner's heap) is not charged to it. RLIMIT_DATA is absolute,
+    # so without this a big worker would leave a point no room even to start its thread.
+    if budget.memory is not None:
+        budget = replace(budget, memory=budget.memory + _data_bytes())
     try:
         result = limits.run_limited(work, budget, on_hard_stop)
     except limits.DeadlineInterrupt:  # the soft interrupt: Python code past the deadline
