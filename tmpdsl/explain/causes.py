@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from tmpdsl import model
 from tmpdsl.explain.variants import tree_nodes
 from tmpdsl.game import semantics as sem
+from tmpdsl.game.closed_loop import cyclic_components
 from tmpdsl.game.game import Game, RobotMove, State
 from tmpdsl.game.vacuity import check_vacuity, conjuncts, graph_components
 from tmpdsl.source import Diagnostic, Source, Span
@@ -341,57 +342,12 @@ def goal_causes(game: Game) -> list[Cause]:
     return out
 
 
-def _cycles(edges: dict[State, set[State]]) -> list[list[State]]:
-    """The strongly connected components of a graph that hold a cycle (Tarjan, iterative)."""
-    index: dict[State, int] = {}
-    low: dict[State, int] = {}
-    on_stack: set[State] = set()
-    stack: list[State] = []
-    out: list[list[State]] = []
-    for root, successors in edges.items():
-        if root in index:
-            continue
-        work = [(root, iter(sorted(successors)))]
-        index[root] = low[root] = len(index)
-        stack.append(root)
-        on_stack.add(root)
-        while work:
-            v, children = work[-1]
-            advanced = False
-            for w in children:
-                if w not in index:
-                    index[w] = low[w] = len(index)
-                    stack.append(w)
-                    on_stack.add(w)
-                    work.append((w, iter(sorted(edges[w]))))
-                    advanced = True
-                    break
-                if w in on_stack:
-                    low[v] = min(low[v], index[w])
-            if advanced:
-                continue
-            work.pop()
-            if work:
-                low[work[-1][0]] = min(low[work[-1][0]], low[v])
-            if low[v] == index[v]:
-                component = []
-                while True:
-                    w = stack.pop()
-                    on_stack.discard(w)
-                    component.append(w)
-                    if w == v:
-                        break
-                if len(component) > 1 or v in edges[v]:
-                    out.append(component)
-    return out
-
-
 def _no_cycle(game: Game, edges: dict[State, set[State]], recurrence: tuple[model.Goal, ...]) -> list[Cause]:
     """`no_cycle`: the robot alone meets each recurrence goal, but no cycle of its moves meets
     all of them again and again (a battery that only runs down, a one-way road). Only
     without fairness assumptions (an unfair environment would let the robot win)."""
     tests = [RobotAlone(game, goal=g.body) for g in recurrence]
-    for component in _cycles(edges):
+    for component in cyclic_components(edges, edges):
         if all(any(t.holds_all(t.goal, s) for s in component) for t in tests):
             return []
     names = " and ".join(f"`{g.name}`" for g in recurrence)

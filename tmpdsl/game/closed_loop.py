@@ -25,9 +25,9 @@ per goal by (the μY iterate, the least fairness index j of the νX it sits in).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any, TypeVar, cast
 
 from tmpdsl import model
 from tmpdsl.game import semantics as sem
@@ -35,6 +35,7 @@ from tmpdsl.game.game import Game, State
 
 Memory = Hashable
 Decide = Callable[[State, Memory], "tuple[int, Memory] | None"]
+T = TypeVar("T", bound=Hashable)
 Node = tuple[State, Memory, int]  # game state, policy memory, reach flags so far
 
 
@@ -165,7 +166,7 @@ def check_closed_loop(game: Game, decide: Decide, initial_memory: Memory, *,
         return ", ".join(g.name for i, g in enumerate(objective.reach) if not n[2] >> i & 1)
 
     if not infinite:
-        for component in _components(nodes, edges, lambda n: n[2] != full):
+        for component in cyclic_components(nodes, edges, lambda n: n[2] != full):
             cycle = _fair_cycle(component, edges, [])
             names = missing_reach(cycle[0])
             return lasso(f"a play goes round a cycle and never meets goal {names}",
@@ -177,7 +178,7 @@ def check_closed_loop(game: Game, decide: Decide, initial_memory: Memory, *,
         goals.append((None, lambda n: n[2] == full))  # named by the flags the cycle lacks
     fair = [_holds_in(game, a.body) for a in objective.fairness]
     for name, met in goals:
-        for component in _components(nodes, edges, _negated(met)):
+        for component in cyclic_components(nodes, edges, _negated(met)):
             if all(any(f(n) for n in component) for f in fair):
                 cycle = _fair_cycle(component, edges, fair)
                 missed = name if name is not None else missing_reach(cycle[0])
@@ -195,34 +196,34 @@ def _negated(test: Callable[[Node], bool]) -> Callable[[Node], bool]:
     return lambda n: not test(n)
 
 
-def _components(nodes: list[Node], edges: dict[Node, list[Node]],
-                keep: Callable[[Node], bool]) -> list[list[Node]]:
-    """The strongly connected components with a cycle of the subgraph of nodes kept
-    (Tarjan, iterative)."""
-    kept = {n for n in nodes if keep(n)}
-    index: dict[Node, int] = {}
-    low: dict[Node, int] = {}
-    on_stack: set[Node] = set()
-    stack: list[Node] = []
-    out: list[list[Node]] = []
-    for root in nodes:
+def cyclic_components(nodes: Iterable[T], edges: Mapping[T, Iterable[T]],
+                      keep: Callable[[T], bool] = lambda _: True) -> list[list[T]]:
+    """The strongly connected components that hold a cycle, of the subgraph of the nodes
+    kept (Tarjan, iterative: plays and robot graphs are too deep for recursion). Roots are
+    taken in `nodes` order and successors in `edges` order, so the result is deterministic."""
+    order = list(nodes)
+    kept = {n for n in order if keep(n)}
+    index: dict[T, int] = {}
+    low: dict[T, int] = {}
+    on_stack: set[T] = set()
+    stack: list[T] = []
+    out: list[list[T]] = []
+    for root in order:
         if root not in kept or root in index:
             continue
-        work = [(root, 0)]
+        work = [(root, iter(edges[root]))]
         index[root] = low[root] = len(index)
         stack.append(root)
         on_stack.add(root)
         while work:
-            v, i = work[-1]
-            succ = [w for w in edges[v] if w in kept]
-            if i < len(succ):
-                work[-1] = (v, i + 1)
-                w = succ[i]
+            v, successors = work[-1]
+            w = next((w for w in successors if w in kept), None)
+            if w is not None:
                 if w not in index:
                     index[w] = low[w] = len(index)
                     stack.append(w)
                     on_stack.add(w)
-                    work.append((w, 0))
+                    work.append((w, iter(edges[w])))
                 elif w in on_stack:
                     low[v] = min(low[v], index[w])
                 continue
@@ -230,15 +231,15 @@ def _components(nodes: list[Node], edges: dict[Node, list[Node]],
             if work:
                 low[work[-1][0]] = min(low[work[-1][0]], low[v])
             if low[v] == index[v]:
-                comp = []
+                component = []
                 while True:
                     w = stack.pop()
                     on_stack.discard(w)
-                    comp.append(w)
+                    component.append(w)
                     if w == v:
                         break
-                if len(comp) > 1 or v in edges[v]:
-                    out.append(comp)
+                if len(component) > 1 or v in edges[v]:
+                    out.append(component)
     return out
 
 
