@@ -36,7 +36,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from tmpdsl import limits
+from tmpdsl import forked, limits
 
 Result = dict[str, object]  # JSON values only: it crosses the pipe as JSON
 
@@ -73,19 +73,7 @@ def run_in_child(work: Callable[[], Result], budget: limits.Budget) -> ChildOutc
         with limits.active(budget):
             result = work()
         return ChildOutcome(result, None, None, limits.current_stage(), time.monotonic() - start)
-    with contextlib.suppress(Exception):
-        sys.stdout.flush()
-        sys.stderr.flush()
-    read_fd, write_fd = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: never returns into the caller's code
-        status = 70
-        try:
-            os.close(read_fd)
-            status = _child(write_fd, work, budget, imported)
-        finally:
-            os._exit(status)
-    os.close(write_fd)
+    pid, read_fd = forked.fork_reporting(lambda write_fd: _child(write_fd, work, budget, imported))
     try:
         messages, killed = _wait_for(pid, read_fd, budget)
         _, wait_status = os.waitpid(pid, 0)
@@ -115,13 +103,6 @@ def warm(messages: list[dict[str, object]]) -> None:
 
 
 # ---------------------------------------------------------------- the child
-
-
-def _send(fd: int, message: dict[str, object]) -> None:
-    data = json.dumps(message, separators=(",", ":")).encode("utf-8") + b"\n"
-    view = memoryview(data)
-    while view:
-        view = view[os.write(fd, view):]
 
 
 def _die_with_parent(parent: int) -> None:
@@ -154,7 +135,7 @@ def _child(fd: int, work: Callable[[], Result], budget: limits.Budget,
 
     def send(message: dict[str, object]) -> None:
         with lock:
-            _send(fd, message)
+            forked.send(fd, message)
 
     # Each stage is sent as it starts, before its first native call could block the process.
     limits.observe_stages(lambda stage: send({"kind": "stage", "stage": stage}))

@@ -16,14 +16,15 @@ the controller with the user's rights, as running the controller would.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
-import sys
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from tmpdsl.forked import fork_reporting, send
 from tmpdsl.game.game import Game
 from tmpdsl.verify.states import ControllerLoadError, Method, Step, Verdict
 
@@ -65,34 +66,26 @@ def _verdict_from_json(d: dict[str, object]) -> Verdict:
                    float(d.get("seconds", 0.0)), dict(details))  # type: ignore[arg-type]
 
 
-def _send(fd: int, message: dict[str, object]) -> None:
-    data = json.dumps(message, separators=(",", ":")).encode("utf-8") + b"\n"
-    view = memoryview(data)
-    while view:
-        n = os.write(fd, view)
-        view = view[n:]
-
-
 def _child(fd: int, game: Game, controller_path: str, options: dict[str, object]) -> int:
     from tmpdsl.verify.states import load_controller, verify_controller
 
     try:
         module = load_controller(controller_path)
     except ControllerLoadError as e:
-        _send(fd, {"kind": "load_error", "message": str(e)})
+        send(fd, {"kind": "load_error", "message": str(e)})
         return 0
     digest = getattr(module, "SPEC_SHA256", None)
-    _send(fd, {"kind": "loaded", "spec_sha256": digest if isinstance(digest, str) else None})
+    send(fd, {"kind": "loaded", "spec_sha256": digest if isinstance(digest, str) else None})
 
     def progress(states: int) -> None:
-        _send(fd, {"kind": "progress", "states": int(states)})
+        send(fd, {"kind": "progress", "states": int(states)})
 
     try:
         verdict = verify_controller(game, module, progress=progress, **options)  # type: ignore[arg-type]
     except MemoryError:  # the check's own sets outgrew the memory budget: a limit, not a fault
         verdict = Verdict("limit", 0, 0, None, "out of memory: the closed loop's sets outgrew the "
                           "memory budget (--memory)")
-    _send(fd, {"kind": "verdict", "verdict": _verdict_to_json(verdict)})
+    send(fd, {"kind": "verdict", "verdict": _verdict_to_json(verdict)})
     return 0
 
 
@@ -108,30 +101,19 @@ def verify_file(game: Game, controller_path: str, *, max_states: int | None = No
         deadline = limits.budget().deadline  # the child stops by itself at the deadline
     options: dict[str, object] = {"max_states": max_states, "deadline": deadline,
                                   "method": method, "step_every_state": step_every_state}
-    sys.stdout.flush()
-    sys.stderr.flush()
-    read_fd, write_fd = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: never returns into the caller's code
-        status = 70
+
+    def run(write_fd: int) -> int:
         try:
-            os.close(read_fd)
-            status = _child(write_fd, game, controller_path, options)
+            return _child(write_fd, game, controller_path, options)
         except BaseException as e:  # noqa: BLE001 - anything the controller raises is reported
-            try:
+            with contextlib.suppress(BaseException):  # else the parent reports no verdict
                 what = "".join(traceback.format_exception_only(type(e), e)).strip()
-                _send(write_fd, {"kind": "crash", "message": what})
-            except BaseException:  # noqa: BLE001, S110 - the parent reports a missing verdict
-                pass
-        finally:
-            try:
-                sys.stdout.flush()
-                sys.stderr.flush()
-            finally:
-                os._exit(status)
+                send(write_fd, {"kind": "crash", "message": what})
+            return 70
+
+    pid, read_fd = fork_reporting(run)
     limits.register_child(pid)
     try:
-        os.close(write_fd)
         report = _read_reports(read_fd, progress)
         os.close(read_fd)
         _, wait_status = os.waitpid(pid, 0)
