@@ -21,11 +21,7 @@ REQUEST_CANCELLED = -32800
 
 @pytest.fixture
 def client() -> Iterator[Client]:
-    c = Client()
-    c.send({"id": 0, "method": "initialize",
-            "params": {"capabilities": {}, "processId": None, "rootUri": None}})
-    c.response(0, 60)
-    c.send({"method": "initialized", "params": {}})
+    c = Client.initialized()
     yield c
     c.close()
 

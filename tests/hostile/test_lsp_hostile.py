@@ -29,6 +29,16 @@ class Client:
         self.buffer = b""
         self.answered: dict[Any, dict[str, Any]] = {}
 
+    @classmethod
+    def initialized(cls) -> Client:
+        """A server past the LSP handshake (initialize, initialized)."""
+        c = cls()
+        c.send({"id": 0, "method": "initialize",
+                "params": {"capabilities": {}, "processId": None, "rootUri": None}})
+        c.response(0, 60)
+        c.send({"method": "initialized", "params": {}})
+        return c
+
     def send(self, message: dict[str, Any]) -> None:
         body = json.dumps({"jsonrpc": "2.0", **message}).encode()
         assert self.proc.stdin is not None
@@ -81,11 +91,7 @@ class Client:
 
 @pytest.fixture
 def client() -> Iterator[Client]:
-    c = Client()
-    c.send({"id": 0, "method": "initialize",
-            "params": {"capabilities": {}, "processId": None, "rootUri": None}})
-    c.response(0, 60)
-    c.send({"method": "initialized", "params": {}})
+    c = Client.initialized()
     yield c
     c.close()
 
