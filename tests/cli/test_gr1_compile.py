@@ -11,16 +11,15 @@ and the same compile writes the same bytes.
 from __future__ import annotations
 
 import copy
-import importlib.util
 import itertools
 import random
-import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import pytest
 
+from tests.support.controllers import write_controller
 from tmpdsl.driver import CompileOptions, CompileResult, compile_spec
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.game import Game, State
@@ -38,23 +37,13 @@ def _compile(name: str, **params: int) -> CompileResult:
     return compile_spec(source, options)
 
 
-def _load(text: str, path: Path, name: str) -> ModuleType:
-    path.write_text(text)
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def patrol(tmp_path_factory: pytest.TempPathFactory) -> tuple[CompileResult, ModuleType]:
     result = _compile("patrol.tmp", N=PATROL_N)
     assert result.status == "realizable", (result.message, result.explanation)
     assert result.controller is not None
-    path = tmp_path_factory.mktemp("gr1") / "patrol_controller.py"
-    return result, _load(result.controller, path, "patrol_controller")
+    return result, write_controller(tmp_path_factory.mktemp("gr1"), result.controller,
+                                    "patrol_controller")
 
 
 def _initial_states(game: Game, count: int, rng: random.Random) -> list[State]:
@@ -210,7 +199,7 @@ def test_kitchen_fair_compiles_realizable(tmp_path: Path) -> None:
     result = _compile("kitchen_fair.tmp")  # N = 10: coarser grids are unrealizable
     assert result.status == "realizable", (result.message, result.explanation)
     assert result.controller is not None
-    module = _load(result.controller, tmp_path / "fair_controller.py", "fair_controller")
+    module = write_controller(tmp_path, result.controller, "fair_controller")
     assert module.Controller.INITIAL_MEMORY == ((), None)  # a reach goal, no recurrence goal
     _play(result, module, random.Random(5), 2, 15)
 

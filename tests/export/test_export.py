@@ -482,28 +482,33 @@ def bench_module():
     return bench
 
 
-@pytest.mark.slow
-def test_tulip_verdicts_equal_reference(tmp_path):
-    """tulip (in its own environment, see docs/benchmark.md) on the exported game: skipped
-    when it is not installed."""
+def tulip_realizable(game, path) -> bool:
+    """tulip's verdict on `game` exported to `path` (run in tulip's own environment; the
+    calling test is skipped when tulip is not installed)."""
     import json
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[2]
     bench = bench_module()
     tp = bench.tulip_python()
     if tp is None:
         pytest.skip("tulip is not installed")
+    path.write_text(json.dumps(bench.tulip_spec(game)))
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "kitchen.py"
+    r = subprocess.run([tp, str(script), "--child", "tulip", str(path)],
+                       capture_output=True, check=False, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return bool(json.loads(r.stdout.strip().splitlines()[-1])["verdict"] == "realizable")
+
+
+@pytest.mark.slow
+def test_tulip_verdicts_equal_reference(tmp_path):
+    """tulip (in its own environment, see docs/benchmark.md) on the exported game: skipped
+    when it is not installed."""
     games = [random_game(s, max_states=400) for s in (0, 1, 27, 30)]
     games.append(_corridor(clearance=1.5, step=1))
     verdicts = set()
     for k, game in enumerate(games):
-        path = tmp_path / f"g{k}.json"
-        path.write_text(json.dumps(bench.tulip_spec(game)))
-        r = subprocess.run([tp, str(root / "benchmarks" / "kitchen.py"), "--child", "tulip",
-                            str(path)], capture_output=True, check=False, text=True, timeout=300)
-        assert r.returncode == 0, r.stderr[-2000:]
-        got = json.loads(r.stdout.strip().splitlines()[-1])["verdict"] == "realizable"
+        got = tulip_realizable(game, tmp_path / f"g{k}.json")
         assert got == _realizable(game), k
         verdicts.add(got)
     assert verdicts == {True, False}

@@ -34,7 +34,7 @@ from tmpdsl.game.game import Game
 pytest.importorskip("omega")
 pytest.importorskip("dd.cudd")
 
-from tests.export.test_export import _load, _to_omega, bench_module, parse_slugs
+from tests.export.test_export import _load, _to_omega, parse_slugs, tulip_realizable
 from tests.game.test_gr1_semantics import PATROL
 
 MAX_STATES = 150
@@ -316,23 +316,11 @@ def test_tulip_verdicts_equal_the_reference(tmp_path: Path) -> None:
     """tulip (in its own environment, docs/benchmark.md) on the benchmark's GRSpec of the
     exported game (`env_prog`, `sys_prog` one per liveness condition); skipped when it is
     not installed."""
-    import json
-
-    root = Path(__file__).resolve().parents[2]
-    bench = bench_module()
-    tp = bench.tulip_python()
-    if tp is None:
-        pytest.skip("tulip is not installed")
     verdicts, fair = [], 0
     for seed in range(8):
         game = _game(seed)
         fair += bool(game.objective().fairness)
-        path = tmp_path / f"g{seed}.json"
-        path.write_text(json.dumps(bench.tulip_spec(game)))
-        r = subprocess.run([tp, str(root / "benchmarks" / "kitchen.py"), "--child", "tulip",
-                            str(path)], capture_output=True, check=False, text=True, timeout=300)
-        assert r.returncode == 0, r.stderr[-2000:]
-        got = json.loads(r.stdout.strip().splitlines()[-1])["verdict"] == "realizable"
+        got = tulip_realizable(game, tmp_path / f"g{seed}.json")
         assert got == _realizable(game), seed
         verdicts.append(got)
     assert any(verdicts) and not all(verdicts) and fair
