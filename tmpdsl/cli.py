@@ -602,7 +602,8 @@ def _add_synth_options(p: argparse.ArgumentParser) -> None:
                    help="CEGIS: do not generalize counterexamples by relative pose")
 
 
-def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+def build_main_parser() -> argparse.ArgumentParser:
+    """The parser of `tmpc SPEC ...` (the compile)."""
     version = f"tmpc {__version__}"
     main = argparse.ArgumentParser(
         prog="tmpc",
@@ -617,91 +618,110 @@ def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argumen
     _add_graph_options(main)
     main.add_argument("--quiet", action="store_true", help="no progress display")
     main.set_defaults(handler=cmd_compile)
+    return main
 
-    subs: dict[str, argparse.ArgumentParser] = {}
+
+def build_sub_parser(name: str) -> argparse.ArgumentParser:
+    """The parser of `tmpc NAME ...` (NAME in SUBCOMMANDS), built alone: argparse's
+    construction (a help formatter and gettext look-ups per argument) is a visible part
+    of start-up when every command's parser is made on every run."""
+    version = f"tmpc {__version__}"
 
     def sub(name: str, handler: Callable[[argparse.Namespace], int], help_: str
             ) -> argparse.ArgumentParser:
         p = argparse.ArgumentParser(prog=f"tmpc {name}", description=help_)
         p.add_argument("--version", action="version", version=version)
         p.set_defaults(handler=handler)
-        subs[name] = p
         return p
 
-    p = sub("check", cmd_check, "Parse and check a spec (fast; no synthesis).")
-    _add_spec_options(p)
-    p.add_argument("--format", choices=("text", "json"), default="text",
-                   help="diagnostics as text (default) or one JSON record per line")
+    if name == "check":
+        p = sub("check", cmd_check, "Parse and check a spec (fast; no synthesis).")
+        _add_spec_options(p)
+        p.add_argument("--format", choices=("text", "json"), default="text",
+                       help="diagnostics as text (default) or one JSON record per line")
+    elif name == "fmt":
+        p = sub("fmt", cmd_fmt, "Print a spec in canonical form.")
+        p.add_argument("spec", metavar="SPEC")
+        g = p.add_mutually_exclusive_group()
+        g.add_argument("--write", action="store_true", help="rewrite the file in place")
+        g.add_argument("--check", action="store_true", help="exit 1 if the file would change")
+    elif name == "graph":
+        p = sub("graph", cmd_graph, "Build the placement graph; write JSON and/or a plot.")
+        _add_spec_options(p)
+        _add_graph_options(p)
+        p.add_argument("--json", metavar="OUT",
+                       help="write nodes and edges as JSON ('-': stdout)")
+        p.add_argument("--plot", metavar="PNG", help="draw the workspace and graph")
+    elif name == "verify":
+        p = sub("verify", cmd_verify, "Check a controller module against a spec's game.")
+        _add_spec_options(p)
+        p.add_argument("controller", metavar="CONTROLLER")
+        p.add_argument("--method", choices=("auto", "states", "sets"), default="auto",
+                       help="states: one closed-loop state at a time (budget --max-states, "
+                       "default 10^6); sets: set-based over the agents' cells (agents on "
+                       "grids); auto: sets where it applies")
+        p.add_argument("--max-states", type=int, default=None, metavar="N",
+                       help="stop with exit status 4 past N closed-loop states")
+        p.add_argument("--step-check", choices=("every-state", "per-part"),
+                       default="every-state",
+                       help="set-based method: check step() tracking at every state, or once "
+                       "per robot part, move and successor robot part (faster)")
+        _add_graph_options(p)
+    elif name == "simulate":
+        p = sub("simulate", cmd_simulate, "Play a controller against an environment.")
+        _add_spec_options(p)
+        p.add_argument("controller", metavar="CONTROLLER")
+        p.add_argument("--env", choices=("random", "adversarial", "fair"), default="random",
+                       help="the agents: random (seeded), or adversarial: maximizing the exact "
+                       "engine's rank on games of up to 1,000,000 states, else greedy (a broken "
+                       "requirement, a state the controller refuses, agents close to the "
+                       "robot); fair: random, but an `always eventually` assumption that has "
+                       "not held for --fair-within states is forced (adversarial plays obey "
+                       "that rule too)")
+        p.add_argument("--fair-within", type=int, default=10, metavar="K",
+                       help="fair and adversarial environments: force an assumption not held "
+                       "in the last K states (default 10)")
+        p.add_argument("--steps", type=int, default=50)
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--render", metavar="OUT", help="draw the play (.png) or animate it (.gif)")
+        _add_graph_options(p)
+    elif name == "export":
+        p = sub("export", cmd_export, "Export the lowered game for a GR(1) tool.")
+        _add_spec_options(p)
+        p.add_argument("--to", choices=("slugs", "omega"), required=True)
+        p.add_argument("-o", "--output", metavar="FILE", required=True)
+        _add_graph_options(p)
+    elif name == "sweep":
+        p = sub("sweep", cmd_sweep, "Compile a spec over a grid of param values (on Dask).")
+        from tmpdsl.sweep.arguments import add_arguments as add_sweep_arguments
 
-    p = sub("fmt", cmd_fmt, "Print a spec in canonical form.")
-    p.add_argument("spec", metavar="SPEC")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--write", action="store_true", help="rewrite the file in place")
-    g.add_argument("--check", action="store_true", help="exit 1 if the file would change")
+        add_sweep_arguments(p)
+    elif name == "lsp":
+        p = sub("lsp", cmd_lsp, "Run the language server over stdio.")
+    elif name == "explain":
+        p = sub("explain", cmd_explain, "Why a spec is unrealizable: causes, a minimal core, the "
+                "trap, checked repairs (docs/explain.md).")
+        _add_spec_options(p)
+        p.add_argument("--format", choices=("text", "json"), default="text")
+        p.add_argument("--render", metavar="OUT",
+                       help="draw the trap's losing play (.png or .gif)")
+        p.add_argument("--budget", type=float, default=60.0, metavar="S",
+                       help="seconds for the core and the repairs (default 60)")
+        p.add_argument("--timings", action="store_true",
+                       help="print each part's seconds to stderr")
+    elif name == "explain-code":
+        p = sub("explain-code", cmd_explain_code,
+                "Explain a diagnostic code (the E0503 in `error[E0503]`).")
+        p.add_argument("code", metavar="CODE",
+                       help="a code such as E0503, or its name (UNSUPPORTED)")
+    else:
+        raise ValueError(f"no such command: {name}")
+    return p
 
-    p = sub("graph", cmd_graph, "Build the placement graph; write JSON and/or a plot.")
-    _add_spec_options(p)
-    _add_graph_options(p)
-    p.add_argument("--json", metavar="OUT", help="write nodes and edges as JSON ('-': stdout)")
-    p.add_argument("--plot", metavar="PNG", help="draw the workspace and graph")
 
-    p = sub("verify", cmd_verify, "Check a controller module against a spec's game.")
-    _add_spec_options(p)
-    p.add_argument("controller", metavar="CONTROLLER")
-    p.add_argument("--method", choices=("auto", "states", "sets"), default="auto",
-                   help="states: one closed-loop state at a time (budget --max-states, default "
-                   "10^6); sets: set-based over the agents' cells (agents on grids); auto: sets "
-                   "where it applies")
-    p.add_argument("--max-states", type=int, default=None, metavar="N",
-                   help="stop with exit status 4 past N closed-loop states")
-    p.add_argument("--step-check", choices=("every-state", "per-part"), default="every-state",
-                   help="set-based method: check step() tracking at every state, or once per "
-                   "robot part, move and successor robot part (faster)")
-    _add_graph_options(p)
-
-    p = sub("simulate", cmd_simulate, "Play a controller against an environment.")
-    _add_spec_options(p)
-    p.add_argument("controller", metavar="CONTROLLER")
-    p.add_argument("--env", choices=("random", "adversarial", "fair"), default="random",
-                   help="the agents: random (seeded), or adversarial: maximizing the exact "
-                        "engine's rank on games of up to 1,000,000 states, else greedy (a broken "
-                        "requirement, a state the controller refuses, agents close to the robot); "
-                        "fair: random, but an `always eventually` assumption that has not held for "
-                        "--fair-within states is forced (adversarial plays obey that rule too)")
-    p.add_argument("--fair-within", type=int, default=10, metavar="K",
-                   help="fair and adversarial environments: force an assumption not held in the "
-                        "last K states (default 10)")
-    p.add_argument("--steps", type=int, default=50)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--render", metavar="OUT", help="draw the play (.png) or animate it (.gif)")
-    _add_graph_options(p)
-
-    p = sub("export", cmd_export, "Export the lowered game for a GR(1) tool.")
-    _add_spec_options(p)
-    p.add_argument("--to", choices=("slugs", "omega"), required=True)
-    p.add_argument("-o", "--output", metavar="FILE", required=True)
-    _add_graph_options(p)
-
-    p = sub("sweep", cmd_sweep, "Compile a spec over a grid of param values (on Dask).")
-    from tmpdsl.sweep.arguments import add_arguments as add_sweep_arguments
-
-    add_sweep_arguments(p)
-
-    sub("lsp", cmd_lsp, "Run the language server over stdio.")
-
-    p = sub("explain", cmd_explain, "Why a spec is unrealizable: causes, a minimal core, the "
-            "trap, checked repairs (docs/explain.md).")
-    _add_spec_options(p)
-    p.add_argument("--format", choices=("text", "json"), default="text")
-    p.add_argument("--render", metavar="OUT", help="draw the trap's losing play (.png or .gif)")
-    p.add_argument("--budget", type=float, default=60.0, metavar="S",
-                   help="seconds for the core and the repairs (default 60)")
-    p.add_argument("--timings", action="store_true", help="print each part's seconds to stderr")
-
-    p = sub("explain-code", cmd_explain_code,
-            "Explain a diagnostic code (the E0503 in `error[E0503]`).")
-    p.add_argument("code", metavar="CODE", help="a code such as E0503, or its name (UNSUPPORTED)")
-    return main, subs
+def build_parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The main parser and every command's (the command line's whole surface)."""
+    return build_main_parser(), {name: build_sub_parser(name) for name in SUBCOMMANDS}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -732,11 +752,10 @@ def _print_hard_stop(message: str) -> None:
 
 def _run(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    main_parser, subs = build_parsers()
-    if argv and argv[0] in subs:
-        args = subs[argv[0]].parse_args(argv[1:])
+    if argv and argv[0] in SUBCOMMANDS:
+        args = build_sub_parser(argv[0]).parse_args(argv[1:])
     else:
-        args = main_parser.parse_args(argv)
+        args = build_main_parser().parse_args(argv)
     from tmpdsl.limits import DeadlineInterrupt, LimitExceeded
 
     budget = _budget(args)

@@ -31,15 +31,72 @@ C = TypeVar("C", bound=type)
 @dataclass_transform(frozen_default=True, eq_default=True, field_specifiers=(dataclasses.field,))
 def record(cls: C) -> C:
     """`@dataclass(frozen=True, slots=True)` for the IR classes (syntax tree, model, types),
-    at a third of the import cost: equality, hash and repr are `Record`'s, written once from
-    the fields, instead of three methods generated and compiled per class (the front end
-    defines ~115 classes, and their construction was most of `tmpc check`'s start-up). The
-    class must derive from `Record`; fields, `field(compare=False, repr=False)` and
-    `dataclasses.replace`/`fields` work as for any dataclass."""
+    at a small part of the import cost: the dataclass machinery only collects the fields and
+    makes the slots; `==`, `hash`, `repr`, the frozen `__setattr__` and pickling are
+    `Record`'s, written once, and each class's `__init__` is generated the first time the
+    class is instantiated (`_first_init`), so the ~115 front-end classes cost no compiled
+    method at import (their construction was most of `tmpc check`'s start-up). The class
+    must derive from `Record`; fields, `field(default=..., compare=False, repr=False,
+    default_factory=..., init=False, kw_only=True)`, `__post_init__`, `dataclasses.replace`,
+    `fields` and `match` patterns work as for a frozen dataclass."""
     if cls.__doc__ is None:  # else dataclass builds one from inspect.signature (slow)
         cls.__doc__ = f"{cls.__name__}: see its fields."
-    made: C = dataclasses.dataclass(frozen=True, slots=True, eq=False, repr=False)(cls)  # type: ignore[assignment]
+    made: C = dataclasses.dataclass(init=False, slots=True, eq=False, repr=False)(cls)  # type: ignore[assignment]
+    made.__init__ = _first_init  # type: ignore[misc]
     return made
+
+
+def _first_init(self: Record, *args: Any, **kwargs: Any) -> None:
+    """The `__init__` of a record class until it is first called: it compiles the class's own
+    `__init__` (what `@dataclass` would have generated), installs it and runs it."""
+    owner = next(c for c in type(self).__mro__ if c.__dict__.get("__init__") is _first_init)
+    init = _make_init(owner)
+    owner.__init__ = init  # type: ignore[misc]
+    init(self, *args, **kwargs)
+
+
+_NO_ARGUMENT = object()  # the default of a parameter whose field has a default_factory
+
+
+def _make_init(cls: type) -> Callable[..., None]:
+    """A frozen dataclass's `__init__` for `cls`: parameters in field order (keyword-only
+    fields after a `*`), defaults and default factories, `object.__setattr__` per field,
+    then `__post_init__` if the class has one."""
+    namespace: dict[str, Any] = {"_set": object.__setattr__, "_NO_ARGUMENT": _NO_ARGUMENT}
+    positional: list[str] = []
+    keyword: list[str] = []
+    body: list[str] = []
+    for f in dataclasses.fields(cls):
+        has_factory = f.default_factory is not dataclasses.MISSING
+        if has_factory:
+            namespace[f"_factory_{f.name}"] = f.default_factory
+        if not f.init:
+            if has_factory:
+                body.append(f"_set(self, {f.name!r}, _factory_{f.name}())")
+            elif f.default is not dataclasses.MISSING:
+                namespace[f"_default_{f.name}"] = f.default
+                body.append(f"_set(self, {f.name!r}, _default_{f.name})")
+            continue
+        if has_factory:
+            parameter = f"{f.name}=_NO_ARGUMENT"
+            body.append(f"_set(self, {f.name!r}, _factory_{f.name}() "
+                        f"if {f.name} is _NO_ARGUMENT else {f.name})")
+        else:
+            if f.default is not dataclasses.MISSING:
+                namespace[f"_default_{f.name}"] = f.default
+                parameter = f"{f.name}=_default_{f.name}"
+            else:
+                parameter = f.name
+            body.append(f"_set(self, {f.name!r}, {f.name})")
+        (keyword if f.kw_only is True else positional).append(parameter)
+    parameters = ", ".join(["self", *positional, *(["*", *keyword] if keyword else [])])
+    if hasattr(cls, "__post_init__"):
+        body.append("self.__post_init__()")
+    source = f"def __init__({parameters}) -> None:\n    " + "\n    ".join(body or ["pass"])
+    exec(source, namespace)  # noqa: S102 - generated from the class's own field names
+    init: Callable[..., None] = namespace["__init__"]
+    init.__qualname__ = f"{cls.__qualname__}.__init__"
+    return init
 
 
 _COMPARE_KEYS: dict[type, Callable[[Any], tuple[Any, ...]]] = {}
@@ -84,6 +141,21 @@ class Record:
         cls = self.__class__
         fields = ", ".join(f"{name}={getattr(self, name)!r}" for name in _repr_fields(cls))
         return f"{cls.__qualname__}({fields})"
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise dataclasses.FrozenInstanceError(f"cannot assign to field {name!r}")
+
+    def __delattr__(self, name: str) -> None:
+        raise dataclasses.FrozenInstanceError(f"cannot delete field {name!r}")
+
+    # Pickling and copying restore the slots around the frozen `__setattr__`, as a frozen
+    # slotted dataclass's generated pair does.
+    def __getstate__(self) -> list[object]:
+        return [getattr(self, name) for name in _field_names(self.__class__)]
+
+    def __setstate__(self, state: list[object]) -> None:
+        for name, value in zip(_field_names(self.__class__), state):
+            object.__setattr__(self, name, value)
 
 
 def _repr_fields(cls: type) -> tuple[str, ...]:
