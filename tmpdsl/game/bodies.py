@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from tmpdsl import limits, model
+from tmpdsl.game import raster
 from tmpdsl.game.game import CellTable, Game
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.motion.graph import PlacementGraph
@@ -108,6 +109,14 @@ class _DiscBody:
             best = np.minimum(best, np.hypot(X - (ax + t * dx), Y - (ay + t * dy)))
         return dataclasses.replace(window, hit=best < reach - TOUCH)
 
+    def along_edges(self, edges: list[tuple[int, int]], xs: np.ndarray, ys: np.ndarray,
+                    r: float) -> dict[tuple[int, int], Window]:
+        out = {}
+        for a, b in edges:
+            limits.checkpoint(BODIES)
+            out[a, b] = self.along_edge(a, b, xs, ys, r)
+        return out
+
 
 @dataclasses.dataclass(frozen=True)
 class Window:
@@ -141,24 +150,62 @@ def sweep_clear(window: Window, allowed: np.ndarray, step: int) -> tuple[tuple[s
     return (gc, gr), ~hit & ~box_dilate(hit & allowed[gc, gr], step)
 
 
+@dataclasses.dataclass(frozen=True)
+class _Poses:
+    """Each geometry's bounding sphere and world-aligned bounding box in the plane at N
+    configurations: centres (N, G, 2) and box half sizes (N, G, 2), in double and as the
+    float32 values the bounds are computed from."""
+
+    centres: np.ndarray
+    halves: np.ndarray
+    centres32: np.ndarray
+    halves32: np.ndarray
+
+    @staticmethod
+    def slice(parts: list[_Poses], batch: int, start: int, stop: int) -> _Poses:
+        """Configurations [start, stop) of poses computed in parts of `batch` each."""
+        pieces = []
+        for i in range(start // batch, (stop - 1) // batch + 1):
+            lo, hi = max(start - i * batch, 0), min(stop - i * batch, batch)
+            pieces.append(parts[i] if (lo, hi) == (0, len(parts[i].centres)) else _Poses(
+                *(getattr(parts[i], f.name)[lo:hi] for f in dataclasses.fields(_Poses))))
+        if len(pieces) == 1:
+            return pieces[0]
+        return _Poses(*(np.concatenate([getattr(p, f.name) for p in pieces])
+                        for f in dataclasses.fields(_Poses)))
+
+
 class _UrdfBody:
     """A URDF robot: each link's collision geometry against a vertical cylinder standing for
     the agent's disc (taller than anything in the workspace).
 
-    At a place: a link whose bounding sphere or box is farther (in the plane) than r from
-    the cell's centre cannot touch the disc; the others are tested with FCL (exact). Along an
-    edge: the motion (linear in every coordinate between the path's configurations, theta the
-    short way round) is cut into pieces in which no point of a geometry moves more than PIECE
-    metres (`RobotModel.reach`); a piece is clear of a disc when lower bounds on the
-    geometry's clearance at its two ends (through its bounding sphere and its world-aligned
-    bounding box, vectorised) add up to more than that sweep, and counts as a hit otherwise.
-    That is conservative by the links' bounding volumes: exact FCL distances there cost a
-    minute at 40 x 40 cells (one Python call per piece, link and cell), bounds a second.
+    The bound: a geometry is at least `bound` (metres) from a cell's disc, the larger of the
+    lower bounds through its bounding sphere and through its world-aligned bounding box
+    (both contain it), computed in float32 (rounding ~1e-6 m, far below the pieces' margin)
+    less 1e-5 m.
+
+    At a place: a geometry whose bound is positive cannot touch the disc; the others are
+    tested with FCL (exact). Along an edge: the motion (linear in every coordinate between
+    the path's configurations, theta the short way round) is cut into pieces in which no
+    point of a geometry moves more than PIECE metres (`RobotModel.reach`); a piece is clear
+    of a disc when the geometry's bounds at its two ends (at least 0) add up to more than
+    that sweep, and counts as a hit otherwise. That is conservative by the links' bounding
+    volumes: exact FCL distances there cost a minute at 40 x 40 cells (one Python call per
+    piece, link and cell).
+
+    Only a few of the (piece, geometry, cell) bounds decide anything: a cell is far from
+    most pieces, and deep inside the footprint of many. Both are found per column with
+    `tmpdsl.game.raster` (docs/bodies.md): the bound can be small only inside the geometry's
+    bounding disc grown by the disc and the sweep, and it is certainly negative at both ends
+    of a piece inside both ends' spheres and boxes shrunk by `slack` (more than the float32
+    rounding). The bound is computed only for the cells in between, element for element as
+    the dense arrays were, so the tables are the same bit for bit.
     """
 
     PIECE = 0.1
     MARGIN = 1e-4
     HEIGHT = 1000.0
+    BATCH = 4096  # configurations per forward-kinematics call (~16 MB of transforms)
 
     def __init__(self, path: str, graph: PlacementGraph):
         import fcl
@@ -171,6 +218,7 @@ class _UrdfBody:
         self.objects = [fcl.CollisionObject(g.shape) for g in self.robot.geometries]
         self.centres = np.stack([g.centre for g in self.robot.geometries])
         self.radii = np.array([g.radius for g in self.robot.geometries])
+        self.radii32 = self.radii.astype(np.float32)
         self.halves = np.stack([g.half for g in self.robot.geometries])
         self._discs: dict[float, fcl.CollisionObject] = {}
 
@@ -187,50 +235,70 @@ class _UrdfBody:
         obj.setTranslation(transform[:3, 3])
         return obj
 
-    def _bounds_of(self, transforms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each geometry's bounding sphere and world-aligned bounding box in the plane:
-        centres (N, G, 2) and box half sizes (N, G, 2)."""
+    def _poses(self, transforms: np.ndarray) -> _Poses:
         rot = transforms[..., :3, :3]
-        centres = np.einsum("ngij,gj->ngi", rot, self.centres) + transforms[..., :3, 3]
-        halves = np.einsum("ngij,gj->ngi", np.abs(rot), self.halves)
-        return centres[..., :2], halves[..., :2]
+        centres = (np.einsum("ngij,gj->ngi", rot, self.centres) + transforms[..., :3, 3])[..., :2]
+        halves = np.einsum("ngij,gj->ngi", np.abs(rot), self.halves)[..., :2]
+        return _Poses(centres, halves, centres.astype(np.float32), halves.astype(np.float32))
 
-    def _lower_bounds(self, bounds: tuple[np.ndarray, np.ndarray], xs: np.ndarray, ys: np.ndarray,
-                      r: float) -> np.ndarray:
-        """Distance lower bounds (N, G, cols, rows) from each geometry to each cell's disc:
-        the larger of the bounds through its sphere and through its box (both contain it)."""
-        xy, half = bounds
-        xy, half = xy.astype(np.float32), half.astype(np.float32)
-        dx = np.abs(xs.astype(np.float32)[None, None, :, None] - xy[:, :, 0, None, None])
-        dy = np.abs(ys.astype(np.float32)[None, None, None, :] - xy[:, :, 1, None, None])
+    def _bounds(self, poses: _Poses, n: np.ndarray, g: np.ndarray, xs: np.ndarray,
+                ys: np.ndarray, r: float) -> np.ndarray:
+        """The bound of geometry g[i] at configuration n[i] to the disc r at (xs[i], ys[i])."""
+        dx = np.abs(xs.astype(np.float32) - poses.centres32[n, g, 0])
+        dy = np.abs(ys.astype(np.float32) - poses.centres32[n, g, 1])
         sphere = hypot32(dx, dy)
-        sphere -= self.radii.astype(np.float32)[None, :, None, None]
-        boxed = hypot32(np.maximum(dx - half[:, :, 0, None, None], 0),
-                        np.maximum(dy - half[:, :, 1, None, None], 0))
-        # float32 rounding (1e-6 m here) is far below the pieces' margin. In place: these
-        # arrays are ~10^6 entries per edge at 40 x 40 cells.
+        sphere -= self.radii32[g]
+        boxed = hypot32(np.maximum(dx - poses.halves32[n, g, 0], 0),
+                        np.maximum(dy - poses.halves32[n, g, 1], 0))
         np.maximum(sphere, boxed, out=sphere)
         bound: np.ndarray = sphere.astype(np.float64)
         bound -= r
         bound -= 1e-5
         return bound
 
+    @staticmethod
+    def _slack(xs: np.ndarray, ys: np.ndarray, poses: _Poses) -> float:
+        """More than the float32 rounding of any bound (~1e-7 of the coordinates' size)."""
+        size = max(float(np.abs(xs).max(initial=0)), float(np.abs(ys).max(initial=0)),
+                   float(np.abs(poses.centres).max(initial=0)))
+        return 1e-4 + 1e-6 * (1.0 + size)
+
+    def at_places(self, xs: np.ndarray, ys: np.ndarray, r: float) -> np.ndarray:
+        configs = np.array([n.pose for n in self.graph.nodes], dtype=float)
+        transforms = self.robot.forward(configs)
+        poses = self._poses(transforms)
+        n_geoms = len(self.radii)
+        slack = self._slack(xs, ys, poses)
+        # Only where the sphere's and the box's bounds are both at most TOUCH can FCL be asked.
+        cx, cy = poses.centres[..., 0].ravel(), poses.centres[..., 1].ravel()
+        hx, hy = poses.halves[..., 0].ravel(), poses.halves[..., 1].ravel()
+        rad = np.tile(self.radii, len(configs)) + r + slack
+        reach = np.minimum(rad, hx + r + slack)
+        cols = raster.columns(xs, cx - reach, cx + reach)
+        s0, s1 = raster.disc_span(cols.x, cx[:, None], cy[:, None], rad[:, None])
+        b0, b1 = raster.rounded_box_span(cols.x, cx[:, None], cy[:, None], hx[:, None],
+                                         hy[:, None], r + slack)
+        near = raster.runs(cols, ys, np.maximum(s0, b0), np.minimum(s1, b1))
+        shape, c, w = raster.cells(near, np.zeros((len(xs), len(ys)), dtype=bool))
+        q, k = shape // n_geoms, shape % n_geoms
+        asked = self._bounds(poses, q, k, xs[c], ys[w], r) <= TOUCH
+        q, k, c, w = q[asked], k[asked], c[asked], w[asked]
+        clear = np.ones((len(configs), len(xs), len(ys)), dtype=bool)
+        for i in np.lexsort((w, c, k, q)):  # the dense arrays' order: the same FCL calls
+            qi, ci, wi = int(q[i]), int(c[i]), int(w[i])
+            if clear[qi, ci, wi] and self._collides(int(k[i]), transforms[qi, k[i]], r,
+                                                    float(xs[ci]), float(ys[wi])):
+                clear[qi, ci, wi] = False
+        return clear
+
     def _collides(self, k: int, transform: np.ndarray, r: float, x: float, y: float) -> bool:
         fcl = self.fcl
         return bool(fcl.collide(self._placed(k, transform), self._disc(r, x, y),
                                 fcl.CollisionRequest(), fcl.CollisionResult()))
 
-    def at_places(self, xs: np.ndarray, ys: np.ndarray, r: float) -> np.ndarray:
-        configs = np.array([n.pose for n in self.graph.nodes], dtype=float)
-        transforms = self.robot.forward(configs)
-        bounds = self._lower_bounds(self._bounds_of(transforms), xs, ys, r)
-        clear = np.ones((len(configs), len(xs), len(ys)), dtype=bool)
-        for q, k, c, w in zip(*np.nonzero(bounds <= TOUCH)):
-            if clear[q, c, w] and self._collides(int(k), transforms[q, k], r, float(xs[c]), float(ys[w])):
-                clear[q, c, w] = False
-        return clear
-
-    def along_edge(self, a: int, b: int, xs: np.ndarray, ys: np.ndarray, r: float) -> Window:
+    def _motion(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """The edge's sampled configurations (pieces + 1, 3 + k) and each piece's sweep
+        (pieces, G): how far any point of each geometry moves in it."""
         from tmpdsl.motion.world import angle_diff
 
         path = np.array(self.graph.path(a, b), dtype=float)
@@ -243,20 +311,70 @@ class _UrdfBody:
             s = np.linspace(0.0, 1.0, pieces + 1)[1:, None]
             samples.append(u + s * step)
             sweeps += [sweep / pieces] * pieces
-        configs = np.concatenate(samples)
-        sweep = np.array(sweeps)  # (pieces, G)
-        transforms = self.robot.forward(configs)
-        boxes = self._bounds_of(transforms)
-        xy = boxes[0]
+        return np.concatenate(samples), np.array(sweeps)
+
+    def along_edges(self, edges: list[tuple[int, int]], xs: np.ndarray, ys: np.ndarray,
+                    r: float) -> dict[tuple[int, int], Window]:
+        """`along_edge` of every edge (a, b); the kinematics of all of them in a few batches."""
+        motions = [self._motion(a, b) for a, b in edges]
+        configs = np.concatenate([c for c, _ in motions]) if motions else np.zeros((0, 3 + self.robot.dof))
+        parts = []
+        for start in range(0, len(configs), self.BATCH):
+            limits.checkpoint(BODIES)
+            parts.append(self._poses(self.robot.forward(configs[start:start + self.BATCH])))
+        out: dict[tuple[int, int], Window] = {}
+        first = 0
+        for edge, (samples, sweep) in zip(edges, motions):
+            limits.checkpoint(BODIES)
+            poses = _Poses.slice(parts, self.BATCH, first, first + len(samples))
+            first += len(samples)
+            out[edge] = self._swept(poses, sweep, xs, ys, r)
+        return out
+
+    def along_edge(self, a: int, b: int, xs: np.ndarray, ys: np.ndarray, r: float) -> Window:
+        return self.along_edges([(a, b)], xs, ys, r)[a, b]
+
+    def _swept(self, poses: _Poses, sweep: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+               r: float) -> Window:
+        """The cells (in a window) some piece of the motion may hit: poses at the samples,
+        `sweep` per piece and geometry."""
+        need = sweep + self.MARGIN
+        xy = poses.centres
         reach = float(self.radii.max() + r + sweep.max())
         window = Window.around(xs, ys, xy[..., 0].min() - reach, xy[..., 1].min() - reach,
                                xy[..., 0].max() + reach, xy[..., 1].max() + reach)
         wx, wy = xs[window.cols], ys[window.rows]
-        lb = self._lower_bounds(boxes, wx, wy, r)  # (samples, G, cols, rows)
-        np.maximum(lb, 0.0, out=lb)
-        need = sweep + self.MARGIN  # (pieces, G)
-        open_ = lb[:-1] + lb[1:] <= need[:, :, None, None]
-        hit = open_.any(axis=(0, 1))
+        slack = self._slack(wx, wy, poses)
+        n_geoms = len(self.radii)
+        start, end = xy[:-1].reshape(-1, 2), xy[1:].reshape(-1, 2)  # piece p, geometry g: p * G + g
+        half0, half1 = poses.halves[:-1].reshape(-1, 2), poses.halves[1:].reshape(-1, 2)
+        radius = np.tile(self.radii, len(need))
+        # A hit needs both ends' bounds at most the sweep: inside both ends' grown discs.
+        grown = radius + r + need.ravel() + slack
+        cols = raster.columns(wx, np.maximum(start[:, 0], end[:, 0]) - grown,
+                              np.minimum(start[:, 0], end[:, 0]) + grown)
+        lo, hi = np.full(cols.x.shape, -np.inf), np.full(cols.x.shape, np.inf)
+        for centre in (start, end):
+            y0, y1 = raster.disc_span(cols.x, centre[:, :1], centre[:, 1:], grown[:, None])
+            np.maximum(lo, y0, out=lo)
+            np.minimum(hi, y1, out=hi)
+        near = raster.runs(cols, wy, lo, hi)
+        # Both ends' bounds negative (0 + 0 <= the sweep): inside both ends' shrunk shapes.
+        lo[:], hi[:] = -np.inf, np.inf
+        for centre, half in ((start, half0), (end, half1)):
+            for y0, y1 in (raster.disc_span(cols.x, centre[:, :1], centre[:, 1:],
+                                            (radius + r - slack)[:, None]),
+                           raster.rounded_box_span(cols.x, centre[:, :1], centre[:, 1:],
+                                                   half[:, :1], half[:, 1:], r - slack)):
+                np.maximum(lo, y0, out=lo)
+                np.minimum(hi, y1, out=hi)
+        hit = raster.paint(raster.runs(cols, wy, lo, hi), len(wx), len(wy))
+        shape, c, w = raster.cells(near, hit)
+        p, k = shape // n_geoms, shape % n_geoms
+        bound0 = np.maximum(self._bounds(poses, p, k, wx[c], wy[w], r), 0.0)
+        bound1 = np.maximum(self._bounds(poses, p + 1, k, wx[c], wy[w], r), 0.0)
+        opened = bound0 + bound1 <= need[p, k]
+        hit[c[opened], w[opened]] = True
         return dataclasses.replace(window, hit=hit)
 
 
@@ -310,6 +428,15 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
     neighbours = graph.neighbours
     vec = Vectorizer(game)
     invariant = _conjuncts(game.env_invariant)
+    # Each sweep once, in the direction it is first met (a sweep hits the same cells both
+    # ways; keeping the direction keeps the tables as they were, bit for bit).
+    edges: dict[tuple[int, int], tuple[int, int]] = {}
+    for p in targets:
+        for q in neighbours[p]:
+            edges.setdefault((min(p, q), max(p, q)), (q, p))
+    # Members with the same disc in the same region share the geometry; with the same step
+    # and allowed cells too, their sweeps' tables.
+    shared: dict[tuple[float, str], tuple[np.ndarray, dict[tuple[int, int], Window]]] = {}
     sweeps: dict[tuple[float, str, int, bytes], dict[tuple[int, int], tuple[tuple[slice, slice], np.ndarray]]] = {}
     for agent, member, index in solid:
         limits.checkpoint(BODIES)
@@ -318,7 +445,11 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
         xs = np.array([geo.cell_xy(region, c, 0)[0] for c in range(cols)])
         ys = np.array([geo.cell_xy(region, 0, r)[1] for r in range(rows)])
         r = float(agent.body_radius)  # type: ignore[arg-type]
-        tables[member] = body.at_places(xs, ys, r)
+        if (r, region) not in shared:
+            windows = body.along_edges(list(edges.values()), xs, ys, r)
+            shared[r, region] = (body.at_places(xs, ys, r),
+                                 {key: windows[edge] for key, edge in edges.items()})
+        tables[member], windows_of = shared[r, region]
         state_atoms.setdefault(agent.name, []).append(
             model.BodyClear(agent.name, index, member, span=agent.span))
         m = next(x for x in game.members if x.name == member)
@@ -330,9 +461,9 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
             sources = neighbours[p]
             cells = np.ones((len(sources) + 1, cols, rows), dtype=bool)  # row 0: no sweep
             for k, q in enumerate(sources, 1):
-                key = (min(p, q), max(p, q))  # a sweep hits the same cells both ways
+                key = (min(p, q), max(p, q))
                 if key not in swept:
-                    swept[key] = sweep_clear(body.along_edge(q, p, xs, ys, r), allowed, m.step)
+                    swept[key] = sweep_clear(windows_of[key], allowed, m.step)
                 (wc, wr), clear = swept[key]
                 cells[k, wc, wr] = clear
             place_row = np.zeros(len(graph.nodes), dtype=np.int64)
