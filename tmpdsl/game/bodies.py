@@ -18,7 +18,7 @@ each such member this module precomputes, from geometry only, two kinds of table
   other per-move checks). Conservative where assumptions couple several members' cells.
 
 Disc robots use closed forms (point-to-polyline distances); URDF robots use FCL against a
-vertical cylinder standing for the disc, with certified sweeps (see `_UrdfBody`).
+vertical cylinder standing for the disc, with certified sweeps (see `UrdfBody`).
 Touching (distance equal to the sum of the radii) is not an overlap.
 """
 
@@ -79,7 +79,7 @@ def _conjuncts(expr: model.Expr) -> list[model.Expr]:
 # ---------------------------------------------------------------- clearance geometry
 
 
-class _DiscBody:
+class DiscBody:
     """The robot as a disc of radius R: closed-form distances in the plane."""
 
     def __init__(self, radius: float, graph: PlacementGraph):
@@ -175,7 +175,7 @@ class _Poses:
                         for f in dataclasses.fields(_Poses)))
 
 
-class _UrdfBody:
+class UrdfBody:
     """A URDF robot: each link's collision geometry against a vertical cylinder standing for
     the agent's disc (taller than anything in the workspace).
 
@@ -484,11 +484,11 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
         geometry=dataclasses.replace(geo, cell_tables=tables))
 
 
-def _robot_body(spec: model.Spec, graph: PlacementGraph) -> _DiscBody | _UrdfBody:
+def _robot_body(spec: model.Spec, graph: PlacementGraph) -> DiscBody | UrdfBody:
     body = spec.robot.body
     if isinstance(body, model.DiscBody):
-        return _DiscBody(body.radius, graph)
-    return _UrdfBody(body.path, graph)
+        return DiscBody(body.radius, graph)
+    return UrdfBody(body.path, graph)
 
 
 def _allowed_cells(game: Game, vec: Vectorizer, invariant: list[model.Expr], col: int, row: int
