@@ -354,11 +354,9 @@ def cmd_compile(args: argparse.Namespace) -> int:
         print(f"{terminal_safe(args.spec)}: error: the spec is unrealizable: "
               "no policy wins every play",
               file=sys.stderr)
-        for line in result.explanation:
-            print(f"  {line}", file=sys.stderr)
-        from tmpdsl.explain.cli import short_form
+        from tmpdsl.explain.cli import short_form  # the cause, else the trap (tmpc explain's short form)
 
-        for line in short_form(result, source, args.spec):
+        for line in short_form(result, source, args.spec, options.overrides):
             print(line, file=sys.stderr)
         return EXIT_UNREALIZABLE
     if result.status == "limit":

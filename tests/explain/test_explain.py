@@ -197,14 +197,18 @@ def test_cli_text_notes_at_core_lines_and_compile_short_form(tmp_path: Path):
     compiled = _tmpc(spec, "-o", str(tmp_path / "c.py"), "--quiet")
     assert compiled.returncode == 3
     assert "tmpc explain " in compiled.stderr and "minimal unrealizable core" in compiled.stderr
+    # the short form: the trap in the spec's terms and one numbered losing play, no branch dump
+    assert "guard keeps to cells (0, 0) of post and blocks `c` whenever the robot is at `b`" in compiled.stderr
+    assert "      1. at `a` the robot does move(b); the agents stay" in compiled.stderr
+    assert "still cannot win" not in compiled.stderr and "round 1:" not in compiled.stderr
 
 
 def test_compile_short_form_of_a_gr1_spec_tells_the_cycle(tmp_path: Path):
     spec = str(Path(__file__).parent / "specs" / "patrol_blocked.tmp")
     compiled = _tmpc(spec, "-o", str(tmp_path / "c.py"), "--quiet")
     assert compiled.returncode == 3
-    assert ("the environment keeps `visit_table` from holding by repeating: at `b` the robot does "
-            "wait; the agents stay") in compiled.stderr
+    assert "the environment keeps `visit_table` from holding with the cycle from round 2" in compiled.stderr
+    assert "2. at `b` the robot does wait; the agents stay (the cycle starts here)" in compiled.stderr
 
 
 def test_realizable_spec_has_nothing_to_explain(tmp_path: Path):

@@ -15,50 +15,39 @@ from tmpdsl.source import Diagnostic, Source
 
 if TYPE_CHECKING:
     from tmpdsl.explain.trap import Trap
-    from tmpdsl.game.game import Game
     from tmpdsl.play.simulate import Trace
 
 EXIT_OK, EXIT_SPEC_ERROR, EXIT_USAGE, EXIT_UNREALIZABLE, EXIT_LIMIT = 0, 1, 2, 3, 4
 
 
-SHORT_LASSO_STATES = 200_000  # GR(1) games whose lasso the compile's short form tells
-SHORT_CYCLE_ROUNDS = 4
+SHORT_BUDGET = 10.0  # seconds the compile's short form may spend on its own solve and the trap
+SHORT_MAX_STATES = 2_000_000  # larger games: the short form names the causes only
 
 
-def _short_lasso(game: Game) -> list[str]:
-    """The environment's cycle in one line: the goal it keeps from holding and the rounds."""
-    from tmpdsl.explain.lasso import check_lasso, counter_lasso, lasso_trap
-    from tmpdsl.synth.symbolic.gr1 import solve_gr1
-    from tmpdsl.synth.symbolic.gr1_counter import Gr1Counter
-
-    result = solve_gr1(game)
-    if result.realizable or result.losing_initial is None:
-        return []
-    lasso = counter_lasso(game, Gr1Counter(game, result), result.losing_initial)
-    if lasso.ending != "lasso" or check_lasso(game, lasso):
-        return []
-    trap = lasso_trap(game, lasso, checked=True)
-    assert trap.cycle_from is not None
-    cycle = [r.text.removesuffix(" (the cycle starts here)") for r in trap.rounds[trap.cycle_from - 1:-1]]
-    shown = "; ".join(cycle[:SHORT_CYCLE_ROUNDS]) + ("; …" if len(cycle) > SHORT_CYCLE_ROUNDS else "")
-    fair = ", meeting every fairness assumption," if game.fairness else ""
-    return [f"  the environment keeps `{trap.goal}` from holding{fair} by repeating: {shown}"]
-
-
-def short_form(result: object, source: Source, spec: str) -> list[str]:
-    """The cheap causes of a compile that ended unrealizable (its game is lowered already),
-    and where to look next."""
+def short_form(result: object, source: Source, spec: str,
+               overrides: Sequence[tuple[str, str]] = ()) -> list[str]:
+    """What a compile that ended unrealizable (or with its goal out of reach) prints after
+    its error: the cheap causes with their lines, else the trap in the spec's terms (which
+    agent holds which cells and blocks which places) and one shortest losing play as a
+    numbered story, then where the core and the repairs are. Bounded: no core, no repairs,
+    `SHORT_BUDGET` seconds for the trap."""
     from tmpdsl.explain.causes import goal_causes
+    from tmpdsl.explain.trap import story
 
     game = getattr(result, "game", None)
     lines = []
-    if game is not None:
-        lines += [f"  cause: {c.message}" for c in goal_causes(game)]
-        if game.is_gr1 and getattr(result, "status", "") == "unrealizable" \
-                and game.state_count <= SHORT_LASSO_STATES:
-            lines += _short_lasso(game)
-    lines.append(f"  (tmpc explain {spec} names the minimal unrealizable core, the trap and "
-                 "checked repairs)")
+    causes = goal_causes(game) if game is not None else []
+    lines += [f"  cause: {c.message}" + (f" (line {c.spans[0][1].line})" if c.spans else "") for c in causes]
+    if game is not None and not causes and getattr(result, "status", "") == "unrealizable" \
+            and game.state_count <= SHORT_MAX_STATES:
+        e = explain_source(source, list(overrides), budget=SHORT_BUDGET, parts=("causes", "trap"),
+                           max_states=SHORT_MAX_STATES)
+        if e.trap is not None:
+            lines.append("  the trap:")
+            lines += [f"    {line}" for line in story(e.trap)]
+        elif e.status == "limit":
+            lines.append(f"  (the trap was not made within {SHORT_BUDGET:g} s)")
+    lines.append(f"  (tmpc explain {spec} names the minimal unrealizable core and checked repairs)")
     return lines
 
 

@@ -11,10 +11,14 @@ initial state is won. So:
   change);
 - some won, some lost: the `assume initially` statements are named as the place to restrict
   (notes at their lines), with the count and one losing initial state in the spec's names,
-  and their numbers become repair knobs (bisected, each value re-decided by the engine).
+  and their numbers become repair knobs (bisected, each value decided as below).
 
-Initial states are enumerated (`semantics.initial_states`) up to `MAX_INITIAL` candidates;
-beyond that only the engine's one losing initial state is known.
+Initial states are evaluated on the grid of candidates (the robot's start, each agent
+member's allowed starts) at once with the vectorized evaluator, up to `MAX_INITIAL`
+candidates; beyond that only the engine's one losing initial state is known. The same grid
+decides a restriction of `initially` without another solve (`InitialGrid.verdict`): the
+assumptions shape the initial states only, never the game's moves, so a restricted spec is
+realizable exactly when every initial state it keeps is won in the spec's own game.
 """
 
 from __future__ import annotations
@@ -23,13 +27,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from tmpdsl.game import semantics as sem
+import numpy as np
+
 from tmpdsl.game.describe import describe_state
 from tmpdsl.game.game import Game, State
+from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.source import Span
 from tmpdsl.syntax import ast
 
-MAX_INITIAL = 50_000  # candidate initial states (before the assumptions) enumerated
+MAX_INITIAL = 50_000  # candidate initial states (before the assumptions) evaluated
 
 
 @dataclass(frozen=True)
@@ -62,16 +68,71 @@ def initially_assumptions(tree: ast.Spec) -> tuple[tuple[str, Span, int], ...]:
                  if isinstance(d, ast.AssumeDecl) and d.kind == "initially")
 
 
-def initial_analysis(game: Game, tree: ast.Spec, losing_initial: State,
-                     wins: Callable[[State], bool]) -> Initial:
-    example = describe_state(game, losing_initial, "inline")
+def candidate_choices(game: Game) -> tuple[tuple[int, ...], ...]:
+    """Per component, the indices an initial state may have before the assumptions."""
     fixed = dict(game.init_robot)
     allowed = dict(game.init_members)
-    candidates = math.prod(len(allowed[c]) if c in allowed else 1
-                           for c in range(len(game.components)) if c not in fixed)
+    return tuple((fixed[c],) if c in fixed else tuple(allowed[c]) if c in allowed else (0,)
+                 for c in range(len(game.components)))
+
+
+class InitialGrid:
+    """The candidate initial states of a solved game as a grid (one axis per component),
+    which of them are lost, and the initial states of games that differ from it only there."""
+
+    def __init__(self, game: Game, wins: Callable[[State], bool], ranks: np.ndarray | None):
+        """`ranks`: the exact engine's ranks in game order (65535 outside the winning
+        region), read at once; else `wins` is asked state by state, as needed."""
+        self.game = game
+        self.choices = candidate_choices(game)
+        self.count = math.prod(len(c) for c in self.choices)
+        self._wins = wins
+        self._index = np.ix_(*[np.asarray(c, dtype=np.intp) for c in self.choices])
+        self._lost = None if ranks is None else np.asarray(ranks[self._index] == np.iinfo(np.uint16).max)
+
+    def initial(self, game: Game) -> np.ndarray:
+        """Which candidates are initial states of `game` (a bool array over the grid)."""
+        vec = Vectorizer(game)
+        shape = tuple(len(c) for c in self.choices)
+        mask = vec.boolean_at(game.initially, self._index) & vec.boolean_at(game.env_invariant, self._index)
+        return np.broadcast_to(mask, shape)
+
+    def lost(self, mask: np.ndarray) -> np.ndarray:
+        """The candidates of `mask` the robot loses from (a bool array over the grid)."""
+        if self._lost is not None:
+            lost: np.ndarray = mask & self._lost
+            return lost
+        out = np.zeros(mask.shape, dtype=bool)
+        for where in np.argwhere(mask):
+            state = tuple(self.choices[c][int(i)] for c, i in enumerate(where))
+            out[tuple(where)] = not self._wins(state)
+        return out
+
+    def verdict(self, game: Game) -> str | None:
+        """The verdict on `game`, the spec with other `initially` numbers (None: not the
+        same game apart from its initial states; let the engine decide)."""
+        if (game.components != self.game.components or candidate_choices(game) != self.choices
+                or game.env_invariant != self.game.env_invariant):
+            return None
+        mask = self.initial(game)
+        if not mask.any():
+            return "spec_error"  # no initial state left: not a spec
+        return "unrealizable" if self.lost(mask).any() else "realizable"
+
+
+def initial_analysis(game: Game, tree: ast.Spec, losing_initial: State,
+                     grid: InitialGrid | None) -> Initial:
+    """`grid`: the game's initial grid (None: too many candidates to evaluate)."""
+    example = describe_state(game, losing_initial, "inline")
     assumptions = initially_assumptions(tree)
-    if candidates > MAX_INITIAL:
+    if grid is None:
         return Initial(None, None, example, assumptions)
-    states = sem.initial_states(game)
-    losing = sum(1 for s in states if not wins(s))
-    return Initial(len(states), losing, example, assumptions)
+    mask = grid.initial(game)
+    return Initial(int(np.count_nonzero(mask)), int(np.count_nonzero(grid.lost(mask))), example, assumptions)
+
+
+def initial_grid(game: Game, wins: Callable[[State], bool], ranks: np.ndarray | None) -> InitialGrid | None:
+    """The game's initial grid, or None beyond `MAX_INITIAL` candidates."""
+    if math.prod(len(c) for c in candidate_choices(game)) > MAX_INITIAL:
+        return None
+    return InitialGrid(game, wins, ranks)

@@ -14,7 +14,7 @@ from tmpdsl import errors
 from tmpdsl.explain.causes import Cause, cheap_causes, goal_places_anywhere
 from tmpdsl.explain.core import Core, minimal_core
 from tmpdsl.explain.fairness import FairnessRepair, fairness_repairs
-from tmpdsl.explain.initial import Initial, initial_analysis
+from tmpdsl.explain.initial import Initial, initial_analysis, initial_grid
 from tmpdsl.explain.lasso import Lasso, check_lasso, counter_lasso, lasso_trap, with_agents
 from tmpdsl.explain.repair import Repair, repairs
 from tmpdsl.explain.trap import Trap, losing_play
@@ -139,6 +139,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     from tmpdsl.motion.roadmap import build_placement_graph
     from tmpdsl.source import CompileError
     from tmpdsl.synth import exact, symbolic
+    from tmpdsl.synth.exact import ExactResult
     from tmpdsl.synth.symbolic.gr1 import Gr1Result
 
     overrides = list(overrides or [])
@@ -193,8 +194,10 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     oracle.max_states = max(16 * game.state_count, 100_000)  # a repair may not blow the game up
     if result.losing_initial is not None:
         t = time.monotonic()
-        wins = _wins(result)
-        out.initial = initial_analysis(game, checked.tree, result.losing_initial, wins)
+        grid = initial_grid(game, _wins(result), result.rank_array() if isinstance(result, ExactResult) else None)
+        out.initial = initial_analysis(game, checked.tree, result.losing_initial, grid)
+        if grid is not None:
+            oracle.initial_verdict = grid.verdict  # type: ignore[assignment]
         out.timings["initial"] = time.monotonic() - t
     lasso: Lasso | None = None
     keeps_safe: Callable[[State], frozenset[int]] | None = None

@@ -11,9 +11,10 @@ decision of a complete engine).
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -122,6 +123,29 @@ def _number_text(v: float) -> str:
     return str(int(v)) if float(v).is_integer() else f"{v:g}"
 
 
+def engine_verdict(game: Game, deadline: float | None) -> Verdict:
+    """A complete engine's verdict alone (no policy, no explanation: the core and the repairs
+    need only the answer). Games the exact engine holds: its fixpoint without extraction;
+    larger ones: the ranked engine (a fast "realizable" where the game has its shape), then
+    the symbolic engine, stopping as soon as every initial state is won; GR(1) games: the
+    symbolic GR(1) engine."""
+    from tmpdsl.synth import AUTO_EXACT_STATES, exact, ranked, symbolic
+    from tmpdsl.synth.symbolic.gr1 import solve_gr1
+
+    try:
+        if game.is_gr1:
+            return "realizable" if solve_gr1(game, deadline=deadline).realizable else "unrealizable"
+        if game.state_count <= AUTO_EXACT_STATES and exact.estimate_bytes(game) <= 0.8 * exact.available_memory():
+            return "realizable" if exact.solve(game, deadline=deadline, extract=False).realizable else "unrealizable"
+        if ranked.synthesize(game, deadline=deadline).status == "realizable":
+            return "realizable"
+        return "realizable" if symbolic.solve(game, deadline=deadline, early_exit=True).realizable else "unrealizable"
+    except LimitExceeded:
+        return "limit"
+    except (MemoryError, ValueError):  # numpy refusing a too-large array: undecided
+        return "limit"
+
+
 class Oracle:
     """Engine verdicts of variants, cached by (statements kept, numbers replaced)."""
 
@@ -139,6 +163,15 @@ class Oracle:
         self.calls = 0
         self.undecided = False  # some verdict was a limit: minimality is not shown
         self.max_states: int | None = None  # variants larger than this are not decided
+        self.everything = frozenset(range(len(statements)))
+        # Numbers inside `assume initially` statements: changing them changes only the
+        # initial states, never the game's moves, so the spec's own winning region decides.
+        self.initially_numbers = {span_key(n.span) for d in tree.decls
+                                  if isinstance(d, ast.AssumeDecl) and d.kind == "initially"
+                                  for n in tree_nodes(d) if isinstance(n, ast.Number)}
+        # Set once the spec is solved: a variant's game that differs from the spec's only in
+        # its initial states -> its verdict (None: decide it with the engine).
+        self.initial_verdict: Callable[[Game], Verdict | None] | None = None
 
     def out_of_time(self) -> bool:
         if self.cancel is not None and self.cancel.is_set():
@@ -167,34 +200,35 @@ class Oracle:
             if self.out_of_time():
                 self.undecided = True
                 return "limit"
-            self.cache[key] = self._decide(self.variant(kept, numbers))
+            initial_only = (kept == self.everything and bool(numbers)
+                            and all(k in self.initially_numbers for k in numbers))
+            self.cache[key] = self.decide(self.variant(kept, numbers), self.source, initial_only)[0]
             if self.cache[key] == "limit":
                 self.undecided = True
         return self.cache[key]
 
-    def _decide(self, tree: ast.Spec) -> Verdict:
-        return self.decide(tree, self.source)[0]
-
-    def decide(self, tree: ast.Spec, source: Source) -> tuple[Verdict, Game | None]:
+    def decide(self, tree: ast.Spec, source: Source, initial_only: bool = False) -> tuple[Verdict, Game | None]:
         """The complete engines' verdict on a spec (a variant of this one, or `source`'s own
-        tree with a statement added), and its lowered game."""
+        tree with a statement added), and its lowered game. `initial_only`: the variant
+        differs from the spec only in numbers of `assume initially` statements, so
+        `initial_verdict` may decide it from the spec's solved game."""
         from tmpdsl.check import check
-        from tmpdsl.game.lower import lower
+        from tmpdsl.game.lower import lay_out_state, lower
         from tmpdsl.game.vacuity import check_vacuity
         from tmpdsl.source import CompileError
-        from tmpdsl.synth import synthesize
-        from tmpdsl.synth.symbolic.gr1 import solve_gr1
 
         self.calls += 1
         spec, _ = check(tree, source, self.overrides)
         if spec is None:
             return "spec_error", None
+        graph = self._graph(spec)
+        if self.max_states is not None and self.max_states < math.prod(
+                c.size for c in lay_out_state(spec, tuple(n.name for n in graph.nodes)).components):
+            return "limit", None  # too large to decide here: not lowered (the agents' bodies cost)
         try:
-            game = lower(spec, self._graph(spec))
+            game = lower(spec, graph)
         except CompileError:
             return "spec_error", None
-        if self.max_states is not None and game.state_count > self.max_states:
-            return "limit", game
         codes = {d.code for d in check_vacuity(game, source) if d.severity == "error"}
         # A vacuous variant (no initial state, a cornered environment, a goal no state
         # satisfies, an unsatisfiable fairness assumption) decides nothing; a requirement
@@ -203,18 +237,12 @@ class Oracle:
             return "spec_error", game
         if codes:
             return "unrealizable", game
-        remaining = None if self.deadline is None else max(0.05, self.deadline - time.monotonic())
-        if game.is_gr1:  # the GR(1) engine decides; no policy is extracted from it here
-            try:
-                result = solve_gr1(game, deadline=None if remaining is None else time.monotonic() + remaining)
-            except LimitExceeded:
-                return "limit", game
-            return ("realizable" if result.realizable else "unrealizable"), game
-        try:
-            outcome = synthesize(game, engine="auto", timeout=remaining)
-        except (MemoryError, ValueError):  # numpy refusing a too-large array: undecided
-            return "limit", game
-        return outcome.status, game
+        if initial_only and self.initial_verdict is not None:
+            known = self.initial_verdict(game)
+            if known is not None:
+                return known, game
+        at = None if self.deadline is None else time.monotonic() + max(0.05, self.deadline - time.monotonic())
+        return engine_verdict(game, at), game
 
     def decide_text(self, text: str) -> tuple[Verdict, Game | None]:
         """The verdict on the spec with `text` appended (a statement added: its own spans
