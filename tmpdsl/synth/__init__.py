@@ -24,6 +24,7 @@ from tmpdsl.limits import LimitExceeded
 from tmpdsl.synth.policy import MemoryPolicy, Policy
 
 if TYPE_CHECKING:
+    from tmpdsl.game.vectorize import Vectorizer
     from tmpdsl.synth import exact
 
 Status = Literal["realizable", "unrealizable", "limit"]
@@ -98,7 +99,8 @@ def _explanation(game: Game, result: exact.ExactResult) -> tuple[str, ...]:
 
 def _run_cegis(game: Game, generalize: bool, budget: float | None, progress: Progress | None,
                stats: dict[str, object]) -> SynthOutcome | None:
-    """CEGIS's decision, or None when it gave up within its budget."""
+    """CEGIS's decision, or None when it gave up within its budget (a GR(1) game: the
+    recurrence search, `cegis.gr1`, which `_synthesize_gr1` has checked it takes)."""
     from tmpdsl.synth import cegis
 
     def report(info: dict[str, object]) -> None:
@@ -109,26 +111,32 @@ def _run_cegis(game: Game, generalize: bool, budget: float | None, progress: Pro
 
     t0 = time.monotonic()
     at = None if budget is None else time.monotonic() + budget
-    result = cegis.synthesize(game, generalize=generalize, deadline=at,
-                              progress=report if progress is not None else None)
+    run = cegis.gr1.synthesize_gr1 if game.is_gr1 else cegis.synthesize
+    result = run(game, generalize=generalize, deadline=at,
+                 progress=report if progress is not None else None)
     stats["cegis_s"] = time.monotonic() - t0
     stats["cegis"] = dict(result.stats)
     stats["iterations"] = result.iterations
     stats["counterexamples"] = result.counterexamples
     if result.status == "realizable" and result.policy is not None:
+        if isinstance(result.policy, MemoryPolicy):
+            stats["memory_modes"] = len(result.policy.modes)
+            stats["winning"] = result.policy.region_size
         return SynthOutcome("realizable", result.policy, "cegis", stats)
     stats["cegis_gave_up"] = result.reason
     return None
 
 
 def _run_ranked(game: Game, deadline: _Deadline, stats: dict[str, object],
-                gr1: bool = False) -> SynthOutcome | None:
+                gr1: bool = False, vectorizer: Vectorizer | None = None) -> SynthOutcome | None:
     """The ranked engine's decision (`gr1`: on a GR(1) game), or None when it gave up."""
     from tmpdsl.synth import ranked
 
     t0 = time.monotonic()
-    run = ranked.synthesize_gr1 if gr1 else ranked.synthesize
-    result = run(game, deadline=deadline.at)
+    if gr1:
+        result = ranked.synthesize_gr1(game, deadline=deadline.at)
+    else:
+        result = ranked.synthesize(game, deadline=deadline.at, vectorizer=vectorizer)
     stats["ranked_s"] = time.monotonic() - t0
     stats["ranked"] = dict(result.stats)
     if result.status == "realizable" and result.policy is not None:
@@ -138,14 +146,15 @@ def _run_ranked(game: Game, deadline: _Deadline, stats: dict[str, object],
 
 
 def _run_symbolic(game: Game, deadline: _Deadline, progress: Progress | None,
-                  stats: dict[str, object]) -> SynthOutcome:
+                  stats: dict[str, object], vectorizer: Vectorizer | None = None) -> SynthOutcome:
     """The symbolic engine's decision (complete: realizable or unrealizable), or a limit."""
     from tmpdsl.synth import symbolic
 
     t0 = time.monotonic()
     try:
         result = symbolic.solve(game, deadline=deadline.at,
-                                progress=_engine_progress(progress, "symbolic"))
+                                progress=_engine_progress(progress, "symbolic"),
+                                vectorizer=vectorizer)
     except symbolic.LimitExceeded as e:
         stats["symbolic_s"] = time.monotonic() - t0
         return SynthOutcome("limit", None, None, stats, (), f"symbolic engine: {e}")
@@ -207,7 +216,8 @@ AUTO_EXACT_GR1_STATES = 20_000
 
 
 def _synthesize_gr1(game: Game, engine: EngineChoice, deadline: _Deadline,
-                    progress: Progress | None, stats: dict[str, object]) -> SynthOutcome:
+                    progress: Progress | None, stats: dict[str, object],
+                    generalize: bool = True) -> SynthOutcome:
     """GR(1) games: the exact, symbolic and ranked engines decide them (ranked: or give
     up); `auto` runs the exact engine on small games, else the symbolic one."""
     if engine == "exact":
@@ -224,10 +234,21 @@ def _synthesize_gr1(game: Game, engine: EngineChoice, deadline: _Deadline,
         if engine == "auto":
             stats["auto"] = "symbolic (GR(1))"
         return _run_complete_gr1(game, "symbolic", deadline, stats)
-    # CEGIS: a clean refusal naming the construct and its place (docs/cegis.md), exit 4.
+    # CEGIS: recurrence goals on the robot (a policy per goal mode, docs/cegis.md); what it
+    # does not take is a clean refusal naming the construct and its place, exit 4.
     from tmpdsl.synth import cegis
 
-    return SynthOutcome("limit", None, None, stats, (), cegis.gr1.refusal(game))
+    refused = cegis.gr1.refusal(game)
+    if refused is not None:
+        return SynthOutcome("limit", None, None, stats, (), refused)
+    return _run_cegis(game, generalize, deadline.remaining(), progress, stats) or _cegis_gave_up(stats)
+
+
+def _cegis_gave_up(stats: dict[str, object]) -> SynthOutcome:
+    return SynthOutcome(
+        "limit", None, None, stats, (),
+        f"CEGIS gave up ({stats.get('cegis_gave_up')}); it cannot prove a spec "
+        "unrealizable: try --engine symbolic or --engine exact")
 
 
 def _exact_fits(game: Game) -> bool:
@@ -253,18 +274,13 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     if game.is_gr1:
         # Several goals, recurrence or fairness: the reach engines below would read the
         # objective as its reach goals' conjunction, wrongly; only GR(1) engines see it.
-        return done(_synthesize_gr1(game, engine, deadline, progress, stats))
+        return done(_synthesize_gr1(game, engine, deadline, progress, stats, generalize))
 
     if engine == "exact":
         return done(_run_exact(game, deadline, progress, stats))
     if engine == "cegis":
         outcome = _run_cegis(game, generalize, deadline.remaining(), progress, stats)
-        if outcome is not None:
-            return done(outcome)
-        return done(SynthOutcome(
-            "limit", None, None, stats, (),
-            f"CEGIS gave up ({stats.get('cegis_gave_up')}); it cannot prove a spec "
-            "unrealizable: try --engine symbolic or --engine exact"))
+        return done(outcome or _cegis_gave_up(stats))
 
     if engine == "symbolic":
         return done(_run_symbolic(game, deadline, progress, stats))
@@ -279,8 +295,12 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
 
     # auto: the ranked engine first. It is one backward pass, sound, and answers in well
     # under a second wherever the game has its shape (per-agent requirements, moving agents);
-    # when it gives up, the engines below decide.
-    outcome = _run_ranked(game, deadline, stats)
+    # when it gives up, the engines below decide. It and the symbolic engine share one
+    # evaluator, so the guards' tables (the agents' body checks) are computed once.
+    from tmpdsl.game.vectorize import Vectorizer
+
+    vectorizer = Vectorizer(game)
+    outcome = _run_ranked(game, deadline, stats, vectorizer=vectorizer)
     if outcome is not None:
         stats["auto"] = "ranked"
         return done(outcome)
@@ -290,7 +310,7 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     # Larger games: the symbolic engine, complete, whose cost follows the game's structure
     # (robot moves, agents one at a time) rather than its state count.
     stats["auto"] = "symbolic"
-    return done(_run_symbolic(game, deadline, progress, stats))
+    return done(_run_symbolic(game, deadline, progress, stats, vectorizer))
 
 
 __all__ = ["AUTO_EXACT_GR1_STATES", "AUTO_EXACT_STATES", "SynthOutcome", "synthesize"]

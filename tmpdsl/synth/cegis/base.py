@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -27,6 +28,19 @@ from tmpdsl.synth.cegis.terms import Encoder, StateVars, member_components
 SOLVER_LOGIC = "QF_FD"  # finite domains: Z3 bit-blasts to its SAT core (bounded Ints only)
 
 Tree = tuple[Any, ...]  # ("leaf", move) | ("br", test index, yes, no)
+
+
+@dataclass(frozen=True)
+class ModeScope:
+    """One goal mode of a recurrence game (`gr1`): the search runs on `ranking` (given, not
+    computed), over the robot parts reachable by level-decreasing moves from every part in
+    `starts` (not only the initial one), with the goal states of `goal_removed` (per goal
+    part: products of member sets) outside inv from the start, and no check of the initial
+    states (the driver makes it on the mode that owns them, `initial_outside`)."""
+
+    ranking: Ranking
+    starts: tuple[Part, ...]
+    goal_removed: tuple[tuple[Part, tuple[Cube, ...]], ...]
 
 
 class GiveUp(Exception):
@@ -78,8 +92,10 @@ class CegisBase:
     is_removed: dict[State, bool]
 
     def __init__(self, game: Game, generalize: bool, deadline: float | None,
-                 progress: Callable[[dict[str, object]], None] | None):
+                 progress: Callable[[dict[str, object]], None] | None,
+                 scope: ModeScope | None = None):
         self.game = game
+        self.scope = scope
         self.generalize = generalize
         self.deadline = deadline
         self.progress = progress
@@ -178,6 +194,14 @@ class CegisBase:
         move: int = tree[1]  # a leaf holds its move
         return move
 
+    def preset_removals(self) -> list[tuple[Part, tuple[Cube, ...]]]:
+        """The goal states outside inv from the start (a goal mode's scope), on parts of
+        the search."""
+        if self.scope is None:
+            return []
+        parts = set(self.parts)
+        return [(p, cubes) for p, cubes in self.scope.goal_removed if p in parts]
+
     def use(self, part: Part) -> None:
         """Switch the per-case counterexample bookkeeping to `part`."""
         self.points, self.wrong_at, self.is_removed = self.case_state[part]
@@ -200,4 +224,4 @@ class CegisBase:
         }
 
 
-__all__ = ["SOLVER_LOGIC", "CegisBase", "GiveUp", "Recheck", "Tree"]
+__all__ = ["SOLVER_LOGIC", "CegisBase", "GiveUp", "ModeScope", "Recheck", "Tree"]

@@ -15,6 +15,7 @@ import time
 import numpy as np
 import z3
 
+from tmpdsl.game.game import State
 from tmpdsl.synth.cegis.base import CegisBase, GiveUp, Recheck, Tree
 from tmpdsl.synth.cegis.rank import Part
 from tmpdsl.synth.cegis.sets import Cube
@@ -248,7 +249,9 @@ class Encoding(CegisBase):
         dead_terms = [z3.And(as_bool(self.robot_eq(T, p)), z3.Not(self.goal_T)) for p in self.dead]
         # A part's removed states are defined on the successor copy once the part is settled
         # (`finalize`); successors always belong to settled parts.
-        self.rem_T = {p: z3.Bool(f"rem.t.{i}") for i, p in enumerate(self.cases)}
+        # A goal mode's goal parts may have removed states too (`ModeScope.goal_removed`).
+        preset = [p for p, _ in self.preset_removals() if p not in self.cases]
+        self.rem_T = {p: z3.Bool(f"rem.t.{i}") for i, p in enumerate(self.cases + preset)}
         rem_terms = [z3.And(as_bool(self.robot_eq(T, p)), lit) for p, lit in self.rem_T.items()]
         s.add(z3.Implies(self.out_T, z3.Or([z3.Not(self.safe_T)] + dead_terms + rem_terms)))
         self.case_lit = {p: self.define_lit(f"case.{i}", self.robot_eq(self.S, p))
@@ -308,7 +311,15 @@ class Encoding(CegisBase):
             m = self.check([self.main, in_cases] + lits)
             if m is not None:
                 raise AssertionError(f"final check failed at {self.S.decode(m)}")
-        # Every initial state in inv.
+        if self.scope is None:
+            state = self.initial_outside()
+            if state is not None:
+                raise GiveUp(f"no winning policy relative to the ranking: the initial state "
+                             f"{g.state_mapping(state)} is not in inv")
+
+    def initial_outside(self) -> State | None:
+        """An initial state outside inv, or None when inv holds them all."""
+        g = self.game
         init: list[object] = []
         fixed = dict(g.init_robot)
         for c in self.rank.comps:
@@ -325,10 +336,7 @@ class Encoding(CegisBase):
         probe = z3.Bool("init.probe")
         self.solver.add(z3.Implies(probe, as_bool(And(init + [Or(outside)]))))
         m = self.check([probe])
-        if m is not None:
-            state = self.S.decode(m)
-            raise GiveUp(f"no winning policy relative to the ranking: the initial state "
-                          f"{g.state_mapping(state)} is not in inv")
+        return None if m is None else self.S.decode(m)
 
 
 __all__ = ["Encoding"]

@@ -17,7 +17,7 @@ import z3
 
 from tmpdsl.game.game import Game
 from tmpdsl.synth import policy as pol
-from tmpdsl.synth.cegis.base import GiveUp, Recheck
+from tmpdsl.synth.cegis.base import GiveUp, ModeScope, Recheck
 from tmpdsl.synth.cegis.enumeration import Enumeration
 from tmpdsl.synth.cegis.rank import Part, distance_to_goal
 from tmpdsl.synth.cegis.sets import conjuncts
@@ -29,7 +29,7 @@ from tmpdsl.synth.cegis.trees import PolicyTrees
 class CegisResult:
     status: Literal["realizable", "gave_up"]
     reason: str
-    policy: pol.Policy | None
+    policy: pol.Policy | pol.MemoryPolicy | None  # MemoryPolicy: a recurrence game (`gr1`)
     iterations: int
     candidates: int
     counterexamples: int
@@ -43,14 +43,19 @@ class Cegis(Enumeration, PolicyTrees):
         if stepped:  # real arithmetic on a grid: neither the ranking nor Z3's Ints take it
             raise Unsupported(f"{stepped[0]} is a real variable with a `step`")
         t = time.perf_counter()
-        self.rank = distance_to_goal(g)
+        self.rank = distance_to_goal(g) if self.scope is None else self.scope.ranking
         self.times["rank"] += time.perf_counter() - t
         fixed = dict(g.init_robot)
         self.start: Part = tuple(fixed.get(c, 0) for c in self.rank.comps)
-        if self.rank.level(self.start) >= self.rank.top and self.start not in self.rank.goal_sure:
+        if self.scope is not None:
+            # A goal mode: inv covers every part a play may enter the mode in.
+            parts = {p for start in self.scope.starts for p in self.rank.closure(start)}
+            self.parts = sorted(parts, key=lambda p: (self.rank.level(p), p))
+        elif self.rank.level(self.start) >= self.rank.top and self.start not in self.rank.goal_sure:
             raise GiveUp("the goal cannot be reached from the start even ignoring the agents "
                           "(infinite DistanceToGoal)")
-        self.parts = self.rank.closure(self.start)
+        else:
+            self.parts = self.rank.closure(self.start)
         self.cases = [p for p in self.parts if p not in self.rank.goal_sure and self.rank.decreasing(p)]
         self.dead = [p for p in self.parts if p not in self.rank.goal_sure and not self.rank.decreasing(p)]
         self.options = {p: [m for m, _ in self.rank.decreasing(p)] for p in self.cases}
@@ -88,6 +93,9 @@ class Cegis(Enumeration, PolicyTrees):
         self.tests = {}
         self.pol_lit = {}
         self.case_state = {}
+        for part, cubes in self.preset_removals():
+            self.removed[part] = list(cubes)
+            self.finalize(part)
         case_set = set(self.cases)
         settled: set[Part] = set()
         pending = list(self.cases)
@@ -161,28 +169,43 @@ class Cegis(Enumeration, PolicyTrees):
             need = [part]
 
 
+def run_engine(game: Game, generalize: bool, deadline: float | None,
+               progress: Callable[[dict[str, object]], None] | None,
+               ran: list[Cegis], scope: ModeScope | None = None) -> CegisResult:
+    """One search, again with the general solver when the finite-domain one is undecided;
+    each engine started is appended to `ran` (the last one holds the answer, or the
+    counters when it raises GiveUp or Unsupported)."""
+    ran.append(Cegis(game, generalize, deadline, progress, scope))
+    try:
+        return ran[-1].run()
+    except Recheck as e:
+        ran.append(Cegis(game, generalize, deadline, progress, scope))
+        ran[-1].logic = ""
+        result = ran[-1].run()
+        result.stats["rechecked"] = str(e)
+        return result
+
+
 def synthesize(game: Game, *, generalize: bool = True, deadline: float | None = None,
                progress: Callable[[dict[str, object]], None] | None = None) -> CegisResult:
     """CEGIS for a liveness game. `deadline` is a `time.monotonic()` instant."""
-    engine = Cegis(game, generalize, deadline, progress)
+    ran: list[Cegis] = []
+    return answer(lambda: run_engine(game, generalize, deadline, progress, ran), ran)
+
+
+def answer(search: Callable[[], CegisResult], ran: list[Cegis]) -> CegisResult:
+    """The search's result, or "gave up" (GiveUp, Unsupported) with the counters of the
+    engines it ran (`ran`); its total time in the stats."""
     start = time.perf_counter()
     try:
-        try:
-            result = engine.run()
-        except Recheck as e:
-            engine = Cegis(game, generalize, deadline, progress)
-            engine.logic = ""
-            result = engine.run()
-            result.stats["rechecked"] = str(e)
-    except GiveUp as e:
-        result = CegisResult("gave_up", str(e), None, engine.iterations, engine.candidates,
-                             engine.counterexamples, engine.stats())
-    except Unsupported as e:
-        result = CegisResult("gave_up", f"unsupported by the symbolic encoding: {e}", None,
-                             engine.iterations, engine.candidates, engine.counterexamples,
-                             engine.stats())
+        result = search()
+    except (GiveUp, Unsupported) as e:
+        reason = str(e) if isinstance(e, GiveUp) else f"unsupported by the symbolic encoding: {e}"
+        result = CegisResult("gave_up", reason, None, sum(e.iterations for e in ran),
+                             sum(e.candidates for e in ran), sum(e.counterexamples for e in ran),
+                             ran[-1].stats() if ran else {})
     result.stats["total"] = time.perf_counter() - start
     return result
 
 
-__all__ = ["Cegis", "CegisResult", "synthesize"]
+__all__ = ["Cegis", "CegisResult", "answer", "run_engine", "synthesize"]
