@@ -4,9 +4,10 @@
     python benchmarks/startup.py --spec specs/pursuit.tmp --runs 11
 
 For `tmpc check SPEC` and `tmpc SPEC -o controller.py` (the compile): the median and the
-minimum wall time and CPU time (user + system, children included) of fresh processes, then
-one `python -X importtime` run of each, summed by top-level package (tmpdsl's own modules
-by module), largest first. Bytecode is cached outside the source tree (as in an installed
+minimum wall time and CPU time (user + system, children included) of fresh processes, the
+share of Python's own start-up (`python -c pass`, and `python -S -c pass` without the site
+packages' .pth files) in each, then one `python -X importtime` run of each, summed by
+top-level package (tmpdsl's own modules by module), largest first. Bytecode is cached outside the source tree (as in an installed
 tmpc) and one warm-up run precedes the timed ones, so the graph and grammar caches are warm.
 The issue's target: under 0.25 s whole process. Not a test: numbers depend on the machine
 (on a loaded one every figure is inflated; quote them from a quiet machine).
@@ -72,15 +73,22 @@ def main(argv: list[str] | None = None) -> int:
     py = sys.executable
     commands = {"tmpc check": [py, "-m", "tmpdsl", "check", args.spec],
                 "tmpc compile": [py, "-m", "tmpdsl", args.spec, "-o", str(out), "--quiet"],
-                "python -c pass": [py, "-c", "pass"]}
+                "python -c pass": [py, "-c", "pass"],
+                "python -S -c pass": [py, "-S", "-c", "pass"]}
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}; {args.runs} runs each")
+    cpu_medians: dict[str, float] = {}
     for name, cmd in commands.items():
         timed(cmd)  # warm-up: bytecode, grammar and graph caches
         runs = [timed(cmd) for _ in range(args.runs)]
         walls = [w for w, _ in runs]
         cpus = [c for _, c in runs]
-        print(f"{name:15s} wall median {statistics.median(walls):.3f} s (min {min(walls):.3f}), "
+        cpu_medians[name] = statistics.median(cpus)
+        print(f"{name:17s} wall median {statistics.median(walls):.3f} s (min {min(walls):.3f}), "
               f"CPU median {statistics.median(cpus):.3f} s (min {min(cpus):.3f})")
+    # Python's own start-up (with site-packages' .pth files, and bare) in each command's CPU.
+    for name in ("tmpc check", "tmpc compile"):
+        print(f"{name}: python's start-up is {cpu_medians['python -c pass'] / cpu_medians[name]:.0%}"
+              f" of its CPU ({cpu_medians['python -S -c pass'] / cpu_medians[name]:.0%} without site)")
     for name in ("tmpc check", "tmpc compile"):
         costs = import_costs(commands[name])
         total = sum(ms for _, ms in costs)

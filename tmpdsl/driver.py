@@ -8,12 +8,13 @@ or exits: that is `tmpdsl.cli`'s job.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 from typing import TYPE_CHECKING
 
 from tmpdsl import limits, model
 from tmpdsl.source import Diagnostic, Source
 from tmpdsl.syntax import ast
+from tmpdsl.tree import Record, record
 
 if TYPE_CHECKING:
     from tmpdsl.game.game import Game
@@ -21,8 +22,8 @@ if TYPE_CHECKING:
     from tmpdsl.synth.policy import MemoryPolicy, Policy
 
 
-@dataclass(frozen=True)
-class CheckResult:
+@record
+class CheckResult(Record):
     """The front end's answer: the AST (None on a syntax error), the checked model (None when
     there are errors) and every diagnostic found."""
 
@@ -59,8 +60,8 @@ def format_source(source: Source) -> tuple[str | None, tuple[Diagnostic, ...]]:
 # ---------------------------------------------------------------- the whole compile
 
 
-@dataclass(frozen=True)
-class CompileOptions:
+@record
+class CompileOptions(Record):
     """What `tmpc SPEC -o OUT` was asked to do (everything but file names)."""
 
     overrides: tuple[tuple[str, str], ...] = ()
@@ -75,8 +76,8 @@ class CompileOptions:
     progress: Callable[[str, str], None] | None = field(default=None, compare=False)
 
 
-@dataclass(frozen=True)
-class CompileResult:
+@record
+class CompileResult(Record):
     """The compile's answer. `status`: "realizable" (with `controller` text), "spec_error"
     (see `diagnostics`), "unrealizable" (see `explanation`), "limit" (see `message`), or
     "stopped" when `options.until` ended the pipeline early (with what was made so far).
@@ -122,7 +123,6 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
     import time
     from pathlib import Path
 
-    from tmpdsl.emit.controller import emit
     from tmpdsl.game.lower import lower
     from tmpdsl.game.vacuity import check_vacuity
     from tmpdsl.motion.roadmap import build_placement_graph
@@ -202,6 +202,8 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
         return replace(base, message=outcome.message)
 
     t = stage("emit")
+    from tmpdsl.emit.controller import emit  # Jinja and the view model: a controller's only
+
     text = emit(game, outcome.policy, graph, spec)
     timings.append(("emit", time.monotonic() - t))
     return replace(base, status="realizable", controller=text, policy=outcome.policy,

@@ -29,17 +29,16 @@ safely.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import math
 import os
 import re
-import signal
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from typing import TypeVar
+
+from tmpdsl.tree import Record, record
 
 T = TypeVar("T")
 
@@ -70,8 +69,8 @@ def format_bytes(n: float) -> str:
     return f"{int(n)} bytes"
 
 
-@dataclass(frozen=True)
-class Budget:
+@record
+class Budget(Record):
     """A deadline (a `time.monotonic()` value) and a memory budget in bytes; None is
     unlimited. `timeout` is the number of seconds the deadline was set from (for messages)."""
 
@@ -237,6 +236,8 @@ def default_memory() -> int | None:
 
 
 def _async_raise(thread: threading.Thread, exc: type[BaseException]) -> None:
+    import ctypes  # only past a deadline: not a cost of every start-up
+
     if thread.ident is not None:
         ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread.ident),
                                                    ctypes.py_object(exc))
@@ -328,6 +329,8 @@ def _watch(worker: threading.Thread, b: Budget, on_hard_stop: Callable[[str], No
 
 
 def _hard_stop(b: Budget, on_hard_stop: Callable[[str], None]) -> None:
+    import signal
+
     for pid in list(_children):
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)

@@ -13,11 +13,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from tmpdsl.tree import Record, record
+
 Severity = Literal["error", "warning", "note"]
 
 
-@dataclass(frozen=True, slots=True)
-class Span:
+@record
+class Span(Record):
     """A region of one source file: 1-based line and column; end column exclusive."""
 
     line: int
@@ -39,8 +41,8 @@ class Span:
 NO_SPAN = Span(0, 0, 0, 0)
 
 
-@dataclass(frozen=True, slots=True)
-class Source:
+@record
+class Source(Record):
     """The text of a spec and the name it is reported under."""
 
     text: str
@@ -76,8 +78,8 @@ class Source:
         return pos + col - 1
 
 
-@dataclass(frozen=True, slots=True)
-class Diagnostic:
+@record
+class Diagnostic(Record):
     """One problem found in a spec, with a stable code (see `tmpdsl.errors`)."""
 
     severity: Severity

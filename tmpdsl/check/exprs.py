@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 from tmpdsl import errors, model
 from tmpdsl.check.constants import CONST_FUNCS, const
@@ -23,6 +23,7 @@ from tmpdsl.check.state import AgentInfo, CheckState, a_kind, did_you_mean
 from tmpdsl.exhaustive import assert_never
 from tmpdsl.source import Span
 from tmpdsl.syntax import ast
+from tmpdsl.tree import Record, record
 
 Typed = tuple[model.Expr, model.Type | None]  # None: an error already reported
 LOGIC_OPS = frozenset({"and", "or", "implies"})
@@ -68,8 +69,8 @@ def same_kind(a: model.Type, b: model.Type) -> bool:
     return type(a) is type(b) and (not isinstance(a, model.EnumT) or a == b)
 
 
-@dataclass(frozen=True)
-class Scope:
+@record
+class Scope(Record):
     """Where an expression sits: for name resolution and messages."""
 
     where: str                                   # "goal 'served'", "action 'move'"

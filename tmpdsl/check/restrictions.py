@@ -13,16 +13,16 @@ and the matching assert in `game/lower.py`; nothing else refers to a rule.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 
 from tmpdsl import errors
 from tmpdsl.check.state import CheckState
 from tmpdsl.source import Span
 from tmpdsl.syntax import ast
+from tmpdsl.tree import Record, record
 
 
-@dataclass(frozen=True, slots=True)
-class Refusal:
+@record
+class Refusal(Record):
     """One construct the compiler refuses, where it is written."""
 
     code: str

@@ -12,6 +12,7 @@ from typing import Literal
 from tmpdsl import model
 from tmpdsl.source import Diagnostics, Source, Span
 from tmpdsl.syntax import ast
+from tmpdsl.tree import Record, record
 
 SymbolKind = Literal[
     "param", "type", "region", "obstacle", "place", "robot", "agent", "outline", "goal",
@@ -19,8 +20,8 @@ SymbolKind = Literal[
 ]
 
 
-@dataclass(frozen=True, slots=True)
-class Symbol:
+@record
+class Symbol(Record):
     """A name in the spec-wide namespace and what it names."""
 
     name: str

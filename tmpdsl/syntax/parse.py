@@ -35,6 +35,7 @@ if "lark" not in sys.modules and "interegular" not in sys.modules:
 
 from lark import Lark, Token, Tree, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
+from lark.lexer import BasicLexer, LexerThread
 from lark.visitors import Transformer_NonRecursive
 
 from tmpdsl import errors
@@ -127,6 +128,20 @@ def _check_collisions() -> None:
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
     return build_parser()
+
+
+@functools.lru_cache(maxsize=1)
+def _lexer(parser: Lark) -> BasicLexer:
+    """The parser's lexer, made once: `Lark.lex` builds a new one (terminal regexps and all)
+    on every call when the parser was built for LALR, i.e. at every parse and every
+    error-recovery re-parse."""
+    return BasicLexer(parser.lexer_conf)
+
+
+def _tokens(parser: Lark, text: str) -> Iterator[Token]:
+    """What `parser.lex(text)` yields (the grammar has no post-lexer), from `_lexer`."""
+    tokens: Iterator[Token] = LexerThread.from_text(_lexer(parser), text).lex(None)
+    return tokens
 
 
 # ---------------------------------------------------------------- layout: which new lines end statements
@@ -623,7 +638,7 @@ def _parse_tree(parser: Lark, text: str) -> Tree[Token]:
     prev: Token | None = None
     open_braces: list[Token] = []
     statement_start = 0  # where the statement being read began (after `;`, a new line, `{`)
-    tokens = layout(parser.lex(text))
+    tokens = layout(_tokens(parser, text))
     try:
         for tok in tokens:
             try:

@@ -41,6 +41,7 @@ from tmpdsl.synth.exact.layout import (
     ExactResult,
     LimitExceeded,
     Structure,
+    distinct_values,
     initial_mask_rows,
 )
 
@@ -284,12 +285,12 @@ class _Learner:
                             tests.append(("cells", mem.col, mem.row, mem.rows_size, zc))
                     for comp, vals in ((mem.col, mem.col_vals), (mem.row, mem.row_vals)):
                         lv = vals[local]
-                        for v in np.unique(lv)[:-1]:
+                        for v in distinct_values(lv)[:-1]:
                             masks.append(lv <= v)
                             tests.append(P.Le(comp, int(v)))
             for k, (comp, vals) in enumerate(zip(mem.var_comps, mem.var_vals)):
                 lv = vals[local]
-                uv = np.unique(lv)
+                uv = distinct_values(lv)
                 if len(uv) > 1:
                     ordered = k < len(mem.ordered) and mem.ordered[k]
                     for v in (uv[:-1] if ordered else uv):

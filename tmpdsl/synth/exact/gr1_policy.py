@@ -20,7 +20,7 @@ from tmpdsl.game.game import Game
 from tmpdsl.synth import policy as P
 from tmpdsl.synth.exact.extract import learn_trees
 from tmpdsl.synth.exact.gr1 import NO_MOVE, Gr1ExactResult, Gr1ExactStrategy
-from tmpdsl.synth.exact.layout import Structure
+from tmpdsl.synth.exact.layout import Structure, distinct_values
 
 # A rank above every iterate: outside the set a move must lead into.
 FAR = np.int64(1) << 40
@@ -83,7 +83,7 @@ def memory_policy(game: Game, result: Gr1ExactResult, *, engine: P.Engine = "exa
         moves = strategy.moves(flags, pursued)
         allowed = _allowed_moves(result, flags, pursued)
         choices = [(m, (moves == m) | allowed.get(m, False))
-                   for m in sorted(set(np.unique(moves[region2]).tolist()) | set(allowed))
+                   for m in sorted(set(distinct_values(moves[region2]).tolist()) | set(allowed))
                    if m != NO_MOVE]
         decide, region = learn_trees(st, choices, region2)
         advance = flags == full and bool(objective.recurrence)

@@ -400,6 +400,19 @@ def or_not(st: Structure, block: np.ndarray, inv_b: np.ndarray, rows: np.ndarray
     return array
 
 
+def distinct_values(values: np.ndarray) -> np.ndarray:
+    """`np.unique(values)` for integer arrays (sorted distinct values, flattened), without
+    the `np.ma` check that makes `np.unique` import numpy's masked arrays (tens of ms of a
+    small game's compile)."""
+    ordered = np.sort(values, axis=None)
+    if ordered.size == 0:
+        return ordered
+    keep = np.empty(ordered.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=keep[1:])
+    return ordered[keep]
+
+
 def runs(idx: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs [a, b) of consecutive values in a sorted index array."""
     if len(idx) == 0:
@@ -425,6 +438,7 @@ __all__ = [
     "Structure",
     "available_memory",
     "chunk_rows",
+    "distinct_values",
     "estimate_bytes",
     "initial_mask_rows",
     "or_not",
