@@ -24,6 +24,24 @@ def test_vectorized_runs_equal_the_exact_encoding() -> None:
             assert tables.encode_cells(cells, sizes) == expected
 
 
+
+def test_cell_runs_on_large_grids_equal_the_exact_encoding() -> None:
+    """GR(1) decide trees list large cell sets (whole column stretches of a 40 x 40 grid):
+    both paths of `encode_cells` (sorted keys below 64 cells, arrays above) write what the
+    exact loop writes."""
+    rng = random.Random(5)
+    for _ in range(300):
+        cols, rows = rng.choice([(40, 40), (1, 200), (200, 1), (13, 7)])
+        cells: set[tuple[int, int]] = set()
+        for _ in range(rng.randint(0, 6)):  # a few blocks, so runs are long
+            c0, r0 = rng.randrange(cols), rng.randrange(rows)
+            cells |= {(c, r) for c in range(c0, min(cols, c0 + rng.randint(1, 12)))
+                      for r in range(r0, min(rows, r0 + rng.randint(1, 30)))}
+        cells |= {(rng.randrange(cols), rng.randrange(rows)) for _ in range(rng.randint(0, 80))}
+        expected = tables._encode_runs_exact([(c, 1) for c in cells], [cols, rows])
+        assert tables.encode_cells(frozenset(cells), [cols, rows]) == expected
+
+
 def test_string_literal_fast_path_equals_the_escaping_loop() -> None:
     rng = random.Random(4)
     alphabet = [chr(c) for c in range(128)] + ["é", "\u2028", "\U0001f600"]

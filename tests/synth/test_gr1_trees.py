@@ -2,8 +2,9 @@
 
 On random small GR(1) games (tests/support/random_games.py, reach goals, recurrence,
 fairness, energy, doors, outlines) the extracted `MemoryPolicy`:
-- plays exactly `Gr1Strategy`'s move and memory in every state of every memory mode (the
-  state's own goals within the mode's flags), and answers None exactly where it does;
+- plays a move `Gr1Strategy.allowed` gives and exactly its memory in every state of every
+  memory mode (the state's own goals within the mode's flags), and answers None exactly
+  where it does;
 - wins every play of the reference closed loop (`check_closed_loop`).
 """
 
@@ -40,10 +41,15 @@ def _same_as_strategy(game: Game, policy: MemoryPolicy, strategy: Gr1Strategy) -
                 continue
             for pursued in range(goals if flags == full else 1):
                 memory = (flags, pursued)
-                want = strategy.decide(state, memory)
+                allowed = strategy.allowed(state, memory)
                 got = policy.decide_state(game, state, memory)
-                assert got == want, (state, memory, got, want)
-                compared += want is not None
+                if allowed is None:
+                    assert got is None, (state, memory, got)
+                    continue
+                moves, next_memory = allowed
+                assert got is not None and got[0] in moves and got[1] == next_memory, (
+                    state, memory, got, allowed)
+                compared += 1
     return compared
 
 

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
@@ -54,11 +55,39 @@ def encode_runs(entries: Iterable[tuple[tuple[int, ...], int]], sizes: Sequence[
 
 
 def encode_cells(cells: Collection[tuple[int, int]], sizes: Sequence[int]) -> str:
-    """A set of grid cells (col, row) as runs of value 1 over `col * rows + row`."""
-    if len(cells) < _SMALL_RUNS or math.prod(sizes) >= _NUMPY_KEYS:
+    """A set of grid cells (col, row) as runs of value 1 over `col * rows + row` (the
+    `encode_runs` text of the entries (cell, 1), built without a tuple per entry: GR(1)
+    decide trees list ~10^6 cells at N = 40)."""
+    if math.prod(sizes) >= _NUMPY_KEYS:
         return _encode_runs_exact([(cell, 1) for cell in cells], sizes)
-    return _encode_runs_arrays(np.array(list(cells), dtype=np.int64).reshape(len(cells), 2),
-                               np.ones(len(cells), dtype=np.int64), sizes)
+    rows = sizes[1]
+    if len(cells) < _SMALL_RUNS:
+        return _cell_runs(sorted([col * rows + row for col, row in cells]))
+    flat = np.fromiter(itertools.chain.from_iterable(cells), dtype=np.int64, count=2 * len(cells))
+    dense = np.sort(flat[0::2] * rows + flat[1::2])
+    starts_run = np.ones(len(dense), dtype=bool)
+    starts_run[1:] = dense[1:] != dense[:-1] + 1
+    first = np.flatnonzero(starts_run)
+    lengths = np.diff(np.append(first, len(dense)))
+    starts = dense[first]
+    gaps = starts - np.concatenate(([0], (starts + lengths)[:-1]))
+    return " ".join([f"{g} {n} 1" for g, n in zip(gaps.tolist(), lengths.tolist())])
+
+
+def _cell_runs(dense: list[int]) -> str:
+    """Sorted distinct dense keys of value 1 as `gap length 1` runs."""
+    tokens = []
+    end = 0
+    i = 0
+    while i < len(dense):
+        start = dense[i]
+        j = i + 1
+        while j < len(dense) and dense[j] == dense[j - 1] + 1:
+            j += 1
+        tokens.append(f"{start - end} {j - i} 1")
+        end = start + (j - i)
+        i = j
+    return " ".join(tokens)
 
 
 def _encode_runs_arrays(keys: np.ndarray, values: np.ndarray, sizes: Sequence[int]) -> str:

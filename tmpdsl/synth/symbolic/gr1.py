@@ -229,17 +229,15 @@ class Gr1Strategy:
         enc = self.g.enc
         return sum(1 << i for i, r in enumerate(self.result.reach_sets) if enc.contains(r, state))
 
-    def _move_into(self, state: State, target: Function) -> int | None:
-        """The first robot move from `state` whose every environment answer is in target."""
+    def _moves_into(self, state: State, target: Function) -> tuple[int, ...]:
+        """The robot moves from `state` whose every environment answer is in target."""
         if target not in self._answers:
             self._answers[target] = fixpoint.env_answer(self.g, self.g.enc.prime(target))
         phi = self._answers[target]
         enc = self.g.enc
-        for move in self.g.moves:
-            if enc.contains(move.enabled, state) and enc.contains(
-                    fixpoint.move_pre(self.g, move.enabled & move.relation, phi), state):
-                return move.index
-        return None
+        return tuple(move.index for move in self.g.moves
+                     if enc.contains(move.enabled, state) and enc.contains(
+                         fixpoint.move_pre(self.g, move.enabled & move.relation, phi), state))
 
     @staticmethod
     def _rank(enc: Encoding, iterates: list[Function], state: State) -> int:
@@ -260,19 +258,28 @@ class Gr1Strategy:
 
     def _toward(self, state: State, key: tuple[int, int], iterates: list[Function],
                 reach_of: Callable[[int], Function], within: Function,
-                escape: Function) -> int | None:
+                escape: Function) -> tuple[int, ...]:
         enc = self.g.enc
         k = self._rank(enc, iterates, state)
-        move = self._move_into(state, escape | iterates[k - 1])
-        if move is not None:
-            return move
+        moves = self._moves_into(state, escape | iterates[k - 1])
+        if moves:
+            return moves
         for j, a in enumerate(self.result.fairness):
             x = self._unfair_set((*key, k, j), reach_of(k), within, escape, a)
             if enc.contains(x, state):
-                return self._move_into(state, escape | x)
-        return None
+                return self._moves_into(state, escape | x)
+        return ()
 
     def decide(self, state: State, memory: Memory) -> tuple[int, Memory] | None:
+        """The first allowed move (the game's move order) and the next memory."""
+        allowed = self.allowed(state, memory)
+        return None if allowed is None else (allowed[0][0], allowed[1])
+
+    def allowed(self, state: State, memory: Memory) -> tuple[tuple[int, ...], Memory] | None:
+        """Every move the strategy may play in `state` with `memory` (the game's move order;
+        each one wins: it lowers the rank, enters the escape set, or stays in the νX of the
+        least fairness assumption holding the state) and the next memory; None outside the
+        region of the memory's mode or once a finite play is over."""
         res = self.result
         enc = self.g.enc
         flags = memory[0] | self._flags(state)
@@ -286,21 +293,21 @@ class Gr1Strategy:
             def level_reach(k: int) -> Function:
                 return level & fixpoint.cpre(self.g, escape | iterates[k - 1])
 
-            move = self._toward(state, (flags, -1), iterates, level_reach, level, escape)
-            return None if move is None else (move, (flags, 0))
+            moves = self._toward(state, (flags, -1), iterates, level_reach, level, escape)
+            return (moves, (flags, 0)) if moves else None
         if not res.infinite:
             return None  # the play is over: every reach goal has held
         assert res.full_level is not None
         z = res.full_level.region
         goals = self.goal_sets
         if enc.contains(goals[mode], state):
-            move = self._move_into(state, z)
-            return None if move is None else (move, (flags, (mode + 1) % len(goals)))
+            moves = self._moves_into(state, z)
+            return (moves, (flags, (mode + 1) % len(goals))) if moves else None
         iterates = res.full_level.ranks[mode]
         to_goal = goals[mode] & self.g.safe & fixpoint.cpre(self.g, z)
 
         def reach(k: int) -> Function:
             return to_goal | (self.g.safe & fixpoint.cpre(self.g, iterates[k - 1]))
 
-        move = self._toward(state, (flags, mode), iterates, reach, z, enc.bdd.false)
-        return None if move is None else (move, (flags, mode))
+        moves = self._toward(state, (flags, mode), iterates, reach, z, enc.bdd.false)
+        return (moves, (flags, mode)) if moves else None

@@ -2,17 +2,19 @@
 
 `gr1.Gr1Strategy` answers one state at a time; the controller needs the whole function. For
 each memory mode (flags F, recurrence goal pursued) this module builds, per robot move m, the
-set G_m of states where m is a move the strategy may play, exactly as `Gr1Strategy` chooses
-it: a state s of rank k (its first μY iterate) plays into T = escape ∪ Y_{k-1} when some move
-is answered inside T, and otherwise into escape ∪ X_{k,j} for the least fairness assumption j
-whose νX holds s. `Gr1Strategy` plays the first such move in the game's move order, and
-`trees.TreeBuilder` reads a vector of sets as "the first set that holds": the tree built
-from (G_m in move order) therefore plays the same move as `Gr1Strategy` in every state of
-the mode's region (tests/synth/test_gr1_trees.py checks it state by state). Each G_m is
-first restricted to the region states no earlier move takes (`_first_of`): the same first
-move there, far smaller trees (patrol at N = 10: 3.7 k decide nodes per mode instead of
-21 k). A mode's region tree is exact only where the mode is consulted (the state's own
-reach goals within its flags).
+set G_m of states where m is a move the strategy may play, exactly as `Gr1Strategy.allowed`
+defines them: a state s of rank k (its first μY iterate) plays into T = escape ∪ Y_{k-1}
+when some move is answered inside T, and otherwise into escape ∪ X_{k,j} for the least
+fairness assumption j whose νX holds s. Every such move wins (it lowers the rank, or keeps
+the play in the νX of an assumption the environment then misses), so the tree may pick any
+of them: per robot part it plays the move allowed in most of the part's states first, as a
+decision list whose sets are simplified with CUDD's `restrict` against what is still to be
+decided (`_part_decision`; the memoryless strategy's trees are built the same way). That
+freedom is what keeps the trees small: patrol at N = 40, 3 k decide nodes per mode instead
+of 20 k with the game's fixed move order. tests/synth/test_gr1_trees.py checks state by
+state that the tree's move is one `Gr1Strategy.allowed` gives and the memory is its memory.
+A mode's region tree is exact only where the mode is consulted (the state's own reach goals
+within its flags).
 
 Modes: below the full flag set, (F, 0) for every level F the solve won somewhere, with the
 level W[F] as region and no advance; at the full flag set on infinite plays, (full, i) for
@@ -20,14 +22,17 @@ each recurrence goal i (one mode when there are none: safety, or "every flag", a
 Z as region and the pursued goal advancing when goal i holds (the state then plays into Z).
 Finite plays have no mode at the full flag set: the play is over there.
 
-Only `Gr1Result`'s public fields are read; the X sets are recomputed here as `Gr1Strategy`
-computes them (the same formula, so the same sets).
+The νX sets of the waiting ranks below the full flag set are the solve's own
+(`Gr1Result.level_waits`); the others are computed here as `Gr1Strategy` computes them (the
+same formula, so the same sets). Decisions equal in two modes or two parts are built once
+and shared (`TreeBuilder`'s memo, one leaf object per move: `_SharedLeaves`).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 
 from dd import cudd
 
@@ -35,7 +40,7 @@ from tmpdsl.game.describe import describe_state
 from tmpdsl.game.game import Game
 from tmpdsl.synth import policy as P
 from tmpdsl.synth.symbolic import fixpoint
-from tmpdsl.synth.symbolic.encoding import Function
+from tmpdsl.synth.symbolic.encoding import Encoding, Function
 from tmpdsl.synth.symbolic.gr1 import Gr1Result
 from tmpdsl.synth.symbolic.transitions import SymbolicGame
 from tmpdsl.synth.symbolic.trees import TreeBuilder
@@ -72,11 +77,13 @@ def _unfair(g: SymbolicGame, reach: Function, within: Function, escape: Function
 
 
 def _ranked_choices(moves: _Moves, region: Function, iterates: list[Function], escape: Function,
-                    reach_of: list[Function], within: Function, fairness: list[Function],
+                    reach_of: Callable[[int], Function], within: Function,
+                    fairness: list[Function], solved: Mapping[tuple[int, int], Function],
                     good: list[Function]) -> None:
     """Add to `good` (per move) the strategy's moves in the states of `region` ranked by
     `iterates`: down a rank (into escape ∪ Y_{k-1}), else into the νX of the least fairness
-    assumption j holding the state (into escape ∪ X_{k,j})."""
+    assumption j holding the state (into escape ∪ X_{k,j}). `solved` holds the X_{k,j} the
+    solve already knows; the others are computed, and `reach_of(k)` only then."""
     g = moves.g
     false = g.enc.bdd.false
     # Ranks from the top: reach_of grows with k, so X_{k,j} ⊆ X_{k+1,j} and each X starts
@@ -96,7 +103,10 @@ def _ranked_choices(moves: _Moves, region: Function, iterates: list[Function], e
         for j, a in enumerate(fairness):
             if waiting == false:
                 break
-            x = upper[j] = _unfair(g, reach_of[k], within, escape, a, upper.get(j, within))
+            x = solved.get((k, j))
+            if x is None:
+                x = _unfair(g, reach_of(k), within, escape, a, upper.get(j, within))
+            upper[j] = x
             here = waiting & x
             if here == false:
                 continue
@@ -119,10 +129,17 @@ def _mode_sets(game: Game, result: Gr1Result) -> Iterator[tuple[P.Memory, Functi
             continue
         level, escape = result.level_sets[flags], result.escapes[flags]
         iterates = result.level_ranks[flags]
-        reach_of = [false] + [level & fixpoint.cpre(g, escape | iterates[k - 1])
-                              for k in range(1, len(iterates))]
+
+        def level_reach(k: int, level: Function = level, escape: Function = escape,
+                        iterates: list[Function] = iterates) -> Function:
+            return level & fixpoint.cpre(g, escape | iterates[k - 1])
+
+        # The waiting ranks' νX are the solve's (`Gr1Result.level_waits`); at the other
+        # ranks every state moves down, so no X is needed there.
+        solved = {(k, j): x for (f, k, j), x in result.level_waits.items() if f == flags}
         good = [false] * len(g.moves)
-        _ranked_choices(moves, region, iterates, escape, reach_of, level, result.fairness, good)
+        _ranked_choices(moves, region, iterates, escape, level_reach, level, result.fairness,
+                        solved, good)
         yield (flags, 0), region, good, False
     if not result.infinite or result.full_level is None:
         return
@@ -135,30 +152,60 @@ def _mode_sets(game: Game, result: Gr1Result) -> Iterator[tuple[P.Memory, Functi
         iterates = result.full_level.ranks[i]
         at_goal = z & goal
         good = [at_goal & d for d in into_z]
-        to_goal = goal & g.safe & fixpoint.cpre(g, z)
-        reach_of = [false] + [to_goal | (g.safe & fixpoint.cpre(g, iterates[k - 1]))
-                              for k in range(1, len(iterates))]
-        _ranked_choices(moves, z & ~goal, iterates, false, reach_of, z, result.fairness, good)
+        to_goal: list[Function] = []  # computed once, when a waiting state needs an X
+
+        def goal_reach(k: int, goal: Function = goal, iterates: list[Function] = iterates,
+                       to_goal: list[Function] = to_goal) -> Function:
+            if not to_goal:
+                to_goal.append(goal & g.safe & fixpoint.cpre(g, z))
+            return to_goal[0] | (g.safe & fixpoint.cpre(g, iterates[k - 1]))
+
+        _ranked_choices(moves, z & ~goal, iterates, false, goal_reach, z, result.fairness, {},
+                        good)
         yield (full, i), z, good, True
 
 
-def _first_of(region: Function, good: list[Function]) -> list[Function]:
-    """The decision "the first move m whose G_m holds" on `region` with smaller sets: each
-    G_m restricted (CUDD's `restrict`) to the region states no earlier move takes, the rest
-    being don't-care. On the region the first set that holds is unchanged (a state no
-    earlier move takes keeps every set's value), so the tree still plays `Gr1Strategy`'s
-    move; outside it, the decide tree may answer anything (the region tree says no)."""
-    remaining = region
-    false = region.bdd.false
-    out = []
-    for g in good:
-        chosen = g & remaining
+def _part_decision(enc: Encoding, labels: list[int], reached: list[Function]
+                   ) -> tuple[list[int], list[Function]]:
+    """One robot part's decision list: `reached` is (the mode's region, then each move's
+    G_m) at that part. The move allowed in most of the part's region states comes first
+    (ties: the game's move order), each set restricted (CUDD's `restrict`) to the states no
+    earlier move takes, the rest being don't-care: on the region the first set that holds
+    is an allowed move; outside it the decide tree may answer anything (the region tree
+    says no)."""
+    remaining = reached[0]
+    false = enc.bdd.false
+    allowed = [(m, u & remaining) for m, u in zip(labels, reached[1:])]
+    ranked = sorted(((-enc.count(u), m, u) for m, u in allowed if u != false),
+                    key=lambda t: t[:2])
+    out_labels: list[int] = []
+    sets: list[Function] = []
+    for _, m, chosen_here in ranked:
+        chosen = chosen_here & remaining
         if chosen == false:
-            out.append(false)
             continue
-        out.append(cudd.restrict(chosen, remaining))
+        out_labels.append(m)
+        sets.append(cudd.restrict(chosen, remaining))
         remaining &= ~chosen
-    return out
+        if remaining == false:
+            break
+    return out_labels, sets
+
+
+@dataclass
+class _SharedLeaves(TreeBuilder):
+    """A TreeBuilder with one leaf object per move, so that decisions ending in the same
+    move are one subtree (`TreeBuilder` merges a group's branches by identity). The base
+    builder keeps fresh leaves: the memoryless controllers stay byte-identical."""
+
+    _leaves: dict[int, P.Leaf] = field(default_factory=dict)
+
+    def build(self, sets: Sequence[Function], group: int = 0,
+              labels: Sequence[int] | None = None) -> P.Tree | None:
+        out = super().build(sets, group, labels)
+        if isinstance(out, P.Leaf):
+            return self._leaves.setdefault(out.value, out)
+        return out
 
 
 def extract_memory_policy(game: Game, result: Gr1Result) -> P.MemoryPolicy:
@@ -168,11 +215,13 @@ def extract_memory_policy(game: Game, result: Gr1Result) -> P.MemoryPolicy:
     g = result.game
     enc = g.enc
     labels = [mv.index for mv in g.moves]
-    decide_builder = TreeBuilder(enc, labels)
-    region_builder = TreeBuilder(enc, [1, 0])
+    decide_builder = _SharedLeaves(enc, labels)
+    region_builder = _SharedLeaves(enc, [1, 0])
     modes = []
     for memory, region, good, advance in _mode_sets(game, result):
-        decide = decide_builder.build(_first_of(region, good)) or P.Leaf(labels[0] if labels else 0)
+        decide = decide_builder.build_per_part(
+            [region, *good], lambda reached: _part_decision(enc, labels, reached)
+        ) or P.Leaf(labels[0] if labels else 0)
         # A mode (F, p) is consulted only in states whose own reach goals are within F.
         care = g.domain
         for i, r in enumerate(result.reach_sets):
