@@ -45,13 +45,17 @@ Wang et al., ICAPS 2016, "Policy Synthesis", as implemented here:
 The answer is never "unrealizable": "gave_up" means no policy relative to the ranking (an
 initial state left inv), a size or time bound, or an unsupported construct (`reason`).
 
-GR(1) games (several goals, recurrence, fairness) are refused (`gr1.refusal`: the construct
-and its place in the spec), never answered as a reach game.
+GR(1) games whose goals are all recurrence goals on the robot get a policy per goal mode
+over one shared invariant (`gr1.synthesize_gr1`: the reach loop per mode on the game plus a
+step flag, from every part the mode is entered in, to a fixpoint on the goal states the next
+mode can be entered from; a MemoryPolicy). Other GR(1) games (fairness, reach goals beside
+recurrence or several, goals reading an agent) are refused (`gr1.refusal`: the construct and
+its place in the spec), never answered as a reach game.
 
 The package, bottom up: `terms` (expressions as Z3 terms over a state copy), `rank` (the
 ranking), `sets` (products of member sets), `base` (the search's shared state), `encoding`
 (Formula 1), `generalization`, `enumeration`, `trees` (the Policy), `loop` (`synthesize`),
-`gr1` (the refusal of GR(1) games).
+`gr1` (recurrence goals: a policy per goal mode; the refusal of other GR(1) games).
 """
 
 
