@@ -7,7 +7,6 @@ turn them into text for the CLI and the language server alike.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -195,4 +194,6 @@ def render_json(diag: Diagnostic, source: Source) -> str:
     }
     if diag.notes:
         record["notes"] = list(diag.notes)
+    import json  # only for --format json: not a cost of every start-up
+
     return json.dumps(record, sort_keys=False)
