@@ -23,8 +23,9 @@ generalization, unchanged) run once per mode:
   states of mode i count as reached only where mode i+1 can be entered (its inv at the
   stepped-false part); the others are removed from mode i's goal parts before its search
   (`ModeScope.goal_removed`, products of member sets, so the generalization reads them
-  like any removed set). A round runs the modes whose goal removals changed, until none
-  changes (compared exactly, as sets of agent states per part), at most `MAX_ROUNDS`.
+  like any removed set). The modes are searched backwards, each with the latest search of
+  the next, again while its goal removals change (compared exactly, as sets of agent states
+  per part), at most `MAX_SEARCHES_PER_MODE` searches per mode.
 - **The initial states** must lie in mode 0's inv (or mode 1's entry part, when the start
   is in G_0), checked with Z3 on that mode's search.
 - **The policy** is a `MemoryPolicy` with one mode per goal: in mode i at a robot part of
@@ -57,7 +58,7 @@ from tmpdsl.synth.cegis.rank import Part, distance_to_goal
 from tmpdsl.synth.cegis.sets import Cube
 
 STEPPED = "cegis.stepped"  # a name no spec variable can have (a dot)
-MAX_ROUNDS = 8  # rounds of the shared invariant's fixpoint before giving up
+MAX_SEARCHES_PER_MODE = 8  # searches of the shared invariant's fixpoint before giving up
 JOINT_CAP = 1 << 22  # agent states per part compared explicitly between rounds
 
 
@@ -135,7 +136,6 @@ class Modes:
         self.rank_s = time.perf_counter() - t
         self.ran = ran  # every search started, for the counters
         self.runs: list[Cegis] = []
-        self.rounds = 0
 
     def goal_holds(self, i: int, robot: Part) -> bool:
         """G_i at a robot part of the game (goals read the robot only)."""
@@ -181,18 +181,18 @@ class Modes:
                 out.append((part, cubes))
         return tuple(out)
 
-    def allowed(self, i: int, removed: tuple[tuple[Part, tuple[Cube, ...]], ...]
+    def allowed(self, run: Cegis, i: int, removed: tuple[tuple[Part, tuple[Cube, ...]], ...]
                 ) -> dict[Part, bytes]:
         """Per goal part of mode i: the safe agent states (within the environment's
         invariant) not removed, exactly, as the bytes of a boolean array over the agents'
-        components (the fixpoint's comparison)."""
-        run = self.runs[i]
+        components (the fixpoint's comparison; `run`: any mode's search, for its tables:
+        the modes' games have the same components)."""
         comps = [c for k in range(len(run.members)) for c in run.mcomps[k]]
         shapes = [run.member_shape(k) for k in range(len(run.members))]
         joint = tuple(self.game.components[c].size for c in comps)
         if int(np.prod(joint)) > JOINT_CAP:
             raise GiveUp(f"the agents' joint state ({int(np.prod(joint)):,} values per robot "
-                         "part) is too large to compare the shared invariant between rounds")
+                         "part) is too large to compare the shared invariant between searches")
         by_part = dict(removed)
         out = {}
         for part in sorted(self.rankings[i].goal_sure):
@@ -216,22 +216,30 @@ class Modes:
 
     def solve(self) -> None:
         """The fixpoint: every mode searched with the goal removals its successor mode
-        implies, until they no longer change."""
+        implies, until they no longer change. Modes are visited backwards (mode i reads
+        mode i+1), each with the latest search of the next, so a spec whose removals settle
+        at once costs one search per mode and one more for the last."""
         n = len(self.goals)
         removed: list[tuple[tuple[Part, tuple[Cube, ...]], ...]] = [() for _ in range(n)]
-        self.runs = [self.search(i, ()) for i in range(n)]
-        for self.rounds in range(1, MAX_ROUNDS + 1):
-            changed = []
-            for i in range(n):
-                new = self.entry_removed(i, self.runs[(i + 1) % n])
-                if self.allowed(i, new) != self.allowed(i, removed[i]):
-                    removed[i] = new
-                    changed.append(i)
-            if not changed:
-                return
-            for i in changed:
-                self.runs[i] = self.search(i, removed[i])
-        raise GiveUp(f"the shared invariant did not settle within {MAX_ROUNDS} rounds")
+        runs: list[Cegis | None] = [None] * n
+        runs[n - 1] = self.search(n - 1, ())
+        settled = 0  # modes in a row whose removals agree with the next mode's search
+        i = n - 1
+        while settled < n:
+            i = (i - 1) % n
+            following = runs[(i + 1) % n]
+            assert following is not None
+            new = self.entry_removed(i, following)
+            current = runs[i]
+            if current is not None and self.allowed(following, i, new) == self.allowed(following, i, removed[i]):
+                settled += 1
+                continue
+            if len(self.ran) >= MAX_SEARCHES_PER_MODE * n:
+                raise GiveUp(f"the shared invariant did not settle within {len(self.ran)} searches")
+            removed[i] = new
+            runs[i] = self.search(i, new)
+            settled = 1
+        self.runs = [r for r in runs if r is not None]
 
     def policy(self) -> pol.MemoryPolicy:
         """One mode per goal: at a part of G_i the next mode's entry trees, else mode i's."""
@@ -261,7 +269,7 @@ class Modes:
 
     def stats(self) -> dict[str, object]:
         return {
-            "modes": len(self.goals), "rounds": self.rounds, "searches": len(self.ran),
+            "modes": len(self.goals), "searches": len(self.ran),
             "rank_s": self.rank_s, "cases": sum(len(r.cases) for r in self.runs),
             "z3_checks": sum(e.z3_checks for e in self.ran),
             "per_mode": [r.stats() for r in self.runs]}
@@ -289,4 +297,4 @@ def synthesize_gr1(game: Game, *, generalize: bool = True, deadline: float | Non
     return answer(search, ran)
 
 
-__all__ = ["MAX_ROUNDS", "STEPPED", "Modes", "mode_game", "refusal", "synthesize_gr1"]
+__all__ = ["MAX_SEARCHES_PER_MODE", "STEPPED", "Modes", "mode_game", "refusal", "synthesize_gr1"]
