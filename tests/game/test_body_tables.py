@@ -6,6 +6,7 @@ controllers built from them, stay the same)."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -44,7 +45,7 @@ def _dense_bounds(body: UrdfBody, transforms: np.ndarray, xs: np.ndarray, ys: np
 def _dense_sweep(body: UrdfBody, a: int, b: int, xs: np.ndarray, ys: np.ndarray, r: float) -> Window:
     path = np.array(body.graph.path(a, b), dtype=float)
     configs, sweeps = [path[:1]], []
-    for u, v in zip(path[:-1], path[1:]):
+    for u, v in itertools.pairwise(path):
         delta = v - u
         delta[2] = angle_diff(u[2], v[2])
         moved = np.abs(delta) @ body.robot.reach.T
@@ -177,10 +178,10 @@ def test_runs_of_discs_and_rounded_boxes_are_their_cells() -> None:
     hx, hy = rng.uniform(0, 0.6, n), rng.uniform(0, 0.6, n)
     r = 0.25
     reach = np.maximum(radius, 0) + hx + r
-    cols = raster.columns(xs, cx - reach, cx + reach)
+    cols = raster.columns(raster.Axis.of(xs), cx - reach, cx + reach)
     d0, d1 = raster.disc_span(cols.x, cx[:, None], cy[:, None], radius[:, None])
     b0, b1 = raster.rounded_box_span(cols.x, cx[:, None], cy[:, None], hx[:, None], hy[:, None], r)
-    both = raster.runs(cols, ys, np.maximum(d0, b0), np.minimum(d1, b1))
+    both = raster.runs(cols, raster.Axis.of(ys), np.maximum(d0, b0), np.minimum(d1, b1))
     painted = raster.paint(both, len(xs), len(ys))
     expected = np.zeros_like(painted)
     for i in range(n):
@@ -190,7 +191,7 @@ def test_runs_of_discs_and_rounded_boxes_are_their_cells() -> None:
                            np.maximum(np.abs(Y - cy[i]) - hy[i], 0)) <= r
             return disc & box
         mine = _brute(xs, ys, inside)
-        shape, col, row = raster.cells(raster.Runs(*(np.asarray(f)[both.shape == i] for f in (
+        _, col, row = raster.cells(raster.Runs(*(np.asarray(f)[both.shape == i] for f in (
             both.shape, both.col, both.lo, both.hi))), np.zeros_like(painted))
         got = np.zeros_like(painted)
         got[col, row] = True
@@ -202,8 +203,8 @@ def test_runs_of_discs_and_rounded_boxes_are_their_cells() -> None:
 
 def test_cells_skips_what_is_known_and_lists_the_rest_once_per_run() -> None:
     xs = ys = np.arange(10) + 0.5
-    cols = raster.columns(xs, np.array([2.0, 2.0]), np.array([6.0, 4.0]))
-    found = raster.runs(cols, ys, np.full(cols.x.shape, 1.0), np.full(cols.x.shape, 5.0))
+    cols = raster.columns(raster.Axis.of(xs), np.array([2.0, 2.0]), np.array([6.0, 4.0]))
+    found = raster.runs(cols, raster.Axis.of(ys), np.full(cols.x.shape, 1.0), np.full(cols.x.shape, 5.0))
     known = np.zeros((10, 10), dtype=bool)
     known[2, :] = True  # column 2 is known: its runs are skipped whole
     known[3, 1] = True

@@ -25,6 +25,7 @@ Touching (distance equal to the sum of the radii) is not an overlap.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from typing import Any
 
@@ -102,7 +103,7 @@ class DiscBody:
                                path[:, 0].max() + reach, path[:, 1].max() + reach)
         X, Y = xs[window.cols][:, None], ys[window.rows][None, :]
         best = np.full((len(X), Y.shape[1]), math.inf)
-        for (ax, ay), (bx, by) in zip(path[:-1], path[1:]):
+        for (ax, ay), (bx, by) in itertools.pairwise(path):
             dx, dy = bx - ax, by - ay
             length2 = dx * dx + dy * dy
             t = np.zeros_like(best) if length2 == 0 else np.clip(((X - ax) * dx + (Y - ay) * dy) / length2, 0, 1)
@@ -205,6 +206,7 @@ class UrdfBody:
     PIECE = 0.1
     MARGIN = 1e-4
     HEIGHT = 1000.0
+    LARGE = 0.6  # geometries drawn whole: radius at least this share of the largest
     BATCH = 4096  # configurations per forward-kinematics call (~16 MB of transforms)
 
     def __init__(self, path: str, graph: PlacementGraph):
@@ -220,6 +222,7 @@ class UrdfBody:
         self.radii = np.array([g.radius for g in self.robot.geometries])
         self.radii32 = self.radii.astype(np.float32)
         self.halves = np.stack([g.half for g in self.robot.geometries])
+        self.large = self.radii >= self.LARGE * self.radii.max()
         self._discs: dict[float, fcl.CollisionObject] = {}
 
     def _disc(self, r: float, x: float, y: float) -> Any:  # an fcl.CollisionObject (untyped)
@@ -236,9 +239,13 @@ class UrdfBody:
         return obj
 
     def _poses(self, transforms: np.ndarray) -> _Poses:
-        rot = transforms[..., :3, :3]
-        centres = (np.einsum("ngij,gj->ngi", rot, self.centres) + transforms[..., :3, 3])[..., :2]
-        halves = np.einsum("ngij,gj->ngi", np.abs(rot), self.halves)[..., :2]
+        rot = transforms[..., :2, :3]  # rows x and y: nothing else is read
+        spin = np.abs(rot)
+        # The rotated centre and box, summed (0 + 2) + 1 as np.einsum does: the same bits.
+        c, h = self.centres.T[:, :, None], self.halves.T[:, :, None]
+        centres = (rot[..., 0] * c[0] + rot[..., 2] * c[2]) + rot[..., 1] * c[1]
+        centres += transforms[..., :2, 3]
+        halves = (spin[..., 0] * h[0] + spin[..., 2] * h[2]) + spin[..., 1] * h[1]
         return _Poses(centres, halves, centres.astype(np.float32), halves.astype(np.float32))
 
     def _bounds(self, poses: _Poses, n: np.ndarray, g: np.ndarray, xs: np.ndarray,
@@ -274,11 +281,11 @@ class UrdfBody:
         hx, hy = poses.halves[..., 0].ravel(), poses.halves[..., 1].ravel()
         rad = np.tile(self.radii, len(configs)) + r + slack
         reach = np.minimum(rad, hx + r + slack)
-        cols = raster.columns(xs, cx - reach, cx + reach)
+        cols = raster.columns(raster.Axis.of(xs), cx - reach, cx + reach)
         s0, s1 = raster.disc_span(cols.x, cx[:, None], cy[:, None], rad[:, None])
         b0, b1 = raster.rounded_box_span(cols.x, cx[:, None], cy[:, None], hx[:, None],
                                          hy[:, None], r + slack)
-        near = raster.runs(cols, ys, np.maximum(s0, b0), np.minimum(s1, b1))
+        near = raster.runs(cols, raster.Axis.of(ys), np.maximum(s0, b0), np.minimum(s1, b1))
         shape, c, w = raster.cells(near, np.zeros((len(xs), len(ys)), dtype=bool))
         q, k = shape // n_geoms, shape % n_geoms
         asked = self._bounds(poses, q, k, xs[c], ys[w], r) <= TOUCH
@@ -303,7 +310,7 @@ class UrdfBody:
 
         path = np.array(self.graph.path(a, b), dtype=float)
         samples, sweeps = [path[:1]], []
-        for u, v in zip(path[:-1], path[1:]):
+        for u, v in itertools.pairwise(path):
             step = v - u
             step[2] = angle_diff(u[2], v[2])
             sweep = np.abs(step) @ self.robot.reach.T  # (G,): how far each geometry moves
@@ -351,24 +358,30 @@ class UrdfBody:
         radius = np.tile(self.radii, len(need))
         # A hit needs both ends' bounds at most the sweep: inside both ends' grown discs.
         grown = radius + r + need.ravel() + slack
-        cols = raster.columns(wx, np.maximum(start[:, 0], end[:, 0]) - grown,
+        col_axis, row_axis = raster.Axis.of(wx), raster.Axis.of(wy)
+        cols = raster.columns(col_axis, np.maximum(start[:, 0], end[:, 0]) - grown,
                               np.minimum(start[:, 0], end[:, 0]) + grown)
         lo, hi = np.full(cols.x.shape, -np.inf), np.full(cols.x.shape, np.inf)
         for centre in (start, end):
             y0, y1 = raster.disc_span(cols.x, centre[:, :1], centre[:, 1:], grown[:, None])
             np.maximum(lo, y0, out=lo)
             np.minimum(hi, y1, out=hi)
-        near = raster.runs(cols, wy, lo, hi)
+        near = raster.runs(cols, row_axis, lo, hi)
         # Both ends' bounds negative (0 + 0 <= the sweep): inside both ends' shrunk shapes.
-        lo[:], hi[:] = -np.inf, np.inf
-        for centre, half in ((start, half0), (end, half1)):
-            for y0, y1 in (raster.disc_span(cols.x, centre[:, :1], centre[:, 1:],
-                                            (radius + r - slack)[:, None]),
-                           raster.rounded_box_span(cols.x, centre[:, :1], centre[:, 1:],
+        # Only the large geometries are drawn: they hold most of the footprint, and a cell
+        # left out is merely evaluated.
+        big = np.tile(self.large, len(need))
+        x = cols.x[big]
+        lo, hi = np.full(x.shape, -np.inf), np.full(x.shape, np.inf)
+        for centre, half in ((start[big], half0[big]), (end[big], half1[big])):
+            for y0, y1 in (raster.disc_span(x, centre[:, :1], centre[:, 1:],
+                                            (radius[big] + r - slack)[:, None]),
+                           raster.rounded_box_span(x, centre[:, :1], centre[:, 1:],
                                                    half[:, :1], half[:, 1:], r - slack)):
                 np.maximum(lo, y0, out=lo)
                 np.minimum(hi, y1, out=hi)
-        hit = raster.paint(raster.runs(cols, wy, lo, hi), len(wx), len(wy))
+        drawn = raster.Columns(cols.col[big], x, cols.valid[big])
+        hit = raster.paint(raster.runs(drawn, row_axis, lo, hi), len(wx), len(wy))
         shape, c, w = raster.cells(near, hit)
         p, k = shape // n_geoms, shape % n_geoms
         bound0 = np.maximum(self._bounds(poses, p, k, wx[c], wy[w], r), 0.0)

@@ -5,7 +5,7 @@ one interval per column it spans instead of one test per cell. `tmpdsl.game.bodi
 runs to find, for every piece of geometry and pose, the few cells near it where its exact
 bounds must be evaluated and the many cells well inside it that are certainly hit.
 
-The grid is given by its sorted column centres `xs` and row centres `ys`. Shapes come in
+The grid is given by its evenly spaced column and row centres (`Axis`). Shapes come in
 batches of M; a batch's columns are an (M, K) array, K the most columns any of them spans.
 Every span function takes (M, K) x-coordinates (or anything broadcasting to them) and
 returns the closed y-interval of the shape over that x; an empty interval is (inf, -inf).
@@ -39,44 +39,83 @@ class Runs:
     hi: np.ndarray
 
 
-def columns(xs: np.ndarray, x0: np.ndarray, x1: np.ndarray) -> Columns:
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """Evenly spaced cell centres `first + i * step`, i < count (a region's columns or rows).
+    Indices come from arithmetic, not a search: exact up to ~1e-12 of a step, which callers
+    cover by padding their shapes."""
+
+    first: float
+    step: float
+    count: int
+
+    @staticmethod
+    def of(centres: np.ndarray) -> Axis:
+        count = len(centres)
+        first = float(centres[0]) if count else 0.0
+        step = float(centres[-1] - centres[0]) / (count - 1) if count > 1 else 1.0
+        if count > 1 and not (step > 0 and np.allclose(np.diff(centres), step, rtol=1e-9, atol=0)):
+            raise ValueError("cell centres must be increasing and evenly spaced")
+        return Axis(first, step, count)
+
+    def centres(self, index: np.ndarray) -> np.ndarray:
+        at: np.ndarray = self.first + index * self.step
+        return at
+
+    def first_at_or_after(self, v: np.ndarray) -> np.ndarray:
+        """The first index whose centre is >= v (count if none), per value."""
+        at = np.ceil((np.asarray(v) - self.first) / self.step)
+        index: np.ndarray = np.clip(at, 0, self.count).astype(np.int64)
+        return index
+
+    def after_last_at_or_before(self, v: np.ndarray) -> np.ndarray:
+        """One past the last index whose centre is <= v (0 if none), per value."""
+        at = np.floor((np.asarray(v) - self.first) / self.step) + 1
+        index: np.ndarray = np.clip(at, 0, self.count).astype(np.int64)
+        return index
+
+
+def columns(xs: Axis, x0: np.ndarray, x1: np.ndarray) -> Columns:
     """The columns whose centres lie in [x0, x1] (one range per shape, arrays of M)."""
-    lo = np.searchsorted(xs, x0, "left")
-    hi = np.searchsorted(xs, x1, "right")
-    width = int((hi - lo).max(initial=0)) if len(xs) else 0
+    lo = xs.first_at_or_after(x0)
+    hi = xs.after_last_at_or_before(x1)
+    width = int((hi - lo).max(initial=0))
     col = lo[:, None] + np.arange(width)[None, :]
     valid = col < hi[:, None]
-    col = np.minimum(col, max(len(xs) - 1, 0))  # padding points at a real column, masked
-    x = xs[col] if len(xs) else np.zeros(col.shape)
-    return Columns(col, x, valid)
+    return Columns(col, xs.centres(col), valid)
 
 
-def _empty_where(gap2: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    missing = gap2 < 0
-    return np.where(missing, np.inf, lo), np.where(missing, -np.inf, hi)
+def _span(cy: np.ndarray, gap2: np.ndarray, extra: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """[cy - h, cy + h] with h = extra + sqrt(gap2); empty where gap2 < 0."""
+    half = np.sqrt(np.maximum(gap2, 0.0))
+    half += extra
+    np.copyto(half, -np.inf, where=gap2 < 0)  # (inf, -inf): no row
+    return cy - half, cy + half
 
 
 def disc_span(x: np.ndarray, cx: np.ndarray, cy: np.ndarray, radius: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
     """The closed disc of `radius` about (cx, cy); a negative radius is the empty set."""
-    gap2 = np.where(radius >= 0, radius * radius - (x - cx) ** 2, -1.0)
-    half = np.sqrt(np.maximum(gap2, 0.0))
-    return _empty_where(gap2, cy - half, cy + half)
+    dx = x - cx
+    dx *= dx
+    return _span(cy, radius * np.abs(radius) - dx, 0.0)
 
 
 def rounded_box_span(x: np.ndarray, cx: np.ndarray, cy: np.ndarray, hx: np.ndarray,
                      hy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """The points within `radius` of the axis-aligned box (cx ± hx, cy ± hy)."""
-    out = np.maximum(np.abs(x - cx) - hx, 0.0)
-    gap2 = radius * radius - out * out if radius >= 0 else np.full(np.shape(out), -1.0)
-    half = hy + np.sqrt(np.maximum(gap2, 0.0))
-    return _empty_where(gap2, cy - half, cy + half)
+    """The points within `radius` of the axis-aligned box (cx ± hx, cy ± hy); a negative
+    radius is the empty set."""
+    out = np.abs(x - cx)
+    out -= hx
+    np.maximum(out, 0.0, out=out)
+    out *= out
+    return _span(cy, radius * abs(radius) - out, hy)
 
 
-def runs(cols: Columns, ys: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> Runs:
+def runs(cols: Columns, ys: Axis, y0: np.ndarray, y1: np.ndarray) -> Runs:
     """The rows whose centres lie in [y0, y1] at each shape's columns."""
-    lo = np.searchsorted(ys, y0, "left")
-    hi = np.searchsorted(ys, y1, "right")
+    lo = ys.first_at_or_after(y0)
+    hi = ys.after_last_at_or_before(y1)
     keep = cols.valid & (hi > lo)
     shape = np.nonzero(keep)[0]
     return Runs(shape, cols.col[keep], lo[keep], hi[keep])
@@ -107,4 +146,4 @@ def cells(found: Runs, known: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     return shape[run][fresh], col[fresh], row[fresh]
 
 
-__all__ = ["Columns", "Runs", "cells", "columns", "disc_span", "paint", "rounded_box_span", "runs"]
+__all__ = ["Axis", "Columns", "Runs", "cells", "columns", "disc_span", "paint", "rounded_box_span", "runs"]

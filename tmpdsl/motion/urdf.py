@@ -341,8 +341,28 @@ def urdf_dependencies(path: str) -> tuple[str, ...]:
     return tuple(files)
 
 
+_LOADED: dict[tuple[tuple[str, int, int], ...], RobotModel] = {}
+
+
 def load_robot(path: str) -> RobotModel:
-    """Parse a URDF into a `RobotModel`; every problem is a `UrdfError`."""
+    """Parse a URDF into a `RobotModel`; every problem is a `UrdfError`. Remembered per
+    process while the URDF and its meshes keep their sizes and modification times: the
+    roadmap and the agents' body tables of one compile load it once."""
+    try:
+        stamp = tuple((os.path.abspath(f), st.st_size, st.st_mtime_ns)
+                      for f in urdf_dependencies(path) for st in [os.stat(f)])
+    except (UrdfError, OSError):
+        return _load_robot(path)  # its own message, or a new robot to parse
+    robot = _LOADED.get(stamp)
+    if robot is None:
+        robot = _load_robot(path)
+        if len(_LOADED) >= 8:  # a language server may see many robots: keep the last few
+            _LOADED.pop(next(iter(_LOADED)))
+        _LOADED[stamp] = robot
+    return robot
+
+
+def _load_robot(path: str) -> RobotModel:
     file, robot = _parse(path)
     links = {ln.name: ln for ln in robot.links}
     if not links:
