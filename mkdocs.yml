@@ -37,6 +37,7 @@ nav:
   - Architecture: architecture.md
   - Stages:
       - Placement graph: motion.md
+      - Agents' bodies: bodies.md
       - Games and synthesis: synthesis.md
       - Exact engine: exact.md
       - CEGIS engine: cegis.md
