@@ -11,10 +11,12 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from tmpdsl.explain.run import explain_source
+from tmpdsl.explain.report import text_lines, to_json, to_json_text
+from tmpdsl.explain.run import Explanation, explain_source
 from tmpdsl.explain.variants import Oracle, candidates, names_in, span_key
 from tmpdsl.source import Source
 from tmpdsl.syntax import ast
@@ -34,12 +36,12 @@ def test_the_suite_has_at_least_fifteen_unrealizable_specs():
 
 
 @pytest.fixture(scope="module")
-def explained() -> dict[str, object]:
+def explained() -> dict[str, Explanation]:
     return {p.name: explain_source(Source.from_file(str(p)), budget=60) for p in SPECS}
 
 
 @pytest.mark.parametrize("path", SPECS, ids=lambda p: p.stem)
-def test_cause_status_and_core(path: Path, explained: dict[str, object]):
+def test_cause_status_and_core(path: Path, explained: dict[str, Explanation]):
     want = _expect(path)
     e = explained[path.name]
     assert e.status == want.get("status", "unrealizable")
@@ -58,7 +60,7 @@ def test_cause_status_and_core(path: Path, explained: dict[str, object]):
 
 @pytest.mark.parametrize("path", [p for p in SPECS if _expect(p).get("status", "unrealizable") == "unrealizable"],
                          ids=lambda p: p.stem)
-def test_core_is_unrealizable_and_no_member_is_removable(path: Path, explained: dict[str, object]):
+def test_core_is_unrealizable_and_no_member_is_removable(path: Path, explained: dict[str, Explanation]):
     e = explained[path.name]
     source = Source.from_file(str(path))
     tree, _ = parse(source)
@@ -81,7 +83,7 @@ def test_core_is_unrealizable_and_no_member_is_removable(path: Path, explained: 
 
 @pytest.mark.parametrize("path", [p for p in SPECS if "repair" in _expect(p)], ids=lambda p: p.stem)
 def test_each_repair_is_realizable_and_the_expected_knob_is_among_them(path: Path,
-                                                                        explained: dict[str, object]):
+                                                                        explained: dict[str, Explanation]):
     e = explained[path.name]
     assert e.repairs
     knob = _expect(path)["repair"]
@@ -97,7 +99,7 @@ def test_each_repair_is_realizable_and_the_expected_knob_is_among_them(path: Pat
 
 
 @pytest.mark.parametrize("path", [p for p in SPECS if "goal" in _expect(p)], ids=lambda p: p.stem)
-def test_gr1_trap_is_a_checked_lasso_missing_the_named_goal(path: Path, explained: dict[str, object]):
+def test_gr1_trap_is_a_checked_lasso_missing_the_named_goal(path: Path, explained: dict[str, Explanation]):
     """GR(1) specs: the trap is the environment's lasso, replayed on the reference rules
     (`checked`), its cycle missing the goal named in the expectation."""
     e = explained[path.name]
@@ -108,7 +110,7 @@ def test_gr1_trap_is_a_checked_lasso_missing_the_named_goal(path: Path, explaine
 
 
 @pytest.mark.parametrize("path", [p for p in SPECS if "fair" in _expect(p)], ids=lambda p: p.stem)
-def test_fairness_candidate_is_realizable_once_added(path: Path, explained: dict[str, object]):
+def test_fairness_candidate_is_realizable_once_added(path: Path, explained: dict[str, Explanation]):
     """The suggested fairness assumption is the expected one and, added to the spec, is
     realizable (re-decided here by a fresh oracle); the spec without it is not."""
     e = explained[path.name]
@@ -135,7 +137,7 @@ def test_a_fairness_candidate_is_not_suggested_when_it_does_not_repair():
 
 @pytest.mark.parametrize("path", [p for p in SPECS if "initial" in _expect(p) or "goal" in _expect(p)],
                          ids=lambda p: p.stem)
-def test_initial_states_restrictable_only_when_some_is_won(path: Path, explained: dict[str, object]):
+def test_initial_states_restrictable_only_when_some_is_won(path: Path, explained: dict[str, Explanation]):
     e = explained[path.name]
     assert e.initial is not None and e.initial.total is not None
     assert e.initial.restrictable == (_expect(path).get("initial") == "restrictable")
@@ -164,10 +166,11 @@ def _tmpc(*args: str) -> subprocess.CompletedProcess[str]:
                           timeout=300, check=False)
 
 
-def test_cli_json_and_exit_status(tmp_path: Path):
+def test_cli_json_and_exit_status(tmp_path: Path, explained: dict[str, Explanation]):
     spec = str(Path(__file__).parent / "specs" / "strict_distance.tmp")
     run = _tmpc("explain", spec, "--format", "json", "--render", str(tmp_path / "why.png"))
     assert run.returncode == 3, run.stderr
+    assert run.stdout == to_json_text(explained["strict_distance.tmp"], spec)  # another process: same bytes
     data = json.loads(run.stdout)
     assert data["schema"] == 2 and data["status"] == "unrealizable"
     assert sorted(m["name"] for m in data["core"]["members"]) == ["clear", "guard"]
@@ -175,16 +178,26 @@ def test_cli_json_and_exit_status(tmp_path: Path):
     assert (tmp_path / "why.png").read_bytes().startswith(b"\x89PNG")
 
 
-def test_cli_json_of_a_gr1_spec(tmp_path: Path):
-    spec = str(Path(__file__).parent / "specs" / "unfair_door.tmp")
-    run = _tmpc("explain", spec, "--format", "json", "--render", str(tmp_path / "why.gif"))
-    assert run.returncode == 3, run.stderr
-    data = json.loads(run.stdout)
+def _assert_gr1_json(data: dict[str, Any]) -> None:
     trap = data["trap"]
     assert trap["goal"] == "visit_room" and trap["ending"] == "lasso" and trap["checked"]
     assert trap["play"][trap["cycle_from"] - 1]["state"] == trap["play"][-1]["state"]
     assert [f["statement"] for f in data["fairness"]] == ["assume door_open_on: always eventually door.open"]
     assert data["initial"]["states"] == 1 and not data["initial"]["restrictable"]
+
+
+def test_json_of_a_gr1_spec(explained: dict[str, Explanation]):
+    spec = str(Path(__file__).parent / "specs" / "unfair_door.tmp")
+    _assert_gr1_json(to_json(explained["unfair_door.tmp"], spec))
+
+
+@pytest.mark.slow
+def test_cli_json_of_a_gr1_spec(tmp_path: Path):
+    spec = str(Path(__file__).parent / "specs" / "unfair_door.tmp")
+    run = _tmpc("explain", spec, "--format", "json", "--render", str(tmp_path / "why.gif"))
+    assert run.returncode == 3, run.stderr
+    data = json.loads(run.stdout)
+    _assert_gr1_json(data)
     assert (tmp_path / "why.gif").read_bytes().startswith(b"GIF8")
 
 
@@ -211,12 +224,11 @@ def test_compile_short_form_of_a_gr1_spec_tells_the_cycle(tmp_path: Path):
     assert "2. at `b` the robot does wait; the agents stay (the cycle starts here)" in compiled.stderr
 
 
-def test_realizable_spec_has_nothing_to_explain(tmp_path: Path):
+def test_realizable_spec_has_nothing_to_explain():
     text = (Path(__file__).parent / "specs" / "strict_distance.tmp").read_text().replace(">= 2.5", ">= 1.5")
-    path = tmp_path / "ok.tmp"
-    path.write_text(text)
-    run = _tmpc("explain", str(path))
-    assert run.returncode == 0 and "realizable" in run.stdout
+    e = explain_source(Source(text, "ok.tmp"))
+    assert e.status == "realizable" and e.core is None and not e.repairs
+    assert text_lines(e, "ok.tmp") == ["ok.tmp: the spec is realizable: nothing to explain"]
 
 
 def test_language_server_explainer_causes_on_change_core_on_save_and_cancel():
@@ -253,12 +265,13 @@ def test_a_compile_stopped_by_an_unreachable_goal_prints_the_cause(tmp_path: Pat
     assert "costs 4 and the start leaves 3" in run.stderr
 
 
-@pytest.mark.parametrize("name", ["two_routes.tmp", "patrol_blocked.tmp"])
-def test_json_output_is_byte_identical_across_runs(name: str):
+@pytest.mark.parametrize("name", [pytest.param("two_routes.tmp", marks=pytest.mark.slow), "patrol_blocked.tmp"])
+def test_json_output_is_byte_identical_across_runs(name: str, explained: dict[str, Explanation]):
+    """Another process (another hash seed) writes the bytes this one made."""
     spec = str(Path(__file__).parent / "specs" / name)
-    first, second = _tmpc("explain", spec, "--format", "json"), _tmpc("explain", spec, "--format", "json")
-    assert first.returncode == second.returncode == 3
-    assert first.stdout == second.stdout
+    run = _tmpc("explain", spec, "--format", "json")
+    assert run.returncode == 3
+    assert run.stdout == to_json_text(explained[name], spec)
 
 
 @pytest.mark.slow

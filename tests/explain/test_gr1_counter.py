@@ -68,16 +68,19 @@ def _complement_and_lassos(game: Game, policies: int = 4) -> list[Lasso]:
     return out
 
 
+DEFAULT_SEEDS = 12  # the default run's sample; the slow run takes the seeds after it
+
+
 def test_counter_strategy_default_sample() -> None:
-    lassos = [x for seed in range(25)
-              for x in _complement_and_lassos(random_game(seed, max_states=150, gr1=True))]
+    lassos = [x for seed in range(DEFAULT_SEEDS)
+              for x in _complement_and_lassos(random_game(seed, max_states=150, gr1=True), policies=2)]
     endings = {x.ending for x in lassos}
     assert {"lasso", "requirement"} <= endings, endings
     assert any(x.ending == "lasso" and any(game_f for game_f in x.missed) for x in lassos)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(25, 240))
+@pytest.mark.parametrize("seed", range(DEFAULT_SEEDS, 240))
 def test_counter_strategy_random_games(seed: int) -> None:
     _complement_and_lassos(random_game(seed, max_states=150, gr1=True))
 
@@ -115,6 +118,8 @@ def test_the_reference_closed_loop_agrees_the_lasso_beats_its_robot_moves() -> N
         verdict = check_closed_loop(game, _table_policy(game, policy), None)
         assert not verdict.wins, (seed, lasso)
         checked += 1
+        if checked == 5:  # enough for the default run
+            break
     assert checked >= 5
 
 

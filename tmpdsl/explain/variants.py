@@ -123,21 +123,28 @@ def _number_text(v: float) -> str:
     return str(int(v)) if float(v).is_integer() else f"{v:g}"
 
 
+# Below this many states the exact engine's verdict (its fixpoint, no extraction) is the
+# quicker one, above it the symbolic engine's with its early exit (CPU, kitchen_blocked:
+# 235,872 states exact 0.27 s, symbolic 0.39 s; 1,820,000 states exact 0.84 s, symbolic
+# 0.49 s). Lower than `synth.AUTO_EXACT_STATES`, which also counts the policy's extraction.
+VERDICT_EXACT_STATES = 600_000
+
+
 def engine_verdict(game: Game, deadline: float | None) -> Verdict:
     """A complete engine's verdict alone (no policy, no explanation: the core and the repairs
-    need only the answer). Games the exact engine holds: its fixpoint without extraction;
-    larger ones: the ranked engine (a fast "realizable" where the game has its shape), then
-    the symbolic engine, stopping as soon as every initial state is won; GR(1) games: the
-    symbolic GR(1) engine."""
+    need only the answer). Small games: the exact engine's fixpoint without extraction;
+    larger ones: the symbolic engine, stopping as soon as every initial state is won, after
+    the ranked engine (a fast "realizable" where the game has its shape) on games beyond
+    the exact engine's reach; GR(1) games: the symbolic GR(1) engine."""
     from tmpdsl.synth import AUTO_EXACT_STATES, exact, ranked, symbolic
     from tmpdsl.synth.symbolic.gr1 import solve_gr1
 
     try:
         if game.is_gr1:
             return "realizable" if solve_gr1(game, deadline=deadline).realizable else "unrealizable"
-        if game.state_count <= AUTO_EXACT_STATES and exact.estimate_bytes(game) <= 0.8 * exact.available_memory():
+        if game.state_count <= VERDICT_EXACT_STATES and exact.estimate_bytes(game) <= 0.8 * exact.available_memory():
             return "realizable" if exact.solve(game, deadline=deadline, extract=False).realizable else "unrealizable"
-        if ranked.synthesize(game, deadline=deadline).status == "realizable":
+        if game.state_count > AUTO_EXACT_STATES and ranked.synthesize(game, deadline=deadline).status == "realizable":
             return "realizable"
         return "realizable" if symbolic.solve(game, deadline=deadline, early_exit=True).realizable else "unrealizable"
     except LimitExceeded:
