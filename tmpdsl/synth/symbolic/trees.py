@@ -43,6 +43,7 @@ class TreeBuilder:
     # every exit table of the group (the decision sets share most of their nodes).
     _below: dict[tuple[str, Function], np.ndarray] = field(default_factory=dict)
     _filled: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)  # (width, id)
+    _valid: dict[int, np.ndarray] = field(default_factory=dict)  # group -> its valid patterns
 
     def _id(self, u: Function) -> int:
         got = self._ids.get(u)
@@ -123,31 +124,37 @@ class TreeBuilder:
         return self._assemble(0, subtrees)
 
     def _classes(self, sets: Sequence[Function], group: int) -> list[tuple[list[Function], list[int]]]:
-        """The group's valid bit patterns, grouped by the nodes the sets reach below it."""
+        """The group's valid bit patterns, grouped by the nodes the sets reach below it (in
+        lexicographic order of those nodes' ids, each class's patterns ascending)."""
         enc = self.enc
         comps = enc.groups[group]
         if group not in self._groups:
             names = [v for v in enc.order if v.startswith("s") and int(v[1:].split("_")[0]) in comps]
             values = _pattern_values(enc, comps, names)  # (patterns, len(comps)); -1: invalid
             self._groups[group] = (names, values)
-        names, values = self._groups[group]
+            self._valid[group] = np.flatnonzero(np.all(values >= 0, axis=1))
+        names, _ = self._groups[group]
+        valid = self._valid[group]
         rows = []
         for u in sets:
             key = (group, self._id(u))
             if key not in self._exits:
                 self._exits[key] = self.exit_table(u, names)
             rows.append(self._exits[key])
-        tables = np.stack(rows)
-        valid = np.flatnonzero(np.all(values >= 0, axis=1))
-        inverse = _column_classes(tables[:, valid])
-        order = np.argsort(inverse, kind="stable")
-        classes = int(inverse.max()) + 1 if len(inverse) else 0
-        bounds = np.searchsorted(inverse[order], np.arange(classes + 1))
-        out = []
-        for k in range(classes):
-            members = valid[order[bounds[k]:bounds[k + 1]]]
-            out.append(([self._nodes[i] for i in tables[:, members[0]].tolist()], members.tolist()))
-        return out
+        table = np.stack(rows)[:, valid]
+        if table.shape[1] == 0:
+            return []
+        # Equal columns as runs of one stable lexicographic sort (one pass, where a unique
+        # per row cost ~4x more on the GR(1) trees: kitchen_fair N = 20 extraction -21 %).
+        order = np.lexsort(table[::-1])
+        ordered = table[:, order]
+        cuts = np.flatnonzero(np.any(ordered[:, 1:] != ordered[:, :-1], axis=0)) + 1
+        bounds = [0, *cuts.tolist(), table.shape[1]]
+        exits = ordered[:, bounds[:-1]].T.tolist()
+        members = valid[order]
+        nodes = self._nodes
+        return [([nodes[i] for i in exits[k]], members[bounds[k]:bounds[k + 1]].tolist())
+                for k in range(len(bounds) - 1)]
 
     def _assemble(self, group: int, subtrees: list[tuple[P.Tree | None, list[int]]]) -> P.Tree | None:
         """One node over the group's patterns from (subtree, patterns) pairs (None: don't care)."""
@@ -179,15 +186,6 @@ class TreeBuilder:
     def _is_cells(self, comps: tuple[int, ...]) -> bool:
         game = self.enc.game
         return any(m.col is not None and (m.col, m.row) == comps for m in game.members)
-
-
-def _column_classes(table: np.ndarray) -> np.ndarray:
-    """A class number per column, equal exactly for equal columns (row by row, 1-D uniques)."""
-    classes = np.zeros(table.shape[1], dtype=np.int64)
-    for row in table:
-        _, classes = np.unique(classes * (int(row.max(initial=0)) + 1) + row, return_inverse=True)
-        classes = classes.reshape(-1)
-    return classes
 
 
 def _pattern_values(enc: Encoding, comps: tuple[int, ...], names: Sequence[str]) -> np.ndarray:
