@@ -213,3 +213,28 @@ def test_cells_skips_what_is_known_and_lists_the_rest_once_per_run() -> None:
     expected = sorted((s, c, w) for s, last in ((0, 5), (1, 3)) for c in range(3, last + 1)
                       for w in range(1, 5) if (c, w) != (3, 1))
     assert listed == expected
+
+
+def test_planar_kinematics_are_the_forward_rows_bit_for_bit() -> None:
+    from tmpdsl.motion.urdf import load_robot
+
+    robot = load_robot(str(SPECS / "robots" / "arm7.urdf"))
+    rng = np.random.default_rng(5)
+    configs = np.column_stack([rng.uniform(-5, 5, (300, 2)), rng.uniform(-4, 4, (300, 1)),
+                               rng.uniform(robot.lower, robot.upper, (300, robot.dof))])
+    assert np.array_equal(robot.planar(configs), robot.forward(configs)[..., :2, :])
+
+
+def test_every_geometry_holds_its_inside_point() -> None:
+    import fcl
+
+    from tmpdsl.motion.urdf import load_robot
+
+    names = ["arm3.urdf", "arm7.urdf"] + (["pr2_right_arm.urdf"] if _pr2_available() else [])
+    for name in names:  # the PR2's are meshes: the inside point is its hull's vertex mean
+        robot = load_robot(str(SPECS / "robots" / name))
+        probe = fcl.CollisionObject(fcl.Sphere(1e-6))
+        for g in robot.geometries:
+            probe.setTranslation(np.asarray(g.inside, dtype=float))
+            assert fcl.collide(fcl.CollisionObject(g.shape), probe, fcl.CollisionRequest(),
+                               fcl.CollisionResult()), (name, g.link)

@@ -185,8 +185,8 @@ class UrdfBody:
     (both contain it), computed in float32 (rounding ~1e-6 m, far below the pieces' margin)
     less 1e-5 m.
 
-    At a place: a geometry whose bound is positive cannot touch the disc; the others are
-    tested with FCL (exact). Along an edge: the motion (linear in every coordinate between
+    At a place: a geometry whose bound is positive cannot touch the disc; one with a point
+    (its `inside`) DEEP inside the disc touches it; the others are tested with FCL (exact). Along an edge: the motion (linear in every coordinate between
     the path's configurations, theta the short way round) is cut into pieces in which no
     point of a geometry moves more than PIECE metres (`RobotModel.reach`); a piece is clear
     of a disc when the geometry's bounds at its two ends (at least 0) add up to more than
@@ -206,6 +206,7 @@ class UrdfBody:
     PIECE = 0.1
     MARGIN = 1e-4
     HEIGHT = 1000.0
+    DEEP = 2e-3  # metres inside the disc: a collision without FCL
     LARGE = 0.6  # geometries drawn whole: radius at least this share of the largest
     BATCH = 4096  # configurations per forward-kinematics call (~16 MB of transforms)
 
@@ -223,6 +224,7 @@ class UrdfBody:
         self.radii32 = self.radii.astype(np.float32)
         self.halves = np.stack([g.half for g in self.robot.geometries])
         self.large = self.radii >= self.LARGE * self.radii.max()
+        self.insides = np.stack([g.inside for g in self.robot.geometries])
         self._discs: dict[float, fcl.CollisionObject] = {}
 
     def _disc(self, r: float, x: float, y: float) -> Any:  # an fcl.CollisionObject (untyped)
@@ -239,7 +241,7 @@ class UrdfBody:
         return obj
 
     def _poses(self, transforms: np.ndarray) -> _Poses:
-        rot = transforms[..., :2, :3]  # rows x and y: nothing else is read
+        rot = transforms[..., :2, :3]  # rows x and y (of `forward` or `planar`)
         spin = np.abs(rot)
         # The rotated centre and box, summed (0 + 2) + 1 as np.einsum does: the same bits.
         c, h = self.centres.T[:, :, None], self.halves.T[:, :, None]
@@ -291,7 +293,15 @@ class UrdfBody:
         asked = self._bounds(poses, q, k, xs[c], ys[w], r) <= TOUCH
         q, k, c, w = q[asked], k[asked], c[asked], w[asked]
         clear = np.ones((len(configs), len(xs), len(ys)), dtype=bool)
-        for i in np.lexsort((w, c, k, q)):  # the dense arrays' order: the same FCL calls
+        # A point of the geometry deep inside the disc (by more than FCL's error on
+        # cylinders) is a collision FCL need not be asked about.
+        inside = np.einsum("ngij,gj->ngi", transforms[..., :3, :3], self.insides) + transforms[..., :3, 3]
+        point = inside[q, k]
+        deep = ((np.hypot(xs[c] - point[:, 0], ys[w] - point[:, 1]) <= r - self.DEEP)
+                & (np.abs(point[:, 2]) < self.HEIGHT / 2 - 1.0))
+        clear[q[deep], c[deep], w[deep]] = False
+        q, k, c, w = q[~deep], k[~deep], c[~deep], w[~deep]
+        for i in np.lexsort((w, c, k, q)):
             qi, ci, wi = int(q[i]), int(c[i]), int(w[i])
             if clear[qi, ci, wi] and self._collides(int(k[i]), transforms[qi, k[i]], r,
                                                     float(xs[ci]), float(ys[wi])):
@@ -328,23 +338,24 @@ class UrdfBody:
         parts = []
         for start in range(0, len(configs), self.BATCH):
             limits.checkpoint(BODIES)
-            parts.append(self._poses(self.robot.forward(configs[start:start + self.BATCH])))
+            parts.append(self._poses(self.robot.planar(configs[start:start + self.BATCH])))
         out: dict[tuple[int, int], Window] = {}
         first = 0
+        axes = (raster.Axis.of(xs), raster.Axis.of(ys))
         for edge, (samples, sweep) in zip(edges, motions):
             limits.checkpoint(BODIES)
             poses = _Poses.slice(parts, self.BATCH, first, first + len(samples))
             first += len(samples)
-            out[edge] = self._swept(poses, sweep, xs, ys, r)
+            out[edge] = self._swept(poses, sweep, xs, ys, axes, r)
         return out
 
     def along_edge(self, a: int, b: int, xs: np.ndarray, ys: np.ndarray, r: float) -> Window:
         return self.along_edges([(a, b)], xs, ys, r)[a, b]
 
     def _swept(self, poses: _Poses, sweep: np.ndarray, xs: np.ndarray, ys: np.ndarray,
-               r: float) -> Window:
+               axes: tuple[raster.Axis, raster.Axis], r: float) -> Window:
         """The cells (in a window) some piece of the motion may hit: poses at the samples,
-        `sweep` per piece and geometry."""
+        `sweep` per piece and geometry; `axes` are the grid's `xs` and `ys`."""
         need = sweep + self.MARGIN
         xy = poses.centres
         reach = float(self.radii.max() + r + sweep.max())
@@ -358,7 +369,7 @@ class UrdfBody:
         radius = np.tile(self.radii, len(need))
         # A hit needs both ends' bounds at most the sweep: inside both ends' grown discs.
         grown = radius + r + need.ravel() + slack
-        col_axis, row_axis = raster.Axis.of(wx), raster.Axis.of(wy)
+        col_axis, row_axis = axes[0].part(window.cols), axes[1].part(window.rows)
         cols = raster.columns(col_axis, np.maximum(start[:, 0], end[:, 0]) - grown,
                               np.minimum(start[:, 0], end[:, 0]) + grown)
         lo, hi = np.full(cols.x.shape, -np.inf), np.full(cols.x.shape, np.inf)

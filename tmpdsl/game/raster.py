@@ -58,6 +58,10 @@ class Axis:
             raise ValueError("cell centres must be increasing and evenly spaced")
         return Axis(first, step, count)
 
+    def part(self, indices: slice) -> Axis:
+        """The centres indices.start .. indices.stop - 1 (a window of the grid)."""
+        return Axis(self.first + indices.start * self.step, self.step, indices.stop - indices.start)
+
     def centres(self, index: np.ndarray) -> np.ndarray:
         at: np.ndarray = self.first + index * self.step
         return at

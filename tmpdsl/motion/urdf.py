@@ -44,6 +44,7 @@ class Geometry:
     centre: Matrix  # bounding-sphere and bounding-box centre in the geometry frame (3,)
     radius: float  # bounding-sphere radius
     half: Matrix  # bounding-box half extents along the geometry frame's axes (3,)
+    inside: Matrix  # a point of the (convex) shape in the geometry frame (3,)
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,17 @@ class RobotModel:  # not slotted: cached_property needs a __dict__
 
     def forward(self, configs: Matrix) -> Matrix:
         """World transforms (N, G, 4, 4) of every geometry at N configurations (N, 3 + k)."""
+        world: Matrix = self._frames(configs)[:, self.anchors] @ self.offsets[None]
+        return world
+
+    def planar(self, configs: Matrix) -> Matrix:
+        """The x and y rows (N, G, 2, 4) of `forward`, the same values at a third of the cost
+        (what the agents' body tables read)."""
+        rows: Matrix = self._frames(configs)[:, self.anchors, :2, :] @ self.offsets[None]
+        return rows
+
+    def _frames(self, configs: Matrix) -> Matrix:
+        """The moving frames' world transforms (N, F, 4, 4), the base's first."""
         q = np.atleast_2d(np.asarray(configs, dtype=float))
         n = q.shape[0]
         c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
@@ -99,9 +111,8 @@ class RobotModel:  # not slotted: cached_property needs a __dict__
         for j in self.moving:
             value = q[:, 3 + j.dof] * j.multiplier + j.bias
             frames.append(frames[j.parent] @ _local(j, value))
-        stacked = np.stack(frames, axis=1)  # (N, F, 4, 4)
-        world: Matrix = stacked[:, self.anchors] @ self.offsets[None]
-        return world
+        stacked: Matrix = np.stack(frames, axis=1)
+        return stacked
 
     @cached_property
     def anchors(self) -> Matrix:
@@ -235,7 +246,7 @@ def _convex(vertices: Matrix, faces: Matrix) -> fcl.Convex:
 
 
 def _geometry(collision: Any, urdf_dir: Path, where: str, files: list[str]
-              ) -> tuple[fcl.CollisionGeometry, Matrix, float, Matrix]:
+              ) -> tuple[fcl.CollisionGeometry, Matrix, float, Matrix, Matrix]:
     g = collision.geometry
     if g is None:
         raise UrdfError(f"{where}: <collision> without <geometry>")
@@ -243,7 +254,7 @@ def _geometry(collision: Any, urdf_dir: Path, where: str, files: list[str]
         size = np.asarray(g.box.size, dtype=float)
         if size.shape != (3,) or np.any(size <= 0):
             raise UrdfError(f"{where}: box size must be three positive numbers")
-        return fcl.Box(*size), np.zeros(3), float(np.linalg.norm(size) / 2), size / 2
+        return fcl.Box(*size), np.zeros(3), float(np.linalg.norm(size) / 2), size / 2, np.zeros(3)
     if g.cylinder is not None:
         r, length = float(g.cylinder.radius), float(g.cylinder.length)
         if r <= 0 or length <= 0:
@@ -256,12 +267,12 @@ def _geometry(collision: Any, urdf_dir: Path, where: str, files: list[str]
         vertices = np.vstack([np.column_stack([ring, np.full(len(ring), -length / 2)]),
                               np.column_stack([ring, np.full(len(ring), length / 2)])])
         return (_convex(*_hull(vertices)), np.zeros(3), math.hypot(outer, length / 2),
-                np.array([outer, outer, length / 2]))
+                np.array([outer, outer, length / 2]), np.zeros(3))
     if g.sphere is not None:
         r = float(g.sphere.radius)
         if r <= 0:
             raise UrdfError(f"{where}: sphere radius must be positive")
-        return fcl.Sphere(r), np.zeros(3), r, np.full(3, r)
+        return fcl.Sphere(r), np.zeros(3), r, np.full(3, r), np.zeros(3)
     if g.mesh is not None:
         found = resolve_resource(g.mesh.filename, urdf_dir)
         if found is None:
@@ -275,7 +286,7 @@ def _geometry(collision: Any, urdf_dir: Path, where: str, files: list[str]
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         centre = (lo + hi) / 2
         return (shape, centre, float(np.linalg.norm(vertices - centre, axis=1).max()),
-                (hi - lo) / 2)
+                (hi - lo) / 2, vertices.mean(axis=0))  # the hull holds its vertices' mean
     raise UrdfError(f"{where}: <geometry> must hold a box, cylinder, sphere or mesh")
 
 
@@ -411,9 +422,9 @@ def _load_robot(path: str) -> RobotModel:
         link_name, frame, fixed = stack.pop()
         for k, col in enumerate(links[link_name].collisions):
             where = f"{file.name}: link {link_name!r} collision {k}"
-            shape, centre, radius, half = _geometry(col, urdf_dir, where, files)
+            shape, centre, radius, half, inside = _geometry(col, urdf_dir, where, files)
             geometries.append(Geometry(link_name, frame, fixed @ _origin(col.origin), shape,
-                                       centre, radius, half))
+                                       centre, radius, half, inside))
         for j in reversed(children.get(link_name, [])):
             offset = fixed @ _origin(j.origin)
             if j.type == "fixed":
