@@ -40,6 +40,7 @@ from tmpdsl.synth.exact.layout import (
     INF,
     ExactResult,
     LimitExceeded,
+    Move,
     Structure,
     distinct_values,
     initial_mask_rows,
@@ -467,8 +468,48 @@ class _Case:
         return P.Table(comps, tuple(sorted(entries)), labels[default])
 
 
-def _goods_for_case(st: Structure, case: _Case, rank2: np.ndarray, D2: np.ndarray
-                    ) -> tuple[np.ndarray, list[int]]:
+# Games whose (moves x states) is at most this: each move's enabled mask and worst answer
+# rank are computed once for every state (`_MoveAnswers`) instead of once per robot case
+# (per case, a small game's numpy calls cost far more than their arithmetic). 4M entries:
+# about 12 MB.
+ANSWERS_ONCE_MAX = 1 << 22
+
+
+def _worst_answers(st: Structure, mv: Move, D2: np.ndarray, rows: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """For the states of `rows` (where `mv` is enabled somewhere): where `mv` is enabled, and
+    the worst (largest) rank D2 the environment can answer it with (an answer it cannot
+    give counts 0). Row by row: the same values whichever rows are asked together."""
+    mu = st.multi(rows)
+    worst = np.zeros((len(rows), st.layout.n_cells), dtype=np.uint16)
+    for a in mv.alts:
+        g = st.gather(D2, a, rows, mu)
+        if a.chen is not None:
+            g = np.where(st.full_rows(a.chen, rows, mu), g, 0).astype(np.uint16)
+        np.maximum(worst, g, out=worst)
+    return st.full_rows(mv.en, rows, mu), worst
+
+
+class _MoveAnswers:
+    """`_worst_answers` of every move over all the rows it is enabled in, made once; a
+    case reads its rows out (small games: see ANSWERS_ONCE_MAX)."""
+
+    def __init__(self, st: Structure, D2: np.ndarray):
+        self.tables: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        for mv in st.moves:
+            rows = np.flatnonzero(mv.en_rows)
+            enabled, worst = _worst_answers(st, mv, D2, rows)
+            self.tables.append((rows, enabled, worst))
+
+    def read(self, k: int, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Move k's (enabled, worst) at `rows` (rows where it is enabled, in any order)."""
+        all_rows, enabled, worst = self.tables[k]
+        at = np.searchsorted(all_rows, rows)
+        return enabled[at], worst[at]
+
+
+def _goods_for_case(st: Structure, case: _Case, rank2: np.ndarray, D2: np.ndarray,
+                    answers: _MoveAnswers | None = None) -> tuple[np.ndarray, list[int]]:
     """(K, n_agent_rows, n_cells) good-move masks of the case and their move indices."""
     rows_block = case.rows
     rk = rank2[rows_block]
@@ -477,19 +518,14 @@ def _goods_for_case(st: Structure, case: _Case, rank2: np.ndarray, D2: np.ndarra
     labels = []
     if not relevant.any():
         return np.zeros((0,) + rk.shape, dtype=bool), []
-    for mv in st.moves:
+    for k, mv in enumerate(st.moves):
         sel = np.flatnonzero(mv.en_rows[rows_block])
         if len(sel) == 0:
             continue
         rows = rows_block[sel]
-        mu = st.multi(rows)
-        worst = np.zeros((len(rows), st.layout.n_cells), dtype=np.uint16)
-        for a in mv.alts:
-            g = st.gather(D2, a, rows, mu)
-            if a.chen is not None:
-                g = np.where(st.full_rows(a.chen, rows, mu), g, 0).astype(np.uint16)
-            np.maximum(worst, g, out=worst)
-        ok = st.full_rows(mv.en, rows, mu) & (worst < rk[sel]) & relevant[sel]
+        enabled, worst = (answers.read(k, rows) if answers is not None
+                          else _worst_answers(st, mv, D2, rows))
+        ok = enabled & (worst < rk[sel]) & relevant[sel]
         if not ok.any():
             continue
         full = np.zeros(rk.shape, dtype=bool)
@@ -645,6 +681,11 @@ def _post(st: Structure, src_rows: np.ndarray, src: np.ndarray, active: np.ndarr
     shape_c = st.layout.shape_c
     chunk = max(1, (1 << 23) // max(n_cells, 1))
     acc: dict[int, np.ndarray] = {}
+    # A small game gathers the successors in one dense block (a row at a time through
+    # `acc` costs a Python step per row); a large one only in the rows touched.
+    dense = st.layout.n_rows * n_cells <= ANSWERS_ONCE_MAX
+    touched = np.zeros(st.layout.n_rows if dense else 0, dtype=bool)
+    image = np.zeros((st.layout.n_rows, n_cells) if dense else (0, n_cells), dtype=bool)
     for mv in st.moves:
         if any(a.tgt_r is None for a in mv.alts):
             raise _NoCompact()
@@ -670,12 +711,19 @@ def _post(st: Structure, src_rows: np.ndarray, src: np.ndarray, active: np.ndarr
                 ts = t[order]
                 starts = np.flatnonzero(np.r_[True, ts[1:] != ts[:-1]])
                 merged = np.logical_or.reduceat(ok[order], starts, axis=0)
+                if dense:  # ts[starts]: distinct rows
+                    image[ts[starts]] |= merged
+                    touched[ts[starts]] = True
+                    continue
                 for row, m in zip(ts[starts], merged):
                     r = int(row)
                     if r in acc:
                         acc[r] |= m
                     else:
                         acc[r] = m.copy()
+    if dense:
+        hit = np.flatnonzero(touched).astype(np.intp)
+        return hit, image[hit]
     if not acc:
         return np.zeros(0, dtype=np.intp), np.zeros((0, n_cells), dtype=bool)
     keys = sorted(acc)
@@ -781,6 +829,8 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
         mu = st.multi(rows)
         block = np.where(st.full_rows(inv_b, rows, mu), rank2[rows], 0).astype(np.uint16)
         D2[rows] = st.dilate_rows(block)
+    answers = (_MoveAnswers(st, D2) if len(st.moves) * n_rows * n_cells <= ANSWERS_ONCE_MAX
+               else None)
     key_comps, free_robot = switch_and_free(st)
     key_sizes = tuple(game.components[c].size for c in key_comps)
     n_cases = math.prod(key_sizes)
@@ -803,7 +853,7 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
         win = rk != INF
         if not win.any():
             continue
-        goods2, labels = _goods_for_case(st, case, rank2, D2)
+        goods2, labels = _goods_for_case(st, case, rank2, D2, answers)
         goods_g = np.array([case.grouped(goods2[j]) for j in range(len(labels))]) if labels else None
         win_g = case.grouped(win)
         decide_sub = _learn(case, goods_g, labels) if goods_g is not None else None
