@@ -9,18 +9,20 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import importlib.util
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from tests.support.controllers import load_module
 from tests.support.random_games import random_game, random_spec
 from tmpdsl import model as m
+from tmpdsl.driver import CompileOptions, compile_spec
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.closed_loop import Verdict, check_closed_loop
 from tmpdsl.game.game import Game
 from tmpdsl.game.lower import lower
+from tmpdsl.source import Source
 from tmpdsl.synth import synthesize
 from tmpdsl.synth.cegis import gr1
 from tmpdsl.synth.policy import MemoryPolicy
@@ -134,18 +136,25 @@ def test_refuses_a_goal_on_an_agent() -> None:
 
 
 @pytest.mark.slow
-def test_cli_patrol_controller_with_memory(tmpc: Any, tmp_path: Path) -> None:
-    """patrol.tmp at N = 6 (N = 4 has no initial state) through `--engine cegis`: the
-    emitted controller has memory and wins in closed loop; `tmpc verify` agrees."""
+def test_patrol_controller_with_memory(tmpc: Any, tmp_path: Path) -> None:
+    """patrol.tmp at N = 6 (N = 4 has no initial state) with `--engine cegis`: the policy
+    with memory wins in closed loop, the controller is byte-identical on a second compile,
+    has the memory API, and `tmpc verify` agrees."""
+    options = CompileOptions(overrides=(("N", "6"),), engine="cegis")
+    result = compile_spec(Source.from_file(SPECS / "patrol.tmp"), options)
+    assert result.status == "realizable" and result.decided_by == "cegis", result.message
+    game, policy = result.game, result.policy
+    assert game is not None and isinstance(policy, MemoryPolicy)
+    assert policy.recurrence_goals == ("fetch", "deliver") and len(policy.modes) == 2
+    verdict = _closed_loop(game, policy)
+    assert verdict.wins, (verdict.reason, verdict.prefix, verdict.cycle)
+    again = compile_spec(Source.from_file(SPECS / "patrol.tmp"), options)
+    assert again.controller == result.controller
+    assert result.controller is not None
     out = tmp_path / "patrol.py"
-    done = tmpc(str(SPECS / "patrol.tmp"), "-D", "N=6", "--engine", "cegis", "--quiet", "-o", str(out))
-    assert done.returncode == 0, done.stderr
-    spec = importlib.util.spec_from_file_location("patrol_cegis", out)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    ctl = module.Controller()
-    assert ctl.INITIAL_MEMORY == ((), "fetch")
+    out.write_text(result.controller)
+    ctl = load_module(out).Controller()
+    assert ctl.INITIAL_MEMORY == ((), "fetch") and ctl.memory == ctl.INITIAL_MEMORY
     assert copy.deepcopy(ctl).memory == ctl.memory
     done = tmpc("verify", str(SPECS / "patrol.tmp"), str(out), "-D", "N=6")
     assert done.returncode == 0, done.stdout + done.stderr

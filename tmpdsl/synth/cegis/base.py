@@ -35,12 +35,14 @@ class ModeScope:
     """One goal mode of a recurrence game (`gr1`): the search runs on `ranking` (given, not
     computed), over the robot parts reachable by level-decreasing moves from every part in
     `starts` (not only the initial one), with the goal states of `goal_removed` (per goal
-    part: products of member sets) outside inv from the start, and no check of the initial
-    states (the driver makes it on the mode that owns them, `initial_outside`)."""
+    part: products of member sets) outside inv from the start; the initial states are no
+    reason to give up: the mode that owns them (`owns_start`) records one outside inv, or
+    None, in `outside_start` for the driver."""
 
     ranking: Ranking
     starts: tuple[Part, ...]
     goal_removed: tuple[tuple[Part, tuple[Cube, ...]], ...]
+    owns_start: bool
 
 
 class GiveUp(Exception):
@@ -96,6 +98,7 @@ class CegisBase:
                  scope: ModeScope | None = None):
         self.game = game
         self.scope = scope
+        self.outside_start: State | None = None  # a goal mode's initial state outside inv
         self.generalize = generalize
         self.deadline = deadline
         self.progress = progress

@@ -316,6 +316,8 @@ class Encoding(CegisBase):
             if state is not None:
                 raise GiveUp(f"no winning policy relative to the ranking: the initial state "
                              f"{g.state_mapping(state)} is not in inv")
+        elif self.scope.owns_start:
+            self.outside_start = self.initial_outside()
 
     def initial_outside(self) -> State | None:
         """An initial state outside inv, or None when inv holds them all."""

@@ -161,7 +161,7 @@ class Modes:
         return tuple(sorted(out))
 
     def search(self, i: int, removed: tuple[tuple[Part, tuple[Cube, ...]], ...]) -> Cegis:
-        scope = ModeScope(self.rankings[i], self.starts(i), removed)
+        scope = ModeScope(self.rankings[i], self.starts(i), removed, i == self.owner)
         run_engine(self.games[i], self.generalize, self.deadline, self.progress, self.ran, scope)
         return self.ran[-1]
 
@@ -285,7 +285,7 @@ def synthesize_gr1(game: Game, *, generalize: bool = True, deadline: float | Non
     def search() -> CegisResult:
         modes = Modes(game, generalize, deadline, progress, ran)
         modes.solve()
-        outside = modes.runs[modes.owner].initial_outside()
+        outside = modes.runs[modes.owner].outside_start
         if outside is not None:
             raise GiveUp("no winning policy relative to the rankings: the initial state "
                          f"{game.state_mapping(outside[:-1])} is not in the shared invariant")

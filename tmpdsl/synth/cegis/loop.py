@@ -9,7 +9,8 @@ that inv contains every initial state; only then is the answer "realizable".
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -175,15 +176,31 @@ def run_engine(game: Game, generalize: bool, deadline: float | None,
     """One search, again with the general solver when the finite-domain one is undecided;
     each engine started is appended to `ran` (the last one holds the answer, or the
     counters when it raises GiveUp or Unsupported)."""
-    ran.append(Cegis(game, generalize, deadline, progress, scope))
-    try:
-        return ran[-1].run()
-    except Recheck as e:
+    with fresh_z3_context():
         ran.append(Cegis(game, generalize, deadline, progress, scope))
-        ran[-1].logic = ""
-        result = ran[-1].run()
-        result.stats["rechecked"] = str(e)
-        return result
+        try:
+            return ran[-1].run()
+        except Recheck as e:
+            ran.append(Cegis(game, generalize, deadline, progress, scope))
+            ran[-1].logic = ""
+            result = ran[-1].run()
+            result.stats["rechecked"] = str(e)
+            return result
+
+
+@contextmanager
+def fresh_z3_context() -> Iterator[None]:
+    """Z3's default context, for one search, a new one. Z3's answers depend on its terms'
+    ids, which depend on every term the process made before: a search in a fresh context
+    answers the same whatever ran before it in the process (several goal modes, the editor,
+    tests), not only from one process to the next. Nothing of the search's Z3 state is
+    used after it (its results are plain data)."""
+    saved = z3.z3._main_ctx
+    z3.z3._main_ctx = z3.Context()
+    try:
+        yield
+    finally:
+        z3.z3._main_ctx = saved
 
 
 def synthesize(game: Game, *, generalize: bool = True, deadline: float | None = None,
