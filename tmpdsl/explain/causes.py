@@ -253,13 +253,24 @@ def _number(label: object) -> float:
     return float(label)
 
 
+# The last few answers of `goal_places_anywhere`, by game (held, so its id stays its own)
+# and goal: the trap and the environment's lasso ask the same game the same question.
+_recent_goal_places: list[tuple[Game, model.Expr | None, frozenset[int]]] = []
+
+
 def goal_places_anywhere(game: Game, goal: model.Expr | None = None) -> set[int]:
     """The places where the goal (`game.goal`, or `goal`) can first hold, the graph's edges,
     the requirements, the outline and the budgets set aside (empty when the robot's part is
     too large to search)."""
-    return RobotAlone(game, with_requirements=False, with_outline=False,
-                      frozen=frozenset(_decreasing_vars(game)), teleport=True,
-                      goal=goal).goal_places() or set()
+    wanted = game.goal if goal is None else goal
+    for seen, seen_goal, places in _recent_goal_places:
+        if seen is game and seen_goal == wanted:
+            return set(places)
+    found = RobotAlone(game, with_requirements=False, with_outline=False,
+                       frozen=frozenset(_decreasing_vars(game)), teleport=True,
+                       goal=goal).goal_places() or set()
+    _recent_goal_places[:] = [(game, wanted, frozenset(found))] + _recent_goal_places[:3]
+    return found
 
 
 def robot_causes(game: Game) -> list[Cause]:
