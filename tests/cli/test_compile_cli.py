@@ -49,7 +49,9 @@ def test_unrealizable_spec_explains_and_leaves_o_untouched(tmp_path: Path) -> No
     done = run_tmpc(PURSUIT, "-o", out, cwd=tmp_path)
     assert done.returncode == 3, done.stderr
     assert "unrealizable" in done.stderr
-    assert "from the initial state" in done.stderr and "hunter" in done.stderr  # spec names
+    # explain's short form: the trap and one numbered losing play, in the spec's names
+    assert "the trap:" in done.stderr and "a shortest losing play from at=start_cell" in done.stderr
+    assert "1. at `start_cell` the robot does move(p0); hunter" in done.stderr
     assert "Traceback" not in done.stderr
     assert out.read_text() == "previous\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["controller.py"]  # no temporaries
