@@ -108,7 +108,7 @@ def test_refuses_what_it_does_not_take() -> None:
         outcome = synthesize(game, engine="cegis")
         assert outcome.status == "limit" and outcome.policy is None and outcome.decided_by is None
         assert outcome.message == gr1.refusal(game)
-        assert "CEGIS engine takes `always eventually` goals on the robot only" in outcome.message
+        assert "CEGIS engine takes GR(1) specs whose goals are all `always eventually`" in outcome.message
         objective = game.objective()
         if objective.fairness:
             named, kind = objective.fairness[0], "fairness"

@@ -90,9 +90,9 @@ def refusal(game: Game) -> str | None:
                 break
     if what is None:
         return None
-    return ("the CEGIS engine takes `always eventually` goals on the robot only (no "
-            f"`eventually` goals beside them, no fairness): {what}; use --engine exact, "
-            "ranked or symbolic (or auto)")
+    return ("the CEGIS engine takes GR(1) specs whose goals are all `always eventually` "
+            "goals on the robot (no `eventually` goals beside them, no fairness): "
+            f"{what}; use --engine exact, ranked or symbolic (or auto)")
 
 
 def mode_game(game: Game, goal: model.Goal, start_stepped: bool) -> Game:
