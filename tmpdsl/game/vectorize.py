@@ -109,6 +109,7 @@ class Vectorizer:
         self._adj = adj
         self._length = length
         self._cache: dict[model.Expr, Val] = {}
+        self._lookups: dict[tuple[int, int], np.ndarray] = {}
         self._labels = [self._label_values(c) for c in range(n)]
 
     # ------------------------------------------------------------ component axes
@@ -415,6 +416,21 @@ class Vectorizer:
         """`effect` at the given component indices."""
         return self._effect(comp, self._eval(expr, at))
 
+    def _label_lookup(self, comp: int) -> np.ndarray:
+        """String code -> index of that label in a categorical component (-1: not one of
+        its labels), built once per component and string table (a move's `at := p` asks for
+        it: 63,000 `code_of` calls at room N = 32 when it was rebuilt per effect)."""
+        key = (comp, len(self.strings))
+        lookup = self._lookups.get(key)
+        if lookup is None:
+            labels = self.game.components[comp].labels
+            codes = [self.code_of(str(lab)) for lab in labels]  # may add strings: size after
+            lookup = np.full(len(self.strings), -1, dtype=np.int64)
+            for i, code in enumerate(codes):
+                lookup[code] = i
+            self._lookups[(comp, len(self.strings))] = lookup
+        return lookup
+
     def _effect(self, comp: int, v: Val) -> tuple[np.ndarray, np.ndarray]:
         labels = self.game.components[comp].labels
         first = labels[0]
@@ -428,10 +444,7 @@ class Vectorizer:
             if v.kind != "cat":
                 shape = v.arr.shape
                 return np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=bool)
-            lookup = np.full(len(self.strings), -1, dtype=np.int64)
-            for i, lab in enumerate(labels):
-                lookup[self.code_of(str(lab))] = i
-            idx = lookup[v.arr]
+            idx = self._label_lookup(comp)[v.arr]
             return np.maximum(idx, 0), idx >= 0
         if isinstance(first, float):  # a stepped variable: exactly one of its grid's floats
             if v.kind != "num":

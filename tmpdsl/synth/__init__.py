@@ -24,6 +24,7 @@ from tmpdsl.limits import LimitExceeded
 from tmpdsl.synth.policy import MemoryPolicy, Policy
 
 if TYPE_CHECKING:
+    from tmpdsl.game.vectorize import Vectorizer
     from tmpdsl.synth import exact
 
 Status = Literal["realizable", "unrealizable", "limit"]
@@ -127,13 +128,15 @@ def _run_cegis(game: Game, generalize: bool, budget: float | None, progress: Pro
 
 
 def _run_ranked(game: Game, deadline: _Deadline, stats: dict[str, object],
-                gr1: bool = False) -> SynthOutcome | None:
+                gr1: bool = False, vectorizer: Vectorizer | None = None) -> SynthOutcome | None:
     """The ranked engine's decision (`gr1`: on a GR(1) game), or None when it gave up."""
     from tmpdsl.synth import ranked
 
     t0 = time.monotonic()
-    run = ranked.synthesize_gr1 if gr1 else ranked.synthesize
-    result = run(game, deadline=deadline.at)
+    if gr1:
+        result = ranked.synthesize_gr1(game, deadline=deadline.at)
+    else:
+        result = ranked.synthesize(game, deadline=deadline.at, vectorizer=vectorizer)
     stats["ranked_s"] = time.monotonic() - t0
     stats["ranked"] = dict(result.stats)
     if result.status == "realizable" and result.policy is not None:
@@ -143,14 +146,15 @@ def _run_ranked(game: Game, deadline: _Deadline, stats: dict[str, object],
 
 
 def _run_symbolic(game: Game, deadline: _Deadline, progress: Progress | None,
-                  stats: dict[str, object]) -> SynthOutcome:
+                  stats: dict[str, object], vectorizer: Vectorizer | None = None) -> SynthOutcome:
     """The symbolic engine's decision (complete: realizable or unrealizable), or a limit."""
     from tmpdsl.synth import symbolic
 
     t0 = time.monotonic()
     try:
         result = symbolic.solve(game, deadline=deadline.at,
-                                progress=_engine_progress(progress, "symbolic"))
+                                progress=_engine_progress(progress, "symbolic"),
+                                vectorizer=vectorizer)
     except symbolic.LimitExceeded as e:
         stats["symbolic_s"] = time.monotonic() - t0
         return SynthOutcome("limit", None, None, stats, (), f"symbolic engine: {e}")
@@ -291,8 +295,12 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
 
     # auto: the ranked engine first. It is one backward pass, sound, and answers in well
     # under a second wherever the game has its shape (per-agent requirements, moving agents);
-    # when it gives up, the engines below decide.
-    outcome = _run_ranked(game, deadline, stats)
+    # when it gives up, the engines below decide. It and the symbolic engine share one
+    # evaluator, so the guards' tables (the agents' body checks) are computed once.
+    from tmpdsl.game.vectorize import Vectorizer
+
+    vectorizer = Vectorizer(game)
+    outcome = _run_ranked(game, deadline, stats, vectorizer=vectorizer)
     if outcome is not None:
         stats["auto"] = "ranked"
         return done(outcome)
@@ -302,7 +310,7 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     # Larger games: the symbolic engine, complete, whose cost follows the game's structure
     # (robot moves, agents one at a time) rather than its state count.
     stats["auto"] = "symbolic"
-    return done(_run_symbolic(game, deadline, progress, stats))
+    return done(_run_symbolic(game, deadline, progress, stats, vectorizer))
 
 
 __all__ = ["AUTO_EXACT_GR1_STATES", "AUTO_EXACT_STATES", "SynthOutcome", "synthesize"]

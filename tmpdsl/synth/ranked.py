@@ -105,7 +105,7 @@ class _Layout:
         return np.ascontiguousarray(sub).reshape(n_robot, sub.shape[-2], sub.shape[-1])
 
 
-def _layout(game: Game) -> _Layout:
+def _layout(game: Game, vectorizer: Vectorizer | None = None) -> _Layout:
     for m in game.members:
         if m.vars or m.actions:
             raise _GiveUp(f"agent {m.name} has variables or actions")
@@ -114,17 +114,17 @@ def _layout(game: Game) -> _Layout:
     robot = [i for i, c in enumerate(game.components) if c.owner in ("robot", "outline")]
     # Every member has a cell (checked above); the filter only tells mypy so.
     cells = [(m.col, m.row) for m in game.members if m.col is not None and m.row is not None]
-    return _Layout(game, Vectorizer(game), robot,
+    return _Layout(game, vectorizer if vectorizer is not None else Vectorizer(game), robot,
                    tuple(game.components[c].size for c in robot), cells)
 
 
-def _per_member(lay: _Layout, expr: model.Expr, what: str) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Split a conjunction into a robot-only table and one (robot parts, cols, rows) table per
-    member; a conjunct relating two members makes the engine give up."""
-    n_robot = int(np.prod(lay.robot_shape))
-    robot_ok = np.ones(n_robot, dtype=bool)
-    members = [np.ones((n_robot, lay.game.components[c].size, lay.game.components[r].size),
-                       dtype=bool) for c, r in lay.cells]
+def _split_conjuncts(lay: _Layout, expr: model.Expr, what: str
+                     ) -> tuple[np.ndarray, list[np.ndarray | None]]:
+    """A conjunction as a robot-only table over robot parts and, per member, the conjunction
+    of the conjuncts that read its cell (an evaluator table; None where none does); a
+    conjunct relating two members makes the engine give up."""
+    robot_ok = np.ones(int(np.prod(lay.robot_shape)), dtype=bool)
+    tables: list[np.ndarray | None] = [None] * len(lay.cells)
     member_of = {}
     for k, (c, r) in enumerate(lay.cells):
         member_of[c] = member_of[r] = k
@@ -138,8 +138,28 @@ def _per_member(lay: _Layout, expr: model.Expr, what: str) -> tuple[np.ndarray, 
             robot_ok &= lay.robot_table(arr)
         else:
             k = touched.pop()
-            members[k] &= lay.member_table(arr, k)
+            held = tables[k]
+            tables[k] = arr if held is None else held & arr
+    return robot_ok, tables
+
+
+def _per_member(lay: _Layout, expr: model.Expr, what: str) -> tuple[np.ndarray, list[np.ndarray]]:
+    """`_split_conjuncts`, with one (robot parts, cols, rows) table per member."""
+    robot_ok, tables = _split_conjuncts(lay, expr, what)
+    n_robot = len(robot_ok)
+    members = []
+    for k, ((c, r), table) in enumerate(zip(lay.cells, tables)):
+        sizes = (lay.game.components[c].size, lay.game.components[r].size)
+        members.append(np.ones((n_robot, *sizes), dtype=bool) if table is None
+                       else np.asarray(lay.member_table(table, k), dtype=bool))
     return robot_ok, members
+
+
+def _guard_cells(lay: _Layout, expr: model.Expr, what: str) -> tuple[np.ndarray, list[_PartCells]]:
+    """`_split_conjuncts` of a move's guard, each member's table kept over the robot
+    components its conjuncts read (see `_PartCells`)."""
+    robot_ok, tables = _split_conjuncts(lay, expr, what)
+    return robot_ok, [_PartCells(lay, k, t) for k, t in enumerate(tables)]
 
 
 class _PartCells:
@@ -150,18 +170,32 @@ class _PartCells:
 
     __slots__ = ("part_row", "rows")
 
-    def __init__(self, lay: _Layout, dense: np.ndarray):
-        shaped = dense.reshape(*lay.robot_shape, *dense.shape[1:])
-        pick: list[slice | int] = []
-        for axis in range(len(lay.robot_shape)):
-            first = shaped[(slice(None),) * axis + (slice(0, 1),)]
-            pick.append(0 if bool((shaped == first).all()) else slice(None))
-        self.rows = np.ascontiguousarray(shaped[tuple(pick)]).reshape(-1, *dense.shape[1:])
-        coords = np.unravel_index(np.arange(dense.shape[0]), lay.robot_shape)
-        read = [axis for axis, p in enumerate(pick) if not isinstance(p, int)]
-        self.part_row = (np.ravel_multi_index(tuple(coords[a] for a in read),
-                                              tuple(lay.robot_shape[a] for a in read))
-                         if read else np.zeros(dense.shape[0], dtype=np.int64))
+    def __init__(self, lay: _Layout, member: int, table: np.ndarray | None):
+        """From a Vectorizer table over the robot components and the member's cell (None:
+        every cell everywhere), never expanded to every robot part: the axes it reads are
+        the ones kept (the dense (parts, cols, rows) table was 2 s of kitchen_energy N = 40)."""
+        col, row = lay.cells[member]
+        sizes = (lay.game.components[col].size, lay.game.components[row].size)
+        n_robot = int(np.prod(lay.robot_shape))
+        if table is None:
+            self.rows = np.ones((1, *sizes), dtype=bool)
+            self.part_row = np.zeros(n_robot, dtype=np.int64)
+            return
+        n = len(lay.game.components)
+        table = np.asarray(table, dtype=bool)
+        table = table.reshape((1,) * (n - table.ndim) + table.shape)
+        read = [i for i, c in enumerate(lay.robot) if table.shape[c] > 1]  # positions in lay.robot
+        keep = {lay.robot[i] for i in read} | {col, row}
+        sub = table[tuple(slice(None) if c in keep else 0 for c in range(n))]
+        order = [c for c in range(n) if c in keep]  # sub's axes
+        sub = np.transpose(sub, [order.index(lay.robot[i]) for i in read]
+                           + [order.index(col), order.index(row)])
+        shape = tuple(lay.robot_shape[i] for i in read) + sizes
+        self.rows = np.ascontiguousarray(np.broadcast_to(sub, shape)).reshape(-1, *sizes)
+        coords = np.unravel_index(np.arange(n_robot), lay.robot_shape)
+        self.part_row = (np.ravel_multi_index(tuple(coords[i] for i in read),
+                                              tuple(lay.robot_shape[i] for i in read))
+                         if read else np.zeros(n_robot, dtype=np.int64))
 
     def __getitem__(self, part: int) -> np.ndarray:
         row: np.ndarray = self.rows[self.part_row[part]]
@@ -184,9 +218,7 @@ def _robot_transitions(lay: _Layout) -> tuple[np.ndarray, list[list[_PartCells] 
     guard_cells: list[list[_PartCells] | None] = []
     at_pos = lay.robot.index(game.at)
     for mi, move in enumerate(game.robot_moves):
-        guard_robot, guard_members = _per_member(lay, move.guard, f"the guard of {move.label}")
-        compact = [_PartCells(lay, g) for g in guard_members]
-        del guard_members
+        guard_robot, compact = _guard_cells(lay, move.guard, f"the guard of {move.label}")
         guard_cells.append(None if all(g.all() for g in compact) else compact)
         ok = guard_robot.copy()
         new = [c.copy() for c in coords]
@@ -222,15 +254,24 @@ def _distance_to_goal(lay: _Layout, nxt: np.ndarray, goal: np.ndarray) -> np.nda
     n_robot = nxt.shape[1]
     at_pos = lay.robot.index(game.at)
     place = np.unravel_index(np.arange(n_robot), lay.robot_shape)[at_pos]
-    preds: list[list[tuple[int, float]]] = [[] for _ in range(n_robot)]
-    for mi in range(nxt.shape[0]):
-        limits.checkpoint(RANKED)
-        for r in np.nonzero(nxt[mi] >= 0)[0].tolist():
-            r2 = int(nxt[mi, r])
-            a, b = int(place[r]), int(place[r2])
-            w = game.geometry.edge_length.get((a, b), 0.0) if a != b else 0.0
-            preds[r2].append((r, max(w, STAY_WEIGHT)))
-    dist = np.full(n_robot, math.inf)
+    # The predecessor lists as arrays (by target part, each in (move, part) order as the
+    # per-move loop appended them): a Python loop per transition was 0.4 s at
+    # kitchen_energy N = 40 (5,000 parts x 92 moves).
+    limits.checkpoint(RANKED)
+    n_places = game.components[game.at].size
+    length = np.zeros((n_places, n_places))
+    for (a, b), w in game.geometry.edge_length.items():
+        if 0 <= a < n_places and 0 <= b < n_places:
+            length[a, b] = w
+    moves, sources = np.nonzero(nxt >= 0)
+    targets = nxt[moves, sources]
+    here, there = place[sources], place[targets]
+    weights = np.maximum(np.where(here != there, length[here, there], 0.0), STAY_WEIGHT)
+    by_target = np.argsort(targets, kind="stable")
+    pred_of = sources[by_target].tolist()
+    weight_of = weights[by_target].tolist()
+    start = np.searchsorted(targets[by_target], np.arange(n_robot + 1)).tolist()
+    dist = [math.inf] * n_robot
     heap = [(0.0, int(r)) for r in np.nonzero(goal)[0]]
     for _, r in heap:
         dist[r] = 0.0
@@ -239,11 +280,12 @@ def _distance_to_goal(lay: _Layout, nxt: np.ndarray, goal: np.ndarray) -> np.nda
         d, r = heapq.heappop(heap)
         if d > dist[r]:
             continue
-        for p, w in preds[r]:
+        for j in range(start[r], start[r + 1]):
+            p, w = pred_of[j], weight_of[j]
             if d + w < dist[p] - 1e-12:
                 dist[p] = d + w
                 heapq.heappush(heap, (d + w, p))
-    return dist
+    return np.array(dist, dtype=np.float64)
 
 
 def _erode(sets: np.ndarray, step: int, allowed: np.ndarray) -> np.ndarray:
@@ -258,28 +300,33 @@ def _prune(products: list[tuple[int, tuple[np.ndarray, ...]]]) -> list[tuple[int
     """Drop empty, duplicate and dominated products; keep the MAX_PRODUCTS largest."""
     if not products:
         return []
-    sized = []
     members = len(products[0][1])
-    counts = np.zeros((members, len(products)), dtype=np.int64)  # cells per member and product
-    for k in range(members):
-        counts[k] = np.stack([sets[k] for _, sets in products]).reshape(len(products), -1).sum(axis=1)
+    # Every product's members' cells laid end to end: one row per product. A product lies
+    # inside another iff its row does.
+    rows = (np.stack([np.concatenate([s.reshape(-1) for s in sets]) for _, sets in products])
+            if members else np.zeros((len(products), 0), dtype=bool))
+    ends = np.cumsum([s.size for s in products[0][1]])
+    starts = [0, *ends[:-1].tolist()]
+    counts = (np.stack([np.count_nonzero(rows[:, a:b], axis=1)  # cells per member and product
+                        for a, b in zip(starts, ends.tolist())]) if members else None)
+    sized = []
     for j, (move, sets) in enumerate(products):
-        if members and counts[:, j].min() == 0:
+        if counts is not None and counts[:, j].min() == 0:
             continue
-        sized.append((sum(math.log(int(c)) for c in counts[:, j]), move, sets))
+        size = sum(math.log(int(c)) for c in counts[:, j]) if counts is not None else 0
+        sized.append((size, move, sets, j))
     sized.sort(key=lambda t: -t[0])
-    kept: list[tuple[float, int, tuple[np.ndarray, ...]]] = []
-    # A product lies inside another iff its members' cells, laid end to end, do.
-    flat = np.zeros((0, 0), dtype=bool)
-    for size, move, sets in sized:
-        row = np.concatenate([s.reshape(-1) for s in sets]) if sets else np.zeros(0, dtype=bool)
-        if len(kept) and not np.any(row[None, :] & ~flat, axis=1).all():
+    kept: list[tuple[int, tuple[np.ndarray, ...]]] = []
+    outside = np.empty((MAX_PRODUCTS, rows.shape[1]), dtype=bool)  # per kept product: ~row
+    for _, move, sets, j in sized:
+        row = rows[j]
+        if kept and not np.any(row[None, :] & outside[:len(kept)], axis=1).all():
             continue  # inside a product already kept
-        kept.append((size, move, sets))
-        flat = row[None, :] if len(kept) == 1 else np.vstack([flat, row[None, :]])
+        outside[len(kept)] = ~row
+        kept.append((move, sets))
         if len(kept) >= MAX_PRODUCTS:
             break
-    return [(move, sets) for _, move, sets in kept]
+    return kept
 
 
 def _covered(initial: list[np.ndarray], products: list[tuple[int, tuple[np.ndarray, ...]]]) -> bool:
@@ -301,35 +348,72 @@ def _covered(initial: list[np.ndarray], products: list[tuple[int, tuple[np.ndarr
     # The first member's cells grouped by the products holding them: one check per group.
     cells = np.flatnonzero(initial[0].reshape(-1))
     inside = np.stack([sets[0].reshape(-1)[cells] for _, sets in products])  # (products, cells)
-    for signature in np.unique(inside.T, axis=0):
+    for signature in _signatures(inside)[0]:
         sub = [(m, sets[1:]) for (m, sets), holds in zip(products, signature) if holds]
         if not _covered(initial[1:], sub):
             return False
     return True
 
 
-def _cell_test(col: int, row: int, cells: np.ndarray, yes: pol.Tree, no: pol.Tree) -> pol.Tree:
-    """`if member in cells then yes else no`, naming the smaller of the set and its complement."""
-    inside = np.argwhere(cells)
-    outside = np.argwhere(~cells)
-    if len(outside) == 0:
-        return yes
-    if len(inside) == 0:
-        return no
-    if len(outside) < len(inside):
-        return pol.Branch(pol.InCells(col, row, frozenset((c, r) for c, r in outside.tolist())), no, yes)
-    return pol.Branch(pol.InCells(col, row, frozenset((c, r) for c, r in inside.tolist())), yes, no)
+def _signatures(inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct columns of a (products, cells) bool table (which products hold a cell)
+    and how many cells have each. Up to 62 products a column is one int64 key, so this is a
+    1-D unique (a row-wise `np.unique(axis=0)` sorted void records: a fifth of the engine's
+    time at kitchen N = 40); the order of the signatures is not used."""
+    n = inside.shape[0]
+    if n > 62:
+        found, counts = np.unique(inside.T, axis=0, return_counts=True)
+        return found, counts
+    weights = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
+    keys, counts = np.unique(weights @ inside.astype(np.int64), return_counts=True)
+    return (keys[:, None] >> np.arange(n, dtype=np.int64)[None, :]) & 1 == 1, counts
+
+
+class _CellTests:
+    """`if member in cells then yes else no` trees, each distinct cell set's test (the smaller
+    of the set and its complement, as a frozenset of cells) built once: a robot part's decide
+    and region chains test the same sets, and neighbouring parts repeat many of them
+    (kitchen N = 40: 1,030 tests, ~300,000 cells, half of the engine's time before)."""
+
+    def __init__(self) -> None:
+        self._made: dict[tuple[int, int, tuple[int, ...], bytes],
+                         tuple[pol.InCells | None, bool]] = {}
+
+    def branch(self, col: int, row: int, cells: np.ndarray, yes: pol.Tree, no: pol.Tree
+               ) -> pol.Tree:
+        key = (col, row, cells.shape, np.packbits(cells).tobytes())
+        made = self._made.get(key)
+        if made is None:
+            made = self._made[key] = _cells_test(col, row, cells)
+        test, names_inside = made
+        if test is None:  # every cell (names_inside) or none
+            return yes if names_inside else no
+        return pol.Branch(test, yes, no) if names_inside else pol.Branch(test, no, yes)
+
+
+def _cells_test(col: int, row: int, cells: np.ndarray) -> tuple[pol.InCells | None, bool]:
+    """(the test naming the smaller of `cells` and its complement, whether it names
+    `cells`); (None, True) when every cell is in, (None, False) when none is."""
+    inside = int(np.count_nonzero(cells))
+    if inside == cells.size:
+        return None, True
+    if inside == 0:
+        return None, False
+    names_inside = cells.size - inside >= inside
+    cols, rows = np.nonzero(cells if names_inside else ~cells)
+    return pol.InCells(col, row, frozenset(zip(cols.tolist(), rows.tolist()))), names_inside
 
 
 def _chain(lay: _Layout, products: list[tuple[int, tuple[np.ndarray, ...]]],
-           leaf: pol.Tree, fallback: pol.Tree, value_of: dict[int, pol.Tree] | None) -> pol.Tree:
+           leaf: pol.Tree, fallback: pol.Tree, value_of: dict[int, pol.Tree] | None,
+           tests: _CellTests) -> pol.Tree:
     tree = fallback
     for move, sets in reversed(products):
         win: pol.Tree = leaf if value_of is None else value_of[move]
         inner = win
         for k in reversed(range(len(sets))):
             col, row = lay.cells[k]
-            inner = _cell_test(col, row, sets[k], inner, tree)
+            inner = tests.branch(col, row, sets[k], inner, tree)
         tree = inner
     return tree
 
@@ -552,16 +636,20 @@ def _safety(lay: _Layout) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray
     return safe_robot, safe_members, [t[0] for t in inv_members]
 
 
-def synthesize(game: Game, *, deadline: float | None = None) -> RankedResult:
+def synthesize(game: Game, *, deadline: float | None = None,
+               vectorizer: Vectorizer | None = None) -> RankedResult:
+    """`vectorizer`: the game's evaluator, shared with an engine that runs after this one
+    (its tables, cached per expression, are then computed once)."""
     t0 = time.monotonic()
     try:
-        return _synthesize(game, deadline, t0)
+        return _synthesize(game, deadline, t0, vectorizer)
     except _GiveUp as e:
         return RankedResult("gave_up", None, str(e), {"ranked_s": time.monotonic() - t0})
 
 
-def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
-    lay = _layout(game)
+def _synthesize(game: Game, deadline: float | None, t0: float,
+                vectorizer: Vectorizer | None) -> RankedResult:
+    lay = _layout(game, vectorizer)
     n_robot = int(np.prod(lay.robot_shape))
     goal_robot, goal_members = _per_member(lay, game.goal, "the goal")
     if any(not g.all() for g in goal_members):
@@ -616,6 +704,7 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
     region_size = 0
     coords = np.unravel_index(np.arange(n_robot), lay.robot_shape)
     goal_move = next((i for i, m in enumerate(game.robot_moves)), 0)
+    tests = _CellTests()
     for r in sorted(visited):
         limits.checkpoint(RANKED)
         key = tuple(int(coords[j][r]) for j in range(len(lay.robot)))
@@ -625,8 +714,8 @@ def _synthesize(game: Game, deadline: float | None, t0: float) -> RankedResult:
             decide: pol.Tree = pol.Leaf(goal_move)
         else:
             decide = _chain(lay, prods, pol.Leaf(0), pol.Leaf(prods[-1][0]),
-                            {m: pol.Leaf(m) for m, _ in prods})
-        region = _chain(lay, prods, pol.Leaf(1), pol.Leaf(0), None)
+                            {m: pol.Leaf(m) for m, _ in prods}, tests)
+        region = _chain(lay, prods, pol.Leaf(1), pol.Leaf(0), None, tests)
         keys.append(key)
         decide_cases.append((key, decide))
         region_cases.append((key, region))
@@ -656,7 +745,7 @@ def _union_size(products: list[tuple[int, tuple[np.ndarray, ...]]]) -> int:
             union |= a
         return int(union.sum())
     first = np.stack([sets[0].reshape(-1) for _, sets in products])  # (products, cells)
-    signatures, counts = np.unique(first.T, axis=0, return_counts=True)
+    signatures, counts = _signatures(first)
     total = 0
     for signature, count in zip(signatures, counts.tolist()):
         if not signature.any():
@@ -789,6 +878,7 @@ def _synthesize_gr1(game: Game, deadline: float | None, t0: float) -> RankedResu
 
     coords = np.unravel_index(np.arange(n_robot), lay.robot_shape)
     modes = []
+    tests = _CellTests()
     for memory, region in sorted(mode_regions, key=lambda mr: mr[0]):
         decide_cases, region_cases = [], []
         for r in sorted(region):
@@ -797,8 +887,8 @@ def _synthesize_gr1(game: Game, deadline: float | None, t0: float) -> RankedResu
                 continue
             key = tuple(int(coords[j][r]) for j in range(len(lay.robot)))
             decide_cases.append((key, _chain(lay, prods, pol.Leaf(0), pol.Leaf(prods[-1][0]),
-                                             {m: pol.Leaf(m) for m, _ in prods})))
-            region_cases.append((key, _chain(lay, prods, pol.Leaf(1), pol.Leaf(0), None)))
+                                             {m: pol.Leaf(m) for m, _ in prods}, tests)))
+            region_cases.append((key, _chain(lay, prods, pol.Leaf(1), pol.Leaf(0), None, tests)))
         if region_cases:
             modes.append(pol.MemoryMode(
                 memory, pol.Switch(tuple(lay.robot), tuple(decide_cases), pol.Leaf(0)),

@@ -13,6 +13,7 @@ Layers, bottom up:
 from __future__ import annotations
 
 from tmpdsl.limits import LimitExceeded
+from tmpdsl.synth.symbolic import dd_loader  # noqa: F401  (before any dd import: no networkx)
 from tmpdsl.synth.symbolic.explain import explain
 from tmpdsl.synth.symbolic.solve import SymbolicResult, solve
 from tmpdsl.synth.symbolic.strategy import PolicyCheckError, extract_policy

@@ -76,7 +76,9 @@ class Encoding:
     _current: list[str] | None = field(default=None, repr=False)
 
     @classmethod
-    def of(cls, game: Game) -> Encoding:
+    def of(cls, game: Game, vectorizer: Vectorizer | None = None) -> Encoding:
+        """`vectorizer`: the game's evaluator if another engine already has one (its
+        per-expression tables are shared)."""
         comps = game.components
         bits = tuple(bit_count(c.size) for c in comps)
         cells: list[tuple[int, int]] = [(m.col, m.row) for m in game.members
@@ -99,7 +101,8 @@ class Encoding:
         manager.configure(reordering=False)
         manager.declare(*order)
         level = {v: i for i, v in enumerate(order)}
-        return cls(game, manager, Vectorizer(game), bits, tuple(groups), tuple(order), level)
+        vec = vectorizer if vectorizer is not None else Vectorizer(game)
+        return cls(game, manager, vec, bits, tuple(groups), tuple(order), level)
 
     # ------------------------------------------------------------ variables
 
@@ -376,20 +379,41 @@ class Encoding:
 
         Built bit by bit (next bit j <=> bit j of the value), so every table is over the
         components the value reads, never times the written component's domain."""
-        idx, ok = self.vec.effect(comp, expr)
-        idx, ok = np.broadcast_arrays(idx, ok)
-        ok_bdd = self.game_table(ok)
+        return self.effect_relations([(comp, expr)])[0]
+
+    def effect_relations(self, effects: Sequence[tuple[int, model.Expr]]
+                         ) -> list[tuple[Function, Function]]:
+        """`effect_relation` of each effect, the tables of all of them (`ok` and each bit of
+        the value) built in one batch per shape: one numpy pass per level and shared nodes
+        (built one table at a time, the robot's battery effects were 3 s of kitchen_energy
+        N = 40's setup: 92 moves x 6 tables)."""
         b = self.bdd
-        flat_ok = ok.reshape(-1)
-        if flat_ok.all() and np.all(idx.reshape(-1) == idx.reshape(-1)[0]):
-            return ok_bdd, self.value_cube(comp, int(idx.reshape(-1)[0]), primed=True)
-        rel = ok_bdd
-        names = self.var_names(comp, True)
-        n = len(names)
-        for j, name in enumerate(names):
-            bit = ((idx >> (n - 1 - j)) & 1).astype(bool) & ok
-            rel &= b.apply("<=>", b.var(name), self.game_table(bit))
-        return ok_bdd, rel
+        out: list[tuple[Function, Function] | None] = []
+        # table shape -> (effect, component, its stack of tables)
+        queued: dict[tuple[int, ...], list[tuple[int, int, np.ndarray]]] = {}
+        for i, (comp, expr) in enumerate(effects):
+            idx, ok = self.vec.effect(comp, expr)
+            idx, ok = np.broadcast_arrays(idx, ok)
+            if ok.reshape(-1).all() and np.all(idx.reshape(-1) == idx.reshape(-1)[0]):
+                out.append((self.game_table(ok),
+                            self.value_cube(comp, int(idx.reshape(-1)[0]), primed=True)))
+                continue
+            n = self.bits[comp]
+            bits = [((idx >> (n - 1 - j)) & 1).astype(bool) & ok for j in range(n)]
+            out.append(None)
+            queued.setdefault(ok.shape, []).append((i, comp, np.stack([ok, *bits])))
+        axes = [(c, False) for c in range(len(self.game.components))]
+        for batch in queued.values():
+            tables = self.tables_bdd(np.concatenate([stack for _, _, stack in batch]), axes)
+            at = 0
+            for i, comp, stack in batch:
+                ok_bdd, *bit_bdds = tables[at:at + len(stack)]
+                at += len(stack)
+                rel = ok_bdd
+                for name, bit_bdd in zip(self.var_names(comp, True), bit_bdds):
+                    rel &= b.apply("<=>", b.var(name), bit_bdd)
+                out[i] = (ok_bdd, rel)
+        return [pair for pair in out if pair is not None]
 
     # ------------------------------------------------------------ states
 

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from tmpdsl.game.game import Game, State
+from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.limits import LimitExceeded  # the one limit exception of every stage
 from tmpdsl.synth.symbolic import fixpoint
 from tmpdsl.synth.symbolic.encoding import Encoding, Function
@@ -62,10 +63,12 @@ class SymbolicResult:
 
 
 def solve(game: Game, *, deadline: float | None = None, progress: Progress | None = None,
-          early_exit: bool = True) -> SymbolicResult:
+          early_exit: bool = True, vectorizer: Vectorizer | None = None) -> SymbolicResult:
+    """`vectorizer`: the game's evaluator when an engine before this one made it (`auto`
+    after the ranked engine gave up: the guards' tables are not evaluated twice)."""
     t0 = time.monotonic()
     cpu0 = time.process_time()
-    g = build(game)
+    g = build(game, Encoding.of(game, vectorizer))
     stats: dict[str, object] = {"states": game.state_count, "setup_s": time.monotonic() - t0,
                                 "variables": len(g.enc.order)}
 

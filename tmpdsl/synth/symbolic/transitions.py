@@ -110,6 +110,10 @@ def build(game: Game, enc: Encoding | None = None) -> SymbolicGame:
     moves: list[RobotMoveBdd] = []
     parts: dict[Function, Function] = {}  # relation -> OR of the guards having it
     guards = enc.conjunctions([conjuncts(mv.guard) for mv in game.robot_moves])
+    if any(comp in cell_comps for mv in game.robot_moves for comp, _ in mv.effects):
+        raise ValueError("an effect writes an agent's cell")
+    # Every move's effects at once: their tables are built in batches (see effect_relations).
+    effect_bdds = iter(enc.effect_relations([e for mv in game.robot_moves for e in mv.effects]))
     for mi, mv in enumerate(game.robot_moves):
         en = guards[mi] & domain
         if mv.target_place is not None:
@@ -118,10 +122,8 @@ def build(game: Game, enc: Encoding | None = None) -> SymbolicGame:
             en &= enc.table_bdd(edge_ok, [(at, False)])
         rel = enc.bdd.true
         written: set[int] = set()
-        for comp, expr in mv.effects:
-            if comp in cell_comps:
-                raise ValueError("an effect writes an agent's cell")
-            ok, r = enc.effect_relation(comp, expr)
+        for comp, _ in mv.effects:
+            ok, r = next(effect_bdds)
             en &= ok
             rel &= r
             written.add(comp)
