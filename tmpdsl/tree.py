@@ -42,7 +42,8 @@ def record(cls: C) -> C:
     if cls.__doc__ is None:  # else dataclass builds one from inspect.signature (slow)
         cls.__doc__ = f"{cls.__name__}: see its fields."
     made: C = dataclasses.dataclass(init=False, slots=True, eq=False, repr=False)(cls)  # type: ignore[assignment]
-    made.__init__ = _first_init  # type: ignore[misc]
+    if "__init__" not in made.__dict__:  # as @dataclass, a class's own __init__ stays
+        made.__init__ = _first_init  # type: ignore[misc]
     return made
 
 

@@ -87,6 +87,17 @@ def test_each_class_gets_its_own_init_whichever_is_made_first() -> None:
     assert Child.__init__.__qualname__.endswith("Child.__init__")
 
 
+def test_a_class_of_its_own_init_keeps_it() -> None:
+    @record
+    class Scaled(Record):
+        value: int
+
+        def __init__(self, raw: int) -> None:
+            object.__setattr__(self, "value", raw * 10)
+
+    assert Scaled(2).value == 20 and Scaled(2) == Scaled(2)
+
+
 def test_post_init_runs_and_factories_are_fresh() -> None:
     assert Checked(1).n == 1
     with pytest.raises(ValueError, match="negative"):
