@@ -16,9 +16,12 @@ generalization, unchanged) run once per mode:
   every robot move sets, with the goal `G_i and stepped`. A part with `stepped` false is
   where the mode is entered (the state where G_{i-1} held, or the start), so the mode's
   first move must leave it even when G_i holds there too (one goal, or overlapping goals):
-  the goal counts only after a step. The search starts from every robot part (stepped
-  true) and every part of G_{i-1} (stepped false), not only the initial one
-  (`base.ModeScope`), with the ranking `DistanceToGoal` toward `G_i and stepped`.
+  the goal counts only after a step (where G_i does not hold at the entry, the stepped
+  copy is used: the same states and moves).
+- **Where a mode starts.** Not only at the initial state: at the entry parts of the goal
+  parts that the previous mode's level-decreasing moves reach from its own entries (a
+  fixpoint on the rankings, `Modes.entries`), with the ranking `DistanceToGoal` toward
+  `G_i and stepped` (`base.ModeScope`).
 - **The shared invariant** is the greatest fixpoint over the modes' searches: the goal
   states of mode i count as reached only where mode i+1 can be entered (its inv at the
   stepped-false part); the others are removed from mode i's goal parts before its search
@@ -133,6 +136,7 @@ class Modes:
         self.start = entry
         t = time.perf_counter()
         self.rankings = [distance_to_goal(g) for g in self.games]
+        self.starts = self.entries()
         self.rank_s = time.perf_counter() - t
         self.ran = ran  # every search started, for the counters
         self.runs: list[Cegis] = []
@@ -150,18 +154,29 @@ class Modes:
         states and moves either way, so one copy)."""
         return robot + ((0,) if self.goal_holds(i, robot) else (1,))
 
-    def starts(self, i: int) -> tuple[Part, ...]:
-        """Where a play enters mode i: the parts of G_{i-1} (and the start, for its owner);
-        the search covers what level-decreasing moves reach from them."""
-        previous = (i - 1) % len(self.goals)
-        robot = sorted({p[:-1] for p in self.rankings[i].maybe_safe})
-        out = {self.entry(i, r) for r in robot if self.goal_holds(previous, r)}
-        if i == self.owner:
-            out.add(self.start)
-        return tuple(sorted(out))
+    def entries(self) -> list[tuple[Part, ...]]:
+        """Per mode, the parts a play enters it in: the start (for its owner), and the
+        entry parts of mode i+1 at the goal parts that mode i's level-decreasing moves
+        reach from its own entries (a fixpoint on the rankings alone); each search covers
+        what those moves reach from its mode's entries."""
+        n = len(self.goals)
+        found: list[set[Part]] = [set() for _ in range(n)]
+        found[self.owner].add(self.start)
+        changed = True
+        while changed:
+            changed = False
+            for i in range(n):
+                rank = self.rankings[i]
+                reached = {p for start in found[i] for p in rank.closure(start)}
+                for part in sorted(reached & rank.goal_sure):
+                    entry = self.entry((i + 1) % n, part[:-1])
+                    if entry not in found[(i + 1) % n]:
+                        found[(i + 1) % n].add(entry)
+                        changed = True
+        return [tuple(sorted(f)) for f in found]
 
     def search(self, i: int, removed: tuple[tuple[Part, tuple[Cube, ...]], ...]) -> Cegis:
-        scope = ModeScope(self.rankings[i], self.starts(i), removed, i == self.owner)
+        scope = ModeScope(self.rankings[i], self.starts[i], removed, i == self.owner)
         run_engine(self.games[i], self.generalize, self.deadline, self.progress, self.ran, scope)
         return self.ran[-1]
 
@@ -250,7 +265,9 @@ class Modes:
             run, following = self.runs[i], self.runs[(i + 1) % n]
             comps = run.rank.comps[:-1]
             decide_cases, region_cases = [], []
-            for key in sorted({p[:-1] for p in run.parts}):
+            # Mode i's robot parts, and the start's (in G_0, mode 0 hands over at once).
+            keys = {p[:-1] for p in run.parts} | ({self.start[:-1]} if i == 0 else set())
+            for key in sorted(keys):
                 source, at = ((following, self.entry((i + 1) % n, key)) if self.goal_holds(i, key)
                               else (run, key + (1,)))
                 if at not in source.parts:
