@@ -144,7 +144,7 @@ def test_auto_uses_the_symbolic_engine_on_large_games(monkeypatch: pytest.Monkey
     from tmpdsl import synth
 
     monkeypatch.setattr(synth, "AUTO_EXACT_STATES", 0)  # treat every game as large
-    monkeypatch.setattr(synth, "_run_ranked", lambda *a: None)  # as if the fast path gave up
+    monkeypatch.setattr(synth, "_run_ranked", lambda *a, **k: None)  # as if the fast path gave up
     game = compile_spec(Source.from_file(spec), CompileOptions(until="lower")).game
     assert game is not None
     progress: list[tuple[object, ...]] = []
