@@ -189,6 +189,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
 
     statements = candidates(checked.tree)
     oracle = Oracle(source, checked.tree, overrides, statements, deadline, cancel)
+    oracle.share_graph(spec, graph)
     everything = frozenset(range(len(statements)))
     oracle.cache[(everything, ())] = "unrealizable"  # decided above
     oracle.max_states = max(16 * game.state_count, 100_000)  # a repair may not blow the game up

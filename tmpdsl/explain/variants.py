@@ -263,10 +263,19 @@ class Oracle:
             return "spec_error", None
         return self.decide(tree, source)
 
+    def share_graph(self, spec: model.Spec, graph: PlacementGraph) -> None:
+        """Use `graph` (the spec's own, already built) for every variant with the same
+        workspace and robot: one graph object, so the lowering's per-graph tables are reused."""
+        self._graphs.setdefault(self._graph_key(spec), graph)
+
+    @staticmethod
+    def _graph_key(spec: model.Spec) -> str:
+        return repr((spec.workspace, spec.robot))
+
     def _graph(self, spec: model.Spec) -> PlacementGraph:
         from tmpdsl.motion.roadmap import build_placement_graph
 
-        key = repr((spec.workspace, spec.robot))
+        key = self._graph_key(spec)
         if key not in self._graphs:
             self._graphs[key] = build_placement_graph(spec)
         return self._graphs[key]

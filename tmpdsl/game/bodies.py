@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import weakref
 from typing import Any
 
 import numpy as np
@@ -470,9 +471,7 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
         ys = np.array([geo.cell_xy(region, 0, r)[1] for r in range(rows)])
         r = float(agent.body_radius)  # type: ignore[arg-type]
         if (r, region) not in shared:
-            windows = body.along_edges(list(edges.values()), xs, ys, r)
-            shared[r, region] = (body.at_places(xs, ys, r),
-                                 {key: windows[edge] for key, edge in edges.items()})
+            shared[r, region] = _disc_geometry(body, graph, list(edges.items()), xs, ys, r)
         tables[member], windows_of = shared[r, region]
         state_atoms.setdefault(agent.name, []).append(
             model.BodyClear(agent.name, index, member, span=agent.span))
@@ -506,6 +505,36 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
     return dataclasses.replace(
         game, robot_moves=moves, safety=safety, requires=game.requires + requires,
         geometry=dataclasses.replace(geo, cell_tables=tables))
+
+
+# The last placement graph's disc geometry (place tables and sweep windows), by (robot
+# radius, agent radius, grid axes, edges): `tmpc explain` lowers a dozen variants of one spec
+# onto the same graph object, and these depend on nothing else. One graph at a time (held
+# weakly): memory stays that of one lowering.
+_DiscKey = tuple[float, float, bytes, bytes, tuple[tuple[tuple[int, int], tuple[int, int]], ...]]
+_DiscGeometry = tuple[np.ndarray, dict[tuple[int, int], "Window"]]
+_last_graph: tuple[weakref.ref[PlacementGraph], dict[_DiscKey, _DiscGeometry]] | None = None
+
+
+def _disc_geometry(body: DiscBody | UrdfBody, graph: PlacementGraph,
+                   edges: list[tuple[tuple[int, int], tuple[int, int]]], xs: np.ndarray, ys: np.ndarray,
+                   r: float) -> _DiscGeometry:
+    """The body's clear table at the places and its sweep window of each edge (by its key)."""
+    global _last_graph
+
+    def compute() -> _DiscGeometry:
+        windows = body.along_edges([edge for _, edge in edges], xs, ys, r)
+        return body.at_places(xs, ys, r), {key: windows[edge] for key, edge in edges}
+
+    if not isinstance(body, DiscBody):
+        return compute()
+    if _last_graph is None or _last_graph[0]() is not graph:
+        _last_graph = (weakref.ref(graph), {})
+    memo = _last_graph[1]
+    key = (float(body.radius), r, xs.tobytes(), ys.tobytes(), tuple(edges))
+    if key not in memo:
+        memo[key] = compute()
+    return memo[key]
 
 
 def _robot_body(spec: model.Spec, graph: PlacementGraph) -> DiscBody | UrdfBody:
