@@ -105,3 +105,22 @@ def test_modes_and_memory_are_data() -> None:
         assert not any(m.advance for m in policy.modes if m.memory[0] != policy.full_flags)
         return
     pytest.fail("no realizable random game with recurrence in 60 seeds")
+
+
+def test_state_counter_counts_as_cudd() -> None:
+    """`StateCounter` (the trees' move ordering) gives CUDD's count on the sets the trees
+    order: the solve's sets, their complements and intersections, on random games."""
+    from tmpdsl.synth.symbolic.trees import StateCounter
+
+    checked = 0
+    for seed in range(12):
+        result = solve_gr1(random_game(seed, max_states=150, gr1=True))
+        enc = result.game.enc
+        counter = StateCounter(enc)
+        sets = [result.region, result.game.domain, result.game.safe, *result.reach_sets, *result.recurrence,
+                *result.fairness]
+        sets += [~u for u in sets] + [a & ~b for a in sets for b in sets]
+        for u in sets:
+            assert counter.count(u) == enc.count(u), seed
+            checked += 1
+    assert checked > 300

@@ -43,7 +43,7 @@ from tmpdsl.synth.symbolic import fixpoint
 from tmpdsl.synth.symbolic.encoding import Encoding, Function
 from tmpdsl.synth.symbolic.gr1 import Gr1Result
 from tmpdsl.synth.symbolic.transitions import SymbolicGame
-from tmpdsl.synth.symbolic.trees import TreeBuilder
+from tmpdsl.synth.symbolic.trees import StateCounter, TreeBuilder
 
 
 class _Moves:
@@ -165,22 +165,24 @@ def _mode_sets(game: Game, result: Gr1Result) -> Iterator[tuple[P.Memory, Functi
         yield (full, i), z, good, True
 
 
-def _part_decision(enc: Encoding, labels: list[int], reached: list[Function]
-                   ) -> tuple[list[int], list[Function]]:
+def _part_decision(enc: Encoding, labels: list[int], reached: list[Function],
+                   counter: StateCounter) -> tuple[list[int], list[Function]]:
     """One robot part's decision list: `reached` is (the mode's region, then each move's
     G_m) at that part. The move allowed in most of the part's region states comes first
     (ties: the game's move order), each set restricted (CUDD's `restrict`) to the states no
     earlier move takes, the rest being don't-care: on the region the first set that holds
     is an allowed move; outside it the decide tree may answer anything (the region tree
-    says no)."""
+    says no). The counts are `counter`'s (parts and modes share most nodes); a lone
+    candidate needs none."""
     remaining = reached[0]
     false = enc.bdd.false
-    allowed = [(m, u & remaining) for m, u in zip(labels, reached[1:])]
-    ranked = sorted(((-enc.count(u), m, u) for m, u in allowed if u != false),
-                    key=lambda t: t[:2])
+    allowed = [(m, u) for m, u in ((m, u & remaining) for m, u in zip(labels, reached[1:]))
+               if u != false]
+    ranked = allowed if len(allowed) < 2 else sorted(
+        allowed, key=lambda mu: (-counter.count(mu[1]), mu[0]))
     out_labels: list[int] = []
     sets: list[Function] = []
-    for _, m, chosen_here in ranked:
+    for m, chosen_here in ranked:
         chosen = chosen_here & remaining
         if chosen == false:
             continue
@@ -217,10 +219,11 @@ def extract_memory_policy(game: Game, result: Gr1Result) -> P.MemoryPolicy:
     labels = [mv.index for mv in g.moves]
     decide_builder = _SharedLeaves(enc, labels)
     region_builder = _SharedLeaves(enc, [1, 0])
+    counter = StateCounter(enc)
     modes = []
     for memory, region, good, advance in _mode_sets(game, result):
         decide = decide_builder.build_per_part(
-            [region, *good], lambda reached: _part_decision(enc, labels, reached)
+            [region, *good], lambda reached: _part_decision(enc, labels, reached, counter)
         ) or P.Leaf(labels[0] if labels else 0)
         # A mode (F, p) is consulted only in states whose own reach goals are within F.
         care = g.domain

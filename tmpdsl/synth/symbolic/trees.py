@@ -30,6 +30,49 @@ def _children(u: Function) -> tuple[Function, Function]:
     return lo, hi
 
 
+class StateCounter:
+    """`Encoding.count` of many sets sharing nodes, with the count below each node kept:
+    the trees order each decision list by these counts, thousands of sets per GR(1)
+    compile whose nodes are mostly shared, where CUDD's count walks every set anew (patrol
+    at N = 40: 1,650 sets, 237 k nodes walked, 92 k distinct; half the CPU). Exact
+    integers, so the same order as CUDD's counts (exact doubles at these sizes)."""
+
+    def __init__(self, enc: Encoding):
+        self.enc = enc
+        current = [v for v in enc.order if v.startswith("s")]  # the static order's levels
+        self._pos = {v: i for i, v in enumerate(current)}
+        self._n = len(current)
+        # node -> (satisfying assignments of the current variables from its level down,
+        # that level)
+        self._below: dict[Function, tuple[int, int]] = {}
+
+    def count(self, u: Function) -> int:
+        """States (over the current variables) in `u`, as `Encoding.count`."""
+        try:
+            below, level = self._count(u)
+        except KeyError:  # a set over other variables too: CUDD's count
+            return self.enc.count(u)
+        return below << level
+
+    def _count(self, v: Function) -> tuple[int, int]:
+        got = self._below.get(v)
+        if got is not None:
+            return got
+        n = self._n
+        if v == self.enc.bdd.true:
+            got = (1, n)
+        elif v == self.enc.bdd.false:
+            got = (0, n)
+        else:
+            level = self._pos[v.var]
+            lo, lo_level = self._count(v.low)  # the regular node's children
+            hi, hi_level = self._count(v.high)
+            below = (lo << (lo_level - level - 1)) + (hi << (hi_level - level - 1))
+            got = ((1 << (n - level)) - below if v.negated else below, level)
+        self._below[v] = got
+        return got
+
+
 @dataclass
 class TreeBuilder:
     enc: Encoding
@@ -39,9 +82,9 @@ class TreeBuilder:
     _memo: dict[tuple[int, Exit], P.Tree | None] = field(default_factory=dict)
     _exits: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
     _groups: dict[int, tuple[list[str], np.ndarray]] = field(default_factory=dict)
-    # (group's first variable, node) -> the node's exit ids below its own level, shared by
-    # every exit table of the group (the decision sets share most of their nodes).
-    _below: dict[tuple[str, Function], np.ndarray] = field(default_factory=dict)
+    # group's first variable -> node -> (its exit ids below its own level, that level) or
+    # (None, its id): shared by every exit table of the group.
+    _below: dict[str, dict[Function, tuple[np.ndarray | None, int]]] = field(default_factory=dict)
     _filled: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)  # (width, id)
     _valid: dict[int, np.ndarray] = field(default_factory=dict)  # group -> its valid patterns
 
@@ -58,27 +101,34 @@ class TreeBuilder:
         the order), for each of their 2^n patterns (first name = most significant)."""
         pos_of = {v: i for i, v in enumerate(names)}
         n = len(names)
-        memo = self._below
+        # One entry per node met in the group (the decision sets share most of their
+        # nodes), so a node's level and children are read from CUDD once per group: the
+        # node's table below its own level and that level, or (None, its id) for a
+        # constant or a node below the group.
+        memo = self._below.setdefault(names[0] if names else "", {})
         filled = self._filled
-        first = names[0] if names else ""
         true, false = self.enc.bdd.true, self.enc.bdd.false
 
         def table(v: Function, pos: int) -> np.ndarray:
             # patterns of names[pos:], with v reached after fixing names[:pos]
             # The arrays are shared (memo, filled) and never written to.
-            vpos = None if v == true or v == false else pos_of.get(v.var)
-            if vpos is None:  # a constant or a node below the group
-                key = (n - pos, self._id(v))
+            hit = memo.get(v)
+            if hit is None:
+                vpos = None if v == true or v == false else pos_of.get(v.var)
+                if vpos is None:
+                    hit = (None, self._id(v))
+                else:
+                    lo, hi = _children(v)
+                    hit = (np.concatenate([table(lo, vpos + 1), table(hi, vpos + 1)]), vpos)
+                memo[v] = hit
+            got, level = hit
+            if got is None:
+                key = (n - pos, level)  # level: the node's id here
                 fill = filled.get(key)
                 if fill is None:
-                    fill = filled[key] = np.full(1 << (n - pos), key[1], dtype=np.int32)  # node ids: far below 2^31
+                    fill = filled[key] = np.full(1 << (n - pos), level, dtype=np.int32)  # node ids: far below 2^31
                 return fill
-            got = memo.get((first, v))
-            if got is None:
-                lo, hi = _children(v)
-                got = np.concatenate([table(lo, vpos + 1), table(hi, vpos + 1)])
-                memo[(first, v)] = got
-            return got if vpos == pos else np.tile(got, 1 << (vpos - pos))
+            return got if level == pos else np.concatenate((got,) * (1 << (level - pos)))
 
         return table(u, 0)
 
@@ -157,31 +207,43 @@ class TreeBuilder:
                 for k in range(len(bounds) - 1)]
 
     def _assemble(self, group: int, subtrees: list[tuple[P.Tree | None, list[int]]]) -> P.Tree | None:
-        """One node over the group's patterns from (subtree, patterns) pairs (None: don't care)."""
+        """One node over the group's patterns from (subtree, patterns) pairs (None: don't care;
+        each pattern list ascending, as `_classes` gives them)."""
         comps = self.enc.groups[group]
         values = self._groups[group][1]
         # Merge equal subtrees; the largest becomes the default (don't-care patterns too).
-        merged: dict[int, tuple[P.Tree, list[int]]] = {}
+        # Per subtree: its pattern lists, their total size and least pattern (kept as the
+        # lists come, so no pass over the patterns here).
+        merged: dict[int, tuple[P.Tree, list[list[int]], list[int]]] = {}
         for sub, patterns in subtrees:  # equal decisions are built once: identity suffices
-            if sub is not None:
-                merged.setdefault(id(sub), (sub, []))[1].extend(patterns)
+            if sub is not None and patterns:
+                got = merged.get(id(sub))
+                if got is None:
+                    merged[id(sub)] = (sub, [patterns], [len(patterns), patterns[0]])
+                else:
+                    got[1].append(patterns)
+                    got[2][0] += len(patterns)
+                    got[2][1] = min(got[2][1], patterns[0])
         if not merged:
             return None
-        ordered = sorted(merged.values(), key=lambda kv: (-len(kv[1]), min(kv[1])))
+        ordered = sorted(merged.values(), key=lambda kv: (-kv[2][0], kv[2][1]))
         default = ordered[0][0]
         if len(ordered) == 1:
             return default
-        rest = sorted(ordered[1:], key=lambda kv: min(kv[1]))
+        rest = sorted(ordered[1:], key=lambda kv: kv[2][1])
         if self._is_cells(comps):
             col, row = comps
             tree: P.Tree = default
-            for sub, patterns in reversed(rest):
-                picked = values[patterns]
+            for sub, lists, _ in reversed(rest):
+                picked = values[np.concatenate(lists)]
                 cells = frozenset(zip(picked[:, 0].tolist(), picked[:, 1].tolist()))
                 tree = P.Branch(P.InCells(col, row, cells), sub, tree)
             return tree
-        cases = sorted((tuple(int(x) for x in values[p]), sub) for sub, patterns in rest for p in patterns)
-        return P.Switch(tuple(comps), tuple(cases), default)
+        # Distinct patterns decode to distinct values: the cases sort by their values alone.
+        keyed = [(tuple(row), sub) for sub, lists, _ in rest
+                 for row in values[np.concatenate(lists)].tolist()]
+        keyed.sort(key=lambda case: case[0])
+        return P.Switch(tuple(comps), tuple(keyed), default)
 
     def _is_cells(self, comps: tuple[int, ...]) -> bool:
         game = self.enc.game
