@@ -49,3 +49,34 @@ def test_string_literal_fast_path_equals_the_escaping_loop() -> None:
         text = "".join(rng.choice(alphabet) for _ in range(rng.randint(0, 10)))
         quote = "'" if text.count('"') > text.count("'") else '"'
         assert py_string(text) == quote + "".join(_escape_char(c, quote) for c in text) + quote
+
+
+def test_cell_sets_from_masks_encode_as_their_cells() -> None:
+    """The ranked engine's `CellSet` (a mask's dense keys) equals and hashes as the frozenset
+    of its cells, answers membership as it does, keeps its keys through copy and pickle, and `encode_cells` writes from those
+    keys exactly what the exact loop writes for the cells."""
+    import copy
+    import pickle
+
+    import numpy as np
+
+    from tmpdsl.synth.policy import CellSet
+
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        cols, rows = int(rng.integers(1, 41)), int(rng.integers(1, 41))
+        mask = rng.random((cols, rows)) < rng.random()
+        if not mask.any():
+            mask[rng.integers(cols), rng.integers(rows)] = True
+        cells = CellSet.from_mask(mask)
+        plain = frozenset(zip(*(a.tolist() for a in np.nonzero(mask))))
+        assert cells == plain and plain == cells and hash(cells) == hash(plain)
+        assert len(cells) == len(plain) and set(cells) == plain
+        assert all(c in cells for c in plain) and (cols, 0) not in cells
+        assert cells != frozenset(list(plain)[1:]) and cells != CellSet.from_mask(~mask)
+        expected = tables._encode_runs_exact([(c, 1) for c in plain], [cols, rows])
+        assert tables.encode_cells(cells, [cols, rows]) == expected
+        for other in (copy.deepcopy(cells), pickle.loads(pickle.dumps(cells))):
+            assert isinstance(other, CellSet) and other == plain
+            assert other.rows == rows and np.array_equal(other.dense, cells.dense)
+            assert tables.encode_cells(other, [cols, rows]) == expected

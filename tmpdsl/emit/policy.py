@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from tmpdsl.emit.filters import WIDTH, py_comment
-from tmpdsl.emit.tables import TableConst, chunk, encode_tree, table_const
+from tmpdsl.emit.tables import CellRuns, TableConst, chunk, encode_tree, table_const
 from tmpdsl.game.game import Game
 from tmpdsl.synth import policy as pol
 
@@ -267,9 +267,11 @@ def tree_view(
     region: bool,
     readable_size: int = READABLE_TREE_SIZE,
     mode: int | None = None,
+    cell_runs: CellRuns | None = None,
 ) -> TreeView:
     """How one tree is written; `mode` numbers the tree pair of one memory mode of a GR(1)
-    policy (`_decide_3`, `_REGION_3_TREE`, ...)."""
+    policy (`_decide_3`, `_REGION_3_TREE`, ...); `cell_runs`: the encoded cell tests shared
+    with the policy's other trees."""
     suffix = "" if mode is None else f"_{mode}"
     function = ("_in_region" if region else "_decide") + suffix
     prefix = ("REGION" if region else "DECIDE") + suffix
@@ -290,5 +292,5 @@ def tree_view(
                 tuple(ctx.offsets),
             )
     return TreeView(
-        function, f"_{prefix}_TREE", False, (), chunk(encode_tree(tree, game)), (), (), ()
+        function, f"_{prefix}_TREE", False, (), chunk(encode_tree(tree, game, cell_runs)), (), (), ()
     )

@@ -61,17 +61,24 @@ def encode_cells(cells: Collection[tuple[int, int]], sizes: Sequence[int]) -> st
     if math.prod(sizes) >= _NUMPY_KEYS:
         return _encode_runs_exact([(cell, 1) for cell in cells], sizes)
     rows = sizes[1]
+    if isinstance(cells, pol.CellSet) and cells.rows == rows and len(cells):
+        return _dense_cell_runs(cells.dense)  # the engine's mask, already sorted dense keys
     if len(cells) < _SMALL_RUNS:
         return _cell_runs(sorted([col * rows + row for col, row in cells]))
     flat = np.fromiter(itertools.chain.from_iterable(cells), dtype=np.int64, count=2 * len(cells))
-    dense = np.sort(flat[0::2] * rows + flat[1::2])
+    return _dense_cell_runs(np.sort(flat[0::2] * rows + flat[1::2]))
+
+
+def _dense_cell_runs(dense: np.ndarray) -> str:
+    """Sorted distinct dense keys (at least one) of value 1 as `gap length 1` runs."""
     starts_run = np.ones(len(dense), dtype=bool)
     starts_run[1:] = dense[1:] != dense[:-1] + 1
     first = np.flatnonzero(starts_run)
     lengths = np.diff(np.append(first, len(dense)))
     starts = dense[first]
     gaps = starts - np.concatenate(([0], (starts + lengths)[:-1]))
-    return " ".join([f"{g} {n} 1" for g, n in zip(gaps.tolist(), lengths.tolist())])
+    # One %-format over every run: half the time of an f-string per run, the same text.
+    return " ".join(["%d %d 1"] * len(first)) % tuple(np.stack((gaps, lengths), axis=1).reshape(-1).tolist())
 
 
 def _cell_runs(dense: list[int]) -> str:
@@ -105,8 +112,8 @@ def _encode_runs_arrays(keys: np.ndarray, values: np.ndarray, sizes: Sequence[in
     starts = dense[first]
     ends = starts + lengths
     gaps = starts - np.concatenate(([0], ends[:-1]))
-    triples = np.stack((gaps, lengths, values[first]), axis=1).tolist()
-    return " ".join(f"{g} {n} {v}" for g, n, v in triples)
+    triples = np.stack((gaps, lengths, values[first]), axis=1).reshape(-1).tolist()
+    return " ".join(["%d %d %d"] * len(first)) % tuple(triples)
 
 
 def _encode_runs_exact(items: list[tuple[tuple[int, ...], int]], sizes: Sequence[int]) -> str:
@@ -145,7 +152,25 @@ def table_const(
     return TableConst(name, comps, (), chunk(encode_runs(entries, sizes)), default)
 
 
-def encode_tree(tree: pol.Tree, game: Game) -> str:
+class CellRuns:
+    """Encoded cell tests by test object, shared by the trees of one policy: the ranked
+    engine's decide and region chains test the same sets (kitchen N = 40: 866 tests written,
+    500 distinct), so each is encoded once."""
+
+    def __init__(self) -> None:
+        self._made: dict[int, tuple[pol.InCells, str]] = {}
+
+    def runs(self, test: pol.InCells, game: Game) -> str:
+        hit = self._made.get(id(test))
+        if hit is not None and hit[0] is test:
+            return hit[1]
+        sizes = [game.components[test.col].size, game.components[test.row].size]
+        text = encode_cells(test.cells, sizes)
+        self._made[id(test)] = (test, text)  # the test is kept, so its id is never reused
+        return text
+
+
+def encode_tree(tree: pol.Tree, game: Game, cell_runs: CellRuns | None = None) -> str:
     """A whole tree as `;`-separated nodes of integers, read by the module's `_Tree`:
     0 v | 1 c v yes no (==) | 2 c v yes no (<=) | 3 c b k yes no offsets... (relative) |
     4 c r yes no runs... (cells) | 5 default m comps... runs... (switch to nodes) |
@@ -154,6 +179,7 @@ def encode_tree(tree: pol.Tree, game: Game) -> str:
     # A subtree shared by several parents (policies are DAGs: the ranked engine's product
     # chains share their fallbacks) is written once; expanding it would grow exponentially.
     done: dict[int, tuple[pol.Tree, int]] = {}
+    cells = cell_runs if cell_runs is not None else CellRuns()
 
     def add(t: pol.Tree) -> int:
         hit = done.get(id(t))
@@ -174,12 +200,10 @@ def encode_tree(tree: pol.Tree, game: Game) -> str:
                         nodes[index] = f"2 {c} {v} {yes} {no}"
                     case pol.RelLe(component=c, base=b, offset=off, bound=k):
                         nodes[index] = f"3 {c} {b} {k} {yes} {no} " + " ".join(map(str, off))
-                    case pol.InCells(col=c, row=r, cells=cells):
+                    case pol.InCells(col=c, row=r):
                         # The cells as runs over col * rows + row (a region of the grid
                         # is a few runs per column, not a list of every cell).
-                        sizes = [game.components[c].size, game.components[r].size]
-                        runs = encode_cells(cells, sizes)
-                        nodes[index] = f"4 {c} {r} {yes} {no} {runs}".rstrip()
+                        nodes[index] = f"4 {c} {r} {yes} {no} {cells.runs(test, game)}".rstrip()
                     case _:
                         raise TypeError(test)
             case pol.Switch(components=comps, cases=cases, default=d):

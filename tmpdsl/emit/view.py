@@ -11,7 +11,7 @@ from tmpdsl.emit.expressions import ExprCompiler, Lines, expr_text
 from tmpdsl.emit.filters import Code, mangle
 from tmpdsl.emit.geometry import LITERAL_EDGES, encode_edges
 from tmpdsl.emit.policy import READABLE_TREE_SIZE, TreeView, tree_view
-from tmpdsl.emit.tables import chunk
+from tmpdsl.emit.tables import CellRuns, chunk
 from tmpdsl.game.game import Game
 from tmpdsl.motion.graph import PlacementGraph
 from tmpdsl.synth import policy as pol
@@ -278,8 +278,11 @@ def build_view(
         memory = _memory_view(game, policy, compiler, const, readable_size)
         trees = [t for m in memory.modes for t in (m.decide, m.region)]
     else:
-        decide = tree_view(policy.decide, game, const, region=False, readable_size=readable_size)
-        region = tree_view(policy.region, game, const, region=True, readable_size=readable_size)
+        runs = CellRuns()  # the decide and region trees test the same cell sets
+        decide = tree_view(policy.decide, game, const, region=False, readable_size=readable_size,
+                           cell_runs=runs)
+        region = tree_view(policy.region, game, const, region=True, readable_size=readable_size,
+                           cell_runs=runs)
         trees = [decide, region]
     uses_runs = any(t.runs for tree in trees for t in tree.tables)
 
@@ -358,13 +361,16 @@ def _memory_view(
         PredicateView(g.name, f"_recurrence_{k}", _predicate_lines(compiler, g.body, "holds"))
         for k, g in enumerate(objective.recurrence)
     )
+    runs = CellRuns()  # the modes' trees test many of the same cell sets
     modes = tuple(
         ModeView(
             k,
             m.memory[0],
             m.memory[1],
-            tree_view(m.decide, game, const, region=False, readable_size=readable_size, mode=k),
-            tree_view(m.region, game, const, region=True, readable_size=readable_size, mode=k),
+            tree_view(m.decide, game, const, region=False, readable_size=readable_size, mode=k,
+                      cell_runs=runs),
+            tree_view(m.region, game, const, region=True, readable_size=readable_size, mode=k,
+                      cell_runs=runs),
             m.advance,
         )
         for k, m in enumerate(policy.modes)

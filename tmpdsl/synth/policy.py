@@ -16,12 +16,18 @@ it and the emitter and checkers read it without knowing the engine.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from tmpdsl.exhaustive import assert_never
 from tmpdsl.game import semantics
 from tmpdsl.game.game import Game, State
+
+if TYPE_CHECKING:
+    import numpy as np
+    import numpy.typing as npt
 
 # ---------------------------------------------------------------- tests
 
@@ -61,7 +67,61 @@ class InCells:
 
     col: int
     row: int
-    cells: frozenset[tuple[int, int]]
+    cells: AbstractSet[tuple[int, int]]  # a frozenset, or a CellSet (a mask's dense keys)
+
+
+class CellSet(AbstractSet[tuple[int, int]]):
+    """The cells of a (cols, rows) bool mask, kept as its sorted dense keys `col * rows + row`:
+    the emitter writes those runs without a tuple per cell, and the frozenset of (col, row)
+    pairs, for membership, is built only when a reader asks (the ranked engine's trees test
+    ~150,000 cells at kitchen N = 40, and the compile only encodes them). Equal to, and
+    hashed as, the plain frozenset of its cells."""
+
+    __slots__ = ("_frozen", "dense", "rows")
+
+    def __init__(self, dense: npt.NDArray[np.int64], rows: int):
+        self.dense = dense
+        self.rows = rows
+        self._frozen: frozenset[tuple[int, int]] | None = None
+
+    @classmethod
+    def from_mask(cls, mask: npt.NDArray[np.bool_]) -> CellSet:
+        import numpy
+
+        # C order: the flat index of (col, row) is col * rows + row, ascending.
+        return cls(numpy.flatnonzero(mask.reshape(-1)).astype(numpy.int64), int(mask.shape[1]))
+
+    @property
+    def frozen(self) -> frozenset[tuple[int, int]]:
+        if self._frozen is None:
+            keys = self.dense.tolist()
+            self._frozen = frozenset(zip([k // self.rows for k in keys], [k % self.rows for k in keys]))
+        return self._frozen
+
+    def __contains__(self, cell: object) -> bool:
+        return cell in self.frozen
+
+    def __iter__(self) -> Iterator[tuple[int, int]]:
+        return iter(self.frozen)
+
+    def __len__(self) -> int:
+        return len(self.dense)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, CellSet):
+            return self.frozen == other.frozen
+        if isinstance(other, AbstractSet):
+            return self.frozen == other
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(self.frozen)
+
+    def __reduce__(self) -> tuple[type[CellSet], tuple[npt.NDArray[np.int64], int]]:
+        return CellSet, (self.dense, self.rows)
+
+    def __repr__(self) -> str:
+        return f"CellSet({sorted(self.frozen)!r})"
 
 
 Test = Eq | Le | RelLe | InCells

@@ -400,8 +400,9 @@ def _cells_test(col: int, row: int, cells: np.ndarray) -> tuple[pol.InCells | No
     if inside == 0:
         return None, False
     names_inside = cells.size - inside >= inside
-    cols, rows = np.nonzero(cells if names_inside else ~cells)
-    return pol.InCells(col, row, frozenset(zip(cols.tolist(), rows.tolist()))), names_inside
+    # A CellSet keeps the mask's dense keys too: the emitter encodes them without a tuple
+    # per cell (0.27 s of the emit at kitchen N = 40 turned the frozensets back into arrays).
+    return pol.InCells(col, row, pol.CellSet.from_mask(cells if names_inside else ~cells)), names_inside
 
 
 def _chain(lay: _Layout, products: list[tuple[int, tuple[np.ndarray, ...]]],
