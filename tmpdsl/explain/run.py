@@ -128,6 +128,21 @@ def _counter_lasso(game: Game, result: ExactResult | SymbolicResult | Gr1Result,
     return lasso, counter.safe_moves
 
 
+def _safe_moves(game: Game, result: ExactResult | SymbolicResult | Gr1Result
+                ) -> Callable[[State], frozenset[int]] | None:
+    """The robot's moves after which it can stay safe forever, on the solve's own symbolic
+    game where it has one (the same sets `Gr1Counter.safe_moves` gives); None when its
+    symbolic game could not be built in time."""
+    from tmpdsl.synth.symbolic.gr1_counter import SafeMoves
+    from tmpdsl.synth.symbolic.solve import SymbolicResult
+    from tmpdsl.synth.symbolic.transitions import build
+
+    try:
+        return SafeMoves(result.game if isinstance(result, SymbolicResult) else build(game))
+    except LimitExceeded:
+        return None
+
+
 def explain_source(source: Source, overrides: list[tuple[str, str]] | None = None, *,
                    budget: float | None = 30.0, parts: tuple[str, ...] = PARTS,
                    cancel: threading.Event | None = None, max_states: int | None = None
@@ -202,7 +217,13 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         out.timings["initial"] = time.monotonic() - t
     lasso: Lasso | None = None
     keeps_safe: Callable[[State], frozenset[int]] | None = None
-    if ("trap" in parts or "repair" in parts) and result.losing_initial is not None:
+    if "repair" not in parts and "trap" in parts and not game.is_gr1 and result.losing_initial is not None:
+        # a reach game's trap needs only the robot's safe moves (the lasso serves the
+        # fairness repairs): a safety fixpoint on the symbolic game, no GR(1) counter solve
+        t = time.monotonic()
+        keeps_safe = _safe_moves(game, result)
+        out.timings["safe_moves"] = time.monotonic() - t
+    elif ("trap" in parts or "repair" in parts) and result.losing_initial is not None:
         # before the core: the trap must not wait for the budget the core may use up
         t = time.monotonic()
         lasso, keeps_safe = _counter_lasso(game, result, result.losing_initial, deadline, out)

@@ -34,6 +34,7 @@ from tmpdsl.limits import LimitExceeded
 from tmpdsl.synth.symbolic import fixpoint
 from tmpdsl.synth.symbolic.encoding import Function
 from tmpdsl.synth.symbolic.gr1 import Gr1Result
+from tmpdsl.synth.symbolic.transitions import SymbolicGame
 
 ANSWER_SCAN = 5000  # environment answers looked at per robot move (then the first inside)
 
@@ -69,6 +70,25 @@ class Answer:
     target: str  # "unsafe" | "stays" (inside its region, rank kept) | "falls" (rank fell)
 
 
+class SafeMoves:
+    """The robot's moves from a state after which it can stay safe forever whatever the
+    environment does (every answer in νX. safe ∧ cpre X), on any symbolic game: a reach
+    game's trap needs them, not the GR(1) counter-strategy."""
+
+    def __init__(self, g: SymbolicGame):
+        self.g = g
+        self._answers: Function | None = None
+
+    def __call__(self, state: State) -> frozenset[int]:
+        g = self.g
+        if self._answers is None:
+            keep = fixpoint.greatest(lambda x: g.safe & fixpoint.cpre(g, x), g.safe)
+            self._answers = fixpoint.env_answer(g, g.enc.prime(keep))
+        phi = self._answers
+        return frozenset(m.index for m in g.moves if g.enc.contains(m.enabled, state)
+                         and g.enc.contains(fixpoint.move_pre(g, m.enabled & m.relation, phi), state))
+
+
 class Gr1Counter:
     """The environment's strategy of an unrealizable `Gr1Result` (see the module docstring).
     Sets are computed on first use, per flag set; `deadline` bounds every fixpoint."""
@@ -85,7 +105,7 @@ class Gr1Counter:
         self._levels: dict[int, _Level] = {}
         self._full = _Full()
         self.false = self.enc.bdd.false
-        self._safe_answers: Function | None = None
+        self._safe = SafeMoves(self.g)
 
     # ------------------------------------------------------------ sets
 
@@ -209,13 +229,7 @@ class Gr1Counter:
         """The robot's moves from `state` after which it can stay safe forever whatever the
         environment does (every answer in νX. safe ∧ cpre X): the robot's best effort in a
         told play prefers them, so that a requirement breaks only where it must."""
-        if self._safe_answers is None:
-            g = self.g
-            keep = fixpoint.greatest(lambda x: g.safe & fixpoint.cpre(g, x), g.safe)
-            self._safe_answers = fixpoint.env_answer(g, self.enc.prime(keep))
-        phi = self._safe_answers
-        return frozenset(m.index for m in self.g.moves if self.enc.contains(m.enabled, state)
-                         and self.enc.contains(fixpoint.move_pre(self.g, m.enabled & m.relation, phi), state))
+        return self._safe(state)
 
     # ------------------------------------------------------------ the strategy
 
