@@ -23,12 +23,50 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
+from tmpdsl import model
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.describe import describe_state, format_value
 from tmpdsl.game.game import Game, State
+from tmpdsl.game.vacuity import conjuncts
+from tmpdsl.game.vectorize import Vectorizer
 
 MAX_ROUNDS = 12
 ANSWER_SCAN = 5000  # environment answers looked at per robot move
+SAFETY_TABLE_CELLS = 4_000_000  # a safety conjunct reading more states than this: evaluated per state
+
+
+class SafetyTest:
+    """`semantics.is_safe` by look-ups: each conjunct of the game's safety tabulated once over
+    the components it reads (the play scans thousands of answers per move; at kitchen_blocked
+    N = 40 the reference evaluation per answer was most of the trap's time). A conjunct the
+    vectorizer cannot tabulate, or too large a table, is evaluated per state."""
+
+    def __init__(self, game: Game):
+        self.game = game
+        vec = Vectorizer(game)
+        n = len(game.components)
+        self.tables: list[tuple[tuple[int, ...], np.ndarray]] = []
+        self.rest: list[model.Expr] = []
+        for expr in conjuncts(game.safety):
+            try:
+                arr = np.asarray(vec.boolean(expr))
+            except sem.EvalError:
+                arr = None
+            if arr is None or arr.size > SAFETY_TABLE_CELLS:
+                self.rest.append(expr)
+                continue
+            arr = arr.reshape((1,) * (n - arr.ndim) + arr.shape)
+            shape: tuple[int, ...] = arr.shape
+            axes = tuple(i for i in range(n) if shape[i] > 1)
+            self.tables.append((axes, np.ascontiguousarray(arr.reshape([shape[i] for i in axes]))))
+
+    def __call__(self, state: State) -> bool:
+        for axes, table in self.tables:
+            if not table[tuple(state[i] for i in axes)]:
+                return False
+        return all(sem.holds(self.game, expr, state) for expr in self.rest)
 
 
 @dataclass(frozen=True)
@@ -145,6 +183,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
     broken requirement only where it must)."""
     hops = hops_to(game, goal_places)
     far = len(game.geometry.place_names) + 1
+    is_safe = SafetyTest(game)
     rounds: list[Round] = []
     seen: dict[State, int] = {}
     cells: dict[int, list[tuple[int, int]]] = {k: [] for k in range(len(game.members))}
@@ -183,7 +222,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
                 continue
             unsafe = losing_answer = None
             for n, t in enumerate(sem.env_successors(game, state, half)):
-                if not sem.is_safe(game, t):
+                if not is_safe(t):
                     unsafe = t
                     break
                 if losing_answer is None and losing(t):
