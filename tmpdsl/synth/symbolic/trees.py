@@ -233,11 +233,14 @@ class TreeBuilder:
         rest = sorted(ordered[1:], key=lambda kv: kv[2][1])
         if self._is_cells(comps):
             col, row = comps
+            rows = self.enc.game.components[row].size
             tree: P.Tree = default
             for sub, lists, _ in reversed(rest):
+                # The cells as their sorted dense keys (`P.CellSet`: no tuple per cell; the
+                # emitter writes runs from the keys, ~10^6 cells at N = 40).
                 picked = values[np.concatenate(lists)]
-                cells = frozenset(zip(picked[:, 0].tolist(), picked[:, 1].tolist()))
-                tree = P.Branch(P.InCells(col, row, cells), sub, tree)
+                dense = np.sort(picked[:, 0] * rows + picked[:, 1])
+                tree = P.Branch(P.InCells(col, row, P.CellSet(dense, rows)), sub, tree)
             return tree
         # Distinct patterns decode to distinct values: the cases sort by their values alone.
         keyed = [(tuple(row), sub) for sub, lists, _ in rest
