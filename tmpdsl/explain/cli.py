@@ -21,7 +21,7 @@ EXIT_OK, EXIT_SPEC_ERROR, EXIT_USAGE, EXIT_UNREALIZABLE, EXIT_LIMIT = 0, 1, 2, 3
 
 
 SHORT_BUDGET = 10.0  # seconds the compile's short form may spend on its own solve and the trap
-SHORT_MAX_STATES = 2_000_000  # larger games: the short form names the causes only
+SHORT_MAX_STATES = 500_000_000  # larger games: the short form names the causes only (kitchen_blocked N = 40: 465,920,000 states, its trap ~3 s CPU)
 
 
 def short_form(result: object, source: Source, spec: str,
@@ -40,8 +40,11 @@ def short_form(result: object, source: Source, spec: str,
     lines += [f"  cause: {c.message}" + (f" (line {c.spans[0][1].line})" if c.spans else "") for c in causes]
     if game is not None and not causes and getattr(result, "status", "") == "unrealizable" \
             and game.state_count <= SHORT_MAX_STATES:
+        checked_model, graph = getattr(result, "model", None), getattr(result, "graph", None)
         e = explain_source(source, list(overrides), budget=SHORT_BUDGET, parts=("causes", "trap"),
-                           max_states=SHORT_MAX_STATES)
+                           max_states=SHORT_MAX_STATES,
+                           lowered=(checked_model, graph, game)
+                           if checked_model is not None and graph is not None else None)
         if e.trap is not None:
             lines.append("  the trap:")
             lines += [f"    {line}" for line in story(e.trap)]

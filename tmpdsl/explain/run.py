@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from tmpdsl.motion.graph import PlacementGraph
     from tmpdsl.synth.exact import ExactResult
     from tmpdsl.synth.symbolic.gr1 import Gr1Result
+    from tmpdsl.synth.symbolic.gr1_counter import SafeMoves
     from tmpdsl.synth.symbolic.solve import SymbolicResult
 
 # Vacuity kinds that make the engine's verdict meaningless: explain stops at them.
@@ -128,8 +129,7 @@ def _counter_lasso(game: Game, result: ExactResult | SymbolicResult | Gr1Result,
     return lasso, counter.safe_moves
 
 
-def _safe_moves(game: Game, result: ExactResult | SymbolicResult | Gr1Result
-                ) -> Callable[[State], frozenset[int]] | None:
+def _safe_moves(game: Game, result: ExactResult | SymbolicResult | Gr1Result) -> SafeMoves | None:
     """The robot's moves after which it can stay safe forever, on the solve's own symbolic
     game where it has one (the same sets `Gr1Counter.safe_moves` gives); None when its
     symbolic game could not be built in time."""
@@ -145,10 +145,12 @@ def _safe_moves(game: Game, result: ExactResult | SymbolicResult | Gr1Result
 
 def explain_source(source: Source, overrides: list[tuple[str, str]] | None = None, *,
                    budget: float | None = 30.0, parts: tuple[str, ...] = PARTS,
-                   cancel: threading.Event | None = None, max_states: int | None = None
-                   ) -> Explanation:
+                   cancel: threading.Event | None = None, max_states: int | None = None,
+                   lowered: tuple[model.Spec, PlacementGraph, Game] | None = None) -> Explanation:
     """`parts`: which of causes, core, trap, repair to compute (the causes always are).
-    `cancel` stops the engine calls at the next one; `max_states` skips larger games."""
+    `cancel` stops the engine calls at the next one; `max_states` skips larger games.
+    `lowered`: the checked model, placement graph and game a compile of the same source and
+    overrides already made (the compile's short form), used instead of building them again."""
     from tmpdsl.driver import check_source
     from tmpdsl.game.lower import lower
     from tmpdsl.motion.roadmap import build_placement_graph
@@ -166,12 +168,15 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     if checked.model is None or checked.tree is None:
         return out
     spec = checked.model
-    try:
-        graph = build_placement_graph(spec)
-        game = lower(spec, graph)
-    except CompileError as e:
-        out.diagnostics += list(e.diagnostics)
-        return out
+    if lowered is not None:
+        spec, graph, game = lowered
+    else:
+        try:
+            graph = build_placement_graph(spec)
+            game = lower(spec, graph)
+        except CompileError as e:
+            out.diagnostics += list(e.diagnostics)
+            return out
     out.game, out.graph, out.model = game, graph, spec
     if max_states is not None and game.state_count > max_states:
         out.status, out.message = "limit", f"{game.state_count:,} states: not explained here"
@@ -217,11 +222,14 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         out.timings["initial"] = time.monotonic() - t
     lasso: Lasso | None = None
     keeps_safe: Callable[[State], frozenset[int]] | None = None
+    answered_safely: Callable[[State], frozenset[int]] | None = None
     if "repair" not in parts and "trap" in parts and not game.is_gr1 and result.losing_initial is not None:
         # a reach game's trap needs only the robot's safe moves (the lasso serves the
         # fairness repairs): a safety fixpoint on the symbolic game, no GR(1) counter solve
         t = time.monotonic()
-        keeps_safe = _safe_moves(game, result)
+        safe_moves = _safe_moves(game, result)
+        if safe_moves is not None:
+            keeps_safe, answered_safely = safe_moves, safe_moves.answered_safely
         out.timings["safe_moves"] = time.monotonic() - t
     elif ("trap" in parts or "repair" in parts) and result.losing_initial is not None:
         # before the core: the trap must not wait for the budget the core may use up
@@ -243,7 +251,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
             rank = result.rank
             goal_places = goal_places_anywhere(game)
             out.trap = losing_play(game, result.losing_initial, lambda s: rank(s) is None, goal_places,
-                                   keeps_safe)
+                                   keeps_safe, answered_safely)
             if agents:
                 out.trap = with_agents(out.trap, game, agents)
         out.timings["trap"] = time.monotonic() - t

@@ -176,11 +176,14 @@ def nearest_member(game: Game, state: State, place: int) -> int | None:
 
 
 def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_places: set[int],
-                keeps_safe: Callable[[State], frozenset[int]] | None = None) -> Trap:
+                keeps_safe: Callable[[State], frozenset[int]] | None = None,
+                answered_safely: Callable[[State], frozenset[int]] | None = None) -> Trap:
     """The story of one losing play from `start` (see the module docstring). `losing(s)`:
     s is outside the robot's winning region. `keeps_safe(s)`, when given, are the moves
     after which the robot can stay safe forever: the robot prefers them (so it walks into a
-    broken requirement only where it must)."""
+    broken requirement only where it must). `answered_safely(s)`, when given, are the moves
+    no answer to which breaks a requirement: their answers are not scanned for one (the
+    same play, found sooner)."""
     hops = hops_to(game, goal_places)
     far = len(game.geometry.place_names) + 1
     is_safe = SafetyTest(game)
@@ -216,18 +219,20 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
         here = state[game.at]
         options = []
         safe_now = keeps_safe(state) if keeps_safe is not None else frozenset()
+        never_unsafe = answered_safely(state) if answered_safely is not None else frozenset()
         for mi in sem.enabled_moves(game, state):
             half = sem.robot_step(game, state, mi)
             if half is None:
                 continue
             unsafe = losing_answer = None
+            look_for_unsafe = mi not in never_unsafe
             for n, t in enumerate(sem.env_successors(game, state, half)):
-                if not is_safe(t):
+                if look_for_unsafe and not is_safe(t):
                     unsafe = t
                     break
                 if losing_answer is None and losing(t):
                     losing_answer = t
-                if n >= ANSWER_SCAN and losing_answer is not None:
+                if losing_answer is not None and (n >= ANSWER_SCAN or not look_for_unsafe):
                     break
             answer = unsafe if unsafe is not None else losing_answer
             if answer is None:

@@ -78,13 +78,24 @@ class SafeMoves:
     def __init__(self, g: SymbolicGame):
         self.g = g
         self._answers: Function | None = None
+        self._safe_answers: Function | None = None
 
     def __call__(self, state: State) -> frozenset[int]:
         g = self.g
         if self._answers is None:
             keep = fixpoint.greatest(lambda x: g.safe & fixpoint.cpre(g, x), g.safe)
             self._answers = fixpoint.env_answer(g, g.enc.prime(keep))
-        phi = self._answers
+        return self._moves_into(self._answers, state)
+
+    def answered_safely(self, state: State) -> frozenset[int]:
+        """The robot's moves from `state` no answer of the environment to which breaks a
+        requirement (a told play need not look for such an answer)."""
+        if self._safe_answers is None:
+            self._safe_answers = fixpoint.env_answer(self.g, self.g.enc.prime(self.g.safe))
+        return self._moves_into(self._safe_answers, state)
+
+    def _moves_into(self, phi: Function, state: State) -> frozenset[int]:
+        g = self.g
         return frozenset(m.index for m in g.moves if g.enc.contains(m.enabled, state)
                          and g.enc.contains(fixpoint.move_pre(g, m.enabled & m.relation, phi), state))
 

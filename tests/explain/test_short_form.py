@@ -1,0 +1,70 @@
+"""The compile's short form reuses the compile's lowered game and tells the trap beyond the
+old 2M-state cap; the robot's moves answered safely (`SafeMoves.answered_safely`, which lets
+the trap skip the scan for an unsafe answer) are exactly those no answer of which, by the
+reference semantics, breaks a requirement."""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+from tmpdsl.driver import CompileOptions, check_source, compile_spec
+from tmpdsl.explain.cli import SHORT_MAX_STATES, short_form
+from tmpdsl.explain.run import explain_source
+from tmpdsl.explain.trap import story
+from tmpdsl.game import semantics as sem
+from tmpdsl.game.lower import lower
+from tmpdsl.motion.roadmap import build_placement_graph
+from tmpdsl.source import Source
+from tmpdsl.synth.symbolic.gr1_counter import SafeMoves
+from tmpdsl.synth.symbolic.transitions import build
+
+KITCHEN_BLOCKED = Path(__file__).resolve().parents[2] / "specs" / "kitchen_blocked.tmp"
+
+
+def test_answered_safely_equals_the_reference_scan():
+    checked = check_source(Source.from_file(str(KITCHEN_BLOCKED)), [("N", "6")])
+    assert checked.model is not None
+    game = lower(checked.model, build_placement_graph(checked.model))
+    safe = SafeMoves(build(game))
+    rng = random.Random(1)
+    seen = set()
+    for _ in range(60):
+        state = tuple(rng.randrange(c.size) for c in game.components)
+        if not sem.holds(game, game.env_invariant, state) or not sem.is_safe(game, state):
+            continue
+        told = safe.answered_safely(state)
+        for mi in sem.enabled_moves(game, state):
+            half = sem.robot_step(game, state, mi)
+            if half is None:
+                continue
+            answers = list(sem.env_successors(game, state, half))
+            expected = bool(answers) and all(sem.is_safe(game, t) for t in answers)
+            assert (mi in told) == expected, (state, mi)
+            seen.add(expected)
+    assert seen == {True, False}  # both kinds of move met
+
+
+def test_the_compiles_lowered_game_gives_the_same_trap():
+    source = Source.from_file(str(KITCHEN_BLOCKED))
+    overrides = [("N", "6")]
+    result = compile_spec(source, CompileOptions(overrides=tuple(overrides)))
+    assert result.status == "unrealizable" and result.game is not None
+    assert result.model is not None and result.graph is not None
+    fresh = explain_source(source, overrides, budget=None, parts=("causes", "trap"))
+    reused = explain_source(source, overrides, budget=None, parts=("causes", "trap"),
+                            lowered=(result.model, result.graph, result.game))
+    assert reused.game is result.game
+    assert fresh.trap is not None and reused.trap is not None
+    assert story(fresh.trap) == story(reused.trap)
+
+
+def test_short_form_tells_the_trap_beyond_two_million_states():
+    source = Source.from_file(str(KITCHEN_BLOCKED))
+    overrides = (("N", "12"),)
+    result = compile_spec(source, CompileOptions(overrides=overrides))
+    assert result.status == "unrealizable" and result.game is not None
+    assert 2_000_000 < result.game.state_count <= SHORT_MAX_STATES
+    lines = short_form(result, source, str(KITCHEN_BLOCKED), overrides)
+    assert "  the trap:" in lines
+    assert any("a shortest losing play from" in line for line in lines)
