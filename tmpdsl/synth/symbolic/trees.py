@@ -80,7 +80,7 @@ class TreeBuilder:
     _ids: dict[Function, int] = field(default_factory=dict)
     _nodes: list[Function] = field(default_factory=list)
     _memo: dict[tuple[int, Exit], P.Tree | None] = field(default_factory=dict)
-    _exits: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
+    _exits: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)  # at valid patterns
     _groups: dict[int, tuple[list[str], np.ndarray]] = field(default_factory=dict)
     # group's first variable -> node -> (its exit ids below its own level, that level) or
     # (None, its id): shared by every exit table of the group.
@@ -185,18 +185,25 @@ class TreeBuilder:
             self._valid[group] = np.flatnonzero(np.all(values >= 0, axis=1))
         names, _ = self._groups[group]
         valid = self._valid[group]
-        rows = []
-        for u in sets:
-            key = (group, self._id(u))
-            if key not in self._exits:
-                self._exits[key] = self.exit_table(u, names)
-            rows.append(self._exits[key])
-        table = np.stack(rows)[:, valid]
-        if table.shape[1] == 0:
+        if len(valid) == 0:
             return []
+        rows = []
+        for u in sets:  # each set's exits at the valid patterns, kept for the other decisions
+            key = (group, self._id(u))
+            row = self._exits.get(key)
+            if row is None:
+                row = self._exits[key] = self.exit_table(u, names)[valid]
+            rows.append(row)
+        table = np.stack(rows)
         # Equal columns as runs of one stable lexicographic sort (one pass, where a unique
         # per row cost ~4x more on the GR(1) trees: kitchen_fair N = 20 extraction -21 %).
-        order = np.lexsort(table[::-1])
+        # One or two rows (most decisions) as one int64 key per column: the same order.
+        if len(rows) == 1:
+            order = np.argsort(rows[0], kind="stable")
+        elif len(rows) == 2:  # node ids are below 2^31
+            order = np.argsort((rows[0].astype(np.int64) << 32) | rows[1], kind="stable")
+        else:
+            order = np.lexsort(table[::-1])
         ordered = table[:, order]
         cuts = np.flatnonzero(np.any(ordered[:, 1:] != ordered[:, :-1], axis=0)) + 1
         bounds = [0, *cuts.tolist(), table.shape[1]]
