@@ -95,6 +95,7 @@ class CompileResult(Record):
     game: Game | None = None
     policy: Policy | MemoryPolicy | None = None  # MemoryPolicy: a GR(1) spec
     decided_by: str | None = None
+    solved: object = None  # unrealizable by the symbolic engine: its solve, which the short form reuses
 
 
 # The compile's stages as limit messages say them ("time limit of 4 s reached while ...").
@@ -197,7 +198,8 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
     base = CompileResult("limit", diags, timings=tuple(timings), stats=dict(outcome.stats),
                          model=spec, graph=graph, game=game, decided_by=outcome.decided_by)
     if outcome.status == "unrealizable":
-        return replace(base, status="unrealizable", explanation=outcome.explanation)
+        return replace(base, status="unrealizable", explanation=outcome.explanation,
+                       solved=outcome.solved)
     if outcome.status == "limit" or outcome.policy is None:
         return replace(base, message=outcome.message)
 

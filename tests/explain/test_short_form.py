@@ -8,6 +8,8 @@ from __future__ import annotations
 import random
 from pathlib import Path
 
+import pytest
+
 from tmpdsl.driver import CompileOptions, check_source, compile_spec
 from tmpdsl.explain.cli import SHORT_MAX_STATES, short_form
 from tmpdsl.explain.run import explain_source
@@ -59,12 +61,38 @@ def test_the_compiles_lowered_game_gives_the_same_trap():
     assert story(fresh.trap) == story(reused.trap)
 
 
-def test_short_form_tells_the_trap_beyond_two_million_states():
+@pytest.fixture(scope="module")
+def compiled_n12():
+    """kitchen_blocked at N = 12 (over 2M states: the compile decides it symbolically)."""
     source = Source.from_file(str(KITCHEN_BLOCKED))
     overrides = (("N", "12"),)
-    result = compile_spec(source, CompileOptions(overrides=overrides))
+    return source, overrides, compile_spec(source, CompileOptions(overrides=overrides))
+
+
+def test_short_form_tells_the_trap_beyond_two_million_states(compiled_n12):
+    source, overrides, result = compiled_n12
     assert result.status == "unrealizable" and result.game is not None
     assert 2_000_000 < result.game.state_count <= SHORT_MAX_STATES
     lines = short_form(result, source, str(KITCHEN_BLOCKED), overrides)
     assert "  the trap:" in lines
     assert any("a shortest losing play from" in line for line in lines)
+
+
+def test_the_compiles_symbolic_solve_is_reused_with_the_same_trap(compiled_n12, monkeypatch):
+    from tmpdsl.explain import run
+    from tmpdsl.synth.symbolic.solve import SymbolicResult
+
+    source, overrides, result = compiled_n12
+    overrides = list(overrides)
+    assert result.status == "unrealizable" and isinstance(result.solved, SymbolicResult)
+    assert result.model is not None and result.graph is not None and result.game is not None
+    fresh = explain_source(source, overrides, budget=None, parts=("causes", "trap"))
+
+    def no_second_solve(*_args, **_kw):
+        raise AssertionError("the short form solved the game again")
+
+    monkeypatch.setattr(run, "_solve", no_second_solve)
+    reused = explain_source(source, overrides, budget=None, parts=("causes", "trap"),
+                            lowered=(result.model, result.graph, result.game), solved=result.solved)
+    assert fresh.trap is not None and reused.trap is not None
+    assert story(fresh.trap) == story(reused.trap)

@@ -44,7 +44,8 @@ def short_form(result: object, source: Source, spec: str,
         e = explain_source(source, list(overrides), budget=SHORT_BUDGET, parts=("causes", "trap"),
                            max_states=SHORT_MAX_STATES,
                            lowered=(checked_model, graph, game)
-                           if checked_model is not None and graph is not None else None)
+                           if checked_model is not None and graph is not None else None,
+                           solved=getattr(result, "solved", None))
         if e.trap is not None:
             lines.append("  the trap:")
             lines += [f"    {line}" for line in story(e.trap)]

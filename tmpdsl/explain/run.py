@@ -85,14 +85,23 @@ def _robot_or_goal(decl: object) -> tuple[str, str]:
 def _solve(game: Game, deadline: float | None) -> ExactResult | SymbolicResult | Gr1Result:
     """The complete engines' answer with ranks: exact where it fits, else symbolic; GR(1)
     games: the symbolic GR(1) engine."""
-    from tmpdsl.synth import AUTO_EXACT_STATES, exact, symbolic
+    from tmpdsl.synth import exact, symbolic
     from tmpdsl.synth.symbolic.gr1 import solve_gr1
 
     if game.is_gr1:
         return solve_gr1(game, deadline=deadline)
-    if game.state_count <= AUTO_EXACT_STATES and exact.estimate_bytes(game) <= 0.8 * exact.available_memory():
+    if not _symbolic_reach(game):
         return exact.solve(game, deadline=deadline, extract=False)
     return symbolic.solve(game, deadline=deadline, early_exit=False)
+
+
+def _symbolic_reach(game: Game) -> bool:
+    """Whether `_solve` decides `game` with the symbolic reach engine (a reach game too large
+    for the exact one)."""
+    from tmpdsl.synth import AUTO_EXACT_STATES, exact
+
+    return not game.is_gr1 and not (game.state_count <= AUTO_EXACT_STATES
+                                    and exact.estimate_bytes(game) <= 0.8 * exact.available_memory())
 
 
 def _wins(result: ExactResult | SymbolicResult | Gr1Result) -> Callable[[State], bool]:
@@ -146,11 +155,14 @@ def _safe_moves(game: Game, result: ExactResult | SymbolicResult | Gr1Result) ->
 def explain_source(source: Source, overrides: list[tuple[str, str]] | None = None, *,
                    budget: float | None = 30.0, parts: tuple[str, ...] = PARTS,
                    cancel: threading.Event | None = None, max_states: int | None = None,
-                   lowered: tuple[model.Spec, PlacementGraph, Game] | None = None) -> Explanation:
+                   lowered: tuple[model.Spec, PlacementGraph, Game] | None = None,
+                   solved: object = None) -> Explanation:
     """`parts`: which of causes, core, trap, repair to compute (the causes always are).
     `cancel` stops the engine calls at the next one; `max_states` skips larger games.
     `lowered`: the checked model, placement graph and game a compile of the same source and
-    overrides already made (the compile's short form), used instead of building them again."""
+    overrides already made (the compile's short form), used instead of building them again;
+    `solved`: that compile's symbolic solve of the game (an unrealizable fixpoint run to the
+    end, so the same region `_solve` would compute), used where `_solve` would run it."""
     from tmpdsl.driver import check_source
     from tmpdsl.game.lower import lower
     from tmpdsl.motion.roadmap import build_placement_graph
@@ -158,6 +170,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     from tmpdsl.synth import exact, symbolic
     from tmpdsl.synth.exact import ExactResult
     from tmpdsl.synth.symbolic.gr1 import Gr1Result
+    from tmpdsl.synth.symbolic.solve import SymbolicResult
 
     overrides = list(overrides or [])
     t0 = time.monotonic()
@@ -197,7 +210,11 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
 
     t = time.monotonic()
     try:
-        result = _solve(game, deadline)
+        result: ExactResult | SymbolicResult | Gr1Result
+        if lowered is not None and isinstance(solved, SymbolicResult) and _symbolic_reach(game):
+            result = solved
+        else:
+            result = _solve(game, deadline)
     except (exact.LimitExceeded, symbolic.LimitExceeded, LimitExceeded) as e:
         out.status, out.message = "limit", str(e)
         return out

@@ -46,6 +46,7 @@ class SynthOutcome:
     stats: dict[str, object] = field(default_factory=dict)
     explanation: tuple[str, ...] = ()  # why unrealizable, in the spec's names
     message: str = ""  # what limit was hit
+    solved: object = None  # unrealizable by the symbolic engine: its complete solve (the short form's trap)
 
 
 class _Deadline:
@@ -163,7 +164,7 @@ def _run_symbolic(game: Game, deadline: _Deadline, progress: Progress | None,
     if not result.realizable:
         lines = tuple(symbolic.explain(game, result))
         stats["symbolic_s"] = time.monotonic() - t0
-        return SynthOutcome("unrealizable", None, "symbolic", stats, lines)
+        return SynthOutcome("unrealizable", None, "symbolic", stats, lines, solved=result)
     policy = symbolic.extract_policy(result)
     stats["symbolic_s"] = time.monotonic() - t0
     stats["winning"] = policy.region_size
