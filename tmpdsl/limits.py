@@ -287,6 +287,11 @@ def run_limited(command: Callable[[], T], b: Budget, on_hard_stop: Callable[[str
         except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
             outcome.append((False, e))
 
+    if b.deadline is not None:
+        # the watchdog's tools, imported here, before the command runs: importing them at
+        # the deadline could wait on an import the interrupted command holds
+        import ctypes  # noqa: F401
+        import signal  # noqa: F401
     old_limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(old_limit, RECURSION_LIMIT))
     _stage[0] = ""
