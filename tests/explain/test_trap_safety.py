@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from tmpdsl.driver import check_source
-from tmpdsl.explain.trap import SafetyTest
+from tmpdsl.explain.trap import HoldsTest, SafetyTest
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.lower import lower
 from tmpdsl.motion.roadmap import build_placement_graph
@@ -34,6 +34,8 @@ def test_safety_tables_equal_the_reference(path: Path, overrides: list[tuple[str
     sizes = [c.size for c in game.components]
     states = [tuple(rng.randrange(n) for n in sizes) for _ in range(400)]
     assert [test(s) for s in states] == [sem.is_safe(game, s) for s in states]
+    admitted = HoldsTest(game, game.env_invariant)  # the trap's `assume always` filter
+    assert [admitted(s) for s in states] == [sem.holds(game, game.env_invariant, s) for s in states]
 
 
 def test_kitchen_blocked_safety_is_tabulated_and_both_ways():
@@ -46,3 +48,6 @@ def test_kitchen_blocked_safety_is_tabulated_and_both_ways():
     states = [tuple(rng.randrange(c.size) for c in game.components) for _ in range(400)]
     outcomes = {test(s) for s in states}
     assert outcomes == {True, False}
+    admitted = HoldsTest(game, game.env_invariant)
+    assert admitted.tables and not admitted.rest
+    assert {admitted(s) for s in states} == {True, False}

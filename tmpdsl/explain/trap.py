@@ -37,19 +37,20 @@ ANSWER_SCAN = 5000  # environment answers looked at per robot move
 SAFETY_TABLE_CELLS = 4_000_000  # a safety conjunct reading more states than this: evaluated per state
 
 
-class SafetyTest:
-    """`semantics.is_safe` by look-ups: each conjunct of the game's safety tabulated once over
-    the components it reads (the play scans thousands of answers per move; at kitchen_blocked
-    N = 40 the reference evaluation per answer was most of the trap's time). A conjunct the
-    vectorizer cannot tabulate, or too large a table, is evaluated per state."""
+class HoldsTest:
+    """`semantics.holds(game, condition, ·)` by look-ups: each conjunct tabulated once
+    over the components it reads (the play scans thousands of answers per move; at
+    kitchen_blocked N = 40 the reference evaluation per answer — its safety and its `assume
+    always` — was most of the trap's time). A conjunct the vectorizer cannot tabulate, or too
+    large a table, is evaluated per state."""
 
-    def __init__(self, game: Game):
+    def __init__(self, game: Game, condition: model.Expr, vec: Vectorizer | None = None):
         self.game = game
-        vec = Vectorizer(game)
+        vec = vec if vec is not None else Vectorizer(game)
         n = len(game.components)
         self.tables: list[tuple[tuple[int, ...], np.ndarray]] = []
         self.rest: list[model.Expr] = []
-        for expr in conjuncts(game.safety):
+        for expr in conjuncts(condition):
             try:
                 arr = np.asarray(vec.boolean(expr))
             except sem.EvalError:
@@ -67,6 +68,13 @@ class SafetyTest:
             if not table[tuple(state[i] for i in axes)]:
                 return False
         return all(sem.holds(self.game, expr, state) for expr in self.rest)
+
+
+class SafetyTest(HoldsTest):
+    """`semantics.is_safe` by look-ups (see `HoldsTest`)."""
+
+    def __init__(self, game: Game, vec: Vectorizer | None = None):
+        super().__init__(game, game.safety, vec)
 
 
 @dataclass(frozen=True)
@@ -186,7 +194,9 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
     same play, found sooner)."""
     hops = hops_to(game, goal_places)
     far = len(game.geometry.place_names) + 1
-    is_safe = SafetyTest(game)
+    vec = Vectorizer(game)
+    is_safe = SafetyTest(game, vec)
+    admitted = HoldsTest(game, game.env_invariant, vec)  # the `assume always` filter of the answers
     rounds: list[Round] = []
     seen: dict[State, int] = {}
     cells: dict[int, list[tuple[int, int]]] = {k: [] for k in range(len(game.members))}
@@ -226,7 +236,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
                 continue
             unsafe = losing_answer = None
             look_for_unsafe = mi not in never_unsafe
-            for n, t in enumerate(sem.env_successors(game, state, half)):
+            for n, t in enumerate(sem.env_successors(game, state, half, admitted)):
                 if look_for_unsafe and not is_safe(t):
                     unsafe = t
                     break

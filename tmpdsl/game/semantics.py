@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 from tmpdsl import model
@@ -266,9 +266,11 @@ def member_options(game: Game, state: State, member_index: int) -> list[tuple[tu
     return [(cell, a) for cell in cells for a in actions]
 
 
-def env_successors(game: Game, state: State, robot_half: list[int]) -> Iterator[State]:
+def env_successors(game: Game, state: State, robot_half: list[int],
+                   admitted: Callable[[State], bool] | None = None) -> Iterator[State]:
     """Every successor for one robot choice: the product of the members' choices, filtered
-    by the `assume always` invariant."""
+    by the `assume always` invariant (`admitted`, when given, is that test: a faster
+    evaluation of the same invariant)."""
     options = [member_options(game, state, k) for k in range(len(game.members))]
     for choice in itertools.product(*options):
         nxt = list(robot_half)
@@ -279,7 +281,7 @@ def env_successors(game: Game, state: State, robot_half: list[int]) -> Iterator[
             if action is not None:
                 apply_effects(game, member.actions[action].effects, state, nxt)
         succ = tuple(nxt)
-        if holds(game, game.env_invariant, succ):
+        if admitted(succ) if admitted is not None else holds(game, game.env_invariant, succ):
             yield succ
 
 
