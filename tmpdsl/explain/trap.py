@@ -52,13 +52,12 @@ class HoldsTest:
         self.rest: list[model.Expr] = []
         for expr in conjuncts(condition):
             try:
-                arr = np.asarray(vec.boolean(expr))
+                arr = vec.boolean_table(expr)
             except sem.EvalError:
                 arr = None
             if arr is None or arr.size > SAFETY_TABLE_CELLS:
                 self.rest.append(expr)
                 continue
-            arr = arr.reshape((1,) * (n - arr.ndim) + arr.shape)
             shape: tuple[int, ...] = arr.shape
             axes = tuple(i for i in range(n) if shape[i] > 1)
             self.tables.append((axes, np.ascontiguousarray(arr.reshape([shape[i] for i in axes]))))

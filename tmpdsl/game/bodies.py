@@ -551,8 +551,7 @@ def _allowed_cells(game: Game, vec: Vectorizer, invariant: list[model.Expr], col
     out = np.ones((cols, rows), dtype=bool)
     n = len(game.components)
     for c in invariant:
-        arr: np.ndarray = np.asarray(vec.boolean(c))
-        arr = arr.reshape((1,) * (n - arr.ndim) + arr.shape)
+        arr = vec.boolean_table(c)
         shape: tuple[int, ...] = arr.shape
         reads = {i for i, k in enumerate(shape) if k > 1}
         if reads and reads <= {col, row}:

@@ -70,10 +70,7 @@ class _Tables:
         self.robot_comps = frozenset(i for i, c in enumerate(game.components) if c.owner != "agent")
 
     def table(self, expr: model.Expr) -> np.ndarray:
-        arr = np.asarray(self.vec.boolean(expr))
-        if arr.ndim != len(self.game.components):
-            arr = arr.reshape((1,) * (len(self.game.components) - arr.ndim) + arr.shape)
-        return arr
+        return self.vec.boolean_table(expr)
 
     @staticmethod
     def reads(arr: np.ndarray) -> frozenset[int]:

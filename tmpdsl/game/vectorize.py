@@ -185,6 +185,12 @@ class Vectorizer:
         """A bool array (broadcastable over the state space): where `expr` holds."""
         return self._truth(self.value(expr))
 
+    def boolean_table(self, expr: model.Expr) -> np.ndarray:
+        """`boolean(expr)` with one axis per component, of length 1 where `expr` does not
+        read that component (so `shape[i] > 1` says which components it reads)."""
+        arr = np.asarray(self.boolean(expr))
+        return arr.reshape((1,) * (len(self.game.components) - arr.ndim) + arr.shape)
+
     def value(self, expr: model.Expr) -> Val:
         """`expr` at every state (cached per expression)."""
         try:
