@@ -58,43 +58,16 @@ def encode_cells(cells: Collection[tuple[int, int]], sizes: Sequence[int]) -> st
     """A set of grid cells (col, row) as runs of value 1 over `col * rows + row` (the
     `encode_runs` text of the entries (cell, 1), built without a tuple per entry: GR(1)
     decide trees list ~10^6 cells at N = 40)."""
-    if math.prod(sizes) >= _NUMPY_KEYS:
-        return _encode_runs_exact([(cell, 1) for cell in cells], sizes)
     rows = sizes[1]
-    if isinstance(cells, pol.CellSet) and cells.rows == rows and len(cells):
-        return _dense_cell_runs(cells.dense)  # the engine's mask, already sorted dense keys
-    if len(cells) < _SMALL_RUNS:
-        return _cell_runs(sorted([col * rows + row for col, row in cells]))
-    flat = np.fromiter(itertools.chain.from_iterable(cells), dtype=np.int64, count=2 * len(cells))
-    return _dense_cell_runs(np.sort(flat[0::2] * rows + flat[1::2]))
-
-
-def _dense_cell_runs(dense: np.ndarray) -> str:
-    """Sorted distinct dense keys (at least one) of value 1 as `gap length 1` runs."""
-    starts_run = np.ones(len(dense), dtype=bool)
-    starts_run[1:] = dense[1:] != dense[:-1] + 1
-    first = np.flatnonzero(starts_run)
-    lengths = np.diff(np.append(first, len(dense)))
-    starts = dense[first]
-    gaps = starts - np.concatenate(([0], (starts + lengths)[:-1]))
-    # One %-format over every run: half the time of an f-string per run, the same text.
-    return " ".join(["%d %d 1"] * len(first)) % tuple(np.stack((gaps, lengths), axis=1).reshape(-1).tolist())
-
-
-def _cell_runs(dense: list[int]) -> str:
-    """Sorted distinct dense keys of value 1 as `gap length 1` runs."""
-    tokens = []
-    end = 0
-    i = 0
-    while i < len(dense):
-        start = dense[i]
-        j = i + 1
-        while j < len(dense) and dense[j] == dense[j - 1] + 1:
-            j += 1
-        tokens.append(f"{start - end} {j - i} 1")
-        end = start + (j - i)
-        i = j
-    return " ".join(tokens)
+    if math.prod(sizes) < _NUMPY_KEYS and isinstance(cells, pol.CellSet) and cells.rows == rows \
+            and len(cells):
+        dense = cells.dense  # the engine's mask: already sorted distinct dense keys
+    elif len(cells) < _SMALL_RUNS or math.prod(sizes) >= _NUMPY_KEYS:
+        return _encode_runs_exact([(cell, 1) for cell in cells], sizes)
+    else:
+        flat = np.fromiter(itertools.chain.from_iterable(cells), dtype=np.int64, count=2 * len(cells))
+        dense = np.sort(flat[0::2] * rows + flat[1::2])
+    return _sorted_runs_text(dense, np.ones(len(dense), dtype=np.int64))
 
 
 def _encode_runs_arrays(keys: np.ndarray, values: np.ndarray, sizes: Sequence[int]) -> str:
@@ -104,7 +77,11 @@ def _encode_runs_arrays(keys: np.ndarray, values: np.ndarray, sizes: Sequence[in
     for column, size in enumerate(sizes):
         dense = dense * size + keys[:, column]
     order = np.lexsort((values, dense))
-    dense, values = dense[order], values[order]
+    return _sorted_runs_text(dense[order], values[order])
+
+
+def _sorted_runs_text(dense: np.ndarray, values: np.ndarray) -> str:
+    """Entries sorted by (dense key, value), at least one, as `gap length value` runs."""
     starts_run = np.ones(len(dense), dtype=bool)
     starts_run[1:] = (dense[1:] != dense[:-1] + 1) | (values[1:] != values[:-1])
     first = np.flatnonzero(starts_run)
@@ -113,6 +90,7 @@ def _encode_runs_arrays(keys: np.ndarray, values: np.ndarray, sizes: Sequence[in
     ends = starts + lengths
     gaps = starts - np.concatenate(([0], ends[:-1]))
     triples = np.stack((gaps, lengths, values[first]), axis=1).reshape(-1).tolist()
+    # One %-format over every run: half the time of an f-string per run, the same text.
     return " ".join(["%d %d %d"] * len(first)) % tuple(triples)
 
 
