@@ -18,14 +18,15 @@ The meaning is exactly `tmpdsl.game.semantics.eval_expr`, state by state:
   *categorical* values (place names and enum values), kept as codes into one sorted table
   of every string of the game, so `==` and the order of strings are those of Python;
 - real comparisons use `semantics.compare`'s EPS tolerance (the same float operations);
-- distances use `math.hypot` itself (on the distinct offsets), not `np.hypot`, whose last
-  bit can differ;
+- distances are `math.hypot`'s bits (`hypot_exact`: CPython's algorithm step by step on
+  arrays), not `np.hypot`'s, whose last bit can differ;
 - `Floor` is `floor(v + EPS)`; an effect whose value lies outside its component's domain, or
   has the wrong kind, is reported invalid (`Vectorizer.effect`), as `semantics._value_index`.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -499,17 +500,115 @@ def compare_reals(op: str, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
 
 
 def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
-    """`math.hypot` elementwise (broadcasting), computed on the distinct offsets."""
+    """`math.hypot` elementwise (broadcasting), bit for bit: on the distinct offsets when
+    their pairs are fewer than the elements, else at every element (`hypot_exact`)."""
     shape = np.broadcast_shapes(dx.shape, dy.shape)
     ux, ix = np.unique(dx, return_inverse=True)
     uy, iy = np.unique(dy, return_inverse=True)
-    f = np.frompyfunc(math.hypot, 2, 1)
     if ux.size * uy.size <= max(math.prod(shape), 1):
-        table = f(ux[:, None], uy[None, :]).astype(np.float64)
+        table = hypot_exact(ux[:, None], uy[None, :])
         array: np.ndarray = table[ix.reshape(dx.shape), iy.reshape(dy.shape)]
         return array
-    array = f(dx, dy).astype(np.float64).reshape(shape)
-    return array
+    return hypot_exact(dx, dy)
 
 
-__all__ = ["Val", "Vectorizer", "game_expressions"]
+# Veltkamp's splitting constant 2**27 + 1: x*SPLIT splits a double into two 26-bit halves.
+_SPLIT = 134217729.0
+# Elements are taken this many at a time, so the temporaries stay in the cache.
+_HYPOT_CHUNK = 1 << 15
+# Offsets whose magnitude lies in [2**-500, 2**500] (or 0) scale and square without
+# underflow or overflow, as CPython's algorithm needs for its steps to be exact.
+_HYPOT_TINY = 2.0 ** -500
+_HYPOT_HUGE = 2.0 ** 500
+
+
+def hypot_exact(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """`math.hypot(x, y)` elementwise (broadcasting), the same float64 bits, without a
+    Python call per element (which was half of the ranked engine's safety tables at
+    kitchen N = 100: 910,000 distances between the robot's places and a chef's cells).
+
+    CPython (3.10 and later) computes a 2-argument hypot as `vector_norm`: scale both by
+    the power of two below their maximum, square each exactly (Dekker's product), add the
+    squares to 1.0 with compensated summation, take the square root and correct it by one
+    Newton step against the exact sum. Every step is an IEEE double operation, so the same
+    steps on arrays give the same bits (tests/game/test_hypot_exact.py checks that against
+    `math.hypot` on millions of offsets). Outside the range where the steps are exact
+    (non-finite, subnormal-scale or huge offsets) `math.hypot` itself is called."""
+    a, b = np.broadcast_arrays(np.abs(np.asarray(dx, dtype=np.float64)),
+                               np.abs(np.asarray(dy, dtype=np.float64)))
+    shape = a.shape
+    flat_a = np.ascontiguousarray(a).reshape(-1)
+    flat_b = np.ascontiguousarray(b).reshape(-1)
+    if (not _python_hypot_is_vector_norm() or not _hypot_steps_exact(flat_a)
+            or not _hypot_steps_exact(flat_b)):
+        with np.errstate(invalid="ignore"):
+            python: np.ndarray = np.frompyfunc(math.hypot, 2, 1)(a, b).astype(np.float64)
+        return python.reshape(shape)
+    out = np.empty(flat_a.size, dtype=np.float64)
+    with np.errstate(all="ignore"):
+        for start in range(0, flat_a.size, _HYPOT_CHUNK):
+            stop = start + _HYPOT_CHUNK
+            out[start:stop] = _vector_norm2(flat_a[start:stop], flat_b[start:stop])
+    return out.reshape(shape)
+
+
+@functools.cache
+def _python_hypot_is_vector_norm() -> bool:
+    """Whether this interpreter's `math.hypot` is the algorithm `hypot_exact` follows (it
+    is from CPython 3.10 on): checked once per process on offsets whose results differ in
+    the last bit from a plain sqrt(x*x + y*y) and from np.hypot."""
+    k = np.arange(1, 1501, dtype=np.float64)
+    a = np.concatenate([(k * 0.7853981633974483) % 20.0, np.round((k * 7.0) % 200.0) / 10.0])
+    b = np.concatenate([(k * 1.4142135623730951) % 20.0, np.round((k * 13.0) % 190.0) / 10.0])
+    with np.errstate(all="ignore"):
+        ours = _vector_norm2(a, b)
+    python = np.array([math.hypot(x, y) for x, y in zip(a.tolist(), b.tolist())])
+    return bool(np.array_equal(ours.view(np.int64), python.view(np.int64)))
+
+
+def _hypot_steps_exact(values: np.ndarray) -> bool:
+    """Whether every value is 0 or within the range where `hypot_exact`'s steps are exact."""
+    nonzero = values[values != 0.0]
+    return bool(np.all((nonzero >= _HYPOT_TINY) & (nonzero <= _HYPOT_HUGE)))
+
+
+def _exact_square(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(hi, lo) with hi + lo == x * x exactly: CPython's `dl_mul(x, x)` (Veltkamp split of x
+    into halves, Dekker's product; hi*lo + lo*hi is one product doubled, exactly)."""
+    t = x * _SPLIT
+    hi = t - (t - x)
+    lo = x - hi
+    p = hi * hi
+    q = hi * lo
+    q = q + q
+    z = p + q
+    zz = ((p - z) + q) + lo * lo
+    return z, zz
+
+
+def _vector_norm2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """CPython's `vector_norm` of the two non-negative coordinates (a[i], b[i]), in its
+    order of operations (the summation order decides the last bit)."""
+    largest = np.maximum(a, b)
+    _, exponent = np.frexp(largest)
+    scale = np.ldexp(1.0, -exponent)
+    hi_a, lo_a = _exact_square(a * scale)  # lossless scaling, lossless squaring
+    hi_b, lo_b = _exact_square(b * scale)
+    csum_a = 1.0 + hi_a  # csum starts at 1.0; dl_fast_sum(csum, hi)
+    frac2 = (1.0 - csum_a) + hi_a
+    csum = csum_a + hi_b
+    frac2 = frac2 + ((csum_a - csum) + hi_b)
+    frac1 = lo_a + lo_b
+    h = np.sqrt((csum - 1.0) + (frac1 + frac2))
+    hi_h, lo_h = _exact_square(h)  # dl_mul(-h, h) is (-hi_h, -lo_h)
+    csum_h = csum - hi_h
+    frac2 = frac2 + ((csum - csum_h) - hi_h)
+    frac1 = frac1 - lo_h
+    x = (csum_h - 1.0) + (frac1 + frac2)
+    h = h + x / (2.0 * h)  # the differential correction
+    out: np.ndarray = h / scale
+    out[largest == 0.0] = 0.0  # vector_norm returns max itself when it is 0
+    return out
+
+
+__all__ = ["Val", "Vectorizer", "game_expressions", "hypot_exact"]
