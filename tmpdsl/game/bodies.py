@@ -113,11 +113,63 @@ class DiscBody:
 
     def along_edges(self, edges: list[tuple[int, int]], xs: np.ndarray, ys: np.ndarray,
                     r: float) -> dict[tuple[int, int], Window]:
-        out = {}
-        for a, b in edges:
+        """`along_edge` of every edge, computed for many edges at once: edges whose paths
+        have as many points and whose windows the same shape are stacked on a leading axis
+        (a Python step per edge and segment was most of the room's lowering at N = 40: 889
+        edges). The same float operations elementwise, so the same cells."""
+        reach = self.radius + r
+        paths = [np.array([p[:2] for p in self.graph.path(a, b)], dtype=float) for a, b in edges]
+        groups: dict[int, list[int]] = {}
+        for k, path in enumerate(paths):
+            groups.setdefault(len(path), []).append(k)
+        out: dict[tuple[int, int], Window] = {}
+        for members in groups.values():
             limits.checkpoint(BODIES)
-            out[a, b] = self.along_edge(a, b, xs, ys, r)
+            stacked = np.stack([paths[k] for k in members])  # (edges, points, 2)
+            low, high = stacked.min(axis=1), stacked.max(axis=1)
+            c0 = np.searchsorted(xs, low[:, 0] - reach, "left")
+            c1 = np.searchsorted(xs, high[:, 0] + reach, "right")
+            r0 = np.searchsorted(ys, low[:, 1] - reach, "left")
+            r1 = np.searchsorted(ys, high[:, 1] + reach, "right")
+            shapes: dict[tuple[int, int], list[int]] = {}
+            for i in range(len(members)):
+                shapes.setdefault((int(c1[i] - c0[i]), int(r1[i] - r0[i])), []).append(i)
+            for (wc, wr), rows in shapes.items():
+                per_batch = max(1, _SWEEP_BATCH // max(wc * wr, 1))
+                for start in range(0, len(rows), per_batch):
+                    limits.checkpoint(BODIES)
+                    batch = np.array(rows[start:start + per_batch])
+                    hits = self._segment_hits(stacked[batch], xs, ys, c0[batch], r0[batch],
+                                              wc, wr, reach)
+                    for i, hit in zip(batch.tolist(), hits):
+                        out[edges[members[i]]] = Window(
+                            slice(int(c0[i]), int(c1[i])), slice(int(r0[i]), int(r1[i])), hit)
         return out
+
+    @staticmethod
+    def _segment_hits(paths: np.ndarray, xs: np.ndarray, ys: np.ndarray, c0: np.ndarray,
+                      r0: np.ndarray, wc: int, wr: int, reach: float) -> np.ndarray:
+        """(edges, wc, wr): the cells of each edge's window (from column c0, row r0) whose
+        disc the path's swept disc overlaps, as `along_edge` computes them."""
+        X = xs[c0[:, None] + np.arange(wc)][:, :, None]
+        Y = ys[r0[:, None] + np.arange(wr)][:, None, :]
+        best = np.full((len(paths), wc, wr), math.inf)
+        for j in range(paths.shape[1] - 1):
+            ax, ay = paths[:, j, 0, None, None], paths[:, j, 1, None, None]
+            bx, by = paths[:, j + 1, 0, None, None], paths[:, j + 1, 1, None, None]
+            dx, dy = bx - ax, by - ay
+            length2 = dx * dx + dy * dy
+            still = length2 == 0  # a segment of no length: its start point (t = 0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                t = np.clip(((X - ax) * dx + (Y - ay) * dy) / np.where(still, 1.0, length2), 0, 1)
+            t = np.where(still, 0.0, t)
+            best = np.minimum(best, np.hypot(X - (ax + t * dx), Y - (ay + t * dy)))
+        hit: np.ndarray = best < reach - TOUCH
+        return hit
+
+
+# Cells of sweep windows computed in one batch (bounds the temporaries, ~8 MB each).
+_SWEEP_BATCH = 1 << 20
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,68 @@
+"""The disc robot's sweep windows and agent-body tables computed for many edges or members
+at once (issue #13: a Python step per edge was most of the open room's lowering at N = 40)
+equal the one-at-a-time computations they replace, cell for cell."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tmpdsl import model
+from tmpdsl.driver import CompileOptions, compile_spec
+from tmpdsl.game.bodies import DiscBody
+from tmpdsl.source import Source
+
+ROOT = Path(__file__).resolve().parents[2]
+
+SPECS = [
+    ("specs/room.tmp", (("chefs", "1"), ("N", "12"))),
+    ("specs/room.tmp", (("chefs", "2"), ("N", "8"))),
+    ("specs/kitchen.tmp", (("N", "16"),)),
+    ("specs/kitchen_energy.tmp", ()),
+    ("specs/warehouse.tmp", ()),
+]
+
+
+def _lowered(spec: str, overrides):
+    result = compile_spec(Source.from_file(ROOT / spec),
+                          CompileOptions(overrides=overrides, until="lower", use_cache=False))
+    assert result.game is not None and result.graph is not None and result.model is not None
+    return result
+
+
+def _grid(game, region: str) -> tuple[np.ndarray, np.ndarray]:
+    geo = game.geometry
+    cols, rows = geo.region_cells[region]
+    return (np.array([geo.cell_xy(region, c, 0)[0] for c in range(cols)]),
+            np.array([geo.cell_xy(region, 0, r)[1] for r in range(rows)]))
+
+
+@pytest.mark.parametrize("spec, overrides", SPECS)
+@pytest.mark.parametrize("radius", [0.05, 0.3, 1.1])
+def test_batched_sweeps_equal_one_edge_at_a_time(spec, overrides, radius):
+    result = _lowered(spec, overrides)
+    body_spec = result.model.robot.body
+    assert isinstance(body_spec, model.DiscBody)
+    body = DiscBody(body_spec.radius, result.graph)
+    region = sorted(result.game.geometry.region_cells)[0]
+    xs, ys = _grid(result.game, region)
+    edges = [(e.a, e.b) for e in result.graph.edges] + [(e.b, e.a) for e in result.graph.edges[:20]]
+    batched = body.along_edges(edges, xs, ys, radius)
+    assert set(batched) == set(edges)
+    hits = 0
+    for a, b in edges:
+        want, got = body.along_edge(a, b, xs, ys, radius), batched[a, b]
+        assert (got.cols, got.rows) == (want.cols, want.rows), (a, b)
+        assert got.hit.shape == want.hit.shape and np.array_equal(got.hit, want.hit), (a, b)
+        hits += int(want.hit.sum())
+    assert hits > 0
+
+
+def test_a_batch_of_far_edges_hits_nothing():
+    result = _lowered(*SPECS[0])
+    body = DiscBody(0.3, result.graph)
+    xs, ys = _grid(result.game, sorted(result.game.geometry.region_cells)[0])
+    far = body.along_edges([(e.a, e.b) for e in result.graph.edges], xs + 100.0, ys, 0.3)
+    assert all(w.hit.size == 0 or not w.hit.any() for w in far.values())
