@@ -91,6 +91,24 @@ class RobotAlone:
                          if with_requirements else [])
         self.goal = _robot_only(game.goal if goal is None else goal)
         self.outline = game.outline if with_outline else None
+        # Per move: whether `step` fails from every state (it writes an agent's component,
+        # or a constant out of its domain), and its writes when each is a constant (a place:
+        # `at := to`), resolved once (the search calls `step` for every part and move:
+        # 63,000 times in the open room with two chefs at N = 16).
+        robot = set(self.robot)
+        self.never = [any(c not in robot for c, _ in mv.effects) for mv in game.robot_moves]
+        self.effects = [[e for e in mv.effects if e[0] not in self.frozen] for mv in game.robot_moves]
+        self.constant: list[tuple[tuple[int, int], ...] | None] = []
+        for k, effects in enumerate(self.effects):
+            if not all(isinstance(value, (model.Const, model.PlaceLit)) for _, value in effects):
+                self.constant.append(None)
+                continue
+            into = list(self.base)
+            try:
+                self.never[k] |= not sem.apply_effects(game, effects, tuple(self.base), into)
+            except sem.EvalError:
+                self.never[k] = True
+            self.constant.append(tuple((c, into[c]) for c, _ in effects))
         # per place, the moves that may leave it (the rest fail the edge test in `step`)
         adjacency = game.geometry.adjacency
         self.moves_from = [[k for k, mv in enumerate(game.robot_moves)
@@ -108,6 +126,8 @@ class RobotAlone:
             return False
 
     def step(self, state: State, k: int) -> State | None:
+        if self.never[k]:
+            return None
         game, mv = self.game, self.game.robot_moves[k]
         if self.outline is not None and (state[self.outline.component], k) not in self.outline.delta:
             return None
@@ -115,20 +135,23 @@ class RobotAlone:
         if not self.teleport and mv.target_place is not None and mv.target_place != here \
                 and (here, mv.target_place) not in game.geometry.adjacency:
             return None
-        if not self.holds_all(self.guards[k], state):
+        if self.guards[k] and not self.holds_all(self.guards[k], state):
             return None
         nxt = list(state)
-        try:
-            if not sem.apply_effects(game, [e for e in mv.effects if e[0] not in self.frozen], state, nxt):
+        writes = self.constant[k]
+        if writes is not None:
+            for comp, idx in writes:
+                nxt[comp] = idx
+        else:
+            try:
+                if not sem.apply_effects(game, self.effects[k], state, nxt):
+                    return None
+            except sem.EvalError:
                 return None
-        except sem.EvalError:
-            return None
-        if any(c not in self.robot for c, _ in mv.effects):
-            return None
         if self.outline is not None:
             nxt[self.outline.component] = self.outline.delta[(state[self.outline.component], k)]
         out = tuple(nxt)
-        return out if self.holds_all(self.requires, out) else None
+        return out if not self.requires or self.holds_all(self.requires, out) else None
 
     def reaches_goal(self) -> bool | None:
         """Whether some sequence of robot moves reaches the goal (None: too large to search)."""

@@ -45,7 +45,10 @@ def short_form(result: object, source: Source, spec: str,
                            max_states=SHORT_MAX_STATES,
                            lowered=(checked_model, graph, game)
                            if checked_model is not None and graph is not None else None,
-                           solved=getattr(result, "solved", None))
+                           solved=getattr(result, "solved", None),
+                           # an unrealizable compile's vacuity check raised no error (every
+                           # code read as a cause is an error) and `goal_causes` found none
+                           causes=causes)
         if e.trap is not None:
             lines.append("  the trap:")
             lines += [f"    {line}" for line in story(e.trap)]

@@ -156,13 +156,17 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
                    budget: float | None = 30.0, parts: tuple[str, ...] = PARTS,
                    cancel: threading.Event | None = None, max_states: int | None = None,
                    lowered: tuple[model.Spec, PlacementGraph, Game] | None = None,
-                   solved: object = None) -> Explanation:
+                   solved: object = None, causes: list[Cause] | None = None) -> Explanation:
     """`parts`: which of causes, core, trap, repair to compute (the causes always are).
     `cancel` stops the engine calls at the next one; `max_states` skips larger games.
     `lowered`: the checked model, placement graph and game a compile of the same source and
     overrides already made (the compile's short form), used instead of building them again;
     `solved`: that compile's symbolic solve of the game (an unrealizable fixpoint run to the
-    end, so the same region `_solve` would compute), used where `_solve` would run it."""
+    end, so the same region `_solve` would compute), used where `_solve` would run it.
+    `causes`: the cheap causes, already known (the compile's short form: its vacuity check
+    raised no error, so none of its codes is a cause, and it ran `goal_causes` itself);
+    with `lowered`, and without core or repairs, the spec is then not checked again (the
+    trap needs neither its diagnostics nor its tree; nor is `initial` analysed)."""
     from tmpdsl.driver import check_source
     from tmpdsl.game.lower import lower
     from tmpdsl.motion.roadmap import build_placement_graph
@@ -176,11 +180,13 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     t0 = time.monotonic()
     deadline = None if budget is None else t0 + budget
     out = Explanation("spec_error")
-    checked = check_source(source, overrides)
-    out.diagnostics = list(checked.diagnostics)
-    if checked.model is None or checked.tree is None:
-        return out
-    spec = checked.model
+    tree = None
+    if lowered is None or causes is None or {"core", "repair"} & set(parts):
+        checked = check_source(source, overrides)
+        out.diagnostics = list(checked.diagnostics)
+        if checked.model is None or checked.tree is None:
+            return out
+        spec, tree = checked.model, checked.tree
     if lowered is not None:
         spec, graph, game = lowered
     else:
@@ -197,9 +203,10 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     out.timings["front"] = time.monotonic() - t0
 
     t = time.monotonic()
-    causes, vac = cheap_causes(game, source)
-    out.causes = causes
-    out.diagnostics += vac
+    if causes is None:
+        causes, vac = cheap_causes(game, source)
+        out.diagnostics += vac
+    out.causes = list(causes)
     out.timings["causes"] = time.monotonic() - t
     if any(c.kind in VACUOUS for c in causes):
         out.status = "vacuous"
@@ -224,17 +231,19 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         return out
     out.status = "unrealizable"
 
-    statements = candidates(checked.tree)
-    oracle = Oracle(source, checked.tree, overrides, statements, deadline, cancel)
-    oracle.share_graph(spec, graph)
-    everything = frozenset(range(len(statements)))
-    oracle.cache[(everything, ())] = "unrealizable"  # decided above
-    oracle.max_states = max(16 * game.state_count, 100_000)  # a repair may not blow the game up
-    if result.losing_initial is not None:
+    oracle, statements, everything = None, [], frozenset[int]()
+    if tree is not None:  # not the trap alone: the core and the repairs ask variants
+        statements = candidates(tree)
+        oracle = Oracle(source, tree, overrides, statements, deadline, cancel)
+        oracle.share_graph(spec, graph)
+        everything = frozenset(range(len(statements)))
+        oracle.cache[(everything, ())] = "unrealizable"  # decided above
+        oracle.max_states = max(16 * game.state_count, 100_000)  # a repair may not blow the game up
+    if result.losing_initial is not None and tree is not None:
         t = time.monotonic()
         grid = initial_grid(game, _wins(result), result.rank_array() if isinstance(result, ExactResult) else None)
-        out.initial = initial_analysis(game, checked.tree, result.losing_initial, grid)
-        if grid is not None:
+        out.initial = initial_analysis(game, tree, result.losing_initial, grid)
+        if grid is not None and oracle is not None:
             oracle.initial_verdict = grid.verdict  # type: ignore[assignment]
         out.timings["initial"] = time.monotonic() - t
     lasso: Lasso | None = None
@@ -254,6 +263,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         lasso, keeps_safe = _counter_lasso(game, result, result.losing_initial, deadline, out)
         out.timings["lasso"] = time.monotonic() - t
     if "core" in parts:
+        assert oracle is not None  # the spec was checked: core and repairs need its tree
         t = time.monotonic()
         out.core = minimal_core(oracle)
         out.timings["core"] = time.monotonic() - t
@@ -273,6 +283,7 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
                 out.trap = with_agents(out.trap, game, agents)
         out.timings["trap"] = time.monotonic() - t
     if "repair" in parts:
+        assert oracle is not None and tree is not None
         if lasso is not None and lasso.ending == "lasso" and lasso.cycle_from is not None:
             # the environment's cycle breaks no fairness assumption: one that it would break
             t = time.monotonic()
@@ -281,13 +292,13 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
         t = time.monotonic()
         members = out.core.members if out.core is not None else tuple(statements)
         if not members:  # the robot alone fails: its own numbers (a budget) and the goal's
-            members = tuple(Statement(kind, name, d.span, i) for i, d in enumerate(checked.tree.decls)
+            members = tuple(Statement(kind, name, d.span, i) for i, d in enumerate(tree.decls)
                             for kind, name in [_robot_or_goal(d)] if kind)
         if out.initial is not None and out.initial.restrictable:  # restricting `initially` helps
             members += tuple(Statement("assume", n, sp, i) for n, sp, i in out.initial.assumptions)
-        out.repairs = repairs(oracle, checked.tree, members, everything, dict(spec.params))
+        out.repairs = repairs(oracle, tree, members, everything, dict(spec.params))
         out.timings["repair"] = time.monotonic() - t
-    out.timings["engine_calls"] = float(oracle.calls)
-    if oracle.out_of_time():
+    out.timings["engine_calls"] = float(oracle.calls) if oracle is not None else 0.0
+    if oracle is not None and oracle.out_of_time():
         out.message = f"the time budget ({budget:g} s) ran out: the core or the repairs may be incomplete"
     return out

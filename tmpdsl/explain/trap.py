@@ -68,6 +68,16 @@ class HoldsTest:
                 return False
         return all(sem.holds(self.game, expr, state) for expr in self.rest)
 
+    def holds_many(self, states: np.ndarray) -> np.ndarray | None:
+        """The test at each row of a (states, components) index array at once; None when a
+        conjunct has no table (the caller then asks state by state, in its own order)."""
+        if self.rest:
+            return None
+        out = np.ones(len(states), dtype=bool)
+        for axes, table in self.tables:
+            out &= table[tuple(states[:, i] for i in axes)]
+        return out
+
 
 class SafetyTest(HoldsTest):
     """`semantics.is_safe` by look-ups (see `HoldsTest`)."""
@@ -233,26 +243,17 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
             half = sem.robot_step(game, state, mi)
             if half is None:
                 continue
-            unsafe = losing_answer = None
-            look_for_unsafe = mi not in never_unsafe
-            for n, t in enumerate(sem.env_successors(game, state, half, admitted)):
-                if look_for_unsafe and not is_safe(t):
-                    unsafe = t
-                    break
-                if losing_answer is None and losing(t):
-                    losing_answer = t
-                if losing_answer is not None and (n >= ANSWER_SCAN or not look_for_unsafe):
-                    break
-            answer = unsafe if unsafe is not None else losing_answer
+            answer, unsafe = scan_answers(game, state, half, admitted, is_safe, losing,
+                                          mi not in never_unsafe)
             if answer is None:
                 continue  # a winning move (cannot happen outside the winning region)
             target = half[game.at]
             unsafe_later = keeps_safe is not None and mi not in safe_now
-            options.append((unsafe is not None, unsafe_later, hops.get(target, far), mi, answer, target))
+            options.append((unsafe, unsafe_later, hops.get(target, far), mi, answer, target))
             if target != here and hops.get(target, far) < hops.get(here, far):
                 who = nearest_member(game, answer, target)
                 if who is not None:
-                    table = blocks if unsafe is not None else keeps_losing
+                    table = blocks if unsafe else keeps_losing
                     table[who].setdefault(names[target], set()).add(names[here])
         if not options:
             rounds.append(Round(number, state, None, None,
@@ -278,6 +279,75 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
                 bool(blocks[k]) or not keeps_losing[k])
         for k, m in enumerate(game.members))
     return Trap(describe_state(game, start, "inline"), tuple(rounds), ending, holdings, cycle_from)
+
+
+def answer_rows(game: Game, state: State, robot_half: list[int]) -> np.ndarray | None:
+    """Every environment answer to one robot half as a (answers, components) index array,
+    in `semantics.env_successors`'s order and before its `assume always` filter (the
+    product of the members' step windows, the first member's choice varying slowest, each
+    window column by column); None when a member has actions (the reference enumeration
+    writes their effects)."""
+    if any(m.actions for m in game.members):
+        return None
+    windows = []
+    for m in game.members:
+        if m.col is None or m.row is None:
+            continue  # one choice, which changes nothing
+        c, r = state[m.col], state[m.row]
+        cols = np.arange(max(0, c - m.step), min(game.components[m.col].size - 1, c + m.step) + 1)
+        rows = np.arange(max(0, r - m.step), min(game.components[m.row].size - 1, r + m.step) + 1)
+        windows.append((m.col, m.row, np.repeat(cols, len(rows)), np.tile(rows, len(cols))))
+    counts = [len(w[2]) for w in windows]
+    choice = np.indices(counts).reshape(len(windows), math.prod(counts))
+    out = np.tile(np.asarray(robot_half, dtype=np.int64), (math.prod(counts), 1))
+    for k, (col, row, cols_of, rows_of) in enumerate(windows):
+        out[:, col] = cols_of[choice[k]]
+        out[:, row] = rows_of[choice[k]]
+    return out
+
+
+def scan_answers(game: Game, state: State, half: list[int], admitted: HoldsTest,
+                  is_safe: HoldsTest, losing: Callable[[State], bool], look_for_unsafe: bool
+                  ) -> tuple[State | None, bool]:
+    """The environment's answer to one robot move (None: none loses) and whether it breaks a
+    requirement, as the scan of the answers in order finds it: the first unsafe answer
+    unless a losing one came first and ANSWER_SCAN answers were looked at without an unsafe
+    one, else the first losing answer; without `look_for_unsafe`, the first losing answer.
+    The answers' tables evaluated at once where every conjunct has one (the same answer,
+    found without a Python step per answer)."""
+    rows = answer_rows(game, state, half)
+    inside = admitted.holds_many(rows) if rows is not None else None
+    safe = None
+    if rows is not None and inside is not None:
+        rows = rows[inside]
+        safe = is_safe.holds_many(rows) if look_for_unsafe else np.ones(len(rows), dtype=bool)
+    if rows is None or safe is None:
+        return scan_answers_reference(game, state, half, admitted, is_safe, losing, look_for_unsafe)
+    unsafe_at = np.flatnonzero(~safe)
+    first_unsafe = int(unsafe_at[0]) if len(unsafe_at) else None
+    if first_unsafe is not None and first_unsafe <= ANSWER_SCAN:
+        return tuple(rows[first_unsafe].tolist()), True
+    for i in range(len(rows) if first_unsafe is None else first_unsafe):
+        t = tuple(rows[i].tolist())
+        if losing(t):
+            return t, False
+    return (None, False) if first_unsafe is None else (tuple(rows[first_unsafe].tolist()), True)
+
+
+def scan_answers_reference(game: Game, state: State, half: list[int], admitted: HoldsTest,
+                    is_safe: HoldsTest, losing: Callable[[State], bool], look_for_unsafe: bool
+                    ) -> tuple[State | None, bool]:
+    """`scan_answers` by the reference enumeration, one answer at a time."""
+    unsafe = losing_answer = None
+    for n, t in enumerate(sem.env_successors(game, state, half, admitted)):
+        if look_for_unsafe and not is_safe(t):
+            unsafe = t
+            break
+        if losing_answer is None and losing(t):
+            losing_answer = t
+        if losing_answer is not None and (n >= ANSWER_SCAN or not look_for_unsafe):
+            break
+    return (unsafe, True) if unsafe is not None else (losing_answer, False)
 
 
 def moves_text(game: Game, before: State, after: State) -> str:

@@ -1,0 +1,147 @@
+"""The trap's fast paths give what the reference enumeration gives: the environment's answers
+as one array (`trap.answer_rows`, filtered by `HoldsTest.holds_many`) are
+`semantics.env_successors` in its order; the scan of them (`trap.scan_answers`) picks the
+same unsafe and losing answers as the one-answer-at-a-time scan, whatever the scan limit;
+and the robot-alone search's step (`causes.RobotAlone.step`, constant writes resolved once)
+is the step read off the semantics."""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import pytest
+
+from tmpdsl.driver import check_source
+from tmpdsl.explain import trap
+from tmpdsl.explain.causes import RobotAlone, goal_places_anywhere
+from tmpdsl.game import semantics as sem
+from tmpdsl.game.game import Game, State
+from tmpdsl.game.lower import lower
+from tmpdsl.motion.roadmap import build_placement_graph
+from tmpdsl.source import Source
+
+ROOT = Path(__file__).resolve().parents[2]
+FIXTURES = Path(__file__).resolve().parent / "specs"
+GAMES = [
+    (ROOT / "specs" / "kitchen_blocked.tmp", [("N", "6")]),
+    (ROOT / "specs" / "room.tmp", [("N", "8"), ("chefs", "2")]),
+    (ROOT / "specs" / "pursuit.tmp", []),
+    (ROOT / "specs" / "kitchen_energy.tmp", [("N", "6")]),
+    (FIXTURES / "door.tmp", []),  # an agent with actions: the reference enumeration serves
+    (FIXTURES / "energy.tmp", []),
+    (FIXTURES / "two_routes.tmp", []),
+]
+
+
+def _game(path: Path, overrides: list[tuple[str, str]]) -> Game:
+    checked = check_source(Source.from_file(str(path)), overrides)
+    assert checked.model is not None, checked.diagnostics
+    return lower(checked.model, build_placement_graph(checked.model))
+
+
+@pytest.fixture(scope="module", params=GAMES, ids=lambda g: f"{g[0].stem}{dict(g[1])}")
+def game(request: pytest.FixtureRequest) -> Game:
+    return _game(*request.param)
+
+
+def _halves(game: Game, count: int, seed: int) -> list[tuple[State, int, list[int]]]:
+    """Random admitted states with each enabled robot move's half step."""
+    rng = random.Random(seed)
+    out = []
+    for _ in range(count * 4):
+        state = tuple(rng.randrange(c.size) for c in game.components)
+        if not sem.holds(game, game.env_invariant, state):
+            continue
+        for mi in sem.enabled_moves(game, state):
+            half = sem.robot_step(game, state, mi)
+            if half is not None:
+                out.append((state, mi, half))
+        if len(out) >= count:
+            break
+    return out[:count]
+
+
+def test_answer_rows_are_the_environments_answers_in_order(game: Game) -> None:
+    admitted = trap.HoldsTest(game, game.env_invariant)
+    compared = 0
+    for state, _mi, half in _halves(game, 40, seed=3):
+        rows = trap.answer_rows(game, state, half)
+        if rows is None:
+            assert any(m.actions for m in game.members)
+            continue
+        inside = admitted.holds_many(rows)
+        assert inside is not None
+        got = [tuple(r) for r in rows[inside].tolist()]
+        assert got == list(sem.env_successors(game, state, half))
+        compared += 1
+    assert compared or any(m.actions for m in game.members)
+
+
+@pytest.mark.parametrize("scan_limit", [0, 3, trap.ANSWER_SCAN])
+def test_the_scan_picks_the_reference_answers(game: Game, scan_limit: int,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(trap, "ANSWER_SCAN", scan_limit)
+    admitted = trap.HoldsTest(game, game.env_invariant)
+    is_safe = trap.SafetyTest(game)
+    kinds = set()
+    for salt in range(3):
+        def losing(s: State, salt: int = salt) -> bool:  # any fixed predicate will do
+            return (sum((i + 1) * (v + salt) for i, v in enumerate(s)) % 5) == 0
+
+        for state, _mi, half in _halves(game, 25, seed=salt):
+            for look in (True, False):
+                got = trap.scan_answers(game, state, half, admitted, is_safe, losing, look)
+                want = trap.scan_answers_reference(game, state, half, admitted, is_safe, losing, look)
+                assert got == want, (state, half, look)
+                kinds.add((got[0] is not None, got[1]))
+    assert len(kinds) >= 2  # more than one outcome met
+
+
+def _reference_step(alone: RobotAlone, state: State, k: int) -> State | None:
+    """`RobotAlone.step` as it read the semantics at every call (before its constant writes)."""
+    game, mv = alone.game, alone.game.robot_moves[k]
+    if alone.outline is not None and (state[alone.outline.component], k) not in alone.outline.delta:
+        return None
+    here = state[game.at]
+    if not alone.teleport and mv.target_place is not None and mv.target_place != here \
+            and (here, mv.target_place) not in game.geometry.adjacency:
+        return None
+    if not alone.holds_all(alone.guards[k], state):
+        return None
+    nxt = list(state)
+    try:
+        if not sem.apply_effects(game, [e for e in mv.effects if e[0] not in alone.frozen], state, nxt):
+            return None
+    except sem.EvalError:
+        return None
+    if any(c not in alone.robot for c, _ in mv.effects):
+        return None
+    if alone.outline is not None:
+        nxt[alone.outline.component] = alone.outline.delta[(state[alone.outline.component], k)]
+    out = tuple(nxt)
+    return out if alone.holds_all(alone.requires, out) else None
+
+
+def test_robot_alone_steps_are_the_reference_steps(game: Game) -> None:
+    budgets = frozenset(c for c, comp in enumerate(game.components)
+                        if comp.owner == "robot" and c != game.at)
+    variants = [RobotAlone(game), RobotAlone(game, with_requirements=False, with_outline=False,
+                                            frozen=budgets, teleport=True)]
+    rng = random.Random(7)
+    moved = 0
+    for alone in variants:
+        for _ in range(30):
+            state = tuple(rng.randrange(c.size) for c in game.components)
+            for k in range(len(game.robot_moves)):
+                got = alone.step(state, k)
+                assert got == _reference_step(alone, state, k), (state, k)
+                moved += got is not None
+    assert moved
+
+
+def test_goal_places_of_the_open_room() -> None:
+    """Two chefs at N = 8: the teleporting search finds the goal's one place."""
+    game = _game(ROOT / "specs" / "room.tmp", [("N", "8"), ("chefs", "2")])
+    places = goal_places_anywhere(game)
+    assert [game.geometry.place_names[p] for p in places] == ["east"]
