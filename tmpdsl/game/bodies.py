@@ -475,10 +475,13 @@ class PlaceCellTable:
         if isinstance(index, tuple):
             key = (self.place_row[index[0]], *index[1:])
             return self.cells[key]
+        if isinstance(index, np.ndarray) and index.ndim == 1 and index.dtype.kind == "i":
+            # Whole rows (the vectorizer's full table): np.take copies them ~3x faster.
+            return np.take(self.cells, self.place_row[index], axis=0)
         return self.cells[self.place_row[index]]
 
     def dense(self) -> np.ndarray:
-        table: np.ndarray = self.cells[self.place_row]
+        table: np.ndarray = np.take(self.cells, self.place_row, axis=0)
         return table
 
 

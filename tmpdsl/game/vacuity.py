@@ -36,7 +36,7 @@ import numpy as np
 from tmpdsl import errors, model
 from tmpdsl.game import semantics
 from tmpdsl.game.bodies import box_dilate
-from tmpdsl.game.game import AgentMember, Game, State
+from tmpdsl.game.game import AgentMember, Game, Outline, State
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.source import Diagnostic, Source, Span
 
@@ -466,6 +466,10 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
         return np.asarray(full[index])
 
     shape = tuple(sizes)
+    places = game.components[game.at].size
+    adjacent_to = np.zeros((places, places), dtype=bool)
+    for a, b in game.geometry.adjacency:
+        adjacent_to[a, b] = True
     enabled: list[np.ndarray] = []
     targets: list[list[tuple[int, np.ndarray, np.ndarray]]] = []
     for mv in game.robot_moves:
@@ -476,10 +480,9 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
             arr = robot_only(tables.table(c))
             if arr is not None:
                 mask &= arr
-        here = np.arange(game.components[game.at].size)
         if mv.target_place is not None:
-            adj = np.array([h == mv.target_place or (h, mv.target_place) in game.geometry.adjacency
-                            for h in here.tolist()])
+            adj = adjacent_to[:, mv.target_place].copy()
+            adj[mv.target_place] = True
             mask &= adj.reshape([-1 if c == game.at else 1 for c in robot])
         effs = []
         for comp, value in mv.effects:
@@ -494,34 +497,11 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
         enabled.append(mask)
         targets.append(effs)
     outline = game.outline
-    # Breadth-first over robot parts from the start.
     start = tuple(dict(game.init_robot).get(c, 0) for c in robot)
-    seen = np.zeros(shape, dtype=bool)
-    seen[start] = True
-    frontier = [start]
-    move_seen = [False] * len(game.robot_moves)
-    guard_seen = [False] * len(game.robot_moves)  # enabled but for the outline
-    while frontier:
-        nxt = []
-        for part in frontier:
-            for k, mv in enumerate(game.robot_moves):
-                if not enabled[k][part]:
-                    continue
-                guard_seen[k] = True
-                new = list(part)
-                if outline is not None:
-                    q = part[robot.index(outline.component)]
-                    if (q, k) not in outline.delta:
-                        continue
-                    new[robot.index(outline.component)] = outline.delta[(q, k)]
-                move_seen[k] = True
-                for pos, idx, _ in targets[k]:
-                    new[pos] = int(idx[part])
-                t = tuple(new)
-                if not seen[t]:
-                    seen[t] = True
-                    nxt.append(t)
-        frontier = nxt
+    reached = _robot_reach(shape, start, enabled, targets, robot, outline)
+    if reached is None:
+        return  # more moves x parts than the check explores
+    seen, guard_seen, move_seen = reached
     by_action: dict[str, list[int]] = {}
     for k, mv in enumerate(game.robot_moves):
         by_action.setdefault(mv.action, []).append(k)
@@ -537,6 +517,72 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
                 f"action `{action}` is never enabled: {why}", mv.span))
     for goal in goals:
         _goal_reachable(game, tables, robot_only, seen, robot, shape, graph_components, goal, diags)
+
+
+# Largest number of (robot part, enabled move) pairs `_robot_reach` holds as edges.
+ROBOT_EDGES_CAP = 40_000_000
+
+
+def _robot_reach(shape: tuple[int, ...], start: tuple[int, ...], enabled: list[np.ndarray],
+                 targets: list[list[tuple[int, np.ndarray, np.ndarray]]], robot: list[int],
+                 outline: Outline | None
+                 ) -> tuple[np.ndarray, list[bool], list[bool]] | None:
+    """The robot parts reachable from `start` (a bool array of `shape`), and per move
+    whether it is enabled in a reached part (its guard) and whether it is taken there (the
+    outline allows it too). Breadth-first over an edge list made with one numpy step per
+    move (a Python step per part and move was 0.2-0.5 s of the vacuity check at N = 40).
+    None when the edges would be more than ROBOT_EDGES_CAP."""
+    size = math.prod(shape)
+    sources: list[np.ndarray] = []  # per move: the parts where its guard holds
+    taken: list[np.ndarray] = []  # per move: those where the outline allows it too
+    heads: list[np.ndarray] = []  # per move: the part it leads to from each of `taken`
+    total = 0
+    q_pos = robot.index(outline.component) if outline is not None else -1
+    q_size = shape[q_pos] if outline is not None else 0
+    for k, mask in enumerate(enabled):
+        src = np.flatnonzero(mask)
+        total += src.size
+        if total > ROBOT_EDGES_CAP:
+            return None
+        moved = src
+        if outline is not None:
+            allowed = np.zeros(q_size, dtype=bool)
+            then = np.zeros(q_size, dtype=np.int64)
+            for q in range(q_size):
+                if (q, k) in outline.delta:
+                    allowed[q], then[q] = True, outline.delta[(q, k)]
+            moved = src[allowed[np.unravel_index(src, shape)[q_pos]]]
+        at = tuple(np.unravel_index(moved, shape))  # the parts it is taken from
+        new = list(at)
+        if outline is not None:
+            new[q_pos] = then[at[q_pos]]
+        for pos, idx, _ in targets[k]:
+            new[pos] = idx[at]
+        sources.append(src)
+        taken.append(moved)
+        heads.append(np.ravel_multi_index(tuple(new), shape))
+    tails = np.concatenate(taken) if taken else np.zeros(0, dtype=np.int64)
+    ends = np.concatenate(heads) if heads else np.zeros(0, dtype=np.int64)
+    order = np.argsort(tails, kind="stable")
+    tails, ends = tails[order], ends[order]
+    first = np.searchsorted(tails, np.arange(size + 1))  # part p's edges: first[p]:first[p+1]
+    seen = np.zeros(size, dtype=bool)
+    frontier = np.array([np.ravel_multi_index(start, shape)], dtype=np.int64)
+    seen[frontier] = True
+    while frontier.size:
+        lo, hi = first[frontier], first[frontier + 1]
+        counts = hi - lo
+        if not counts.sum():
+            break
+        # Every edge index lo[i] .. hi[i]-1 of the frontier's parts, in one array.
+        steps = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        nxt = ends[np.repeat(lo, counts) + steps]
+        nxt = np.unique(nxt[~seen[nxt]])
+        seen[nxt] = True
+        frontier = nxt
+    guard_seen = [bool(seen[src].any()) for src in sources]
+    move_seen = [bool(seen[src].any()) for src in taken]
+    return seen.reshape(shape), guard_seen, move_seen
 
 
 def _goal_reachable(game: Game, tables: _Tables, robot_only: Callable[[np.ndarray], np.ndarray | None],

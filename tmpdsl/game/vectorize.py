@@ -534,16 +534,17 @@ def hypot_exact(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     steps on arrays give the same bits (tests/game/test_hypot_exact.py checks that against
     `math.hypot` on millions of offsets). Outside the range where the steps are exact
     (non-finite, subnormal-scale or huge offsets) `math.hypot` itself is called."""
-    a, b = np.broadcast_arrays(np.abs(np.asarray(dx, dtype=np.float64)),
-                               np.abs(np.asarray(dy, dtype=np.float64)))
+    small_a = np.abs(np.asarray(dx, dtype=np.float64))
+    small_b = np.abs(np.asarray(dy, dtype=np.float64))
+    a, b = np.broadcast_arrays(small_a, small_b)
     shape = a.shape
-    flat_a = np.ascontiguousarray(a).reshape(-1)
-    flat_b = np.ascontiguousarray(b).reshape(-1)
-    if (not _python_hypot_is_vector_norm() or not _hypot_steps_exact(flat_a)
-            or not _hypot_steps_exact(flat_b)):
+    if (not _python_hypot_is_vector_norm() or not _hypot_steps_exact(small_a)
+            or not _hypot_steps_exact(small_b)):
         with np.errstate(invalid="ignore"):
             python: np.ndarray = np.frompyfunc(math.hypot, 2, 1)(a, b).astype(np.float64)
         return python.reshape(shape)
+    flat_a = np.ascontiguousarray(a).reshape(-1)
+    flat_b = np.ascontiguousarray(b).reshape(-1)
     out = np.empty(flat_a.size, dtype=np.float64)
     with np.errstate(all="ignore"):
         for start in range(0, flat_a.size, _HYPOT_CHUNK):
