@@ -64,9 +64,94 @@ def robot_step(g: SymbolicGame, phi: Function) -> Function:
     return cudd.and_exists(g.robot, phi, g.robot_vars)
 
 
+@dataclass(frozen=True)
+class Step:
+    """One controllable predecessor: the target X, Φ = env_answer(X) and robot_step(Φ)."""
+
+    target: Function
+    answer: Function
+    pre: Function
+
+
+class Predecessors:
+    """Controllable predecessors computed from the last one where the target changed.
+
+    A fixpoint's consecutive targets differ at few robot parts (the values of the non-cell
+    components: place, robot and agent variables), e.g. 1-35 of kitchen_fair's 182 at
+    N = 40 after the first rounds. When no agent member has actions, Φ(t, s_cells) at a
+    robot part t reads X only at t (the members' answers move cells, the invariant is
+    read at the successor), so with C the parts where X changed:
+
+      Φ_new = ite(C(t), env_answer(X ∧ C), Φ_old)                    (only C re-eroded)
+      X grew:   pre_new = pre_old ∨ ∃t. Rob ∧ (Φ_new ∧ ¬Φ_old)        (∃ distributes over ∨)
+      else:     pre_new = (pre_old ∧ ¬D) ∨ ∃t. (Rob ∧ D) ∧ Φ_new       D: the parts with
+                                                                     a move into C
+
+    so the cost follows the change, not the set. Exactly the sets `cpre` computes from
+    scratch (tests/synth/test_symbolic_incremental.py compares them on random games). With
+    member actions (which write agent variables, so Φ at t reads X elsewhere) every
+    predecessor is computed whole."""
+
+    def __init__(self, g: SymbolicGame):
+        self.g = g
+        enc = g.enc
+        parts = set(g.robot_vars)  # next copies of the non-cell components' bits
+        self.cell_vars = [v for v in enc.current_vars if "t" + v[1:] not in parts]
+        self.local = not any(member.actions for member in g.members)
+        self.last: Step | None = None
+        self._moves: Function | None = None
+
+    @property
+    def moves(self) -> Function:
+        """(s, t) of the robot parts: some move leads from part s to part t (any cells)."""
+        if self._moves is None:
+            self._moves = self.g.enc.bdd.exist(self.cell_vars, self.g.robot)
+        return self._moves
+
+    def step(self, target: Function) -> Step:
+        g = self.g
+        last = self.last
+        if last is None or not self.local:
+            phi = env_answer(g, g.enc.prime(target))
+            out = Step(target, phi, robot_step(g, phi))
+        elif target == last.target:
+            return last
+        else:
+            out = self._update(last, target)
+        self.last = out
+        return out
+
+    def _update(self, last: Step, target: Function) -> Step:
+        g = self.g
+        enc = g.enc
+        b = enc.bdd
+        changed = b.exist(self.cell_vars, b.apply("xor", target, last.target))
+        changed_next = enc.prime(changed)
+        phi = b.ite(changed_next, env_answer(g, enc.prime(target & changed)), last.answer)
+        if last.target & ~target == b.false:  # grew
+            pre = last.pre | robot_step(g, phi & ~last.answer)
+        else:
+            sources = cudd.and_exists(self.moves, changed_next, g.robot_vars)
+            pre = (last.pre & ~sources) | robot_step_from(g, sources, phi)
+        return Step(target, phi, pre)
+
+
+def predecessors(g: SymbolicGame) -> Predecessors:
+    """The game's incremental predecessor computer (one per game, built on first use)."""
+    got = g.memo.get("predecessors")
+    if not isinstance(got, Predecessors):
+        got = g.memo["predecessors"] = Predecessors(g)
+    return got
+
+
+def robot_step_from(g: SymbolicGame, sources: Function, phi: Function) -> Function:
+    """robot_step(Φ) inside a set of robot parts (over the current non-cell variables)."""
+    return cudd.and_exists(g.robot & sources, phi, g.robot_vars)
+
+
 def cpre(g: SymbolicGame, target: Function) -> Function:
     """Controllable predecessor of a set over the current variables."""
-    return robot_step(g, env_answer(g, g.enc.prime(target)))
+    return predecessors(g).step(target).pre
 
 
 def move_pre(g: SymbolicGame, move_relation: Function, phi: Function) -> Function:
@@ -101,9 +186,10 @@ def attractor(g: SymbolicGame, target: Function, within: Function, *,
             return Attractor(layers, answers, False)
         if tick is not None:
             tick(len(layers))
-        phi = env_answer(g, g.enc.prime(w))
+        step = predecessors(g).step(w)
+        phi = step.answer
         answers.append(phi)
-        new = w | (within & robot_step(g, phi))
+        new = w | (within & step.pre)
         if new == w:
             answers.pop()
             return Attractor(layers, answers, True)

@@ -84,7 +84,7 @@ class Gr1Result:
 
 def _level_region(level: Function, escape: Function, fairness: list[Function],
                   cpre: Callable[[Function], Function], waits: dict[tuple[int, int, int], Function],
-                  flags: int) -> tuple[Function, list[Function]]:
+                  flags: int, bound: Function) -> tuple[Function, list[Function]]:
     """W[F] = μY. ∨ⱼ νX. level ∧ (cpre(H ∨ Y) ∨ (¬Aⱼ ∧ cpre(H ∨ X))) and its ranks, computed
     as Zielonka's algorithm solves this co-Büchi game (reach H, or end up avoiding some Aⱼ
     forever), alternating two fixpoints until the second is empty:
@@ -99,7 +99,13 @@ def _level_region(level: Function, escape: Function, fairness: list[Function],
     μY round (kitchen_fair at N = 40: 2 waiting ranks, 43 cpres instead of 143). The ranks
     keep the strategy's contract (`Gr1Strategy`, `gr1_trees`): an attractor rank's states
     move down a rank; at a waiting rank k, cpre(H ∨ Y_{k-1}) ∩ level = Y_{k-1} (R is closed),
-    so the νX of assumption j is exactly Y_{k-1} ∪ Sⱼ (kept in `waits`) and lies in Y_k."""
+    so the νX of assumption j is exactly Y_{k-1} ∪ Sⱼ (kept in `waits`) and lies in Y_k.
+
+    `bound` is a superset of W[F] (the levels above: a play won from flags F is won from
+    more flags too). Each Sⱼ lies in W[F], so its νS starts from `outside ∧ bound` instead
+    of `outside`: the same greatest fixpoint (every iterate still holds Sⱼ and they shrink),
+    reached in fewer rounds, as the erosion down to the safe states was already paid for
+    above (kitchen_fair at N = 40: 19 waiting cpres -> 4)."""
     false = level & ~level
     won = false
     ranks = [won]
@@ -112,7 +118,7 @@ def _level_region(level: Function, escape: Function, fairness: list[Function],
             ranks.append(won)
         stay: list[Function] = []
         for a in fairness:
-            outside = level & ~won & ~a
+            outside = level & ~won & ~a & bound
             s = outside
             while s != false:
                 s_next = outside & cpre(escape | won | s)
@@ -182,7 +188,12 @@ def solve_gr1(game: Game, *, deadline: float | None = None) -> Gr1Result:
                 elif not higher >> i & 1:
                     exact &= ~r
             escape |= exact
-        won, iterates = _level_region(level, escape, fairness, cpre, waits, flags)
+        # W[F] ⊆ W[F'] for every F' ⊇ F: the levels one flag up bound this one.
+        bound = g.safe
+        for i in range(len(reach)):
+            if not flags >> i & 1:
+                bound &= levels[flags | 1 << i]
+        won, iterates = _level_region(level, escape, fairness, cpre, waits, flags, bound)
         levels[flags] = won
         level_sets[flags], escapes[flags], level_ranks[flags] = level, escape, iterates
     result = Gr1Result(False, g, levels, level_sets, escapes, level_ranks, reach, full_level,

@@ -18,7 +18,7 @@ robot's move wrote (members in order, the last writer wins), and successors that
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -62,6 +62,9 @@ class SymbolicGame:
     # The robot relation partitioned by effect: (relation, OR of the guards of the moves that
     # have it), in move order; Rob = OR of en AND relation over the parts (`robot`).
     step_parts: tuple[tuple[Function, Function], ...] = ()
+    # Scratch space of the fixpoint layer (`fixpoint.Predecessors`, built on first use): the
+    # last controllable predecessors, reused by the next one. Not part of the game's value.
+    memo: dict[str, object] = field(default_factory=dict, compare=False, repr=False)
 
     @functools.cached_property
     def robot(self) -> Function:
