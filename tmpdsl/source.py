@@ -8,11 +8,11 @@ turn them into text for the CLI and the language server alike.
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
 from typing import Literal
 
-from tmpdsl.tree import Record, record
+from tmpdsl.tree import Record, Struct, record, struct
 
 Severity = Literal["error", "warning", "note"]
 
@@ -88,8 +88,8 @@ class Diagnostic(Record):
     notes: tuple[str, ...] = ()
 
 
-@dataclass
-class Diagnostics:
+@struct
+class Diagnostics(Struct):
     """A sink that stages append to; stages never print."""
 
     items: list[Diagnostic] = field(default_factory=list)

@@ -9,6 +9,7 @@ types are never walked into; every pass that visits or rebuilds a tree goes thro
 from __future__ import annotations
 
 import dataclasses
+import functools
 import operator
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -38,16 +39,33 @@ def record(cls: C) -> C:
     method at import (their construction was most of `tmpc check`'s start-up). The class
     must derive from `Record`; fields, `field(default=..., compare=False, repr=False,
     default_factory=..., init=False, kw_only=True)`, `__post_init__`, `dataclasses.replace`,
-    `fields` and `match` patterns work as for a frozen dataclass."""
+    `fields` and `match` patterns work as for a frozen dataclass. A class with a
+    `functools.cached_property` keeps a `__dict__` (the property stores its value there)
+    and gets no slots, as a frozen dataclass without `slots=True`."""
     if cls.__doc__ is None:  # else dataclass builds one from inspect.signature (slow)
         cls.__doc__ = f"{cls.__name__}: see its fields."
-    made: C = dataclasses.dataclass(init=False, slots=True, eq=False, repr=False)(cls)  # type: ignore[assignment]
+    slots = not any(isinstance(v, functools.cached_property) for v in cls.__dict__.values())
+    made: C = dataclasses.dataclass(init=False, slots=slots, eq=False, repr=False)(cls)  # type: ignore[assignment]
     if "__init__" not in made.__dict__:  # as @dataclass, a class's own __init__ stays
         made.__init__ = _first_init  # type: ignore[misc]
     return made
 
 
-def _first_init(self: Record, *args: Any, **kwargs: Any) -> None:
+@dataclass_transform(frozen_default=False, eq_default=True, field_specifiers=(dataclasses.field,))
+def struct(cls: C) -> C:
+    """`@dataclass` (mutable, compared by fields, unhashable, with a `__dict__`) at a record's
+    import cost: the fields are collected, `==` and `repr` are `Struct`'s and `__init__` is
+    generated the first time the class is instantiated. For the working state of a stage
+    (the checker's, the exact engine's arrays); the class must derive from `Struct`."""
+    if cls.__doc__ is None:
+        cls.__doc__ = f"{cls.__name__}: see its fields."
+    made: C = dataclasses.dataclass(init=False, eq=False, repr=False)(cls)  # type: ignore[assignment]
+    if "__init__" not in made.__dict__:
+        made.__init__ = _first_init  # type: ignore[misc]
+    return made
+
+
+def _first_init(self: Record | Struct, *args: Any, **kwargs: Any) -> None:
     """The `__init__` of a record class until it is first called: it compiles the class's own
     `__init__` (what `@dataclass` would have generated), installs it and runs it."""
     owner = next(c for c in type(self).__mro__ if c.__dict__.get("__init__") is _first_init)
@@ -159,6 +177,15 @@ class Record:
             object.__setattr__(self, name, value)
 
 
+class Struct:
+    """Base of `@struct` classes: `==` and `repr` exactly as a (mutable) dataclass's, and no
+    hash, as a dataclass with `eq=True` and no `frozen` has none."""
+
+    __eq__ = Record.__eq__
+    __repr__ = Record.__repr__
+    __hash__ = None  # type: ignore[assignment]
+
+
 def _repr_fields(cls: type) -> tuple[str, ...]:
     names = _REPR_FIELDS.get(cls)
     if names is None:
@@ -236,4 +263,4 @@ def rebuild(node: N, rewrite: Callable[[Node], Node | None]) -> N:
     return go(node)  # type: ignore[return-value]
 
 
-__all__ = ["Node", "Record", "rebuild", "record"]
+__all__ = ["Node", "Record", "Struct", "rebuild", "record", "struct"]

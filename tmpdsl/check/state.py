@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import Literal
 
 from tmpdsl import model
 from tmpdsl.source import Diagnostics, Source, Span
 from tmpdsl.syntax import ast
-from tmpdsl.tree import Record, record
+from tmpdsl.tree import Record, Struct, record, struct
 
 SymbolKind = Literal[
     "param", "type", "region", "obstacle", "place", "robot", "agent", "outline", "goal",
@@ -30,8 +30,8 @@ class Symbol(Record):
     decl: object  # the AST node that declares it (ParamDecl, RegionDecl, PlaceDecl, ...)
 
 
-@dataclass
-class AgentInfo:
+@struct
+class AgentInfo(Struct):
     """What the checker knows about one `agent` declaration while checking."""
 
     decl: ast.AgentDecl
@@ -60,8 +60,8 @@ class AgentInfo:
         return self.decl is not None and any(isinstance(i, ast.Moves) for i in self.decl.items)
 
 
-@dataclass
-class CheckState:
+@struct
+class CheckState(Struct):
     tree: ast.Spec
     source: Source
     overrides: list[tuple[str, str]]

@@ -8,12 +8,13 @@ the run-time assumption checks all go through `ExprCompiler`.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import Literal
 
 from tmpdsl import model
 from tmpdsl.emit.filters import WIDTH, flat_literal, py_string
 from tmpdsl.game.game import Game
+from tmpdsl.tree import Struct, struct
 
 # ---------------------------------------------------------------- spec-level text
 
@@ -99,8 +100,8 @@ def expr_text(e: model.Expr, robot: str = "robot", parent: int = 0) -> str:
 Kind = str  # "bool" | "int" | "real" | "str"
 
 
-@dataclass
-class Lines:
+@struct
+class Lines(Struct):
     """Statements of a function body being generated (already indented)."""
 
     indent: int

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import ast
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+
+from tmpdsl.tree import Record, record
 
 Number = int | float
 
@@ -48,8 +49,8 @@ def override_text(value: Number) -> str:
     return str(value) if isinstance(value, int) else repr(float(value))
 
 
-@dataclass(frozen=True)
-class Reconciled:
+@record
+class Reconciled(Record):
     overrides: tuple[tuple[str, str], ...]  # the recorded values the user did not give
     conflicts: tuple[str, ...]  # one message per -D that contradicts the controller
 

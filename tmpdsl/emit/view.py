@@ -4,7 +4,6 @@ module contains, decided and sorted, for `codegen/controller.py.j2` to format.""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from tmpdsl import __version__, model
 from tmpdsl.emit.expressions import ExprCompiler, Lines, expr_text
@@ -15,10 +14,11 @@ from tmpdsl.emit.tables import CellRuns, chunk
 from tmpdsl.game.game import Game
 from tmpdsl.motion.graph import PlacementGraph
 from tmpdsl.synth import policy as pol
+from tmpdsl.tree import Record, record
 
 
-@dataclass(frozen=True)
-class ComponentView:
+@record
+class ComponentView(Record):
     index: int
     name: str
     const: str  # the module's index constant, e.g. I_ENERGY
@@ -27,8 +27,8 @@ class ComponentView:
     owner: str
 
 
-@dataclass(frozen=True)
-class MoveView:
+@record
+class MoveView(Record):
     index: int
     label: str
     action: str
@@ -37,8 +37,8 @@ class MoveView:
     effect_lines: tuple[str, ...]  # statements writing the robot half into `n`
 
 
-@dataclass(frozen=True)
-class PredicateView:
+@record
+class PredicateView(Record):
     """A spec condition the controller checks at run time, as a function over `s`."""
 
     name: str  # the spec's name for it (an assumption), or a description
@@ -46,15 +46,15 @@ class PredicateView:
     lines: tuple[str, ...]  # statements assigning `holds`
 
 
-@dataclass(frozen=True)
-class AgentActionView:
+@record
+class AgentActionView(Record):
     label: str
     guard_lines: tuple[str, ...]  # statements assigning `enabled`
     effect_lines: tuple[str, ...]  # statements writing its effects into `n`
 
 
-@dataclass(frozen=True)
-class AgentMovesView:
+@record
+class AgentMovesView(Record):
     """What one agent member's variables may become in a round: `step` checks it."""
 
     name: str  # the member, e.g. "door"
@@ -63,8 +63,8 @@ class AgentMovesView:
     actions: tuple[AgentActionView, ...]
 
 
-@dataclass(frozen=True)
-class ModeView:
+@record
+class ModeView(Record):
     """One memory mode of a GR(1) policy: its memory key, trees and update."""
 
     index: int
@@ -75,8 +75,8 @@ class ModeView:
     advance: bool
 
 
-@dataclass(frozen=True)
-class MemoryView:
+@record
+class MemoryView(Record):
     """What a controller with memory adds (docs/controller.md): the goals' tests, the modes,
     and the memory as the user sees it: (met reach goals' names, pursued goal's name)."""
 
@@ -93,8 +93,8 @@ class MemoryView:
     recurrence_table: tuple[tuple[str, Code], ...]
 
 
-@dataclass(frozen=True)
-class ControllerView:
+@record
+class ControllerView(Record):
     """Everything the template prints, decided and sorted."""
 
     generator: str

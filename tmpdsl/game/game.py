@@ -19,7 +19,7 @@ Geometric atoms (`Distance`, `InRegion`, `Adjacent`, `Length`) are interpreted t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import field
 from functools import cached_property
 from typing import Any, Literal, Protocol, cast
 
@@ -27,6 +27,7 @@ import numpy as np
 
 from tmpdsl import model
 from tmpdsl.source import NO_SPAN, Span
+from tmpdsl.tree import Record, record
 
 
 class CellTable(Protocol):
@@ -42,8 +43,8 @@ Owner = Literal["robot", "agent", "outline"]
 State = tuple[int, ...]
 
 
-@dataclass(frozen=True)
-class Component:
+@record
+class Component(Record):
     """One state variable: values are the indices 0..size-1."""
 
     name: str  # "at", "holding", "chef[0].col", "chef[0].row", "door.open", "outline"
@@ -60,8 +61,8 @@ class Component:
         return {v: i for i, v in enumerate(self.labels)}
 
 
-@dataclass(frozen=True)
-class RobotMove:
+@record
+class RobotMove(Record):
     """One grounded robot action instance, an element of Γr(s) where its guard holds."""
 
     action: str
@@ -78,8 +79,8 @@ class RobotMove:
         return f"{self.action}({', '.join(str(v) for _, v in self.args)})"
 
 
-@dataclass(frozen=True)
-class AgentAction:
+@record
+class AgentAction(Record):
     """One grounded action of one agent member."""
 
     action: str
@@ -94,8 +95,8 @@ class AgentAction:
         return f"{self.action}({', '.join(str(v) for _, v in self.args)})"
 
 
-@dataclass(frozen=True)
-class AgentMember:
+@record
+class AgentMember(Record):
     """An environment player: moves on a region grid and/or picks one enabled action."""
 
     name: str  # "chef[0]" or "door"
@@ -109,8 +110,8 @@ class AgentMember:
     actions: tuple[AgentAction, ...]
 
 
-@dataclass(frozen=True)
-class Outline:
+@record
+class Outline(Record):
     """A deterministic automaton over robot moves: `delta[(q, move index)] = q'`.
 
     A move absent from `delta` at q is not allowed by the outline there. Every state
@@ -122,8 +123,8 @@ class Outline:
     span: Span = field(default=NO_SPAN, compare=False)
 
 
-@dataclass(frozen=True)
-class Geometry:
+@record
+class Geometry(Record):
     """Positions the geometric atoms read: places (graph nodes) and agents' cells."""
 
     place_xy: tuple[tuple[float, float], ...]
@@ -144,8 +145,8 @@ class Geometry:
         return (rect.x0 + (col + 0.5) * rect.width / cols, rect.y0 + (row + 0.5) * rect.height / rows)
 
 
-@dataclass(frozen=True)
-class Objective:
+@record
+class Objective(Record):
     """What the robot must achieve. Every state satisfies the requirements, and either (a)
     every reach goal holds in some state and every recurrence goal in infinitely many, or
     (b) some fairness assumption holds in only finitely many states. Without recurrence
@@ -174,8 +175,8 @@ class Objective:
         return len(self.reach)
 
 
-@dataclass(frozen=True)
-class Game:
+@record
+class Game(Record):
     spec_name: str
     components: tuple[Component, ...]
     robot_moves: tuple[RobotMove, ...]

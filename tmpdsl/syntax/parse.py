@@ -18,7 +18,7 @@ import os
 import re
 import sys
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +43,7 @@ from tmpdsl.resources import data_dir
 from tmpdsl.source import NO_SPAN, Diagnostic, Source, Span
 from tmpdsl.syntax import ast
 from tmpdsl.syntax.messages import KEYWORDS, describe_unexpected
+from tmpdsl.tree import Struct, struct
 
 MAX_ERRORS = 20
 # Limits that keep every later stage's recursion bounded (E0105, E0311; docs/limits.md).
@@ -350,8 +351,8 @@ def _unquote(tok: Token) -> str:
     return re.sub(r"\\(.)", lambda m: {"n": "\n", "t": "\t"}.get(m.group(1), m.group(1)), body)
 
 
-@dataclass
-class _EffStart:
+@struct
+class _EffStart(Struct):
     first: ast.Assign
     span: Span
 

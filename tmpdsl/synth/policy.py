@@ -18,12 +18,13 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from collections.abc import Set as AbstractSet
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import TYPE_CHECKING, Literal
 
 from tmpdsl.exhaustive import assert_never
 from tmpdsl.game import semantics
 from tmpdsl.game.game import Game, State
+from tmpdsl.tree import Record, record
 
 if TYPE_CHECKING:
     import numpy as np
@@ -32,24 +33,24 @@ if TYPE_CHECKING:
 # ---------------------------------------------------------------- tests
 
 
-@dataclass(frozen=True, slots=True)
-class Eq:
+@record
+class Eq(Record):
     """state[component] == value (indices)."""
 
     component: int
     value: int
 
 
-@dataclass(frozen=True, slots=True)
-class Le:
+@record
+class Le(Record):
     """state[component] <= value, for ordered domains (ranges, grid coordinates)."""
 
     component: int
     value: int
 
 
-@dataclass(frozen=True, slots=True)
-class RelLe:
+@record
+class RelLe(Record):
     """Relative position: state[component] - offset[state[base]] <= bound.
 
     E.g. a chef's column minus the robot's column (the column of the robot's place in the
@@ -61,8 +62,8 @@ class RelLe:
     bound: int
 
 
-@dataclass(frozen=True, slots=True)
-class InCells:
+@record
+class InCells(Record):
     """An agent member's cell (state[col], state[row]) is one of `cells`."""
 
     col: int
@@ -144,20 +145,20 @@ def evaluate_test(test: Test, state: State) -> bool:
 # ---------------------------------------------------------------- trees
 
 
-@dataclass(frozen=True, slots=True)
-class Leaf:
+@record
+class Leaf(Record):
     value: int  # a move index (decide trees) or 0/1 (region trees)
 
 
-@dataclass(frozen=True, slots=True)
-class Branch:
+@record
+class Branch(Record):
     test: Test
     yes: Tree
     no: Tree
 
 
-@dataclass(frozen=True, slots=True)
-class Switch:
+@record
+class Switch(Record):
     """Multi-way branch on the values of a few components; `default` for the rest."""
 
     components: tuple[int, ...]
@@ -165,8 +166,8 @@ class Switch:
     default: Tree
 
 
-@dataclass(frozen=True, slots=True)
-class Table:
+@record
+class Table(Record):
     """An explicit lookup on the values of `components` (leaf values); `default` otherwise."""
 
     components: tuple[int, ...]
@@ -223,8 +224,8 @@ def tree_size(tree: Tree) -> int:
 Engine = Literal["cegis", "exact", "ranked", "symbolic"]
 
 
-@dataclass(frozen=True)
-class Policy:
+@record
+class Policy(Record):
     decide: Tree
     region: Tree
     engine: Engine
@@ -255,8 +256,8 @@ Memory = tuple[int, int]
 INITIAL_MEMORY: Memory = (0, 0)
 
 
-@dataclass(frozen=True)
-class MemoryMode:
+@record
+class MemoryMode(Record):
     """The policy while its memory is `memory` (flags including the current state's goals):
     a decide tree (move indices) and a region tree (0/1) over game states, like a `Policy`.
 
@@ -269,8 +270,8 @@ class MemoryMode:
     advance: bool
 
 
-@dataclass(frozen=True)
-class MemoryPolicy:
+@record
+class MemoryPolicy(Record):
     """A winning policy with memory for a GR(1) game (several goals, recurrence, fairness),
     one decision tree per reachable memory mode.
 

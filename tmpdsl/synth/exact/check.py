@@ -7,7 +7,6 @@ region, and the region must contain every initial state. Used to cross-check CEG
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -18,10 +17,11 @@ from tmpdsl.synth.exact.extract import evaluate_many
 from tmpdsl.synth.exact.fixpoint import attractor, set_up
 from tmpdsl.synth.exact.layout import INF, Structure, estimate_bytes, initial_mask_rows, or_not
 from tmpdsl.synth.policy import Policy
+from tmpdsl.tree import Struct, struct
 
 
-@dataclass
-class PolicyCheck:
+@struct
+class PolicyCheck(Struct):
     """The verdict of `check_policy`: `ok` when every state of the policy's region wins by
     playing the policy (so the region is closed under it), and every initial state is in the
     region. Otherwise a least counterexample state and the reason, in spec names."""

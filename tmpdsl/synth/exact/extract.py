@@ -27,7 +27,6 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,6 +44,7 @@ from tmpdsl.synth.exact.layout import (
     distinct_values,
     initial_mask_rows,
 )
+from tmpdsl.tree import Struct, struct
 
 
 class PolicyCheckError(AssertionError):
@@ -144,8 +144,8 @@ def evaluate_many(tree: P.Tree, vals: list[np.ndarray]) -> np.ndarray:
 # ---------------------------------------------------------------- the learner
 
 
-@dataclass
-class _Member:
+@struct
+class _Member(Struct):
     """An agent member's axes in a case tensor, flattened to one local index."""
 
     var_comps: tuple[int, ...]

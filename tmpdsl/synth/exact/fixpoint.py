@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,10 +31,11 @@ from tmpdsl.synth.exact.layout import (
     or_not,
     runs,
 )
+from tmpdsl.tree import Record, record
 
 
-@dataclass(frozen=True)
-class SetUp:
+@record
+class SetUp(Record):
     """What solving and checking a policy both start from: the layout, the transition
     structure, the chunking of rows, the masks of safety, goal and invariant, and a clock."""
 

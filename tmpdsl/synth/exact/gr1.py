@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
@@ -47,6 +47,7 @@ from tmpdsl.synth.exact.layout import (
     initial_mask_rows,
     or_not,
 )
+from tmpdsl.tree import Struct, struct
 
 NO_MOVE = -1
 Memory = tuple[int, int]  # (reach flags of the states so far, index of the goal pursued)
@@ -56,8 +57,8 @@ Memory = tuple[int, int]  # (reach flags of the states so far, index of the goal
 MEMO_SIZE = 4
 
 
-@dataclass
-class Memo:
+@struct
+class Memo(Struct):
     """One `Arrays.moves_into` call: its target, rows computed, eroded target and answer."""
 
     target: np.ndarray
@@ -66,8 +67,8 @@ class Memo:
     out: np.ndarray
 
 
-@dataclass
-class Arrays:
+@struct
+class Arrays(Struct):
     """The (rows, cells) view of one game: its structure and every state at once."""
 
     st: Structure
@@ -172,8 +173,8 @@ def cpre(arrays: Arrays, target: np.ndarray) -> np.ndarray:
     return array
 
 
-@dataclass
-class Ranked:
+@struct
+class Ranked(Struct):
     """A μY fixpoint played down: the region, each state's iterate (0 = none: outside) and
     the move it plays (NO_MOVE where it plays none)."""
 
@@ -220,8 +221,8 @@ def rank_down(arrays: Arrays, within: np.ndarray, reach_of: Callable[[np.ndarray
         y = y_next
 
 
-@dataclass
-class FullLevel:
+@struct
+class FullLevel(Struct):
     """The GR(1) fixpoint at the full flag set: Z, and per goal the ranks toward it."""
 
     region: np.ndarray
@@ -257,8 +258,8 @@ def gr1_fixpoint(arrays: Arrays, safe: np.ndarray, goals: list[np.ndarray],
         z = z_next
 
 
-@dataclass
-class Gr1ExactResult:
+@struct
+class Gr1ExactResult(Struct):
     realizable: bool
     layout: Layout = field(repr=False)
     reach_flags: np.ndarray = field(repr=False)  # (rows, cells): the reach goals holding

@@ -17,7 +17,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
@@ -26,6 +26,7 @@ from tmpdsl.game.grid import window_filter
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.limits import LimitExceeded  # the one limit exception of every stage
 from tmpdsl.synth.policy import Policy
+from tmpdsl.tree import Struct, struct
 
 INF = np.uint16(0xFFFF)  # rank of a state outside the winning region
 Progress = Callable[[str, int, int | None], None]
@@ -34,8 +35,8 @@ Progress = Callable[[str, int, int | None], None]
 # ---------------------------------------------------------------- layout
 
 
-@dataclass
-class Layout:
+@struct
+class Layout(Struct):
     """The engine's axis order: rows R (robot components, outline, agent variables), then
     cells C (each moving member's col, row)."""
 
@@ -118,8 +119,8 @@ class Layout:
 # ---------------------------------------------------------------- the transition structure
 
 
-@dataclass
-class Alt:
+@struct
+class Alt(Struct):
     """One environment action choice for one robot move: where it is possible (`chen`,
     None = everywhere) and the successor row (`tgt_r`, per row) or per state (`tgt`)."""
 
@@ -128,8 +129,8 @@ class Alt:
     tgt: np.ndarray | None
 
 
-@dataclass
-class Move:
+@struct
+class Move(Struct):
     index: int
     en: np.ndarray  # broadcastable bool: enabled (guard, effects in range, edge, outline)
     en_rows: np.ndarray  # (n_rows,) bool: rows where the move may be enabled
@@ -304,8 +305,8 @@ class Structure:
 # ---------------------------------------------------------------- results
 
 
-@dataclass
-class ExactResult:
+@struct
+class ExactResult(Struct):
     realizable: bool
     policy: Policy | None
     winning_count: int
@@ -356,8 +357,8 @@ def chunk_rows(n_cells: int, target: int = 1 << 23) -> int:
     return max(1, target // max(n_cells, 1))
 
 
-@dataclass
-class RowMask:
+@struct
+class RowMask(Struct):
     """A broadcastable mask and a cells-only mask, conjoined when rows are read."""
 
     mask: np.ndarray

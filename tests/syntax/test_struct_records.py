@@ -1,0 +1,124 @@
+"""`tmpdsl.tree.struct` (mutable records) and records with a `cached_property`: each behaves
+exactly as the stdlib dataclass it replaces (==, hash, repr, mutability, defaults, pickling),
+and the classes of the compile's later stages (game, policy, view model, exact engine) are
+records or structs, not stdlib dataclasses built at import (issue #13's start-up)."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import inspect
+import pickle
+from functools import cached_property
+
+import pytest
+
+from tmpdsl.tree import Record, Struct, record, struct
+
+
+@struct
+class Box(Struct):
+    name: str
+    items: list[int] = dataclasses.field(default_factory=list)
+    count: int = 0
+    note: str = dataclasses.field(default="", repr=False, compare=False)
+
+
+@dataclasses.dataclass
+class BoxTwin:
+    name: str
+    items: list[int] = dataclasses.field(default_factory=list)
+    count: int = 0
+    note: str = dataclasses.field(default="", repr=False, compare=False)
+
+
+def test_struct_is_a_mutable_dataclass() -> None:
+    a, ta = Box("a", [1], 2, "x"), BoxTwin("a", [1], 2, "x")
+    assert repr(a).replace("Box(", "") == repr(ta).replace("BoxTwin(", "")
+    assert a == Box("a", [1], 2, "other note") and a != Box("a", [1], 3)
+    assert (a == ta) is False and (a == object()) is False
+    with pytest.raises(TypeError):
+        hash(a)
+    assert Box.__hash__ is None and BoxTwin.__hash__ is None
+    a.count = 5  # mutable, and has a __dict__ as a plain dataclass
+    a.extra = 1  # type: ignore[attr-defined]
+    assert a.count == 5 and vars(a)["extra"] == 1
+    b, c = Box("b"), Box("c")
+    b.items.append(1)
+    assert c.items == []  # each instance its own factory value
+    assert [f.name for f in dataclasses.fields(Box)] == ["name", "items", "count", "note"]
+    assert dataclasses.replace(a, name="z").name == "z"
+    assert pickle.loads(pickle.dumps(Box("p", [3]))) == Box("p", [3])
+    assert copy.deepcopy(a) == a
+    with pytest.raises(TypeError):
+        Box()  # type: ignore[call-arg]
+
+
+@record
+class Labelled(Record):
+    labels: tuple[str, ...]
+    name: str = "x"
+
+    @cached_property
+    def index_of(self) -> dict[str, int]:
+        return {v: i for i, v in enumerate(self.labels)}
+
+
+@dataclasses.dataclass(frozen=True)
+class LabelledTwin:
+    labels: tuple[str, ...]
+    name: str = "x"
+
+
+def test_a_record_with_a_cached_property_is_a_frozen_dataclass_with_a_dict() -> None:
+    a, ta = Labelled(("p", "q")), LabelledTwin(("p", "q"))
+    assert "__slots__" not in vars(Labelled)
+    assert a.index_of == {"p": 0, "q": 1} and a.index_of is a.index_of
+    assert hash(a) == hash(ta) and a == Labelled(("p", "q")) and a != Labelled(("p",))
+    assert repr(a).replace("Labelled(", "") == repr(ta).replace("LabelledTwin(", "")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.name = "y"  # type: ignore[misc]
+    copied = pickle.loads(pickle.dumps(a))
+    assert copied == a and copied.index_of == a.index_of
+
+
+def _stage_modules() -> list[object]:
+    from tmpdsl.check import state
+    from tmpdsl.emit import expressions, recorded, view
+    from tmpdsl.game import game
+    from tmpdsl.synth import policy
+    from tmpdsl.synth.exact import check, extract, fixpoint, gr1, layout
+
+    return [state, expressions, recorded, view, game, policy, check, extract, fixpoint, gr1,
+            layout]
+
+
+def test_the_later_stages_classes_are_records_or_structs() -> None:
+    seen = 0
+    for mod in _stage_modules():
+        for _, cls in inspect.getmembers(mod, inspect.isclass):
+            if cls.__module__ != mod.__name__ or not dataclasses.is_dataclass(cls):
+                continue
+            seen += 1
+            assert issubclass(cls, (Record, Struct)), cls
+    assert seen >= 40
+
+
+def test_policy_trees_compare_and_hash_as_before() -> None:
+    from tmpdsl.synth import policy as P
+
+    tree = P.Branch(P.Eq(0, 1), P.Leaf(2), P.Switch((1,), (((0,), P.Leaf(3)),), P.Leaf(0)))
+    same = P.Branch(P.Eq(0, 1), P.Leaf(2), P.Switch((1,), (((0,), P.Leaf(3)),), P.Leaf(0)))
+    assert tree == same and hash(tree) == hash(same) and tree != P.Leaf(2)
+    assert hash(P.Leaf(2)) == hash((2,)) and hash(P.Eq(0, 1)) == hash((0, 1))
+    assert repr(P.Le(1, 2)) == "Le(component=1, value=2)"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        P.Leaf(1).value = 2  # type: ignore[misc]
+    match tree:
+        case P.Branch(P.Eq(c, v), P.Leaf(m), _):
+            assert (c, v, m) == (0, 1, 2)
+        case _:
+            pytest.fail("positional match patterns")
+    pol = P.Policy(tree, P.Leaf(1), "exact", 3, {"x": 1})
+    assert pol == P.Policy(same, P.Leaf(1), "exact", 3)  # stats are not compared
+    assert pickle.loads(pickle.dumps(pol)) == pol
