@@ -567,6 +567,7 @@ def _robot_reach(shape: tuple[int, ...], start: tuple[int, ...], enabled: list[n
     tails, ends = tails[order], ends[order]
     first = np.searchsorted(tails, np.arange(size + 1))  # part p's edges: first[p]:first[p+1]
     seen = np.zeros(size, dtype=bool)
+    slot = np.zeros(size, dtype=np.int64)  # scratch: which copy of a part is kept
     frontier = np.array([np.ravel_multi_index(start, shape)], dtype=np.int64)
     seen[frontier] = True
     while frontier.size:
@@ -577,7 +578,9 @@ def _robot_reach(shape: tuple[int, ...], start: tuple[int, ...], enabled: list[n
         # Every edge index lo[i] .. hi[i]-1 of the frontier's parts, in one array.
         steps = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
         nxt = ends[np.repeat(lo, counts) + steps]
-        nxt = np.unique(nxt[~seen[nxt]])
+        nxt = nxt[~seen[nxt]]
+        slot[nxt] = np.arange(nxt.size)  # one copy of each part (no sort)
+        nxt = nxt[slot[nxt] == np.arange(nxt.size)]
         seen[nxt] = True
         frontier = nxt
     guard_seen = [bool(seen[src].any()) for src in sources]

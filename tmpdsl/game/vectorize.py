@@ -38,6 +38,7 @@ from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.game import CellTable, Game
 from tmpdsl.game.semantics import EvalError
 from tmpdsl.model import EPS
+from tmpdsl.tree import Node
 
 
 @dataclass(frozen=True)
@@ -52,12 +53,22 @@ class Val:
         return self.kind == "num" and self.arr.dtype.kind == "f"
 
 
-def _strings_of(expr: model.Expr, out: set[str]) -> None:
-    for node in expr.walk():
+def _strings_of(exprs: Sequence[model.Expr], out: set[str]) -> None:
+    """The string constants and place names in `exprs`, each shared subtree read once (the
+    moves' guards share most of theirs; walking every copy was most of a Vectorizer's
+    construction)."""
+    read: set[int] = set()
+    stack: list[Node] = list(exprs)
+    while stack:
+        node = stack.pop()
+        if id(node) in read:  # every node stays alive in `exprs` meanwhile: ids are unique
+            continue
+        read.add(id(node))
         if isinstance(node, model.Const) and isinstance(node.value, str):
             out.add(node.value)
         elif isinstance(node, model.PlaceLit):
             out.add(node.name)
+        stack.extend(node.children())
 
 
 # Component indices to evaluate at: one int or integer array per component (broadcasting).
@@ -88,9 +99,11 @@ class Vectorizer:
             raise ValueError("axis_of must be a permutation of the components")
         strings: set[str] = set(game.geometry.place_names)
         for comp in game.components:
-            strings.update(v for v in comp.labels if isinstance(v, str))
-        for e in game_expressions(game):
-            _strings_of(e, strings)
+            # A component's labels are of one kind (one domain), as `_label_values` reads
+            # them: only names are strings (an energy's thousands of numbers are not).
+            if comp.labels and isinstance(comp.labels[0], str):
+                strings.update(v for v in comp.labels if isinstance(v, str))
+        _strings_of(game_expressions(game), strings)
         self.strings: list[str] = sorted(strings)
         self.code: dict[str, int] = {s: i for i, s in enumerate(self.strings)}
         geo = game.geometry
@@ -110,6 +123,7 @@ class Vectorizer:
         self._adj = adj
         self._length = length
         self._cache: dict[model.Expr, Val] = {}
+        self._by_id: dict[int, tuple[model.Expr, Val]] = {}
         self._lookups: dict[tuple[int, int], np.ndarray] = {}
         self._labels = [self._label_values(c) for c in range(n)]
 
@@ -194,15 +208,20 @@ class Vectorizer:
 
     def value(self, expr: model.Expr) -> Val:
         """`expr` at every state (cached per expression)."""
+        # By identity first: an expression's hash walks its whole tree (not cached), and
+        # the same node objects come back many times.
+        seen = self._by_id.get(id(expr))
+        if seen is not None and seen[0] is expr:
+            return seen[1]
         try:
-            return self._cache[expr]
+            v = self._cache[expr]
         except (KeyError, TypeError):
-            pass
-        v = self._eval(expr, None)
-        try:
-            self._cache[expr] = v
-        except TypeError:
-            pass
+            v = self._eval(expr, None)
+            try:
+                self._cache[expr] = v
+            except TypeError:
+                pass
+        self._by_id[id(expr)] = (expr, v)  # holds `expr`: its id is not reused meanwhile
         return v
 
     def value_at(self, expr: model.Expr, at: Indices) -> Val:
