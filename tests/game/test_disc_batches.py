@@ -11,7 +11,7 @@ import pytest
 
 from tmpdsl import model
 from tmpdsl.driver import CompileOptions, compile_spec
-from tmpdsl.game.bodies import DiscBody
+from tmpdsl.game.bodies import DiscBody, sweep_clear, sweep_clear_all
 from tmpdsl.source import Source
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -66,3 +66,23 @@ def test_a_batch_of_far_edges_hits_nothing():
     xs, ys = _grid(result.game, sorted(result.game.geometry.region_cells)[0])
     far = body.along_edges([(e.a, e.b) for e in result.graph.edges], xs + 100.0, ys, 0.3)
     assert all(w.hit.size == 0 or not w.hit.any() for w in far.values())
+
+
+@pytest.mark.parametrize("spec, overrides", SPECS[:3])
+@pytest.mark.parametrize("step", [0, 1, 3])
+def test_batched_sweep_checks_equal_one_window_at_a_time(spec, overrides, step):
+    result = _lowered(spec, overrides)
+    body = DiscBody(0.2, result.graph)
+    region = sorted(result.game.geometry.region_cells)[0]
+    xs, ys = _grid(result.game, region)
+    edges = [(e.a, e.b) for e in result.graph.edges]
+    windows = body.along_edges(edges, xs, ys, 0.3)
+    rng = np.random.default_rng(step)
+    allowed = rng.random((len(xs), len(ys))) > 0.2
+    batched = sweep_clear_all([windows[e] for e in edges], allowed, step)
+    blocked = 0
+    for e, (grown, clear) in zip(edges, batched):
+        want_grown, want_clear = sweep_clear(windows[e], allowed, step)
+        assert grown == want_grown and np.array_equal(clear, want_clear), e
+        blocked += int((~want_clear).sum())
+    assert blocked > 0

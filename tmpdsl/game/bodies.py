@@ -41,10 +41,11 @@ from tmpdsl.motion.graph import PlacementGraph
 TOUCH = 1e-9  # metres of overlap still counted as touching, as in tmpdsl.motion.world
 
 
-def box_dilate(mask: np.ndarray, step: int) -> np.ndarray:
-    """Cells within `step` columns and rows of a True cell (the box an agent moves in)."""
+def box_dilate(mask: np.ndarray, step: int, axes: tuple[int, ...] | None = None) -> np.ndarray:
+    """Cells within `step` columns and rows of a True cell (the box an agent moves in):
+    along every axis, or only along `axes` (a stack of grids on a leading axis)."""
     out = mask
-    for axis in range(mask.ndim):
+    for axis in range(mask.ndim) if axes is None else axes:
         grown = out.copy()
         n = out.shape[axis]
         for d in range(1, min(step, n - 1) + 1):
@@ -202,6 +203,30 @@ def sweep_clear(window: Window, allowed: np.ndarray, step: int) -> tuple[tuple[s
     hit[window.cols.start - gc.start:window.cols.stop - gc.start,
         window.rows.start - gr.start:window.rows.stop - gr.start] = window.hit
     return (gc, gr), ~hit & ~box_dilate(hit & allowed[gc, gr], step)
+
+
+def sweep_clear_all(windows: list[Window], allowed: np.ndarray, step: int
+                    ) -> list[tuple[tuple[slice, slice], np.ndarray]]:
+    """`sweep_clear` of many windows, the grown windows of one shape dilated together (a
+    dilation per edge was most of the sweeps' cost at N = 40: 889 edges in the room)."""
+    cols, rows = allowed.shape
+    grown = [w.grown(step, cols, rows) for w in windows]
+    out: dict[int, tuple[tuple[slice, slice], np.ndarray]] = {}
+    shapes: dict[tuple[int, int], list[int]] = {}
+    for k, (gc, gr) in enumerate(grown):
+        shapes.setdefault((gc.stop - gc.start, gr.stop - gr.start), []).append(k)
+    for (wc, wr), members in shapes.items():
+        hit = np.zeros((len(members), wc, wr), dtype=bool)
+        near = np.empty((len(members), wc, wr), dtype=bool)
+        for i, k in enumerate(members):
+            window, (gc, gr) = windows[k], grown[k]
+            hit[i, window.cols.start - gc.start:window.cols.stop - gc.start,
+                window.rows.start - gr.start:window.rows.stop - gr.start] = window.hit
+            near[i] = allowed[gc, gr]
+        clear = ~hit & ~box_dilate(hit & near, step, axes=(1, 2))
+        for i, k in enumerate(members):
+            out[k] = (grown[k], clear[i])
+    return [out[k] for k in range(len(windows))]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -534,15 +559,15 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
         allowed = _allowed_cells(game, vec, invariant, m.col, m.row)  # type: ignore[arg-type]
         # Members alike (same disc, region, step and allowed cells) share their sweeps.
         swept = sweeps.setdefault((r, region, m.step, allowed.tobytes()), {})
+        if not swept:  # every edge's sweep at once
+            keys = list(edges)
+            swept.update(zip(keys, sweep_clear_all([windows_of[k] for k in keys], allowed, m.step)))
         for p in targets:
             limits.checkpoint(BODIES)
             sources = neighbours[p]
             cells = np.ones((len(sources) + 1, cols, rows), dtype=bool)  # row 0: no sweep
             for k, q in enumerate(sources, 1):
-                key = (min(p, q), max(p, q))
-                if key not in swept:
-                    swept[key] = sweep_clear(windows_of[key], allowed, m.step)
-                (wc, wr), clear = swept[key]
+                (wc, wr), clear = swept[min(p, q), max(p, q)]
                 cells[k, wc, wr] = clear
             place_row = np.zeros(len(graph.nodes), dtype=np.int64)
             place_row[list(sources)] = np.arange(1, len(sources) + 1)
