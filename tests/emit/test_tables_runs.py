@@ -80,3 +80,63 @@ def test_cell_sets_from_masks_encode_as_their_cells() -> None:
             assert isinstance(other, CellSet) and other == plain
             assert other.rows == rows and np.array_equal(other.dense, cells.dense)
             assert tables.encode_cells(other, [cols, rows]) == expected
+
+
+def test_cell_sets_encoded_together_as_one_by_one() -> None:
+    """`encode_cell_sets` (one vectorized pass over many sets, as `encode_tree` runs it for
+    a whole tree) writes each set's `encode_cells` text: sets of one cell, of a whole grid,
+    runs that end where the next set's begin, and repeated sets."""
+    import numpy as np
+
+    from tmpdsl.synth.policy import CellSet
+
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        cols, rows = int(rng.integers(1, 41)), int(rng.integers(1, 41))
+        sets = []
+        for _ in range(int(rng.integers(1, 12))):
+            mask = rng.random((cols, rows)) < rng.choice([0.05, 0.5, 0.95, 1.0])
+            if not mask.any():
+                mask[rng.integers(cols), rng.integers(rows)] = True
+            sets.append(CellSet.from_mask(mask))
+        sets.append(sets[0])
+        expected = [tables.encode_cells(cells, [cols, rows]) for cells in sets]
+        assert tables.encode_cell_sets(sets) == expected
+    assert tables.encode_cell_sets([]) == []
+
+
+def test_encoded_tree_equals_its_tests_encoded_one_by_one() -> None:
+    """`encode_tree` encodes a tree's cell tests up front (`CellRuns.prepare`, equal sets
+    once) and writes the same text as encoding each test where it is met: CellSets and
+    plain frozensets, shared subtrees, an empty cell set, repeated sets."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from tmpdsl.synth import policy as pol
+    from tmpdsl.synth.policy import CellSet
+
+    class OneByOne(tables.CellRuns):
+        def prepare(self, tests: object, game: object) -> None:  # encode where met
+            pass
+
+    game = SimpleNamespace(components=[SimpleNamespace(size=30), SimpleNamespace(size=20)])
+    rng = np.random.default_rng(8)
+    masks = [rng.random((30, 20)) < rng.random() for _ in range(8)] + [np.zeros((30, 20), bool)]
+    prepared_some = False
+    for _ in range(30):
+        tree: pol.Tree = pol.Leaf(0)
+        shared = tree
+        for k in range(int(rng.integers(1, 30))):
+            mask = masks[int(rng.integers(len(masks)))]
+            cells: pol.CellSet | frozenset[tuple[int, int]] = CellSet.from_mask(mask)
+            if rng.random() < 0.3:
+                cells = frozenset(zip(*(a.tolist() for a in np.nonzero(mask))))
+            tree = pol.Branch(pol.InCells(0, 1, cells), pol.Leaf(k + 1), tree if k % 3 else shared)
+            if k % 4 == 2:
+                shared = tree
+        runs = tables.CellRuns()
+        text = tables.encode_tree(tree, game, runs)  # type: ignore[arg-type]
+        assert text == tables.encode_tree(tree, game, OneByOne())  # type: ignore[arg-type]
+        prepared_some |= bool(runs._by_keys)
+    assert prepared_some

@@ -130,13 +130,42 @@ def table_const(
     return TableConst(name, comps, (), chunk(encode_runs(entries, sizes)), default)
 
 
+def encode_cell_sets(sets: Sequence[pol.CellSet]) -> list[str]:
+    """The `encode_cells` text of each of many non-empty `CellSet`s, from one vectorized
+    pass over all their keys (a GR(1) decide tree tests thousands of cell sets: one numpy
+    pass per set cost more than the runs themselves)."""
+    if not sets:
+        return []
+    dense = np.concatenate([cells.dense for cells in sets])
+    sizes = np.array([len(cells) for cells in sets], dtype=np.int64)
+    set_start = np.zeros(len(dense), dtype=bool)
+    set_start[np.cumsum(sizes)[:-1]] = True
+    set_start[0] = True
+    starts_run = set_start.copy()
+    starts_run[1:] |= dense[1:] != dense[:-1] + 1
+    first = np.flatnonzero(starts_run)
+    lengths = np.diff(np.append(first, len(dense)))
+    starts = dense[first]
+    ends = starts + lengths
+    gaps = starts - np.concatenate(([0], ends[:-1]))
+    gaps[set_start[first]] = starts[set_start[first]]  # a set's first gap is from 0
+    runs_per_set = np.bincount(np.cumsum(set_start[first]) - 1, minlength=len(sets)).tolist()
+    numbers = np.stack((gaps, lengths), axis=1).reshape(-1).tolist()
+    # One %-format over every run of every set (sets apart by a newline, which no run
+    # text holds), the same text as `_sorted_runs_text` per set with value 1.
+    template = "\n".join(["%d %d 1 " * count for count in runs_per_set])
+    return [text[:-1] for text in (template % tuple(numbers)).split("\n")]
+
+
 class CellRuns:
     """Encoded cell tests by test object, shared by the trees of one policy: the ranked
     engine's decide and region chains test the same sets (kitchen N = 40: 866 tests written,
-    500 distinct), so each is encoded once."""
+    500 distinct), so each is encoded once; equal `CellSet`s of different tests are encoded
+    once too (the GR(1) modes test the same sets in many places)."""
 
     def __init__(self) -> None:
         self._made: dict[int, tuple[pol.InCells, str]] = {}
+        self._by_keys: dict[tuple[int, bytes], str] = {}
 
     def runs(self, test: pol.InCells, game: Game) -> str:
         hit = self._made.get(id(test))
@@ -146,6 +175,56 @@ class CellRuns:
         text = encode_cells(test.cells, sizes)
         self._made[id(test)] = (test, text)  # the test is kept, so its id is never reused
         return text
+
+    def prepare(self, tests: Iterable[pol.InCells], game: Game) -> None:
+        """Encode the tests not encoded yet whose cells are the `CellSet`s `encode_cells`
+        writes from their keys, all at once (`encode_cell_sets`); `runs` then finds them."""
+        todo: dict[tuple[int, bytes], list[pol.InCells]] = {}
+        for test in tests:
+            hit = self._made.get(id(test))
+            if hit is not None and hit[0] is test:
+                continue
+            cells = test.cells
+            rows = game.components[test.row].size
+            if not (isinstance(cells, pol.CellSet) and cells.rows == rows and len(cells)
+                    and game.components[test.col].size * rows < _NUMPY_KEYS):
+                continue
+            key = (rows, cells.dense.tobytes())
+            text = self._by_keys.get(key)
+            if text is not None:
+                self._made[id(test)] = (test, text)
+            else:
+                todo.setdefault(key, []).append(test)
+        keys = list(todo)
+        texts = encode_cell_sets([todo[key][0].cells for key in keys])  # type: ignore[misc]
+        for key, text in zip(keys, texts):
+            self._by_keys[key] = text
+            for test in todo[key]:
+                self._made[id(test)] = (test, text)
+
+
+def _cell_tests(tree: pol.Tree) -> list[pol.InCells]:
+    """The cell tests of a tree (a DAG: each node once), in no particular order."""
+    out: list[pol.InCells] = []
+    seen: set[int] = set()
+    stack = [tree]
+    while stack:
+        t = stack.pop()
+        if id(t) in seen:
+            continue
+        seen.add(id(t))
+        match t:
+            case pol.Branch(test=test, yes=y, no=n):
+                if isinstance(test, pol.InCells):
+                    out.append(test)
+                stack.append(y)
+                stack.append(n)
+            case pol.Switch(cases=cases, default=d):
+                stack.extend(sub for _, sub in cases)
+                stack.append(d)
+            case _:
+                pass
+    return out
 
 
 def encode_tree(tree: pol.Tree, game: Game, cell_runs: CellRuns | None = None) -> str:
@@ -158,6 +237,7 @@ def encode_tree(tree: pol.Tree, game: Game, cell_runs: CellRuns | None = None) -
     # chains share their fallbacks) is written once; expanding it would grow exponentially.
     done: dict[int, tuple[pol.Tree, int]] = {}
     cells = cell_runs if cell_runs is not None else CellRuns()
+    cells.prepare(_cell_tests(tree), game)
 
     def add(t: pol.Tree) -> int:
         hit = done.get(id(t))

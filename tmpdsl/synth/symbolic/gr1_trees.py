@@ -47,19 +47,32 @@ from tmpdsl.synth.symbolic.trees import StateCounter, TreeBuilder
 
 
 class _Moves:
-    """Per robot move, the states from which it is enabled and answered inside a target."""
+    """Per robot move, the states of a set from which it is answered inside a target, and
+    where it is enabled.
+
+    The choices of a mode are gathered per move without its guard (`into`), and the guard
+    en_m is put on once per move at the end (`enabled`): the sets `into` returns are small
+    (a rank's states), en_m is not, and en_m ∧ (A ∨ B) = (en_m ∧ A) ∨ (en_m ∧ B), so one
+    AND per move and mode instead of one per move and rank (patrol at N = 40: that AND
+    was half the cost of the choice sets)."""
 
     def __init__(self, g: SymbolicGame):
         self.g = g
         self._answers: dict[Function, Function] = {}
+        self._relations = [mv.enabled & mv.relation for mv in g.moves]
 
-    def into(self, target: Function) -> list[Function]:
-        """[en_m ∧ pre_m(target) for m in g.moves] (the game's move order)."""
+    def into(self, target: Function, states: Function) -> list[Function]:
+        """[states ∧ pre_m(target) for m in g.moves] (the game's move order): the states
+        from which move m, where enabled, is answered inside `target`."""
         g = self.g
         phi = self._answers.get(target)
         if phi is None:
             phi = self._answers[target] = fixpoint.env_answer(g, g.enc.prime(target))
-        return [mv.enabled & fixpoint.move_pre(g, mv.enabled & mv.relation, phi) for mv in g.moves]
+        return [states & fixpoint.move_pre(g, rel, phi) for rel in self._relations]
+
+    def enabled(self, chosen: list[Function]) -> list[Function]:
+        """Each move's set within its guard."""
+        return [mv.enabled & u for mv, u in zip(self.g.moves, chosen)]
 
 
 def _unfair(g: SymbolicGame, reach: Function, within: Function, escape: Function,
@@ -80,10 +93,11 @@ def _ranked_choices(moves: _Moves, region: Function, iterates: list[Function], e
                     reach_of: Callable[[int], Function], within: Function,
                     fairness: list[Function], solved: Mapping[tuple[int, int], Function],
                     good: list[Function]) -> None:
-    """Add to `good` (per move) the strategy's moves in the states of `region` ranked by
-    `iterates`: down a rank (into escape ∪ Y_{k-1}), else into the νX of the least fairness
-    assumption j holding the state (into escape ∪ X_{k,j}). `solved` holds the X_{k,j} the
-    solve already knows; the others are computed, and `reach_of(k)` only then."""
+    """Add to `good` (per move, without its guard: `_Moves.enabled` puts it on) the
+    strategy's moves in the states of `region` ranked by `iterates`: down a rank (into
+    escape ∪ Y_{k-1}), else into the νX of the least fairness assumption j holding the
+    state (into escape ∪ X_{k,j}). `solved` holds the X_{k,j} the solve already knows;
+    the others are computed, and `reach_of(k)` only then."""
     g = moves.g
     false = g.enc.bdd.false
     # Ranks from the top: reach_of grows with k, so X_{k,j} ⊆ X_{k+1,j} and each X starts
@@ -93,12 +107,15 @@ def _ranked_choices(moves: _Moves, region: Function, iterates: list[Function], e
         fresh = region & iterates[k] & ~iterates[k - 1]
         if fresh == false:
             continue
-        direct = moves.into(escape | iterates[k - 1])
         some = false
-        for m, d in enumerate(direct):
-            chosen = fresh & d
-            good[m] |= chosen
-            some |= chosen
+        for m, (chosen, mv) in enumerate(zip(moves.into(escape | iterates[k - 1], fresh),
+                                             g.moves)):
+            if chosen != false:
+                good[m] |= chosen
+                if fairness:  # only the waiting states need what no move takes
+                    some |= chosen & mv.enabled
+        if not fairness:
+            continue
         waiting = fresh & ~some
         for j, a in enumerate(fairness):
             if waiting == false:
@@ -110,8 +127,9 @@ def _ranked_choices(moves: _Moves, region: Function, iterates: list[Function], e
             here = waiting & x
             if here == false:
                 continue
-            for m, d in enumerate(moves.into(escape | x)):
-                good[m] |= here & d
+            for m, chosen in enumerate(moves.into(escape | x, here)):
+                if chosen != false:
+                    good[m] |= chosen
             waiting &= ~x
 
 
@@ -140,18 +158,16 @@ def _mode_sets(game: Game, result: Gr1Result) -> Iterator[tuple[P.Memory, Functi
         good = [false] * len(g.moves)
         _ranked_choices(moves, region, iterates, escape, level_reach, level, result.fairness,
                         solved, good)
-        yield (flags, 0), region, good, False
+        yield (flags, 0), region, moves.enabled(good), False
     if not result.infinite or result.full_level is None:
         return
     z = result.full_level.region
     if z == false:
         return
     goals = result.recurrence or [g.domain]
-    into_z = moves.into(z)
     for i, goal in enumerate(goals):
         iterates = result.full_level.ranks[i]
-        at_goal = z & goal
-        good = [at_goal & d for d in into_z]
+        at_goal = z & goal  # plays into Z (and the next goal is pursued)
         to_goal: list[Function] = []  # computed once, when a waiting state needs an X
 
         def goal_reach(k: int, goal: Function = goal, iterates: list[Function] = iterates,
@@ -160,9 +176,10 @@ def _mode_sets(game: Game, result: Gr1Result) -> Iterator[tuple[P.Memory, Functi
                 to_goal.append(goal & g.safe & fixpoint.cpre(g, z))
             return to_goal[0] | (g.safe & fixpoint.cpre(g, iterates[k - 1]))
 
+        good = moves.into(z, at_goal)
         _ranked_choices(moves, z & ~goal, iterates, false, goal_reach, z, result.fairness, {},
                         good)
-        yield (full, i), z, good, True
+        yield (full, i), z, moves.enabled(good), True
 
 
 def _part_decision(enc: Encoding, labels: list[int], reached: list[Function],
@@ -176,8 +193,15 @@ def _part_decision(enc: Encoding, labels: list[int], reached: list[Function],
     candidate needs none."""
     remaining = reached[0]
     false = enc.bdd.false
-    allowed = [(m, u) for m, u in ((m, u & remaining) for m, u in zip(labels, reached[1:]))
-               if u != false]
+    # Most moves are not allowed at a given part: drop them before any BDD operation.
+    allowed = [(m, u) for m, u in ((m, u & remaining) for m, u in zip(labels, reached[1:])
+                                   if u != false) if u != false]
+    for m, u in allowed:
+        # A move allowed in every state of the part has the largest count, and any other
+        # with that count is allowed everywhere too: the first such move (the tie's order)
+        # decides the whole part, with no count (half of patrol's parts).
+        if u == remaining:
+            return [m], [enc.bdd.true]
     ranked = allowed if len(allowed) < 2 else sorted(
         allowed, key=lambda mu: (-counter.count(mu[1]), mu[0]))
     out_labels: list[int] = []

@@ -23,28 +23,26 @@ from tmpdsl.synth.symbolic.encoding import Encoding, Function
 Exit = tuple[int, ...]  # node ids of a vector of BDDs
 
 
-def _children(u: Function) -> tuple[Function, Function]:
-    lo, hi = u.low, u.high
-    if u.negated:  # low/high belong to the regular node
-        return ~lo, ~hi
-    return lo, hi
-
-
 class StateCounter:
     """`Encoding.count` of many sets sharing nodes, with the count below each node kept:
     the trees order each decision list by these counts, thousands of sets per GR(1)
     compile whose nodes are mostly shared, where CUDD's count walks every set anew (patrol
     at N = 40: 1,650 sets, 237 k nodes walked, 92 k distinct; half the CPU). Exact
-    integers, so the same order as CUDD's counts (exact doubles at these sizes)."""
+    integers, so the same order as CUDD's counts (exact doubles at these sizes). Nodes are
+    remembered by their CUDD pointer (`int`), the cheapest key, and kept alive here so that
+    a pointer is never reused for another node."""
 
     def __init__(self, enc: Encoding):
         self.enc = enc
         current = [v for v in enc.order if v.startswith("s")]  # the static order's levels
-        self._pos = {v: i for i, v in enumerate(current)}
+        bdd = enc.bdd
+        self._pos = {bdd.var(v)._index: i for i, v in enumerate(current)}  # CUDD index -> level
         self._n = len(current)
-        # node -> (satisfying assignments of the current variables from its level down,
-        # that level)
-        self._below: dict[Function, tuple[int, int]] = {}
+        # node pointer -> (satisfying assignments of the current variables from its level
+        # down, that level)
+        self._below: dict[int, tuple[int, int]] = {int(bdd.true): (1, self._n),
+                                                   int(bdd.false): (0, self._n)}
+        self._alive: list[Function] = []
 
     def count(self, u: Function) -> int:
         """States (over the current variables) in `u`, as `Encoding.count`."""
@@ -55,21 +53,21 @@ class StateCounter:
         return below << level
 
     def _count(self, v: Function) -> tuple[int, int]:
-        got = self._below.get(v)
+        below_of = self._below
+        key = int(v)
+        got = below_of.get(key)
         if got is not None:
             return got
-        n = self._n
-        if v == self.enc.bdd.true:
-            got = (1, n)
-        elif v == self.enc.bdd.false:
-            got = (0, n)
-        else:
-            level = self._pos[v.var]
-            lo, lo_level = self._count(v.low)  # the regular node's children
-            hi, hi_level = self._count(v.high)
-            below = (lo << (lo_level - level - 1)) + (hi << (hi_level - level - 1))
-            got = ((1 << (n - level)) - below if v.negated else below, level)
-        self._below[v] = got
+        level = self._pos[v._index]  # KeyError: a variable that is not a current one
+        lo_node, hi_node = v.low, v.high  # the regular node's children
+        lo_got = below_of.get(int(lo_node))
+        lo, lo_level = lo_got if lo_got is not None else self._count(lo_node)
+        hi_got = below_of.get(int(hi_node))
+        hi, hi_level = hi_got if hi_got is not None else self._count(hi_node)
+        below = (lo << (lo_level - level - 1)) + (hi << (hi_level - level - 1))
+        got = ((1 << (self._n - level)) - below if v.negated else below, level)
+        below_of[key] = got
+        self._alive.append(v)
         return got
 
 
@@ -77,29 +75,33 @@ class StateCounter:
 class TreeBuilder:
     enc: Encoding
     labels: Sequence[int]  # leaf value of each set of a decision vector
-    _ids: dict[Function, int] = field(default_factory=dict)
+    _ids: dict[int, int] = field(default_factory=dict)  # node pointer -> id (node in _nodes)
     _nodes: list[Function] = field(default_factory=list)
     _memo: dict[tuple[int, Exit], P.Tree | None] = field(default_factory=dict)
     _exits: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)  # at valid patterns
     _groups: dict[int, tuple[list[str], np.ndarray]] = field(default_factory=dict)
     # group's first variable -> node -> (its exit ids below its own level, that level) or
     # (None, its id): shared by every exit table of the group.
-    _below: dict[str, dict[Function, tuple[np.ndarray | None, int]]] = field(default_factory=dict)
+    # Nodes are keyed by their CUDD pointer (`int`), kept alive by `_nodes` and `_alive`.
+    _below: dict[str, dict[int, tuple[np.ndarray | None, int]]] = field(default_factory=dict)
+    _alive: list[Function] = field(default_factory=list)
     _filled: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)  # (width, id)
     _valid: dict[int, np.ndarray] = field(default_factory=dict)  # group -> its valid patterns
 
     def _id(self, u: Function) -> int:
-        got = self._ids.get(u)
+        key = int(u)
+        got = self._ids.get(key)
         if got is None:
             got = len(self._nodes)
-            self._ids[u] = got
+            self._ids[key] = got
             self._nodes.append(u)
         return got
 
     def exit_table(self, u: Function, names: Sequence[str]) -> np.ndarray:
         """ids of the nodes `u` reaches below the variables `names` (a contiguous run of
         the order), for each of their 2^n patterns (first name = most significant)."""
-        pos_of = {v: i for i, v in enumerate(names)}
+        bdd = self.enc.bdd
+        pos_of = {bdd.var(v)._index: i for i, v in enumerate(names)}  # CUDD index -> position
         n = len(names)
         # One entry per node met in the group (the decision sets share most of their
         # nodes), so a node's level and children are read from CUDD once per group: the
@@ -107,26 +109,30 @@ class TreeBuilder:
         # constant or a node below the group.
         memo = self._below.setdefault(names[0] if names else "", {})
         filled = self._filled
-        true, false = self.enc.bdd.true, self.enc.bdd.false
+        alive = self._alive
 
         def table(v: Function, pos: int) -> np.ndarray:
             # patterns of names[pos:], with v reached after fixing names[:pos]
             # The arrays are shared (memo, filled) and never written to.
-            hit = memo.get(v)
+            key = int(v)
+            hit = memo.get(key)
             if hit is None:
-                vpos = None if v == true or v == false else pos_of.get(v.var)
-                if vpos is None:
+                vpos = pos_of.get(v._index)  # None: a constant (its index is CUDD's
+                if vpos is None:             # constant index) or a node below the group
                     hit = (None, self._id(v))
                 else:
-                    lo, hi = _children(v)
-                    hit = (np.concatenate([table(lo, vpos + 1), table(hi, vpos + 1)]), vpos)
-                memo[v] = hit
+                    lo, hi = v.low, v.high
+                    if v.negated:  # low/high belong to the regular node
+                        lo, hi = ~lo, ~hi
+                    hit = (np.concatenate((table(lo, vpos + 1), table(hi, vpos + 1))), vpos)
+                    alive.append(v)
+                memo[key] = hit
             got, level = hit
             if got is None:
-                key = (n - pos, level)  # level: the node's id here
-                fill = filled.get(key)
-                if fill is None:
-                    fill = filled[key] = np.full(1 << (n - pos), level, dtype=np.int32)  # node ids: far below 2^31
+                fill_key = (n - pos, level)  # level: the node's id here
+                fill = filled.get(fill_key)
+                if fill is None:  # node ids: far below 2^31
+                    fill = filled[fill_key] = np.full(1 << (n - pos), level, dtype=np.int32)
                 return fill
             return got if level == pos else np.concatenate((got,) * (1 << (level - pos)))
 
@@ -173,9 +179,10 @@ class TreeBuilder:
             subtrees.append((self.build(part_sets, 1, labels), patterns))
         return self._assemble(0, subtrees)
 
-    def _classes(self, sets: Sequence[Function], group: int) -> list[tuple[list[Function], list[int]]]:
+    def _classes(self, sets: Sequence[Function], group: int) -> list[tuple[list[Function], np.ndarray]]:
         """The group's valid bit patterns, grouped by the nodes the sets reach below it (in
-        lexicographic order of those nodes' ids, each class's patterns ascending)."""
+        lexicographic order of those nodes' ids, each class's patterns ascending: a
+        non-empty int64 array)."""
         enc = self.enc
         comps = enc.groups[group]
         if group not in self._groups:
@@ -210,27 +217,28 @@ class TreeBuilder:
         exits = ordered[:, bounds[:-1]].T.tolist()
         members = valid[order]
         nodes = self._nodes
-        return [([nodes[i] for i in exits[k]], members[bounds[k]:bounds[k + 1]].tolist())
+        return [([nodes[i] for i in exits[k]], members[bounds[k]:bounds[k + 1]])
                 for k in range(len(bounds) - 1)]
 
-    def _assemble(self, group: int, subtrees: list[tuple[P.Tree | None, list[int]]]) -> P.Tree | None:
+    def _assemble(self, group: int, subtrees: list[tuple[P.Tree | None, np.ndarray]]) -> P.Tree | None:
         """One node over the group's patterns from (subtree, patterns) pairs (None: don't care;
-        each pattern list ascending, as `_classes` gives them)."""
+        each pattern array non-empty and ascending, as `_classes` gives them)."""
         comps = self.enc.groups[group]
         values = self._groups[group][1]
         # Merge equal subtrees; the largest becomes the default (don't-care patterns too).
-        # Per subtree: its pattern lists, their total size and least pattern (kept as the
-        # lists come, so no pass over the patterns here).
-        merged: dict[int, tuple[P.Tree, list[list[int]], list[int]]] = {}
+        # Per subtree: its pattern arrays, their total size and least pattern (kept as the
+        # arrays come, so no pass over the patterns here).
+        merged: dict[int, tuple[P.Tree, list[np.ndarray], list[int]]] = {}
         for sub, patterns in subtrees:  # equal decisions are built once: identity suffices
-            if sub is not None and patterns:
+            if sub is not None:
                 got = merged.get(id(sub))
+                least = int(patterns[0])
                 if got is None:
-                    merged[id(sub)] = (sub, [patterns], [len(patterns), patterns[0]])
+                    merged[id(sub)] = (sub, [patterns], [len(patterns), least])
                 else:
                     got[1].append(patterns)
                     got[2][0] += len(patterns)
-                    got[2][1] = min(got[2][1], patterns[0])
+                    got[2][1] = min(got[2][1], least)
         if not merged:
             return None
         ordered = sorted(merged.values(), key=lambda kv: (-kv[2][0], kv[2][1]))
@@ -245,7 +253,7 @@ class TreeBuilder:
             for sub, lists, _ in reversed(rest):
                 # The cells as their sorted dense keys (`P.CellSet`: no tuple per cell; the
                 # emitter writes runs from the keys, ~10^6 cells at N = 40).
-                picked = values[np.concatenate(lists)]
+                picked = values[lists[0] if len(lists) == 1 else np.concatenate(lists)]
                 dense = np.sort(picked[:, 0] * rows + picked[:, 1])
                 tree = P.Branch(P.InCells(col, row, P.CellSet(dense, rows)), sub, tree)
             return tree
