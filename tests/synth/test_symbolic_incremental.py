@@ -42,12 +42,14 @@ def _targets(g: SymbolicGame, seed: int) -> list[Function]:
 def test_incremental_predecessors_equal_the_ones_from_scratch(seed, game):
     g = build(game)
     incremental = fixpoint.Predecessors(g)
-    for target in _targets(g, seed):
+    named = fixpoint.Predecessors(g)  # every step named: updates from the named ones too
+    targets = _targets(g, seed)
+    for k, target in enumerate(targets + targets[::-1]):
         phi = fixpoint.env_answer(g, g.enc.prime(target))
-        step = incremental.step(target)
-        assert step.target == target
-        assert step.answer == phi
-        assert step.pre == fixpoint.robot_step(g, phi)
+        for step in (incremental.step(target), named.step(target, key=k % 3)):
+            assert step.target == target
+            assert step.answer == phi
+            assert step.pre == fixpoint.robot_step(g, phi)
 
 
 def test_the_games_exercise_both_paths():

@@ -90,16 +90,28 @@ class Predecessors:
     so the cost follows the change, not the set. Exactly the sets `cpre` computes from
     scratch (tests/synth/test_symbolic_incremental.py compares them on random games). With
     member actions (which write agent variables, so Φ at t reads X elsewhere) every
-    predecessor is computed whole."""
+    predecessor is computed whole. Where X changed at almost every part (the first rounds
+    of an erosion), it is computed whole too: the update would redo it all and more.
+
+    The last few steps are kept: a target asked for again is answered from them (the GR(1)
+    loops ask for cpre(∅) once per goal, and for cpre(Z) again in the confirming round).
+    A caller may name a step (`key`): the next step of that name is updated from it or
+    from the last step, whichever target it changed less (`gr1`'s μY iterate k of goal i
+    in one Z round is close to the one of the round before: patrol)."""
+
+    KEPT = 8  # recent steps kept for repeated targets
 
     def __init__(self, g: SymbolicGame):
         self.g = g
         enc = g.enc
         parts = set(g.robot_vars)  # next copies of the non-cell components' bits
         self.cell_vars = [v for v in enc.current_vars if "t" + v[1:] not in parts]
+        self.part_bits = len(enc.current_vars) - len(self.cell_vars)
         self.local = not any(member.actions for member in g.members)
-        self.last: Step | None = None
+        self.recent: list[Step] = []  # oldest first; the last is the base of an update
+        self.named: dict[object, Step] = {}
         self._moves: Function | None = None
+        self._parts: float | None = None
 
     @property
     def moves(self) -> Function:
@@ -108,24 +120,52 @@ class Predecessors:
             self._moves = self.g.enc.bdd.exist(self.cell_vars, self.g.robot)
         return self._moves
 
-    def step(self, target: Function) -> Step:
-        g = self.g
-        last = self.last
-        if last is None or not self.local:
-            phi = env_answer(g, g.enc.prime(target))
-            out = Step(target, phi, robot_step(g, phi))
-        elif target == last.target:
-            return last
-        else:
-            out = self._update(last, target)
-        self.last = out
+    @property
+    def parts(self) -> float:
+        """How many robot parts the domain has (bit patterns of the non-cell components)."""
+        if self._parts is None:
+            b = self.g.enc.bdd
+            self._parts = b.count(b.exist(self.cell_vars, self.g.domain), nvars=self.part_bits)
+        return self._parts
+
+    def step(self, target: Function, key: object = None) -> Step:
+        recent = self.recent
+        out: Step | None = None
+        for i, kept in enumerate(recent):
+            if kept.target == target:
+                out = recent.pop(i)
+                break
+        if out is None and recent and self.local and self.part_bits:
+            bases = [recent[-1]]
+            if key in self.named and self.named[key] is not recent[-1]:
+                bases.append(self.named[key])
+            out = self._update(bases, target)
+        if out is None:
+            phi = env_answer(self.g, self.g.enc.prime(target))
+            out = Step(target, phi, robot_step(self.g, phi))
+        recent.append(out)
+        if len(recent) > self.KEPT:
+            recent.pop(0)
+        if key is not None:
+            self.named[key] = out
         return out
 
-    def _update(self, last: Step, target: Function) -> Step:
+    def _changed(self, base: Step, target: Function) -> tuple[Function, float]:
+        """The robot parts where `target` differs from the base's, and how many."""
+        b = self.g.enc.bdd
+        changed = b.exist(self.cell_vars, b.apply("xor", target, base.target))
+        return changed, b.count(changed, nvars=self.part_bits)
+
+    def _update(self, bases: list[Step], target: Function) -> Step | None:
+        """The step for `target` from the base it differs least from, or None where it
+        changed almost everywhere."""
         g = self.g
         enc = g.enc
         b = enc.bdd
-        changed = b.exist(self.cell_vars, b.apply("xor", target, last.target))
+        (changed, count), last = min(((self._changed(base, target), base) for base in bases),
+                                     key=lambda pair: pair[0][1])
+        if count >= 0.9 * self.parts:
+            return None
         changed_next = enc.prime(changed)
         phi = b.ite(changed_next, env_answer(g, enc.prime(target & changed)), last.answer)
         if last.target & ~target == b.false:  # grew
@@ -245,10 +285,10 @@ def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
       recycled start preserves)."""
     false = g.enc.bdd.false
 
-    def pre(x: Function) -> Function:
+    def pre(x: Function, key: object = None) -> Function:
         if tick is not None:
             tick()
-        return within & cpre(g, x)
+        return within & predecessors(g).step(x, key).pre
 
     if goals and assumptions and all(within & ~goal == false for goal in goals):
         z = greatest(pre, within)
@@ -262,12 +302,12 @@ def gr1(g: SymbolicGame, goals: list[Function], assumptions: list[Function],
         current: dict[tuple[int, int], list[Function]] = {}
         for i, goal in enumerate(goals):
             z_goal = z & z_next  # Z ∧ the Y of the goals before this one
-            to_goal = goal & pre(z_goal)
+            to_goal = goal & pre(z_goal, ("gr1 goal", i))
             y = false
             iterates = [y]
             last_reach: Function | None = None
             while True:
-                reach = to_goal | pre(y)
+                reach = to_goal | pre(y, ("gr1 reach", i, len(iterates)))
                 if last_reach is not None and reach == last_reach:
                     break
                 last_reach = reach
