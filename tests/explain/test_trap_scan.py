@@ -145,3 +145,27 @@ def test_goal_places_of_the_open_room() -> None:
     game = _game(ROOT / "specs" / "room.tmp", [("N", "8"), ("chefs", "2")])
     places = goal_places_anywhere(game)
     assert [game.geometry.place_names[p] for p in places] == ["east"]
+
+
+def test_safe_moves_cut_to_the_state_are_the_whole_sets_moves() -> None:
+    """`SafeMoves` decides each move on the relation cut to the state: the same moves as
+    `move_pre` over the whole relation, then the state's membership."""
+    from tmpdsl.synth.symbolic import fixpoint
+    from tmpdsl.synth.symbolic.gr1_counter import SafeMoves
+    from tmpdsl.synth.symbolic.transitions import build
+
+    game = _game(ROOT / "specs" / "kitchen_blocked.tmp", [("N", "6")])
+    g = build(game)
+    safe = SafeMoves(g)
+    keep = fixpoint.greatest(lambda x: g.safe & fixpoint.cpre(g, x), g.safe)
+    phis = [fixpoint.env_answer(g, g.enc.prime(keep)), fixpoint.env_answer(g, g.enc.prime(g.safe))]
+    rng = random.Random(5)
+    sizes = set()
+    for _ in range(40):
+        state = tuple(rng.randrange(c.size) for c in game.components)
+        got = [safe(state), safe.answered_safely(state)]
+        want = [frozenset(m.index for m in g.moves if g.enc.contains(m.enabled, state) and g.enc.contains(
+            fixpoint.move_pre(g, m.enabled & m.relation, phi), state)) for phi in phis]
+        assert got == want, state
+        sizes.update(len(w) for w in want)
+    assert len(sizes) > 1

@@ -78,6 +78,27 @@ class _Layout:
     robot: list[int]  # robot-part components, in game order
     robot_shape: tuple[int, ...]
     cells: list[tuple[int, int]]  # per member: (col component, row component)
+    # Per robot component, its value at each robot part (np.unravel_index of the parts),
+    # and the part rows of `_PartCells` per set of components read: the same few for
+    # every move (a move's guard reads the place), computed once.
+    coords: tuple[np.ndarray, ...] = ()
+    part_rows: dict[tuple[int, ...], np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.coords = tuple(np.unravel_index(np.arange(math.prod(self.robot_shape)), self.robot_shape))
+        n = len(self.game.components)
+        self._robot_index = tuple(slice(None) if c in self.robot else 0 for c in range(n))
+
+    def part_row(self, read: tuple[int, ...]) -> np.ndarray:
+        """Per robot part, its index among the combinations of the robot components at
+        positions `read` (of `robot`)."""
+        rows = self.part_rows.get(read)
+        if rows is None:
+            rows = self.part_rows[read] = (
+                np.ravel_multi_index(tuple(self.coords[i] for i in read),
+                                     tuple(self.robot_shape[i] for i in read))
+                if read else np.zeros(len(self.coords[0]) if self.coords else 1, dtype=np.int64))
+        return rows
 
     def reads(self, arr: np.ndarray) -> set[int]:
         """The components an evaluated array depends on (its non-unit axes)."""
@@ -87,8 +108,7 @@ class _Layout:
     def robot_table(self, arr: np.ndarray) -> np.ndarray:
         """An array that reads only robot components, as a flat table over robot parts."""
         full = np.broadcast_to(arr, self.game.shape)
-        index = tuple(slice(None) if c in self.robot else 0 for c in range(len(self.game.components)))
-        return np.ascontiguousarray(full[index]).reshape(-1)
+        return np.ascontiguousarray(full[self._robot_index]).reshape(-1)
 
     def member_table(self, arr: np.ndarray, member: int) -> np.ndarray:
         """An array reading robot components and one member's cell: (robot parts, cols, rows)."""
@@ -192,10 +212,7 @@ class _PartCells:
                            + [order.index(col), order.index(row)])
         shape = tuple(lay.robot_shape[i] for i in read) + sizes
         self.rows = np.ascontiguousarray(np.broadcast_to(sub, shape)).reshape(-1, *sizes)
-        coords = np.unravel_index(np.arange(n_robot), lay.robot_shape)
-        self.part_row = (np.ravel_multi_index(tuple(coords[i] for i in read),
-                                              tuple(lay.robot_shape[i] for i in read))
-                         if read else np.zeros(n_robot, dtype=np.int64))
+        self.part_row = lay.part_row(tuple(read))
 
     def __getitem__(self, part: int) -> np.ndarray:
         row: np.ndarray = self.rows[self.part_row[part]]
@@ -212,11 +229,16 @@ def _robot_transitions(lay: _Layout) -> tuple[np.ndarray, list[list[_PartCells] 
     game, vec = lay.game, lay.vec
     n_robot = int(np.prod(lay.robot_shape))
     agent_comps = {c for pair in lay.cells for c in pair}
-    idx = np.arange(n_robot)
-    coords = np.unravel_index(idx, lay.robot_shape)
+    coords = lay.coords
     nxt = np.full((len(game.robot_moves), n_robot), -1, dtype=np.int64)
     guard_cells: list[list[_PartCells] | None] = []
     at_pos = lay.robot.index(game.at)
+    n_places = game.components[game.at].size
+    # edge[h, p]: a move to place p may leave place h (an edge, or staying); one matrix for
+    # every move (a Python test per place and move was 250 x 250 in the open room)
+    edge = np.eye(n_places, dtype=bool)
+    for h, p in game.geometry.adjacency:
+        edge[h, p] = True
     for mi, move in enumerate(game.robot_moves):
         guard_robot, compact = _guard_cells(lay, move.guard, f"the guard of {move.label}")
         guard_cells.append(None if all(g.all() for g in compact) else compact)
@@ -230,9 +252,7 @@ def _robot_transitions(lay: _Layout) -> tuple[np.ndarray, list[list[_PartCells] 
             new[lay.robot.index(comp)] = lay.robot_table(target)
         here = coords[at_pos]
         if move.target_place is not None:
-            edge = np.array([(h, move.target_place) in game.geometry.adjacency
-                             or h == move.target_place for h in range(game.components[game.at].size)])
-            ok &= edge[here]
+            ok &= edge[here, move.target_place]
         if game.outline is not None:
             q_pos = lay.robot.index(game.outline.component)
             q = coords[q_pos]

@@ -79,6 +79,7 @@ class SafeMoves:
         self.g = g
         self._answers: Function | None = None
         self._safe_answers: Function | None = None
+        self._relations: dict[int, Function] = {}  # per move: enabled ∧ relation
 
     def __call__(self, state: State) -> frozenset[int]:
         g = self.g
@@ -95,9 +96,26 @@ class SafeMoves:
         return self._moves_into(self._safe_answers, state)
 
     def _moves_into(self, phi: Function, state: State) -> frozenset[int]:
+        """The enabled moves m with state ∈ move_pre(m, phi), each decided on the relation
+        and phi cut to `state` first (a small and-exists to a constant per move instead of
+        one over the whole relation per move and state)."""
         g = self.g
-        return frozenset(m.index for m in g.moves if g.enc.contains(m.enabled, state)
-                         and g.enc.contains(fixpoint.move_pre(g, m.enabled & m.relation, phi), state))
+        enc = g.enc
+        enabled = [m for m in g.moves if enc.contains(m.enabled, state)]
+        if not enabled:
+            return frozenset()
+        here = enc.assignment(state)
+        phi_here = enc.bdd.let(here, phi) if here else phi
+        out = []
+        for m in enabled:
+            relation = self._relations.get(m.index)
+            if relation is None:
+                relation = self._relations[m.index] = m.enabled & m.relation
+            pre = fixpoint.move_pre(g, enc.bdd.let(here, relation) if here else relation, phi_here)
+            if pre == enc.bdd.true or (pre != enc.bdd.false  # not cut to a constant: the whole set
+                                       and enc.contains(fixpoint.move_pre(g, relation, phi), state)):
+                out.append(m.index)
+        return frozenset(out)
 
 
 class Gr1Counter:
