@@ -329,17 +329,19 @@ def _prune(products: list[tuple[int, tuple[np.ndarray, ...]]]) -> list[tuple[int
     starts = [0, *ends[:-1].tolist()]
     counts = (np.stack([np.count_nonzero(rows[:, a:b], axis=1)  # cells per member and product
                         for a, b in zip(starts, ends.tolist())]) if members else None)
+    per_product = counts.T.tolist() if counts is not None else None  # Python ints: no numpy scalar per cell count
     sized = []
     for j, (move, sets) in enumerate(products):
-        if counts is not None and counts[:, j].min() == 0:
+        if per_product is not None and min(per_product[j]) == 0:
             continue
-        size = sum(math.log(int(c)) for c in counts[:, j]) if counts is not None else 0
+        size = sum(math.log(c) for c in per_product[j]) if per_product is not None else 0
         sized.append((size, move, sets, j))
     sized.sort(key=lambda t: -t[0])
     kept: list[tuple[int, tuple[np.ndarray, ...]]] = []
-    outside = np.empty((MAX_PRODUCTS, rows.shape[1]), dtype=bool)  # per kept product: ~row
+    packed = np.packbits(rows, axis=1)  # the containment tests on 8 cells a byte (padding bits 0)
+    outside = np.empty((MAX_PRODUCTS, packed.shape[1]), dtype=np.uint8)  # per kept product: ~row
     for _, move, sets, j in sized:
-        row = rows[j]
+        row = packed[j]
         if kept and not np.any(row[None, :] & outside[:len(kept)], axis=1).all():
             continue  # inside a product already kept
         outside[len(kept)] = ~row
