@@ -11,7 +11,7 @@ import pytest
 
 from tmpdsl import model
 from tmpdsl.driver import CompileOptions, compile_spec
-from tmpdsl.game.bodies import DiscBody, sweep_clear, sweep_clear_all
+from tmpdsl.game.bodies import DiscBody, box_dilate, sweep_clear, sweep_clear_all
 from tmpdsl.source import Source
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -86,3 +86,33 @@ def test_batched_sweep_checks_equal_one_window_at_a_time(spec, overrides, step):
         assert grown == want_grown and np.array_equal(clear, want_clear), e
         blocked += int((~want_clear).sum())
     assert blocked > 0
+
+
+def _dilate_by_shifts(mask: np.ndarray, step: int) -> np.ndarray:
+    """The shift-and-or dilation `box_dilate` was (one pass per cell of the step)."""
+    out = mask
+    for axis in range(mask.ndim):
+        grown = out.copy()
+        n = out.shape[axis]
+        for d in range(1, min(step, n - 1) + 1):
+            lo = [slice(None)] * mask.ndim
+            hi = [slice(None)] * mask.ndim
+            lo[axis], hi[axis] = slice(0, n - d), slice(d, n)
+            grown[tuple(lo)] |= out[tuple(hi)]
+            grown[tuple(hi)] |= out[tuple(lo)]
+        out = grown
+    return out
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 9), (7, 5), (30, 41), (3, 12, 9)])
+@pytest.mark.parametrize("step", [0, 1, 2, 3, 4, 7, 40])
+def test_box_dilate_is_the_shift_and_or_dilation(shape, step):
+    rng = np.random.default_rng(len(shape) * 100 + step)
+    for density in (0.02, 0.2):
+        mask = rng.random(shape) < density
+        want = _dilate_by_shifts(mask, step)
+        assert np.array_equal(box_dilate(mask, step), want)
+        if len(shape) == 3:  # a stack of grids: the leading axis left alone
+            stacked = box_dilate(mask, step, axes=(1, 2))
+            for k in range(shape[0]):
+                assert np.array_equal(stacked[k], _dilate_by_shifts(mask[k], step))

@@ -35,6 +35,7 @@ import numpy as np
 from tmpdsl import limits, model
 from tmpdsl.game import raster
 from tmpdsl.game.game import CellTable, Game
+from tmpdsl.game.grid import window_filter
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.motion.graph import PlacementGraph
 
@@ -43,18 +44,11 @@ TOUCH = 1e-9  # metres of overlap still counted as touching, as in tmpdsl.motion
 
 def box_dilate(mask: np.ndarray, step: int, axes: tuple[int, ...] | None = None) -> np.ndarray:
     """Cells within `step` columns and rows of a True cell (the box an agent moves in):
-    along every axis, or only along `axes` (a stack of grids on a leading axis)."""
+    along every axis, or only along `axes` (a stack of grids on a leading axis). One
+    `grid.window_filter` per axis: windows of any step in a logarithmic number of passes."""
     out = mask
     for axis in range(mask.ndim) if axes is None else axes:
-        grown = out.copy()
-        n = out.shape[axis]
-        for d in range(1, min(step, n - 1) + 1):
-            lo = [slice(None)] * mask.ndim
-            hi = [slice(None)] * mask.ndim
-            lo[axis], hi[axis] = slice(0, n - d), slice(d, n)
-            grown[tuple(lo)] |= out[tuple(hi)]
-            grown[tuple(hi)] |= out[tuple(lo)]
-        out = grown
+        out = window_filter(out, axis, step, np.logical_or, False)
     return out
 
 

@@ -533,8 +533,9 @@ def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
 
 # Veltkamp's splitting constant 2**27 + 1: x*SPLIT splits a double into two 26-bit halves.
 _SPLIT = 134217729.0
-# Elements are taken this many at a time, so the temporaries stay in the cache.
-_HYPOT_CHUNK = 1 << 15
+# Elements are taken this many at a time, so the temporaries stay in the cache (8k: 56 ms
+# for 910,000 distances here, 32k: 70 ms, 256k: 180 ms).
+_HYPOT_CHUNK = 1 << 13
 # Offsets whose magnitude lies in [2**-500, 2**500] (or 0) scale and square without
 # underflow or overflow, as CPython's algorithm needs for its steps to be exact.
 _HYPOT_TINY = 2.0 ** -500
