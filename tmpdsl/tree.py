@@ -8,9 +8,11 @@ types are never walked into; every pass that visits or rebuilds a tree goes thro
 
 from __future__ import annotations
 
+import builtins
 import dataclasses
 import functools
 import operator
+import types
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -80,42 +82,80 @@ _NO_ARGUMENT = object()  # the default of a parameter whose field has a default_
 def _make_init(cls: type) -> Callable[..., None]:
     """A frozen dataclass's `__init__` for `cls`: parameters in field order (keyword-only
     fields after a `*`), defaults and default factories, `object.__setattr__` per field,
-    then `__post_init__` if the class has one."""
-    namespace: dict[str, Any] = {"_set": object.__setattr__, "_NO_ARGUMENT": _NO_ARGUMENT}
+    then `__post_init__` if the class has one.
+
+    Compiling it is most of its cost (~0.15 ms, and a check makes ~70), so the code is
+    compiled once per *shape* (which fields are parameters, keyword-only, with a factory or
+    a default, and whether there is a `__post_init__`) with placeholder names, and each class
+    gets a copy with its own parameter and attribute names (`CodeType.replace`): the same
+    function the source with the class's names would compile to. Defaults are the
+    function's `__defaults__`/`__kwdefaults__`; factories and `init=False` defaults are
+    globals of that function."""
+    fields = dataclasses.fields(cls)
+    shape = (tuple((f.init, f.kw_only is True, f.default_factory is not dataclasses.MISSING,
+                    f.default is not dataclasses.MISSING) for f in fields),
+             hasattr(cls, "__post_init__"))
+    template = _INIT_TEMPLATES.get(shape)
+    if template is None:
+        template = _INIT_TEMPLATES[shape] = _init_template(shape)
+    code = template
+    names = {f"_f{i}_": f.name for i, f in enumerate(fields)}
+    code = code.replace(
+        co_varnames=tuple(names.get(v, v) for v in code.co_varnames),
+        co_consts=tuple(names.get(c, c) if isinstance(c, str) else c for c in code.co_consts))
+    namespace: dict[str, Any] = {"_set": object.__setattr__, "_NO_ARGUMENT": _NO_ARGUMENT,
+                                 "__builtins__": builtins}
+    defaults: list[object] = []
+    kwdefaults: dict[str, object] = {}
+    for i, f in enumerate(fields):
+        has_factory = f.default_factory is not dataclasses.MISSING
+        if has_factory:
+            namespace[f"_factory_{i}"] = f.default_factory
+        default = _NO_ARGUMENT if has_factory else f.default
+        if not f.init:
+            if not has_factory and f.default is not dataclasses.MISSING:
+                namespace[f"_default_{i}"] = f.default
+        elif f.kw_only is True:
+            if default is not dataclasses.MISSING:
+                kwdefaults[f.name] = default
+        elif default is not dataclasses.MISSING:
+            defaults.append(default)
+    init: Callable[..., None] = types.FunctionType(code, namespace, "__init__", tuple(defaults) or None)
+    init.__kwdefaults__ = kwdefaults or None
+    init.__qualname__ = f"{cls.__qualname__}.__init__"
+    return init
+
+
+_INIT_TEMPLATES: dict[tuple[object, ...], types.CodeType] = {}
+
+
+def _init_template(shape: tuple[Any, ...]) -> types.CodeType:
+    """The `__init__` code of a shape (see `_make_init`), field i named `_f{i}_`."""
+    field_kinds, post_init = shape
     positional: list[str] = []
     keyword: list[str] = []
     body: list[str] = []
-    for f in dataclasses.fields(cls):
-        has_factory = f.default_factory is not dataclasses.MISSING
-        if has_factory:
-            namespace[f"_factory_{f.name}"] = f.default_factory
-        if not f.init:
+    for i, (init, kw_only, has_factory, has_default) in enumerate(field_kinds):
+        name = f"_f{i}_"
+        if not init:
             if has_factory:
-                body.append(f"_set(self, {f.name!r}, _factory_{f.name}())")
-            elif f.default is not dataclasses.MISSING:
-                namespace[f"_default_{f.name}"] = f.default
-                body.append(f"_set(self, {f.name!r}, _default_{f.name})")
+                body.append(f"_set(self, {name!r}, _factory_{i}())")
+            elif has_default:
+                body.append(f"_set(self, {name!r}, _default_{i})")
             continue
         if has_factory:
-            parameter = f"{f.name}=_NO_ARGUMENT"
-            body.append(f"_set(self, {f.name!r}, _factory_{f.name}() "
-                        f"if {f.name} is _NO_ARGUMENT else {f.name})")
+            body.append(f"_set(self, {name!r}, _factory_{i}() if {name} is _NO_ARGUMENT else {name})")
         else:
-            if f.default is not dataclasses.MISSING:
-                namespace[f"_default_{f.name}"] = f.default
-                parameter = f"{f.name}=_default_{f.name}"
-            else:
-                parameter = f.name
-            body.append(f"_set(self, {f.name!r}, {f.name})")
-        (keyword if f.kw_only is True else positional).append(parameter)
+            body.append(f"_set(self, {name!r}, {name})")
+        (keyword if kw_only else positional).append(name)
     parameters = ", ".join(["self", *positional, *(["*", *keyword] if keyword else [])])
-    if hasattr(cls, "__post_init__"):
+    if post_init:
         body.append("self.__post_init__()")
     source = f"def __init__({parameters}) -> None:\n    " + "\n    ".join(body or ["pass"])
-    exec(source, namespace)  # noqa: S102 - generated from the class's own field names
-    init: Callable[..., None] = namespace["__init__"]
-    init.__qualname__ = f"{cls.__qualname__}.__init__"
-    return init
+    namespace: dict[str, Any] = {}
+    exec(source, namespace)  # noqa: S102 - generated from placeholder names only
+    code: types.CodeType = namespace["__init__"].__code__
+    return code
 
 
 _COMPARE_KEYS: dict[type, Callable[[Any], tuple[Any, ...]]] = {}

@@ -122,3 +122,49 @@ def test_policy_trees_compare_and_hash_as_before() -> None:
     pol = P.Policy(tree, P.Leaf(1), "exact", 3, {"x": 1})
     assert pol == P.Policy(same, P.Leaf(1), "exact", 3)  # stats are not compared
     assert pickle.loads(pickle.dumps(pol)) == pol
+
+
+def _all_record_classes() -> list[type]:
+    from tmpdsl import model
+    from tmpdsl.syntax import ast
+
+    out = []
+    for mod in [ast, model, *_stage_modules()]:
+        for _, cls in inspect.getmembers(mod, inspect.isclass):
+            if cls.__module__ == getattr(mod, "__name__", None) and issubclass(cls, (Record, Struct)) \
+                    and dataclasses.is_dataclass(cls):
+                out.append(cls)
+    return out
+
+
+def test_generated_inits_take_the_dataclass_parameters_and_set_every_field() -> None:
+    """Each class's `__init__` (one compiled code per shape, renamed per class): the
+    parameters, kinds and defaults a dataclass `__init__` has, and each argument lands in
+    its own field."""
+    from tmpdsl import tree
+
+    classes = _all_record_classes()
+    assert len(classes) > 150
+    for cls in classes:
+        init = tree._make_init(cls)
+        params = list(inspect.signature(init).parameters.values())[1:]
+        wanted = [f for f in dataclasses.fields(cls) if f.init]
+        assert [p.name for p in params] == [f.name for f in wanted], cls
+        for p, f in zip(params, wanted):
+            kind = p.KEYWORD_ONLY if f.kw_only is True else p.POSITIONAL_OR_KEYWORD
+            assert p.kind == kind, (cls, f.name)
+            if f.default is not dataclasses.MISSING:
+                assert p.default is f.default, (cls, f.name)
+            else:
+                assert (p.default is p.empty) == (f.default_factory is dataclasses.MISSING), cls
+        if hasattr(cls, "__post_init__") or "__init__" in vars(cls) and vars(cls)["__init__"] \
+                is not tree._first_init:
+            continue
+        values = {f.name: object() for f in wanted}
+        obj = cls.__new__(cls)
+        init(obj, **values)
+        for f in dataclasses.fields(cls):
+            if f.init:
+                assert getattr(obj, f.name) is values[f.name], (cls, f.name)
+            elif f.default is not dataclasses.MISSING:
+                assert getattr(obj, f.name) is f.default, (cls, f.name)

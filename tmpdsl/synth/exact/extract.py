@@ -357,13 +357,35 @@ class _Case:
     """One Switch case (a value of every key component): its rows, and the member-grouped
     view of its tensor over the free robot variables, agent variables and cells."""
 
+    rows: np.ndarray
+    free_robot: tuple[int, ...]
+    tensor_comps: tuple[int, ...]
+    tensor_shape: tuple[int, ...]
+    members: list[_Member]
+    order: list[int]
+    grouped_shape: tuple[int, ...]
+
     def __init__(self, st: Structure, key_comps: tuple[int, ...], free_robot: tuple[int, ...],
-                 key: tuple[int, ...]):
+                 key: tuple[int, ...], like: _Case | None = None):
         layout = st.layout
         self.st = st
         game = st.game
         self.key_comps = key_comps
         self.key = key
+        if like is not None and like.st is st and like.key_comps == key_comps \
+                and like.free_robot == free_robot:
+            # Another case of the same Switch: the same tensor and members (they depend on
+            # which components are keys, not on their values), its rows shifted by the
+            # difference of the keys' row offsets.
+            stride = st.r_stride
+            shift = sum((v - w) * stride[c] for c, v, w in zip(key_comps, key, like.key))
+            self.rows = like.rows + shift
+            self.free_robot = free_robot
+            self.tensor_comps, self.tensor_shape = like.tensor_comps, like.tensor_shape
+            self.members, self.order = like.members, like.order
+            self.grouped_shape = like.grouped_shape
+            return
+        self.free_robot = free_robot
         fixed = dict(zip(key_comps, key))
         grids = [np.array([fixed[c]]) if c in fixed else np.arange(game.components[c].size)
                  for c in layout.r_comps]
@@ -381,7 +403,7 @@ class _Case:
         for mem in game.members:
             groups.append((list(mem.vars), mem.col, mem.row))
         order: list[int] = []
-        self.members: list[_Member] = []
+        self.members = []
         for var_comps, col, row in groups:
             comps = var_comps + ([col, row] if col is not None and row is not None else [])
             if not comps:
@@ -468,10 +490,10 @@ class _Case:
         return P.Table(comps, tuple(sorted(entries)), labels[default])
 
 
-# Games whose (moves x states) is at most this: each move's enabled mask and worst answer
-# rank are computed once for every state (`_MoveAnswers`) instead of once per robot case
-# (per case, a small game's numpy calls cost far more than their arithmetic). 4M entries:
-# about 12 MB.
+# Games whose (moves x states) is at most this: where each move is good is computed once
+# for every state (`GoodMoves`) instead of once per robot case, and the policy's successors
+# for all moves at once (`_PolicySteps`): per case, a small game's numpy calls cost far more
+# than their arithmetic. 4M entries: 4 MB of masks.
 ANSWERS_ONCE_MAX = 1 << 22
 
 
@@ -490,27 +512,41 @@ def _worst_answers(st: Structure, mv: Move, D2: np.ndarray, rows: np.ndarray
     return st.full_rows(mv.en, rows, mu), worst
 
 
-class _MoveAnswers:
-    """`_worst_answers` of every move over all the rows it is enabled in, made once; a
-    case reads its rows out (small games: see ANSWERS_ONCE_MAX)."""
+class GoodMoves:
+    """Where each move is good (enabled, the state's rank in [1, INF), every answer of the
+    environment of a lower rank), for every state of a small game at once (see
+    ANSWERS_ONCE_MAX): (moves, rows, cells); a case reads its rows out. The same masks as
+    the loop over moves of `_goods_for_case`, which costs a dozen numpy calls per move and
+    per case."""
 
-    def __init__(self, st: Structure, D2: np.ndarray):
-        self.tables: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        for mv in st.moves:
+    def __init__(self, st: Structure, rank2: np.ndarray, D2: np.ndarray):
+        n_rows, n_cells = rank2.shape
+        relevant = (rank2 >= 1) & (rank2 != INF)
+        self.good = np.zeros((len(st.moves), n_rows, n_cells), dtype=bool)
+        for k, mv in enumerate(st.moves):
             rows = np.flatnonzero(mv.en_rows)
             enabled, worst = _worst_answers(st, mv, D2, rows)
-            self.tables.append((rows, enabled, worst))
+            self.good[k, rows] = enabled & (worst < rank2[rows]) & relevant[rows]
+        self.labels = np.array([mv.index for mv in st.moves], dtype=np.int64)
 
-    def read(self, k: int, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Move k's (enabled, worst) at `rows` (rows where it is enabled, in any order)."""
-        all_rows, enabled, worst = self.tables[k]
-        at = np.searchsorted(all_rows, rows)
-        return enabled[at], worst[at]
+    def of_case(self, rows: np.ndarray) -> tuple[np.ndarray, list[int]]:
+        """(K, len(rows), n_cells) good-move masks of the moves good somewhere in `rows`,
+        and their move indices (move order)."""
+        good = self.good[:, rows]
+        keep = good.reshape(len(good), -1).any(axis=1)
+        return good[keep], [int(v) for v in self.labels[keep]]
+
+
+# Whether small games read their good moves from one `GoodMoves` (tests turn it off to
+# compare with the loop over moves).
+GOODS_ONCE = True
 
 
 def _goods_for_case(st: Structure, case: _Case, rank2: np.ndarray, D2: np.ndarray,
-                    answers: _MoveAnswers | None = None) -> tuple[np.ndarray, list[int]]:
+                    once: GoodMoves | None = None) -> tuple[np.ndarray, list[int]]:
     """(K, n_agent_rows, n_cells) good-move masks of the case and their move indices."""
+    if once is not None:
+        return once.of_case(case.rows)
     rows_block = case.rows
     rk = rank2[rows_block]
     relevant = (rk >= 1) & (rk != INF)
@@ -523,8 +559,7 @@ def _goods_for_case(st: Structure, case: _Case, rank2: np.ndarray, D2: np.ndarra
         if len(sel) == 0:
             continue
         rows = rows_block[sel]
-        enabled, worst = (answers.read(k, rows) if answers is not None
-                          else _worst_answers(st, mv, D2, rows))
+        enabled, worst = _worst_answers(st, mv, D2, rows)
         ok = enabled & (worst < rk[sel]) & relevant[sel]
         if not ok.any():
             continue
@@ -672,11 +707,81 @@ def _membership(case: _Case, tree: P.Tree) -> np.ndarray:
     return case.ungrouped(out)
 
 
+class _PolicySteps:
+    """A small game's successor rows under every move at once, for `_post` (a loop over the
+    moves costs a dozen numpy calls per move and per call, most of a small game's
+    extraction): `targets[k, j]` the successor row of move `st.moves[k]` under answer j,
+    `en_rows[k]` its rows, `position[m]` the k of game move m (-1: never enabled). Made only
+    when every move has the same answers (the agents' choices, the same `chen` masks) and
+    no answer moves the robot by the cells (`targets` is None otherwise)."""
+
+    def __init__(self, st: Structure):
+        self.targets: np.ndarray | None = None
+        moves = st.moves
+        if not moves or st.layout.n_rows * len(moves) * len(moves[0].alts) > ANSWERS_ONCE_MAX:
+            return
+        first = moves[0].alts
+        for mv in moves:
+            if (len(mv.alts) != len(first) or any(a.tgt_r is None for a in mv.alts)
+                    or any(a.chen is not b.chen for a, b in zip(mv.alts, first))):
+                return
+        self.chens = [a.chen for a in first]
+        self.targets = np.array([[a.tgt_r for a in mv.alts] for mv in moves], dtype=np.intp)
+        self.en_rows = np.array([mv.en_rows for mv in moves], dtype=bool)
+        self.position = np.full(len(st.game.robot_moves) + 1, -1, dtype=np.intp)
+        self.position[[mv.index for mv in moves]] = np.arange(len(moves))
+
+
+def _post_all_moves(st: Structure, steps: _PolicySteps, src_rows: np.ndarray, src: np.ndarray,
+                    active: np.ndarray, chosen2: np.ndarray, inv_b: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """`_post` with every move in one pass: the (row, chosen move) pairs of the active
+    states, each with its cells; per answer, their cells dilated by the agents' steps land
+    on the pair's successor row. The same rows and blocks as the loop over moves."""
+    assert steps.targets is not None
+    n_rows, n_cells = st.layout.n_rows, src.shape[1]
+    n_moves = len(st.moves)
+    shape_c = st.layout.shape_c
+    sel = src & active[src_rows]
+    r_idx, c_idx = np.nonzero(sel)
+    k = steps.position[chosen2[src_rows[r_idx], c_idx]]  # -1 (index -1 of `position`): none
+    keep = k >= 0
+    r_idx, c_idx, k = r_idx[keep], c_idx[keep], k[keep]
+    keep = steps.en_rows[k, src_rows[r_idx]]
+    r_idx, c_idx, k = r_idx[keep], c_idx[keep], k[keep]
+    image = np.zeros((n_rows, n_cells), dtype=bool)
+    touched = np.zeros(n_rows, dtype=bool)
+    if len(k):
+        pairs, inv = np.unique(r_idx * n_moves + k, return_inverse=True)
+        rows = src_rows[pairs // n_moves]
+        moves = pairs % n_moves
+        cells = np.zeros((len(pairs), n_cells), dtype=bool)
+        cells[inv.reshape(-1), c_idx] = True
+        mu = st.multi(rows)
+        for j, chen in enumerate(steps.chens):
+            sa = cells & st.full_rows(chen, rows, mu) if chen is not None else cells
+            d = sa.reshape((len(rows),) + shape_c)
+            for ax, step in st.cell_axes:
+                d = window_filter(d, 1 + ax, step, np.logical_or, False)
+            t = steps.targets[moves, j, rows]
+            ok = d.reshape(len(rows), -1) & st.full_rows(inv_b, t, st.multi(t))
+            order = np.argsort(t, kind="stable")
+            ts = t[order]
+            starts = np.flatnonzero(np.r_[True, ts[1:] != ts[:-1]])
+            image[ts[starts]] |= np.logical_or.reduceat(ok[order], starts, axis=0)
+            touched[ts[starts]] = True
+    hit = np.flatnonzero(touched).astype(np.intp)
+    return hit, image[hit]
+
+
 def _post(st: Structure, src_rows: np.ndarray, src: np.ndarray, active: np.ndarray,
-          chosen2: np.ndarray, inv_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+          chosen2: np.ndarray, inv_b: np.ndarray, steps: _PolicySteps | None = None
+          ) -> tuple[np.ndarray, np.ndarray]:
     """Every successor of the states `src` (a block of the sorted rows `src_rows`) that are
     `active`, under the policy's chosen moves (only answers keeping `assume always`): the
     sorted rows touched and their (rows, cells) block."""
+    if steps is not None and steps.targets is not None and src.ndim == 2:
+        return _post_all_moves(st, steps, src_rows, src, active, chosen2, inv_b)
     n_cells = src.shape[1] if src.ndim == 2 else st.layout.n_cells
     shape_c = st.layout.shape_c
     chunk = max(1, (1 << 23) // max(n_cells, 1))
@@ -741,6 +846,7 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
     n_rows, n_cells = rank2.shape
     active = (rank2 >= 1) & (rank2 != INF)
     inv_b = st.vec.boolean(game.env_invariant)
+    steps = _PolicySteps(st) if n_rows * n_cells <= ANSWERS_ONCE_MAX else None
     reach = np.zeros((n_rows, n_cells), dtype=bool)
     init_rows, init_b = initial_mask_rows(st)
     rows = np.asarray(init_rows, dtype=np.intp)
@@ -755,7 +861,7 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
     def closure(rows: np.ndarray, block: np.ndarray) -> None:
         """Add to `reach` every state plays from (rows, block) can visit."""
         while len(rows):
-            t_rows, img = _post(st, rows, block, active, chosen2, inv_b)
+            t_rows, img = _post(st, rows, block, active, chosen2, inv_b, steps)
             new = img & ~reach[t_rows]
             if (new & (rank2[t_rows] == INF)).any():
                 raise PolicyCheckError("a play of the policy leaves the winning region")
@@ -787,7 +893,7 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
                     raise PolicyCheckError(f"compact region tree misroutes in case {case.key}")
             # Closed under the policy? Otherwise grow `reach` by what escapes and relearn.
             m_rows = np.flatnonzero(member.any(axis=1))
-            t_rows, img = _post(st, m_rows, member[m_rows], active, chosen2, inv_b)
+            t_rows, img = _post(st, m_rows, member[m_rows], active, chosen2, inv_b, steps)
             escape = img & ~member[t_rows]
             if not escape.any():
                 region = _switch(key_comps, cases, P.Leaf(0))
@@ -809,6 +915,21 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
     return None
 
 
+def worst_ranks(st: Structure, rank2: np.ndarray) -> np.ndarray:
+    """D2: at each state, the worst (largest) rank over the agents' cell moves, answers that
+    break `assume always` counting 0."""
+    n_rows, n_cells = rank2.shape
+    inv_b = st.vec.boolean(st.game.env_invariant)
+    D2 = np.empty((n_rows, n_cells), dtype=np.uint16)
+    chunk = max(1, (1 << 22) // max(n_cells, 1))
+    for lo in range(0, n_rows, chunk):
+        rows = np.arange(lo, min(n_rows, lo + chunk))
+        mu = st.multi(rows)
+        block = np.where(st.full_rows(inv_b, rows, mu), rank2[rows], 0).astype(np.uint16)
+        D2[rows] = st.dilate_rows(block)
+    return D2
+
+
 def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = None,
                    progress: Callable[[str, int, int | None], None] | None = None,
                    compact_region: bool = True) -> P.Policy:
@@ -820,17 +941,9 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
     rank2 = result.rank2
     n_rows, n_cells = layout.n_rows, layout.n_cells
     t0 = time.monotonic()
-    # D2: the worst (largest) rank over the cell moves; invariant-breaking answers count 0.
-    inv_b = st.vec.boolean(game.env_invariant)
-    D2 = np.empty((n_rows, n_cells), dtype=np.uint16)
-    chunk = max(1, (1 << 22) // max(n_cells, 1))
-    for lo in range(0, n_rows, chunk):
-        rows = np.arange(lo, min(n_rows, lo + chunk))
-        mu = st.multi(rows)
-        block = np.where(st.full_rows(inv_b, rows, mu), rank2[rows], 0).astype(np.uint16)
-        D2[rows] = st.dilate_rows(block)
-    answers = (_MoveAnswers(st, D2) if len(st.moves) * n_rows * n_cells <= ANSWERS_ONCE_MAX
-               else None)
+    D2 = worst_ranks(st, rank2)
+    once = (GoodMoves(st, rank2, D2)
+            if GOODS_ONCE and len(st.moves) * n_rows * n_cells <= ANSWERS_ONCE_MAX else None)
     key_comps, free_robot = switch_and_free(st)
     key_sizes = tuple(game.components[c].size for c in key_comps)
     n_cases = math.prod(key_sizes)
@@ -844,16 +957,17 @@ def extract_policy(game: Game, result: ExactResult, *, deadline: float | None = 
                       and game.state_count <= COMPACT_MAX_STATES)
     chosen2 = np.full((n_rows, n_cells), -1, dtype=np.int16) if compact_region else None
     case_data: list[_Case] = []
+    case: _Case | None = None
     for rho in range(n_cases):
         if deadline is not None and time.monotonic() > deadline:
             raise LimitExceeded("time", "the exact engine ran past its deadline (policy extraction)")
         key = tuple(int(v) for v in np.unravel_index(rho, key_sizes)) if key_comps else ()
-        case = _Case(st, key_comps, free_robot, key)
+        case = _Case(st, key_comps, free_robot, key, like=case)
         rk = rank2[case.rows]
         win = rk != INF
         if not win.any():
             continue
-        goods2, labels = _goods_for_case(st, case, rank2, D2, answers)
+        goods2, labels = _goods_for_case(st, case, rank2, D2, once)
         goods_g = np.array([case.grouped(goods2[j]) for j in range(len(labels))]) if labels else None
         win_g = case.grouped(win)
         decide_sub = _learn(case, goods_g, labels) if goods_g is not None else None
