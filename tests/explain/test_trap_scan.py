@@ -140,6 +140,67 @@ def test_robot_alone_steps_are_the_reference_steps(game: Game) -> None:
     assert moved
 
 
+def _reference_search(alone: RobotAlone) -> tuple[set[State], set[int]]:
+    """`RobotAlone.search_to_goal` trying every move from every state it reaches."""
+    start = alone.start()
+    if not alone.holds_all(alone.requires, start):
+        return set(), set()
+    seen, queue, found = {start}, [start], set()
+    while queue:
+        s = queue.pop()
+        if alone.holds_all(alone.goal, s):
+            found.add(s[alone.game.at])
+            continue
+        for k in alone.moves_from[s[alone.game.at]]:
+            t = _reference_step(alone, s, k)
+            if t is not None and t not in seen:
+                seen.add(t)
+                queue.append(t)
+    return seen, found
+
+
+def test_the_goal_search_reaches_what_the_full_search_reaches(game: Game) -> None:
+    budgets = frozenset(c for c, comp in enumerate(game.components)
+                        if comp.owner == "robot" and c != game.at)
+    for alone in [RobotAlone(game), RobotAlone(game, with_requirements=False),
+                  RobotAlone(game, with_requirements=False, with_outline=False,
+                             frozen=budgets, teleport=True)]:
+        assert alone.search_to_goal() == _reference_search(alone)
+
+
+KEY_FIRST = """\
+workspace {
+  bounds (0, 0) .. (8, 4)
+}
+robot r {
+  body disc 0.2
+  roadmap none
+  place a = (1, 2)
+  place b = (3, 2)
+  place c = (5, 2)
+  place d = (7, 2)
+  link a -- b
+  link b -- c
+  link c -- d
+  start b
+  var key: bool = false
+  action move(to: place) { pre adjacent(to); eff at := to }
+  action grab { pre at == a and not key; eff key := true }
+}
+goal opened: eventually at == d and key
+"""
+
+
+def test_the_goal_search_tries_moves_again_where_a_kept_value_changed(tmp_path: Path) -> None:
+    """Teleporting `move`s are tried once per value of `key`: the goal needs the second."""
+    spec = tmp_path / "key_first.tmp"
+    spec.write_text(KEY_FIRST)
+    game = _game(spec, [])
+    alone = RobotAlone(game, with_requirements=False, with_outline=False, teleport=True)
+    assert alone.search_to_goal() == _reference_search(alone)
+    assert [game.geometry.place_names[p] for p in alone.search_to_goal()[1]] == ["d"]
+
+
 def test_goal_places_of_the_open_room() -> None:
     """Two chefs at N = 8: the teleporting search finds the goal's one place."""
     game = _game(ROOT / "specs" / "room.tmp", [("N", "8"), ("chefs", "2")])

@@ -185,23 +185,57 @@ class RobotAlone:
         large to search)."""
         if math.prod(self.game.components[c].size for c in self.robot) > ROBOT_PARTS_CAP:
             return None
+        return self.search_to_goal()[1]
+
+    def search_to_goal(self) -> tuple[set[State], set[int]]:
+        """The robot parts some sequence of robot moves reaches without passing a goal
+        state (goal states included, not left), and the places of the goal states among them."""
         start = self.start()
         if not self.holds_all(self.requires, start):
-            return set()
+            return set(), set()
         seen = {start}
         queue = deque([start])
         found: set[int] = set()
+        groups = self._blind_groups()
+        grouped = {k for _, moves in groups for k in moves}
+        expanded: list[set[State]] = [set() for _ in groups]
         while queue:
             s = queue.popleft()
             if self.holds_all(self.goal, s):
                 found.add(s[self.game.at])
                 continue
-            for k in self.moves_from[s[self.game.at]]:
+            moves = [k for k in self.moves_from[s[self.game.at]] if k not in grouped]
+            for (kept, group), done in zip(groups, expanded):
+                key = tuple(s[c] for c in kept)
+                if key not in done:  # else an earlier state with this key made the same successors
+                    done.add(key)
+                    moves += group
+            for k in moves:
                 t = self.step(s, k)
                 if t is not None and t not in seen:
                     seen.add(t)
                     queue.append(t)
-        return found
+        return seen, found
+
+    def _blind_groups(self) -> list[tuple[tuple[int, ...], list[int]]]:
+        """Moves whose `step` reads only the components they do not write, grouped by what
+        they write: (the components kept, the moves). Such a move (constant writes, no guard
+        conjunct, no outline, tried from every place: teleporting, or no target place) gives
+        the same successor from any two states that agree on the kept components, so a
+        search need try it once per kept value (the open room: 250 places x 251 moves
+        otherwise)."""
+        if self.outline is not None:
+            return []
+        by_writes: dict[frozenset[int], list[int]] = {}
+        for k, mv in enumerate(self.game.robot_moves):
+            writes = self.constant[k]
+            if self.never[k] or writes is None or self.guards[k] \
+                    or not (self.teleport or mv.target_place is None):
+                continue
+            by_writes.setdefault(frozenset(c for c, _ in writes), []).append(k)
+        n = len(self.game.components)
+        return [(tuple(c for c in range(n) if c not in written), moves)
+                for written, moves in by_writes.items()]
 
 
 def _cheapest(game: Game, alone: RobotAlone, comp: int, goals: set[int]) -> tuple[float, list[int]] | None:
