@@ -11,7 +11,7 @@ import pytest
 
 from tests.support.random_games import random_games
 from tmpdsl.synth import exact
-from tmpdsl.synth.exact import extract
+from tmpdsl.synth.exact import extract, fixpoint
 
 
 def _games(count: int, seed: int) -> list:
@@ -20,14 +20,9 @@ def _games(count: int, seed: int) -> list:
 
 def _loops_only(monkeypatch: pytest.MonkeyPatch) -> None:
     """Disable the all-moves paths: every move is visited in its own loop step."""
-    original = extract._PolicySteps.__init__
-
-    def no_steps(self: extract._PolicySteps, st: object) -> None:
-        original(self, st)  # type: ignore[arg-type]
-        self.targets = None
-
-    monkeypatch.setattr(extract._PolicySteps, "__init__", no_steps)
     monkeypatch.setattr(extract, "GOODS_ONCE", False)
+    monkeypatch.setattr(extract, "MOVES_AT_ONCE", False)
+    monkeypatch.setattr(fixpoint, "MOVES_AT_ONCE", False)
 
 
 def test_successors_of_random_blocks_match_the_loop_over_moves() -> None:
@@ -37,8 +32,8 @@ def test_successors_of_random_blocks_match_the_loop_over_moves() -> None:
         res = exact.solve(game, extract=False)
         st = res.structure
         assert st is not None
-        steps = extract._PolicySteps(st)
-        if steps.targets is None:
+        steps = st.moves_at_once()
+        if steps is None:
             continue
         n_rows, n_cells = res.rank2.shape
         active = (res.rank2 >= 1) & (res.rank2 != exact.INF)
@@ -96,3 +91,17 @@ def test_policies_are_the_same_tree_for_tree(monkeypatch: pytest.MonkeyPatch) ->
         if a is not None and b is not None:
             assert a.decide == b.decide and a.region == b.region
             assert a.region_size == b.region_size and a.stats["region"] == b.stats["region"]
+
+
+def test_ranks_are_the_same_with_the_attractor_over_all_moves(monkeypatch: pytest.MonkeyPatch) -> None:
+    games = _games(30, seed=4400)
+    fast = [exact.solve(g, extract=False) for g in games]
+    assert sum(r.structure is not None and r.structure.moves_at_once() is not None
+               for r in fast) >= 20
+    assert {r.realizable for r in fast} == {True, False}
+    monkeypatch.setattr(fixpoint, "MOVES_AT_ONCE", False)
+    for game, a in zip(games, fast):
+        b = exact.solve(game, extract=False)
+        assert np.array_equal(a.rank2, b.rank2) and a.iterations == b.iterations
+        assert (a.realizable, a.winning_count, a.losing_initial) == \
+            (b.realizable, b.winning_count, b.losing_initial)

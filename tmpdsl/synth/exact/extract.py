@@ -35,11 +35,13 @@ from tmpdsl.game.game import Game
 from tmpdsl.game.grid import window_filter
 from tmpdsl.synth import policy as P
 from tmpdsl.synth.exact.layout import (
+    ANSWERS_ONCE_MAX,
     COMPACT_MAX_STATES,
     INF,
     ExactResult,
     LimitExceeded,
     Move,
+    MovesAtOnce,
     Structure,
     distinct_values,
     initial_mask_rows,
@@ -490,11 +492,6 @@ class _Case:
         return P.Table(comps, tuple(sorted(entries)), labels[default])
 
 
-# Games whose (moves x states) is at most this: where each move is good is computed once
-# for every state (`GoodMoves`) instead of once per robot case, and the policy's successors
-# for all moves at once (`_PolicySteps`): per case, a small game's numpy calls cost far more
-# than their arithmetic. 4M entries: 4 MB of masks.
-ANSWERS_ONCE_MAX = 1 << 22
 
 
 def _worst_answers(st: Structure, mv: Move, D2: np.ndarray, rows: np.ndarray
@@ -537,9 +534,10 @@ class GoodMoves:
         return good[keep], [int(v) for v in self.labels[keep]]
 
 
-# Whether small games read their good moves from one `GoodMoves` (tests turn it off to
-# compare with the loop over moves).
+# Whether small games read their good moves from one `GoodMoves` and the policy's
+# successors from `MovesAtOnce` (tests turn them off to compare with the loops over moves).
 GOODS_ONCE = True
+MOVES_AT_ONCE = True
 
 
 def _goods_for_case(st: Structure, case: _Case, rank2: np.ndarray, D2: np.ndarray,
@@ -707,38 +705,12 @@ def _membership(case: _Case, tree: P.Tree) -> np.ndarray:
     return case.ungrouped(out)
 
 
-class _PolicySteps:
-    """A small game's successor rows under every move at once, for `_post` (a loop over the
-    moves costs a dozen numpy calls per move and per call, most of a small game's
-    extraction): `targets[k, j]` the successor row of move `st.moves[k]` under answer j,
-    `en_rows[k]` its rows, `position[m]` the k of game move m (-1: never enabled). Made only
-    when every move has the same answers (the agents' choices, the same `chen` masks) and
-    no answer moves the robot by the cells (`targets` is None otherwise)."""
-
-    def __init__(self, st: Structure):
-        self.targets: np.ndarray | None = None
-        moves = st.moves
-        if not moves or st.layout.n_rows * len(moves) * len(moves[0].alts) > ANSWERS_ONCE_MAX:
-            return
-        first = moves[0].alts
-        for mv in moves:
-            if (len(mv.alts) != len(first) or any(a.tgt_r is None for a in mv.alts)
-                    or any(a.chen is not b.chen for a, b in zip(mv.alts, first))):
-                return
-        self.chens = [a.chen for a in first]
-        self.targets = np.array([[a.tgt_r for a in mv.alts] for mv in moves], dtype=np.intp)
-        self.en_rows = np.array([mv.en_rows for mv in moves], dtype=bool)
-        self.position = np.full(len(st.game.robot_moves) + 1, -1, dtype=np.intp)
-        self.position[[mv.index for mv in moves]] = np.arange(len(moves))
-
-
-def _post_all_moves(st: Structure, steps: _PolicySteps, src_rows: np.ndarray, src: np.ndarray,
+def _post_all_moves(st: Structure, steps: MovesAtOnce, src_rows: np.ndarray, src: np.ndarray,
                     active: np.ndarray, chosen2: np.ndarray, inv_b: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
     """`_post` with every move in one pass: the (row, chosen move) pairs of the active
     states, each with its cells; per answer, their cells dilated by the agents' steps land
     on the pair's successor row. The same rows and blocks as the loop over moves."""
-    assert steps.targets is not None
     n_rows, n_cells = st.layout.n_rows, src.shape[1]
     n_moves = len(st.moves)
     shape_c = st.layout.shape_c
@@ -775,12 +747,12 @@ def _post_all_moves(st: Structure, steps: _PolicySteps, src_rows: np.ndarray, sr
 
 
 def _post(st: Structure, src_rows: np.ndarray, src: np.ndarray, active: np.ndarray,
-          chosen2: np.ndarray, inv_b: np.ndarray, steps: _PolicySteps | None = None
+          chosen2: np.ndarray, inv_b: np.ndarray, steps: MovesAtOnce | None = None
           ) -> tuple[np.ndarray, np.ndarray]:
     """Every successor of the states `src` (a block of the sorted rows `src_rows`) that are
     `active`, under the policy's chosen moves (only answers keeping `assume always`): the
     sorted rows touched and their (rows, cells) block."""
-    if steps is not None and steps.targets is not None and src.ndim == 2:
+    if steps is not None and src.ndim == 2:
         return _post_all_moves(st, steps, src_rows, src, active, chosen2, inv_b)
     n_cells = src.shape[1] if src.ndim == 2 else st.layout.n_cells
     shape_c = st.layout.shape_c
@@ -846,7 +818,7 @@ def _compact_region(st: Structure, rank2: np.ndarray, chosen2: np.ndarray,
     n_rows, n_cells = rank2.shape
     active = (rank2 >= 1) & (rank2 != INF)
     inv_b = st.vec.boolean(game.env_invariant)
-    steps = _PolicySteps(st) if n_rows * n_cells <= ANSWERS_ONCE_MAX else None
+    steps = st.moves_at_once() if MOVES_AT_ONCE else None
     reach = np.zeros((n_rows, n_cells), dtype=bool)
     init_rows, init_b = initial_mask_rows(st)
     rows = np.asarray(init_rows, dtype=np.intp)

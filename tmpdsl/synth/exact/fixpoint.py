@@ -22,6 +22,7 @@ from tmpdsl.synth.exact.layout import (
     ExactResult,
     Layout,
     LimitExceeded,
+    MovesAtOnce,
     Progress,
     Structure,
     available_memory,
@@ -81,6 +82,8 @@ def attractor(st: Structure, safe2: np.ndarray, W2: np.ndarray, rank2: np.ndarra
     n_rows, n_cells = W2.shape
     cand2 = np.zeros((n_rows, n_cells), dtype=bool)
     dirty = np.ones(n_rows, dtype=bool)
+    at_once = (st.moves_at_once() if MOVES_AT_ONCE and chosen2 is None and move_rows is None
+               else None)
     k = 0
     while True:
         check_time()
@@ -88,7 +91,9 @@ def attractor(st: Structure, safe2: np.ndarray, W2: np.ndarray, rank2: np.ndarra
         if k >= int(INF):
             raise LimitExceeded("memory", "more than 65534 rounds: ranks do not fit 16 bits")
         touched = np.zeros(n_rows, dtype=bool)
-        for mv in st.moves:
+        if at_once is not None:
+            _candidates_all_moves(at_once, E2, open_rows, dirty, cand2, touched)
+        for mv in st.moves if at_once is None else ():
             base = mv.en_rows & open_rows
             if move_rows is not None:
                 base &= move_rows.get(mv.index, np.zeros(n_rows, dtype=bool))
@@ -145,6 +150,35 @@ def attractor(st: Structure, safe2: np.ndarray, W2: np.ndarray, rank2: np.ndarra
         if progress is not None:
             progress("solve", k, None)
     return k
+
+
+def _candidates_all_moves(at_once: MovesAtOnce, E2: np.ndarray, open_rows: np.ndarray,
+                          dirty: np.ndarray, cand2: np.ndarray, touched: np.ndarray) -> None:
+    """One round's candidates of a small game, every move at once: the (move, row) pairs
+    where the move is enabled, the row open and some successor row changed last round; in
+    each, the cells where every answer the agents can choose lands in E. The same `cand2`
+    and `touched` as the loop over moves (an OR over the moves, in any order)."""
+    base = at_once.en_rows & open_rows[None, :]
+    hit = np.zeros_like(base)
+    for j in range(at_once.targets.shape[1]):
+        hit |= dirty[at_once.targets[:, j, :]]
+    base &= hit
+    mk, rk = np.nonzero(base)
+    if not len(mk):
+        return
+    q = at_once.enabled()[mk, rk]
+    for j, not_chosen in enumerate(at_once.not_chosen()):
+        g = E2[at_once.targets[mk, j, rk]]
+        if not_chosen is not None:
+            g |= not_chosen[rk]
+        q &= g
+    np.logical_or.at(cand2, rk, q)
+    touched[rk] = True
+
+
+# Whether small games take the attractor's candidates from `MovesAtOnce` (tests turn it off
+# to compare with the loop over moves).
+MOVES_AT_ONCE = True
 
 
 def solve(game: Game, *, deadline: float | None = None, progress: Progress | None = None,

@@ -17,6 +17,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
+from functools import cached_property
 from dataclasses import field
 
 import numpy as np
@@ -38,7 +39,8 @@ Progress = Callable[[str, int, int | None], None]
 @struct
 class Layout(Struct):
     """The engine's axis order: rows R (robot components, outline, agent variables), then
-    cells C (each moving member's col, row)."""
+    cells C (each moving member's col, row). Its fields are never reassigned: the shapes
+    are computed once."""
 
     game: Game
     r_comps: tuple[int, ...]
@@ -66,11 +68,11 @@ class Layout(Struct):
             out[comp] = axis
         return out
 
-    @property
+    @cached_property
     def shape_r(self) -> tuple[int, ...]:
         return tuple(self.game.components[c].size for c in self.r_comps)
 
-    @property
+    @cached_property
     def shape_c(self) -> tuple[int, ...]:
         return tuple(self.game.components[c].size for c in self.c_comps)
 
@@ -78,11 +80,11 @@ class Layout(Struct):
     def shape(self) -> tuple[int, ...]:
         return self.shape_r + self.shape_c
 
-    @property
+    @cached_property
     def n_rows(self) -> int:
         return math.prod(self.shape_r)
 
-    @property
+    @cached_property
     def n_cells(self) -> int:
         return math.prod(self.shape_c)
 
@@ -136,6 +138,67 @@ class Move(Struct):
     en_rows: np.ndarray  # (n_rows,) bool: rows where the move may be enabled
     alts: list[Alt]
     en_cells: bool = True  # whether enabledness depends on the cells (else per row)
+
+
+# Games whose (moves x states) is at most this are "small": the attractor, the extraction's
+# good moves and the policy's successors treat every move at once (`MovesAtOnce`, one numpy
+# call over all moves instead of a dozen per move: per move and round, a small game's numpy
+# calls cost far more than their arithmetic). 4M entries: a few MB of masks.
+ANSWERS_ONCE_MAX = 1 << 22
+
+
+class MovesAtOnce:
+    """Every move's successor rows side by side, for the all-moves paths of small games:
+    `targets[k, j]` (n_rows,) the successor row of move `st.moves[k]` under answer j,
+    `en_rows[k]` its rows, `chens[j]` answer j's choice mask (shared by every move),
+    `position[m]` the k of game move m (-1: never enabled; `position[-1]` is -1 too)."""
+
+    def __init__(self, st: Structure):
+        moves = st.moves
+        self.st = st
+        self.chens = [a.chen for a in moves[0].alts]
+        self.targets = np.array([[a.tgt_r for a in mv.alts] for mv in moves], dtype=np.intp)
+        self.en_rows = np.array([mv.en_rows for mv in moves], dtype=bool)
+        self.position = np.full(len(st.game.robot_moves) + 1, -1, dtype=np.intp)
+        self.position[[mv.index for mv in moves]] = np.arange(len(moves))
+        self._enabled: np.ndarray | None = None
+        self._not_chosen: list[np.ndarray | None] | None = None
+
+    @staticmethod
+    def of(st: Structure) -> MovesAtOnce | None:
+        """The table of a small game whose moves all have the same answers (the agents'
+        choices: the same `chen` masks) and no answer moves the robot by the cells; None
+        otherwise (the per-move loops apply)."""
+        moves = st.moves
+        if not moves or len(moves) * st.layout.n_rows * st.layout.n_cells > ANSWERS_ONCE_MAX \
+                or st.layout.n_rows * len(moves) * len(moves[0].alts) > ANSWERS_ONCE_MAX:
+            return None
+        first = moves[0].alts
+        for mv in moves:
+            if (len(mv.alts) != len(first) or any(a.tgt_r is None for a in mv.alts)
+                    or any(a.chen is not b.chen for a, b in zip(mv.alts, first))):
+                return None
+        return MovesAtOnce(st)
+
+    def enabled(self) -> np.ndarray:
+        """(moves, rows, cells) bool: where each move is enabled (made on first use)."""
+        if self._enabled is None:
+            st = self.st
+            rows = np.arange(st.layout.n_rows)
+            mu = st.multi(rows)
+            self._enabled = np.array([st.full_rows(mv.en, rows, mu) for mv in st.moves],
+                                     dtype=bool).reshape(len(st.moves), len(rows), -1)
+        return self._enabled
+
+    def not_chosen(self) -> list[np.ndarray | None]:
+        """Per answer, (rows, cells) bool: where the agents cannot choose it (None: always)."""
+        if self._not_chosen is None:
+            st = self.st
+            rows = np.arange(st.layout.n_rows)
+            mu = st.multi(rows)
+            self._not_chosen = [None if chen is None else ~st.full_rows(chen, rows, mu)
+                                for chen in self.chens]
+        return self._not_chosen
 
 
 class Structure:
@@ -195,6 +258,7 @@ class Structure:
         self.combos = combos
 
         outline = game.outline
+        self._kept_terms: dict[int, np.ndarray] = {}  # `_alt`'s row term of a kept component
         self.moves: list[Move] = []
         at = game.at
         for mi, mv in enumerate(game.robot_moves):
@@ -229,15 +293,26 @@ class Structure:
                 alts.append(self._alt(chen, allw))
             en_cells = any(en.shape[ax] > 1 for ax in range(self.nr_axes, self.nr_axes + self.nc_axes))
             self.moves.append(Move(mi, en, en_rows.copy(), alts, en_cells))
+        self._moves_at_once: list[MovesAtOnce | None] = []
+
+    def moves_at_once(self) -> MovesAtOnce | None:
+        """`MovesAtOnce.of(self)`, made once."""
+        if not self._moves_at_once:
+            self._moves_at_once.append(MovesAtOnce.of(self))
+        return self._moves_at_once[0]
 
     def _alt(self, chen: np.ndarray | None, writes: dict[int, np.ndarray]) -> Alt:
         layout = self.layout
         tgt: np.ndarray = np.zeros((1,) * (self.nr_axes + self.nc_axes), dtype=np.int64)
         for comp in layout.r_comps:
             val = writes.get(comp)
-            if val is None:
-                val = self.vec.index(comp)
-            tgt = tgt + val * self.r_stride[comp]
+            if val is None:  # the component keeps its value: the same term in every move
+                term = self._kept_terms.get(comp)
+                if term is None:
+                    term = self._kept_terms[comp] = self.vec.index(comp) * self.r_stride[comp]
+                tgt = tgt + term
+            else:
+                tgt = tgt + val * self.r_stride[comp]
         for comp in writes:
             if comp in layout.c_comps:
                 raise ValueError("an effect writes an agent's cell")
@@ -427,6 +502,7 @@ COMPACT_MAX_STATES = 600_000_000  # above this extraction does not attempt the c
 
 
 __all__ = [
+    "ANSWERS_ONCE_MAX",
     "COMPACT_MAX_STATES",
     "INF",
     "Alt",
@@ -434,6 +510,7 @@ __all__ = [
     "Layout",
     "LimitExceeded",
     "Move",
+    "MovesAtOnce",
     "Progress",
     "RowMask",
     "Structure",
