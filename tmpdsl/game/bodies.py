@@ -126,9 +126,12 @@ class DiscBody:
             c1 = np.searchsorted(xs, high[:, 0] + reach, "right")
             r0 = np.searchsorted(ys, low[:, 1] - reach, "left")
             r1 = np.searchsorted(ys, high[:, 1] + reach, "right")
+            # Windows padded to a few shapes (the padding is computed and cut off: each
+            # cell's value is its own): kitchen N = 100's 402 edges had 294 shapes.
             shapes: dict[tuple[int, int], list[int]] = {}
             for i in range(len(members)):
-                shapes.setdefault((int(c1[i] - c0[i]), int(r1[i] - r0[i])), []).append(i)
+                shapes.setdefault((_padded(int(c1[i] - c0[i])), _padded(int(r1[i] - r0[i]))),
+                                  []).append(i)
             for (wc, wr), rows in shapes.items():
                 per_batch = max(1, _SWEEP_BATCH // max(wc * wr, 1))
                 for start in range(0, len(rows), per_batch):
@@ -137,8 +140,9 @@ class DiscBody:
                     hits = self._segment_hits(stacked[batch], xs, ys, c0[batch], r0[batch],
                                               wc, wr, reach)
                     for i, hit in zip(batch.tolist(), hits):
-                        out[edges[members[i]]] = Window(
-                            slice(int(c0[i]), int(c1[i])), slice(int(r0[i]), int(r1[i])), hit)
+                        cols, rows_ = slice(int(c0[i]), int(c1[i])), slice(int(r0[i]), int(r1[i]))
+                        out[edges[members[i]]] = Window(cols, rows_, np.ascontiguousarray(
+                            hit[:cols.stop - cols.start, :rows_.stop - rows_.start]))
         return out
 
     @staticmethod
@@ -146,8 +150,9 @@ class DiscBody:
                       r0: np.ndarray, wc: int, wr: int, reach: float) -> np.ndarray:
         """(edges, wc, wr): the cells of each edge's window (from column c0, row r0) whose
         disc the path's swept disc overlaps, as `along_edge` computes them."""
-        X = xs[c0[:, None] + np.arange(wc)][:, :, None]
-        Y = ys[r0[:, None] + np.arange(wr)][:, None, :]
+        # Indices past the grid (padding) read its last cell: values cut off afterwards.
+        X = xs[np.minimum(c0[:, None] + np.arange(wc), len(xs) - 1)][:, :, None]
+        Y = ys[np.minimum(r0[:, None] + np.arange(wr), len(ys) - 1)][:, None, :]
         best = np.full((len(paths), wc, wr), math.inf)
         for j in range(paths.shape[1] - 1):
             ax, ay = paths[:, j, 0, None, None], paths[:, j, 1, None, None]
@@ -165,6 +170,11 @@ class DiscBody:
 
 # Cells of sweep windows computed in one batch (bounds the temporaries, ~8 MB each).
 _SWEEP_BATCH = 1 << 20
+
+
+def _padded(n: int) -> int:
+    """A window's side rounded up to a multiple of 8 (so many windows share a shape)."""
+    return -(-n // 8) * 8
 
 
 @dataclasses.dataclass(frozen=True)
@@ -206,20 +216,23 @@ def sweep_clear_all(windows: list[Window], allowed: np.ndarray, step: int
     cols, rows = allowed.shape
     grown = [w.grown(step, cols, rows) for w in windows]
     out: dict[int, tuple[tuple[slice, slice], np.ndarray]] = {}
+    # Grown windows padded to a few shapes with cells neither hit nor allowed, which
+    # dilate nothing (and are cut off).
     shapes: dict[tuple[int, int], list[int]] = {}
     for k, (gc, gr) in enumerate(grown):
-        shapes.setdefault((gc.stop - gc.start, gr.stop - gr.start), []).append(k)
+        shapes.setdefault((_padded(gc.stop - gc.start), _padded(gr.stop - gr.start)), []).append(k)
     for (wc, wr), members in shapes.items():
         hit = np.zeros((len(members), wc, wr), dtype=bool)
-        near = np.empty((len(members), wc, wr), dtype=bool)
+        near = np.zeros((len(members), wc, wr), dtype=bool)
         for i, k in enumerate(members):
             window, (gc, gr) = windows[k], grown[k]
             hit[i, window.cols.start - gc.start:window.cols.stop - gc.start,
                 window.rows.start - gr.start:window.rows.stop - gr.start] = window.hit
-            near[i] = allowed[gc, gr]
+            near[i, :gc.stop - gc.start, :gr.stop - gr.start] = allowed[gc, gr]
         clear = ~hit & ~box_dilate(hit & near, step, axes=(1, 2))
         for i, k in enumerate(members):
-            out[k] = (grown[k], clear[i])
+            gc, gr = grown[k]
+            out[k] = (grown[k], np.ascontiguousarray(clear[i, :gc.stop - gc.start, :gr.stop - gr.start]))
     return [out[k] for k in range(len(windows))]
 
 
