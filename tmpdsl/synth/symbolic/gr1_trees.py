@@ -25,14 +25,13 @@ Finite plays have no mode at the full flag set: the play is over there.
 The νX sets of the waiting ranks below the full flag set are the solve's own
 (`Gr1Result.level_waits`); the others are computed here as `Gr1Strategy` computes them (the
 same formula, so the same sets). Decisions equal in two modes or two parts are built once
-and shared (`TreeBuilder`'s memo, one leaf object per move: `_SharedLeaves`).
+and shared (`TreeBuilder`'s memo, one leaf object per move: `shared_leaves`).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator, Mapping
 
 from dd import cudd
 
@@ -54,21 +53,44 @@ class _Moves:
     en_m is put on once per move at the end (`enabled`): the sets `into` returns are small
     (a rank's states), en_m is not, and en_m ∧ (A ∨ B) = (en_m ∧ A) ∨ (en_m ∧ B), so one
     AND per move and mode instead of one per move and rank (patrol at N = 40: that AND
-    was half the cost of the choice sets)."""
+    was half the cost of the choice sets). A move is enabled in a few robot parts only
+    (P_m, en_m's projection on the robot's variables; the moves leaving one part share
+    it): a rank's states are cut down to P_m once per distinct P_m, and a rank with no
+    state in P_m is skipped before any product (patrol: 60 % of the (move, rank) pairs)."""
 
     def __init__(self, g: SymbolicGame):
         self.g = g
         self._answers: dict[Function, Function] = {}
         self._relations = [mv.enabled & mv.relation for mv in g.moves]
+        robot = {"s" + v[1:] for v in g.robot_vars}  # the robot's own (non-cell) variables
+        self._others = [v for v in g.enc.current_vars if v not in robot]
+        # The moves by the robot values they are enabled in (P_m), in move order.
+        self._by_parts: dict[Function, list[int]] = {}
+        for m, mv in enumerate(g.moves):
+            self._by_parts.setdefault(self._parts(mv.enabled), []).append(m)
+
+    def _parts(self, u: Function) -> Function:
+        """∃ (every variable but the robot's). u: the robot values u meets."""
+        return self.g.enc.bdd.exist(self._others, u) if self._others else u
 
     def into(self, target: Function, states: Function) -> list[Function]:
         """[states ∧ pre_m(target) for m in g.moves] (the game's move order): the states
-        from which move m, where enabled, is answered inside `target`."""
+        from which move m, where enabled, is answered inside `target` (pre_m ⊆ en_m ⊆ P_m,
+        so states ∧ pre_m = (states ∧ P_m) ∧ pre_m)."""
         g = self.g
+        false = g.enc.bdd.false
         phi = self._answers.get(target)
         if phi is None:
             phi = self._answers[target] = fixpoint.env_answer(g, g.enc.prime(target))
-        return [states & fixpoint.move_pre(g, rel, phi) for rel in self._relations]
+        out = [false] * len(g.moves)
+        parts = self._parts(states)
+        for enabled_parts, moves in self._by_parts.items():
+            if (enabled_parts & parts) == false:
+                continue
+            here = states & enabled_parts
+            for m in moves:
+                out[m] = here & fixpoint.move_pre(g, self._relations[m], phi)
+        return out
 
     def enabled(self, chosen: list[Function]) -> list[Function]:
         """Each move's set within its guard."""
@@ -218,22 +240,6 @@ def _part_decision(enc: Encoding, labels: list[int], reached: list[Function],
     return out_labels, sets
 
 
-@dataclass
-class _SharedLeaves(TreeBuilder):
-    """A TreeBuilder with one leaf object per move, so that decisions ending in the same
-    move are one subtree (`TreeBuilder` merges a group's branches by identity). The base
-    builder keeps fresh leaves: the memoryless controllers stay byte-identical."""
-
-    _leaves: dict[int, P.Leaf] = field(default_factory=dict)
-
-    def build(self, sets: Sequence[Function], group: int = 0,
-              labels: Sequence[int] | None = None) -> P.Tree | None:
-        out = super().build(sets, group, labels)
-        if isinstance(out, P.Leaf):
-            return self._leaves.setdefault(out.value, out)
-        return out
-
-
 def extract_memory_policy(game: Game, result: Gr1Result) -> P.MemoryPolicy:
     """The strategy of a realizable `Gr1Result` as a MemoryPolicy (decide and region trees
     per memory mode)."""
@@ -241,8 +247,10 @@ def extract_memory_policy(game: Game, result: Gr1Result) -> P.MemoryPolicy:
     g = result.game
     enc = g.enc
     labels = [mv.index for mv in g.moves]
-    decide_builder = _SharedLeaves(enc, labels)
-    region_builder = _SharedLeaves(enc, [1, 0])
+    # One leaf object per move: decisions met in two modes or parts ending in the same
+    # move are one subtree.
+    decide_builder = TreeBuilder(enc, labels, shared_leaves=True)
+    region_builder = TreeBuilder(enc, [1, 0], shared_leaves=True)
     counter = StateCounter(enc)
     modes = []
     for memory, region, good, advance in _mode_sets(game, result):

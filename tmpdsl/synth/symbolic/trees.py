@@ -75,6 +75,11 @@ class StateCounter:
 class TreeBuilder:
     enc: Encoding
     labels: Sequence[int]  # leaf value of each set of a decision vector
+    # One leaf object per value, so that decisions ending in the same value are one subtree
+    # (a group's branches are merged by identity). The memoryless trees keep fresh leaves
+    # (their controllers stay byte-identical); the GR(1) trees share them.
+    shared_leaves: bool = False
+    _leaves: dict[int, P.Leaf] = field(default_factory=dict)
     _ids: dict[int, int] = field(default_factory=dict)  # node pointer -> id (node in _nodes)
     _nodes: list[Function] = field(default_factory=list)
     _memo: dict[tuple[int, Exit], P.Tree | None] = field(default_factory=dict)
@@ -155,7 +160,7 @@ class TreeBuilder:
         if not kept_sets:
             return None
         if kept_sets[0] == true:
-            return P.Leaf(kept_labels[0])
+            return self._leaf(kept_labels[0])
         key = (group, tuple(self._id(u) for u in kept_sets) + tuple(kept_labels))
         if key in self._memo:
             return self._memo[key]
@@ -163,10 +168,40 @@ class TreeBuilder:
         self._memo[key] = out
         return out
 
+    def _leaf(self, value: int) -> P.Leaf:
+        if not self.shared_leaves:
+            return P.Leaf(value)
+        leaf = self._leaves.get(value)
+        if leaf is None:
+            leaf = self._leaves[value] = P.Leaf(value)
+        return leaf
+
     def _build(self, sets: Sequence[Function], labels: Sequence[int], group: int) -> P.Tree | None:
+        if self.shared_leaves and group == len(self.enc.groups) - 1:
+            return self._assemble(group, self._leaf_classes(sets, labels, group))
         subtrees = [(self.build(exit_sets, group + 1, labels), patterns)
                     for exit_sets, patterns in self._classes(sets, group)]
         return self._assemble(group, subtrees)
+
+    def _leaf_classes(self, sets: Sequence[Function], labels: Sequence[int],
+                      group: int) -> list[tuple[P.Tree | None, np.ndarray]]:
+        """The last group's patterns by the leaf they reach: the first set holding there
+        (below the last group every exit is true or false). With shared leaves this is what
+        `_classes` and a `build` per class give once `_assemble` merges equal leaves, from a
+        few array operations instead of a sort and a decision per class (most decisions
+        of the GR(1) trees are at the last group: kitchen_fair at N = 40, 2,100 of 2,300)."""
+        valid = self._group_valid(group)
+        if len(valid) == 0:
+            return []
+        holds = self._exit_rows(sets, group) == self._id(self.enc.bdd.true)
+        first = np.argmax(holds, axis=0)  # 0 where none holds: masked out below
+        decided = holds[first, np.arange(holds.shape[1])]
+        out: list[tuple[P.Tree | None, np.ndarray]] = []
+        for i, label in enumerate(labels):
+            patterns = valid[decided & (first == i)]
+            if len(patterns):
+                out.append((self._leaf(label), patterns))
+        return out
 
     def build_per_part(self, sets: Sequence[Function],
                        scope: Callable[[list[Function]], tuple[list[int], list[Function]]]) -> P.Tree | None:
@@ -179,21 +214,22 @@ class TreeBuilder:
             subtrees.append((self.build(part_sets, 1, labels), patterns))
         return self._assemble(0, subtrees)
 
-    def _classes(self, sets: Sequence[Function], group: int) -> list[tuple[list[Function], np.ndarray]]:
-        """The group's valid bit patterns, grouped by the nodes the sets reach below it (in
-        lexicographic order of those nodes' ids, each class's patterns ascending: a
-        non-empty int64 array)."""
-        enc = self.enc
-        comps = enc.groups[group]
-        if group not in self._groups:
+    def _group_valid(self, group: int) -> np.ndarray:
+        """The group's valid bit patterns (its variables and their values read once)."""
+        got = self._valid.get(group)
+        if got is None:
+            enc = self.enc
+            comps = enc.groups[group]
             names = [v for v in enc.order if v.startswith("s") and int(v[1:].split("_")[0]) in comps]
             values = _pattern_values(enc, comps, names)  # (patterns, len(comps)); -1: invalid
             self._groups[group] = (names, values)
-            self._valid[group] = np.flatnonzero(np.all(values >= 0, axis=1))
-        names, _ = self._groups[group]
+            got = self._valid[group] = np.flatnonzero(np.all(values >= 0, axis=1))
+        return got
+
+    def _exit_rows(self, sets: Sequence[Function], group: int) -> np.ndarray:
+        """(sets, valid patterns): the id of the node each set reaches below the group."""
+        names = self._groups[group][0]
         valid = self._valid[group]
-        if len(valid) == 0:
-            return []
         rows = []
         for u in sets:  # each set's exits at the valid patterns, kept for the other decisions
             key = (group, self._id(u))
@@ -201,7 +237,17 @@ class TreeBuilder:
             if row is None:
                 row = self._exits[key] = self.exit_table(u, names)[valid]
             rows.append(row)
-        table = np.stack(rows)
+        return np.stack(rows)
+
+    def _classes(self, sets: Sequence[Function], group: int) -> list[tuple[list[Function], np.ndarray]]:
+        """The group's valid bit patterns, grouped by the nodes the sets reach below it (in
+        lexicographic order of those nodes' ids, each class's patterns ascending: a
+        non-empty int64 array)."""
+        valid = self._group_valid(group)
+        if len(valid) == 0:
+            return []
+        table = self._exit_rows(sets, group)
+        rows = list(table)
         # Equal columns as runs of one stable lexicographic sort (one pass, where a unique
         # per row cost ~4x more on the GR(1) trees: kitchen_fair N = 20 extraction -21 %).
         # One or two rows (most decisions) as one int64 key per column: the same order.
