@@ -278,7 +278,8 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
             rank = result.rank
             goal_places = goal_places_anywhere(game)
             out.trap = losing_play(game, result.losing_initial, lambda s: rank(s) is None, goal_places,
-                                   keeps_safe, answered_safely)
+                                   keeps_safe, answered_safely,
+                                   result.enc.vec if isinstance(result, SymbolicResult) else None)
             if agents:
                 out.trap = with_agents(out.trap, game, agents)
         out.timings["trap"] = time.monotonic() - t

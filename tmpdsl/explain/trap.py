@@ -194,16 +194,18 @@ def nearest_member(game: Game, state: State, place: int) -> int | None:
 
 def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_places: set[int],
                 keeps_safe: Callable[[State], frozenset[int]] | None = None,
-                answered_safely: Callable[[State], frozenset[int]] | None = None) -> Trap:
+                answered_safely: Callable[[State], frozenset[int]] | None = None,
+                vec: Vectorizer | None = None) -> Trap:
     """The story of one losing play from `start` (see the module docstring). `losing(s)`:
     s is outside the robot's winning region. `keeps_safe(s)`, when given, are the moves
     after which the robot can stay safe forever: the robot prefers them (so it walks into a
     broken requirement only where it must). `answered_safely(s)`, when given, are the moves
     no answer to which breaks a requirement: their answers are not scanned for one (the
-    same play, found sooner)."""
+    same play, found sooner). `vec`: the game's evaluator, when an engine made one (its
+    tables of the requirements are then not computed again)."""
     hops = hops_to(game, goal_places)
     far = len(game.geometry.place_names) + 1
-    vec = Vectorizer(game)
+    vec = vec if vec is not None else Vectorizer(game)
     is_safe = SafetyTest(game, vec)
     admitted = HoldsTest(game, game.env_invariant, vec)  # the `assume always` filter of the answers
     rounds: list[Round] = []
