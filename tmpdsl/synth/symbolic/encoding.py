@@ -73,6 +73,7 @@ class Encoding:
     _table_cache: dict[tuple[object, ...], tuple[list[Function], list[tuple[int, bool]]]] = field(
         default_factory=dict, repr=False)
     _names: dict[tuple[int, bool], list[str]] = field(default_factory=dict, repr=False)
+    _cubes: dict[tuple[int, int, bool], Function] = field(default_factory=dict, repr=False)
     _current: list[str] | None = field(default=None, repr=False)
 
     @classmethod
@@ -189,6 +190,26 @@ class Encoding:
             if len(first) < count:
                 built = self._build_tables(stack[first], axes)
                 return [built[i] for i in which]
+        top = self._top_axis(axes)
+        if top is not None:
+            # The top component's bits lie above all the others: its slices are built
+            # first (equal slices once, unpadded below), then its own levels over them.
+            # kitchen_blocked N = 40: a (place, cell) table is 91 slices of 40 x 40, padded
+            # to 128 x 64 x 64 entries when built whole.
+            c, p = axes[top]
+            rest = axes[:top] + axes[top + 1:]
+            size = stack.shape[1 + top]
+            slices = np.moveaxis(stack, 1 + top, 1).reshape(
+                (count * size,) + tuple(stack.shape[1 + i] for i in range(len(axes)) if i != top))
+            leaves: list[Function] = [b.false, b.true]
+            known: dict[Function, int] = {b.false: 0, b.true: 1}
+            slice_ids = np.zeros((count, 1 << self.bits[c]), dtype=np.int64)
+            for k, u in enumerate(self._build_tables(slices, rest)):
+                if u not in known:
+                    known[u] = len(leaves)
+                    leaves.append(u)
+                slice_ids[k // size, k % size] = known[u]
+            return self._reduce(slice_ids.reshape(-1), self.var_names(c, p), leaves)
         # Pad to whole bit patterns and split each axis into its bits (MSB first).
         pad = [(0, 0)] + [(0, (1 << self.bits[c]) - stack.shape[1 + i]) for i, (c, _) in enumerate(axes)]
         full = np.pad(stack, pad, constant_values=False)
@@ -200,9 +221,24 @@ class Encoding:
         full = full.reshape(shape)
         perm = sorted(range(len(names)), key=lambda k: self.level[names[k]])
         flat = np.ascontiguousarray(full.transpose([0] + [1 + k for k in perm])).reshape(-1)
-        ordered = [names[k] for k in perm]
-        nodes: list[Function] = [b.false, b.true]
-        ids = flat.astype(np.int64)
+        return self._reduce(flat.astype(np.int64), [names[k] for k in perm], [b.false, b.true])
+
+    def _top_axis(self, axes: list[tuple[int, bool]]) -> int | None:
+        """The axis whose bits all lie above every other axis's bits, if there is one and
+        other axes."""
+        if len(axes) < 2:
+            return None
+        spans = [(self.level[names[0]], self.level[names[-1]])
+                 for names in (self.var_names(c, p) for c, p in axes)]
+        top = min(range(len(axes)), key=lambda i: spans[i][0])
+        below = min(first for i, (first, _) in enumerate(spans) if i != top)
+        return top if spans[top][1] < below else None
+
+    def _reduce(self, ids: np.ndarray, ordered: list[str], nodes: list[Function]) -> list[Function]:
+        """The BDDs of tables whose leaves are `nodes[ids]`: `ids` holds the tables one
+        after the other, each over the bits `ordered` (top first, the last bit varying
+        fastest). Each level is reduced with one np.unique over its (low, high) pairs."""
+        b = self.bdd
         for var in reversed(ordered):
             pairs = ids.reshape(-1, 2)
             lo, hi = pairs[:, 0], pairs[:, 1]
@@ -222,21 +258,30 @@ class Encoding:
 
     def tables_bdd(self, stack: np.ndarray, axes: Sequence[tuple[int, bool]]) -> list[Function]:
         """`table_bdd` of each `stack[k]` (axes as there, after the leading one)."""
+        tables, built, wanted = self._stack_tables(stack, axes)
+        return [self._renamed(u, built, wanted) for u in tables]
+
+    def _stack_tables(self, stack: np.ndarray, axes: Sequence[tuple[int, bool]]
+                      ) -> tuple[list[Function], list[tuple[int, bool]], list[tuple[int, bool]]]:
+        """The tables of `tables_bdd` before renaming: (tables, the axes they are over, the
+        axes asked for). They differ when the same stack was built over other components
+        (chef[1]'s body checks are chef[0]'s): a caller renames what it makes of them once
+        instead of each table (a CUDD rename costs ~70 µs however small the BDD)."""
         kept = [(i, c, p) for i, (c, p) in enumerate(axes) if stack.shape[1 + i] > 1]
         stack = np.asarray(stack, dtype=bool).reshape([stack.shape[0]] + [stack.shape[1 + i] for i, _, _ in kept])
         kept_axes = [(c, p) for _, c, p in kept]
         if not kept_axes:
-            return [self.bdd.true if bool(x) else self.bdd.false for x in stack.reshape(-1)]
+            return [self.bdd.true if bool(x) else self.bdd.false for x in stack.reshape(-1)], [], []
         if sum(self.bits[c] for c, _ in kept_axes) > MAX_TABLE_BITS:
-            return [self._table(t, kept_axes) for t in stack]
+            return [self._table(t, kept_axes) for t in stack], kept_axes, kept_axes
         key = ("stack", stack.shape, tuple((self.bits[c], p) for c, p in kept_axes),
                np.packbits(stack).tobytes())
         hit = self._table_cache.get(key)
         if hit is not None:
-            return [self._renamed(u, hit[1], kept_axes) for u in hit[0]]
+            return hit[0], hit[1], kept_axes
         out = self._build_tables(stack, kept_axes)
         self._table_cache[key] = (out, kept_axes)
-        return out
+        return out, kept_axes, kept_axes
 
     def _renamed(self, u: Function, old_axes: list[tuple[int, bool]], axes: list[tuple[int, bool]]) -> Function:
         if old_axes == axes:
@@ -248,9 +293,14 @@ class Encoding:
 
     def value_cube(self, comp: int, value: int, primed: bool = False) -> Function:
         """component == value (over its current or next bits)."""
-        names = self.var_names(comp, primed)
-        n = len(names)
-        return self.bdd.cube({v: bool((value >> (n - 1 - j)) & 1) for j, v in enumerate(names)})
+        key = (comp, value, primed)
+        got = self._cubes.get(key)
+        if got is None:
+            names = self.var_names(comp, primed)
+            n = len(names)
+            got = self._cubes[key] = self.bdd.cube(
+                {v: bool((value >> (n - 1 - j)) & 1) for j, v in enumerate(names)})
+        return got
 
     def values_bdd(self, comp: int, values: Iterable[int], primed: bool = False) -> Function:
         ok = np.zeros(self.game.components[comp].size, dtype=bool)
@@ -355,24 +405,21 @@ class Encoding:
                 stack = a[pick].reshape((len(where),) + tuple(
                     1 if c in keys else arrays[i].shape[c] for c in range(n)))
                 requests.setdefault(stack.shape[1:], []).append((index, stack))
+        # Conjunction = ∨_p cube_p ∧ ∧_i slice_ip = ∧_i ∨_p (cube_p ∧ slice_ip), as the parts'
+        # cubes are disjoint; each ∨_p is renamed once when its slices were built for
+        # another member (the cubes read no agent component).
+        pieces: dict[int, Function] = {}
         for queued in requests.values():
-            tables = self.tables_bdd(np.concatenate([st for _, st in queued]),
-                                     [(c, primed) for c in range(n)])
+            tables, built, wanted = self._stack_tables(np.concatenate([st for _, st in queued]),
+                                                       [(c, primed) for c in range(n)])
             at = 0
             for index, st in queued:
-                chunk = tables[at:at + len(st)]
+                union = self.bdd.false
+                for cube, table in zip(cubes[index], tables[at:at + len(st)]):
+                    union |= cube & table
                 at += len(st)
-                cubes[index] = [u & t for u, t in zip(cubes[index], chunk)]
-        result: list[Function] = []
-        for index, got in enumerate(out):
-            if got is not None:
-                result.append(got)
-                continue
-            union = self.bdd.false
-            for u in cubes[index]:
-                union |= u
-            result.append(union)
-        return result
+                pieces[index] = pieces.get(index, self.bdd.true) & self._renamed(union, built, wanted)
+        return [got if got is not None else pieces[index] for index, got in enumerate(out)]
 
     def effect_relation(self, comp: int, expr: model.Expr) -> tuple[Function, Function]:
         """(where the effect `comp := expr` lands in range, next(comp) == its value there).

@@ -117,12 +117,18 @@ def build(game: Game, enc: Encoding | None = None) -> SymbolicGame:
         raise ValueError("an effect writes an agent's cell")
     # Every move's effects at once: their tables are built in batches (see effect_relations).
     effect_bdds = iter(enc.effect_relations([e for mv in game.robot_moves for e in mv.effects]))
+    # `at := p` needs a roadmap edge (or staying at p): the places it starts from, one
+    # table per move, built in one batch.
+    targets = [mv.target_place for mv in game.robot_moves if mv.target_place is not None]
+    edges: dict[int, Function] = {}
+    if targets:
+        here = np.arange(game.components[at].size)
+        starts = (here[None, :] == np.array(targets)[:, None]) | vec._adj[here][:, targets].T
+        edges = dict(zip(targets, enc.tables_bdd(starts, [(at, False)])))
     for mi, mv in enumerate(game.robot_moves):
         en = guards[mi] & domain
         if mv.target_place is not None:
-            here = np.arange(game.components[at].size)
-            edge_ok = (here == mv.target_place) | vec._adj[here, mv.target_place]
-            en &= enc.table_bdd(edge_ok, [(at, False)])
+            en &= edges[mv.target_place]
         rel = enc.bdd.true
         written: set[int] = set()
         for comp, _ in mv.effects:
