@@ -457,13 +457,16 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
         return
     n = len(game.components)
 
+    agent_axes = [i for i in range(n) if i not in tables.robot_comps]
+    index = tuple(slice(None) if i in tables.robot_comps else 0 for i in range(n))
+
     def robot_only(arr: np.ndarray) -> np.ndarray | None:
-        if tables.reads(arr) - tables.robot_comps:
+        """`arr` over the robot's components (length 1 where it does not read one, as
+        `arr`; it broadcasts against the parts), None if it reads an agent's."""
+        arr = arr.reshape((1,) * (n - arr.ndim) + arr.shape)
+        if any(arr.shape[i] > 1 for i in agent_axes):
             return None
-        index = tuple(slice(None) if i in tables.robot_comps else 0 for i in range(n))
-        full = np.broadcast_to(arr, np.broadcast_shapes(arr.shape, tuple(
-            game.components[i].size if i in tables.robot_comps else 1 for i in range(n))))
-        return np.asarray(full[index])
+        return np.asarray(arr[index])
 
     shape = tuple(sizes)
     places = game.components[game.at].size
