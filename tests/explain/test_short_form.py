@@ -96,3 +96,27 @@ def test_the_compiles_symbolic_solve_is_reused_with_the_same_trap(compiled_n12, 
                             lowered=(result.model, result.graph, result.game), solved=result.solved)
     assert fresh.trap is not None and reused.trap is not None
     assert story(fresh.trap) == story(reused.trap)
+
+
+def test_the_compiles_exact_solve_is_reused_with_the_same_trap(monkeypatch):
+    """A small game (pursuit, 1,224 states) is decided by the exact engine: the short form
+    reads the trap off that solve instead of solving again, with the same story."""
+    from tmpdsl.explain import run
+    from tmpdsl.synth.exact import ExactResult
+
+    source = Source.from_file(str(KITCHEN_BLOCKED.parent / "pursuit.tmp"))
+    result = compile_spec(source, CompileOptions())
+    assert result.status == "unrealizable" and result.decided_by == "exact"
+    assert isinstance(result.solved, ExactResult)
+    assert result.model is not None and result.graph is not None and result.game is not None
+    fresh = explain_source(source, [], budget=None, parts=("causes", "trap"))
+
+    def no_second_solve(*_args, **_kw):
+        raise AssertionError("the short form solved the game again")
+
+    monkeypatch.setattr(run, "_solve", no_second_solve)
+    reused = explain_source(source, [], budget=None, parts=("causes", "trap"),
+                            lowered=(result.model, result.graph, result.game), solved=result.solved,
+                            causes=[])
+    assert fresh.trap is not None and reused.trap is not None
+    assert story(fresh.trap) == story(reused.trap)

@@ -161,8 +161,9 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     `cancel` stops the engine calls at the next one; `max_states` skips larger games.
     `lowered`: the checked model, placement graph and game a compile of the same source and
     overrides already made (the compile's short form), used instead of building them again;
-    `solved`: that compile's symbolic solve of the game (an unrealizable fixpoint run to the
-    end, so the same region `_solve` would compute), used where `_solve` would run it.
+    `solved`: that compile's symbolic or exact solve of the game (an unrealizable fixpoint
+    run to the end, so the same region `_solve` would compute), used where `_solve` would
+    run that engine.
     `causes`: the cheap causes, already known (the compile's short form: its vacuity check
     raised no error, so none of its codes is a cause, and it ran `goal_causes` itself);
     with `lowered`, and without core or repairs, the spec is then not checked again (the
@@ -219,6 +220,9 @@ def explain_source(source: Source, overrides: list[tuple[str, str]] | None = Non
     try:
         result: ExactResult | SymbolicResult | Gr1Result
         if lowered is not None and isinstance(solved, SymbolicResult) and _symbolic_reach(game):
+            result = solved
+        elif lowered is not None and isinstance(solved, ExactResult) and not game.is_gr1 \
+                and not _symbolic_reach(game):  # the exact engine's fixpoint, as `_solve` runs it
             result = solved
         else:
             result = _solve(game, deadline)

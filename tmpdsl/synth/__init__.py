@@ -46,7 +46,7 @@ class SynthOutcome:
     stats: dict[str, object] = field(default_factory=dict)
     explanation: tuple[str, ...] = ()  # why unrealizable, in the spec's names
     message: str = ""  # what limit was hit
-    solved: object = None  # unrealizable by the symbolic engine: its complete solve (the short form's trap)
+    solved: object = None  # unrealizable by the symbolic or the exact engine: its complete solve (the short form's trap)
 
 
 class _Deadline:
@@ -89,7 +89,7 @@ def _run_exact(game: Game, deadline: _Deadline, progress: Progress | None,
             return SynthOutcome("limit", None, None, stats, (),
                                 "exact engine: the game is realizable but no policy was extracted")
         return SynthOutcome("realizable", result.policy, "exact", stats)
-    return SynthOutcome("unrealizable", None, "exact", stats, _explanation(game, result))
+    return SynthOutcome("unrealizable", None, "exact", stats, _explanation(game, result), solved=result)
 
 
 def _explanation(game: Game, result: exact.ExactResult) -> tuple[str, ...]:
