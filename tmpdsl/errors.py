@@ -15,11 +15,9 @@ warnings use W and the same hundreds. Adding a code is one line at the end of it
 from __future__ import annotations
 
 import difflib
-import re
 import textwrap
 from typing import final
 
-_CODE_FORMAT = re.compile(r"[EW]\d{4}")
 
 CATEGORIES: dict[str, str] = {
     "01": "Syntax",
@@ -40,7 +38,7 @@ class ErrorCode(str):
     explanation: str
 
     def __new__(cls, code: str, description: str, explanation: str = "") -> ErrorCode:
-        if not _CODE_FORMAT.fullmatch(code):
+        if not (len(code) == 5 and code[0] in "EW" and code[1:].isdecimal()):  # [EW]\d{4}
             raise ValueError(f"an error code is E or W and four digits, not {code!r}")
         self = super().__new__(cls, code)
         self.description = description

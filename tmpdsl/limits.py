@@ -193,13 +193,13 @@ def parse_timeout(text: str) -> float:
     return value
 
 
-_SIZE = re.compile(r"([0-9]+(?:\.[0-9]+)?)\s*([kKmMgGtT]?)(?:i?[bB])?", re.ASCII)
+_SIZE = r"([0-9]+(?:\.[0-9]+)?)\s*([kKmMgGtT]?)(?:i?[bB])?"  # compiled on first use (re's cache)
 
 
 def parse_memory(text: str) -> int:
     """`--memory SIZE`: bytes with an optional k/M/G/T suffix (binary units), at least 64 MB
     (ValueError otherwise)."""
-    m = _SIZE.fullmatch(text.strip())
+    m = re.fullmatch(_SIZE, text.strip(), re.ASCII)
     if not m:
         raise ValueError(f"--memory takes a size such as 4G or 512M, not {text!r}")
     scale = {"": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}[m.group(2).lower()]

@@ -180,13 +180,14 @@ class ConstEval:
         return None if v is None else float(v)
 
 
-_ASCII_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+# (compiled on first use, by re's cache: most checks have no -D)
+_ASCII_NUMBER = r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
 
 
 def parse_override_value(text: str) -> Number | None:
     """A `-D` value: ASCII digits only (not `1_000`, Arabic-Indic or fullwidth digits, which
     Python's int() and float() accept), finite and at most MAX_MAGNITUDE; else None."""
-    if not _ASCII_NUMBER.fullmatch(text) or len(text) > 64:
+    if not re.fullmatch(_ASCII_NUMBER, text) or len(text) > 64:
         return None
     value: Number = int(text) if _is_int_text(text) else float(text)
     return value if math.isfinite(value) and abs(value) <= MAX_MAGNITUDE else None

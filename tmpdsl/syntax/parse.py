@@ -164,7 +164,7 @@ CONTINUES_AFTER |= KEYWORDS - {"AT", "TRUE", "FALSE", "NONE", "BOOL", "PLACE"}
 # In an outline `*` and `+` are postfix repetitions, so they can end a line.
 _OUTLINE_POSTFIX = frozenset({"STAR", "PLUS"})
 SEPARATORS = frozenset({"_NL", "_SEMI"})
-_CELLS_SIZE = re.compile(r"x([0-9]+)")
+_CELLS_SIZE = r"x([0-9]+)"  # the patterns here are compiled on first use (re's cache)
 
 
 class LayoutError(Exception):
@@ -205,7 +205,7 @@ def _split_number(tok: Token, stream: _Pushback, prev: Token | None) -> list[Tok
     if not glued:
         stream.push(follower)
         return [tok]
-    size = _CELLS_SIZE.fullmatch(str(follower))
+    size = re.fullmatch(_CELLS_SIZE, str(follower))
     if prev is not None and prev.type == "CELLS" and size:
         if not size.group(1):
             stream.push(follower)
@@ -708,9 +708,7 @@ _CHARACTER_HINTS = {
 }
 
 
-_DECL_START = re.compile(
-    r"^[ \t]*(param|type|workspace|robot|agent|outline|goal|require|assume)\b", re.MULTILINE
-)
+_DECL_START = r"^[ \t]*(param|type|workspace|robot|agent|outline|goal|require|assume)\b"
 
 
 def _blank_declaration(text: str, offset: int) -> str | None:
@@ -719,7 +717,7 @@ def _blank_declaration(text: str, offset: int) -> str | None:
     Declarations are found by their keyword at the start of a line, which holds even when the
     error is a missing '}' (the next declaration's keyword is where the parser stopped).
     """
-    starts = [m.start(1) for m in _DECL_START.finditer(text)]
+    starts = [m.start(1) for m in re.finditer(_DECL_START, text, re.MULTILINE)]
     before = [s for s in starts if s < offset]
     begin = before[-1] if before else 0
     if offset in starts:
@@ -776,7 +774,7 @@ def _blank_statement(text: str, start: int, offset: int) -> str | None:
 def _declaration_starts(text: str) -> list[int]:
     """Where each top-level declaration's line begins (the keyword heuristic of
     `_blank_declaration`)."""
-    return [m.start() for m in _DECL_START.finditer(text)]
+    return [m.start() for m in re.finditer(_DECL_START, text, re.MULTILINE)]
 
 
 def _recover(parser: Lark, text: str, first: _Failure, diagnostics: list[Diagnostic]) -> None:
