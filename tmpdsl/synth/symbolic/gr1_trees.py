@@ -207,34 +207,33 @@ def _mode_sets(game: Game, result: Gr1Result) -> Iterator[tuple[P.Memory, Functi
 def _part_decision(enc: Encoding, labels: list[int], reached: list[Function],
                    counter: StateCounter) -> tuple[list[int], list[Function]]:
     """One robot part's decision list: `reached` is (the mode's region, then each move's
-    G_m) at that part. The move allowed in most of the part's region states comes first
-    (ties: the game's move order), each set restricted (CUDD's `restrict`) to the states no
-    earlier move takes, the rest being don't-care: on the region the first set that holds
-    is an allowed move; outside it the decide tree may answer anything (the region tree
-    says no). The counts are `counter`'s (parts and modes share most nodes); a lone
-    candidate needs none."""
-    remaining = reached[0]
+    G_m, inside the region as `_mode_sets` gives them) at that part. The move allowed in
+    most of the part's region states comes first (ties: the game's move order), each set
+    restricted (CUDD's `restrict`) to the states no earlier move takes, the rest being
+    don't-care: on the region the first set that holds is an allowed move; outside it the
+    decide tree may answer anything (the region tree says no). The counts are `counter`'s
+    (parts and modes share most nodes); a lone candidate needs none."""
+    region = remaining = reached[0]
     false = enc.bdd.false
     # Most moves are not allowed at a given part: drop them before any BDD operation.
-    allowed = [(m, u) for m, u in ((m, u & remaining) for m, u in zip(labels, reached[1:])
-                                   if u != false) if u != false]
+    allowed = [(m, u) for m, u in zip(labels, reached[1:]) if u != false]
     for m, u in allowed:
         # A move allowed in every state of the part has the largest count, and any other
         # with that count is allowed everywhere too: the first such move (the tie's order)
         # decides the whole part, with no count (half of patrol's parts).
-        if u == remaining:
+        if u == region:
             return [m], [enc.bdd.true]
     ranked = allowed if len(allowed) < 2 else sorted(
         allowed, key=lambda mu: (-counter.count(mu[1]), mu[0]))
     out_labels: list[int] = []
     sets: list[Function] = []
     for m, chosen_here in ranked:
-        chosen = chosen_here & remaining
+        chosen = chosen_here if remaining is region else chosen_here & remaining
         if chosen == false:
             continue
         out_labels.append(m)
         sets.append(cudd.restrict(chosen, remaining))
-        remaining &= ~chosen
+        remaining = remaining & ~chosen
         if remaining == false:
             break
     return out_labels, sets
@@ -262,7 +261,10 @@ def extract_memory_policy(game: Game, result: Gr1Result) -> P.MemoryPolicy:
         for i, r in enumerate(result.reach_sets):
             if not memory[0] >> i & 1:
                 care &= ~r
-        region_tree = region_builder.build([region, care & ~region]) or P.Leaf(0)
+        # Where only the domain is cared for, the tree of [R, ¬R] is that of [R, care ∧ ¬R]
+        # (a tree reads valid patterns only) and ¬R's exits are R's, complemented.
+        region_tree = region_builder.build(
+            [region, ~region if care == g.domain else care & ~region]) or P.Leaf(0)
         modes.append(P.MemoryMode(memory, decide, region_tree, advance))
     objective = game.objective()
     stats: dict[str, object] = {"extract_s": time.monotonic() - t0, "modes": len(modes)}

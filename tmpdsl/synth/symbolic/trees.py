@@ -235,9 +235,24 @@ class TreeBuilder:
             key = (group, self._id(u))
             row = self._exits.get(key)
             if row is None:
-                row = self._exits[key] = self.exit_table(u, names)[valid]
+                row = self._exits[key] = self._complement_row(u, group)
+                if row is None:
+                    row = self._exits[key] = self.exit_table(u, names)[valid]
             rows.append(row)
         return np.stack(rows)
+
+    def _complement_row(self, u: Function, group: int) -> np.ndarray | None:
+        """u's exits from those of ¬u when they are known (a region tree decides [R, ¬R]):
+        ¬u reaches the complement of each node u reaches, so its row is a map over the
+        few distinct exits instead of a walk over the nodes."""
+        negated = self._ids.get(int(~u))
+        row = None if negated is None else self._exits.get((group, negated))
+        if row is None:
+            return None
+        exits, where = np.unique(row, return_inverse=True)
+        nodes = self._nodes
+        ids = np.array([self._id(~nodes[i]) for i in exits.tolist()], dtype=row.dtype)
+        return ids[where.reshape(row.shape)]
 
     def _classes(self, sets: Sequence[Function], group: int) -> list[tuple[list[Function], np.ndarray]]:
         """The group's valid bit patterns, grouped by the nodes the sets reach below it (in
