@@ -50,6 +50,9 @@ def test_incremental_predecessors_equal_the_ones_from_scratch(seed, game):
             assert step.target == target
             assert step.answer == phi
             assert step.pre == fixpoint.robot_step(g, phi)
+        assert incremental.answer(target) == phi  # kept
+    fresh = fixpoint.Predecessors(g)
+    assert all(fresh.answer(t) == fixpoint.env_answer(g, g.enc.prime(t)) for t in targets)
 
 
 def test_the_games_exercise_both_paths():

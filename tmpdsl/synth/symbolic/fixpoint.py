@@ -93,13 +93,14 @@ class Predecessors:
     predecessor is computed whole. Where X changed at almost every part (the first rounds
     of an erosion), it is computed whole too: the update would redo it all and more.
 
-    The last few steps are kept: a target asked for again is answered from them (the GR(1)
-    loops ask for cpre(∅) once per goal, and for cpre(Z) again in the confirming round).
+    Every step is kept (up to `KEPT`, the oldest dropped first): a target asked for again
+    is answered from it (the GR(1) loops ask for cpre(∅) once per goal, cpre(Z) again in
+    the confirming round, and the strategy's extraction Φ of the solve's ranks: `answer`).
     A caller may name a step (`key`): the next step of that name is updated from it or
     from the last step, whichever target it changed less (`gr1`'s μY iterate k of goal i
     in one Z round is close to the one of the round before: patrol)."""
 
-    KEPT = 8  # recent steps kept for repeated targets
+    KEPT = 1024  # steps kept (kitchen_fair at N = 40 makes 50, patrol 62)
 
     def __init__(self, g: SymbolicGame):
         self.g = g
@@ -108,7 +109,8 @@ class Predecessors:
         self.cell_vars = [v for v in enc.current_vars if "t" + v[1:] not in parts]
         self.part_bits = len(enc.current_vars) - len(self.cell_vars)
         self.local = not any(member.actions for member in g.members)
-        self.recent: list[Step] = []  # oldest first; the last is the base of an update
+        self.known: dict[Function, Step] = {}  # by target, oldest first
+        self.last: Step | None = None  # the base of the next update
         self.named: dict[object, Step] = {}
         self._moves: Function | None = None
         self._parts: float | None = None
@@ -129,26 +131,31 @@ class Predecessors:
         return self._parts
 
     def step(self, target: Function, key: object = None) -> Step:
-        recent = self.recent
-        out: Step | None = None
-        for i, kept in enumerate(recent):
-            if kept.target == target:
-                out = recent.pop(i)
-                break
-        if out is None and recent and self.local and self.part_bits:
-            bases = [recent[-1]]
-            if key in self.named and self.named[key] is not recent[-1]:
+        out = self.known.get(target)
+        last = self.last
+        if out is None and last is not None and self.local and self.part_bits:
+            bases = [last]
+            if key in self.named and self.named[key] is not last:
                 bases.append(self.named[key])
             out = self._update(bases, target)
         if out is None:
             phi = env_answer(self.g, self.g.enc.prime(target))
             out = Step(target, phi, robot_step(self.g, phi))
-        recent.append(out)
-        if len(recent) > self.KEPT:
-            recent.pop(0)
+        if target not in self.known:
+            self.known[target] = out
+            if len(self.known) > self.KEPT:
+                del self.known[next(iter(self.known))]
+        self.last = out
         if key is not None:
             self.named[key] = out
         return out
+
+    def answer(self, target: Function) -> Function:
+        """Φ of a target: the kept step's, else computed (and not kept)."""
+        kept = self.known.get(target)
+        if kept is not None:
+            return kept.answer
+        return env_answer(self.g, self.g.enc.prime(target))
 
     def _changed(self, base: Step, target: Function) -> tuple[Function, float]:
         """The robot parts where `target` differs from the base's, and how many."""
@@ -182,6 +189,12 @@ def predecessors(g: SymbolicGame) -> Predecessors:
     if not isinstance(got, Predecessors):
         got = g.memo["predecessors"] = Predecessors(g)
     return got
+
+
+def answer(g: SymbolicGame, target: Function) -> Function:
+    """env_answer(g, prime(target)), from the step of the same target when cpre made one
+    (the strategy's extraction asks for the solve's ranks again)."""
+    return predecessors(g).answer(target)
 
 
 def robot_step_from(g: SymbolicGame, sources: Function, phi: Function) -> Function:

@@ -243,7 +243,7 @@ class Gr1Strategy:
     def _moves_into(self, state: State, target: Function) -> tuple[int, ...]:
         """The robot moves from `state` whose every environment answer is in target."""
         if target not in self._answers:
-            self._answers[target] = fixpoint.env_answer(self.g, self.g.enc.prime(target))
+            self._answers[target] = fixpoint.answer(self.g, target)
         phi = self._answers[target]
         enc = self.g.enc
         return tuple(move.index for move in self.g.moves
