@@ -235,9 +235,9 @@ class TreeBuilder:
             key = (group, self._id(u))
             row = self._exits.get(key)
             if row is None:
-                row = self._exits[key] = self._complement_row(u, group)
-                if row is None:
-                    row = self._exits[key] = self.exit_table(u, names)[valid]
+                mapped = self._complement_row(u, group)
+                row = mapped if mapped is not None else self.exit_table(u, names)[valid]
+                self._exits[key] = row
             rows.append(row)
         return np.stack(rows)
 
