@@ -14,8 +14,6 @@ warnings use W and the same hundreds. Adding a code is one line at the end of it
 
 from __future__ import annotations
 
-import difflib
-import textwrap
 from typing import final
 
 
@@ -97,6 +95,8 @@ def find(text: str) -> ErrorCode | None:
 
 def suggest(text: str) -> str | None:
     """The registered code nearest to a mistyped one, for a did-you-mean."""
+    import difflib  # here: only a mistyped code needs it (start-up, issue #13)
+
     wanted = text.strip().upper()
     names = {c.name: str(c) for c in REGISTRY.values()}
     close = difflib.get_close_matches(wanted, [*REGISTRY, *names], n=len(names), cutoff=0.6)
@@ -111,6 +111,8 @@ def explain(entry: ErrorCode) -> str:
     lines = [f"{entry} ({entry.name}, {entry.severity}): {entry.description}",
              f"category: {entry.category}"]
     if entry.explanation:
+        import textwrap
+
         lines += ["", textwrap.fill(entry.explanation, width=88)]
     return "\n".join(lines) + "\n"
 

@@ -17,7 +17,6 @@ import errno
 import os
 import stat
 import sys
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -114,6 +113,8 @@ def write_output(path: str | os.PathLike[str], data: str | bytes,
 
 def _replace(path: str | os.PathLike[str], payload: bytes,
              inputs: Iterable[str | os.PathLike[str]]) -> None:
+    import tempfile  # here: `tmpc check` and `fmt` to stdout write no file (start-up)
+
     target = resolve_output(path, inputs)
     shown = os.fspath(path)
     try:

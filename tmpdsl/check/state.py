@@ -4,7 +4,6 @@ build, and the diagnostics sink. Each pass reads what earlier passes left here a
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Iterable
 from dataclasses import field
 from typing import Literal
@@ -123,6 +122,8 @@ class CheckState(Struct):
 
 def did_you_mean(name: str, candidates: Iterable[str]) -> str:
     """`; did you mean 'holding'?` for the closest candidate, or ''."""
+    import difflib  # here: only a spec with an unknown name needs it (start-up)
+
     close = difflib.get_close_matches(name, sorted(set(candidates)), n=1, cutoff=0.6)
     return f"; did you mean '{close[0]}'?" if close else ""
 
