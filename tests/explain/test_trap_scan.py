@@ -165,7 +165,9 @@ def test_the_goal_search_reaches_what_the_full_search_reaches(game: Game) -> Non
     for alone in [RobotAlone(game), RobotAlone(game, with_requirements=False),
                   RobotAlone(game, with_requirements=False, with_outline=False,
                              frozen=budgets, teleport=True)]:
-        assert alone.search_to_goal() == _reference_search(alone)
+        want = _reference_search(alone)
+        assert alone.search_to_goal() == want
+        assert alone.reaches_goal() is bool(want[1])  # the search stopped at its first goal
 
 
 KEY_FIRST = """\

@@ -155,8 +155,9 @@ class RobotAlone:
 
     def reaches_goal(self) -> bool | None:
         """Whether some sequence of robot moves reaches the goal (None: too large to search)."""
-        places = self.goal_places()
-        return None if places is None else bool(places)
+        if math.prod(self.game.components[c].size for c in self.robot) > ROBOT_PARTS_CAP:
+            return None
+        return bool(self.search_to_goal(first=True)[1])
 
     def reachable(self) -> dict[State, set[State]] | None:
         """Every robot part some sequence of robot moves reaches, goals set aside, with its
@@ -187,9 +188,10 @@ class RobotAlone:
             return None
         return self.search_to_goal()[1]
 
-    def search_to_goal(self) -> tuple[set[State], set[int]]:
+    def search_to_goal(self, first: bool = False) -> tuple[set[State], set[int]]:
         """The robot parts some sequence of robot moves reaches without passing a goal
-        state (goal states included, not left), and the places of the goal states among them."""
+        state (goal states included, not left), and the places of the goal states among them
+        (`first`: the search stops at the first goal state, for a yes or no)."""
         start = self.start()
         if not self.holds_all(self.requires, start):
             return set(), set()
@@ -203,6 +205,8 @@ class RobotAlone:
             s = queue.popleft()
             if self.holds_all(self.goal, s):
                 found.add(s[self.game.at])
+                if first:
+                    break
                 continue
             moves = [k for k in self.moves_from[s[self.game.at]] if k not in grouped]
             for (kept, group), done in zip(groups, expanded):
