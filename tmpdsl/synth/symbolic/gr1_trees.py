@@ -80,8 +80,8 @@ class _Moves:
         g = self.g
         false = g.enc.bdd.false
         phi = self._answers.get(target)
-        if phi is None:
-            phi = self._answers[target] = fixpoint.env_answer(g, g.enc.prime(target))
+        if phi is None:  # the solve's own Φ where its cpre met this target (its ranks)
+            phi = self._answers[target] = fixpoint.answer(g, target)
         out = [false] * len(g.moves)
         parts = self._parts(states)
         for enabled_parts, moves in self._by_parts.items():
