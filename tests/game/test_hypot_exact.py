@@ -115,3 +115,66 @@ def test_distance_tables_of_the_fixture_specs_are_math_hypot(spec, overrides):
         table = vec.value(node).arr
         expected = _python_hypot(*np.broadcast_arrays(dx, dy))
         assert _same_bits(np.broadcast_to(table, expected.shape).copy(), expected), node
+
+
+# ---------------------------------------------------------------- orderings by bounds
+
+
+def _orderings(game) -> list[model.Compare]:
+    return sorted({node for e in game_expressions(game) for node in e.walk()
+                   if isinstance(node, model.Compare) and node.op in ("<", "<=", ">", ">=")
+                   and (isinstance(node.left, model.Distance) or isinstance(node.right, model.Distance))},
+                  key=repr)
+
+
+def _flipped(node: model.Compare) -> model.Compare:
+    """The same test with its sides swapped (`a >= b` as `b <= a`)."""
+    flip = {"<": ">", "<=": ">=", ">": "<", ">=": "<="}
+    return model.Compare(flip[node.op], node.right, node.left)
+
+
+@pytest.mark.parametrize("spec, overrides", [
+    ("specs/kitchen.tmp", (("N", "40"),)),
+    ("specs/kitchen_energy.tmp", ()),
+    ("specs/room.tmp", (("chefs", "1"), ("N", "40"))),
+    ("specs/room.tmp", (("chefs", "2"), ("N", "16"))),
+    ("specs/warehouse.tmp", ()),
+])
+def test_distance_orderings_by_bounds_equal_the_exact_tables(spec, overrides, monkeypatch):
+    """The bounded ordering (sqrt, then `hypot_exact` only near the bound) gives the table
+    the exact distances give, at the specs' own bounds and at bounds placed exactly on the
+    distances of their cells (so many cells are undecided by the bounds)."""
+    from tmpdsl.game import vectorize
+
+    result = compile_spec(Source.from_file(ROOT / spec),
+                          CompileOptions(overrides=overrides, until="lower", use_cache=False))
+    game = result.game
+    assert game is not None
+    undecided = []
+    exact_fn = vectorize.hypot_exact
+
+    def counting(dx, dy):
+        undecided.append(np.size(dx))
+        return exact_fn(dx, dy)
+
+    tests = []
+    for node in _orderings(game):
+        tests += [node, _flipped(node)]
+        # Bounds on the distances themselves: some cell's exact distance, and that +- EPS.
+        distance = node.left if isinstance(node.left, model.Distance) else node.right
+        values = np.unique(np.asarray(Vectorizer(game).value(distance).arr))
+        for v in (values[len(values) // 3], values[len(values) // 2]):
+            for bound in (float(v), float(v) + model.EPS, float(v) - model.EPS):
+                for op in ("<", "<=", ">", ">="):
+                    tests.append(model.Compare(op, distance, model.Const(bound, model.RealT())))
+    assert tests
+    for test in tests:
+        monkeypatch.setattr(vectorize, "hypot_exact", counting)
+        fast = Vectorizer(game).boolean(test)
+        monkeypatch.setattr(vectorize, "_BOUNDED_MIN", 1 << 62)  # the exact tables
+        monkeypatch.setattr(vectorize, "hypot_exact", exact_fn)
+        exact = Vectorizer(game).boolean(test)
+        monkeypatch.undo()
+        assert fast.shape == exact.shape and np.array_equal(fast, exact), test
+    if spec != "specs/warehouse.tmp":
+        assert sum(undecided) > 0  # the bounds left cells to the exact distances

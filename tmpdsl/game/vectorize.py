@@ -286,6 +286,10 @@ class Vectorizer:
                     return Val(lt | rt, "bool")
                 return Val(~lt | rt, "bool")
             case model.Compare(op=op, left=l, right=r):
+                if at is None and op in _ORDERINGS:
+                    bounded = self._distance_order(op, l, r)
+                    if bounded is not None:
+                        return Val(bounded, "bool")
                 return Val(self._compare(op, self._sub(l, at), self._sub(r, at)), "bool")
             case model.Arith(op=op, left=l, right=r):
                 ln = self._num(self._sub(l, at))
@@ -322,11 +326,8 @@ class Vectorizer:
                 inside = ((rect.x0 - EPS <= x0) & (x0 <= rect.x1 + EPS)
                           & (rect.y0 - EPS <= y0) & (y0 <= rect.y1 + EPS))
                 return Val(inside, "bool")
-            case model.Distance(a=a, b=b):
-                ra, rb = self._rect(a, at), self._rect(b, at)
-                dx = np.maximum(np.maximum(rb[0] - ra[2], ra[0] - rb[2]), 0.0)
-                dy = np.maximum(np.maximum(rb[1] - ra[3], ra[1] - rb[3]), 0.0)
-                return Val(_hypot(dx, dy), "num")
+            case model.Distance():
+                return Val(_hypot(*self._offsets(expr, at)), "num")
             case model.Adjacent(place=p):
                 target = self._place_index(p, at)
                 return Val(self._adj[self._index(self.game.at, at), target], "bool")
@@ -344,6 +345,52 @@ class Vectorizer:
                 raise EvalError(f"cannot vectorize {type(expr).__name__} (not grounded?)")
             case _:
                 assert_never(expr)
+
+    def _offsets(self, dist: model.Distance, at: Indices | None) -> tuple[np.ndarray, np.ndarray]:
+        """The x and y gaps between a distance's two rectangles (0 where they overlap)."""
+        ra, rb = self._rect(dist.a, at), self._rect(dist.b, at)
+        dx = np.maximum(np.maximum(rb[0] - ra[2], ra[0] - rb[2]), 0.0)
+        dy = np.maximum(np.maximum(rb[1] - ra[3], ra[1] - rb[3]), 0.0)
+        return dx, dy
+
+    def _distance_order(self, op: str, left: model.Expr, right: model.Expr) -> np.ndarray | None:
+        """`distance(..) >= v` (any ordering, either side) over the whole space without the
+        exact distance where it is far from the bound (None: not such a comparison, or too
+        small to matter). A plain sqrt(dx*dx + dy*dy) is within a few units in the last
+        place of `math.hypot`'s value, far less than `slack` (1e-12 of the largest
+        distance); an ordering is monotone in each side, so where it gives the same answer
+        at both ends of that interval it is the answer at the exact distance, and only the
+        rest (cells on the bound) get `hypot_exact`. At kitchen N = 100 the exact distances
+        of 910,000 place-cell pairs took 65-105 ms per table, the bounds 17-30 ms."""
+        if isinstance(left, model.Distance) and not isinstance(right, model.Distance):
+            dist, other, dist_left = left, right, True
+        elif isinstance(right, model.Distance) and not isinstance(left, model.Distance):
+            dist, other, dist_left = right, left, False
+        else:
+            return None
+        dx, dy = self._offsets(dist, None)
+        if math.prod(np.broadcast_shapes(dx.shape, dy.shape)) < _BOUNDED_MIN:
+            return None
+        bound = self._sub(other, None)
+        if bound.kind == "cat" or not (_plain_offsets(dx) and _plain_offsets(dy)):
+            return None  # a name (the exact path says why) or offsets a square could lose
+        fb = self._num(bound).astype(np.float64)
+
+        def order(d: np.ndarray, b: np.ndarray) -> np.ndarray:
+            with np.errstate(invalid="ignore"):
+                return compare_reals(op, d, b) if dist_left else compare_reals(op, b, d)
+
+        approx = dx * dx + dy * dy
+        np.sqrt(approx, out=approx)
+        slack = float(approx.max(initial=0.0)) * 1e-12 + 1e-300  # one bound for all: no array
+        low, high = order(approx - slack, fb), order(approx + slack, fb)
+        out: np.ndarray = low
+        undecided = np.nonzero(low != high)
+        if undecided[0].size:
+            shape = out.shape
+            exact = hypot_exact(np.broadcast_to(dx, shape)[undecided], np.broadcast_to(dy, shape)[undecided])
+            out[undecided] = order(exact, np.broadcast_to(fb, shape)[undecided])
+        return out
 
     def _scalar(self, at: Indices | None, v: object) -> np.ndarray:
         """A constant: shaped (1, ..., 1) over the whole space, 0-d at indices."""
@@ -516,6 +563,18 @@ def compare_reals(op: str, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
     if op == ">":
         return fa > fb + EPS
     return fa >= fb - EPS
+
+
+_ORDERINGS = frozenset({"<", "<=", ">", ">="})
+# Distance orderings over fewer states than this take the exact distances (no gain).
+_BOUNDED_MIN = 1 << 14
+
+
+def _plain_offsets(values: np.ndarray) -> bool:
+    """Offsets whose squares and sums neither underflow nor overflow: 0 or in [1e-100,
+    1e100] (so sqrt(dx*dx + dy*dy) is within a few units in the last place)."""
+    nonzero = values[values != 0.0]
+    return bool(np.all((nonzero >= 1e-100) & (nonzero <= 1e100)))
 
 
 def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
