@@ -90,14 +90,14 @@ def _distance_nodes(expr: model.Expr) -> list[model.Distance]:
     return [node for node in expr.walk() if isinstance(node, model.Distance)]
 
 
-@pytest.mark.parametrize("spec, overrides", [
-    ("specs/kitchen.tmp", (("N", "12"),)),
-    ("specs/kitchen_energy.tmp", ()),
-    ("specs/room.tmp", (("chefs", "1"), ("N", "16"))),
-    ("specs/room.tmp", (("chefs", "2"), ("N", "8"))),
-    ("specs/warehouse.tmp", ()),
-    ("examples/yard.tmp", ()),
-])
+def _fixtures(kitchen: int, room1: int, room2: int) -> list[tuple[str, tuple[tuple[str, str], ...]]]:
+    """The fixture specs with distances, at the given sizes."""
+    return [("specs/kitchen.tmp", (("N", str(kitchen)),)), ("specs/kitchen_energy.tmp", ()),
+            ("specs/room.tmp", (("chefs", "1"), ("N", str(room1)))),
+            ("specs/room.tmp", (("chefs", "2"), ("N", str(room2)))), ("specs/warehouse.tmp", ())]
+
+
+@pytest.mark.parametrize("spec, overrides", _fixtures(12, 16, 8) + [("examples/yard.tmp", ())])
 def test_distance_tables_of_the_fixture_specs_are_math_hypot(spec, overrides):
     """Every `distance(...)` of a lowered fixture spec, over its whole state space: the
     vectorizer's table against `math.hypot` of the same rectangle offsets."""
@@ -133,13 +133,7 @@ def _flipped(node: model.Compare) -> model.Compare:
     return model.Compare(flip[node.op], node.right, node.left)
 
 
-@pytest.mark.parametrize("spec, overrides", [
-    ("specs/kitchen.tmp", (("N", "40"),)),
-    ("specs/kitchen_energy.tmp", ()),
-    ("specs/room.tmp", (("chefs", "1"), ("N", "40"))),
-    ("specs/room.tmp", (("chefs", "2"), ("N", "16"))),
-    ("specs/warehouse.tmp", ()),
-])
+@pytest.mark.parametrize("spec, overrides", _fixtures(40, 40, 16))
 def test_distance_orderings_by_bounds_equal_the_exact_tables(spec, overrides, monkeypatch):
     """The bounded ordering (sqrt, then `hypot_exact` only near the bound) gives the table
     the exact distances give, at the specs' own bounds and at bounds placed exactly on the
