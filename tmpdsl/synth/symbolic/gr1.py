@@ -31,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from tmpdsl.game.game import Game, State
+from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.limits import LimitExceeded
 from tmpdsl.synth.symbolic import fixpoint
 from tmpdsl.synth.symbolic.encoding import Encoding, Function
@@ -137,9 +138,12 @@ def _level_region(level: Function, escape: Function, fairness: list[Function],
         ranks.append(won)
 
 
-def solve_gr1(game: Game, *, deadline: float | None = None) -> Gr1Result:
+def solve_gr1(game: Game, *, deadline: float | None = None,
+              vectorizer: Vectorizer | None = None) -> Gr1Result:
+    """`vectorizer`: the game's evaluator when an earlier stage made one (its tables are
+    not evaluated twice: about 0.1 s of the BDDs' construction at N = 40)."""
     t0 = time.monotonic()
-    g = build(game)
+    g = build(game, Encoding.of(game, vectorizer))
     enc = g.enc
     objective = game.objective()
     false = enc.bdd.false
