@@ -8,6 +8,7 @@ types are never walked into; every pass that visits or rebuilds a tree goes thro
 
 from __future__ import annotations
 
+import abc
 import builtins
 import dataclasses
 import functools
@@ -47,7 +48,7 @@ def record(cls: C) -> C:
     if cls.__doc__ is None:  # else dataclass builds one from inspect.signature (slow)
         cls.__doc__ = f"{cls.__name__}: see its fields."
     slots = not any(isinstance(v, functools.cached_property) for v in cls.__dict__.values())
-    made: C = dataclasses.dataclass(init=False, slots=slots, eq=False, repr=False)(cls)  # type: ignore[assignment]
+    made: C = _plain_dataclass(cls, slots)
     if "__init__" not in made.__dict__:  # as @dataclass, a class's own __init__ stays
         made.__init__ = _first_init  # type: ignore[misc]
     return made
@@ -61,10 +62,93 @@ def struct(cls: C) -> C:
     (the checker's, the exact engine's arrays); the class must derive from `Struct`."""
     if cls.__doc__ is None:
         cls.__doc__ = f"{cls.__name__}: see its fields."
-    made: C = dataclasses.dataclass(init=False, eq=False, repr=False)(cls)  # type: ignore[assignment]
+    made: C = _plain_dataclass(cls, False)
     if "__init__" not in made.__dict__:
         made.__init__ = _first_init  # type: ignore[misc]
     return made
+
+
+# Whether `_plain_dataclass` collects the fields itself (False: always through dataclasses;
+# tests compare the two).
+FAST_FIELDS = True
+_PARAMS: dict[bool, object] = {}  # the __dataclass_params__ of each slots value
+
+
+def _plain_dataclass(cls: C, slots: bool) -> C:
+    """`dataclasses.dataclass(init=False, eq=False, repr=False, slots=slots)(cls)`: the fields,
+    `__match_args__`, `__dataclass_params__` and the slotted class, without generating a
+    method. The fields are collected here as dataclasses does (a third of the cost: its
+    ClassVar/InitVar/KW_ONLY tests match each string annotation against regexps); a class
+    whose annotations name ClassVar, InitVar or KW_ONLY, or are not strings, goes through
+    dataclasses itself."""
+    annotations = cls.__dict__.get("__annotations__", {})
+    if not FAST_FIELDS or any(not isinstance(a, str) or "ClassVar" in a or "InitVar" in a
+                              or "KW_ONLY" in a for a in annotations.values()):
+        made: C = dataclasses.dataclass(init=False, eq=False, repr=False, slots=slots)(cls)  # type: ignore[assignment]
+        return made
+    params = _PARAMS.get(slots)
+    if params is None:
+        probe: Any = dataclasses.dataclass(init=False, eq=False, repr=False, slots=slots)(
+            type("Probe", (), {"__doc__": "-"}))
+        params = _PARAMS[slots] = probe.__dataclass_params__
+    cls.__dataclass_params__ = params  # type: ignore[attr-defined]
+    fields: dict[str, dataclasses.Field[Any]] = {}
+    for base in cls.__mro__[-1:0:-1]:
+        base_fields = base.__dict__.get("__dataclass_fields__")
+        if base_fields is not None:
+            fields.update((f.name, f) for f in base_fields.values())
+    own = []
+    for name, annotation in annotations.items():
+        default = getattr(cls, name, dataclasses.MISSING)
+        if isinstance(default, dataclasses.Field):
+            f = default
+        else:
+            if isinstance(default, types.MemberDescriptorType):  # a base's slot
+                default = dataclasses.MISSING
+            f = dataclasses.field(default=default)  # type: ignore[arg-type]
+        f.name = name
+        f.type = annotation
+        f._field_type = dataclasses._FIELD  # type: ignore[attr-defined]
+        if f.kw_only is dataclasses.MISSING:
+            f.kw_only = False
+        if f.default.__class__.__hash__ is None:
+            raise ValueError(f"mutable default {type(f.default)} for field {f.name} is not "
+                             "allowed: use default_factory")
+        own.append(f)
+    for f in own:
+        fields[f.name] = f
+        if isinstance(getattr(cls, f.name, None), dataclasses.Field):
+            if f.default is dataclasses.MISSING:
+                delattr(cls, f.name)
+            else:
+                setattr(cls, f.name, f.default)
+    for name, value in cls.__dict__.items():
+        if isinstance(value, dataclasses.Field) and name not in annotations:
+            raise TypeError(f"{name!r} is a field but has no type annotation")
+    cls.__dataclass_fields__ = fields  # type: ignore[attr-defined]
+    if "__match_args__" not in cls.__dict__:
+        cls.__match_args__ = tuple(f.name for f in fields.values()  # type: ignore[misc, attr-defined]
+                                   if f.init and not f.kw_only)
+    if slots:
+        if "__slots__" in cls.__dict__:
+            raise TypeError(f"{cls.__name__} already specifies __slots__")
+        inherited: set[str] = set()
+        for base in cls.__mro__[1:-1]:
+            declared = base.__dict__.get("__slots__")
+            if declared is not None:
+                inherited.update((declared,) if isinstance(declared, str) else declared)
+        namespace = dict(cls.__dict__)
+        names = tuple(fields)
+        namespace["__slots__"] = tuple(n for n in names if n not in inherited)
+        for name in names:
+            namespace.pop(name, None)
+        namespace.pop("__dict__", None)
+        namespace.pop("__weakref__", None)
+        qualname = cls.__qualname__
+        cls = type(cls)(cls.__name__, cls.__bases__, namespace)
+        cls.__qualname__ = qualname
+    abc.update_abstractmethods(cls)
+    return cls
 
 
 def _first_init(self: Record | Struct, *args: Any, **kwargs: Any) -> None:
@@ -107,6 +191,14 @@ def _make_init(cls: type) -> Callable[..., None]:
                                  "__builtins__": builtins}
     defaults: list[object] = []
     kwdefaults: dict[str, object] = {}
+    for f in fields:  # the positional defaults are the trailing ones, as @dataclass checks
+        if f.init and f.kw_only is not True:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                if defaults:
+                    raise TypeError(f"non-default argument {f.name!r} follows default argument")
+            else:
+                defaults.append(None)
+    defaults.clear()
     for i, f in enumerate(fields):
         has_factory = f.default_factory is not dataclasses.MISSING
         if has_factory:

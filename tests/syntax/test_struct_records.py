@@ -168,3 +168,59 @@ def test_generated_inits_take_the_dataclass_parameters_and_set_every_field() -> 
                 assert getattr(obj, f.name) is values[f.name], (cls, f.name)
             elif f.default is not dataclasses.MISSING:
                 assert getattr(obj, f.name) is f.default, (cls, f.name)
+
+
+_DUMP = """
+import json, sys
+import tmpdsl.tree as t
+t.FAST_FIELDS = sys.argv[1] == "fast"
+import importlib, inspect, dataclasses
+out = {}
+for name in sys.argv[2:]:
+    mod = importlib.import_module(name)
+    for _, cls in inspect.getmembers(mod, inspect.isclass):
+        if cls.__module__ != name or not issubclass(cls, (t.Record, t.Struct)):
+            continue
+        fields = [(f.name, f.type, "MISSING" if f.default is dataclasses.MISSING else repr(f.default),
+                   getattr(f.default_factory, "__qualname__", None),
+                   f.init, f.repr, f.compare, f.hash, f.kw_only, dict(f.metadata),
+                   f._field_type is dataclasses._FIELD) for f in dataclasses.fields(cls)]
+        out[cls.__qualname__ + "@" + name] = [
+            fields, list(cls.__match_args__), list(cls.__dict__.get("__slots__", ["<dict>"])),
+            sorted(k for k in vars(cls) if k not in ("__init__", "__doc__")),
+            repr(cls.__dataclass_params__), [b.__qualname__ for b in cls.__mro__]]
+print(json.dumps(out, sort_keys=True))
+"""
+_MODULES = ["tmpdsl.syntax.ast", "tmpdsl.model", "tmpdsl.source", "tmpdsl.driver", "tmpdsl.limits",
+            "tmpdsl.check.state", "tmpdsl.game.game", "tmpdsl.synth.policy", "tmpdsl.emit.view",
+            "tmpdsl.emit.expressions", "tmpdsl.synth.exact.layout", "tmpdsl.synth.exact.extract",
+            "tmpdsl.synth.exact.gr1", "tests.syntax.test_record_init"]
+
+
+def test_fields_collected_by_tree_are_those_of_dataclasses() -> None:
+    """`tree._plain_dataclass` collects the fields itself; in a fresh interpreter each way,
+    every record and struct class of the compile gets the same fields (all their flags),
+    match args, slots, class attributes, params and bases as through dataclasses."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    runs = [subprocess.run([sys.executable, "-c", _DUMP, mode, *_MODULES], cwd=root,
+                           capture_output=True, text=True, check=True) for mode in ("fast", "dataclasses")]
+    fast, reference = (json.loads(r.stdout) for r in runs)
+    assert len(fast) > 150 and fast.keys() == reference.keys()
+    for name in fast:
+        assert fast[name] == reference[name], name
+
+
+def test_a_non_default_field_after_a_default_one_is_refused() -> None:
+    @record
+    class Bad(Record):
+        a: int = 1
+        b: int = dataclasses.field(default_factory=int)
+        c: str  # type: ignore[misc]
+
+    with pytest.raises(TypeError, match="non-default argument 'c' follows default argument"):
+        Bad()
