@@ -53,6 +53,7 @@ def test_check_imports_no_heavy_library(tmp_path: Path, spec: str) -> None:
     later = {"tmpdsl.game", "tmpdsl.motion", "tmpdsl.synth", "tmpdsl.emit", "tmpdsl.export",
              "tmpdsl.verify", "tmpdsl.explain", "tmpdsl.play", "tmpdsl.lsp"}
     assert not ours & later, sorted(ours & later)
+    assert "difflib" not in modules  # did-you-mean suggestions: only for a wrong name
 
 
 def test_fmt_imports_no_heavy_library(tmp_path: Path) -> None:
@@ -60,6 +61,7 @@ def test_fmt_imports_no_heavy_library(tmp_path: Path) -> None:
     assert status == 0
     assert not modules & set(HEAVY), sorted(modules & set(HEAVY))
     assert "tmpdsl.check" not in ours  # formatting needs the parser and printer only
+    assert "difflib" not in modules
 
 
 def test_bad_command_line_imports_nothing_of_the_pipeline(tmp_path: Path) -> None:
@@ -79,3 +81,13 @@ def test_small_compile_loads_only_what_its_stages_need(tmp_path: Path) -> None:
     assert not unexpected, sorted(unexpected)
     assert "tmpdsl.synth.cegis" not in ours and "tmpdsl.synth.symbolic" not in ours
     assert "numpy.ma" not in ours  # np.unique's masked-array check (tens of ms)
+    assert "difflib" not in modules
+
+
+def test_a_wrong_name_still_gets_its_suggestion(tmp_path: Path) -> None:
+    """difflib is imported where a did-you-mean is made, not at start-up."""
+    spec = tmp_path / "typo.tmp"
+    spec.write_text((SPECS / "door.tmp").read_text().replace("at == far_end", "at == far_edn"))
+    out = subprocess.run([sys.executable, "-m", "tmpdsl", "check", str(spec)], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=600, check=False)
+    assert out.returncode != 0 and "did you mean 'far_end'?" in out.stderr, out.stderr
