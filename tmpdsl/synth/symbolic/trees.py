@@ -92,6 +92,9 @@ class TreeBuilder:
     _alive: list[Function] = field(default_factory=list)
     _filled: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)  # (width, id)
     _valid: dict[int, np.ndarray] = field(default_factory=dict)  # group -> its valid patterns
+    _dense: dict[int, np.ndarray | None] = field(default_factory=dict)  # group -> `_cell_keys`
+    # id -> the id of the node's complement (-1: not asked yet)
+    _complements: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
 
     def _id(self, u: Function) -> int:
         key = int(u)
@@ -194,14 +197,16 @@ class TreeBuilder:
         if len(valid) == 0:
             return []
         holds = self._exit_rows(sets, group) == self._id(self.enc.bdd.true)
-        first = np.argmax(holds, axis=0)  # 0 where none holds: masked out below
-        decided = holds[first, np.arange(holds.shape[1])]
-        out: list[tuple[P.Tree | None, np.ndarray]] = []
-        for i, label in enumerate(labels):
-            patterns = valid[decided & (first == i)]
-            if len(patterns):
-                out.append((self._leaf(label), patterns))
-        return out
+        leaves: list[tuple[int, np.ndarray]]
+        if len(sets) == 1:  # (most decisions have one or two sets: no argmax for them)
+            leaves = [(labels[0], valid[holds[0]])]
+        elif len(sets) == 2:
+            leaves = [(labels[0], valid[holds[0]]), (labels[1], valid[holds[1] & ~holds[0]])]
+        else:
+            first = np.argmax(holds, axis=0)  # 0 where none holds: masked out below
+            decided = holds[first, np.arange(holds.shape[1])]
+            leaves = [(label, valid[decided & (first == i)]) for i, label in enumerate(labels)]
+        return [(self._leaf(label), patterns) for label, patterns in leaves if len(patterns)]
 
     def build_per_part(self, sets: Sequence[Function],
                        scope: Callable[[list[Function]], tuple[list[int], list[Function]]]) -> P.Tree | None:
@@ -243,16 +248,23 @@ class TreeBuilder:
 
     def _complement_row(self, u: Function, group: int) -> np.ndarray | None:
         """u's exits from those of ¬u when they are known (a region tree decides [R, ¬R]):
-        ¬u reaches the complement of each node u reaches, so its row is a map over the
-        few distinct exits instead of a walk over the nodes."""
+        ¬u reaches the complement of each node u reaches, so its row is a look-up of each
+        exit's complement (`_complements`, by id) instead of a walk over the nodes."""
         negated = self._ids.get(int(~u))
         row = None if negated is None else self._exits.get((group, negated))
         if row is None:
             return None
-        exits, where = np.unique(row, return_inverse=True)
-        nodes = self._nodes
-        ids = np.array([self._id(~nodes[i]) for i in exits.tolist()], dtype=row.dtype)
-        return ids[where.reshape(row.shape)]
+        if len(self._complements) < len(self._nodes):
+            grown = np.full(2 * len(self._nodes), -1, dtype=np.int32)
+            grown[:len(self._complements)] = self._complements
+            self._complements = grown
+        mapped: np.ndarray = self._complements[row]
+        if (mapped < 0).any():
+            nodes = self._nodes
+            for i in np.unique(row[mapped < 0]).tolist():
+                self._complements[i] = self._id(~nodes[i])
+            mapped = self._complements[row]
+        return mapped
 
     def _classes(self, sets: Sequence[Function], group: int) -> list[tuple[list[Function], np.ndarray]]:
         """The group's valid bit patterns, grouped by the nodes the sets reach below it (in
@@ -307,15 +319,15 @@ class TreeBuilder:
         if len(ordered) == 1:
             return default
         rest = sorted(ordered[1:], key=lambda kv: kv[2][1])
-        if self._is_cells(comps):
+        dense_of = self._cell_keys(group)
+        if dense_of is not None:
             col, row = comps
             rows = self.enc.game.components[row].size
             tree: P.Tree = default
             for sub, lists, _ in reversed(rest):
                 # The cells as their sorted dense keys (`P.CellSet`: no tuple per cell; the
                 # emitter writes runs from the keys, ~10^6 cells at N = 40).
-                picked = values[lists[0] if len(lists) == 1 else np.concatenate(lists)]
-                dense = np.sort(picked[:, 0] * rows + picked[:, 1])
+                dense = np.sort(dense_of[lists[0] if len(lists) == 1 else np.concatenate(lists)])
                 tree = P.Branch(P.InCells(col, row, P.CellSet(dense, rows)), sub, tree)
             return tree
         # Distinct patterns decode to distinct values: the cases sort by their values alone.
@@ -324,9 +336,18 @@ class TreeBuilder:
         keyed.sort(key=lambda case: case[0])
         return P.Switch(tuple(comps), tuple(keyed), default)
 
-    def _is_cells(self, comps: tuple[int, ...]) -> bool:
-        game = self.enc.game
-        return any(m.col is not None and (m.col, m.row) == comps for m in game.members)
+    def _cell_keys(self, group: int) -> np.ndarray | None:
+        """For a group that is an agent's cell (col, row): each pattern's dense key
+        col * rows + row (an InCells test's `CellSet` keys); None for other groups."""
+        if group not in self._dense:
+            comps = self.enc.groups[group]
+            game = self.enc.game
+            keys = None
+            if any(m.col is not None and (m.col, m.row) == comps for m in game.members):
+                values = self._groups[group][1]
+                keys = values[:, 0] * game.components[comps[1]].size + values[:, 1]
+            self._dense[group] = keys
+        return self._dense[group]
 
 
 def _pattern_values(enc: Encoding, comps: tuple[int, ...], names: Sequence[str]) -> np.ndarray:
