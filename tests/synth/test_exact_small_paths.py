@@ -105,3 +105,22 @@ def test_ranks_are_the_same_with_the_attractor_over_all_moves(monkeypatch: pytes
         assert np.array_equal(a.rank2, b.rank2) and a.iterations == b.iterations
         assert (a.realizable, a.winning_count, a.losing_initial) == \
             (b.realizable, b.winning_count, b.losing_initial)
+
+
+def test_weighted_sums_equal_tensordot() -> None:
+    """The learner's weighted pattern sums (matmul along each member axis) equal the
+    tensordot they replace, exactly."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        m = int(rng.integers(1, 4))
+        shape = tuple(int(n) for n in rng.integers(1, 6, size=m))
+        arr = rng.random((int(rng.integers(1, 4)),) + shape) < 0.5
+        ws = [rng.integers(0, 50, size=n).astype(np.float64) for n in shape]
+        for keep in [None, *range(m)]:
+            t = arr.astype(np.float64)
+            for i in reversed(range(m)):
+                if i != keep:
+                    t = np.tensordot(t, ws[i], axes=([i + 1], [0]))
+            want = np.rint(t).astype(np.int64)
+            got = extract._wsum(arr, ws, keep)
+            assert got.shape == want.shape and np.array_equal(got, want)

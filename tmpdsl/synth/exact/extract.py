@@ -195,7 +195,9 @@ def _wsum(arr: np.ndarray, ws: list[np.ndarray], keep: int | None) -> np.ndarray
     t = arr.astype(np.float64)
     for i in reversed(range(len(ws))):
         if i != keep:
-            t = np.tensordot(t, ws[i], axes=([i + 1], [0]))
+            # = np.tensordot(t, ws[i], axes=([i + 1], [0])) (a tenth of its overhead on small
+            # tensors); exact either way: counts of states, far below 2**53
+            t = (t @ ws[i]) if i + 1 == t.ndim - 1 else np.moveaxis(t, i + 1, -1) @ ws[i]
     return np.rint(t).astype(np.int64)
 
 
