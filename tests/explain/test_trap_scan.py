@@ -98,6 +98,22 @@ def test_the_scan_picks_the_reference_answers(game: Game, scan_limit: int,
     assert len(kinds) >= 2  # more than one outcome met
 
 
+def test_guard_tests_keep_every_enabled_move(game: Game) -> None:
+    """`GuardTests.maybe_enabled`, cut by `robot_step`, is `semantics.enabled_moves`."""
+    from tmpdsl.game.vectorize import Vectorizer
+
+    guards = trap.GuardTests(game, Vectorizer(game))
+    rng = random.Random(9)
+    counts = set()
+    for _ in range(60):
+        state = tuple(rng.randrange(c.size) for c in game.components)
+        got = [mi for mi in guards.maybe_enabled(state) if sem.robot_step(game, state, mi) is not None]
+        want = sem.enabled_moves(game, state)
+        assert got == want, state
+        counts.add(len(want))
+    assert len(counts) > 1
+
+
 def _reference_step(alone: RobotAlone, state: State, k: int) -> State | None:
     """`RobotAlone.step` as it read the semantics at every call (before its constant writes)."""
     game, mv = alone.game, alone.game.robot_moves[k]

@@ -68,6 +68,21 @@ def _robot_only(expr: model.Expr) -> list[model.Expr]:
     return [c for c in conjuncts(expr) if not reads_agents(c)]
 
 
+# The robot-only conjuncts of the last games' move guards, each with whether it reads
+# `adjacent` (every RobotAlone of a game walks the same guards: the open room has 251).
+_recent_robot_guards: list[tuple[Game, list[list[tuple[model.Expr, bool]]]]] = []
+
+
+def _robot_guards(game: Game) -> list[list[tuple[model.Expr, bool]]]:
+    for seen, guards in _recent_robot_guards:
+        if seen is game:
+            return guards
+    guards = [[(c, any(isinstance(n, model.Adjacent) for n in tree_nodes(c))) for c in _robot_only(m.guard)]
+              for m in game.robot_moves]
+    _recent_robot_guards[:] = [(game, guards)] + _recent_robot_guards[:1]
+    return guards
+
+
 class RobotAlone:
     """The robot's own part of the game with no agent about (agents' conjuncts read true)."""
 
@@ -84,9 +99,8 @@ class RobotAlone:
             self.base[comp] = allowed[0] if allowed else 0
         for comp, idx in game.init_robot:
             self.base[comp] = idx
-        self.guards = [[c for c in _robot_only(m.guard)
-                        if not (teleport and any(isinstance(n, model.Adjacent) for n in tree_nodes(c)))]
-                       for m in game.robot_moves]
+        self.guards = [[c for c, adjacent in conjs if not (teleport and adjacent)]
+                       for conjs in _robot_guards(game)]
         self.requires = ([c for r in game.requires for c in _robot_only(r.body)]
                          if with_requirements else [])
         self.goal = _robot_only(game.goal if goal is None else goal)

@@ -86,6 +86,30 @@ class SafetyTest(HoldsTest):
         super().__init__(game, game.safety, vec)
 
 
+class GuardTests:
+    """The robot moves whose guard holds in a state, by each guard's `HoldsTest` (built on
+    first use): a superset of `semantics.enabled_moves` in its order, the moves it leaves out
+    failing `robot_step` too (the open room has 251 moves, each guard a body check the
+    reference evaluates per state)."""
+
+    def __init__(self, game: Game, vec: Vectorizer):
+        self.game, self.vec = game, vec
+        self.tests: list[HoldsTest] | None = None
+
+    def maybe_enabled(self, state: State) -> list[int]:
+        if self.tests is None:
+            self.tests = [HoldsTest(self.game, m.guard, self.vec) for m in self.game.robot_moves]
+        out = []
+        for mi, test in enumerate(self.tests):
+            try:
+                held = test(state)
+            except sem.EvalError:
+                held = True  # `robot_step` decides (and raises where the reference does)
+            if held:
+                out.append(mi)
+        return out
+
+
 @dataclass(frozen=True)
 class Round:
     number: int
@@ -208,6 +232,7 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
     vec = vec if vec is not None else Vectorizer(game)
     is_safe = SafetyTest(game, vec)
     admitted = HoldsTest(game, game.env_invariant, vec)  # the `assume always` filter of the answers
+    guards = GuardTests(game, vec)
     rounds: list[Round] = []
     seen: dict[State, int] = {}
     cells: dict[int, list[tuple[int, int]]] = {k: [] for k in range(len(game.members))}
@@ -241,10 +266,10 @@ def losing_play(game: Game, start: State, losing: Callable[[State], bool], goal_
         options = []
         safe_now = keeps_safe(state) if keeps_safe is not None else frozenset()
         never_unsafe = answered_safely(state) if answered_safely is not None else frozenset()
-        for mi in sem.enabled_moves(game, state):
+        for mi in guards.maybe_enabled(state):
             half = sem.robot_step(game, state, mi)
             if half is None:
-                continue
+                continue  # not enabled (`semantics.enabled_moves` leaves it out)
             answer, unsafe = scan_answers(game, state, half, admitted, is_safe, losing,
                                           mi not in never_unsafe)
             if answer is None:

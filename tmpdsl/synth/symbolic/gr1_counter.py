@@ -101,10 +101,11 @@ class SafeMoves:
         one over the whole relation per move and state)."""
         g = self.g
         enc = g.enc
-        enabled = [m for m in g.moves if enc.contains(m.enabled, state)]
+        here = enc.assignment(state)  # once: `enc.contains` builds it for every set it tests
+        enabled = [m for m in g.moves
+                   if (enc.bdd.let(here, m.enabled) if here else m.enabled) == enc.bdd.true]
         if not enabled:
             return frozenset()
-        here = enc.assignment(state)
         phi_here = enc.bdd.let(here, phi) if here else phi
         out = []
         for m in enabled:
