@@ -521,12 +521,22 @@ class GoodMoves:
     def __init__(self, st: Structure, rank2: np.ndarray, D2: np.ndarray):
         n_rows, n_cells = rank2.shape
         relevant = (rank2 >= 1) & (rank2 != INF)
+        self.labels = np.array([mv.index for mv in st.moves], dtype=np.int64)
+        at_once = st.moves_at_once() if MOVES_AT_ONCE else None
+        if at_once is not None:  # every move's worst answer in one pass per answer
+            worst_all = np.zeros((len(st.moves), n_rows, n_cells), dtype=np.uint16)
+            for j, not_chosen in enumerate(at_once.not_chosen()):
+                g = D2[at_once.targets[:, j, :]]
+                if not_chosen is not None:
+                    g[:, not_chosen] = 0
+                np.maximum(worst_all, g, out=worst_all)
+            self.good = at_once.enabled() & (worst_all < rank2[None]) & relevant[None]
+            return
         self.good = np.zeros((len(st.moves), n_rows, n_cells), dtype=bool)
         for k, mv in enumerate(st.moves):
             rows = np.flatnonzero(mv.en_rows)
             enabled, worst = _worst_answers(st, mv, D2, rows)
             self.good[k, rows] = enabled & (worst < rank2[rows]) & relevant[rows]
-        self.labels = np.array([mv.index for mv in st.moves], dtype=np.int64)
 
     def of_case(self, rows: np.ndarray) -> tuple[np.ndarray, list[int]]:
         """(K, len(rows), n_cells) good-move masks of the moves good somewhere in `rows`,
