@@ -329,7 +329,7 @@ class Vectorizer:
             case model.Distance():
                 return Val(_hypot(*self._offsets(expr, at)), "num")
             case model.Adjacent(place=p):
-                target = self._place_index(p, at)
+                target = self._target_place(p, at)
                 return Val(self._adj[self._index(self.game.at, at), target], "bool")
             case model.BodyClear(agent=a, index=i, table=name):
                 member = model.member_name(a, i)
@@ -339,7 +339,7 @@ class Vectorizer:
                     return Val(self._whole_table(table, comps), "bool")
                 return Val(table[tuple(self._index(c, at) for c in comps)], "bool")
             case model.Length(place=p):
-                target = self._place_index(p, at)
+                target = self._target_place(p, at)
                 return Val(self._length[self._index(self.game.at, at), target], "num")
             case model.SelfVar() | model.SelfCell() | model.ArgRef():
                 raise EvalError(f"cannot vectorize {type(expr).__name__} (not grounded?)")
@@ -435,6 +435,17 @@ class Vectorizer:
         if op == ">":
             return x > y
         return x >= y
+
+    def _target_place(self, expr: model.Expr, at: Indices | None) -> int | np.ndarray:
+        """`_place_index` of the place an `adjacent`/`length` reads: a place literal (every
+        roadmap move's `adjacent(to)` once grounded) as its index itself, without a
+        constant array (the result's shape is the robot place's either way)."""
+        if isinstance(expr, model.PlaceLit):
+            index = int(self._place_of_code[self.code_of(expr.name)])
+            if index < 0:
+                raise EvalError("a name that is not a place was used as a place")
+            return index
+        return self._place_index(expr, at)
 
     def _place_index(self, expr: model.Expr, at: Indices | None) -> np.ndarray:
         v = self._sub(expr, at)
