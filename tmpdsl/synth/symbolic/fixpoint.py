@@ -90,8 +90,8 @@ class Predecessors:
     so the cost follows the change, not the set. Exactly the sets `cpre` computes from
     scratch (tests/synth/test_symbolic_incremental.py compares them on random games). With
     member actions (which write agent variables, so Φ at t reads X elsewhere) every
-    predecessor is computed whole. Where X changed at almost every part (the first rounds
-    of an erosion), it is computed whole too: the update would redo it all and more.
+    predecessor is computed whole. Where X changed at too many parts (the first rounds of
+    an erosion), it is computed whole too: the update would redo it all and more.
 
     Every step is kept (up to `KEPT`, the oldest dropped first): a target asked for again
     is answered from it (the GR(1) loops ask for cpre(∅) once per goal, cpre(Z) again in
@@ -100,7 +100,7 @@ class Predecessors:
     from the last step, whichever target it changed less (`gr1`'s μY iterate k of goal i
     in one Z round is close to the one of the round before: patrol)."""
 
-    KEPT = 1024  # steps kept (kitchen_fair at N = 40 makes 50, patrol 62)
+    KEPT = 256  # steps kept (the solve of kitchen_fair at N = 40 makes 50, patrol 62)
 
     def __init__(self, g: SymbolicGame):
         self.g = g
@@ -163,19 +163,27 @@ class Predecessors:
         changed = b.exist(self.cell_vars, b.apply("xor", target, base.target))
         return changed, b.count(changed, nvars=self.part_bits)
 
+    # Above these shares of changed robot parts a step is computed whole: a grown target's
+    # update costs what changed; otherwise the robot step is redone from every part with a
+    # move into a changed one, as costly as the whole from about a third (kitchen_fair's
+    # safety erosion at N = 40: 34 % changed, 57 % of the parts redone, no faster).
+    WHOLE_IF_GROWN = 0.9
+    WHOLE_IF_NOT = 1 / 3
+
     def _update(self, bases: list[Step], target: Function) -> Step | None:
         """The step for `target` from the base it differs least from, or None where it
-        changed almost everywhere."""
+        changed at too many parts."""
         g = self.g
         enc = g.enc
         b = enc.bdd
         (changed, count), last = min(((self._changed(base, target), base) for base in bases),
                                      key=lambda pair: pair[0][1])
-        if count >= 0.9 * self.parts:
+        grew = last.target & ~target == b.false
+        if count >= (self.WHOLE_IF_GROWN if grew else self.WHOLE_IF_NOT) * self.parts:
             return None
         changed_next = enc.prime(changed)
         phi = b.ite(changed_next, env_answer(g, enc.prime(target & changed)), last.answer)
-        if last.target & ~target == b.false:  # grew
+        if grew:
             pre = last.pre | robot_step(g, phi & ~last.answer)
         else:
             sources = cudd.and_exists(self.moves, changed_next, g.robot_vars)
