@@ -14,7 +14,10 @@ import pytest
 
 from tmpdsl.driver import check_source
 from tmpdsl.explain import trap
-from tmpdsl.explain.causes import RobotAlone, goal_places_anywhere
+from tmpdsl import model
+from tmpdsl.explain.causes import RobotAlone, goal_places_anywhere, reads_agents
+from tmpdsl.explain.variants import tree_nodes
+from tmpdsl.game.vacuity import conjuncts
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.lower import lower
@@ -123,7 +126,9 @@ def _reference_step(alone: RobotAlone, state: State, k: int) -> State | None:
     if not alone.teleport and mv.target_place is not None and mv.target_place != here \
             and (here, mv.target_place) not in game.geometry.adjacency:
         return None
-    if not alone.holds_all(alone.guards[k], state):
+    guards = [c for c in conjuncts(mv.guard) if not reads_agents(c)
+              and not (alone.teleport and any(isinstance(n, model.Adjacent) for n in tree_nodes(c)))]
+    if not alone.holds_all(guards, state):
         return None
     nxt = list(state)
     try:

@@ -99,8 +99,24 @@ class RobotAlone:
             self.base[comp] = allowed[0] if allowed else 0
         for comp, idx in game.init_robot:
             self.base[comp] = idx
-        self.guards = [[c for c, adjacent in conjs if not (teleport and adjacent)]
-                       for conjs in _robot_guards(game)]
+        # Per move, its robot-only guard conjuncts, but `adjacent(p)` of a named place as
+        # that place, tested on the graph's edges directly (the reference looks the name up
+        # among every place: a Python scan of 250 names per test in the open room).
+        self.guards: list[list[model.Expr]] = []
+        self.edges_to: list[list[int]] = []
+        names = game.geometry.place_names
+        for conjs in _robot_guards(game):
+            kept, edges = [], []
+            for c, adjacent in conjs:
+                if teleport and adjacent:
+                    continue
+                if isinstance(c, model.Adjacent) and isinstance(c.place, model.PlaceLit) \
+                        and c.place.name in names:
+                    edges.append(names.index(c.place.name))
+                else:
+                    kept.append(c)
+            self.guards.append(kept)
+            self.edges_to.append(edges)
         self.requires = ([c for r in game.requires for c in _robot_only(r.body)]
                          if with_requirements else [])
         self.goal = _robot_only(game.goal if goal is None else goal)
@@ -148,6 +164,8 @@ class RobotAlone:
         here = state[game.at]
         if not self.teleport and mv.target_place is not None and mv.target_place != here \
                 and (here, mv.target_place) not in game.geometry.adjacency:
+            return None
+        if any((here, place) not in game.geometry.adjacency for place in self.edges_to[k]):
             return None
         if self.guards[k] and not self.holds_all(self.guards[k], state):
             return None
@@ -247,7 +265,7 @@ class RobotAlone:
         by_writes: dict[frozenset[int], list[int]] = {}
         for k, mv in enumerate(self.game.robot_moves):
             writes = self.constant[k]
-            if self.never[k] or writes is None or self.guards[k] \
+            if self.never[k] or writes is None or self.guards[k] or self.edges_to[k] \
                     or not (self.teleport or mv.target_place is None):
                 continue
             by_writes.setdefault(frozenset(c for c, _ in writes), []).append(k)
