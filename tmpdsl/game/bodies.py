@@ -538,8 +538,8 @@ def add_agent_bodies(game: Game, spec: model.Spec, graph: PlacementGraph) -> Gam
     sweep_atoms: dict[int, list[model.Expr]] = {}
     targets = sorted({m.target_place for m in game.robot_moves if m.target_place is not None})
     neighbours = graph.neighbours
-    vec = Vectorizer(game)
     invariant = _conjuncts(game.env_invariant)
+    vec = Vectorizer(game, reads=invariant)  # asked about the invariant's conjuncts only
     # Each sweep once, in the direction it is first met (a sweep hits the same cells both
     # ways; keeping the direction keeps the tables as they were, bit for bit).
     edges: dict[tuple[int, int], tuple[int, int]] = {}

@@ -90,7 +90,10 @@ def game_expressions(game: Game) -> list[model.Expr]:
 class Vectorizer:
     """Evaluates a game's grounded expressions over its whole state space."""
 
-    def __init__(self, game: Game, axis_of: Sequence[int] | None = None):
+    def __init__(self, game: Game, axis_of: Sequence[int] | None = None,
+                 reads: Sequence[model.Expr] | None = None):
+        """`reads`: the only expressions it will be asked about (default: the game's), whose
+        strings, with the places' and the components' labels, make the sorted code table."""
         self.game = game
         n = len(game.components)
         self.ndim = n
@@ -103,7 +106,7 @@ class Vectorizer:
             # them: only names are strings (an energy's thousands of numbers are not).
             if comp.labels and isinstance(comp.labels[0], str):
                 strings.update(v for v in comp.labels if isinstance(v, str))
-        _strings_of(game_expressions(game), strings)
+        _strings_of(game_expressions(game) if reads is None else reads, strings)
         self.strings: list[str] = sorted(strings)
         self.code: dict[str, int] = {s: i for i, s in enumerate(self.strings)}
         geo = game.geometry
