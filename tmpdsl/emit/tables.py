@@ -180,19 +180,21 @@ class CellRuns:
         """Encode the tests not encoded yet whose cells are the `CellSet`s `encode_cells`
         writes from their keys, all at once (`encode_cell_sets`); `runs` then finds them."""
         todo: dict[tuple[int, bytes], list[pol.InCells]] = {}
+        sizes = [c.size for c in game.components]
+        made, by_keys = self._made, self._by_keys
         for test in tests:
-            hit = self._made.get(id(test))
+            hit = made.get(id(test))
             if hit is not None and hit[0] is test:
                 continue
             cells = test.cells
-            rows = game.components[test.row].size
-            if not (isinstance(cells, pol.CellSet) and cells.rows == rows and len(cells)
-                    and game.components[test.col].size * rows < _NUMPY_KEYS):
+            rows = sizes[test.row]
+            if not (isinstance(cells, pol.CellSet) and cells.rows == rows and len(cells.dense)
+                    and sizes[test.col] * rows < _NUMPY_KEYS):
                 continue
             key = (rows, cells.dense.tobytes())
-            text = self._by_keys.get(key)
+            text = by_keys.get(key)
             if text is not None:
-                self._made[id(test)] = (test, text)
+                made[id(test)] = (test, text)
             else:
                 todo.setdefault(key, []).append(test)
         keys = list(todo)
@@ -213,17 +215,14 @@ def _cell_tests(tree: pol.Tree) -> list[pol.InCells]:
         if id(t) in seen:
             continue
         seen.add(id(t))
-        match t:
-            case pol.Branch(test=test, yes=y, no=n):
-                if isinstance(test, pol.InCells):
-                    out.append(test)
-                stack.append(y)
-                stack.append(n)
-            case pol.Switch(cases=cases, default=d):
-                stack.extend(sub for _, sub in cases)
-                stack.append(d)
-            case _:
-                pass
+        if isinstance(t, pol.Branch):
+            if isinstance(t.test, pol.InCells):
+                out.append(t.test)
+            stack.append(t.yes)
+            stack.append(t.no)
+        elif isinstance(t, pol.Switch):
+            stack.extend(sub for _, sub in t.cases)
+            stack.append(t.default)
     return out
 
 
