@@ -124,3 +124,36 @@ def test_state_counter_counts_as_cudd() -> None:
             assert counter.count(u) == enc.count(u), seed
             checked += 1
     assert checked > 300
+
+
+def test_shared_leaf_trees_decide_as_the_generic_builder() -> None:
+    """`TreeBuilder(shared_leaves=True)` decides the last group from the exit rows at once
+    (`_leaf_classes`) and [R, ¬R] from R's rows (`_complement_row`); on random games its
+    trees give, in every state, the value the builder without shared leaves gives (the
+    generic path: a sort and a decision per class), for decision lists of one, two and
+    three sets with don't-cares."""
+    from tmpdsl.synth import policy as P
+    from tmpdsl.synth.symbolic.trees import TreeBuilder
+
+    compared = 0
+    for seed in range(14):
+        game = random_game(seed, max_states=150, gr1=True)
+        result = solve_gr1(game)
+        g = result.game
+        region, safe = result.region, g.safe
+        decisions = [([region, ~region], [1, 0]), ([region, g.domain & ~region], [1, 0]),
+                     ([safe & region], [5]), ([region & ~safe, safe, g.domain], [7, 3, 2])]
+        for sets, labels in decisions:
+            shared = TreeBuilder(g.enc, labels, shared_leaves=True).build(sets)
+            generic = TreeBuilder(g.enc, labels).build(sets)
+            assert (shared is None) == (generic is None), seed
+            if shared is None or generic is None:
+                continue
+            cared = [s for s in sem.all_states(game)
+                     if any(g.enc.contains(u, s) for u in sets)]
+            for state in cared:
+                first = next(label for label, u in zip(labels, sets) if g.enc.contains(u, state))
+                assert P.evaluate(shared, state) == P.evaluate(generic, state) == first, (
+                    seed, state)
+                compared += 1
+    assert compared > 1000
