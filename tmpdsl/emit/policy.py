@@ -5,18 +5,19 @@ otherwise."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from tmpdsl.emit.filters import WIDTH, py_comment
 from tmpdsl.emit.tables import CellRuns, TableConst, chunk, encode_tree, table_const
 from tmpdsl.game.game import Game
 from tmpdsl.synth import policy as pol
+from tmpdsl.tree import Record, Struct, record, struct
 
 READABLE_TREE_SIZE = 160  # trees up to this many nodes are written as nested if/match code
 
 
-@dataclass(frozen=True)
-class CodeLine:
+@record
+class CodeLine(Record):
     """One line of generated code: indentation, code, and an optional spec-level comment
     (written after the code when it fits, above it otherwise)."""
 
@@ -26,8 +27,8 @@ class CodeLine:
     comment_above: bool = False
 
 
-@dataclass
-class _TreeContext:
+@struct
+class _TreeContext(Struct):
     game: Game
     const: Sequence[str]
     prefix: str  # "DECIDE" / "REGION"
@@ -241,8 +242,8 @@ def _tree_depth(tree: pol.Tree) -> int:
     raise TypeError(tree)
 
 
-@dataclass(frozen=True)
-class TreeView:
+@record
+class TreeView(Record):
     """How one policy tree is written: readable code lines, or an encoded node string."""
 
     function: str  # "_decide" / "_in_region"

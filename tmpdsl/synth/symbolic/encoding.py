@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 from dd import cudd
@@ -34,6 +34,7 @@ from dd.cudd import Function
 from tmpdsl import model
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.vectorize import Vectorizer
+from tmpdsl.tree import Struct, struct
 
 # Largest bit count tabulated at once; a wider table is split on its first component.
 MAX_TABLE_BITS = 24
@@ -60,8 +61,8 @@ def bit_count(size: int) -> int:
     return 0 if size <= 1 else math.ceil(math.log2(size))
 
 
-@dataclass
-class Encoding:
+@struct
+class Encoding(Struct):
     game: Game
     bdd: cudd.BDD
     vec: Vectorizer

@@ -20,12 +20,12 @@ so the universal choice over the agents is an erosion that factorises one member
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from dd import cudd
 
 from tmpdsl.synth.symbolic.encoding import Function
 from tmpdsl.synth.symbolic.transitions import MemberStep, SymbolicGame
+from tmpdsl.tree import Record, Struct, record, struct
 
 
 def _forall_implies(rel: Function, phi: Function, qvars: tuple[str, ...]) -> Function:
@@ -64,8 +64,8 @@ def robot_step(g: SymbolicGame, phi: Function) -> Function:
     return cudd.and_exists(g.robot, phi, g.robot_vars)
 
 
-@dataclass(frozen=True)
-class Step:
+@record
+class Step(Record):
     """One controllable predecessor: the target X, Φ = env_answer(X) and robot_step(Φ)."""
 
     target: Function
@@ -220,8 +220,8 @@ def move_pre(g: SymbolicGame, move_relation: Function, phi: Function) -> Functio
     return cudd.and_exists(move_relation, phi, g.robot_vars)
 
 
-@dataclass
-class Attractor:
+@struct
+class Attractor(Struct):
     """The layers W_0 ⊆ W_1 ⊆ … of an attractor (W_k: wins within k rounds), and the
     successor predicates Φ_k = env_answer(W_k) behind them (for strategies)."""
 
@@ -268,8 +268,8 @@ def greatest(step: Callable[[Function], Function], start: Function) -> Function:
         x = nxt
 
 
-@dataclass
-class Recurrence:
+@struct
+class Recurrence(Struct):
     """The GR(1) winning region and, per goal, the μY iterates (the ranks toward that goal
     that a strategy with one memory mode per goal plays down)."""
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.vectorize import Vectorizer
@@ -36,10 +36,11 @@ from tmpdsl.limits import LimitExceeded
 from tmpdsl.synth.symbolic import fixpoint
 from tmpdsl.synth.symbolic.encoding import Encoding, Function
 from tmpdsl.synth.symbolic.transitions import SymbolicGame, build
+from tmpdsl.tree import Struct, struct
 
 
-@dataclass
-class Gr1Result:
+@struct
+class Gr1Result(Struct):
     realizable: bool
     game: SymbolicGame = field(repr=False)
     levels: dict[int, Function] = field(repr=False)  # flag set -> W[F]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.vectorize import Vectorizer
@@ -17,12 +17,13 @@ from tmpdsl.limits import LimitExceeded  # the one limit exception of every stag
 from tmpdsl.synth.symbolic import fixpoint
 from tmpdsl.synth.symbolic.encoding import Encoding, Function
 from tmpdsl.synth.symbolic.transitions import SymbolicGame, build
+from tmpdsl.tree import Struct, struct
 
 Progress = Callable[[str, int, int | None], None]
 
 
-@dataclass
-class SymbolicResult:
+@struct
+class SymbolicResult(Struct):
     realizable: bool
     game: SymbolicGame = field(repr=False)
     attractor: fixpoint.Attractor = field(repr=False)

@@ -18,38 +18,39 @@ robot's move wrote (members in order, the last writer wins), and successors that
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
 from tmpdsl.game.game import Game
 from tmpdsl.synth.symbolic.encoding import Encoding, Function, conjuncts
+from tmpdsl.tree import Record, record
 
 
-@dataclass(frozen=True)
-class MemberAction:
+@record
+class MemberAction(Record):
     enabled: Function  # over s: guard and effects in range
     writes: Function  # over (s, t of the written components): t_c == value(s)
     written_vars: tuple[str, ...]
 
 
-@dataclass(frozen=True)
-class MemberStep:
+@record
+class MemberStep(Record):
     name: str
     axes: tuple[tuple[Function, tuple[str, ...]], ...]  # per cell axis: (window(s, t), t vars)
     actions: tuple[MemberAction, ...]
     idle: Function  # over s: no action enabled (the member keeps its variables)
 
 
-@dataclass(frozen=True)
-class RobotMoveBdd:
+@record
+class RobotMoveBdd(Record):
     index: int
     enabled: Function
     relation: Function  # over (s, t of the non-cell components)
 
 
-@dataclass(frozen=True)
-class SymbolicGame:
+@record
+class SymbolicGame(Record):
     enc: Encoding
     domain: Function  # every component in range (current variables)
     safe: Function  # requirements, inside the domain
