@@ -74,6 +74,14 @@ def test_cell_sets_from_masks_encode_as_their_cells() -> None:
         assert len(cells) == len(plain) and set(cells) == plain
         assert all(c in cells for c in plain) and (cols, 0) not in cells
         assert cells != frozenset(list(plain)[1:]) and cells != CellSet.from_mask(~mask)
+        # Two CellSets compare by their keys when their grids have the same rows, else by
+        # their cells (the same cells on a taller grid are other keys).
+        fewer = mask.copy()
+        fewer[tuple(np.argwhere(mask)[0])] = False
+        assert cells == CellSet.from_mask(mask.copy()) and cells != CellSet.from_mask(fewer)
+        taller = np.zeros((cols, rows + 1), dtype=bool)
+        taller[:, :rows] = mask
+        assert cells == CellSet.from_mask(taller) and hash(cells) == hash(CellSet.from_mask(taller))
         expected = tables._encode_runs_exact([(c, 1) for c in plain], [cols, rows])
         assert tables.encode_cells(cells, [cols, rows]) == expected
         for other in (copy.deepcopy(cells), pickle.loads(pickle.dumps(cells))):

@@ -110,6 +110,10 @@ class CellSet(AbstractSet[tuple[int, int]]):
 
     def __eq__(self, other: object) -> bool:
         if isinstance(other, CellSet):
+            if self is other:
+                return True
+            if self.rows == other.rows:  # sorted distinct keys: equal sets, equal arrays
+                return len(self.dense) == len(other.dense) and bool((self.dense == other.dense).all())
             return self.frozen == other.frozen
         if isinstance(other, AbstractSet):
             return self.frozen == other
