@@ -12,17 +12,17 @@ unit for integers, 1/100 of the value's magnitude otherwise, at least 0.01).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from tmpdsl.explain.variants import Oracle, Statement, names_in, span_key, tree_nodes
 from tmpdsl.source import Span
 from tmpdsl.syntax import ast
+from tmpdsl.tree import Record, record
 
 MAX_STEPS = 6  # bisection steps per number (each one engine call)
 
 
-@dataclass(frozen=True)
-class Knob:
+@record
+class Knob(Record):
     """A number that a repair may change."""
 
     label: str  # "param `E`", "the literal in require `clear`"
@@ -32,8 +32,8 @@ class Knob:
     integer: bool
 
 
-@dataclass(frozen=True)
-class Repair:
+@record
+class Repair(Record):
     knob: Knob
     value: float  # verified realizable
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,6 +30,7 @@ from tmpdsl.game.describe import describe_state, format_value
 from tmpdsl.game.game import Game, State
 from tmpdsl.game.vacuity import conjuncts
 from tmpdsl.game.vectorize import Vectorizer
+from tmpdsl.tree import Record, record
 
 MAX_ROUNDS = 12
 ANSWER_SCAN = 5000  # environment answers looked at per robot move
@@ -110,8 +110,8 @@ class GuardTests:
         return out
 
 
-@dataclass(frozen=True)
-class Round:
+@record
+class Round(Record):
     number: int
     state: State
     move: str | None  # the robot's move (None: the play ended in this round)
@@ -119,8 +119,8 @@ class Round:
     text: str
 
 
-@dataclass(frozen=True)
-class Holding:
+@record
+class Holding(Record):
     """What one agent member does in the trap."""
 
     member: str
@@ -144,8 +144,8 @@ class Holding:
                 f"{blocked} with a losing state whenever it is at {at}")
 
 
-@dataclass(frozen=True)
-class Trap:
+@record
+class Trap(Record):
     initial: str
     rounds: tuple[Round, ...]
     ending: str  # "requirement" | "stuck" | "lasso" | "long"

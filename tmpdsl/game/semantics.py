@@ -29,11 +29,11 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
 
 from tmpdsl import model
 from tmpdsl.exhaustive import assert_never
 from tmpdsl.game.game import Game, State
+from tmpdsl.tree import Record, record
 
 
 class EvalError(Exception):
@@ -371,8 +371,8 @@ def reach_flags(game: Game, state: State) -> int:
     return bits
 
 
-@dataclass(frozen=True)
-class Gr1Solution:
+@record
+class Gr1Solution(Record):
     """The reference GR(1) verdict: the winning product states and, per recurrence goal of
     `goal_sets` (the spec's recurrence goals, then "every flag set" when there are reach
     goals on infinite plays), the μY iterates of the last round of νZ (ranks toward it)."""

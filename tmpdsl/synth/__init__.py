@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import TYPE_CHECKING, Any, Literal
 
 from tmpdsl.game.game import Game
 from tmpdsl.limits import LimitExceeded
 from tmpdsl.synth.policy import MemoryPolicy, Policy
+from tmpdsl.tree import Record, record
 
 if TYPE_CHECKING:
     from tmpdsl.game.vectorize import Vectorizer
@@ -38,8 +39,8 @@ Progress = Callable[[str, str, int, "int | None"], None]
 AUTO_EXACT_STATES = 2_000_000
 
 
-@dataclass(frozen=True)
-class SynthOutcome:
+@record
+class SynthOutcome(Record):
     status: Status
     policy: Policy | MemoryPolicy | None  # MemoryPolicy: GR(1) games
     decided_by: str | None  # "exact" / "cegis"; None for a limit

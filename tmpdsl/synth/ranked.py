@@ -34,7 +34,7 @@ import heapq
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import Literal
 
 import numpy as np
@@ -44,6 +44,7 @@ from tmpdsl.game.game import Game
 from tmpdsl.game.grid import window_filter
 from tmpdsl.game.vectorize import Vectorizer
 from tmpdsl.synth import policy as pol
+from tmpdsl.tree import Record, Struct, record, struct
 
 # Products kept per robot part; beyond it the smallest are dropped (still sound).
 MAX_PRODUCTS = 24
@@ -51,8 +52,8 @@ MAX_PRODUCTS = 24
 STAY_WEIGHT = 1e-3
 
 
-@dataclass(frozen=True)
-class RankedResult:
+@record
+class RankedResult(Record):
     status: Literal["realizable", "gave_up"]
     policy: pol.Policy | pol.MemoryPolicy | None  # MemoryPolicy: `synthesize_gr1`
     reason: str = ""
@@ -71,8 +72,8 @@ def _conjuncts(expr: model.Expr) -> list[model.Expr]:
     return [expr]
 
 
-@dataclass
-class _Layout:
+@struct
+class _Layout(Struct):
     game: Game
     vec: Vectorizer
     robot: list[int]  # robot-part components, in game order
@@ -470,8 +471,8 @@ Products = list[tuple[int, tuple[np.ndarray, ...]]]
 MAX_WAIT_ROUNDS = 8
 
 
-@dataclass
-class Waiting:
+@struct
+class Waiting(Struct):
     """Fairness assumptions A_j (conjunctions of robot-only and one-member conditions):
     where the robot may stay in its part, rank kept, while the environment misses A_j."""
 

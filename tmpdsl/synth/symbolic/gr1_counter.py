@@ -26,7 +26,7 @@ the same with the unmet reach goals in place of Gᵢ.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from tmpdsl.game import semantics as sem
 from tmpdsl.game.game import Game, State
@@ -35,6 +35,7 @@ from tmpdsl.synth.symbolic import fixpoint
 from tmpdsl.synth.symbolic.encoding import Function
 from tmpdsl.synth.symbolic.gr1 import Gr1Result
 from tmpdsl.synth.symbolic.transitions import SymbolicGame
+from tmpdsl.tree import Record, Struct, record, struct
 
 ANSWER_SCAN = 5000  # environment answers looked at per robot move (then the first inside)
 
@@ -42,8 +43,8 @@ ANSWER_SCAN = 5000  # environment answers looked at per robot move (then the fir
 CounterMemory = tuple[int, int]
 
 
-@dataclass
-class _Level:
+@struct
+class _Level(Struct):
     """A flag set below every flag: C_F and, per fairness assumption, its μX iterates."""
 
     region: Function  # C_F (¬L included)
@@ -51,8 +52,8 @@ class _Level:
     iterates: list[list[Function]]
 
 
-@dataclass
-class _Full:
+@struct
+class _Full(Struct):
     """Every flag: the iterates Z'₀ = ∅ ⊆ Z'₁ ⊆ … and νY per (rank, goal)."""
 
     ranks: list[Function] = field(default_factory=list)
@@ -61,8 +62,8 @@ class _Full:
     complete: bool = False
 
 
-@dataclass(frozen=True)
-class Answer:
+@record
+class Answer(Record):
     """The environment's answer to one robot move."""
 
     state: State
