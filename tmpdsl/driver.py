@@ -179,8 +179,13 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
                              game=game)
 
     # A verdict must never hold vacuously: refuse such specs before synthesis.
+    # One evaluator for the vacuity check and the engines: its tables (guards, requirements,
+    # the agents' body checks) are computed once.
+    from tmpdsl.game.vectorize import Vectorizer
+
+    vectorizer = Vectorizer(game)
     t = stage("vacuity")
-    diags += tuple(check_vacuity(game, source))
+    diags += tuple(check_vacuity(game, source, vectorizer=vectorizer))
     timings.append(("vacuity", time.monotonic() - t))
     if any(d.severity == "error" for d in diags):
         return CompileResult("spec_error", diags, timings=tuple(timings), model=spec, graph=graph,
@@ -193,7 +198,8 @@ def compile_spec(source: Source, options: CompileOptions | None = None) -> Compi
             opts.progress("synth", f"{engine} {what} {step}" + (f"/{total}" if total else ""))
 
     outcome = synthesize(game, engine=opts.engine, generalize=opts.generalize,  # type: ignore[arg-type]
-                         timeout=_synth_timeout(opts.timeout), progress=engine_progress)
+                         timeout=_synth_timeout(opts.timeout), progress=engine_progress,
+                         vectorizer=vectorizer)
     timings.append(("synth", time.monotonic() - t))
     base = CompileResult("limit", diags, timings=tuple(timings), stats=dict(outcome.stats),
                          model=spec, graph=graph, game=game, decided_by=outcome.decided_by)

@@ -165,7 +165,9 @@ def test_auto_respects_the_timeout(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(synth, "AUTO_EXACT_STATES", 0)
     game = compile_spec(Source.from_file(DOOR), CompileOptions(until="lower")).game
     assert game is not None
-    outcome = synth.synthesize(game, timeout=0.05)
+    # A deadline already past at the engines' first check: 50 ms used to be enough, until
+    # the warm symbolic engine (dd loaded by earlier tests) solved the door within it.
+    outcome = synth.synthesize(game, timeout=1e-6)
     assert outcome.status == "limit" and "time limit" in outcome.message
 
 

@@ -64,9 +64,9 @@ class _Conjunct:
 class _Tables:
     """Conjuncts as bool arrays over the game's components (length 1 where not read)."""
 
-    def __init__(self, game: Game):
+    def __init__(self, game: Game, vectorizer: Vectorizer | None = None):
         self.game = game
-        self.vec = Vectorizer(game)
+        self.vec = vectorizer if vectorizer is not None else Vectorizer(game)
         self.robot_comps = frozenset(i for i, c in enumerate(game.components) if c.owner != "agent")
 
     def table(self, expr: model.Expr) -> np.ndarray:
@@ -678,9 +678,12 @@ def _cost_checks(game: Game, tables: _Tables, diags: list[Diagnostic]) -> None:
 # ---------------------------------------------------------------- entry point
 
 
-def check_vacuity(game: Game, source: Source | None = None) -> list[Diagnostic]:
-    """Every vacuity diagnostic of a lowered game (errors and warnings), in source order."""
-    tables = _Tables(game)
+def check_vacuity(game: Game, source: Source | None = None, *,
+                  vectorizer: Vectorizer | None = None) -> list[Diagnostic]:
+    """Every vacuity diagnostic of a lowered game (errors and warnings), in source order.
+    `vectorizer`: the game's evaluator, when the compile hands the same one to synthesis
+    (the guards' and requirements' tables are then computed once)."""
+    tables = _Tables(game, vectorizer)
     diags: list[Diagnostic] = []
     has_initial = _initial_checks(game, tables, diags)
     goals = _goal_checks(game, tables, diags)

@@ -186,12 +186,14 @@ def _gr1_engine(engine: Literal["exact", "symbolic"]
 
 
 def _run_complete_gr1(game: Game, engine: Literal["exact", "symbolic"], deadline: _Deadline,
-                      stats: dict[str, object]) -> SynthOutcome:
-    """A complete engine's GR(1) decision (exact or symbolic), with a policy with memory."""
+                      stats: dict[str, object], vectorizer: Vectorizer | None = None) -> SynthOutcome:
+    """A complete engine's GR(1) decision (exact or symbolic), with a policy with memory.
+    `vectorizer` (the game's evaluator, if made already) serves the symbolic engine."""
     solve, explain, extract = _gr1_engine(engine)
     t0 = time.monotonic()
     try:
-        result = solve(game, deadline=deadline.at)
+        shared = {"vectorizer": vectorizer} if engine == "symbolic" else {}
+        result = solve(game, deadline=deadline.at, **shared)
     except LimitExceeded as e:
         stats[f"{engine}_s"] = time.monotonic() - t0
         return SynthOutcome("limit", None, None, stats, (), f"{engine} engine: {e}")
@@ -219,7 +221,7 @@ AUTO_EXACT_GR1_STATES = 20_000
 
 def _synthesize_gr1(game: Game, engine: EngineChoice, deadline: _Deadline,
                     progress: Progress | None, stats: dict[str, object],
-                    generalize: bool = True) -> SynthOutcome:
+                    generalize: bool = True, vectorizer: Vectorizer | None = None) -> SynthOutcome:
     """GR(1) games: the exact, symbolic and ranked engines decide them (ranked: or give
     up); `auto` runs the exact engine on small games, else the symbolic one."""
     if engine == "exact":
@@ -235,7 +237,7 @@ def _synthesize_gr1(game: Game, engine: EngineChoice, deadline: _Deadline,
     if engine in ("auto", "symbolic"):
         if engine == "auto":
             stats["auto"] = "symbolic (GR(1))"
-        return _run_complete_gr1(game, "symbolic", deadline, stats)
+        return _run_complete_gr1(game, "symbolic", deadline, stats, vectorizer)
     # CEGIS: recurrence goals on the robot (a policy per goal mode, docs/cegis.md); what it
     # does not take is a clean refusal naming the construct and its place, exit 4.
     from tmpdsl.synth import cegis
@@ -260,11 +262,14 @@ def _exact_fits(game: Game) -> bool:
 
 
 def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = True,
-               timeout: float | None = None, progress: Progress | None = None) -> SynthOutcome:
+               timeout: float | None = None, progress: Progress | None = None,
+               vectorizer: Vectorizer | None = None) -> SynthOutcome:
     """Decide the game and, when it is realizable, return a winning policy.
 
     `timeout` (seconds) bounds the whole call: past it the outcome is "limit". CEGIS's
-    "gave up" is never turned into "unrealizable": only the exact engine says that."""
+    "gave up" is never turned into "unrealizable": only the exact engine says that.
+    `vectorizer`: the game's evaluator when an earlier stage made one (the vacuity check):
+    the ranked and symbolic engines read its tables instead of evaluating them again."""
     deadline = _Deadline(timeout)
     stats: dict[str, object] = {"states": game.state_count}
     t0 = time.monotonic()
@@ -276,7 +281,8 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     if game.is_gr1:
         # Several goals, recurrence or fairness: the reach engines below would read the
         # objective as its reach goals' conjunction, wrongly; only GR(1) engines see it.
-        return done(_synthesize_gr1(game, engine, deadline, progress, stats, generalize))
+        return done(_synthesize_gr1(game, engine, deadline, progress, stats, generalize,
+                                    vectorizer))
 
     if engine == "exact":
         return done(_run_exact(game, deadline, progress, stats))
@@ -285,7 +291,7 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
         return done(outcome or _cegis_gave_up(stats))
 
     if engine == "symbolic":
-        return done(_run_symbolic(game, deadline, progress, stats))
+        return done(_run_symbolic(game, deadline, progress, stats, vectorizer))
     if engine == "ranked":
         outcome = _run_ranked(game, deadline, stats)
         if outcome is not None:
@@ -299,9 +305,10 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     # under a second wherever the game has its shape (per-agent requirements, moving agents);
     # when it gives up, the engines below decide. It and the symbolic engine share one
     # evaluator, so the guards' tables (the agents' body checks) are computed once.
-    from tmpdsl.game.vectorize import Vectorizer
+    if vectorizer is None:
+        from tmpdsl.game.vectorize import Vectorizer
 
-    vectorizer = Vectorizer(game)
+        vectorizer = Vectorizer(game)
     outcome = _run_ranked(game, deadline, stats, vectorizer=vectorizer)
     if outcome is not None:
         stats["auto"] = "ranked"
