@@ -227,7 +227,7 @@ def _synthesize_gr1(game: Game, engine: EngineChoice, deadline: _Deadline,
     if engine == "exact":
         return _run_complete_gr1(game, "exact", deadline, stats)
     if engine == "ranked":
-        return _run_ranked(game, deadline, stats, gr1=True) or SynthOutcome(
+        return _run_ranked(game, deadline, stats, gr1=True, vectorizer=vectorizer) or SynthOutcome(
             "limit", None, None, stats, (),
             f"the ranked engine gave up ({stats.get('ranked_gave_up')}); it cannot prove a "
             "spec unrealizable: try --engine symbolic or --engine exact")
@@ -293,7 +293,7 @@ def synthesize(game: Game, *, engine: EngineChoice = "auto", generalize: bool = 
     if engine == "symbolic":
         return done(_run_symbolic(game, deadline, progress, stats, vectorizer))
     if engine == "ranked":
-        outcome = _run_ranked(game, deadline, stats)
+        outcome = _run_ranked(game, deadline, stats, vectorizer=vectorizer)
         if outcome is not None:
             return done(outcome)
         return done(SynthOutcome(
