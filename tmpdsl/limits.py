@@ -236,7 +236,7 @@ def default_memory() -> int | None:
 
 
 def _async_raise(thread: threading.Thread, exc: type[BaseException]) -> None:
-    import ctypes  # only past a deadline: not a cost of every start-up
+    import ctypes  # imported already by run_limited when there is a deadline; never at start-up otherwise
 
     if thread.ident is not None:
         ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread.ident),

@@ -45,13 +45,8 @@ def record(cls: C) -> C:
     `fields` and `match` patterns work as for a frozen dataclass. A class with a
     `functools.cached_property` keeps a `__dict__` (the property stores its value there)
     and gets no slots, as a frozen dataclass without `slots=True`."""
-    if cls.__doc__ is None:  # else dataclass builds one from inspect.signature (slow)
-        cls.__doc__ = f"{cls.__name__}: see its fields."
     slots = not any(isinstance(v, functools.cached_property) for v in cls.__dict__.values())
-    made: C = _plain_dataclass(cls, slots)
-    if "__init__" not in made.__dict__:  # as @dataclass, a class's own __init__ stays
-        made.__init__ = _first_init  # type: ignore[misc]
-    return made
+    return _decorate(cls, slots)
 
 
 @dataclass_transform(frozen_default=False, eq_default=True, field_specifiers=(dataclasses.field,))
@@ -60,10 +55,15 @@ def struct(cls: C) -> C:
     import cost: the fields are collected, `==` and `repr` are `Struct`'s and `__init__` is
     generated the first time the class is instantiated. For the working state of a stage
     (the checker's, the exact engine's arrays); the class must derive from `Struct`."""
-    if cls.__doc__ is None:
+    return _decorate(cls, False)
+
+
+def _decorate(cls: C, slots: bool) -> C:
+    """What `record` and `struct` share: the fields collected, `__init__` made on first use."""
+    if cls.__doc__ is None:  # else dataclass builds one from inspect.signature (slow)
         cls.__doc__ = f"{cls.__name__}: see its fields."
-    made: C = _plain_dataclass(cls, False)
-    if "__init__" not in made.__dict__:
+    made: C = _plain_dataclass(cls, slots)
+    if "__init__" not in made.__dict__:  # as @dataclass, a class's own __init__ stays
         made.__init__ = _first_init  # type: ignore[misc]
     return made
 
@@ -182,23 +182,14 @@ def _make_init(cls: type) -> Callable[..., None]:
     template = _INIT_TEMPLATES.get(shape)
     if template is None:
         template = _INIT_TEMPLATES[shape] = _init_template(shape)
-    code = template
     names = {f"_f{i}_": f.name for i, f in enumerate(fields)}
-    code = code.replace(
-        co_varnames=tuple(names.get(v, v) for v in code.co_varnames),
-        co_consts=tuple(names.get(c, c) if isinstance(c, str) else c for c in code.co_consts))
+    code = template.replace(
+        co_varnames=tuple(names.get(v, v) for v in template.co_varnames),
+        co_consts=tuple(names.get(c, c) if isinstance(c, str) else c for c in template.co_consts))
     namespace: dict[str, Any] = {"_set": object.__setattr__, "_NO_ARGUMENT": _NO_ARGUMENT,
                                  "__builtins__": builtins}
-    defaults: list[object] = []
+    defaults: list[object] = []  # the positional defaults: the trailing ones, as @dataclass checks
     kwdefaults: dict[str, object] = {}
-    for f in fields:  # the positional defaults are the trailing ones, as @dataclass checks
-        if f.init and f.kw_only is not True:
-            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                if defaults:
-                    raise TypeError(f"non-default argument {f.name!r} follows default argument")
-            else:
-                defaults.append(None)
-    defaults.clear()
     for i, f in enumerate(fields):
         has_factory = f.default_factory is not dataclasses.MISSING
         if has_factory:
@@ -212,6 +203,8 @@ def _make_init(cls: type) -> Callable[..., None]:
                 kwdefaults[f.name] = default
         elif default is not dataclasses.MISSING:
             defaults.append(default)
+        elif defaults:
+            raise TypeError(f"non-default argument {f.name!r} follows default argument")
     init: Callable[..., None] = types.FunctionType(code, namespace, "__init__", tuple(defaults) or None)
     init.__kwdefaults__ = kwdefaults or None
     init.__qualname__ = f"{cls.__qualname__}.__init__"
