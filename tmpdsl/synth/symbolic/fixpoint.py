@@ -23,6 +23,7 @@ from collections.abc import Callable
 
 from dd import cudd
 
+from tmpdsl.game.game import State
 from tmpdsl.synth.symbolic.encoding import Function
 from tmpdsl.synth.symbolic.transitions import MemberStep, SymbolicGame
 from tmpdsl.tree import Record, Struct, record, struct
@@ -218,6 +219,31 @@ def cpre(g: SymbolicGame, target: Function) -> Function:
 def move_pre(g: SymbolicGame, move_relation: Function, phi: Function) -> Function:
     """The states from which one robot move (its relation) is answered inside Φ."""
     return cudd.and_exists(move_relation, phi, g.robot_vars)
+
+
+def moves_into(g: SymbolicGame, phi: Function, state: State) -> tuple[int, ...]:
+    """The moves (`RobotMoveBdd.index`, in move order) enabled in `state` whose every
+    environment answer lies in Φ: each decided on its relation and Φ cut to `state` first (a
+    small and-exists to a constant per move instead of one over the whole relation per move
+    and state); a move whose cut is not a constant is decided on the whole set."""
+    enc = g.enc
+    here = enc.assignment(state)  # once: `enc.contains` builds it for every set it tests
+
+    def cut(u: Function) -> Function:
+        return enc.bdd.let(here, u) if here else u
+
+    true, false = enc.bdd.true, enc.bdd.false
+    enabled = [(m, relation) for m, relation in zip(g.moves, g.move_relations)
+               if cut(m.enabled) == true]
+    if not enabled:
+        return ()
+    phi_here = cut(phi)
+    out = []
+    for m, relation in enabled:
+        pre = move_pre(g, cut(relation), phi_here)
+        if pre == true or (pre != false and enc.contains(move_pre(g, relation, phi), state)):
+            out.append(m.index)
+    return tuple(out)
 
 
 @struct

@@ -249,11 +249,7 @@ class Gr1Strategy:
         """The robot moves from `state` whose every environment answer is in target."""
         if target not in self._answers:
             self._answers[target] = fixpoint.answer(self.g, target)
-        phi = self._answers[target]
-        enc = self.g.enc
-        return tuple(move.index for move in self.g.moves
-                     if enc.contains(move.enabled, state) and enc.contains(
-                         fixpoint.move_pre(self.g, move.enabled & move.relation, phi), state))
+        return fixpoint.moves_into(self.g, self._answers[target], state)
 
     @staticmethod
     def _rank(enc: Encoding, iterates: list[Function], state: State) -> int:

@@ -80,7 +80,6 @@ class SafeMoves:
         self.g = g
         self._answers: Function | None = None
         self._safe_answers: Function | None = None
-        self._relations: dict[int, Function] = {}  # per move: enabled ∧ relation
 
     def __call__(self, state: State) -> frozenset[int]:
         g = self.g
@@ -97,28 +96,7 @@ class SafeMoves:
         return self._moves_into(self._safe_answers, state)
 
     def _moves_into(self, phi: Function, state: State) -> frozenset[int]:
-        """The enabled moves m with state ∈ move_pre(m, phi), each decided on the relation
-        and phi cut to `state` first (a small and-exists to a constant per move instead of
-        one over the whole relation per move and state)."""
-        g = self.g
-        enc = g.enc
-        here = enc.assignment(state)  # once: `enc.contains` builds it for every set it tests
-        enabled = [m for m in g.moves
-                   if (enc.bdd.let(here, m.enabled) if here else m.enabled) == enc.bdd.true]
-        if not enabled:
-            return frozenset()
-        phi_here = enc.bdd.let(here, phi) if here else phi
-        out = []
-        for m in enabled:
-            relation = self._relations.get(m.index)
-            if relation is None:
-                relation = self._relations[m.index] = m.enabled & m.relation
-            pre = fixpoint.move_pre(g, enc.bdd.let(here, relation) if here else relation, phi_here)
-            if pre == enc.bdd.true or (pre != enc.bdd.false  # not cut to a constant: the whole set
-                                       and enc.contains(fixpoint.move_pre(g, relation, phi), state)):
-                out.append(m.index)
-        return frozenset(out)
-
+        return frozenset(fixpoint.moves_into(self.g, phi, state))
 
 class Gr1Counter:
     """The environment's strategy of an unrealizable `Gr1Result` (see the module docstring).

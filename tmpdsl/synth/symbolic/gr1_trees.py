@@ -61,7 +61,7 @@ class _Moves:
     def __init__(self, g: SymbolicGame):
         self.g = g
         self._answers: dict[Function, Function] = {}
-        self._relations = [mv.enabled & mv.relation for mv in g.moves]
+        self._relations = g.move_relations
         robot = {"s" + v[1:] for v in g.robot_vars}  # the robot's own (non-cell) variables
         self._others = [v for v in g.enc.current_vars if v not in robot]
         # The moves by the robot values they are enabled in (P_m), in move order.

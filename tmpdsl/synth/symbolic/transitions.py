@@ -68,6 +68,11 @@ class SymbolicGame(Record):
     memo: dict[str, object] = field(default_factory=dict, compare=False, repr=False)
 
     @functools.cached_property
+    def move_relations(self) -> tuple[Function, ...]:
+        """en_m AND relation_m of each move, in move order (built on first use)."""
+        return tuple(mv.enabled & mv.relation for mv in self.moves)
+
+    @functools.cached_property
     def robot(self) -> Function:
         """Rob(s, t) = OR over moves of en_m AND relation_m (built on first use)."""
         out = self.enc.bdd.false
