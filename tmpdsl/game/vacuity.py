@@ -469,10 +469,7 @@ def _robot_checks(game: Game, tables: _Tables, graph_components: Sequence[int] |
         return np.asarray(arr[index])
 
     shape = tuple(sizes)
-    places = game.components[game.at].size
-    adjacent_to = np.zeros((places, places), dtype=bool)
-    for a, b in game.geometry.adjacency:
-        adjacent_to[a, b] = True
+    adjacent_to = tables.vec.adjacency
     enabled: list[np.ndarray] = []
     targets: list[list[tuple[int, np.ndarray, np.ndarray]]] = []
     for mv in game.robot_moves:

@@ -130,6 +130,11 @@ class Vectorizer:
         self._lookups: dict[tuple[int, int], np.ndarray] = {}
         self._labels = [self._label_values(c) for c in range(n)]
 
+    @property
+    def adjacency(self) -> np.ndarray:
+        """adjacency[a, b]: the placement graph has an edge a -> b (read only: shared)."""
+        return self._adj
+
     # ------------------------------------------------------------ component axes
 
     def along(self, comp: int, values: np.ndarray) -> np.ndarray:

@@ -237,9 +237,7 @@ def _robot_transitions(lay: _Layout) -> tuple[np.ndarray, list[list[_PartCells] 
     n_places = game.components[game.at].size
     # edge[h, p]: a move to place p may leave place h (an edge, or staying); one matrix for
     # every move (a Python test per place and move was 250 x 250 in the open room)
-    edge = np.eye(n_places, dtype=bool)
-    for h, p in game.geometry.adjacency:
-        edge[h, p] = True
+    edge = vec.adjacency | np.eye(n_places, dtype=bool)
     for mi, move in enumerate(game.robot_moves):
         guard_robot, compact = _guard_cells(lay, move.guard, f"the guard of {move.label}")
         guard_cells.append(None if all(g.all() for g in compact) else compact)
